@@ -1,0 +1,517 @@
+"""The knowledge model: types, predicates, literals, actions, meta-actions, objects, positions.
+
+Everything is a small frozen dataclass so that a knowledge base can be hashed, shared between
+threads and versioned without defensive copies. Collections are tuples; "changing" a knowledge
+base means building a new one with `dataclasses.replace` or the `with_*` helpers.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field, replace
+
+from domains_store.names import check_name, check_variable, is_variable
+
+ROOT_TYPE = "object"
+
+#: A hidden value of a meta-action step: an object or position name, a number, or a vector.
+HiddenValue = str | float | tuple[float, ...]
+
+
+@dataclass(frozen=True, order=True)
+class TypeDef:
+    """A type and its parent (`object` for top-level types)."""
+
+    name: str
+    parent: str = ROOT_TYPE
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "type name")
+        check_name(self.parent, "parent type name")
+
+
+@dataclass(frozen=True, order=True)
+class Param:
+    """A typed parameter `?name - type` of a predicate or an action."""
+
+    name: str
+    type: str = ROOT_TYPE
+
+    def __post_init__(self) -> None:
+        check_variable(self.name, "parameter name")
+        check_name(self.type, "parameter type")
+
+    def __str__(self) -> str:
+        return f"{self.name} - {self.type}"
+
+
+@dataclass(frozen=True, order=True)
+class Atom:
+    """A predicate applied to terms; a term is an object name or a variable `?x`.
+
+    The predicate `=` is equality, as in PDDL's `:equality` requirement.
+    """
+
+    predicate: str
+    args: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.predicate != "=":
+            check_name(self.predicate, "predicate name")
+        for term in self.args:
+            if is_variable(term):
+                check_variable(term, "variable")
+            else:
+                check_name(term, "object name")
+
+    def __str__(self) -> str:
+        return "(" + " ".join((self.predicate, *self.args)) + ")"
+
+    @property
+    def is_ground(self) -> bool:
+        """True if no argument is a variable."""
+        return not any(is_variable(a) for a in self.args)
+
+    def substitute(self, binding: Mapping[str, str]) -> Atom:
+        """The atom with every variable in `binding` replaced; other terms are kept."""
+        return Atom(self.predicate, tuple(binding.get(a, a) for a in self.args))
+
+
+@dataclass(frozen=True, order=True)
+class Literal:
+    """An atom or its negation."""
+
+    atom: Atom
+    positive: bool = True
+
+    def __str__(self) -> str:
+        return str(self.atom) if self.positive else f"(not {self.atom})"
+
+    def negate(self) -> Literal:
+        """The complementary literal."""
+        return Literal(self.atom, not self.positive)
+
+    def substitute(self, binding: Mapping[str, str]) -> Literal:
+        """The literal with its atom's variables replaced per `binding`."""
+        return Literal(self.atom.substitute(binding), self.positive)
+
+    def holds_in(self, state: frozenset[Atom] | set[Atom]) -> bool:
+        """Closed-world truth of a ground literal in `state` (equality is syntactic)."""
+        if self.atom.predicate == "=":
+            return (self.atom.args[0] == self.atom.args[1]) == self.positive
+        return (self.atom in state) == self.positive
+
+
+def pos(predicate: str, *args: str) -> Literal:
+    """Shorthand for a positive literal."""
+    return Literal(Atom(predicate, tuple(args)), True)
+
+
+def neg(predicate: str, *args: str) -> Literal:
+    """Shorthand for a negative literal."""
+    return Literal(Atom(predicate, tuple(args)), False)
+
+
+@dataclass(frozen=True, order=True)
+class Predicate:
+    """A predicate symbol with typed parameters."""
+
+    name: str
+    params: tuple[Param, ...] = ()
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "predicate name")
+
+    @property
+    def arity(self) -> int:
+        return len(self.params)
+
+    def __str__(self) -> str:
+        inner = " ".join(str(p) for p in self.params)
+        return f"({self.name}{' ' + inner if inner else ''})"
+
+
+@dataclass(frozen=True)
+class Action:
+    """A STRIPS action schema with typed parameters, literal preconditions and effects.
+
+    `unchecked_effects` are effects that execution does not verify in the world (the
+    navigation actions' deletions of where the robot was, which the world cannot observe).
+    """
+
+    name: str
+    parameters: tuple[Param, ...] = ()
+    preconditions: tuple[Literal, ...] = ()
+    effects: tuple[Literal, ...] = ()
+    unchecked_effects: tuple[Literal, ...] = ()
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "action name")
+        names = [p.name for p in self.parameters]
+        if len(set(names)) != len(names):
+            raise ValueError(f"action {self.name}: duplicate parameter names {names}")
+        known = set(names)
+        for lit in (*self.preconditions, *self.effects, *self.unchecked_effects):
+            for term in lit.atom.args:
+                if is_variable(term) and term not in known:
+                    raise ValueError(f"action {self.name}: {lit} uses undeclared {term}")
+
+    @property
+    def add_effects(self) -> tuple[Atom, ...]:
+        return tuple(lit.atom for lit in self.effects if lit.positive)
+
+    @property
+    def del_effects(self) -> tuple[Atom, ...]:
+        return tuple(lit.atom for lit in self.effects if not lit.positive)
+
+    def binding(self, args: Iterable[str]) -> dict[str, str]:
+        """Map parameter names to `args`; raise ValueError on a wrong count."""
+        values = tuple(args)
+        if len(values) != len(self.parameters):
+            raise ValueError(
+                f"action {self.name} takes {len(self.parameters)} arguments, got {len(values)}"
+            )
+        return {p.name: v for p, v in zip(self.parameters, values, strict=True)}
+
+    def ground(self, args: tuple[str, ...]) -> GroundAction:
+        """The action instantiated with `args` (memoised)."""
+        return _ground_action(self, tuple(args))
+
+    def __str__(self) -> str:
+        return self.name
+
+
+@dataclass(frozen=True)
+class GroundAction:
+    """An action instantiated with objects: ground preconditions and effects."""
+
+    name: str
+    args: tuple[str, ...]
+    preconditions: tuple[Literal, ...]
+    effects: tuple[Literal, ...]
+    unchecked_effects: tuple[Literal, ...] = ()
+
+    def __str__(self) -> str:
+        return "(" + " ".join((self.name, *self.args)) + ")"
+
+    def applicable(self, state: frozenset[Atom] | set[Atom]) -> bool:
+        """True if every precondition holds in `state` (closed world)."""
+        return all(lit.holds_in(state) for lit in self.preconditions)
+
+    def unmet(self, state: frozenset[Atom] | set[Atom]) -> tuple[Literal, ...]:
+        """The preconditions that do not hold in `state`, in declaration order."""
+        return tuple(lit for lit in self.preconditions if not lit.holds_in(state))
+
+    def apply(self, state: frozenset[Atom]) -> frozenset[Atom]:
+        """The successor state: deletes first, then adds, so an atom both deleted and
+        added by the action is true afterwards (PDDL semantics)."""
+        deletes = {lit.atom for lit in self.effects if not lit.positive}
+        adds = {lit.atom for lit in self.effects if lit.positive}
+        return frozenset((state - deletes) | adds)
+
+
+@functools.lru_cache(maxsize=65536)
+def _ground_action(action: Action, args: tuple[str, ...]) -> GroundAction:
+    binding = action.binding(args)
+    return GroundAction(
+        name=action.name,
+        args=args,
+        preconditions=tuple(lit.substitute(binding) for lit in action.preconditions),
+        effects=tuple(lit.substitute(binding) for lit in action.effects),
+        unchecked_effects=tuple(lit.substitute(binding) for lit in action.unchecked_effects),
+    )
+
+
+@dataclass(frozen=True)
+class MetaStep:
+    """One basic action inside a meta-action.
+
+    `bindings` maps the sub-action's parameter names to the meta-action's parameters; `hidden`
+    fixes the remaining sub-action parameters to values found during exploration (objects,
+    positions, or numbers such as a move distance) that the planner never sees.
+    """
+
+    action: str
+    bindings: tuple[tuple[str, str], ...] = ()
+    hidden: tuple[tuple[str, HiddenValue], ...] = ()
+
+    def __post_init__(self) -> None:
+        check_name(self.action, "step action name")
+        for sub, meta in self.bindings:
+            check_variable(sub, "sub-action parameter")
+            check_variable(meta, "meta-action parameter")
+        for sub, _ in self.hidden:
+            check_variable(sub, "sub-action parameter")
+
+    def arguments(self, sub_action: Action, meta_binding: Mapping[str, str]) -> dict[str, object]:
+        """Concrete values for every parameter of `sub_action` given the meta binding.
+
+        Bindings take precedence over hidden values (the reference code had it the other way
+        round, which let stale hidden values override what the planner chose).
+        """
+        bound = dict(self.bindings)
+        hidden = dict(self.hidden)
+        out: dict[str, object] = {}
+        for p in sub_action.parameters:
+            if p.name in bound:
+                out[p.name] = meta_binding[bound[p.name]]
+            elif p.name in hidden:
+                out[p.name] = hidden[p.name]
+            else:
+                raise ValueError(f"step {self.action}: parameter {p.name} has no value")
+        return out
+
+
+@dataclass(frozen=True)
+class MetaAction:
+    """An action whose execution is a sequence of basic actions.
+
+    `parameterizations` lists verified bindings of the position parameters: when non-empty, the
+    planner may only use the action with one of these bindings for those parameters, because a
+    learned position is only known to work with the objects it was learned with.
+    """
+
+    action: Action
+    steps: tuple[MetaStep, ...]
+    parameterizations: tuple[tuple[tuple[str, str], ...], ...] = ()
+    description: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.action.name
+
+    def __post_init__(self) -> None:
+        if not self.steps:
+            raise ValueError(f"meta-action {self.action.name} has no steps")
+        params = {p.name for p in self.action.parameters}
+        for step in self.steps:
+            for _, meta in step.bindings:
+                if meta not in params:
+                    raise ValueError(f"meta-action {self.action.name}: unknown parameter {meta}")
+
+
+@dataclass(frozen=True, order=True)
+class Position:
+    """A named 3-D point in world coordinates (metres)."""
+
+    name: str
+    xyz: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "position name")
+        if len(self.xyz) != 3:
+            raise ValueError(f"position {self.name} needs 3 coordinates")
+
+
+@dataclass(frozen=True)
+class Domain:
+    """A PDDL domain: types, constants, predicates, basic actions and meta-actions."""
+
+    name: str
+    types: tuple[TypeDef, ...] = ()
+    predicates: tuple[Predicate, ...] = ()
+    actions: tuple[Action, ...] = ()
+    meta_actions: tuple[MetaAction, ...] = ()
+    constants: tuple[tuple[str, str], ...] = ()
+    requirements: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "domain name")
+        names = [a.name for a in self.all_actions()]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise ValueError(f"domain {self.name}: duplicate action names {dup}")
+
+    def all_actions(self) -> tuple[Action, ...]:
+        """Basic actions followed by the meta-actions' action schemas."""
+        return self.actions + tuple(m.action for m in self.meta_actions)
+
+    @functools.cached_property
+    def _action_index(self) -> dict[str, Action]:
+        return {a.name: a for a in self.all_actions()}
+
+    @functools.cached_property
+    def _meta_index(self) -> dict[str, MetaAction]:
+        return {m.name: m for m in self.meta_actions}
+
+    @functools.cached_property
+    def _predicate_index(self) -> dict[str, Predicate]:
+        return {p.name: p for p in self.predicates}
+
+    def action(self, name: str) -> Action:
+        """The action (basic or meta) called `name`; KeyError if none."""
+        return self._action_index[name]
+
+    def has_action(self, name: str) -> bool:
+        return name in self._action_index
+
+    def meta_action(self, name: str) -> MetaAction | None:
+        """The meta-action called `name`, or None if it is basic or unknown."""
+        return self._meta_index.get(name)
+
+    def predicate(self, name: str) -> Predicate:
+        """The predicate called `name`; KeyError if none."""
+        return self._predicate_index[name]
+
+    def has_predicate(self, name: str) -> bool:
+        return name in self._predicate_index
+
+    @functools.cached_property
+    def hierarchy(self) -> TypeHierarchy:
+        return TypeHierarchy.of(self.types)
+
+    def with_meta_action(self, meta: MetaAction) -> Domain:
+        """This domain plus `meta` (replacing a meta-action of the same name)."""
+        kept = tuple(m for m in self.meta_actions if m.name != meta.name)
+        return replace(self, meta_actions=(*kept, meta))
+
+    def with_types(self, types: Iterable[TypeDef]) -> Domain:
+        """This domain plus the types not yet declared."""
+        have = {t.name for t in self.types}
+        new = tuple(t for t in types if t.name not in have and t.name != ROOT_TYPE)
+        return replace(self, types=self.types + new) if new else self
+
+
+@dataclass(frozen=True)
+class TypeHierarchy:
+    """Parent links of a set of types; every chain ends at `object`."""
+
+    parents: tuple[tuple[str, str], ...]
+
+    @staticmethod
+    def of(types: Iterable[TypeDef]) -> TypeHierarchy:
+        return TypeHierarchy(tuple(sorted((t.name, t.parent) for t in types)))
+
+    @functools.cached_property
+    def _parent(self) -> dict[str, str]:
+        return dict(self.parents)
+
+    def ancestors(self, name: str) -> tuple[str, ...]:
+        """`name` followed by its ancestors up to `object`; raises on a cycle."""
+        chain = [name]
+        seen = {name}
+        current = name
+        while current != ROOT_TYPE:
+            current = self._parent.get(current, ROOT_TYPE)
+            if current in seen:
+                raise ValueError(f"type cycle through {current}")
+            chain.append(current)
+            seen.add(current)
+        return tuple(chain)
+
+    def is_subtype(self, name: str, of: str) -> bool:
+        """True if `name` equals `of` or descends from it."""
+        return of in self.ancestors(name)
+
+    def known(self, name: str) -> bool:
+        return name == ROOT_TYPE or name in self._parent
+
+    def children(self, name: str) -> tuple[str, ...]:
+        return tuple(sorted(c for c, p in self.parents if p == name))
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A PDDL problem: objects (each with one or more types), initial atoms and a goal."""
+
+    name: str
+    domain_name: str
+    objects: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    init: frozenset[Atom] = frozenset()
+    goal: tuple[Literal, ...] = ()
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "problem name")
+        check_name(self.domain_name, "domain name")
+        for obj, types in self.objects:
+            check_name(obj, "object name")
+            if not types:
+                raise ValueError(f"object {obj} has no type")
+
+    @functools.cached_property
+    def object_types(self) -> dict[str, tuple[str, ...]]:
+        return dict(self.objects)
+
+
+@dataclass(frozen=True)
+class KnowledgeBase:
+    """All the robot knows symbolically: its domain, its objects and their types, and the
+    named positions learned meta-actions refer to.
+
+    Objects may carry several types at once (the extender gives the objects used by a new
+    meta-action a fresh sub-type per parameter, in addition to the types they had).
+    """
+
+    domain: Domain
+    objects: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    positions: tuple[Position, ...] = ()
+    scene: str = ""
+
+    def __post_init__(self) -> None:
+        names = [o for o, _ in self.objects]
+        if len(set(names)) != len(names):
+            raise ValueError("knowledge base: an object is listed twice")
+        for obj, types in self.objects:
+            check_name(obj, "object name")
+            for t in types:
+                check_name(t, "type name")
+
+    @functools.cached_property
+    def object_types(self) -> dict[str, tuple[str, ...]]:
+        return dict(self.objects)
+
+    @functools.cached_property
+    def position_index(self) -> dict[str, Position]:
+        return {p.name: p for p in self.positions}
+
+    def objects_of_type(self, type_name: str) -> tuple[str, ...]:
+        """Objects (and domain constants) with a type equal to or below `type_name`, sorted."""
+        h = self.domain.hierarchy
+        out = {
+            obj
+            for obj, types in self.all_objects()
+            if any(h.is_subtype(t, type_name) for t in types)
+        }
+        return tuple(sorted(out))
+
+    def all_objects(self) -> Iterator[tuple[str, tuple[str, ...]]]:
+        """Domain constants then objects, each with its types."""
+        seen: set[str] = set()
+        for name, t in self.domain.constants:
+            seen.add(name)
+            yield name, (t, *self.object_types.get(name, ()))
+        for name, types in self.objects:
+            if name not in seen:
+                yield name, types
+
+    def with_object_types(self, obj: str, types: Iterable[str]) -> KnowledgeBase:
+        """This KB where `obj` also carries `types` (an unknown object is added)."""
+        current = list(self.object_types.get(obj, ()))
+        for t in types:
+            if t not in current:
+                current.append(t)
+        objs = dict(self.objects)
+        objs[obj] = tuple(current)
+        return replace(self, objects=tuple(objs.items()))
+
+    def with_position(self, position: Position) -> KnowledgeBase:
+        """This KB plus `position` (replacing one of the same name)."""
+        kept = tuple(p for p in self.positions if p.name != position.name)
+        return replace(self, positions=(*kept, position))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A sequence of ground steps `(action, arg, ...)`."""
+
+    steps: tuple[tuple[str, ...], ...] = field(default=())
+
+    def __len__(self) -> int:
+        return len(self.steps)
+
+    def __iter__(self) -> Iterator[tuple[str, ...]]:
+        return iter(self.steps)
+
+    def __str__(self) -> str:
+        return "\n".join("(" + " ".join(s) + ")" for s in self.steps)

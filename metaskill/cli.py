@@ -1,0 +1,218 @@
+"""The `metaskill` command line."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Annotated, NoReturn
+
+import typer
+
+from domains_store.model import Domain, Problem
+from domains_store.pddl_parse import PDDLError, parse_domain, parse_problem
+
+app = typer.Typer(
+    help="A mobile manipulator that extends its own symbolic skill set.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+bench_app = typer.Typer(help="Benchmarks that print numbers.", no_args_is_help=True)
+app.add_typer(bench_app, name="bench")
+
+log = logging.getLogger("metaskill")
+
+
+def fail(message: str, code: int = 2) -> NoReturn:
+    """Print a clear error on stderr and exit with `code` (2: bad input)."""
+    typer.secho(f"error: {message}", err=True, fg=typer.colors.RED)
+    raise typer.Exit(code)
+
+
+def emit(data: object) -> None:
+    """Write JSON to stdout (the one place the CLI writes results)."""
+    sys.stdout.write(json.dumps(data, indent=2) + "\n")
+
+
+def say(text: str) -> None:
+    """Write a line of human-readable output to stdout."""
+    sys.stdout.write(text + "\n")
+
+
+def read_text(path: Path, what: str) -> str:
+    try:
+        return path.read_text()
+    except OSError as exc:
+        fail(f"cannot read {what} {path}: {exc.strerror}")
+
+
+def load_domain(path: Path) -> Domain:
+    try:
+        return parse_domain(read_text(path, "domain"))
+    except PDDLError as exc:
+        fail(f"{path}: {exc}")
+
+
+def load_problem(path: Path, domain: Domain) -> Problem:
+    try:
+        return parse_problem(read_text(path, "problem"), domain)
+    except PDDLError as exc:
+        fail(f"{path}: {exc}")
+
+
+def read_plan(path: Path) -> list[tuple[str, ...]]:
+    """A plan file: one `(action arg ...)` per line, `;` comments; or a JSON list of lists."""
+    text = read_text(path, "plan")
+    stripped = text.strip()
+    if stripped.startswith("["):
+        try:
+            data = json.loads(stripped)
+            return [tuple(str(x).lower() for x in step) for step in data]
+        except (ValueError, TypeError) as exc:
+            fail(f"{path}: not a JSON list of steps ({exc})")
+    steps = []
+    for n, line in enumerate(text.splitlines(), 1):
+        line = line.split(";", 1)[0].strip()
+        if not line:
+            continue
+        if not (line.startswith("(") and line.endswith(")")):
+            fail(f"{path}: line {n}: expected (action arg ...), got {line!r}")
+        words = line[1:-1].split()
+        if not words:
+            fail(f"{path}: line {n}: empty step")
+        steps.append(tuple(w.lower() for w in words))
+    return steps
+
+
+@app.callback()
+def _main(
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log debug messages.")] = False,
+) -> None:
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.WARNING,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        stream=sys.stderr,
+    )
+
+
+@app.command()
+def plan(
+    domain: Annotated[Path, typer.Option(help="PDDL domain file.")],
+    problem: Annotated[Path, typer.Option(help="PDDL problem file.")],
+    planner: Annotated[str, typer.Option(help="Planner name (see `metaskill planners`).")] = (
+        "fast-downward"
+    ),
+    timeout: Annotated[float, typer.Option(help="Seconds before giving up.", min=0.01)] = 60.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Plan for a PDDL domain and problem and print the plan."""
+    from workers.planning import PlanningTask, make_planner
+
+    dom = load_domain(domain)
+    prob = load_problem(problem, dom)
+    try:
+        p = make_planner(planner, cache=False)
+    except KeyError as exc:
+        fail(str(exc.args[0]))
+    try:
+        result = p.solve(PlanningTask(dom, prob.objects, prob.init, prob.goal), timeout)
+    finally:
+        p.close()
+    if as_json:
+        emit(result.to_json())
+    else:
+        if result.solved:
+            for step in result.plan:
+                say("(" + " ".join(step) + ")")
+            say(f"; {len(result.plan)} steps, {result.time_s:.3f} s")
+        else:
+            say(f"; {result.status.value}: {result.message}".rstrip(": "))
+    if not result.solved:
+        raise typer.Exit(1)
+
+
+@app.command()
+def planners() -> None:
+    """List the planners that can be chosen by name."""
+    from workers.planning import available_planners
+
+    for name in available_planners():
+        say(name)
+
+
+@app.command()
+def simulate(
+    domain: Annotated[Path, typer.Option(help="Ground-truth PDDL domain.")],
+    problem: Annotated[Path, typer.Option(help="PDDL problem (initial state and goal).")],
+    plan_file: Annotated[Path, typer.Option("--plan", help="Plan file: (action arg ...) lines.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Execute a plan in the physics-free world; report the first failing step."""
+    from workers.symbolic.world import SymbolicWorld
+
+    dom = load_domain(domain)
+    prob = load_problem(problem, dom)
+    steps = read_plan(plan_file)
+    world = SymbolicWorld(dom, prob)
+    failed_at: int | None = None
+    reason = ""
+    for i, step in enumerate(steps):
+        res = world.execute(step[0], step[1:])
+        if not res.success:
+            failed_at, reason = i, res.reason
+            break
+    state = world.state()
+    goal_reached = failed_at is None and all(lit.holds_in(state) for lit in prob.goal)
+    out = {
+        "success": failed_at is None,
+        "goal_reached": goal_reached,
+        "steps_executed": len(steps) if failed_at is None else failed_at,
+        "failed_step": None
+        if failed_at is None
+        else {"index": failed_at, "step": list(steps[failed_at]), "reason": reason},
+    }
+    if as_json:
+        emit(out)
+    elif failed_at is None:
+        say(f"all {len(steps)} steps executed; goal {'reached' if goal_reached else 'NOT reached'}")
+    else:
+        say(f"step {failed_at + 1} ({' '.join(steps[failed_at])}) failed: {reason}")
+    if not goal_reached:
+        raise typer.Exit(1)
+
+
+@bench_app.command("planner")
+def bench_planner(
+    calls: Annotated[int, typer.Option(help="Planner calls per configuration.", min=10)] = 500,
+    driver_calls: Annotated[
+        int, typer.Option(help="Calls through the plain driver (slow).", min=1)
+    ] = 60,
+    seed: Annotated[int, typer.Option(help="Random seed of the workload.")] = 0,
+    ipc_dir: Annotated[
+        Path | None, typer.Option(help="Folder with the IPC domains (default: ../shared/data/ipc).")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Planner latency on a sequence-completion-like workload (rovers and logistics)."""
+    from workers.bench.planner import find_ipc_dir, run_planner_benchmark
+
+    root = ipc_dir or find_ipc_dir()
+    if root is None or not root.exists():
+        fail("IPC domains not found; pass --ipc-dir")
+    report = run_planner_benchmark(root, calls=calls, driver_calls=driver_calls, seed=seed)
+    if as_json:
+        emit(report)
+    else:
+        for k, v in report.items():
+            say(f"{k:24s} {v}")
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,146 @@
+"""Planner benchmark: a sequence-completion-like stream of small planning calls.
+
+The workload mimics what sequence completion asks: the domain and objects stay fixed while the
+initial state moves (here: a short random walk from an IPC instance's initial state) and the
+goal is small (one to three atoms that a further random walk makes true). Queries repeat now
+and then, as they do in exploration, which is what the cache is for.
+"""
+
+from __future__ import annotations
+
+import logging
+import random
+import statistics
+import time
+from pathlib import Path
+
+from domains_store.model import Atom, Domain, Literal, Problem
+from domains_store.pddl_parse import parse_domain, parse_problem
+from workers.planning.base import PlanningTask
+from workers.planning.cache import CachingPlanner
+from workers.planning.fast_downward import FastDownwardDriverPlanner, FastDownwardPlanner
+from workers.planning.grounding import GroundTask, ground, split_static
+
+log = logging.getLogger(__name__)
+
+WORKLOAD_DOMAINS = ("rovers-strips-automatic", "logistics-strips-typed")
+
+
+def find_ipc_dir() -> Path | None:
+    """`../shared/data/ipc` relative to the working directory or the repository."""
+    here = Path(__file__).resolve()
+    for base in (Path.cwd(), *here.parents):
+        cand = base.parent / "shared" / "data" / "ipc"
+        if cand.exists():
+            return cand
+    return None
+
+
+def _walk(
+    gt: GroundTask, state: frozenset[Atom], steps: int, rng: random.Random
+) -> frozenset[Atom]:
+    """Apply up to `steps` random applicable operators."""
+    atoms = gt.atoms
+    for _ in range(steps):
+        true = {gt.index[a] for a in state if a in gt.index}
+        ops = [
+            op
+            for op in gt.operators
+            if all(i in true for i in op.pre_pos) and not any(i in true for i in op.pre_neg)
+        ]
+        if not ops:
+            break
+        op = rng.choice(ops)
+        state = frozenset((state - {atoms[i] for i in op.delete}) | {atoms[i] for i in op.add})
+    return state
+
+
+def make_workload(
+    instances: list[tuple[Domain, Problem]], calls: int, seed: int
+) -> list[PlanningTask]:
+    """`calls` tasks: a random instance, a state 0-4 random steps from its initial state, and a
+    goal of 1-3 atoms made true by 1-6 further random steps."""
+    rng = random.Random(seed)
+    tasks: list[PlanningTask] = []
+    while len(tasks) < calls:
+        domain, problem = rng.choice(instances)
+        static, _ = split_static(domain, problem.init)
+        gt = ground(domain, problem.objects, static)
+        start = _walk(gt, problem.init, rng.randint(0, 4), rng)
+        end = _walk(gt, start, rng.randint(1, 6), rng)
+        new = sorted(end - start)
+        if not new:
+            continue
+        goal = tuple(Literal(a) for a in rng.sample(new, min(len(new), rng.randint(1, 3))))
+        tasks.append(PlanningTask(domain, problem.objects, start, goal))
+    return tasks
+
+
+def _ms(values: list[float]) -> tuple[float, float]:
+    ordered = sorted(values)
+    p90 = ordered[min(len(ordered) - 1, round(0.9 * (len(ordered) - 1)))]
+    return statistics.median(ordered) * 1000, p90 * 1000
+
+
+def run_planner_benchmark(
+    ipc_dir: Path, calls: int = 500, driver_calls: int = 60, seed: int = 0
+) -> dict[str, float | int]:
+    """Run the workload three ways and return the figures (milliseconds)."""
+    instances = []
+    for name in WORKLOAD_DOMAINS:
+        dom = parse_domain((ipc_dir / name / "domain.pddl").read_text())
+        for i in (1, 2, 3, 4):
+            path = ipc_dir / name / f"instance-{i}.pddl"
+            if path.exists():
+                instances.append((dom, parse_problem(path.read_text(), dom)))
+    tasks = make_workload(instances, calls, seed)
+    # Ground once per instance before timing, as a worker does once per exploration.
+    for dom, prob in instances:
+        ground(dom, prob.objects, split_static(dom, prob.init)[0])
+
+    fd = FastDownwardPlanner()
+    uncached: list[float] = []
+    solved = 0
+    for task in tasks:
+        t0 = time.perf_counter()
+        res = fd.solve(task, timeout_s=30)
+        uncached.append(time.perf_counter() - t0)
+        solved += res.solved
+    cached_planner = CachingPlanner(FastDownwardPlanner())
+    cached: list[float] = []
+    hit_times: list[float] = []
+    for task in tasks:
+        before = cached_planner.hits
+        t0 = time.perf_counter()
+        cached_planner.solve(task, timeout_s=30)
+        dt = time.perf_counter() - t0
+        cached.append(dt)
+        if cached_planner.hits > before:
+            hit_times.append(dt)
+    driver = FastDownwardDriverPlanner()
+    driver_times: list[float] = []
+    for task in tasks[:driver_calls]:
+        t0 = time.perf_counter()
+        driver.solve(task, timeout_s=60)
+        driver_times.append(time.perf_counter() - t0)
+    fd.close()
+    cached_planner.close()
+    driver.close()
+    um, up90 = _ms(uncached)
+    cm, cp90 = _ms(cached)
+    dm, dp90 = _ms(driver_times)
+    hm = statistics.median(hit_times) * 1000 if hit_times else float("nan")
+    return {
+        "calls": len(tasks),
+        "solved": solved,
+        "uncached_median_ms": round(um, 3),
+        "uncached_p90_ms": round(up90, 3),
+        "cached_median_ms": round(cm, 3),
+        "cached_p90_ms": round(cp90, 3),
+        "cache_hit_median_ms": round(hm, 4),
+        "cache_hit_rate": round(cached_planner.hit_rate, 4),
+        "driver_calls": len(driver_times),
+        "driver_median_ms": round(dm, 3),
+        "driver_p90_ms": round(dp90, 3),
+        "speedup_vs_driver": round(dm / um, 2) if um else 0.0,
+    }

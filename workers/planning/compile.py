@@ -1,0 +1,105 @@
+"""Planner input for PDDL-reading planners: multi-typing and parameterizations compiled away.
+
+Fast Downward's translator wants one type per object. When any object carries several types,
+types become unary predicates (`is--T`), every typed parameter becomes an untyped one with an
+`is--T` precondition, and every object gets `is--T` for each of its types and their ancestors.
+A meta-action restricted to recorded parameterizations gets a static `allowed--NAME` predicate
+over those parameters. Names with `--` cannot clash with ours, which never contain it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from domains_store.model import (
+    ROOT_TYPE,
+    Action,
+    Atom,
+    Domain,
+    Literal,
+    Param,
+    Predicate,
+    Problem,
+)
+from domains_store.pddl_render import render_domain, render_problem
+from workers.planning.base import PlanningTask
+
+
+def _type_pred(t: str) -> str:
+    return f"is--{t}"
+
+
+def compile_task(task: PlanningTask) -> tuple[Domain, Problem]:
+    """An equivalent (domain, problem) pair with single-typed objects and no parameterizations."""
+    domain = task.domain
+    multi = any(len(types) > 1 for _, types in task.objects)
+    init = set(task.init)
+    extra_preds: list[Predicate] = []
+    actions: list[Action] = []
+    for action in domain.all_actions():
+        pre = list(action.preconditions)
+        params = list(action.parameters)
+        if multi:
+            pre = [
+                Literal(Atom(_type_pred(p.type), (p.name,))) for p in params if p.type != ROOT_TYPE
+            ] + pre
+            params = [Param(p.name) for p in params]
+        meta = domain.meta_action(action.name)
+        if meta is not None and meta.parameterizations:
+            keys = sorted({k for p in meta.parameterizations for k, _ in p})
+            pname = f"allowed--{action.name}"
+            extra_preds.append(Predicate(pname, tuple(Param(k) for k in keys)))
+            pre.append(Literal(Atom(pname, tuple(keys))))
+            for p in meta.parameterizations:
+                d = dict(p)
+                if all(k in d for k in keys):
+                    init.add(Atom(pname, tuple(d[k] for k in keys)))
+        actions.append(
+            replace(
+                action, parameters=tuple(params), preconditions=tuple(pre), unchecked_effects=()
+            )
+        )
+    if multi:
+        h = domain.hierarchy
+        types = {t.name for t in domain.types}
+        for _, ts in task.objects:
+            types.update(ts)
+        preds = [
+            Predicate(p.name, tuple(Param(x.name) for x in p.params)) for p in domain.predicates
+        ]
+        preds += [Predicate(_type_pred(t), (Param("?x"),)) for t in sorted(types) if t != ROOT_TYPE]
+        objects: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
+            (o, (ROOT_TYPE,)) for o, _ in task.objects
+        )
+        for o, ts in task.objects:
+            for t in ts:
+                for anc in h.ancestors(t) if h.known(t) else (t,):
+                    if anc != ROOT_TYPE:
+                        init.add(Atom(_type_pred(anc), (o,)))
+        new_domain = Domain(
+            domain.name, (), tuple(preds) + tuple(extra_preds), tuple(actions), (), (), ()
+        )
+    else:
+        objects = tuple((o, ts) for o, ts in task.objects)
+        new_domain = Domain(
+            domain.name,
+            domain.types,
+            domain.predicates + tuple(extra_preds),
+            tuple(actions),
+            (),
+            domain.constants,
+            (),
+        )
+        # Constants are declared by the domain; don't declare them again as objects.
+        consts = {c for c, _ in domain.constants}
+        objects = tuple((o, ts) for o, ts in objects if o not in consts)
+    problem = Problem("task", domain.name, objects, frozenset(init), task.goal)
+    return new_domain, problem
+
+
+def planner_pddl(task: PlanningTask) -> tuple[str, str]:
+    """(domain text, problem text) for a PDDL-reading planner."""
+    if not task.goal:
+        raise ValueError("a planning task needs a goal")
+    domain, problem = compile_task(task)
+    return render_domain(domain, include_meta=False), render_problem(problem)

@@ -1,0 +1,51 @@
+"""Planners by name: the one place that knows which adapters exist."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from workers.planning.base import Planner
+from workers.planning.cache import CachingPlanner
+
+DEFAULT_PLANNER = "fast-downward"
+
+
+def _fast_downward() -> Planner:
+    from workers.planning.fast_downward import FastDownwardPlanner
+
+    return FastDownwardPlanner()
+
+
+def _fd_driver() -> Planner:
+    from workers.planning.fast_downward import FastDownwardDriverPlanner
+
+    return FastDownwardDriverPlanner()
+
+
+_PLANNERS: dict[str, Callable[[], Planner]] = {
+    "fast-downward": _fast_downward,
+    "fd-driver": _fd_driver,
+}
+
+
+def register_planner(name: str, factory: Callable[[], Planner]) -> None:
+    """Make `factory` available as planner `name` (replacing any of that name)."""
+    _PLANNERS[name] = factory
+
+
+def available_planners() -> tuple[str, ...]:
+    return tuple(sorted(_PLANNERS))
+
+
+def make_planner(name: str = DEFAULT_PLANNER, cache: bool = True) -> Planner:
+    """A new planner instance by name, wrapped in the result cache unless `cache` is False.
+
+    Raises KeyError naming the known planners for an unknown name."""
+    try:
+        factory = _PLANNERS[name]
+    except KeyError:
+        raise KeyError(
+            f"unknown planner {name!r}; known: {', '.join(available_planners())}"
+        ) from None
+    planner = factory()
+    return CachingPlanner(planner) if cache else planner
