@@ -209,6 +209,18 @@ def bench_planner(
             say(f"{k:24s} {v}")
 
 
+def _register_command_modules() -> None:
+    import importlib
+
+    from metaskill.commands import COMMAND_MODULES
+
+    for module in COMMAND_MODULES:
+        importlib.import_module(f"metaskill.commands.{module}").register(app, bench_app)
+
+
+_register_command_modules()
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

@@ -1,0 +1,1 @@
+"""Scene specs and scenario tables: data plus the loaders that validate it."""

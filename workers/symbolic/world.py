@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
-from domains_store.model import Atom, Domain, Problem
-from workers.world import ExecResult
+from domains_store.model import Atom, Domain, HiddenValue, Position, Problem
+from workers.world import Arg, ExecResult
 
 
 class SymbolicWorld:
@@ -43,7 +43,9 @@ class SymbolicWorld:
         """Forget a saved state."""
         self._saved.pop(state_id, None)
 
-    def execute(self, action: str, args: Sequence[object]) -> ExecResult:
+    def execute(
+        self, action: str, args: Sequence[Arg], continuous: Mapping[str, HiddenValue] | None = None
+    ) -> ExecResult:
         """Run `action(args)` under the ground truth.
 
         Before: nothing. After: on success the state has the action's effects; on failure
@@ -53,7 +55,7 @@ class SymbolicWorld:
         if not self.truth.has_action(action):
             return ExecResult(False, f"unknown action {action}")
         schema = self.truth.action(action)
-        names = tuple(str(a) for a in args)
+        names = tuple(a.name if isinstance(a, Position) else str(a) for a in args)
         if len(names) != len(schema.parameters):
             return ExecResult(
                 False, f"{action} takes {len(schema.parameters)} arguments, got {len(names)}"

@@ -1,0 +1,76 @@
+"""The catalog of scenes: every folder `scenarios/scenes/<name>/` with a `scene.yaml`.
+
+A scene is a world the robot can be put in. `kind: pddl` scenes are physics-free: a ground-truth
+domain and problem the world executes, and the (damaged) initial domain the robot starts with.
+`kind: pybullet` scenes are simulated; their spec is read by `scenarios.rearrangement`.
+This module reads data only: it imports neither PyBullet nor the workers.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+SCENES_DIR = Path(__file__).resolve().parent / "scenes"
+
+
+class SceneInfo(BaseModel):
+    """What every scene declares in its `scene.yaml`."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    name: str = Field(pattern=r"^[a-z][a-z0-9_\-]*$")
+    kind: Literal["pybullet", "pddl"]
+    description: str = ""
+    #: physics-free scenes: the ground truth, its problem, and the robot's initial domain
+    truth: str | None = None
+    problem: str | None = None
+    initial_domain: str | None = None
+    #: predicates precondition discovery may consider (empty: all)
+    discovery_predicates: tuple[str, ...] = ()
+    folder: Path = Field(default=Path("."), exclude=True)
+
+    def path(self, relative: str) -> Path:
+        """A file of this scene."""
+        return self.folder / relative
+
+    def read(self, relative: str | None) -> str:
+        if relative is None:
+            raise ValueError(f"scene {self.name} declares no such file")
+        return self.path(relative).read_text()
+
+
+class UnknownScene(KeyError):
+    """No scene of that name."""
+
+
+@functools.lru_cache(maxsize=1)
+def _scenes() -> dict[str, SceneInfo]:
+    out: dict[str, SceneInfo] = {}
+    if not SCENES_DIR.exists():
+        return out
+    for spec in sorted(SCENES_DIR.glob("*/scene.yaml")):
+        data = yaml.safe_load(spec.read_text()) or {}
+        info = SceneInfo.model_validate({**data, "folder": spec.parent})
+        if info.name != spec.parent.name:
+            raise ValueError(f"{spec}: name {info.name!r} differs from its folder")
+        out[info.name] = info
+    return out
+
+
+def list_scenes() -> tuple[SceneInfo, ...]:
+    """All scenes, sorted by name."""
+    return tuple(_scenes().values())
+
+
+def get_scene(name: str) -> SceneInfo:
+    """The scene called `name`; UnknownScene if there is none."""
+    try:
+        return _scenes()[name]
+    except KeyError:
+        known = ", ".join(sorted(_scenes())) or "none"
+        raise UnknownScene(f"unknown scene {name!r}; known: {known}") from None
