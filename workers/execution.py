@@ -103,8 +103,10 @@ def _verify(
     world: World, effects: Sequence[Literal], unchecked: Sequence[Literal]
 ) -> Literal | None:
     skip = set(unchecked)
+    # Deletes then adds: an atom both deleted and added ends up true, so its deletion is moot.
+    added = {lit.atom for lit in effects if lit.positive}
     for lit in effects:
-        if lit in skip:
+        if lit in skip or (not lit.positive and lit.atom in added):
             continue
         if world.holds(lit.atom) != lit.positive:
             return lit

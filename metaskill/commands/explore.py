@@ -1,0 +1,208 @@
+"""`metaskill explore`: reach a goal, exploring and extending the domain if planning fails."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from metaskill.cli import emit, fail, load_domain, load_problem, read_text, say
+
+
+def _progress(budget: float, enabled: bool) -> tuple[Any, Any]:
+    """A progress bar on stderr fed by exploration events; (callback, bar)."""
+    if not enabled:
+        return None, None
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(
+        TextColumn("[bold]{task.fields[phase]}"),
+        BarColumn(),
+        TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
+        TextColumn("it {task.fields[it]}"),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    )
+    task = bar.add_task("explore", total=budget, phase="planning", it=0)
+
+    def on_event(e: dict[str, object]) -> None:
+        t = e.get("t")
+        phase = e.get("phase")
+        upd: dict[str, Any] = {}
+        if isinstance(phase, str):
+            upd["phase"] = phase
+        if isinstance(e.get("n"), int):
+            upd["it"] = e["n"]
+        if e.get("event") == "exploring":
+            upd["phase"] = f"exploring ({e.get('case')})"
+        bar.update(
+            task, completed=min(float(t), budget) if isinstance(t, int | float) else None, **upd
+        )
+
+    return on_event, bar
+
+
+def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    @app.command()
+    def explore(
+        goal: Annotated[
+            str | None, typer.Option(help='Goal literals, e.g. "(inside container2 lego)".')
+        ] = None,
+        scenario: Annotated[str | None, typer.Option(help="Scenario id (a, b, c1, ...).")] = None,
+        scene: Annotated[str, typer.Option(help="Scene name (see scenes).")] = "rearrangement",
+        world: Annotated[str, typer.Option(help="'scene' or 'pddl' (physics-free files).")] = (
+            "scene"
+        ),
+        truth: Annotated[Path | None, typer.Option(help="pddl world: ground-truth domain.")] = None,
+        problem: Annotated[Path | None, typer.Option(help="pddl world: problem file.")] = None,
+        domain: Annotated[
+            Path | None, typer.Option(help="pddl world: the robot's (damaged) domain.")
+        ] = None,
+        method: Annotated[str, typer.Option(help="OA, ONA, OFL, OFLA or OD.")] = "OFL",
+        budget: Annotated[float, typer.Option(help="Seconds of exploration.", min=0.1)] = 900.0,
+        seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+        l_max: Annotated[
+            int | None, typer.Option("--l-max", help="Maximum key actions.", min=1, max=12)
+        ] = None,
+        prior: Annotated[Path | None, typer.Option(help="Start from this knowledge base.")] = None,
+        out: Annotated[
+            Path | None, typer.Option(help="Write the resulting knowledge base.")
+        ] = None,
+        demo: Annotated[
+            str | None, typer.Option(help='Demonstration, e.g. "place obj=lid1; place obj=cube1".')
+        ] = None,
+        as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    ) -> None:
+        """Reach a goal by planning, exploring and extending the domain when planning fails."""
+        from domains_store.model import KnowledgeBase
+        from domains_store.pddl_parse import PDDLError, parse_literals
+        from domains_store.pddl_render import render_action
+        from domains_store.serialize import dumps, loads
+        from workers.explore.api import Demonstration, GoalRequest, run_goal
+        from workers.world import World
+
+        demonstration: Demonstration | None = None
+        lmax = l_max
+        variant: str | None = None
+        if scenario is not None:
+            from scenarios.table import get_scenario  # type: ignore[import-not-found,unused-ignore]
+
+            try:
+                sc = get_scenario(scenario)
+            except KeyError as exc:
+                fail(str(exc.args[0]))
+            scene, variant = sc.scene, sc.variant
+            goal = goal or sc.goal
+            lmax = lmax or sc.l_max
+            if demo is None and method.upper() == "OD" and sc.demonstration is not None:
+                demonstration = Demonstration(
+                    tuple(sc.demonstration.skills), tuple(sc.demonstration.parameters)
+                )
+        w: World
+        kb: KnowledgeBase
+        if world == "pddl":
+            if truth is None or problem is None:
+                fail("--world pddl needs --truth and --problem")
+            from workers.symbolic.world import SymbolicWorld
+
+            truth_domain = load_domain(truth)
+            prob = load_problem(problem, truth_domain)
+            robot_domain = load_domain(domain) if domain is not None else truth_domain
+            w = SymbolicWorld(truth_domain, prob)
+            kb = KnowledgeBase(robot_domain, prob.objects, scene="pddl")
+            if goal is None:
+                goal = " ".join(str(g) for g in prob.goal)
+        elif world == "scene":
+            from scenarios.catalog import UnknownScene
+            from workers.worlds import open_scene
+
+            try:
+                w, kb = open_scene(scene, variant, seed)
+            except UnknownScene as exc:
+                fail(str(exc.args[0]))
+        else:
+            fail(f"unknown world {world!r}: use 'scene' or 'pddl'")
+        if prior is not None:
+            try:
+                kb = loads(read_text(prior, "knowledge base"))
+            except (ValueError, KeyError) as exc:
+                fail(f"{prior}: not a knowledge base ({exc})")
+        if goal is None:
+            fail("give --goal or --scenario")
+        try:
+            literals = tuple(parse_literals(goal))
+        except PDDLError as exc:
+            fail(f"goal: {exc}")
+        objects = dict(kb.all_objects())
+        for lit in literals:
+            if not kb.domain.has_predicate(lit.atom.predicate):
+                fail(f"goal: unknown predicate {lit.atom.predicate}")
+            decl = kb.domain.predicate(lit.atom.predicate)
+            if decl.arity != len(lit.atom.args):
+                fail(f"goal: {lit.atom.predicate} takes {decl.arity} arguments")
+            for a in lit.atom.args:
+                if a not in objects:
+                    fail(f"goal: unknown object {a}")
+        if demo is not None:
+            try:
+                demonstration = Demonstration.parse(demo)
+                demonstration.check(kb)
+            except ValueError as exc:
+                fail(f"demonstration: {exc}")
+        if method.upper() not in ("OA", "ONA", "OFL", "OFLA", "OD"):
+            fail(f"unknown method {method!r}; use OA, ONA, OFL, OFLA or OD")
+        request = GoalRequest(
+            literals,
+            method=method.upper(),
+            budget_s=budget,
+            seed=seed,
+            demonstration=demonstration,
+            l_max=lmax or 4,
+        )
+        on_event, bar = _progress(budget, sys.stderr.isatty())
+        try:
+            if bar is not None:
+                bar.start()
+            outcome = run_goal(kb, w, request, on_event=on_event)
+        finally:
+            if bar is not None:
+                bar.stop()
+            w.close()
+        if out is not None:
+            out.write_text(dumps(outcome.kb))
+        new_pddl = [
+            render_action(outcome.kb.domain.action(n), outcome.kb.domain.meta_action(n))
+            for n in outcome.new_actions
+        ]
+        if as_json:
+            data = {
+                "success": outcome.success,
+                "status": outcome.status,
+                "time_s": outcome.metrics.get("time_s"),
+                "time_to_success_s": outcome.metrics.get("time_to_success_s"),
+                "iterations": outcome.metrics.get("iterations", 0),
+                "planner_calls": outcome.metrics.get("planner_calls", 0),
+                "sim_time_s": outcome.metrics.get("sim_time_s", 0.0),
+                "new_actions": outcome.new_actions,
+                "changed_actions": outcome.changed_actions,
+                "solved_by_planning_after": outcome.solved_by_planning_after,
+                "counters": outcome.metrics,
+                "plan": [list(s) for s in outcome.plan],
+                "new_actions_pddl": new_pddl,
+                "message": outcome.message,
+            }
+            emit(data)
+        else:
+            say(f"{outcome.status}: {outcome.message}")
+            for text in new_pddl:
+                say(text)
+            if outcome.plan:
+                say("plan:")
+                for step in outcome.plan:
+                    say("  (" + " ".join(step) + ")")
+        if not outcome.success:
+            raise typer.Exit(1)

@@ -1,0 +1,50 @@
+"""Damaged IPC domains for exploration tests."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from domains_store import (
+    Domain,
+    KnowledgeBase,
+    Literal,
+    Problem,
+    parse_domain,
+    parse_literals,
+    parse_problem,
+)
+from tests.conftest import IPC
+from workers.symbolic.world import SymbolicWorld
+
+
+def remove_effect(domain: Domain, action: str, predicate: str) -> Domain:
+    """`domain` with `action` no longer producing atoms of `predicate`."""
+    actions = tuple(
+        replace(a, effects=tuple(e for e in a.effects if e.atom.predicate != predicate))
+        if a.name == action
+        else a
+        for a in domain.actions
+    )
+    return replace(domain, actions=actions)
+
+
+def remove_precondition(domain: Domain, action: str, predicate: str) -> Domain:
+    """`domain` with `action` no longer requiring atoms of `predicate`."""
+    actions = tuple(
+        replace(a, preconditions=tuple(p for p in a.preconditions if p.atom.predicate != predicate))
+        if a.name == action
+        else a
+        for a in domain.actions
+    )
+    return replace(domain, actions=actions)
+
+
+def damaged(
+    name: str, instance: int, action: str, predicate: str, goal: str
+) -> tuple[SymbolicWorld, KnowledgeBase, tuple[Literal, ...], Domain, Problem]:
+    truth = parse_domain((IPC / name / "domain.pddl").read_text())
+    problem = parse_problem((IPC / name / f"instance-{instance}.pddl").read_text(), truth)
+    robot = remove_effect(truth, action, predicate)
+    world = SymbolicWorld(truth, problem)
+    kb = KnowledgeBase(robot, problem.objects, scene=name)
+    return world, kb, tuple(parse_literals(goal)), truth, problem

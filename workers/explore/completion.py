@@ -1,0 +1,208 @@
+"""Sequence completion (Algorithm 2): the planner fills in what each key action needs."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from domains_store.model import Atom, KnowledgeBase, Literal
+from workers.explore.context import ExplorationContext, SequenceRun, Step
+from workers.explore.observation import observe_state
+from workers.explore.sampling import (
+    continuous_specs,
+    is_position_type,
+    sample_continuous,
+    sample_position,
+)
+
+
+@dataclass(frozen=True)
+class Completion:
+    """A completed sequence.
+
+    `pre` is the fill before the first key action: it becomes the preconditions of what is
+    learned rather than part of it. `main` starts with the first key action; `keys` are the
+    indices of the key actions in `main`.
+    """
+
+    pre: tuple[Step, ...]
+    main: tuple[Step, ...]
+    keys: tuple[int, ...]
+
+    @property
+    def steps(self) -> tuple[Step, ...]:
+        return self.pre + self.main
+
+    @property
+    def key_steps(self) -> tuple[Step, ...]:
+        return tuple(self.main[i] for i in self.keys)
+
+    def positions(self, kb: KnowledgeBase) -> tuple[str, ...]:
+        """Position arguments used anywhere in the sequence."""
+        out = []
+        for s in self.steps:
+            action = kb.domain.action(s.action)
+            for p, a in zip(action.parameters, s.args, strict=True):
+                if is_position_type(kb.domain, p.type):
+                    out.append(a)
+        return tuple(sorted(set(out)))
+
+
+def apply_step(kb: KnowledgeBase, state: frozenset[Atom], step: Step) -> frozenset[Atom]:
+    """The robot's prediction of the state after `step` (its own model, deletes then adds)."""
+    return kb.domain.action(step.action).ground(step.args).apply(state)
+
+
+def ground_preconditions(kb: KnowledgeBase, step: Step) -> tuple[Literal, ...]:
+    return kb.domain.action(step.action).ground(step.args).preconditions
+
+
+def _resample_free_positions(
+    ctx: ExplorationContext,
+    kb: KnowledgeBase,
+    fill: list[Step],
+    state: frozenset[Atom],
+    goal: Sequence[Literal],
+    relevant: Sequence[str],
+    inflation: float,
+) -> list[Step]:
+    """Give fill steps fresh positions where the planner picked an arbitrary existing one.
+
+    A position is fixed if the goal mentions it or a precondition that held before its step
+    does (e.g. where the robot is); any other position is the planner's arbitrary choice and
+    is replaced by a fresh sample, consistently across the fill."""
+    fixed = {a for g in goal for a in g.atom.args}
+    renamed: dict[str, str] = {}
+    out: list[Step] = []
+    current = state
+    for step in fill:
+        action = kb.domain.action(step.action)
+        ground = action.ground(step.args)
+        held = {a for lit in ground.preconditions if lit.holds_in(current) for a in lit.atom.args}
+        args = list(step.args)
+        for i, (p, a) in enumerate(zip(action.parameters, step.args, strict=True)):
+            if not is_position_type(kb.domain, p.type) or a in fixed or a in held:
+                continue
+            if a not in renamed:
+                pos = sample_position(ctx, relevant, inflation)
+                if pos is None:
+                    break
+                renamed[a] = pos.name
+            args[i] = renamed[a]
+        new = Step(step.action, tuple(args), step.continuous)
+        out.append(new)
+        current = apply_step(kb, current, step)
+    return out
+
+
+def _fill(
+    ctx: ExplorationContext,
+    kb: KnowledgeBase,
+    key: Step,
+    state: frozenset[Atom],
+    relevant: Sequence[str],
+    inflation: float,
+) -> tuple[list[Step], KnowledgeBase] | None:
+    """The steps that make `key`'s preconditions true from `state` (planned), or None."""
+    goal = []
+    for lit in ground_preconditions(kb, key):
+        if lit.atom.predicate == "=":
+            if not lit.holds_in(state):
+                return None
+        else:
+            goal.append(lit)
+    if all(lit.holds_in(state) for lit in goal):
+        return [], kb
+    result = ctx.plan(kb, state, tuple(goal))
+    if not result.solved:
+        return None
+    fill = [Step(s[0], tuple(s[1:])) for s in result.plan]
+    fill = _resample_free_positions(ctx, kb, fill, state, goal, relevant, inflation)
+    kb = ctx.with_positions(kb, _positions_in(fill))
+    fill = [
+        Step(s.action, s.args, sample_continuous(ctx.rng, continuous_specs(ctx, s.action)))
+        for s in fill
+    ]
+    return fill, kb
+
+
+def complete_and_run(
+    ctx: ExplorationContext,
+    kb: KnowledgeBase,
+    keys: Sequence[Step],
+    init: frozenset[Atom],
+    relevant: Sequence[str],
+    inflation: float = 0.1,
+) -> tuple[Completion, SequenceRun] | None:
+    """Complete and execute `keys`: in closed loop (the default) each key action's fill is
+    planned from the state observed after executing everything before it, so side effects
+    the model does not know about can still be planned with; in open loop, as Algorithm 2,
+    from the model's prediction, and the whole sequence is executed afterwards.
+
+    None if some fill cannot be planned; otherwise the completion (cut where execution
+    stopped) and the run, which tells whether and where the goal was reached."""
+    if not ctx.closed_loop:
+        comp = complete_sequence(ctx, kb, keys, init, relevant, inflation)
+        if comp is None:
+            return None
+        return comp, ctx.run_sequence(ctx.with_positions(kb, comp.positions(kb)), comp.steps)
+    pre: list[Step] = []
+    main: list[Step] = []
+    key_idx: list[int] = []
+    state = init
+    for n, key in enumerate(keys):
+        if n:
+            run = ctx.run_sequence(kb, pre + main)
+            if run.failed_at is not None or run.reached:
+                return Completion(tuple(pre), tuple(main), tuple(key_idx)), run
+            state = observe_state(ctx.world, kb, ctx.observe_objects)
+        got = _fill(ctx, kb, key, state, relevant, inflation)
+        if got is None:
+            return None
+        fill, kb = got
+        if n == 0:
+            pre = fill
+        else:
+            main.extend(fill)
+        key_idx.append(len(main))
+        main.append(key)
+    comp = Completion(tuple(pre), tuple(main), tuple(key_idx))
+    return comp, ctx.run_sequence(kb, comp.steps)
+
+
+def complete_sequence(
+    ctx: ExplorationContext,
+    kb: KnowledgeBase,
+    keys: Sequence[Step],
+    init: frozenset[Atom],
+    relevant: Sequence[str],
+    inflation: float = 0.1,
+) -> Completion | None:
+    """Algorithm 2: for each key action, plan from the tracked state to its preconditions and
+    splice the fill in front of it; then apply the fill's and the key action's effects.
+
+    Returns None if some key action's preconditions cannot be planned for (or an equality
+    precondition is false). `kb` must already contain the positions the keys use."""
+    state = init
+    pre: list[Step] = []
+    main: list[Step] = []
+    key_idx: list[int] = []
+    for n, key in enumerate(keys):
+        got = _fill(ctx, kb, key, state, relevant, inflation)
+        if got is None:
+            return None
+        fill, kb = got
+        for s in fill:
+            state = apply_step(kb, state, s)
+        state = apply_step(kb, state, key)
+        if n == 0:
+            pre = fill
+        else:
+            main.extend(fill)
+        key_idx.append(len(main))
+        main.append(key)
+    return Completion(tuple(pre), tuple(main), tuple(key_idx))
+
+
+def _positions_in(steps: Sequence[Step]) -> list[str]:
+    return [a for s in steps for a in s.args if a.startswith("sample-")]

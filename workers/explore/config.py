@@ -1,0 +1,81 @@
+"""Exploration settings and the presets of the paper's variants (OA, ONA, OFL, OFLA, OD)."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field, replace
+
+
+class LengthStrategy(enum.StrEnum):
+    """How Algorithm 1 picks the number of key actions of the next sample."""
+
+    ALTERNATING = "alternating"  # s1: 1, 2, ..., l_max, 1, 2, ...
+    INCREASING = "increasing"  # s2: each length for budget / l_max seconds
+    FULL = "full"  # s3: always l_max
+
+
+#: Skills the OA/ONA/OFL variants never sample as key actions (completion adds them).
+NAV_GRASP_DENYLIST = ("grasp", "nav-at", "nav-in-reach")
+
+
+@dataclass(frozen=True)
+class ExplorerConfig:
+    """Every knob of the exploration, with the values of the authors' configuration."""
+
+    budget_s: float = 900.0
+    l_min: int = 1
+    l_max: int = 4
+    strategy: LengthStrategy = LengthStrategy.FULL
+    denylist: tuple[str, ...] = ()
+    use_demonstration: bool = False
+    radii: tuple[float, ...] = (0.1, 1.0)
+    time_proportion_prepend: float = 0.8
+    time_proportion_generalize: float = 0.8
+    time_proportion_demo: float = 0.8
+    max_failed_samples: int = 50
+    bbox_inflation: float = 0.1
+    #: a length whose samples were all duplicates this many iterations in a row is exhausted
+    exhausted_after: int = 3
+    #: predicates precondition discovery may report (empty: all of the domain's)
+    discovery_predicates: tuple[str, ...] = ()
+    #: radius for the initial-state measurement around the goal entities
+    measure_radius: float = 1.0
+    planner_timeout_s: float = 10.0
+    #: in generalization, the chance of reusing a learned position instead of a fresh sample
+    reuse_learned_position: float = 0.5
+    refine: bool = True
+    extra: dict[str, float] = field(default_factory=dict, compare=False)
+
+    def with_lengths(self, l_max: int) -> ExplorerConfig:
+        """The same variant with maximum sequence length `l_max`."""
+        l_min = l_max if self.strategy is LengthStrategy.FULL else min(self.l_min, l_max)
+        return replace(self, l_max=l_max, l_min=l_min)
+
+
+PRESETS: dict[str, ExplorerConfig] = {
+    "OA": ExplorerConfig(strategy=LengthStrategy.ALTERNATING, denylist=NAV_GRASP_DENYLIST),
+    "ONA": ExplorerConfig(strategy=LengthStrategy.INCREASING, denylist=NAV_GRASP_DENYLIST),
+    "OFL": ExplorerConfig(strategy=LengthStrategy.FULL, l_min=4, denylist=NAV_GRASP_DENYLIST),
+    "OFLA": ExplorerConfig(strategy=LengthStrategy.FULL, l_min=4, denylist=()),
+    "OD": ExplorerConfig(
+        strategy=LengthStrategy.FULL, l_min=4, denylist=NAV_GRASP_DENYLIST, use_demonstration=True
+    ),
+}
+
+
+def preset(
+    method: str, l_max: int = 4, budget_s: float = 900.0, physics_free: bool = False
+) -> ExplorerConfig:
+    """The configuration of variant `method` (KeyError naming the known ones otherwise).
+
+    In the physics-free world there is no navigation or grasping to exclude, so the denylist is
+    empty there, and the radius warm start has no geometry to work with.
+    """
+    try:
+        base = PRESETS[method.upper()]
+    except KeyError:
+        raise KeyError(f"unknown method {method!r}; known: {', '.join(PRESETS)}") from None
+    cfg = replace(base, budget_s=budget_s).with_lengths(l_max)
+    if physics_free:
+        cfg = replace(cfg, denylist=(), radii=(1.0,))
+    return cfg

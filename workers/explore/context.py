@@ -1,0 +1,251 @@
+"""What one exploration carries around: the step type, the world, the planner, clocks, counters."""
+
+from __future__ import annotations
+
+import logging
+import random
+import time
+from collections import Counter, OrderedDict, defaultdict
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+from domains_store.model import (
+    Atom,
+    HiddenValue,
+    KnowledgeBase,
+    Literal,
+    Position,
+)
+from workers.execution import execute_step
+from workers.planning.base import Planner, PlanningTask, PlanResult
+from workers.world import World
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, order=True)
+class Step:
+    """One action of a sequence: the action, its PDDL arguments, and continuous values."""
+
+    action: str
+    args: tuple[str, ...]
+    continuous: tuple[tuple[str, HiddenValue], ...] = ()
+
+    def __str__(self) -> str:
+        extra = "".join(f" {k}={v}" for k, v in self.continuous)
+        return "(" + " ".join((self.action, *self.args)) + ")" + extra
+
+    @property
+    def pddl(self) -> tuple[str, ...]:
+        return (self.action, *self.args)
+
+
+class Cancelled(Exception):
+    """The caller asked the exploration to stop."""
+
+
+@dataclass
+class Clock:
+    """Wall-clock budget with named sub-timers."""
+
+    start: float = field(default_factory=time.perf_counter)
+    timers: defaultdict[str, float] = field(default_factory=lambda: defaultdict(float))
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    @contextmanager
+    def timed(self, name: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timers[name] += time.perf_counter() - t0
+
+
+class ExecutionCache:
+    """World states saved after executed prefixes, so a sequence sharing a prefix with one
+    already run restarts from there instead of re-simulating it.
+
+    Keys are (start state id, steps so far); at most `size` states are kept, least recently
+    used first out (their world states are freed).
+    """
+
+    def __init__(self, world: World, size: int = 512) -> None:
+        self.world = world
+        self.size = size
+        self._states: OrderedDict[tuple[object, ...], tuple[int, bool, bool]] = OrderedDict()
+        self.hits = 0
+        self.steps_saved = 0
+
+    def get(self, key: tuple[object, ...]) -> tuple[int, bool, bool] | None:
+        """(state id, step succeeded, goal held) after the prefix `key`, if saved."""
+        hit = self._states.get(key)
+        if hit is not None:
+            self._states.move_to_end(key)
+        return hit
+
+    def put(self, key: tuple[object, ...], state_id: int, ok: bool, goal_held: bool) -> None:
+        self._states[key] = (state_id, ok, goal_held)
+        while len(self._states) > self.size:
+            _, (old, _, _) = self._states.popitem(last=False)
+            self.world.free(old)
+
+    def clear(self) -> None:
+        for sid, _, _ in self._states.values():
+            self.world.free(sid)
+        self._states.clear()
+
+
+@dataclass
+class SequenceRun:
+    """Result of executing a sequence: how far it got and where the goal first held."""
+
+    executed: int
+    failed_at: int | None
+    goal_at: int | None
+    reason: str = ""
+
+    @property
+    def reached(self) -> bool:
+        return self.goal_at is not None
+
+
+@dataclass
+class ExplorationContext:
+    """Shared state of one exploration run."""
+
+    kb: KnowledgeBase
+    world: World
+    planner: Planner
+    goal: tuple[Literal, ...]
+    rng: random.Random
+    initial_state: int
+    budget_s: float
+    planner_timeout_s: float = 10.0
+    on_event: Callable[[dict[str, object]], None] | None = None
+    should_stop: Callable[[], bool] | None = None
+    clock: Clock = field(default_factory=Clock)
+    counters: Counter[str] = field(default_factory=Counter)
+    exec_cache: ExecutionCache | None = None
+    temp_positions: dict[str, Position] = field(default_factory=dict)
+    #: objects whose atoms are observed when completion plans from the world's state
+    observe_objects: tuple[str, ...] = ()
+    #: plan each key action's fill from the observed state after what precedes it
+    closed_loop: bool = True
+    _position_counter: int = 0
+
+    def __post_init__(self) -> None:
+        if self.exec_cache is None:
+            self.exec_cache = ExecutionCache(self.world)
+
+    # --- time and events -------------------------------------------------------------
+    def time_left(self) -> float:
+        return self.budget_s - self.clock.elapsed()
+
+    def check_stop(self) -> None:
+        """Raise Cancelled if the caller wants the run to stop."""
+        if self.should_stop is not None and self.should_stop():
+            raise Cancelled()
+
+    def emit(self, kind: str, **data: object) -> None:
+        if self.on_event is not None:
+            self.on_event({"event": kind, "t": round(self.clock.elapsed(), 3), **data})
+
+    # --- positions -------------------------------------------------------------------
+    def new_position(self, xyz: tuple[float, float, float]) -> Position:
+        """A fresh temporary position object."""
+        self._position_counter += 1
+        p = Position(f"sample-{self._position_counter}", xyz)
+        self.temp_positions[p.name] = p
+        return p
+
+    def working_kb(self, positions: Sequence[str] = ()) -> KnowledgeBase:
+        """The KB plus the temporary positions named in `positions` (as objects of type
+        `position`), which is what planner and executor see for one sample."""
+        return self.with_positions(self.kb, positions)
+
+    def with_positions(self, kb: KnowledgeBase, positions: Sequence[str]) -> KnowledgeBase:
+        """`kb` plus the temporary positions named in `positions`."""
+        for name in sorted(set(positions)):
+            p = self.temp_positions.get(name)
+            if p is not None and name not in kb.position_index:
+                kb = kb.with_position(p).with_object_types(name, ["position"])
+        return kb
+
+    # --- planning --------------------------------------------------------------------
+    def plan(
+        self, kb: KnowledgeBase, init: frozenset[Atom], goal: tuple[Literal, ...]
+    ) -> PlanResult:
+        self.counters["planner_calls"] += 1
+        with self.clock.timed("planner"):
+            return self.planner.solve(PlanningTask.from_kb(kb, init, goal), self.planner_timeout_s)
+
+    # --- execution -------------------------------------------------------------------
+    def goal_holds(self) -> bool:
+        return all(self.world.holds(g.atom) == g.positive for g in self.goal)
+
+    def run_sequence(
+        self,
+        kb: KnowledgeBase,
+        steps: Sequence[Step],
+        stop_at_goal: bool = True,
+        start_state: int | None = None,
+    ) -> SequenceRun:
+        """Execute `steps` from `start_state` (default: the initial state) with effect
+        verification, testing the goal after every step.
+
+        Prefixes already executed are restored from the execution cache instead of being
+        simulated again. After: the world is in the state after the last executed step."""
+        assert self.exec_cache is not None
+        start = self.initial_state if start_state is None else start_state
+        goal_at: int | None = None
+        self.world.restore(start)
+        if self.goal_holds():
+            goal_at = -1
+            if stop_at_goal:
+                return SequenceRun(0, None, goal_at)
+        # Resume after the longest prefix executed before.
+        resume_at = 0
+        resume_state = start
+        for i in range(len(steps)):
+            hit = self.exec_cache.get((start, *steps[: i + 1]))
+            if hit is None:
+                break
+            sid, ok, goal_held = hit
+            if not ok:
+                self.world.restore(sid)
+                self.exec_cache.hits += 1
+                return SequenceRun(i, i, goal_at, "failed before (cached)")
+            resume_at, resume_state = i + 1, sid
+            if goal_held:
+                goal_at = i if goal_at is None else goal_at
+                if stop_at_goal:
+                    break
+            else:
+                goal_at = None
+        if resume_at:
+            self.world.restore(resume_state)
+            self.exec_cache.hits += 1
+            self.exec_cache.steps_saved += resume_at
+            if stop_at_goal and goal_at is not None:
+                return SequenceRun(resume_at, None, goal_at)
+        for i in range(resume_at, len(steps)):
+            self.check_stop()
+            step = steps[i]
+            self.counters["executed_steps"] += 1
+            with self.clock.timed("execution"):
+                rep = execute_step(self.world, kb, step.pddl, dict(step.continuous), index=i)
+            held = rep.success and self.goal_holds()
+            self.exec_cache.put((start, *steps[: i + 1]), self.world.save(), rep.success, held)
+            if not rep.success:
+                return SequenceRun(i, i, goal_at, rep.reason)
+            if held:
+                if goal_at is None:
+                    goal_at = i
+                if stop_at_goal:
+                    return SequenceRun(i + 1, None, goal_at)
+            else:
+                goal_at = None
+        return SequenceRun(len(steps), None, goal_at)

@@ -1,0 +1,471 @@
+"""Exploration (Algorithm 1): phases, sequence lengths, sampling, completion, testing, extension.
+
+Phases run in order while nothing has succeeded and time is left: prepend (case C2 only),
+generalization (skipped when a demonstration is given, as in the paper), demonstration, then
+the warm start over relevant entities within 0.1 m and then 1.0 m of the goal entities. Each
+phase may use a share of the remaining budget (0.8 for the first three; the radius phases
+split what is left). Within a phase, every iteration picks a sequence length, samples key
+actions and parameters, completes them with the planner, executes the result and tests the
+goal after every action. On success the sequence is refined, its side effects discovered and
+the domain extended.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+
+from domains_store.model import ROOT_TYPE, KnowledgeBase, Literal
+from workers.explore.completion import Completion, complete_and_run
+from workers.explore.config import ExplorerConfig, LengthStrategy
+from workers.explore.context import ExplorationContext, SequenceRun, Step
+from workers.explore.discovery import discover_preconditions
+from workers.explore.extension import Extension, extend_knowledge, generalize_sequence
+from workers.explore.observation import observe_state
+from workers.explore.refinement import refine_sequence
+from workers.explore.sampling import dedup_key, is_position_type, relevant_objects, sample_action
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class KeyAction:
+    """A key action with some parameters fixed (by a demonstration, a candidate, a plan)."""
+
+    action: str
+    given: tuple[tuple[str, str], ...] = ()
+    continuous: tuple[tuple[str, object], ...] = ()
+
+
+@dataclass
+class ExplorationResult:
+    """What an exploration found."""
+
+    success: bool
+    kb: KnowledgeBase
+    phase: str = ""
+    sequence: tuple[Step, ...] = ()
+    new_actions: tuple[str, ...] = ()
+    changed_actions: tuple[str, ...] = ()
+    iterations: int = 0
+    time_s: float = 0.0
+    phases: list[dict[str, object]] = field(default_factory=list)
+
+
+def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
+    """The objects the goal mentions, in order of appearance."""
+    out: list[str] = []
+    for lit in goal:
+        for a in lit.atom.args:
+            if a not in out:
+                out.append(a)
+    return tuple(out)
+
+
+def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
+    """The KB for generalization: goal entities may fill any parameter (they get every
+    type), other relevant objects every learned parameter type below their first type, and
+    learned actions lose their parameterization restrictions (their positions are
+    re-sampled anyway)."""
+    domain = kb.domain
+    all_types = [t.name for t in domain.types if not is_position_type(domain, t.name)]
+    param_types = sorted(
+        {p.type for m in domain.meta_actions for p in m.action.parameters} - {ROOT_TYPE}
+    )
+    h = domain.hierarchy
+    for e in entities:
+        if e in kb.object_types:
+            kb = kb.with_object_types(e, all_types)
+    for o in others:
+        types = kb.object_types.get(o)
+        if not types or o in entities:
+            continue
+        kb = kb.with_object_types(
+            o, [t for t in param_types if t != types[0] and h.is_subtype(t, types[0])]
+        )
+    metas = tuple(replace(m, parameterizations=()) for m in domain.meta_actions)
+    return replace(kb, domain=replace(kb.domain, meta_actions=metas))
+
+
+class Explorer:
+    """Runs Algorithm 1 for one goal on one world."""
+
+    def __init__(
+        self,
+        ctx: ExplorationContext,
+        config: ExplorerConfig,
+        demonstration: Sequence[KeyAction] = (),
+        failed_plan: Sequence[tuple[str, ...]] = (),
+    ) -> None:
+        self.ctx = ctx
+        self.config = config
+        self.demonstration = tuple(demonstration)
+        self.failed_plan = tuple(failed_plan)
+        self.tried: set[tuple[object, ...]] = set()
+        self.iterations = 0
+        self.phase_log: list[dict[str, object]] = []
+        self.entities = goal_entities(ctx.goal)
+        self.discovery_predicates = config.discovery_predicates
+
+    # --- the outer loop ----------------------------------------------------------------
+    def run(self) -> ExplorationResult:
+        ctx, cfg = self.ctx, self.config
+        ctx.world.restore(ctx.initial_state)
+        measure_objects = relevant_objects(ctx, ctx.kb, self.entities, cfg.measure_radius)
+        ctx.observe_objects = measure_objects
+        self.init = observe_state(ctx.world, ctx.kb, measure_objects)
+        ctx.emit("exploration_started", goal=[str(g) for g in ctx.goal])
+        result: ExplorationResult | None = None
+        if self.failed_plan and ctx.time_left() > 0:
+            result = self._phase_prepend(cfg.time_proportion_prepend * ctx.time_left())
+        if result is None and not self.demonstration and ctx.time_left() > 0:
+            result = self._phase_generalize(cfg.time_proportion_generalize * ctx.time_left())
+        if result is None and self.demonstration and ctx.time_left() > 0:
+            result = self._phase_demo(cfg.time_proportion_demo * ctx.time_left())
+        radii = list(cfg.radii)
+        for i, radius in enumerate(radii):
+            if result is not None or ctx.time_left() <= 0:
+                break
+            share = ctx.time_left() / (len(radii) - i)
+            result = self._phase_radius(radius, share)
+        ctx.world.restore(ctx.initial_state)
+        if result is None:
+            ctx.emit("exploration_finished", success=False)
+            return ExplorationResult(
+                False,
+                ctx.kb,
+                iterations=self.iterations,
+                time_s=ctx.clock.elapsed(),
+                phases=self.phase_log,
+            )
+        ctx.emit(
+            "exploration_finished",
+            success=True,
+            phase=result.phase,
+            new_actions=list(result.new_actions),
+        )
+        return result
+
+    # --- phases ------------------------------------------------------------------------
+    def _allowed_actions(self, kb: KnowledgeBase) -> tuple[str, ...]:
+        deny = set(self.config.denylist)
+        return tuple(a.name for a in kb.domain.actions if a.name not in deny)
+
+    def _phase_radius(self, radius: float, budget: float) -> ExplorationResult | None:
+        relevant = relevant_objects(self.ctx, self.ctx.kb, self.entities, radius)
+        return self._sampling_loop(
+            f"radius-{radius:g}",
+            budget,
+            (),
+            self.config.l_min,
+            self.config.l_max,
+            self.config.strategy,
+            self.ctx.kb,
+            relevant,
+            mode="c1",
+        )
+
+    def _phase_demo(self, budget: float) -> ExplorationResult | None:
+        relevant = relevant_objects(self.ctx, self.ctx.kb, self.entities, max(self.config.radii))
+        n = len(self.demonstration)
+        return self._sampling_loop(
+            "demonstration",
+            budget,
+            self.demonstration,
+            n,
+            n,
+            LengthStrategy.FULL,
+            self.ctx.kb,
+            relevant,
+            mode="c1",
+        )
+
+    def _phase_prepend(self, budget: float) -> ExplorationResult | None:
+        kb = self.ctx.kb
+        goal = set(self.ctx.goal)
+        sub: list[KeyAction] = []
+        for step in self.failed_plan:
+            action = kb.domain.action(step[0])
+            effects = action.ground(tuple(step[1:])).effects
+            if any(e in goal for e in effects):
+                sub.append(
+                    KeyAction(
+                        step[0],
+                        tuple(zip((p.name for p in action.parameters), step[1:], strict=True)),
+                    )
+                )
+        if not sub:
+            return None
+        relevant = relevant_objects(self.ctx, kb, self.entities, max(self.config.radii))
+        lo = len(sub)
+        hi = max(self.config.l_max, lo + 1)
+        return self._sampling_loop(
+            "prepend", budget, tuple(sub), lo, hi, self.config.strategy, kb, relevant, mode="c2"
+        )
+
+    def _phase_generalize(self, budget: float) -> ExplorationResult | None:
+        ctx = self.ctx
+        kb = ctx.kb
+        if not kb.domain.meta_actions:
+            return None
+        t0 = time.perf_counter()
+        relevant = relevant_objects(ctx, kb, self.entities, max(self.config.radii))
+        relaxed = relax_types(kb, self.entities, relevant)
+        result = ctx.plan(relaxed, self.init, ctx.goal)
+        if not result.solved or not result.plan:
+            self.phase_log.append(
+                {
+                    "phase": "generalize",
+                    "candidate": None,
+                    "time_s": round(time.perf_counter() - t0, 3),
+                }
+            )
+            return None
+        goal = set(ctx.goal)
+        candidate: KeyAction | None = None
+        for step in reversed(result.plan):
+            action = relaxed.domain.action(step[0])
+            binding = action.binding(step[1:])
+            ground = action.ground(tuple(step[1:]))
+            hits = [e for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
+            if not hits:
+                continue
+            lifted = [g for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
+            fixed = sorted({a for g in lifted for a in g.atom.args if a.startswith("?")})
+            candidate = KeyAction(step[0], tuple((p, binding[p]) for p in fixed))
+            break
+        if candidate is None:
+            return None
+        ctx.emit("generalization_candidate", action=candidate.action, given=dict(candidate.given))
+        reuse: dict[str, list[str]] = {}
+        meta = kb.domain.meta_action(candidate.action)
+        if meta is not None:
+            for record in meta.parameterizations:
+                for k, v in record:
+                    if v in kb.position_index:
+                        reuse.setdefault(k, []).append(v)
+        return self._sampling_loop(
+            "generalize",
+            budget,
+            (candidate,),
+            1,
+            1,
+            LengthStrategy.FULL,
+            relaxed,
+            relevant,
+            mode="generalize",
+            reuse_positions=reuse,
+        )
+
+    # --- the sampling loop -------------------------------------------------------------
+    def _choose_length(
+        self,
+        strategy: LengthStrategy,
+        lengths: list[int],
+        exhausted: set[int],
+        n: int,
+        elapsed: float,
+        budget: float,
+    ) -> int | None:
+        live = [length for length in lengths if length not in exhausted]
+        if not live:
+            return None
+        if strategy is LengthStrategy.ALTERNATING:
+            return live[n % len(live)]
+        if strategy is LengthStrategy.INCREASING:
+            slot = int(elapsed / (budget / len(lengths))) if budget > 0 else 0
+            wanted = lengths[min(slot, len(lengths) - 1)]
+            later = [length for length in live if length >= wanted]
+            return later[0] if later else live[-1]
+        return live[-1]
+
+    def _sample_keys(
+        self,
+        kb: KnowledgeBase,
+        length: int,
+        given: Sequence[KeyAction],
+        relevant: Sequence[str],
+        reuse_positions: Mapping[str, Sequence[str]] | None,
+    ) -> list[Step] | None:
+        ctx = self.ctx
+        allowed = self._allowed_actions(kb)
+        extra = max(0, length - len(given))
+        if extra and not allowed:
+            return None
+        keys: list[KeyAction] = [KeyAction(ctx.rng.choice(allowed)) for _ in range(extra)]
+        keys.extend(given)
+        steps: list[Step] = []
+        for k in keys:
+            step = sample_action(
+                ctx,
+                kb,
+                k.action,
+                dict(k.given),
+                relevant,
+                self.init,
+                self.config.bbox_inflation,
+                reuse_positions,
+                self.config.reuse_learned_position,
+            )
+            if step is None:
+                return None
+            if k.continuous:
+                step = Step(step.action, step.args, tuple(k.continuous))  # type: ignore[arg-type]
+            steps.append(step)
+        return steps
+
+    def _sampling_loop(
+        self,
+        phase: str,
+        budget: float,
+        given: Sequence[KeyAction],
+        l_min: int,
+        l_max: int,
+        strategy: LengthStrategy,
+        kb: KnowledgeBase,
+        relevant: Sequence[str],
+        mode: str,
+        reuse_positions: Mapping[str, Sequence[str]] | None = None,
+    ) -> ExplorationResult | None:
+        ctx, cfg = self.ctx, self.config
+        budget = min(budget, ctx.time_left())
+        t_start = ctx.clock.elapsed()
+        lengths = list(range(max(l_min, len(given), 1), max(l_max, len(given), 1) + 1))
+        exhausted: set[int] = set()
+        duplicate_runs: Counter[int] = Counter()
+        counters: Counter[str] = Counter()
+        n = 0
+        ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
+        log.info("phase %s: %.1f s, lengths %s, relevant %s", phase, budget, lengths, relevant)
+        result: ExplorationResult | None = None
+        while ctx.clock.elapsed() - t_start < budget:
+            ctx.check_stop()
+            length = self._choose_length(
+                strategy, lengths, exhausted, n, ctx.clock.elapsed() - t_start, budget
+            )
+            if length is None:
+                break
+            n += 1
+            self.iterations += 1
+            completion: Completion | None = None
+            run: SequenceRun | None = None
+            work_kb = kb
+            only_duplicates = True
+            for _ in range(cfg.max_failed_samples):
+                if ctx.clock.elapsed() - t_start >= budget:
+                    break
+                counters["samples"] += 1
+                with ctx.clock.timed("sampling"):
+                    keys = self._sample_keys(kb, length, given, relevant, reuse_positions)
+                if keys is None:
+                    only_duplicates = False
+                    counters["no_parameters"] += 1
+                    continue
+                key = dedup_key(kb, keys)
+                if key is not None:
+                    if key in self.tried:
+                        counters["duplicates"] += 1
+                        continue
+                    self.tried.add(key)
+                only_duplicates = False
+                work_kb = ctx.with_positions(kb, [a for s in keys for a in s.args])
+                with ctx.clock.timed("completion"):
+                    got = complete_and_run(
+                        ctx, work_kb, keys, self.init, relevant, cfg.bbox_inflation
+                    )
+                if got is not None:
+                    completion, run = got
+                    break
+                counters["completion_failed"] += 1
+            if completion is None or run is None:
+                if only_duplicates:
+                    duplicate_runs[length] += 1
+                    if duplicate_runs[length] >= cfg.exhausted_after:
+                        exhausted.add(length)
+                        ctx.emit("length_exhausted", phase=phase, length=length)
+                continue
+            duplicate_runs[length] = 0
+            counters["valid_sequences"] += 1
+            work_kb = ctx.with_positions(work_kb, completion.positions(work_kb))
+            if run.failed_at is None:
+                counters["plan_success"] += 1
+            if n % 10 == 0:
+                ctx.emit("iteration", phase=phase, n=n, length=length, **dict(counters))
+            if not run.reached:
+                continue
+            counters["goal_reached"] += 1
+            ctx.emit("goal_reached", phase=phase, n=n, sequence=[str(s) for s in completion.steps])
+            result = self._succeed(phase, work_kb, completion, run, relevant, mode)
+            if result is not None:
+                break
+            counters["extension_failed"] += 1
+        self.phase_log.append(
+            {
+                "phase": phase,
+                "time_s": round(ctx.clock.elapsed() - t_start, 3),
+                "iterations": n,
+                "success": result is not None,
+                **dict(counters),
+            }
+        )
+        ctx.emit("phase_finished", phase=phase, success=result is not None, iterations=n)
+        return result
+
+    # --- after success -----------------------------------------------------------------
+    def _succeed(
+        self,
+        phase: str,
+        kb: KnowledgeBase,
+        completion: Completion,
+        run: SequenceRun,
+        relevant: Sequence[str],
+        mode: str,
+    ) -> ExplorationResult | None:
+        ctx, cfg = self.ctx, self.config
+        if cfg.refine:
+            with ctx.clock.timed("refinement"):
+                completion, run = refine_sequence(
+                    ctx, kb, completion, run, self.init, relevant, cfg.bbox_inflation
+                )
+        kb = ctx.with_positions(kb, completion.positions(kb))
+        try:
+            with ctx.clock.timed("discovery"):
+                candidates = (
+                    discover_preconditions(ctx, kb, completion, relevant, self.discovery_predicates)
+                    if len(completion.main) > 1 or completion.pre
+                    else []
+                )
+        except RuntimeError as exc:
+            log.warning("precondition discovery failed: %s", exc)
+            return None
+        with ctx.clock.timed("extension"):
+            # The extension starts from the real KB (not a relaxed one, no temporary positions).
+            if mode == "generalize":
+                ext = _generalize(ctx, ctx.kb, completion)
+            else:
+                ext = extend_knowledge(
+                    ctx, ctx.kb, completion, candidates, ctx.goal, create_final=(mode == "c1")
+                )
+        return ExplorationResult(
+            True,
+            ext.kb,
+            phase,
+            completion.steps,
+            ext.new_actions,
+            ext.changed_actions,
+            self.iterations,
+            ctx.clock.elapsed(),
+            self.phase_log,
+        )
+
+
+def _generalize(ctx: ExplorationContext, kb: KnowledgeBase, completion: Completion) -> Extension:
+    from workers.explore.extension import make_positions_permanent, next_extension_number
+
+    number = next_extension_number(kb)
+    kb, steps = make_positions_permanent(ctx, kb, completion.steps, number)
+    kb, changed = generalize_sequence(kb, steps)
+    return Extension(kb, (), tuple(changed))

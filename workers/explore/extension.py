@@ -1,0 +1,315 @@
+"""Extension of the domain: new meta-actions from a successful sequence, or adapted old ones.
+
+Following the paper (Section IV, Fig. 4) and the authors' extender:
+- side effects found by precondition discovery are assigned to the key action they precede;
+  a key action with side effects becomes a meta-action whose effects are those side effects,
+  and the next meta-action gets them as preconditions (chaining);
+- in case C1 the last key action becomes a meta-action whose effects include the goal;
+- every object in a new meta-action's literals becomes a parameter with a new sub-type of the
+  object's first type, which the object is given in addition to its others; all meta-actions
+  of one extension share these types, so they generalize together;
+- positions stay of type `position`, are made permanent, and the meta-action records the
+  parameterization it was verified with;
+- names are deterministic: `<first step>-<first effect predicate>-<extension number>`.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+
+from domains_store.model import (
+    Action,
+    HiddenValue,
+    KnowledgeBase,
+    Literal,
+    MetaAction,
+    MetaStep,
+    Param,
+    TypeDef,
+)
+from workers.explore.completion import Completion
+from workers.explore.context import ExplorationContext, Step
+from workers.explore.discovery import Candidate
+from workers.explore.sampling import is_position_type
+
+_EXTENSION = re.compile(r"^extension (\d+)")
+
+
+@dataclass(frozen=True)
+class Extension:
+    """The outcome of extending: the new knowledge and what changed."""
+
+    kb: KnowledgeBase
+    new_actions: tuple[str, ...]
+    changed_actions: tuple[str, ...]
+
+
+def next_extension_number(kb: KnowledgeBase) -> int:
+    """1 + the highest extension number recorded in the KB's meta-actions."""
+    numbers = [0]
+    for m in kb.domain.meta_actions:
+        match = _EXTENSION.match(m.description)
+        if match:
+            numbers.append(int(match.group(1)))
+    return max(numbers) + 1
+
+
+def make_positions_permanent(
+    ctx: ExplorationContext, kb: KnowledgeBase, steps: Sequence[Step], number: int
+) -> tuple[KnowledgeBase, list[Step]]:
+    """Give the temporary positions used by `steps` permanent names (`pos-<n>-<k>`), add them
+    to the KB as objects of type `position`, and return the renamed steps."""
+    renamed: dict[str, str] = {}
+    for s in steps:
+        for a in s.args:
+            if a in ctx.temp_positions and a not in renamed:
+                renamed[a] = f"pos-{number}-{len(renamed) + 1}"
+    for old, new in renamed.items():
+        p = ctx.temp_positions[old]
+        kb = kb.with_position(replace(p, name=new)).with_object_types(new, ["position"])
+    out = [Step(s.action, tuple(renamed.get(a, a) for a in s.args), s.continuous) for s in steps]
+    return kb, out
+
+
+def _first_type(kb: KnowledgeBase, obj: str) -> str:
+    for name, types in kb.all_objects():
+        if name == obj:
+            return types[0]
+    raise KeyError(f"unknown object {obj}")
+
+
+def _net_effects(kb: KnowledgeBase, steps: Sequence[Step]) -> list[Literal]:
+    """Effects of running `steps` in order; a later step overrides an earlier one's effect
+    on the same atom."""
+    last: dict[object, Literal] = {}
+    for s in steps:
+        for lit in kb.domain.action(s.action).ground(s.args).effects:
+            last.pop(lit.atom, None)
+            last[lit.atom] = lit
+    return list(last.values())
+
+
+def _regress(kb: KnowledgeBase, steps: Sequence[Step]) -> list[Literal]:
+    """Preconditions of running `steps` in order: walking back, literals an earlier step
+    produces are dropped and each step's own preconditions are added."""
+    pre: list[Literal] = []
+    for s in reversed(steps):
+        ground = kb.domain.action(s.action).ground(s.args)
+        produced = set(ground.effects)
+        pre = [lit for lit in pre if lit not in produced]
+        for lit in reversed(ground.preconditions):
+            if lit not in pre:
+                pre.insert(0, lit)
+    return pre
+
+
+def _unique(lits: Iterable[Literal]) -> list[Literal]:
+    seen: set[Literal] = set()
+    out = []
+    for lit in lits:
+        if lit not in seen:
+            seen.add(lit)
+            out.append(lit)
+    return out
+
+
+def create_meta_action(
+    kb: KnowledgeBase,
+    steps: Sequence[Step],
+    goals: Sequence[Literal],
+    meta_pre: Sequence[Literal],
+    number: int,
+) -> tuple[KnowledgeBase, str]:
+    """A new meta-action running `steps`, with effects `goals` plus the steps' net effects and
+    preconditions regressed through the steps plus `meta_pre`; returns the KB with it (and with
+    the new sub-types given to the objects) and its name."""
+    domain = kb.domain
+    effects = _unique([*goals, *(e for e in _net_effects(kb, steps) if e.negate() not in goals)])
+    # An effect that merely restates a precondition changes nothing.
+    pre = _unique([*_regress(kb, steps), *meta_pre])
+    pre = [p for p in pre if p not in goals]
+    objects: list[str] = []
+    for lit in (*pre, *effects):
+        for a in lit.atom.args:
+            if a not in objects:
+                objects.append(a)
+    params: list[Param] = []
+    new_types: list[TypeDef] = []
+    binding: dict[str, str] = {}
+    for obj in objects:
+        var = f"?{obj}"
+        binding[obj] = var
+        first = _first_type(kb, obj)
+        if is_position_type(domain, first) or obj in kb.position_index:
+            params.append(Param(var, "position"))
+            continue
+        tname = f"{first}-{obj}-{number}"
+        new_types.append(TypeDef(tname, first))
+        params.append(Param(var, tname))
+
+    def lift(lit: Literal) -> Literal:
+        return lit.substitute(binding)
+
+    unchecked: list[Literal] = []
+    for s in steps:
+        ground = domain.action(s.action).ground(s.args)
+        unchecked.extend(u for u in ground.unchecked_effects if u in effects)
+    first_pred = next((e.atom.predicate for e in effects), "effect")
+    base = f"{steps[0].action}-{first_pred}-{number}"
+    name, k = base, 1
+    while domain.has_action(name):
+        k += 1
+        name = f"{base}-{k}"
+    action = Action(
+        name,
+        tuple(params),
+        tuple(lift(p) for p in pre),
+        tuple(lift(e) for e in effects),
+        tuple(lift(u) for u in _unique(unchecked)),
+    )
+    meta_steps = []
+    for s in steps:
+        sub = domain.action(s.action)
+        bindings: list[tuple[str, str]] = []
+        hidden: list[tuple[str, HiddenValue]] = []
+        for p, v in zip(sub.parameters, s.args, strict=True):
+            if v in binding:
+                bindings.append((p.name, binding[v]))
+            else:
+                hidden.append((p.name, v))
+        hidden.extend(s.continuous)
+        meta_steps.append(MetaStep(s.action, tuple(bindings), tuple(hidden)))
+    has_position = any(p.type == "position" for p in params)
+    parameterizations = (tuple(sorted((v, o) for o, v in binding.items())),) if has_position else ()
+    meta = MetaAction(
+        action,
+        tuple(meta_steps),
+        parameterizations=parameterizations,
+        description=f"extension {number}: learned for {' '.join(str(g) for g in goals)}",
+    )
+    new_domain = domain.with_types(new_types).with_meta_action(meta)
+    kb = replace(kb, domain=new_domain)
+    for obj in objects:
+        t = next(p.type for p in params if p.name == binding[obj])
+        if t != "position":
+            kb = kb.with_object_types(obj, [t])
+    return kb, name
+
+
+def generalize_action(
+    kb: KnowledgeBase, step: Step, extra_pre: Sequence[Literal] = ()
+) -> KnowledgeBase:
+    """Adapt existing action `step.action` to what just worked: the objects it was applied to
+    get its parameter types, the binding is recorded as a verified parameterization if the
+    action has recorded ones or position parameters, and `extra_pre` (ground literals over its
+    arguments) become preconditions."""
+    domain = kb.domain
+    action = domain.action(step.action)
+    binding = action.binding(step.args)
+    h = domain.hierarchy
+    for p in action.parameters:
+        obj = binding[p.name]
+        if is_position_type(domain, p.type):
+            continue
+        types = dict(kb.all_objects()).get(obj, ())
+        if not any(h.known(t) and h.is_subtype(t, p.type) for t in types):
+            kb = kb.with_object_types(obj, [p.type])
+    inverse = {v: k for k, v in binding.items()}
+    lifted = [
+        lit.substitute(inverse) for lit in extra_pre if all(a in inverse for a in lit.atom.args)
+    ]
+    new_pre = _unique([*action.preconditions, *lifted])
+    new_action = replace(action, preconditions=tuple(new_pre))
+    meta = domain.meta_action(step.action)
+    if meta is not None:
+        params = meta.parameterizations
+        has_position = any(is_position_type(domain, p.type) for p in action.parameters)
+        if has_position or params:
+            record = tuple(sorted(binding.items()))
+            if record not in params:
+                params = (*params, record)
+        new_meta = replace(meta, action=new_action, parameterizations=params)
+        return replace(kb, domain=domain.with_meta_action(new_meta))
+    if new_action != action:
+        actions = tuple(new_action if a.name == action.name else a for a in domain.actions)
+        return replace(kb, domain=replace(domain, actions=actions))
+    return kb
+
+
+def assign_candidates(candidates: Sequence[Candidate], keys: Sequence[int]) -> list[list[Literal]]:
+    """Side effects per key action: a candidate belongs to the first key action at or after
+    it (the fill before the first key action belongs to the first)."""
+    out: list[list[Literal]] = [[] for _ in keys]
+    for c in candidates:
+        for j, k in enumerate(keys):
+            if c.index <= k:
+                out[j].append(c.literal)
+                break
+    return out
+
+
+def extend_knowledge(
+    ctx: ExplorationContext,
+    kb: KnowledgeBase,
+    completion: Completion,
+    candidates: Sequence[Candidate],
+    goal: Sequence[Literal],
+    create_final: bool,
+) -> Extension:
+    """ExtendSymbolicDescription: new meta-actions for key actions with side effects and,
+    if `create_final` (case C1), for the last key action with the goal as effect; otherwise
+    the last key action's existing action is generalized with the chained side effects."""
+    number = next_extension_number(kb)
+    kb, steps = make_positions_permanent(ctx, kb, completion.steps, number)
+    n_pre = len(completion.pre)
+    main = steps[n_pre:]
+    side = assign_candidates(candidates, completion.keys)
+    rename = {
+        old: new
+        for s_old, s_new in zip(completion.steps, steps, strict=True)
+        for old, new in zip(s_old.args, s_new.args, strict=True)
+        if old != new
+    }
+
+    def renamed(lits: Sequence[Literal]) -> list[Literal]:
+        return [lit.substitute(rename) for lit in lits]
+
+    new_actions: list[str] = []
+    changed: list[str] = []
+    prev_side: list[Literal] = []
+    start = 0
+    last = len(completion.keys) - 1
+    for j, k in enumerate(completion.keys):
+        if j < last:
+            if side[j]:
+                kb, name = create_meta_action(
+                    kb, main[completion.keys[start] : k + 1], renamed(side[j]), prev_side, number
+                )
+                new_actions.append(name)
+                prev_side = renamed(side[j])
+                start = j + 1
+            continue
+        if create_final:
+            kb, name = create_meta_action(
+                kb, main[completion.keys[start] : k + 1], list(goal), prev_side, number
+            )
+            new_actions.append(name)
+        else:
+            kb = generalize_action(kb, main[k], prev_side)
+            changed.append(main[k].action)
+    return Extension(kb, tuple(new_actions), tuple(changed))
+
+
+def generalize_sequence(
+    kb: KnowledgeBase, steps: Sequence[Step]
+) -> tuple[KnowledgeBase, list[str]]:
+    """Generalize every meta-action used in `steps` to the objects it was used with."""
+    changed: list[str] = []
+    for s in steps:
+        if kb.domain.meta_action(s.action) is not None:
+            kb = generalize_action(kb, s)
+            if s.action not in changed:
+                changed.append(s.action)
+    return kb, changed

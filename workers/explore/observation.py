@@ -1,0 +1,52 @@
+"""What the robot can observe: groundings of its predicates, measured in the world."""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from collections.abc import Sequence
+
+from domains_store.model import Atom, KnowledgeBase
+from workers.world import World
+
+
+def relevant_atoms(
+    kb: KnowledgeBase, objects: Sequence[str], predicates: Sequence[str] = ()
+) -> tuple[Atom, ...]:
+    """Every type-correct grounding of the allowed predicates (all if none are given) over
+    `objects`, sorted."""
+    return _relevant_atoms(kb, tuple(sorted(set(objects))), tuple(sorted(set(predicates))))
+
+
+@functools.lru_cache(maxsize=128)
+def _relevant_atoms(
+    kb: KnowledgeBase, objects: tuple[str, ...], predicates: tuple[str, ...]
+) -> tuple[Atom, ...]:
+    allowed = set(predicates)
+    types = dict(kb.all_objects())
+    h = kb.domain.hierarchy
+    out: list[Atom] = []
+    for pred in kb.domain.predicates:
+        if allowed and pred.name not in allowed:
+            continue
+        domains = [
+            [
+                o
+                for o in objects
+                if any(h.known(t) and h.is_subtype(t, p.type) for t in types.get(o, ()))
+            ]
+            for p in pred.params
+        ]
+        out.extend(Atom(pred.name, tuple(args)) for args in itertools.product(*domains))
+    return tuple(sorted(out))
+
+
+def observe_state(world: World, kb: KnowledgeBase, objects: Sequence[str]) -> frozenset[Atom]:
+    """The robot's view of the world now: every atom of its predicates over `objects` (plus
+    constants and known positions) that holds. The physics-free world hands over its whole
+    state, which is the same thing without the enumeration."""
+    known = {p.name for p in kb.domain.predicates}
+    if world.name == "pddl":
+        return frozenset(a for a in world.state() if a.predicate in known)
+    names = sorted(set(objects) | {c for c, _ in kb.domain.constants} | set(kb.position_index))
+    return world.state(relevant_atoms(kb, names))

@@ -1,0 +1,214 @@
+"""Sampling of key actions and their parameters (Algorithm 1's SampleSequence/SampleParameters).
+
+Objects come from the relevant entities (the goal's and those near them), positions are drawn
+in the inflated bounding box of a relevant entity, continuous skill parameters (a `move`'s
+direction and distance) from the ranges the world declares. Bindings are drawn uniformly
+among those whose static preconditions hold, so no sample is wasted on, say, a grasp id the
+object does not have or two waypoints that are not connected.
+"""
+
+from __future__ import annotations
+
+import functools
+import random
+from collections.abc import Iterator, Mapping, Sequence
+
+from domains_store.model import (
+    Action,
+    Atom,
+    Domain,
+    HiddenValue,
+    KnowledgeBase,
+    Literal,
+    Position,
+)
+from workers.explore.context import ExplorationContext, Step
+from workers.world import ContinuousParam
+
+POSITION_TYPE = "position"
+_MAX_BINDINGS = 20000
+
+
+def is_position_type(domain: Domain, type_name: str) -> bool:
+    """True if `type_name` is `position` or one of its sub-types."""
+    h = domain.hierarchy
+    return h.known(POSITION_TYPE) and h.known(type_name) and h.is_subtype(type_name, POSITION_TYPE)
+
+
+@functools.lru_cache(maxsize=256)
+def static_predicates(domain: Domain) -> frozenset[str]:
+    """Predicates no action of `domain` changes (for the robot they are facts of the world)."""
+    fluent = {lit.atom.predicate for a in domain.all_actions() for lit in a.effects}
+    return frozenset(p.name for p in domain.predicates if p.name not in fluent)
+
+
+def relevant_objects(
+    ctx: ExplorationContext, kb: KnowledgeBase, entities: Sequence[str], radius: float
+) -> tuple[str, ...]:
+    """The goal entities plus the known objects within `radius` of them, sorted."""
+    known = set(kb.object_types) | {c for c, _ in kb.domain.constants}
+    near = set(ctx.world.objects_near(list(entities), radius))
+    out = (set(entities) | near) & known
+    return tuple(sorted(out))
+
+
+def sample_position(
+    ctx: ExplorationContext, relevant: Sequence[str], inflation: float
+) -> Position | None:
+    """A fresh position, uniform in the bounding box of a random relevant entity inflated by
+    `inflation` metres on every side, with z kept above the arm's reach floor.
+
+    None if the world has no geometry (the physics-free world)."""
+    bbox_of = getattr(ctx.world, "bounding_box", None)
+    if bbox_of is None:
+        return None
+    boxes = []
+    for name in relevant:
+        try:
+            box = bbox_of(name)
+        except (KeyError, ValueError):
+            continue
+        if box is not None:
+            boxes.append(box)
+    if not boxes:
+        return None
+    (x0, y0, z0), (x1, y1, z1) = ctx.rng.choice(boxes)
+    z_floor = float(getattr(ctx.world, "arm_base_z", 0.0)) - 0.15
+    lo = [x0 - inflation, y0 - inflation, max(z0 - inflation, z_floor)]
+    hi = [x1 + inflation, y1 + inflation, max(z1 + inflation, lo[2] + 0.01)]
+    x, y, z = (round(ctx.rng.uniform(a, b), 4) for a, b in zip(lo, hi, strict=True))
+    return ctx.new_position((x, y, z))
+
+
+def sample_continuous(
+    rng: random.Random, specs: Sequence[ContinuousParam]
+) -> tuple[tuple[str, HiddenValue], ...]:
+    """Values for a skill's continuous parameters."""
+    out: list[tuple[str, HiddenValue]] = []
+    for spec in specs:
+        if spec.kind == "vector" and spec.choices:
+            out.append((spec.name, tuple(float(x) for x in rng.choice(spec.choices))))
+        else:
+            out.append((spec.name, round(rng.uniform(spec.low, spec.high), 4)))
+    return tuple(out)
+
+
+def continuous_specs(ctx: ExplorationContext, action: str) -> tuple[ContinuousParam, ...]:
+    get = getattr(ctx.world, "continuous_parameters", None)
+    return tuple(get(action)) if get is not None else ()
+
+
+def _static_ok(lit: Literal, binding: Mapping[str, str], state: frozenset[Atom]) -> bool:
+    atom = lit.atom.substitute(binding)
+    if atom.predicate == "=":
+        return (atom.args[0] == atom.args[1]) == lit.positive
+    return (atom in state) == lit.positive
+
+
+def candidate_bindings(
+    kb: KnowledgeBase,
+    action: Action,
+    fixed: Mapping[str, str],
+    relevant: Sequence[str],
+    state: frozenset[Atom],
+) -> Iterator[dict[str, str]]:
+    """Bindings of `action`'s parameters: `fixed` ones as given, the others over relevant
+    objects of the right type (all objects of that type if none is relevant), keeping only
+    bindings whose static and equality preconditions hold in `state`."""
+    static = static_predicates(kb.domain)
+    params = action.parameters
+    relevant_set = set(relevant)
+    domains: list[tuple[str, ...]] = []
+    for p in params:
+        if p.name in fixed:
+            domains.append((fixed[p.name],))
+            continue
+        typed = kb.objects_of_type(p.type)
+        near = tuple(o for o in typed if o in relevant_set)
+        domains.append(near or typed)
+    index = {p.name: i for i, p in enumerate(params)}
+    checks: list[list[Literal]] = [[] for _ in params]
+    for lit in action.preconditions:
+        if lit.atom.predicate != "=" and lit.atom.predicate not in static:
+            continue
+        vars_ = [index[a] for a in lit.atom.args if a in index]
+        if vars_:
+            checks[max(vars_)].append(lit)
+    binding: dict[str, str] = {}
+
+    def rec(i: int) -> Iterator[dict[str, str]]:
+        if i == len(params):
+            yield dict(binding)
+            return
+        for obj in domains[i]:
+            binding[params[i].name] = obj
+            if all(_static_ok(lit, binding, state) for lit in checks[i]):
+                yield from rec(i + 1)
+        binding.pop(params[i].name, None)
+
+    yield from rec(0)
+
+
+def sample_action(
+    ctx: ExplorationContext,
+    kb: KnowledgeBase,
+    action_name: str,
+    given: Mapping[str, str],
+    relevant: Sequence[str],
+    state: frozenset[Atom],
+    inflation: float,
+    reuse_positions: Mapping[str, Sequence[str]] | None = None,
+    reuse_probability: float = 0.0,
+) -> Step | None:
+    """One parameterised action: positions sampled first, then a uniformly chosen binding of
+    the other parameters; None if no binding satisfies the static preconditions."""
+    action = kb.domain.action(action_name)
+    fixed: dict[str, str] = {k if k.startswith("?") else f"?{k}": v for k, v in given.items()}
+    for p in action.parameters:
+        if p.name in fixed or not is_position_type(kb.domain, p.type):
+            continue
+        reuse = (reuse_positions or {}).get(p.name, ())
+        if reuse and ctx.rng.random() < reuse_probability:
+            fixed[p.name] = ctx.rng.choice(sorted(reuse))
+            continue
+        pos = sample_position(ctx, relevant, inflation)
+        if pos is None:
+            return None
+        fixed[p.name] = pos.name
+    work_kb = ctx.with_positions(kb, [v for v in fixed.values() if v in ctx.temp_positions])
+    static = static_predicates(kb.domain)
+    static_state = frozenset(a for a in state if a.predicate in static)
+    options = _options(
+        work_kb, action, tuple(sorted(fixed.items())), tuple(sorted(set(relevant))), static_state
+    )
+    if not options:
+        return None
+    binding = ctx.rng.choice(options)
+    args = tuple(binding[p.name] for p in action.parameters)
+    return Step(action_name, args, sample_continuous(ctx.rng, continuous_specs(ctx, action_name)))
+
+
+@functools.lru_cache(maxsize=4096)
+def _options(
+    kb: KnowledgeBase,
+    action: Action,
+    fixed: tuple[tuple[str, str], ...],
+    relevant: tuple[str, ...],
+    static_state: frozenset[Atom],
+) -> tuple[dict[str, str], ...]:
+    """Memoised `candidate_bindings` (sampling asks the same question thousands of times)."""
+    out = []
+    for b in candidate_bindings(kb, action, dict(fixed), relevant, static_state):
+        out.append(b)
+        if len(out) >= _MAX_BINDINGS:
+            break
+    return tuple(out)
+
+
+def dedup_key(kb: KnowledgeBase, steps: Sequence[Step]) -> tuple[object, ...] | None:
+    """A key identifying a sample, or None if it has positions or continuous values (such
+    samples are never equal, so deduplication does not apply)."""
+    for s in steps:
+        if s.continuous or any(a in kb.position_index or a.startswith("sample-") for a in s.args):
+            return None
+    return tuple(s.pddl for s in steps)
