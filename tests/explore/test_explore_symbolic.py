@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from domains_store import parse_literals
+from domains_store import Atom, parse_literals
 from domains_store.model import neg, pos
 from tests.explore.helpers import damaged
 from workers.explore.api import Demonstration, GoalRequest, run_goal
@@ -216,3 +216,24 @@ def test_same_seed_same_result_in_fresh_processes() -> None:
         outs.append(json.loads(res.stdout.strip().splitlines()[-1]))
     assert outs[0] == outs[1]
     assert outs[0]["status"] == "extended"
+
+
+def test_case_c2_adds_the_missing_precondition(planner) -> None:
+    from dataclasses import replace
+
+    from tests.explore.helpers import remove_precondition
+    from workers.symbolic.world import SymbolicWorld
+
+    _, kb0, goal, truth, problem = _rover(1)
+    # The store is full, and the robot's model does not know sampling needs an empty store.
+    init = (problem.init - {Atom("empty", ("rover0store",))}) | {Atom("full", ("rover0store",))}
+    problem = replace(problem, init=frozenset(init))
+    world = SymbolicWorld(truth, problem)
+    kb = replace(kb0, domain=remove_precondition(truth, "sample_soil", "empty"))
+    out = run_goal(kb, world, GoalRequest(goal, budget_s=60, seed=0, l_max=2), planner=planner)
+    assert out.status == "extended", out.message
+    assert "C2" in out.message and "prepend" in out.message
+    assert "sample_soil" in out.changed_actions
+    assert pos("empty", "?s") in out.kb.domain.action("sample_soil").preconditions
+    assert out.solved_by_planning_after
+    assert any(step[0] == "drop" for step in out.plan)

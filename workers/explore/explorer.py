@@ -18,12 +18,17 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
-from domains_store.model import ROOT_TYPE, KnowledgeBase, Literal
+from domains_store.model import ROOT_TYPE, Atom, KnowledgeBase, Literal
 from workers.explore.completion import Completion, complete_and_run
 from workers.explore.config import ExplorerConfig, LengthStrategy
 from workers.explore.context import ExplorationContext, SequenceRun, Step
 from workers.explore.discovery import discover_preconditions
-from workers.explore.extension import Extension, extend_knowledge, generalize_sequence
+from workers.explore.extension import (
+    Extension,
+    extend_knowledge,
+    generalize_action,
+    generalize_sequence,
+)
 from workers.explore.observation import observe_state
 from workers.explore.refinement import refine_sequence
 from workers.explore.sampling import dedup_key, is_position_type, relevant_objects, sample_action
@@ -449,6 +454,8 @@ class Explorer:
                 ext = extend_knowledge(
                     ctx, ctx.kb, completion, candidates, ctx.goal, create_final=(mode == "c1")
                 )
+            if mode == "c2":
+                ext = self._adapt_failing_action(kb, ext, completion)
         return ExplorationResult(
             True,
             ext.kb,
@@ -460,6 +467,54 @@ class Explorer:
             ctx.clock.elapsed(),
             self.phase_log,
         )
+
+    def _adapt_failing_action(
+        self, kb: KnowledgeBase, ext: Extension, completion: Completion
+    ) -> Extension:
+        """Case C2: give the action that failed in the plan the preconditions it was missing.
+
+        Compares what held before it when it failed with what held before the same action in
+        the successful sequence; literals over its own arguments that held only in the
+        successful run (or only failed to hold there) become preconditions."""
+        ctx = self.ctx
+        plan = [Step(s[0], tuple(s[1:])) for s in self.failed_plan]
+        failed_run = ctx.run_sequence(kb, plan, stop_at_goal=False)
+        if failed_run.failed_at is None:
+            return ext
+        bad = plan[failed_run.failed_at]
+        ctx.run_sequence(kb, plan[: failed_run.failed_at], stop_at_goal=False)
+        before_fail = observe_state(ctx.world, kb, ctx.observe_objects)
+        steps = completion.steps
+        match = next((i for i, s in enumerate(steps) if s == bad), None)
+        if match is None:
+            match = next((i for i, s in enumerate(steps) if s.action == bad.action), None)
+        if match is None:
+            return ext
+        ctx.run_sequence(kb, steps[:match], stop_at_goal=False)
+        before_ok = observe_state(ctx.world, kb, ctx.observe_objects)
+        action = kb.domain.action(bad.action)
+
+        def lifted(step: Step, state: frozenset[Atom]) -> set[Atom]:
+            inverse = {v: k for k, v in action.binding(step.args).items()}
+            return {
+                a.substitute(inverse) for a in state if a.args and all(x in inverse for x in a.args)
+            }
+
+        ok, failed = lifted(steps[match], before_ok), lifted(bad, before_fail)
+        missing = [Literal(a, True) for a in sorted(ok - failed)]
+        missing += [Literal(a, False) for a in sorted(failed - ok)]
+        have = set(action.preconditions)
+        missing = [m for m in missing if m not in have]
+        if not missing:
+            return ext
+        binding = action.binding(bad.args)
+        ground = [m.substitute(binding) for m in missing]
+        ctx.emit("preconditions_added", action=bad.action, preconditions=[str(m) for m in missing])
+        new_kb = generalize_action(ext.kb, bad, ground)
+        changed = ext.changed_actions + (
+            (bad.action,) if bad.action not in ext.changed_actions else ()
+        )
+        return Extension(new_kb, ext.new_actions, changed)
 
 
 def _generalize(ctx: ExplorationContext, kb: KnowledgeBase, completion: Completion) -> Extension:
