@@ -132,15 +132,26 @@ class GoalOutcome:
         }
 
 
-def _config(request: GoalRequest, world: World) -> ExplorerConfig:
+def _config(request: GoalRequest, world: World, kb: KnowledgeBase) -> ExplorerConfig:
+    """The request's configuration, or its method's preset with the scene's allow-list of
+    predicates for precondition discovery."""
     if request.config is not None:
         return request.config
-    return preset(
+    cfg = preset(
         request.method,
         l_max=request.l_max,
         budget_s=request.budget_s,
         physics_free=world.name == "pddl",
     )
+    allow = tuple(getattr(world, "discovery_predicates", ()) or ())
+    if not allow and kb.scene:
+        from scenarios.catalog import UnknownScene, get_scene
+
+        try:
+            allow = tuple(get_scene(kb.scene).discovery_predicates)
+        except UnknownScene:
+            allow = ()
+    return replace(cfg, discovery_predicates=allow)
 
 
 def plan_and_execute(
@@ -277,7 +288,7 @@ def run_goal(
             )
         case = "C1" if status == "no_plan" else "C2"
         emit("exploring", case=case, reason=msg)
-        cfg = _config(request, world)
+        cfg = _config(request, world, kb)
         t_explore = time.perf_counter()
         # Several goal literals: explore for each one no plan reaches, one at a time, so
         # each learned action is small and later ones can generalize from earlier ones.
