@@ -219,6 +219,7 @@ def _explore(
         cfg.planner_timeout_s,
         on_event,
         should_stop,
+        closed_loop=cfg.closed_loop,
     )
     demo = (
         request.demonstration.key_actions()

@@ -44,6 +44,9 @@ class ExplorerConfig:
     #: in generalization, the chance of reusing a learned position instead of a fresh sample
     reuse_learned_position: float = 0.5
     refine: bool = True
+    #: plan each key action's fill from the state observed after executing what precedes it
+    #: (False: the paper's open-loop Algorithm 2, from the model's prediction)
+    closed_loop: bool = True
     extra: dict[str, float] = field(default_factory=dict, compare=False)
 
     def with_lengths(self, l_max: int) -> ExplorerConfig:
