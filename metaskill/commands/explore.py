@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from metaskill.cli import emit, fail, load_domain, load_problem, read_text, say
+from metaskill.cli import emit, fail, load_domain, load_problem, log, read_text, say
 
 
 def _progress(budget: float, enabled: bool) -> tuple[Any, Any]:
@@ -206,3 +206,56 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                     say("  (" + " ".join(step) + ")")
         if not outcome.success:
             raise typer.Exit(1)
+
+    @bench_app.command("explore")
+    def bench_explore(
+        methods: Annotated[str, typer.Option(help="Comma-separated methods.")] = (
+            "OA,ONA,OFL,OFLA,OD,MCTS"
+        ),
+        scenarios: Annotated[str, typer.Option(help="Comma-separated scenario ids.")] = (
+            "a,b,c1,c2,c3,c4,d1,d2,e"
+        ),
+        runs: Annotated[int, typer.Option(help="Runs (seeds) per method and scenario.", min=1)] = 3,
+        budget: Annotated[float, typer.Option(help="Seconds per run.", min=0.1)] = 900.0,
+        jobs: Annotated[int, typer.Option(help="Local processes.", min=1)] = 1,
+        seed0: Annotated[int, typer.Option(help="First seed.")] = 0,
+        out: Annotated[Path, typer.Option(help="Output folder.")] = Path("runs/bench"),
+    ) -> None:
+        """Run the paper's evaluation grid (resumable): results.jsonl, table.md, figure.png."""
+        from workers.bench.explore import grid, run_grid, write_report
+
+        method_list = [m.strip().upper() for m in methods.split(",") if m.strip()]
+        scenario_list = [s.strip().lower() for s in scenarios.split(",") if s.strip()]
+        for m in method_list:
+            if m not in ("OA", "ONA", "OFL", "OFLA", "OD", "MCTS"):
+                fail(f"unknown method {m!r}")
+        try:
+            from scenarios.table import get_scenario  # type: ignore[import-not-found,unused-ignore]
+
+            for sc in scenario_list:
+                get_scenario(sc)
+        except KeyError as exc:
+            fail(str(exc.args[0]))
+        cells = grid(method_list, scenario_list, runs, seed0)
+        from rich.console import Console
+        from rich.progress import Progress
+
+        done = 0
+        with Progress(console=Console(stderr=True), transient=True) as bar:
+            task = bar.add_task("runs", total=len(cells))
+            from workers.bench.explore import read_results
+
+            already = {
+                (r["method"], r["scenario"], r["seed"]) for r in read_results(out / "results.jsonl")
+            }
+            done = sum(1 for c in cells if c.key in already)
+            bar.update(task, completed=done)
+
+            def on_row(row: dict[str, object]) -> None:
+                bar.advance(task)
+                log.info("%s", row)
+
+            run_grid(cells, budget, out, jobs=jobs, on_row=on_row)
+        write_report(out, method_list, scenario_list, budget)
+        say((out / "table.md").read_text())
+        say(f"results: {out / 'results.jsonl'}  figure: {out / 'figure.png'}")

@@ -37,23 +37,32 @@ def summarize(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[s
                 continue
             times = [float(r["time_to_success_s"]) for r in cell if r["success"]]
             q = _quartiles(times) if times else (float("nan"),) * 3
-            out.append({
-                "scenario": sc, "method": m, "runs": len(cell),
-                "successes": sum(1 for r in cell if r["success"]),
-                "q1": q[0], "median": q[1], "q3": q[2],
-                "sim_share": statistics.fmean(sim_share(r) for r in cell),
-                "planner_share": statistics.fmean(
-                    float(r.get("planner_s", 0.0)) / float(r["wall_s"]) if r.get("wall_s") else 0.0
-                    for r in cell
-                ),
-            })
+            out.append(
+                {
+                    "scenario": sc,
+                    "method": m,
+                    "runs": len(cell),
+                    "successes": sum(1 for r in cell if r["success"]),
+                    "q1": q[0],
+                    "median": q[1],
+                    "q3": q[2],
+                    "sim_share": statistics.fmean(sim_share(r) for r in cell),
+                    "planner_share": statistics.fmean(
+                        float(r.get("planner_s", 0.0)) / float(r["wall_s"])
+                        if r.get("wall_s")
+                        else 0.0
+                        for r in cell
+                    ),
+                }
+            )
     return out
 
 
 def markdown_table(summary: Sequence[Row]) -> str:
     """The summary as a Markdown table."""
     lines = [
-        "| scenario | method | successes | median time-to-success (s) | quartiles (s) | simulation share | planner share |",
+        "| scenario | method | successes | median time-to-success (s) | quartiles (s) "
+        "| simulation share | planner share |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for s in summary:
@@ -85,16 +94,24 @@ def ratios_vs(summary: Sequence[Row], baseline: str) -> list[Row]:
             success_gain.append(rate_m / rate_b)
             if mine["successes"]:
                 time_ratio.append(mine["median"] / base["median"])
-        out.append({
-            "method": m, "scenarios": len(success_gain),
-            "success_ratio": statistics.fmean(success_gain) if success_gain else float("nan"),
-            "time_ratio": statistics.fmean(time_ratio) if time_ratio else float("nan"),
-        })
+        out.append(
+            {
+                "method": m,
+                "scenarios": len(success_gain),
+                "success_ratio": statistics.fmean(success_gain) if success_gain else float("nan"),
+                "time_ratio": statistics.fmean(time_ratio) if time_ratio else float("nan"),
+            }
+        )
     return out
 
 
-def figure(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[str], path: Path,
-           budget_s: float) -> None:
+def figure(
+    rows: Sequence[Row],
+    methods: Sequence[str],
+    scenarios: Sequence[str],
+    path: Path,
+    budget_s: float,
+) -> None:
     """Left: per scenario, time-to-success of the successful runs per method (box plots), with
     the number of runs that timed out on top. Right: mean simulation share per method."""
     import matplotlib
@@ -104,7 +121,9 @@ def figure(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[str]
 
     colors = ["#3d5a80", "#98c1d9", "#ee6c4d", "#293241", "#e0fbfc", "#7f8c8d", "#c9ada7"]
     fig, (ax, ax2) = plt.subplots(
-        1, 2, figsize=(max(8, 1.6 * len(scenarios) + 4), 4.8),
+        1,
+        2,
+        figsize=(max(8, 1.6 * len(scenarios) + 4), 4.8),
         gridspec_kw={"width_ratios": [max(3, len(scenarios)), 1.2]},
     )
     width = 0.8 / max(1, len(methods))
@@ -120,11 +139,24 @@ def figure(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[str]
             if times:
                 data.append(times)
                 xs.append(x)
-            ax.text(x, 1.02, str(timeouts), transform=ax.get_xaxis_transform(), ha="center",
-                    fontsize=8, color=colors[i % len(colors)])
+            ax.text(
+                x,
+                1.02,
+                str(timeouts),
+                transform=ax.get_xaxis_transform(),
+                ha="center",
+                fontsize=8,
+                color=colors[i % len(colors)],
+            )
         if data:
-            bp = ax.boxplot(data, positions=xs, widths=width * 0.8, patch_artist=True,
-                            manage_ticks=False, showfliers=True)
+            bp = ax.boxplot(
+                data,
+                positions=xs,
+                widths=width * 0.8,
+                patch_artist=True,
+                manage_ticks=False,
+                showfliers=True,
+            )
             for patch in bp["boxes"]:
                 patch.set_facecolor(colors[i % len(colors)])
         ax.plot([], [], color=colors[i % len(colors)], lw=6, label=m)
@@ -138,7 +170,9 @@ def figure(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[str]
     for m in methods:
         cell = [r for r in rows if r["method"] == m]
         shares.append(100 * statistics.fmean(sim_share(r) for r in cell) if cell else 0.0)
-    ax2.bar(range(len(methods)), shares, color=[colors[i % len(colors)] for i in range(len(methods))])
+    ax2.bar(
+        range(len(methods)), shares, color=[colors[i % len(colors)] for i in range(len(methods))]
+    )
     ax2.set_xticks(range(len(methods)), methods, rotation=45)
     ax2.set_ylabel("simulation share of total time (%)")
     ax2.set_ylim(0, 100)

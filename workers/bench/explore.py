@@ -1,0 +1,227 @@
+"""The paper's evaluation: a grid of (method, scenario, seed) runs, resumable, in parallel.
+
+Every run starts from a fresh scene and from its scenario's prior knowledge (made once by
+running the prior scenario, stored under `<out>/priors/`, and loaded before every run). Results
+go to `<out>/results.jsonl`, one line per run, appended as runs finish; a second invocation
+skips the runs already there. `report` writes `table.md` and `figure.png`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+#: The scenarios of the paper's Table I plus the running example.
+PAPER_SCENARIOS = ("a", "b", "c1", "c2", "c3", "c4", "d1", "d2", "e")
+METHODS = ("OA", "ONA", "OFL", "OFLA", "OD", "MCTS")
+
+
+@dataclass(frozen=True, order=True)
+class Cell:
+    """One run of the grid."""
+
+    scenario: str
+    method: str
+    seed: int
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return (self.method, self.scenario, self.seed)
+
+
+def grid(methods: Sequence[str], scenarios: Sequence[str], runs: int, seed0: int = 0) -> list[Cell]:
+    """All cells, scenario-major; seeds seed0 .. seed0 + runs - 1."""
+    return [Cell(sc, m, seed0 + i) for sc in scenarios for m in methods for i in range(runs)]
+
+
+def read_results(path: Path) -> list[dict[str, Any]]:
+    """The rows of a results file (a missing file has none; a torn last line is ignored)."""
+    if not path.exists():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        line = line.strip()
+        if not line:
+            continue
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            log.warning("ignoring a torn line in %s", path)
+    return rows
+
+
+def _scenario(scenario_id: str) -> Any:
+    from scenarios.table import get_scenario  # type: ignore[import-not-found,unused-ignore]
+
+    return get_scenario(scenario_id)
+
+
+def prior_path(out: Path, scenario_id: str) -> Path:
+    return out / "priors" / f"{scenario_id}.json"
+
+
+def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) -> Path:
+    """The knowledge base after solving `scenario_id` (with its own prior first), made once
+    with the demonstration variant (OD) and stored; later calls return the stored file."""
+    from domains_store.pddl_parse import parse_literals
+    from domains_store.serialize import dumps, loads
+    from workers.explore.api import Demonstration, GoalRequest, run_goal
+    from workers.worlds import open_scene
+
+    path = prior_path(out, scenario_id)
+    if path.exists():
+        return path
+    sc = _scenario(scenario_id)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    for seed in range(attempts):
+        world, kb = open_scene(sc.scene, sc.variant, seed)
+        try:
+            if sc.prior:
+                kb = loads(make_prior(out, sc.prior, budget_s).read_text())
+            demo = (
+                Demonstration(tuple(sc.demonstration.skills), tuple(sc.demonstration.parameters))
+                if sc.demonstration is not None
+                else None
+            )
+            outcome = run_goal(
+                kb,
+                world,
+                GoalRequest(
+                    tuple(parse_literals(sc.goal)),
+                    method="OD" if demo else "OFL",
+                    budget_s=budget_s,
+                    seed=seed,
+                    demonstration=demo,
+                    l_max=sc.l_max,
+                ),
+            )
+        finally:
+            world.close()
+        if outcome.status == "extended" and outcome.solved_by_planning_after:
+            tmp = path.with_suffix(".tmp")
+            tmp.write_text(dumps(outcome.kb))
+            tmp.replace(path)
+            log.info("prior for %s made with seed %d", scenario_id, seed)
+            return path
+    raise RuntimeError(f"could not make the prior knowledge of scenario {scenario_id}")
+
+
+def run_cell(cell: Cell, budget_s: float, out: str) -> dict[str, Any]:
+    """Run one cell from a fresh scene and its prior knowledge; returns its result row."""
+    from domains_store.pddl_parse import parse_literals
+    from domains_store.serialize import loads
+    from workers.explore.api import Demonstration, GoalRequest, run_goal
+    from workers.worlds import open_scene
+
+    sc = _scenario(cell.scenario)
+    t0 = time.perf_counter()
+    world, kb = open_scene(sc.scene, sc.variant, cell.seed)
+    try:
+        if sc.prior:
+            kb = loads(prior_path(Path(out), sc.prior).read_text())
+        demo = None
+        if cell.method == "OD" and sc.demonstration is not None:
+            demo = Demonstration(tuple(sc.demonstration.skills), tuple(sc.demonstration.parameters))
+        request = GoalRequest(
+            tuple(parse_literals(sc.goal)),
+            method=cell.method,
+            budget_s=budget_s,
+            seed=cell.seed,
+            demonstration=demo,
+            l_max=sc.l_max,
+        )
+        outcome = run_goal(kb, world, request)
+    finally:
+        world.close()
+    m = outcome.metrics
+    return {
+        "method": cell.method,
+        "scenario": cell.scenario,
+        "seed": cell.seed,
+        "budget_s": budget_s,
+        "success": outcome.success,
+        "status": outcome.status,
+        "time_to_success_s": m.get("time_to_success_s") if outcome.success else None,
+        "wall_s": round(time.perf_counter() - t0, 4),
+        "time_s": m.get("time_s"),
+        "sim_time_s": m.get("sim_time_s", 0.0),
+        "execution_s": m.get("t_execution", 0.0),
+        "planner_s": m.get("t_planner", 0.0),
+        "iterations": m.get("iterations", 0),
+        "planner_calls": m.get("planner_calls", 0),
+        "new_actions": outcome.new_actions,
+        "solved_by_planning_after": outcome.solved_by_planning_after,
+    }
+
+
+def _run_cell_args(args: tuple[Cell, float, str]) -> dict[str, Any]:
+    return run_cell(*args)
+
+
+def run_grid(
+    cells: Iterable[Cell],
+    budget_s: float,
+    out: Path,
+    jobs: int = 1,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the cells not yet in `<out>/results.jsonl`, `jobs` at a time in separate processes
+    (each builds its own scene), appending each row as it finishes. Returns all rows."""
+    out.mkdir(parents=True, exist_ok=True)
+    results = out / "results.jsonl"
+    done = {(r["method"], r["scenario"], r["seed"]) for r in read_results(results)}
+    todo = [c for c in cells if c.key not in done]
+    for sc in sorted({c.scenario for c in todo}):
+        prior = _scenario(sc).prior
+        if prior:
+            make_prior(out, prior, max(budget_s, 300.0))
+    with results.open("a") as fh:
+
+        def record(row: dict[str, Any]) -> None:
+            fh.write(json.dumps(row) + "\n")
+            fh.flush()
+            if on_row is not None:
+                on_row(row)
+
+        if jobs <= 1:
+            for c in todo:
+                record(run_cell(c, budget_s, str(out)))
+        else:
+            ctx = mp.get_context("spawn")  # PyBullet and the planner want clean processes
+            with ctx.Pool(jobs, maxtasksperchild=1) as pool:
+                args = [(c, budget_s, str(out)) for c in todo]
+                for row in pool.imap_unordered(_run_cell_args, args):
+                    record(row)
+    return read_results(results)
+
+
+def write_report(
+    out: Path, methods: Sequence[str], scenarios: Sequence[str], budget_s: float
+) -> None:
+    """`table.md` (with the ratios against MCTS when it ran) and `figure.png` from the results."""
+    from workers.bench.report import figure, markdown_table, ratios_vs, summarize
+
+    rows = read_results(out / "results.jsonl")
+    rows = [r for r in rows if r["method"] in methods and r["scenario"] in scenarios]
+    summary = summarize(rows, methods, scenarios)
+    text = markdown_table(summary)
+    if "MCTS" in methods:
+        text += (
+            "\n| method | scenarios (MCTS succeeds) | success rate / MCTS | median time / MCTS |\n"
+        )
+        text += "| --- | --- | --- | --- |\n"
+        for r in ratios_vs(summary, "MCTS"):
+            text += (
+                f"| {r['method']} | {r['scenarios']} | {r['success_ratio']:.2f} | "
+                f"{r['time_ratio']:.2f} |\n"
+            )
+    (out / "table.md").write_text(text)
+    figure(rows, methods, scenarios, out / "figure.png", budget_s)
