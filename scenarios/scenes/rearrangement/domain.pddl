@@ -1,0 +1,51 @@
+; The robot's initial domain for the rearrangement scene: the four basic skills.
+; As in the authors' code (digest §4.2), plus `move` and the predicate `open`.
+; No basic action produces on, inside or open, so placement goals start as case C1.
+; `move` moves a grasped part (or object) along a direction and distance, force bounded, then
+; releases it; direction and distance are continuous parameters the planner never sees.
+(define (domain rearrangement)
+  (:requirements :strips :typing :negative-preconditions)
+  (:types
+    robot navgoal grasp_id - object
+    position item - navgoal
+    item-graspable - item)
+  (:constants
+    robot1 - robot
+    origin - position
+    grasp0 grasp1 - grasp_id)
+  (:predicates
+    (empty-hand ?rob - robot)
+    (in-hand ?obj - item ?rob - robot)
+    (in-reach ?target - navgoal ?rob - robot)
+    (at ?target - navgoal ?rob - robot)
+    (inside ?container - item ?contained - item)
+    (on ?supporting - item ?supported - item)
+    (open ?obj - item)
+    (has-grasp ?obj - navgoal ?gid - grasp_id)
+    (grasped-with ?obj - item ?gid - grasp_id ?rob - robot))
+  (:action grasp
+    :parameters (?obj - item-graspable ?gid - grasp_id ?rob - robot)
+    :precondition (and (in-reach ?obj ?rob) (empty-hand ?rob) (has-grasp ?obj ?gid))
+    :effect (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob)))
+  (:action nav-in-reach
+    :parameters (?current_pos - navgoal ?goal_pos - navgoal ?gid - grasp_id ?rob - robot)
+    :precondition (and (at ?current_pos ?rob) (has-grasp ?goal_pos ?gid))
+    :effect (and (in-reach ?goal_pos ?rob) (not (in-reach ?current_pos ?rob))
+                 (at ?goal_pos ?rob) (not (at ?current_pos ?rob))))
+  (:action nav-at
+    :parameters (?current_pos - navgoal ?goal_pos - navgoal ?rob - robot)
+    :precondition (and (at ?current_pos ?rob))
+    :effect (and (at ?goal_pos ?rob) (not (at ?current_pos ?rob))
+                 (not (in-reach ?current_pos ?rob))))
+  (:action place
+    :parameters (?obj - item-graspable ?pos - position ?gid - grasp_id ?rob - robot)
+    :precondition (and (in-reach ?pos ?rob) (not (empty-hand ?rob)) (in-hand ?obj ?rob)
+                       (grasped-with ?obj ?gid ?rob))
+    :effect (and (empty-hand ?rob) (not (in-hand ?obj ?rob))
+                 (not (grasped-with ?obj ?gid ?rob))))
+  (:action move
+    :parameters (?obj - item-graspable ?gid - grasp_id ?rob - robot)
+    :precondition (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob))
+    :effect (and (empty-hand ?rob) (not (in-hand ?obj ?rob))
+                 (not (grasped-with ?obj ?gid ?rob))))
+)

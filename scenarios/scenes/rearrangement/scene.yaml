@@ -1,0 +1,183 @@
+# The paper's rearrangement scene (digest §1), with working drawers in the cupboard.
+# Poses are in metres and degrees; sizes are full extents. Furniture is generated from
+# primitives; cube, lego and duck come from pybullet_data.
+name: rearrangement
+kind: pybullet
+description: >-
+  Table with cube1, lego, duck, can and tall_box; two open containers covered by loose lids with
+  handles; a shelf; a cupboard with two working drawers. A box base with a Panda arm at the origin.
+discovery_predicates: ["on", "inside", "open"]
+domain: domain.pddl
+time_step: 0.004166666666666667
+gravity: -9.81
+
+robot:
+  base_size: [0.8, 0.7, 0.15]
+  base_z: 0.04
+  arm_mount: [0.2, 0.0, 0.35]
+  start: [0.0, 0.0, 0.0]          # x, y, yaw (deg)
+  start_joints: [0.0, -45.0, 0.0, -135.0, 0.0, 90.0, 45.0]
+  finger_friction: 2.0
+
+skills:
+  joint_speed: 2.5                # rad/s of the fastest joint in joint-space moves
+  cartesian_speed: 0.5            # m/s of the TCP in straight-line moves
+  approach_distance: 0.10         # pre-grasp offset along the approach axis
+  hover: 0.06                     # pre-place height above the place position
+  max_descent: 0.12               # how far below the place position lowering may go
+  contact_force: 150.0            # N: contact stop while lowering (digest: 150 N)
+  move_force: 120.0               # N: force bound of move
+  retreat: 0.08                   # back-off after releasing
+  settle: 0.25                    # s of settling after a release
+  finger_force: 20.0
+  nav_radii: [0.4, 2.0, 0.05]     # first, last, step (digest §2.5)
+  nav_angles: 10
+  nav_position_min_dist: 0.2
+
+predicates:
+  at_max_distance: 1.0
+  on_tolerance: 0.03
+  in_hand_distance: 0.01
+  empty_hand_opening: 0.005
+  open_threshold: 0.05
+
+objects:
+  - name: table
+    model: table
+    size: [1.5, 1.0, 0.625]
+    pose: {xyz: [3.0, 0.0, 0.0]}
+    fixed: true
+    friction: 1.0
+    rgba: [0.55, 0.4, 0.25, 1.0]
+  - name: cube1
+    model: urdf
+    urdf: cube_small.urdf
+    pose: {xyz: [2.5, 0.0, 0.7], rpy: [0, 0, -20]}
+    friction: 1.0
+    rgba: [0.9, 0.15, 0.15, 1.0]
+    grasps:
+      - {approach: top, offset: [0, 0, 0], symmetry: 90}
+  - name: lego
+    model: urdf
+    urdf: lego/lego.urdf
+    scale: 2.0
+    pose: {xyz: [2.45, -0.3, 0.68]}
+    grasps:
+      - {approach: top, offset: [0, 0, 0], symmetry: 90}
+  - name: duck
+    model: urdf
+    urdf: duck_vhacd.urdf
+    scale: 0.8
+    pose: {xyz: [2.8, -0.25, 0.67], rpy: [90, 0, 0]}
+    friction: 1.0
+    grasps:
+      - {approach: top, offset: [0.0, 0.0, 0.02], symmetry: 180}
+  - name: can
+    model: cylinder
+    radius: 0.03
+    height: 0.105
+    mass: 0.3
+    pose: {xyz: [3.0, 0.25, 0.68]}
+    friction: 1.0
+    rgba: [0.8, 0.0, 0.0, 1.0]
+    grasps:
+      - {approach: top, offset: [0, 0, 0.03], symmetry: 360}
+      - {approach: side, offset: [0, 0, 0.0], symmetry: 360}
+  - name: tall_box
+    model: box
+    size: [0.03, 0.03, 0.14]
+    mass: 0.2
+    pose: {xyz: [2.8, 0.25, 0.7], rpy: [0, 0, -20]}
+    friction: 2.0
+    rgba: [0.2, 0.5, 0.9, 1.0]
+    grasps:
+      - {approach: top, offset: [0, 0, 0.055], symmetry: 90}
+      - {approach: side, offset: [0, 0, 0.03], symmetry: 90}
+  - name: container1
+    model: container
+    size: [0.3, 0.2, 0.1]
+    wall: 0.01
+    pose: {xyz: [3.5, -0.25, 0.625]}
+    fixed: true
+    rgba: [0.3, 0.7, 0.3, 1.0]
+  - name: lid1
+    model: lid
+    size: [0.34, 0.24, 0.02]
+    wall: 0.01
+    mass: 1.2
+    handle: {radius: 0.01, length: 0.12, height: 0.04}
+    pose: {xyz: [3.5, -0.25, 0.74]}
+    friction: 1.0
+    rgba: [0.25, 0.55, 0.25, 1.0]
+    grasps:
+      - {approach: top, offset: [0, 0, 0.04], symmetry: 180}
+  - name: container2
+    model: container
+    size: [0.3, 0.2, 0.1]
+    wall: 0.01
+    pose: {xyz: [3.5, 0.25, 0.625]}
+    fixed: true
+    rgba: [0.3, 0.3, 0.75, 1.0]
+  - name: lid2
+    model: lid
+    size: [0.34, 0.24, 0.02]
+    wall: 0.01
+    mass: 1.2
+    handle: {radius: 0.01, length: 0.12, height: 0.04}
+    pose: {xyz: [3.5, 0.25, 0.74]}
+    friction: 1.0
+    rgba: [0.25, 0.25, 0.6, 1.0]
+    grasps:
+      - {approach: top, offset: [0, 0, 0.04], symmetry: 180}
+  - name: shelf
+    model: shelf
+    size: [1.23, 0.25, 1.4]
+    wall: 0.03
+    boards: 6
+    board_spacing: 0.274
+    pose: {xyz: [0.0, -1.5, 0.0]}
+    fixed: true
+    nav_angle: 90
+    nav_min_dist: 0.5
+    rgba: [0.6, 0.5, 0.4, 1.0]
+  - name: cupboard
+    model: cupboard
+    size: [0.6, 0.42, 0.66]
+    wall: 0.02
+    pose: {xyz: [0.0, 1.5, 0.0]}
+    fixed: true
+    nav_angle: 270
+    nav_min_dist: 0.6
+    rgba: [0.7, 0.7, 0.65, 1.0]
+    drawers:
+      - name: drawer1
+        bottom: 0.36
+        height: 0.25
+        travel: 0.3
+        damping: 8.0
+        friction: 2.0
+        nav_angle: 270
+        nav_min_dist: 0.6
+        grasps:
+          - {approach: top, offset: [0, 0, 0], symmetry: 180}
+      - name: drawer2
+        bottom: 0.04
+        height: 0.27
+        travel: 0.3
+        damping: 8.0
+        friction: 2.0
+        nav_angle: 270
+        nav_min_dist: 0.6
+        grasps:
+          - {approach: top, offset: [0, 0, 0], symmetry: 180}
+
+# Initial-state variants (scenario (d)): pose overrides, applied before settling.
+variants:
+  d-cube:
+    description: cube1 inside container1 under lid1
+    poses:
+      cube1: {xyz: [3.55, -0.23, 0.68]}
+  d-duck:
+    description: duck inside container1 under lid1
+    poses:
+      duck: {xyz: [3.55, -0.23, 0.68], rpy: [90, 0, 0]}

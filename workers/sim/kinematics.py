@@ -1,0 +1,260 @@
+"""Panda arm kinematics: forward kinematics from the URDF in numpy, IK by pybullet, checked.
+
+Both are pure functions of joint values and the arm's base pose: nothing here moves the
+simulated robot, so predicates may use them.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workers.sim.geometry import Array, Quat, Vec3, angle_between
+
+PANDA_URDF = "franka_panda/panda.urdf"
+TCP_LINK = "panda_grasptarget"
+ARM_DOF = 7
+#: height of joint 2 above panda_link0, and a bound on the TCP's distance from it
+SHOULDER_HEIGHT = 0.333
+MAX_REACH = 1.0
+
+
+def _tf(xyz: Sequence[float], rpy: Sequence[float]) -> Array:
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    t = np.eye(4)
+    t[:3, :3] = np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+    t[:3, 3] = xyz
+    return t
+
+
+def _rot_axis(axis: Array, angle: float) -> Array:
+    x, y, z = axis
+    c, s, v = math.cos(angle), math.sin(angle), 1 - math.cos(angle)
+    t = np.eye(4)
+    t[:3, :3] = np.array(
+        [
+            [x * x * v + c, x * y * v - z * s, x * z * v + y * s],
+            [x * y * v + z * s, y * y * v + c, y * z * v - x * s],
+            [x * z * v - y * s, y * z * v + x * s, z * z * v + c],
+        ]
+    )
+    return t
+
+
+def _quat_of(m: Array) -> Quat:
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        w, x, y, z = 0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
+        w, x, y, z = (m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
+        w, x, y, z = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
+        w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s
+    return (float(x), float(y), float(z), float(w))
+
+
+def _matrix_of(q: Quat) -> Array:
+    x, y, z, w = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class _ChainJoint:
+    origin: Array
+    axis: Array | None  # None for fixed joints
+
+
+@dataclass(frozen=True)
+class PandaChain:
+    """The joints from panda_link0 to the TCP, and the arm joints' limits."""
+
+    joints: tuple[_ChainJoint, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+
+    def fk(self, q: Sequence[float], base: Array) -> tuple[Vec3, Quat]:
+        """The TCP pose for arm joints `q`, with `base` the 4x4 pose of panda_link0."""
+        t = base.copy()
+        i = 0
+        for j in self.joints:
+            t = t @ j.origin
+            if j.axis is not None:
+                t = t @ _rot_axis(j.axis, q[i])
+                i += 1
+        p = t[:3, 3]
+        return (float(p[0]), float(p[1]), float(p[2])), _quat_of(t[:3, :3])
+
+    def refine(
+        self, q0: Sequence[float], base: Array, pos: Vec3, orn: Quat, iterations: int = 40
+    ) -> tuple[float, ...]:
+        """Damped least squares from `q0` towards the TCP pose, within the joint limits."""
+        q = np.clip(np.asarray(q0, dtype=float), self.lower, self.upper)
+        target_p = np.asarray(pos, dtype=float)
+        target_r = _matrix_of(orn)
+        lo, hi = np.asarray(self.lower), np.asarray(self.upper)
+        damping = 0.02
+        best = math.inf
+        stalls = 0
+        for _ in range(iterations):
+            t = base.copy()
+            axes: list[Array] = []
+            origins: list[Array] = []
+            i = 0
+            for j in self.joints:
+                t = t @ j.origin
+                if j.axis is not None:
+                    axes.append(t[:3, :3] @ j.axis)
+                    origins.append(t[:3, 3].copy())
+                    t = t @ _rot_axis(j.axis, float(q[i]))
+                    i += 1
+            p, r = t[:3, 3], t[:3, :3]
+            e_p = target_p - p
+            e_o = 0.5 * sum(np.cross(r[:, k], target_r[:, k]) for k in range(3))
+            size = float(np.linalg.norm(e_p) + 0.1 * np.linalg.norm(e_o))
+            if size < 2e-4 or size > 0.98 * best:
+                stalls += 1
+                if size < 2e-4 or stalls >= 4:
+                    break
+            else:
+                stalls = 0
+            best = min(best, size)
+            jac = np.zeros((6, ARM_DOF))
+            for k, (z, o) in enumerate(zip(axes, origins, strict=True)):
+                jac[:3, k] = np.cross(z, p - o)
+                jac[3:, k] = z
+            err = np.concatenate([e_p, e_o])
+            jjt = jac @ jac.T + damping**2 * np.eye(6)
+            q = np.clip(q + jac.T @ np.linalg.solve(jjt, err), lo, hi)
+        return tuple(float(v) for v in q)
+
+
+def spread_seeds(chain: PandaChain, count: int = 12, seed: int = 0) -> tuple[tuple[float, ...], ...]:
+    """A fixed, seeded spread of arm configurations over the joint ranges (IK restarts)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(chain.lower), np.asarray(chain.upper)
+    return tuple(tuple(float(v) for v in lo + (hi - lo) * rng.random(ARM_DOF)) for _ in range(count))
+
+
+@functools.lru_cache(maxsize=1)
+def panda_chain(data_path: str) -> PandaChain:
+    """Parse the chain to the TCP from pybullet_data's panda.urdf."""
+    root = ET.parse(Path(data_path) / PANDA_URDF).getroot()
+    by_child: dict[str, ET.Element] = {}
+    for j in root.iter("joint"):
+        child = j.find("child")
+        if child is not None:
+            by_child[child.attrib["link"]] = j
+    chain: list[ET.Element] = []
+    link = TCP_LINK
+    while link in by_child:
+        j = by_child[link]
+        chain.append(j)
+        parent = j.find("parent")
+        assert parent is not None
+        link = parent.attrib["link"]
+    chain.reverse()
+    joints: list[_ChainJoint] = []
+    lower: list[float] = []
+    upper: list[float] = []
+    for j in chain:
+        o = j.find("origin")
+        xyz = [float(v) for v in (o.attrib.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
+        rpy = [float(v) for v in (o.attrib.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
+        axis: Array | None = None
+        if j.attrib["type"] in ("revolute", "continuous"):
+            a = j.find("axis")
+            axis = np.array([float(v) for v in (a.attrib["xyz"] if a is not None else "1 0 0").split()])
+            lim = j.find("limit")
+            assert lim is not None
+            lower.append(float(lim.attrib["lower"]))
+            upper.append(float(lim.attrib["upper"]))
+        joints.append(_ChainJoint(_tf(xyz, rpy), axis))
+    if len(lower) != ARM_DOF:
+        raise ValueError(f"expected {ARM_DOF} arm joints to {TCP_LINK}, found {len(lower)}")
+    return PandaChain(tuple(joints), tuple(lower), tuple(upper))
+
+
+@dataclass(frozen=True)
+class IKSolver:
+    """Inverse kinematics for the TCP with pybullet's solver, accepted only when the forward
+    kinematics confirm the pose within tolerance and the joints are within their limits."""
+
+    bullet: Any  # the pybullet module
+    client: int
+    body: int
+    tcp_link: int
+    chain: PandaChain
+    rest: tuple[float, ...]
+    n_dof: int  # movable joints of the body (arm + fingers)
+    pos_tol: float = 0.005
+    orn_tol: float = 0.05
+
+    def solve(
+        self,
+        base: Array,
+        pos: Vec3,
+        orn: Quat,
+        seeds: Sequence[Sequence[float]] = (),
+        near: Sequence[float] | None = None,
+    ) -> tuple[float, ...] | None:
+        """Arm joints placing the TCP at (`pos`, `orn`), or None.
+
+        The first guess is pybullet's solver seeded with the body's current joints (it reads
+        the state, never writes it), refined by damped least squares within the joint limits;
+        then each of `seeds` is refined the same way. The first solution that forward
+        kinematics confirms is returned. With `near`, a solution refined from it comes first
+        (so consecutive poses of one motion stay on one branch)."""
+        shoulder = base[:3, 3] + base[:3, 2] * SHOULDER_HEIGHT
+        if float(np.linalg.norm(np.asarray(pos) - shoulder)) > MAX_REACH:
+            return None
+        if near is not None:
+            q = self.chain.refine(near, base, pos, orn)
+            if self._accept(q, base, pos, orn):
+                return q
+        sol = self.bullet.calculateInverseKinematics(
+            self.body,
+            self.tcp_link,
+            pos,
+            orn,
+            maxNumIterations=30,
+            residualThreshold=1e-5,
+            physicsClientId=self.client,
+        )
+        first = tuple(float(v) for v in sol[:ARM_DOF])
+        for guess in (first, *(tuple(s) for s in seeds)):
+            q = self.chain.refine(guess, base, pos, orn)
+            if self._accept(q, base, pos, orn):
+                return q
+        return None
+
+    def _accept(self, q: tuple[float, ...], base: Array, pos: Vec3, orn: Quat) -> bool:
+        lo, hi = self.chain.lower, self.chain.upper
+        if any(v < a - 1e-6 or v > b + 1e-6 for v, a, b in zip(q, lo, hi, strict=True)):
+            return False
+        p, o = self.chain.fk(q, base)
+        return math.dist(p, pos) <= self.pos_tol and angle_between(o, orn) <= self.orn_tol

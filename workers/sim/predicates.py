@@ -1,0 +1,139 @@
+"""Geometric groundings of the domain's predicates (digest §3); none steps the simulation."""
+
+from __future__ import annotations
+
+import math
+
+from workers.sim.core import SimCore
+from workers.sim.geometry import Vec3
+from workers.sim.reach import GRASP_IDS, entity_reachable, grasp_index, position_reachable
+from workers.sim.robot import FINGER_JOINTS
+
+ROBOT = "robot1"
+
+
+class Groundings:
+    """Truth of ground atoms in the live simulation.
+
+    Positions are known by name (`positions`); every other argument must be a scene entity,
+    the robot `robot1`, or a grasp id."""
+
+    def __init__(self, core: SimCore, positions: dict[str, Vec3]) -> None:
+        self.core = core
+        self.positions = positions
+        self.p = core.scene.predicates
+
+    def holds(self, predicate: str, args: tuple[str, ...]) -> bool:
+        fn = getattr(self, "_" + predicate.replace("-", "_"), None)
+        if fn is None:
+            raise KeyError(f"predicate {predicate} has no grounding")
+        return bool(fn(*args))
+
+    def _robot(self, rob: str) -> None:
+        if rob != ROBOT:
+            raise KeyError(f"unknown robot {rob!r}")
+
+    # --- hand -----------------------------------------------------------------------------
+
+    def _empty_hand(self, rob: str) -> bool:
+        """No item lies between the fingers."""
+        self._robot(rob)
+        return not any(self._between_fingers(n) for n in self.core.entities)
+
+    def _in_hand(self, obj: str, rob: str) -> bool:
+        """Fingers opened at least `empty_hand_opening` and both within `in_hand_distance`."""
+        self._robot(rob)
+        return self._between_fingers(obj)
+
+    def _grasped_with(self, obj: str, gid: str, rob: str) -> bool:
+        """In hand, and the grasp used was `gid`."""
+        held = self.core.held
+        return self._has_grasp(obj, gid) and self._in_hand(obj, rob) and held is not None and held.gid == gid
+
+    def _between_fingers(self, obj: str) -> bool:
+        core = self.core
+        e = core.entity(obj)
+        f1, f2 = core.robot.fingers()
+        if f1 + f2 < self.p.empty_hand_opening:
+            return False
+        d = self.p.in_hand_distance
+        arm = core.robot.arm_body
+        for finger in FINGER_JOINTS:
+            if self._finger_distance(e, arm, finger, d) >= d:
+                return False
+        return True
+
+    def _finger_distance(self, e: object, arm: int, finger: int, d: float) -> float:
+        from workers.sim.builder import Entity
+
+        assert isinstance(e, Entity)
+        best = math.inf
+        links = e.links if (e.link >= 0 or len(e.links) > 1) else (-1,)
+        for link in links:
+            for pt in self.core.b.getClosestPoints(
+                arm, e.body, d, linkIndexA=finger, linkIndexB=link, physicsClientId=self.core.client
+            ):
+                best = min(best, float(pt[8]))
+        return best
+
+    # --- robot placement -----------------------------------------------------------------
+
+    def _in_reach(self, target: str, rob: str) -> bool:
+        """Position: place could reach it now; entity: one of its grasps can be reached."""
+        self._robot(rob)
+        if target in self.positions:
+            return position_reachable(self.core, self.positions[target])
+        e = self.core.entity(target)
+        return bool(e.grasps) and entity_reachable(self.core, e)
+
+    def _at(self, target: str, rob: str) -> bool:
+        """Position: base within `at_max_distance` (planar); entity: robot within it."""
+        self._robot(rob)
+        limit = self.p.at_max_distance
+        if target in self.positions:
+            x, y, _ = self.core.robot.base_pose()
+            px, py, _ = self.positions[target]
+            return math.hypot(px - x, py - y) < limit
+        e = self.core.entity(target)
+        reach = limit + 0.1
+        return any(self.core.closest(e, body, reach) < limit for body in self.core.robot_bodies)
+
+    # --- objects --------------------------------------------------------------------------
+
+    def _inside(self, container: str, contained: str) -> bool:
+        """The contained AABB lies within the container's AABB."""
+        if container == contained:
+            return False
+        (a0, a1), (b0, b1) = self.core.aabb(self.core.entity(container)), self.core.aabb(self.core.entity(contained))
+        return all(a0[k] <= b0[k] and b1[k] <= a1[k] for k in range(3))
+
+    def _on(self, supporting: str, supported: str) -> bool:
+        """The supported bottom within `on_tolerance` of the supporting top, and the supported
+        origin over the supporting footprint."""
+        if supporting == supported:
+            return False
+        core = self.core
+        (a0, a1) = core.aabb(core.entity(supporting))
+        (b0, _) = core.aabb(core.entity(supported))
+        tol = self.p.on_tolerance
+        if not (a1[2] - tol < b0[2] < a1[2] + tol):
+            return False
+        x, y, _ = core.pose(core.entity(supported))[0]
+        return a0[0] <= x <= a1[0] and a0[1] <= y <= a1[1]
+
+    def _open(self, obj: str) -> bool:
+        """A part whose joint is pulled out beyond `open_threshold`; never for other items."""
+        e = self.core.entity(obj)
+        return e.is_part and self.core.joint_position(e) > self.p.open_threshold
+
+    # --- static ---------------------------------------------------------------------------
+
+    def _has_grasp(self, obj: str, gid: str) -> bool:
+        """The entity has that pre-defined grasp; a position has grasp0 (the authors' typing
+        device that lets nav-in-reach target positions)."""
+        i = grasp_index(gid) if gid in GRASP_IDS else -1
+        if i < 0:
+            raise KeyError(f"unknown grasp id {gid!r}")
+        if obj in self.positions:
+            return i == 0
+        return i < len(self.core.entity(obj).grasps)

@@ -1,0 +1,125 @@
+"""Where the TCP must go: grasp poses of entities, place orientations, and reachability.
+
+One TCP frame (pybullet_data's `panda_grasptarget`) serves grasp, place and in-reach. All
+functions here only read the simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from scenarios.rearrangement import GraspSpec
+from workers.sim.builder import Entity
+from workers.sim.core import SimCore
+from workers.sim.geometry import Quat, Vec3, add, heading, quat_mul, rot_z, rotate, wrap
+from workers.sim.robot import TOP_DOWN
+
+GRASP_IDS = ("grasp0", "grasp1")
+
+
+def grasp_index(gid: str) -> int:
+    """grasp0 -> 0, grasp1 -> 1; ValueError for anything else."""
+    if gid not in GRASP_IDS:
+        raise ValueError(f"unknown grasp id {gid!r}")
+    return GRASP_IDS.index(gid)
+
+
+def grasp_spec(e: Entity, gid: str) -> GraspSpec | None:
+    i = grasp_index(gid)
+    return e.grasps[i] if i < len(e.grasps) else None
+
+
+def approach_axis(orn: Quat) -> Vec3:
+    """The TCP's z axis: the direction the hand moves in to grasp."""
+    return rotate(orn, (0.0, 0.0, 1.0))
+
+
+def _headings(base: float, step: float, around: float) -> list[float]:
+    """`base + k * step` for all k in one turn, nearest to `around` first."""
+    n = max(1, int(round(360.0 / math.degrees(step))))
+    cands = [base + k * step for k in range(n)]
+    return sorted(cands, key=lambda h: (round(abs(wrap(h - around)), 9), wrap(h)))
+
+
+def grasp_poses(core: SimCore, e: Entity, g: GraspSpec) -> list[tuple[Vec3, Quat]]:
+    """The TCP poses of grasp `g` on `e` over its symmetric equivalents, the one whose
+    heading is closest to the robot's first."""
+    pos, orn = core.pose(e)
+    h = heading(orn)
+    point = add(pos, rotate(rot_z(h), g.offset))
+    yaw = core.robot.base_pose()[2]
+    out = []
+    for hd in _headings(h + math.radians(g.yaw), math.radians(g.symmetry), yaw):
+        out.append((point, core.robot.hand_orientation(hd, g.approach, math.radians(g.roll))))
+    return out
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """Joints for the pre-grasp and grasp poses, and the grasp pose itself."""
+
+    pre: tuple[float, ...]
+    at: tuple[float, ...]
+    pos: Vec3
+    orn: Quat
+
+
+def plan_grasp(core: SimCore, e: Entity, g: GraspSpec) -> GraspPlan | None:
+    """The first grasp equivalent whose pre-grasp and grasp poses have IK solutions."""
+    d = core.scene.skills.approach_distance
+    for pos, orn in grasp_poses(core, e, g):
+        pre_pos = add(pos, approach_axis(orn), -d)
+        q_pre = core.robot.solve(pre_pos, orn)
+        if q_pre is None:
+            continue
+        q_at = core.robot.solve(pos, orn, near=q_pre)
+        if q_at is not None:
+            return GraspPlan(q_pre, q_at, pos, orn)
+    return None
+
+
+def place_orientations(core: SimCore) -> list[Quat]:
+    """TCP orientations for placing: the held object's grasp orientation relative to the
+    base, turned about the vertical by its grasp's symmetry (current heading first); with an
+    empty hand, the top-down hand at the base's heading, in quarter turns."""
+    yaw = core.robot.base_pose()[2]
+    held = core.held
+    if held is None:
+        rel, step = TOP_DOWN, math.pi / 2
+    else:
+        rel, step = held.hand_orn, math.radians(held.grasp.symmetry)
+    return [quat_mul(rot_z(h), rel) for h in _headings(yaw, step, yaw)]
+
+
+@dataclass(frozen=True)
+class PlacePlan:
+    """Joints above the place position and at it, with the orientation used."""
+
+    hover: tuple[float, ...]
+    at: tuple[float, ...]
+    orn: Quat
+
+
+def plan_place(core: SimCore, pos: Vec3) -> PlacePlan | None:
+    """The first place orientation with IK solutions above `pos` (hover) and at `pos`."""
+    hover = core.scene.skills.hover
+    for orn in place_orientations(core):
+        q_hover = core.robot.solve(add(pos, (0.0, 0.0, hover)), orn)
+        if q_hover is None:
+            continue
+        q_at = core.robot.solve(pos, orn, near=q_hover)
+        if q_at is not None:
+            return PlacePlan(q_hover, q_at, orn)
+    return None
+
+
+def entity_reachable(core: SimCore, e: Entity, gid: str | None = None) -> bool:
+    """True if grasp `gid` of `e` (any of its grasps when None) can be reached now."""
+    specs = e.grasps if gid is None else tuple(g for g in [grasp_spec(e, gid)] if g is not None)
+    return any(plan_grasp(core, e, g) is not None for g in specs)
+
+
+def position_reachable(core: SimCore, pos: Vec3) -> bool:
+    """True if place could move the hand above and to `pos` now."""
+    return plan_place(core, pos) is not None

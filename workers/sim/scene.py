@@ -1,0 +1,51 @@
+"""Opening a `kind: pybullet` scene: a SimWorld in an initial-state variant, and the KB."""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from domains_store.model import KnowledgeBase
+from scenarios.catalog import SceneInfo
+from scenarios.rearrangement import load_rearrangement
+from workers.sim.world import SimWorld
+
+log = logging.getLogger(__name__)
+
+SETTLE_S = 0.6
+
+
+def open_pybullet_scene(
+    scene: SceneInfo, variant: str | None = None, seed: int = 0
+) -> tuple[SimWorld, KnowledgeBase]:
+    """Build the scene in a new DIRECT client and let it settle.
+
+    `variant` names one of the scene's initial-state variants (None: the base scene). Physics
+    is deterministic, so `seed` changes nothing in the world; it is accepted for the
+    protocol. Returns the world (clock at zero) and the robot's initial knowledge."""
+    import pybullet
+    import pybullet_data
+
+    from workers.sim.builder import build
+    from workers.sim.core import SimCore
+    from workers.sim.knowledge import initial_domain, initial_kb
+
+    spec = load_rearrangement(scene)
+    if variant is not None and variant not in spec.variants:
+        known = ", ".join(sorted(spec.variants)) or "none"
+        raise KeyError(f"scene {scene.name} has no variant {variant!r}; known: {known}")
+    t0 = time.perf_counter()
+    client = int(pybullet.connect(pybullet.DIRECT))
+    try:
+        built = build(pybullet, client, spec, variant, pybullet_data.getDataPath())
+        core = SimCore(pybullet, client, spec, built)
+        core.step(int(round(SETTLE_S / spec.time_step)))
+        core.sim_time_s = 0.0
+        core.steps = 0
+        domain = initial_domain(scene, spec.domain)
+        world = SimWorld(pybullet, core, domain)
+    except Exception:
+        pybullet.disconnect(physicsClientId=client)
+        raise
+    log.debug("scene %s (%s) built in %.3f s", scene.name, variant, time.perf_counter() - t0)
+    return world, initial_kb(domain, world.object_types(), scene.name)

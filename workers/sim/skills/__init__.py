@@ -1,0 +1,1 @@
+"""The four basic skills: navigate, grasp, place, move. Each returns an ExecResult."""

@@ -1,0 +1,68 @@
+"""The move skill: a force-bounded straight motion of the held part or object, then release."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from workers.sim.core import SimCore
+from workers.sim.geometry import Vec3, add
+from workers.sim.motion import move_joints, open_gripper, wait
+from workers.sim.reach import approach_axis
+from workers.world import ExecResult
+
+WAYPOINT = 0.03  # m between IK waypoints
+
+
+def move(core: SimCore, obj: str, direction: Sequence[float], distance: float) -> ExecResult:
+    """Move the held `obj` by `distance` metres along `direction`, then let go.
+
+    Before: `obj` in the hand. After success: the TCP moved along the line until the distance
+    was covered or the grasp constraint's force exceeded `move_force` (a drawer at its end
+    stop, a blocked object); the hand released and backed off along its approach axis. The
+    result tells how far it got. On failure (not holding `obj`, a bad direction, a path out
+    of reach) nothing moved."""
+    t0 = core.sim_time_s
+    if core.held is None or core.held.entity != obj:
+        what = "nothing" if core.held is None else core.held.entity
+        return ExecResult(False, f"not holding {obj} (holding {what})")
+    norm = math.sqrt(sum(float(c) ** 2 for c in direction))
+    if len(direction) != 3 or norm < 1e-9:
+        return ExecResult(False, f"bad direction {list(direction)}")
+    if not 0.0 < distance <= 1.0:
+        return ExecResult(False, f"distance {distance} outside (0, 1] m")
+    d: Vec3 = (direction[0] / norm, direction[1] / norm, direction[2] / norm)
+    start, orn = core.robot.tcp_pose()
+    n = max(1, math.ceil(distance / WAYPOINT))
+    path: list[tuple[float, ...]] = []
+    q = core.robot.arm_joints()
+    for i in range(1, n + 1):
+        sol = core.robot.solve(add(start, d, distance * i / n), orn, near=q)
+        if sol is None:
+            return ExecResult(False, f"motion of {obj} leaves the arm's reach after {distance * (i - 1) / n:.2f} m")
+        path.append(sol)
+        q = sol
+    sk = core.scene.skills
+    limit = sk.move_force
+
+    def guard(c: SimCore) -> str | None:
+        f = c.constraint_force()
+        return f"force {f:.0f} N above {limit:.0f} N" if f > limit else None
+
+    stopped = None
+    for q in path:
+        m = move_joints(core, q, sk.joint_speed, guard, distance / n / sk.cartesian_speed)
+        if not m.done:
+            stopped = m.stopped
+            break
+    moved = math.dist(start, core.robot.tcp_pose()[0])
+    core.robot.command_arm(core.robot.arm_joints())
+    core.detach()
+    open_gripper(core, 0.1)
+    here, orn = core.robot.tcp_pose()
+    back = core.robot.solve(add(here, approach_axis(orn), -sk.retreat), orn, near=core.robot.arm_joints())
+    if back is not None:
+        move_joints(core, back, sk.joint_speed, None, sk.retreat / sk.cartesian_speed)
+    wait(core, 0.05)
+    note = f"moved {moved:.3f} m" + (f", stopped: {stopped}" if stopped else "")
+    return ExecResult(True, note, sim_time_s=core.sim_time_s - t0)

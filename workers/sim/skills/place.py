@@ -1,0 +1,64 @@
+"""The place skill: carry the held object above a 3-D position, lower until contact,
+release, retreat."""
+
+from __future__ import annotations
+
+from workers.sim.core import SimCore
+from workers.sim.geometry import Vec3, add
+from workers.sim.motion import Guard, move_joints, open_gripper, wait
+from workers.sim.reach import plan_place
+from workers.sim.skills.common import collision_guard, held_bodies
+from workers.world import ExecResult
+
+#: lowering stops when the TCP lags its command by this much (the object sits on something)
+LAG_LIMIT = 0.015
+
+
+def _contact_guard(limit: float, bodies: tuple[int, ...], lowest: tuple[float, ...]) -> Guard:
+    def guard(core: SimCore) -> str | None:
+        own = (*core.robot_bodies, *bodies)
+        force = sum(core.contact_force(b, exclude=own) for b in bodies)
+        force += core.contact_force(core.robot.arm_body, exclude=own)
+        if force > limit:
+            return f"contact {force:.0f} N"
+        return None
+
+    return guard
+
+
+def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
+    """Place the held `obj` at `pos` (where the TCP, i.e. the grasp point, should end up).
+
+    Before: `obj` in the hand. After success: the hand moved above `pos`, lowered until the
+    object pressed on a surface with the contact force (or to `max_descent` below `pos`),
+    released it and rose back above `pos`; the object was left to settle. On failure before
+    any motion (not holding `obj`, `pos` out of reach) the world is unchanged; a collision on
+    the way to the hover pose stops the arm, which keeps the object."""
+    t0 = core.sim_time_s
+    if core.held is None or core.held.entity != obj:
+        what = "nothing" if core.held is None else core.held.entity
+        return ExecResult(False, f"not holding {obj} (holding {what})")
+    if core.entity(obj).is_part:
+        return ExecResult(False, f"{obj} is a part of {core.entity(obj).name}; use move")
+    plan = plan_place(core, pos)
+    if plan is None:
+        return ExecResult(False, f"place position {_fmt(pos)} is out of reach")
+    sk = core.scene.skills
+    m = move_joints(core, plan.hover, sk.joint_speed, collision_guard(sk.contact_force))
+    if not m.done:
+        return ExecResult(False, f"transfer stopped: {m.stopped}", sim_time_s=core.sim_time_s - t0)
+    low = core.robot.solve(add(pos, (0.0, 0.0, -sk.max_descent)), plan.orn, near=plan.at)
+    target = low if low is not None else plan.at
+    depth = sk.hover + (sk.max_descent if low is not None else 0.0)
+    guard = _contact_guard(sk.contact_force, held_bodies(core), target)
+    move_joints(core, target, sk.joint_speed, guard, depth / (sk.cartesian_speed * 0.5))
+    core.robot.command_arm(core.robot.arm_joints())
+    core.detach()
+    open_gripper(core, 0.1)
+    move_joints(core, plan.hover, sk.joint_speed, None, sk.hover / sk.cartesian_speed)
+    wait(core, sk.settle)
+    return ExecResult(True, sim_time_s=core.sim_time_s - t0)
+
+
+def _fmt(p: Vec3) -> str:
+    return "(" + ", ".join(f"{v:.3f}" for v in p) + ")"

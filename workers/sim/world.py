@@ -1,0 +1,274 @@
+"""SimWorld: the PyBullet world behind the World protocol."""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from domains_store.model import Atom, Domain, HiddenValue, Position
+from workers.sim.core import AABB, Held, SimCore
+from workers.sim.png import write_png
+from workers.sim.predicates import ROBOT, Groundings
+from workers.sim.reach import GRASP_IDS
+from workers.sim.skills.grasp import grasp
+from workers.sim.skills.move import move
+from workers.sim.skills.navigate import navigate
+from workers.sim.skills.place import place
+from workers.world import Arg, ContinuousParam, ExecResult
+
+log = logging.getLogger(__name__)
+
+MOVE_DIRECTIONS: tuple[tuple[float, ...], ...] = (
+    (1.0, 0.0, 0.0),
+    (-1.0, 0.0, 0.0),
+    (0.0, 1.0, 0.0),
+    (0.0, -1.0, 0.0),
+    (0.0, 0.0, 1.0),
+    (0.0, 0.0, -1.0),
+)
+MOVE_PARAMS = (
+    ContinuousParam("?direction", "vector", choices=MOVE_DIRECTIONS, default=(0.0, -1.0, 0.0)),
+    ContinuousParam("?distance", "scalar", low=0.05, high=0.35, default=0.25),
+)
+
+#: the fixed camera of snapshots: eye, target
+CAMERA = ((1.2, -2.4, 2.6), (1.9, 0.0, 0.45))
+
+
+@dataclass(frozen=True)
+class _Saved:
+    bullet_id: int
+    held: Held | None
+
+
+class SimWorld:
+    """A rearrangement scene in its own pybullet client (DIRECT mode).
+
+    `execute` runs one basic skill (its PDDL arguments in order; positions as `Position`);
+    `holds`/`state` measure predicates without stepping physics; `save`/`restore` use
+    pybullet's in-memory states plus the grasp constraint, which pybullet does not store.
+    """
+
+    name = "pybullet"
+
+    def __init__(self, bullet: Any, core: SimCore, domain: Domain) -> None:
+        self._b = bullet
+        self.core = core
+        self.domain = domain
+        self.positions: dict[str, tuple[float, float, float]] = {"origin": (0.0, 0.0, 0.0)}
+        self._ground = Groundings(core, self.positions)
+        self._saved: dict[int, _Saved] = {}
+        self._closed = False
+
+    # --- protocol: states -----------------------------------------------------------------
+
+    def save(self) -> int:
+        """Remember the current state (bodies, joints, what is held); returns its id."""
+        sid = int(self._b.saveState(physicsClientId=self.core.client))
+        self._saved[sid] = _Saved(sid, self.core.held)
+        return sid
+
+    def restore(self, state_id: int) -> None:
+        """Return to a saved state: bodies and joints, the grasp constraint, motor targets."""
+        saved = self._saved[state_id]
+        core = self.core
+        core.detach()
+        self._b.restoreState(stateId=saved.bullet_id, physicsClientId=core.client)
+        if saved.held is not None:
+            core.attach(saved.held)
+        core.robot.command_arm(core.robot.arm_joints())
+        opening = 0.0 if saved.held is not None else 0.04
+        core.robot.command_fingers(opening, core.scene.skills.finger_force)
+
+    def free(self, state_id: int) -> None:
+        saved = self._saved.pop(state_id, None)
+        if saved is not None:
+            self._b.removeState(saved.bullet_id, physicsClientId=self.core.client)
+
+    # --- protocol: acting -----------------------------------------------------------------
+
+    def add_position(self, position: Position) -> None:
+        """Make a named position known (execute also learns positions from its arguments)."""
+        self.positions[position.name] = tuple(float(v) for v in position.xyz)  # type: ignore[assignment]
+
+    def _name(self, arg: Arg) -> str:
+        if isinstance(arg, Position):
+            self.add_position(arg)
+            return arg.name
+        return str(arg)
+
+    def execute(
+        self, action: str, args: Sequence[Arg], continuous: Mapping[str, HiddenValue] | None = None
+    ) -> ExecResult:
+        """Run basic skill `action` with PDDL arguments `args` (see the initial domain).
+
+        Returns success, or failure with the reason; a failed skill leaves the world in a
+        consistent physical state (see each skill)."""
+        names = [self._name(a) for a in args]
+        try:
+            return self._dispatch(action, names, dict(continuous or {}))
+        except (KeyError, ValueError) as exc:
+            msg = exc.args[0] if exc.args else str(exc)
+            return ExecResult(False, f"{action}: {msg}")
+
+    def _dispatch(self, action: str, a: list[str], cont: dict[str, HiddenValue]) -> ExecResult:
+        if not self.domain.has_action(action):
+            return ExecResult(False, f"unknown action {action}")
+        n = len(self.domain.action(action).parameters)
+        if len(a) != n:
+            return ExecResult(False, f"{action} takes {n} arguments, got {len(a)}")
+        if a[-1] != ROBOT:
+            return ExecResult(False, f"unknown robot {a[-1]}")
+        core = self.core
+        if action == "grasp":
+            self._check_gid(a[1])
+            return grasp(core, a[0], a[1])
+        if action in ("nav-in-reach", "nav-at"):
+            goal = a[1]
+            gid = a[2] if action == "nav-in-reach" else None
+            if gid is not None:
+                self._check_gid(gid)
+                if not self._ground.holds("has-grasp", (goal, gid)):
+                    return ExecResult(False, f"{goal} has no grasp {gid}")
+            target: str | tuple[str, tuple[float, float, float]]
+            target = (goal, self.positions[goal]) if goal in self.positions else goal
+            return navigate(core, target, gid, action == "nav-in-reach")
+        if action == "place":
+            self._check_gid(a[2])
+            if a[1] not in self.positions:
+                return ExecResult(False, f"unknown position {a[1]}")
+            if core.held is not None and core.held.gid != a[2]:
+                return ExecResult(False, f"{core.held.entity} is held with {core.held.gid}, not {a[2]}")
+            return place(core, a[0], self.positions[a[1]])
+        if action == "move":
+            self._check_gid(a[1])
+            direction = cont.get("?direction", MOVE_PARAMS[0].default)
+            distance = cont.get("?distance", MOVE_PARAMS[1].default)
+            if not isinstance(direction, tuple | list) or not isinstance(distance, int | float):
+                return ExecResult(False, "move needs a 3-vector ?direction and a number ?distance")
+            return move(core, a[0], [float(v) for v in direction], float(distance))
+        return ExecResult(False, f"action {action} has no skill")
+
+    @staticmethod
+    def _check_gid(gid: str) -> None:
+        if gid not in GRASP_IDS:
+            raise KeyError(f"unknown grasp id {gid!r}")
+
+    def continuous_parameters(self, action: str) -> tuple[ContinuousParam, ...]:
+        """The skill's parameters the planner never sees: move's direction and distance."""
+        return MOVE_PARAMS if action == "move" else ()
+
+    # --- protocol: measuring --------------------------------------------------------------
+
+    def holds(self, atom: Atom) -> bool:
+        """Truth of a ground atom now; KeyError for unknown names. No simulation step."""
+        if atom.predicate == "=":
+            return atom.args[0] == atom.args[1]
+        return self._ground.holds(atom.predicate, atom.args)
+
+    def state(self, atoms: Sequence[Atom] | None = None) -> frozenset[Atom]:
+        """The true atoms among `atoms` (default: every typed grounding of the domain's
+        predicates over the scene's entities, the constants and the known positions)."""
+        cands = self.candidate_atoms() if atoms is None else atoms
+        return frozenset(a for a in cands if self.holds(a))
+
+    def candidate_atoms(self) -> tuple[Atom, ...]:
+        """Every typed grounding of the domain's predicates over the world's names."""
+        objects = self.object_types()
+        h = self.domain.hierarchy
+        out: list[Atom] = []
+        for pred in self.domain.predicates:
+            pools = [
+                sorted(o for o, ts in objects.items() if any(h.is_subtype(t, p.type) for t in ts))
+                for p in pred.params
+            ]
+            for combo in itertools.product(*pools):
+                out.append(Atom(pred.name, tuple(combo)))
+        return tuple(out)
+
+    def object_types(self) -> dict[str, tuple[str, ...]]:
+        """Names the world knows, with their types in the initial domain."""
+        out: dict[str, tuple[str, ...]] = {c: (t,) for c, t in self.domain.constants}
+        for name, e in self.core.entities.items():
+            out[name] = ("item", "item-graspable") if e.grasps else ("item",)
+        for p in self.positions:
+            out.setdefault(p, ("position",))
+        return out
+
+    def objects_near(self, entities: Sequence[str], radius: float) -> tuple[str, ...]:
+        """The goal entities plus every scene entity within `radius` of one of them, sorted."""
+        core = self.core
+        found = {n for n in entities if n in core.entities}
+        for name, e in core.entities.items():
+            if name in found:
+                continue
+            for g in entities:
+                if g in core.entities:
+                    ge = core.entities[g]
+                    if ge.body == e.body and (ge.is_part or e.is_part):
+                        d = _aabb_distance(core.aabb(ge), core.aabb(e))
+                    else:
+                        d = min(core.closest(e, ge.body, radius, link) for link in _links(ge))
+                elif g in self.positions:
+                    d = _point_distance(self.positions[g], core.aabb(e))
+                else:
+                    raise KeyError(f"unknown entity {g!r}")
+                if d <= radius:
+                    found.add(name)
+                    break
+        return tuple(sorted(found))
+
+    # --- extras ---------------------------------------------------------------------------
+
+    def bounding_box(self, entity: str) -> AABB:
+        """The combined AABB of an entity: ((x0, y0, z0), (x1, y1, z1))."""
+        return self.core.aabb(self.core.entity(entity))
+
+    @property
+    def arm_base_z(self) -> float:
+        """Height of the arm's base (panda_link0) above the floor."""
+        return float(self.core.robot.link0_matrix()[2, 3])
+
+    @property
+    def sim_time_s(self) -> float:
+        """Simulated seconds since the world was created (after its initial settling)."""
+        return self.core.sim_time_s
+
+    def snapshot_png(self, path: str | Path, width: int = 800, height: int = 600) -> None:
+        """Render the current state from the fixed camera (TinyRenderer) to a PNG file."""
+        b = self._b
+        view = b.computeViewMatrix(CAMERA[0], CAMERA[1], (0, 0, 1))
+        proj = b.computeProjectionMatrixFOV(50, width / height, 0.05, 30)
+        img = b.getCameraImage(
+            width, height, view, proj, renderer=b.ER_TINY_RENDERER, physicsClientId=self.core.client
+        )
+        rgba = np.reshape(np.asarray(img[2], dtype=np.uint8), (height, width, 4))
+        write_png(path, width, height, rgba[:, :, :3].tobytes())
+
+    def close(self) -> None:
+        """Disconnect the client (idempotent)."""
+        if not self._closed:
+            self._saved.clear()
+            self._b.disconnect(physicsClientId=self.core.client)
+            self._closed = True
+
+
+def _links(e: Any) -> tuple[int, ...]:
+    return tuple(e.links)
+
+
+def _aabb_distance(a: AABB, b: AABB) -> float:
+    gaps = [max(0.0, a[0][k] - b[1][k], b[0][k] - a[1][k]) for k in range(3)]
+    return math.sqrt(sum(g * g for g in gaps))
+
+
+def _point_distance(p: tuple[float, float, float], box: AABB) -> float:
+    gaps = [max(0.0, box[0][k] - p[k], p[k] - box[1][k]) for k in range(3)]
+    return math.sqrt(sum(g * g for g in gaps))
