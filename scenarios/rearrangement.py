@@ -121,6 +121,7 @@ class SkillSpec(_Spec):
     cartesian_speed: float = Field(gt=0.0)
     approach_distance: float = Field(gt=0.0)
     hover: float = Field(gt=0.0)
+    entry_distance: float = Field(gt=0.0)
     max_descent: float = Field(gt=0.0)
     contact_force: float = Field(gt=0.0)
     move_force: float = Field(gt=0.0)

@@ -135,12 +135,12 @@ class SimCore:
         self._constraint = None
         self.held = None
 
-    def constraint_force(self) -> float:
-        """The force (N) the grasp constraint applied in the last step (0 without one)."""
+    def constraint_vector(self) -> Vec3:
+        """The force (N) the grasp constraint applied in the last step (zero without one)."""
         if self._constraint is None:
-            return 0.0
+            return (0.0, 0.0, 0.0)
         f = self.b.getConstraintState(self._constraint, physicsClientId=self.client)
-        return math.sqrt(f[0] ** 2 + f[1] ** 2 + f[2] ** 2)
+        return (float(f[0]), float(f[1]), float(f[2]))
 
     def hand_com(self) -> tuple[Vec3, Quat]:
         s = self.b.getLinkState(self.robot.arm_body, HAND_LINK, physicsClientId=self.client)

@@ -15,7 +15,7 @@ HANDLE: RGBA = (0.2, 0.2, 0.2, 1.0)
 #: bar's axis below the panel's top edge (a top-down grasp needs room behind the bar)
 HANDLE_RADIUS = 0.01
 HANDLE_LENGTH = 0.14
-HANDLE_STANDOFF = 0.07
+HANDLE_STANDOFF = 0.12
 HANDLE_DROP = 0.03
 
 

@@ -234,7 +234,7 @@ class IKSolver:
             return None
         if near is not None:
             q = self.chain.refine(near, base, pos, orn)
-            if self._accept(q, base, pos, orn):
+            if self.accept(q, base, pos, orn):
                 return q
         sol = self.bullet.calculateInverseKinematics(
             self.body,
@@ -248,11 +248,12 @@ class IKSolver:
         first = tuple(float(v) for v in sol[:ARM_DOF])
         for guess in (first, *(tuple(s) for s in seeds)):
             q = self.chain.refine(guess, base, pos, orn)
-            if self._accept(q, base, pos, orn):
+            if self.accept(q, base, pos, orn):
                 return q
         return None
 
-    def _accept(self, q: tuple[float, ...], base: Array, pos: Vec3, orn: Quat) -> bool:
+    def accept(self, q: tuple[float, ...], base: Array, pos: Vec3, orn: Quat) -> bool:
+        """True if `q` is within the limits and puts the TCP at the pose (tolerances)."""
         lo, hi = self.chain.lower, self.chain.upper
         if any(v < a - 1e-6 or v > b + 1e-6 for v, a, b in zip(q, lo, hi, strict=True)):
             return False

@@ -16,6 +16,8 @@ from workers.sim.geometry import Quat, Vec3, add, heading, quat_mul, rot_z, rota
 from workers.sim.robot import TOP_DOWN
 
 GRASP_IDS = ("grasp0", "grasp1")
+#: an approach axis with a smaller vertical component than this counts as horizontal
+HORIZONTAL = 0.5
 
 
 def grasp_index(gid: str) -> int:
@@ -42,10 +44,13 @@ def _headings(base: float, step: float, around: float) -> list[float]:
     return sorted(cands, key=lambda h: (round(abs(wrap(h - around)), 9), wrap(h)))
 
 
-def grasp_poses(core: SimCore, e: Entity, g: GraspSpec) -> list[tuple[Vec3, Quat]]:
-    """The TCP poses of grasp `g` on `e` over its symmetric equivalents, the one whose
-    heading is closest to the robot's first."""
+def grasp_poses(
+    core: SimCore, e: Entity, g: GraspSpec, shift: Vec3 = (0.0, 0.0, 0.0)
+) -> list[tuple[Vec3, Quat]]:
+    """The TCP poses of grasp `g` on `e` (displaced by `shift`) over its symmetric
+    equivalents, the one whose heading is closest to the robot's first."""
     pos, orn = core.pose(e)
+    pos = add(pos, shift)
     h = heading(orn)
     point = add(pos, rotate(rot_z(h), g.offset))
     yaw = core.robot.base_pose()[2]
@@ -65,10 +70,12 @@ class GraspPlan:
     orn: Quat
 
 
-def plan_grasp(core: SimCore, e: Entity, g: GraspSpec) -> GraspPlan | None:
+def plan_grasp(
+    core: SimCore, e: Entity, g: GraspSpec, shift: Vec3 = (0.0, 0.0, 0.0)
+) -> GraspPlan | None:
     """The first grasp equivalent whose pre-grasp and grasp poses have IK solutions."""
     d = core.scene.skills.approach_distance
-    for pos, orn in grasp_poses(core, e, g):
+    for pos, orn in grasp_poses(core, e, g, shift):
         pre_pos = add(pos, approach_axis(orn), -d)
         q_pre = core.robot.solve(pre_pos, orn)
         if q_pre is None:
@@ -94,30 +101,68 @@ def place_orientations(core: SimCore) -> list[Quat]:
 
 @dataclass(frozen=True)
 class PlacePlan:
-    """Joints above the place position and at it, with the orientation used."""
+    """Joints above the place position and at it, with the orientation used; for a
+    horizontal hand also `entry`, the hover pose backed off horizontally towards the arm (so
+    the hand enters a shelf compartment straight from the robot's side)."""
 
     hover: tuple[float, ...]
     at: tuple[float, ...]
     orn: Quat
+    entry: tuple[float, ...] | None = None
 
 
 def plan_place(core: SimCore, pos: Vec3) -> PlacePlan | None:
-    """The first place orientation with IK solutions above `pos` (hover) and at `pos`."""
-    hover = core.scene.skills.hover
+    """The first place orientation with IK solutions above `pos` (hover) and at `pos`
+    (and at the entry pose, for a horizontal hand)."""
+    sk = core.scene.skills
+    above = add(pos, (0.0, 0.0, sk.hover))
     for orn in place_orientations(core):
-        q_hover = core.robot.solve(add(pos, (0.0, 0.0, hover)), orn)
+        axis = approach_axis(orn)
+        entry: tuple[float, ...] | None = None
+        if abs(axis[2]) < HORIZONTAL:
+            t = core.robot.link0_matrix()[:3, 3]
+            flat = (float(t[0]) - pos[0], float(t[1]) - pos[1], 0.0)
+            norm = max(1e-9, math.hypot(flat[0], flat[1]))
+            back = add(above, (flat[0] / norm, flat[1] / norm, 0.0), sk.entry_distance)
+            entry = core.robot.solve(back, orn)
+            if entry is None:
+                continue
+        q_hover = core.robot.solve(above, orn, near=entry)
         if q_hover is None:
             continue
         q_at = core.robot.solve(pos, orn, near=q_hover)
         if q_at is not None:
-            return PlacePlan(q_hover, q_at, orn)
+            return PlacePlan(q_hover, q_at, orn, entry)
     return None
 
 
+def travel_shift(core: SimCore, e: Entity) -> Vec3:
+    """How far a part's handle moves from here to the other end of its travel (to the
+    closed end from beyond half-way, else to the open end)."""
+    assert e.joint is not None
+    q = core.joint_position(e)
+    target = 0.0 if q > e.travel / 2 else e.travel
+    info = core.b.getJointInfo(e.body, e.joint, physicsClientId=core.client)
+    parent = core.b.getBasePositionAndOrientation(e.body, physicsClientId=core.client)[1]
+    axis = rotate(tuple(parent), tuple(info[13]))  # the corpus is the parent (fixed base)
+    return (axis[0] * (target - q), axis[1] * (target - q), axis[2] * (target - q))
+
+
 def entity_reachable(core: SimCore, e: Entity, gid: str | None = None) -> bool:
-    """True if grasp `gid` of `e` (any of its grasps when None) can be reached now."""
+    """True if grasp `gid` of `e` (any of its grasps when None) can be reached now; for a
+    part, also at the other end of its travel on the same IK branch (so it can be operated
+    from here)."""
     specs = e.grasps if gid is None else tuple(g for g in [grasp_spec(e, gid)] if g is not None)
-    return any(plan_grasp(core, e, g) is not None for g in specs)
+    for g in specs:
+        plan = plan_grasp(core, e, g)
+        if plan is None:
+            continue
+        if not e.is_part:
+            return True
+        far = add(plan.pos, travel_shift(core, e))
+        if core.robot.follow(far, plan.orn, plan.at) is not None:
+            return True
+    return False
 
 
 def position_reachable(core: SimCore, pos: Vec3) -> bool:

@@ -16,6 +16,8 @@ FINGER_JOINTS = (9, 10)
 FINGER_OPEN = 0.04
 HAND_LINK = 8
 TCP_LINK = 11
+#: a joint moving more than this (rad) between consecutive waypoints means another IK branch
+BRANCH_JUMP = 1.0
 ARM_FORCES = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 #: the top-down hand orientation at heading 0 (the TCP's z axis points down)
 TOP_DOWN: Quat = quat_rpy(math.pi, 0.0, 0.0)
@@ -122,6 +124,16 @@ class Robot:
     ) -> tuple[float, ...] | None:
         """Arm joints reaching the TCP pose from the current base, or None (reads only)."""
         return self.ik.solve(self.link0_matrix(), pos, orn, self.seeds, near)
+
+    def follow(self, pos: Vec3, orn: Quat, near: tuple[float, ...]) -> tuple[float, ...] | None:
+        """Joints reaching the TCP pose by continuing from `near` only (one IK branch), or
+        None; a solution far from `near` in some joint does not count."""
+        q = self.chain.refine(near, self.link0_matrix(), pos, orn, iterations=80)
+        if not self.ik.accept(q, self.link0_matrix(), pos, orn):
+            return None
+        if max(abs(a - b) for a, b in zip(q, near, strict=True)) > BRANCH_JUMP:
+            return None
+        return q
 
     def hand_orientation(self, heading: float, approach: str, roll: float) -> Quat:
         """The TCP orientation of a grasp: top-down or horizontal, turned to `heading` and

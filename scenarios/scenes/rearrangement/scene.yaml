@@ -24,9 +24,10 @@ skills:
   cartesian_speed: 0.5            # m/s of the TCP in straight-line moves
   approach_distance: 0.10         # pre-grasp offset along the approach axis
   hover: 0.06                     # pre-place height above the place position
+  entry_distance: 0.22            # a horizontal hand enters the hover pose from this far back
   max_descent: 0.12               # how far below the place position lowering may go
   contact_force: 150.0            # N: contact stop while lowering (digest: 150 N)
-  move_force: 120.0               # N: force bound of move
+  move_force: 250.0               # N: bound of move's force along its direction
   retreat: 0.08                   # back-off after releasing
   settle: 0.25                    # s of settling after a release
   finger_force: 20.0
@@ -71,7 +72,7 @@ objects:
     pose: {xyz: [2.8, -0.25, 0.67], rpy: [90, 0, 0]}
     friction: 1.0
     grasps:
-      - {approach: top, offset: [0.0, 0.0, 0.02], symmetry: 180}
+      - {approach: top, offset: [-0.006, 0.0, 0.045], symmetry: 180}
   - name: can
     model: cylinder
     radius: 0.03
@@ -157,7 +158,7 @@ objects:
         damping: 8.0
         friction: 2.0
         nav_angle: 270
-        nav_min_dist: 0.6
+        nav_min_dist: 0.1
         grasps:
           - {approach: top, offset: [0, 0, 0], symmetry: 180}
       - name: drawer2
@@ -167,7 +168,7 @@ objects:
         damping: 8.0
         friction: 2.0
         nav_angle: 270
-        nav_min_dist: 0.6
+        nav_min_dist: 0.1
         grasps:
           - {approach: top, offset: [0, 0, 0], symmetry: 180}
 

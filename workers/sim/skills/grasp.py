@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from workers.sim.core import Held, SimCore
-from workers.sim.geometry import compose, invert, quat_inv, quat_mul, rot_z
+from workers.sim.geometry import add, compose, invert, quat_inv, quat_mul, rot_z
 from workers.sim.motion import move_joints, open_gripper, set_gripper
 from workers.sim.reach import grasp_spec, plan_grasp
 from workers.sim.skills.common import collision_guard
@@ -14,8 +14,8 @@ def grasp(core: SimCore, obj: str, gid: str) -> ExecResult:
     """Grasp `obj` with its grasp `gid`.
 
     Before: an empty hand, the grasp pose in reach. After success: the object is fixed to the
-    hand, the fingers are closed on it, and a free object is lifted by the approach distance
-    (a part such as a drawer handle stays where it is). On failure before any motion (full
+    hand, the fingers are closed on it, and a free object is lifted by the approach distance,
+    straight up (a part such as a drawer handle stays where it is). On failure before any motion (full
     hand, no such grasp, out of reach) the world is unchanged; a collision on the way stops
     the arm and it returns to its start joints with an open, empty hand."""
     t0 = core.sim_time_s
@@ -48,5 +48,7 @@ def grasp(core: SimCore, obj: str, gid: str) -> ExecResult:
     core.attach(Held(obj, gid, g, rel_p, rel_q, quat_mul(quat_inv(rot_z(yaw)), tcp_q)))
     set_gripper(core, 0.0, sk.finger_force, 0.12)
     if not e.is_part:
-        move_joints(core, plan.pre, sk.joint_speed)
+        up = core.robot.solve(add(plan.pos, (0.0, 0.0, sk.approach_distance)), plan.orn, near=plan.at)
+        if up is not None:
+            move_joints(core, up, sk.joint_speed, None, sk.approach_distance / sk.cartesian_speed)
     return ExecResult(True, sim_time_s=core.sim_time_s - t0)

@@ -12,6 +12,7 @@ from workers.sim.reach import approach_axis
 from workers.world import ExecResult
 
 WAYPOINT = 0.03  # m between IK waypoints
+LAG_LIMIT = 0.05  # m the TCP may fall behind the commanded motion before it counts as blocked
 
 
 def move(core: SimCore, obj: str, direction: Sequence[float], distance: float) -> ExecResult:
@@ -37,20 +38,29 @@ def move(core: SimCore, obj: str, direction: Sequence[float], distance: float) -
     path: list[tuple[float, ...]] = []
     q = core.robot.arm_joints()
     for i in range(1, n + 1):
-        sol = core.robot.solve(add(start, d, distance * i / n), orn, near=q)
+        sol = core.robot.follow(add(start, d, distance * i / n), orn, q)
         if sol is None:
             return ExecResult(False, f"motion of {obj} leaves the arm's reach after {distance * (i - 1) / n:.2f} m")
         path.append(sol)
         q = sol
     sk = core.scene.skills
     limit = sk.move_force
+    commanded = [0.0]
 
     def guard(c: SimCore) -> str | None:
-        f = c.constraint_force()
-        return f"force {f:.0f} N above {limit:.0f} N" if f > limit else None
+        f = c.constraint_vector()
+        along = abs(f[0] * d[0] + f[1] * d[1] + f[2] * d[2])
+        if along > limit:
+            return f"force {along:.0f} N along the motion above {limit:.0f} N"
+        p = c.robot.tcp_pose()[0]
+        progress = sum((p[k] - start[k]) * d[k] for k in range(3))
+        if commanded[0] - progress > LAG_LIMIT:
+            return f"blocked after {progress:.3f} m"
+        return None
 
     stopped = None
-    for q in path:
+    for i, q in enumerate(path, 1):
+        commanded[0] = distance * (i - 1) / n
         m = move_joints(core, q, sk.joint_speed, guard, distance / n / sk.cartesian_speed)
         if not m.done:
             stopped = m.stopped

@@ -10,11 +10,9 @@ from workers.sim.reach import plan_place
 from workers.sim.skills.common import collision_guard, held_bodies
 from workers.world import ExecResult
 
-#: lowering stops when the TCP lags its command by this much (the object sits on something)
-LAG_LIMIT = 0.015
+def _contact_guard(limit: float, bodies: tuple[int, ...]) -> Guard:
+    """Stop lowering when the held object (or the hand) presses with more than `limit` N."""
 
-
-def _contact_guard(limit: float, bodies: tuple[int, ...], lowest: tuple[float, ...]) -> Guard:
     def guard(core: SimCore) -> str | None:
         own = (*core.robot_bodies, *bodies)
         force = sum(core.contact_force(b, exclude=own) for b in bodies)
@@ -44,18 +42,24 @@ def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
     if plan is None:
         return ExecResult(False, f"place position {_fmt(pos)} is out of reach")
     sk = core.scene.skills
-    m = move_joints(core, plan.hover, sk.joint_speed, collision_guard(sk.contact_force))
+    guard = collision_guard(sk.contact_force)
+    m = move_joints(core, plan.entry, sk.joint_speed, guard) if plan.entry else None
+    if m is None or m.done:
+        slow = sk.entry_distance / sk.cartesian_speed if plan.entry else 0.0
+        m = move_joints(core, plan.hover, sk.joint_speed, guard, slow)
     if not m.done:
         return ExecResult(False, f"transfer stopped: {m.stopped}", sim_time_s=core.sim_time_s - t0)
     low = core.robot.solve(add(pos, (0.0, 0.0, -sk.max_descent)), plan.orn, near=plan.at)
     target = low if low is not None else plan.at
     depth = sk.hover + (sk.max_descent if low is not None else 0.0)
-    guard = _contact_guard(sk.contact_force, held_bodies(core), target)
-    move_joints(core, target, sk.joint_speed, guard, depth / (sk.cartesian_speed * 0.5))
+    lower = _contact_guard(sk.contact_force, held_bodies(core))
+    move_joints(core, target, sk.joint_speed, lower, depth / (sk.cartesian_speed * 0.5))
     core.robot.command_arm(core.robot.arm_joints())
     core.detach()
     open_gripper(core, 0.1)
     move_joints(core, plan.hover, sk.joint_speed, None, sk.hover / sk.cartesian_speed)
+    if plan.entry is not None:
+        move_joints(core, plan.entry, sk.joint_speed, None, sk.entry_distance / sk.cartesian_speed)
     wait(core, sk.settle)
     return ExecResult(True, sim_time_s=core.sim_time_s - t0)
 
