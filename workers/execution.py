@@ -161,9 +161,12 @@ def execute_plan(
     goal: Sequence[Literal] = (),
     verify: bool = True,
     stop_at_goal: bool = False,
+    continuous: Sequence[Mapping[str, HiddenValue] | None] | None = None,
 ) -> ExecutionReport:
     """Execute `plan` step by step with verification, stopping at the first failure (or, with
-    `stop_at_goal`, as soon as the goal holds). The goal is tested after every step."""
+    `stop_at_goal`, as soon as the goal holds). The goal is tested after every step.
+    `continuous`, if given, holds per step the values of a basic skill's continuous
+    parameters (e.g. move's direction and distance)."""
     report = ExecutionReport()
 
     def goal_holds() -> bool:
@@ -174,7 +177,8 @@ def execute_plan(
         if stop_at_goal:
             return report
     for i, step in enumerate(plan):
-        rep = execute_step(world, kb, tuple(step), verify=verify, index=i)
+        extra = continuous[i] if continuous is not None and i < len(continuous) else None
+        rep = execute_step(world, kb, tuple(step), extra, verify=verify, index=i)
         report.steps.append(rep)
         if not rep.success:
             report.goal_reached = False

@@ -13,6 +13,13 @@ from workers.sim.robot import HAND_LINK, Robot
 
 AABB = tuple[Vec3, Vec3]
 
+#: boxes (half extents, centre in the TCP frame) covering the open hand: palm and fingers
+HAND_BOXES: tuple[tuple[Vec3, Vec3], ...] = (
+    ((0.03, 0.105, 0.03), (0.0, 0.0, -0.075)),
+    ((0.011, 0.011, 0.025), (0.0, 0.052, -0.027)),
+    ((0.011, 0.011, 0.025), (0.0, -0.052, -0.027)),
+)
+
 
 @dataclass(frozen=True)
 class Held:
@@ -45,6 +52,10 @@ class SimCore:
         self.held: Held | None = None
         self._constraint: int | None = None
         self.robot_bodies = (self.robot.base_body, self.robot.arm_body)
+        self.hand_probe = tuple(
+            (int(bullet.createCollisionShape(bullet.GEOM_BOX, halfExtents=half, physicsClientId=client)), centre)
+            for half, centre in HAND_BOXES
+        )
 
     # --- time -----------------------------------------------------------------------------
 
@@ -145,6 +156,26 @@ class SimCore:
     def hand_com(self) -> tuple[Vec3, Quat]:
         s = self.b.getLinkState(self.robot.arm_body, HAND_LINK, physicsClientId=self.client)
         return tuple(s[0]), tuple(s[1])  # type: ignore[return-value]
+
+    def hand_clear(self, pos: Vec3, orn: Quat, ignore: tuple[int, ...]) -> bool:
+        """True if the open hand with its TCP at (`pos`, `orn`) would touch no scene body
+        except `ignore` (a query on collision shapes: nothing moves)."""
+        bodies = sorted({e.body for e in self.entities.values()} - set(ignore))
+        for shape, centre in self.hand_probe:
+            p, q = compose(pos, orn, centre, (0.0, 0.0, 0.0, 1.0))
+            for body in bodies:
+                pts = self.b.getClosestPoints(
+                    bodyA=-1,
+                    bodyB=body,
+                    distance=0.0,
+                    collisionShapeA=shape,
+                    collisionShapePositionA=p,
+                    collisionShapeOrientationA=q,
+                    physicsClientId=self.client,
+                )
+                if any(pt[8] < -0.001 for pt in pts):
+                    return False
+        return True
 
     # --- contacts -------------------------------------------------------------------------
 

@@ -73,9 +73,12 @@ class GraspPlan:
 def plan_grasp(
     core: SimCore, e: Entity, g: GraspSpec, shift: Vec3 = (0.0, 0.0, 0.0)
 ) -> GraspPlan | None:
-    """The first grasp equivalent whose pre-grasp and grasp poses have IK solutions."""
+    """The first grasp equivalent where the open hand touches nothing but `e` and whose
+    pre-grasp and grasp poses have IK solutions."""
     d = core.scene.skills.approach_distance
     for pos, orn in grasp_poses(core, e, g, shift):
+        if not core.hand_clear(pos, orn, (e.body,)):
+            continue
         pre_pos = add(pos, approach_axis(orn), -d)
         q_pre = core.robot.solve(pre_pos, orn)
         if q_pre is None:
@@ -112,11 +115,16 @@ class PlacePlan:
 
 
 def plan_place(core: SimCore, pos: Vec3) -> PlacePlan | None:
-    """The first place orientation with IK solutions above `pos` (hover) and at `pos`
-    (and at the entry pose, for a horizontal hand)."""
+    """The first place orientation where the open hand at `pos` touches nothing but the held
+    object, with IK solutions above `pos` (hover) and at `pos` (and at the entry pose, for a
+    horizontal hand)."""
     sk = core.scene.skills
     above = add(pos, (0.0, 0.0, sk.hover))
+    held = core.held
+    ignore = (core.entity(held.entity).body,) if held is not None else ()
     for orn in place_orientations(core):
+        if not core.hand_clear(pos, orn, ignore):
+            continue
         axis = approach_axis(orn)
         entry: tuple[float, ...] | None = None
         if abs(axis[2]) < HORIZONTAL:

@@ -177,8 +177,8 @@ variants:
   d-cube:
     description: cube1 inside container1 under lid1
     poses:
-      cube1: {xyz: [3.55, -0.23, 0.68]}
+      cube1: {xyz: [3.5, -0.25, 0.68]}
   d-duck:
     description: duck inside container1 under lid1
     poses:
-      duck: {xyz: [3.55, -0.23, 0.68], rpy: [90, 0, 0]}
+      duck: {xyz: [3.5, -0.25, 0.665], rpy: [90, 0, 90]}
