@@ -123,6 +123,9 @@ def build(b: Any, client: int, scene: RearrangementScene, variant: str | None, d
     gripper open; nothing has been simulated yet."""
     b.setGravity(0, 0, scene.gravity, physicsClientId=client)
     b.setTimeStep(scene.time_step, physicsClientId=client)
+    # no warm starting from cached contact impulses: a run after restoreState repeats a run
+    # from the same state exactly (pybullet does not save the contact cache)
+    b.setPhysicsEngineParameter(deterministicOverlappingPairs=1, warmStartingFactor=0.0, physicsClientId=client)
     plane = int(b.loadURDF(str(Path(data) / "plane.urdf"), physicsClientId=client))
     overrides = scene.variants[variant].poses if variant else {}
     entities: dict[str, Entity] = {}

@@ -42,6 +42,9 @@ class Robot:
     def __post_init__(self) -> None:
         self.ik = IKSolver(self.bullet, self.client, self.arm_body, TCP_LINK, self.chain, self.home, 9)
         self.seeds = (self.home, *spread_seeds(self.chain))
+        #: the last motor targets: arm joints, and finger opening and force
+        self.arm_target: tuple[float, ...] = self.home
+        self.finger_target: tuple[float, float] = (FINGER_OPEN, 20.0)
         self.x, self.y, self.yaw = self.spec.start[0], self.spec.start[1], math.radians(self.spec.start[2])
 
     # --- base -----------------------------------------------------------------------------
@@ -95,6 +98,7 @@ class Robot:
 
     def command_arm(self, q: tuple[float, ...]) -> None:
         """Position-control targets for the arm joints (applied at the next steps)."""
+        self.arm_target = tuple(q)
         self.bullet.setJointMotorControlArray(
             self.arm_body,
             list(range(ARM_DOF)),
@@ -106,6 +110,7 @@ class Robot:
         )
 
     def command_fingers(self, opening: float, force: float) -> None:
+        self.finger_target = (opening, force)
         self.bullet.setJointMotorControlArray(
             self.arm_body,
             list(FINGER_JOINTS),

@@ -44,6 +44,12 @@ def open_pybullet_scene(
         core.steps = 0
         domain = initial_domain(scene, spec.domain)
         world = SimWorld(pybullet, core, domain)
+        # pybullet's restoreState is deterministic but not bit-identical to the live state it
+        # saved; pass the initial state through it once so that a run from a fresh world and a
+        # run after restoring any saved state behave exactly alike
+        first = world.save()
+        world.restore(first)
+        world.free(first)
     except Exception:
         pybullet.disconnect(physicsClientId=client)
         raise

@@ -46,6 +46,8 @@ CAMERA = ((1.2, -2.4, 2.6), (1.9, 0.0, 0.45))
 class _Saved:
     bullet_id: int
     held: Held | None
+    arm_target: tuple[float, ...]
+    finger_target: tuple[float, float]
 
 
 class SimWorld:
@@ -66,13 +68,15 @@ class SimWorld:
         self._ground = Groundings(core, self.positions)
         self._saved: dict[int, _Saved] = {}
         self._closed = False
+        self._moving_links = _moving_links(bullet, core)
 
     # --- protocol: states -----------------------------------------------------------------
 
     def save(self) -> int:
         """Remember the current state (bodies, joints, what is held); returns its id."""
         sid = int(self._b.saveState(physicsClientId=self.core.client))
-        self._saved[sid] = _Saved(sid, self.core.held)
+        r = self.core.robot
+        self._saved[sid] = _Saved(sid, self.core.held, r.arm_target, r.finger_target)
         return sid
 
     def restore(self, state_id: int) -> None:
@@ -81,11 +85,20 @@ class SimWorld:
         core = self.core
         core.detach()
         self._b.restoreState(stateId=saved.bullet_id, physicsClientId=core.client)
+        self._drop_contact_caches()
         if saved.held is not None:
             core.attach(saved.held)
-        core.robot.command_arm(core.robot.arm_joints())
-        opening = 0.0 if saved.held is not None else 0.04
-        core.robot.command_fingers(opening, core.scene.skills.finger_force)
+        core.robot.command_arm(saved.arm_target)
+        core.robot.command_fingers(*saved.finger_target)
+
+    def _drop_contact_caches(self) -> None:
+        """Forget cached contacts: restoreState keeps the contact manifolds (and their
+        impulses) of the state before it, which would make a run after a restore depend on
+        what ran before. Re-registering a collision object (by setting its filter) drops
+        its manifolds; only moving links have any."""
+        b, client = self._b, self.core.client
+        for body, link in self._moving_links:
+            b.setCollisionFilterGroupMask(body, link, 1, -1, physicsClientId=client)
 
     def free(self, state_id: int) -> None:
         saved = self._saved.pop(state_id, None)
@@ -258,6 +271,18 @@ class SimWorld:
             self._saved.clear()
             self._b.disconnect(physicsClientId=self.core.client)
             self._closed = True
+
+
+def _moving_links(b: Any, core: SimCore) -> tuple[tuple[int, int], ...]:
+    """(body, link) of every collision object that can move: links with mass (a fixed
+    base has none)."""
+    out: list[tuple[int, int]] = []
+    bodies = sorted({e.body for e in core.entities.values()} | set(core.robot_bodies))
+    for body in bodies:
+        for link in range(-1, b.getNumJoints(body, physicsClientId=core.client)):
+            if b.getDynamicsInfo(body, link, physicsClientId=core.client)[0] > 0.0:
+                out.append((body, link))
+    return tuple(out)
 
 
 def _links(e: Any) -> tuple[int, ...]:

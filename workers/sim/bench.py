@@ -1,0 +1,123 @@
+"""The simulation benchmark: scene build, state restore, the (c1) oracle, skill speed."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections import defaultdict
+
+from scenarios.catalog import get_scene
+from scenarios.table import get_scenario, list_scenarios, load_table
+from workers.execution import execute_step
+from workers.sim.oracle import open_for
+
+
+def _build_times(repeats: int) -> tuple[float, float]:
+    """Mean seconds to build the scene (connect and load) and to open it (plus settling)."""
+    import pybullet
+    import pybullet_data
+
+    from scenarios.rearrangement import load_rearrangement
+    from workers.sim.builder import build
+
+    scene = get_scene(load_table().scene)
+    spec = load_rearrangement(scene)
+    builds, opens = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        client = pybullet.connect(pybullet.DIRECT)
+        build(pybullet, client, spec, None, pybullet_data.getDataPath())
+        builds.append(time.perf_counter() - t0)
+        pybullet.disconnect(physicsClientId=client)
+        t0 = time.perf_counter()
+        world, _ = open_for(get_scenario("c1"))
+        opens.append(time.perf_counter() - t0)
+        world.close()
+    return statistics.mean(builds), statistics.mean(opens)
+
+
+def _restore_times(n: int) -> tuple[float, float, float]:
+    """Mean ms of pybullet's restoreState, of SimWorld.restore (empty hand), and of
+    SimWorld.restore with an object in the hand."""
+    world, kb = open_for(get_scenario("c1"))
+    try:
+        b, client = world.core.b, world.core.client
+        empty = world.save()
+        raw = b.saveState(physicsClientId=client)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            b.restoreState(stateId=raw, physicsClientId=client)
+        t_raw = (time.perf_counter() - t0) / n * 1e3
+        t0 = time.perf_counter()
+        for _ in range(n):
+            world.restore(empty)
+        t_world = (time.perf_counter() - t0) / n * 1e3
+        world.execute("nav-in-reach", ["origin", "cube1", "grasp0", "robot1"])
+        world.execute("grasp", ["cube1", "grasp0", "robot1"])
+        holding = world.save()
+        t0 = time.perf_counter()
+        for _ in range(n):
+            world.restore(holding)
+        t_held = (time.perf_counter() - t0) / n * 1e3
+    finally:
+        world.close()
+    return t_raw, t_world, t_held
+
+
+def _oracle_runs(repeats: int) -> tuple[float, dict[str, dict[str, float]], float]:
+    """(c1) oracle wall seconds (mean), per-skill simulated and wall seconds over all
+    oracles, and raw stepping speed (steps per wall second) of the scene."""
+    per: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])
+    c1_walls: list[float] = []
+    for _ in range(repeats):
+        for sc in list_scenarios():
+            world, kb = open_for(sc)
+            try:
+                t_start = time.perf_counter()
+                for i, st in enumerate(sc.oracle):
+                    sim0, t0 = world.sim_time_s, time.perf_counter()
+                    rep = execute_step(world, kb, st.step, dict(st.continuous) or None, index=i)  # type: ignore[arg-type]
+                    acc = per[st.step[0]]
+                    acc[0] += world.sim_time_s - sim0
+                    acc[1] += time.perf_counter() - t0
+                    acc[2] += 1
+                    if not rep.success:
+                        raise RuntimeError(f"oracle {sc.id} failed at step {i}: {rep.reason}")
+                if sc.id == "c1":
+                    c1_walls.append(time.perf_counter() - t_start)
+            finally:
+                world.close()
+    world, _ = open_for(get_scenario("c1"))
+    try:
+        t0 = time.perf_counter()
+        world.core.step(2000)
+        rate = 2000 / (time.perf_counter() - t0)
+    finally:
+        world.close()
+    skills = {
+        name: {
+            "calls": int(v[2]),
+            "sim_s_per_call": round(v[0] / v[2], 3),
+            "wall_s_per_call": round(v[1] / v[2], 4),
+            "sim_s_per_wall_s": round(v[0] / v[1], 1) if v[1] > 0 else 0.0,
+        }
+        for name, v in sorted(per.items())
+    }
+    return statistics.mean(c1_walls), skills, rate
+
+
+def run_sim_benchmark(repeats: int = 3, restores: int = 2000) -> dict[str, object]:
+    """All figures of `metaskill bench sim`."""
+    build_s, open_s = _build_times(repeats)
+    t_raw, t_world, t_held = _restore_times(restores)
+    c1_wall, skills, rate = _oracle_runs(repeats)
+    return {
+        "scene_build_s": round(build_s, 4),
+        "scene_open_s": round(open_s, 4),
+        "restore_state_ms": round(t_raw, 4),
+        "world_restore_ms": round(t_world, 4),
+        "world_restore_holding_ms": round(t_held, 4),
+        "c1_oracle_wall_s": round(c1_wall, 4),
+        "steps_per_wall_s": round(rate),
+        "skills": skills,
+    }
