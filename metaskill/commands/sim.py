@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, NoReturn
 
 import typer
 
@@ -24,8 +24,9 @@ def say(text: str) -> None:
     _cli().say(text)
 
 
-def fail(message: str) -> Any:
+def fail(message: str) -> NoReturn:
     _cli().fail(message)
+    raise AssertionError("unreachable: fail exits")
 
 
 def read_text(path: Path, what: str) -> str:
@@ -41,14 +42,16 @@ def _scenario(scenario_id: str) -> Any:
         fail(str(exc.args[0]))
 
 
-def _read_sim_plan(path: Path) -> tuple[list[tuple[str, ...]], list[dict[str, Any] | None], dict[str, Any]]:
+def _read_sim_plan(
+    path: Path,
+) -> tuple[list[tuple[str, ...]], list[dict[str, Any] | None], dict[str, Any]]:
     """A plan file: `(action arg ...)` lines; or JSON: a list of steps, each a list of words
     or {"step": [...], "continuous": {...}}; or {"positions": {name: [x, y, z]}, "steps": [...]}."""
     read_plan = _cli().read_plan
     text = read_text(path, "plan").strip()
     if not text.startswith(("[", "{")):
-        steps = read_plan(path)
-        return steps, [None] * len(steps), {}
+        lines: list[tuple[str, ...]] = read_plan(path)
+        return lines, [None] * len(lines), {}
     try:
         data = json.loads(text)
     except ValueError as exc:
@@ -69,7 +72,9 @@ def _read_sim_plan(path: Path) -> tuple[list[tuple[str, ...]], list[dict[str, An
         if not isinstance(words, list) or not words:
             fail(f"{path}: step {n} is not a list of words")
         steps.append(tuple(str(w).lower() for w in words))
-        conts.append({k: tuple(v) if isinstance(v, list) else v for k, v in cont.items()} if cont else None)
+        conts.append(
+            {k: tuple(v) if isinstance(v, list) else v for k, v in cont.items()} if cont else None
+        )
     return steps, conts, positions
 
 
@@ -122,7 +127,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
 
     @app.command("execute")
     def execute_cmd(
-        scenario: Annotated[str, typer.Option(help="Scenario id: scene, variant, goal, positions.")],
+        scenario: Annotated[
+            str, typer.Option(help="Scenario id: scene, variant, goal, positions.")
+        ],
         plan_file: Annotated[Path, typer.Option("--plan", help="Plan file.")],
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
@@ -150,7 +157,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         else:
             f = report.failed
             if f is None:
-                say(f"all {len(steps)} steps executed; goal {'reached' if report.goal_reached else 'NOT reached'}")
+                reached = "reached" if report.goal_reached else "NOT reached"
+                say(f"all {len(steps)} steps executed; goal {reached}")
             else:
                 say(f"step {f.index + 1} ({' '.join(f.step)}) failed: {f.reason}")
             say(f"simulated {summary['sim_time_s']} s in {summary['wall_s']} s")
@@ -159,7 +167,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
 
     @bench_app.command("sim")
     def bench_sim(
-        repeats: Annotated[int, typer.Option(help="Repetitions of builds and oracle runs.", min=1)] = 3,
+        repeats: Annotated[
+            int, typer.Option(help="Repetitions of builds and oracle runs.", min=1)
+        ] = 3,
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Scene build time, restoreState time, (c1) oracle wall time, skill speed."""

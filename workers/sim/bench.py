@@ -39,7 +39,7 @@ def _build_times(repeats: int) -> tuple[float, float]:
 def _restore_times(n: int) -> tuple[float, float, float]:
     """Mean ms of pybullet's restoreState, of SimWorld.restore (empty hand), and of
     SimWorld.restore with an object in the hand."""
-    world, kb = open_for(get_scenario("c1"))
+    world, _ = open_for(get_scenario("c1"))
     try:
         b, client = world.core.b, world.core.client
         empty = world.save()
@@ -76,7 +76,7 @@ def _oracle_runs(repeats: int) -> tuple[float, dict[str, dict[str, float]], floa
                 t_start = time.perf_counter()
                 for i, st in enumerate(sc.oracle):
                     sim0, t0 = world.sim_time_s, time.perf_counter()
-                    rep = execute_step(world, kb, st.step, dict(st.continuous) or None, index=i)  # type: ignore[arg-type]
+                    rep = execute_step(world, kb, st.step, dict(st.continuous) or None, index=i)
                     acc = per[st.step[0]]
                     acc[0] += world.sim_time_s - sim0
                     acc[1] += time.perf_counter() - t0

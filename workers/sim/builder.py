@@ -95,7 +95,9 @@ def _load_object(b: Any, client: int, spec: ObjectSpec, pose: Pose, data: str) -
             b.changeVisualShape(body, -1, rgbaColor=list(spec.rgba), physicsClientId=client)
     else:
         text = render(furniture.BUILDERS[spec.model](spec))
-        body = int(b.loadURDF(_urdf_file(text), xyz, orn, useFixedBase=spec.fixed, physicsClientId=client))
+        body = int(
+            b.loadURDF(_urdf_file(text), xyz, orn, useFixedBase=spec.fixed, physicsClientId=client)
+        )
     if spec.friction is not None:
         for link in range(-1, b.getNumJoints(body, physicsClientId=client)):
             b.changeDynamics(body, link, lateralFriction=spec.friction, physicsClientId=client)
@@ -108,15 +110,31 @@ def _drawer_entity(b: Any, client: int, body: int, d: DrawerSpec) -> Entity:
         if info[12].decode() == d.name:
             # friction of the slide: a velocity motor with bounded force holds it still
             b.setJointMotorControl2(
-                body, j, b.VELOCITY_CONTROL, targetVelocity=0.0, force=d.friction, physicsClientId=client
+                body,
+                j,
+                b.VELOCITY_CONTROL,
+                targetVelocity=0.0,
+                force=d.friction,
+                physicsClientId=client,
             )
             return Entity(
-                d.name, body, j, (j,), d.grasps, False, d.nav_angle, d.nav_min_dist, joint=j, travel=d.travel
+                d.name,
+                body,
+                j,
+                (j,),
+                d.grasps,
+                False,
+                d.nav_angle,
+                d.nav_min_dist,
+                joint=j,
+                travel=d.travel,
             )
     raise ValueError(f"drawer {d.name}: no such link")
 
 
-def build(b: Any, client: int, scene: RearrangementScene, variant: str | None, data: str) -> BuiltScene:
+def build(
+    b: Any, client: int, scene: RearrangementScene, variant: str | None, data: str
+) -> BuiltScene:
     """Load floor, objects (with the variant's pose overrides) and the robot at its start.
 
     Before: an empty client. After: every body exists, the arm is at its start joints with the
@@ -125,14 +143,15 @@ def build(b: Any, client: int, scene: RearrangementScene, variant: str | None, d
     b.setTimeStep(scene.time_step, physicsClientId=client)
     # no warm starting from cached contact impulses: a run after restoreState repeats a run
     # from the same state exactly (pybullet does not save the contact cache)
-    b.setPhysicsEngineParameter(deterministicOverlappingPairs=1, warmStartingFactor=0.0, physicsClientId=client)
+    b.setPhysicsEngineParameter(
+        deterministicOverlappingPairs=1, warmStartingFactor=0.0, physicsClientId=client
+    )
     plane = int(b.loadURDF(str(Path(data) / "plane.urdf"), physicsClientId=client))
     overrides = scene.variants[variant].poses if variant else {}
     entities: dict[str, Entity] = {}
     for spec in scene.objects:
         body = _load_object(b, client, spec, overrides.get(spec.name, spec.pose), data)
         n = b.getNumJoints(body, physicsClientId=client)
-        part_links = set()
         parts = [_drawer_entity(b, client, body, d) for d in spec.drawers]
         part_links = {p.link for p in parts}
         own = tuple(link for link in range(-1, n) if link not in part_links)
@@ -148,19 +167,23 @@ def build(b: Any, client: int, scene: RearrangementScene, variant: str | None, d
 def _load_robot(b: Any, client: int, scene: RearrangementScene, data: str) -> Robot:
     rs = scene.robot
     base_text = render(furniture.robot_base(rs.base_size, rs.arm_mount))
-    base = int(b.loadURDF(_urdf_file(base_text), (0, 0, rs.base_z), useFixedBase=True, physicsClientId=client))
+    base = int(
+        b.loadURDF(
+            _urdf_file(base_text), (0, 0, rs.base_z), useFixedBase=True, physicsClientId=client
+        )
+    )
     arm = int(
         b.loadURDF(
             str(Path(data) / PANDA_URDF),
             (0, 0, 1),
             useFixedBase=True,
-            flags=b.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS * 0,
             physicsClientId=client,
         )
     )
     com = b.getDynamicsInfo(arm, -1, physicsClientId=client)[3]
     home = tuple(math.radians(a) for a in rs.start_joints)
-    robot = Robot(b, client, rs, base, arm, panda_chain(data), home, tuple(float(c) for c in com))
+    offset = (float(com[0]), float(com[1]), float(com[2]))
+    robot = Robot(b, client, rs, base, arm, panda_chain(data), home, offset)
     for j in FINGER_JOINTS:
         b.changeDynamics(arm, j, lateralFriction=rs.finger_friction, physicsClientId=client)
     robot.set_base(robot.x, robot.y, robot.yaw)

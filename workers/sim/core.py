@@ -39,7 +39,9 @@ class Held:
 class SimCore:
     """The pybullet client and everything the skills and predicates share."""
 
-    def __init__(self, bullet: Any, client: int, scene: RearrangementScene, built: BuiltScene) -> None:
+    def __init__(
+        self, bullet: Any, client: int, scene: RearrangementScene, built: BuiltScene
+    ) -> None:
         self.b = bullet
         self.client = client
         self.scene = scene
@@ -53,7 +55,14 @@ class SimCore:
         self._constraint: int | None = None
         self.robot_bodies = (self.robot.base_body, self.robot.arm_body)
         self.hand_probe = tuple(
-            (int(bullet.createCollisionShape(bullet.GEOM_BOX, halfExtents=half, physicsClientId=client)), centre)
+            (
+                int(
+                    bullet.createCollisionShape(
+                        bullet.GEOM_BOX, halfExtents=half, physicsClientId=client
+                    )
+                ),
+                centre,
+            )
             for half, centre in HAND_BOXES
         )
 
@@ -80,13 +89,13 @@ class SimCore:
         else:
             s = self.b.getLinkState(e.body, e.link, physicsClientId=self.client)
             p, q = s[0], s[1]
-        return tuple(p), tuple(q)  # type: ignore[return-value]
+        return tuple(p), tuple(q)
 
     def pose(self, e: Entity) -> tuple[Vec3, Quat]:
         """The entity's own frame (its URDF link frame) in the world."""
         if e.link >= 0:
             s = self.b.getLinkState(e.body, e.link, physicsClientId=self.client)
-            return tuple(s[4]), tuple(s[5])  # type: ignore[return-value]
+            return tuple(s[4]), tuple(s[5])
         p, q = self.b.getBasePositionAndOrientation(e.body, physicsClientId=self.client)
         info = self.b.getDynamicsInfo(e.body, -1, physicsClientId=self.client)
         ip, iq = invert(tuple(info[3]), tuple(info[4]))
@@ -97,7 +106,7 @@ class SimCore:
         boxes = [self.b.getAABB(e.body, link, physicsClientId=self.client) for link in e.links]
         lo = tuple(min(bx[0][k] for bx in boxes) for k in range(3))
         hi = tuple(max(bx[1][k] for bx in boxes) for k in range(3))
-        return lo, hi  # type: ignore[return-value]
+        return lo, hi
 
     def joint_position(self, e: Entity) -> float:
         assert e.joint is not None
@@ -155,7 +164,7 @@ class SimCore:
 
     def hand_com(self) -> tuple[Vec3, Quat]:
         s = self.b.getLinkState(self.robot.arm_body, HAND_LINK, physicsClientId=self.client)
-        return tuple(s[0]), tuple(s[1])  # type: ignore[return-value]
+        return tuple(s[0]), tuple(s[1])
 
     def hand_clear(self, pos: Vec3, orn: Quat, ignore: tuple[int, ...]) -> bool:
         """True if the open hand with its TCP at (`pos`, `orn`) would touch no scene body
@@ -179,7 +188,9 @@ class SimCore:
 
     # --- contacts -------------------------------------------------------------------------
 
-    def contact_force(self, body: int, link: int | None = None, exclude: tuple[int, ...] = ()) -> float:
+    def contact_force(
+        self, body: int, link: int | None = None, exclude: tuple[int, ...] = ()
+    ) -> float:
         """Summed normal force of the last step's contacts of `body` (link) with other bodies."""
         kwargs: dict[str, int] = {} if link is None else {"linkIndexA": link}
         total = 0.0

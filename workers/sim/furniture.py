@@ -3,6 +3,7 @@ shelves and cupboards with drawers, from their specs."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 from scenarios.rearrangement import ObjectSpec
@@ -117,7 +118,7 @@ def cupboard(spec: ObjectSpec) -> Robot:
         Shape(xyz=(0, sy / 2 - w / 2, sz / 2), size=(sx - 2 * w, w, sz)),
     ]
     drawers = sorted(spec.drawers, key=lambda d: d.bottom)
-    for lower, upper in zip(drawers, drawers[1:], strict=False):
+    for lower, upper in itertools.pairwise(drawers):
         z = (lower.bottom + lower.height + upper.bottom) / 2
         corpus.append(Shape(xyz=(0, 0, z), size=(sx - 2 * w, sy - w, w)))
     links = [Link("corpus", tuple(corpus), 0.0, _color(spec))]
@@ -128,6 +129,7 @@ def cupboard(spec: ObjectSpec) -> Robot:
     for d in spec.drawers:
         bar_z = d.bottom + d.height - HANDLE_DROP
         bar_y = front_y - HANDLE_STANDOFF
+
         # shapes relative to the handle axis (the link frame)
         def rel(x: float, y: float, z: float) -> tuple[float, float, float]:
             return (x, y - bar_y, z - bar_z)  # noqa: B023
@@ -136,12 +138,25 @@ def cupboard(spec: ObjectSpec) -> Robot:
         box_y0 = front_y + w
         box_cy = box_y0 + depth / 2
         shapes = (
-            Shape(xyz=rel(0, front_y + w / 2, d.bottom + d.height / 2), size=(sx - 0.01, w, d.height)),
+            Shape(
+                xyz=rel(0, front_y + w / 2, d.bottom + d.height / 2), size=(sx - 0.01, w, d.height)
+            ),
             Shape(xyz=rel(0, box_cy, d.bottom + 0.005), size=(inner_x, depth, 0.01)),
-            Shape(xyz=rel(inner_x / 2 - 0.005, box_cy, d.bottom + wall_h / 2), size=(0.01, depth, wall_h)),
-            Shape(xyz=rel(-inner_x / 2 + 0.005, box_cy, d.bottom + wall_h / 2), size=(0.01, depth, wall_h)),
-            Shape(xyz=rel(0, box_y0 + depth - 0.005, d.bottom + wall_h / 2), size=(inner_x, 0.01, wall_h)),
-            Shape(xyz=(0, 0, 0), rpy=(0, math.pi / 2, 0), radius=HANDLE_RADIUS, length=HANDLE_LENGTH),
+            Shape(
+                xyz=rel(inner_x / 2 - 0.005, box_cy, d.bottom + wall_h / 2),
+                size=(0.01, depth, wall_h),
+            ),
+            Shape(
+                xyz=rel(-inner_x / 2 + 0.005, box_cy, d.bottom + wall_h / 2),
+                size=(0.01, depth, wall_h),
+            ),
+            Shape(
+                xyz=rel(0, box_y0 + depth - 0.005, d.bottom + wall_h / 2),
+                size=(inner_x, 0.01, wall_h),
+            ),
+            Shape(
+                xyz=(0, 0, 0), rpy=(0, math.pi / 2, 0), radius=HANDLE_RADIUS, length=HANDLE_LENGTH
+            ),
             Shape(
                 xyz=rel(HANDLE_LENGTH / 2 - 0.01, (front_y + bar_y) / 2, bar_z),
                 size=(0.015, HANDLE_STANDOFF, 0.015),
@@ -170,7 +185,7 @@ def cupboard(spec: ObjectSpec) -> Robot:
 
 def robot_base(size: tuple[float, float, float], mount: tuple[float, float, float]) -> Robot:
     """The robot's box base with a column up to the arm mount; frame at the box's bottom."""
-    sx, sy, sz = size
+    sz = size[2]
     column = mount[2] - sz - 0.005
     return Robot(
         "robot_base",

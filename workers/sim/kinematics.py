@@ -28,7 +28,14 @@ MAX_REACH = 1.0
 
 def _tf(xyz: Sequence[float], rpy: Sequence[float]) -> Array:
     r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
     t = np.eye(4)
     t[:3, :3] = np.array(
         [
@@ -59,16 +66,36 @@ def _quat_of(m: Array) -> Quat:
     tr = m[0, 0] + m[1, 1] + m[2, 2]
     if tr > 0:
         s = math.sqrt(tr + 1.0) * 2
-        w, x, y, z = 0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
+        w, x, y, z = (
+            0.25 * s,
+            (m[2, 1] - m[1, 2]) / s,
+            (m[0, 2] - m[2, 0]) / s,
+            (m[1, 0] - m[0, 1]) / s,
+        )
     elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
         s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-        w, x, y, z = (m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
+        w, x, y, z = (
+            (m[2, 1] - m[1, 2]) / s,
+            0.25 * s,
+            (m[0, 1] + m[1, 0]) / s,
+            (m[0, 2] + m[2, 0]) / s,
+        )
     elif m[1, 1] > m[2, 2]:
         s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-        w, x, y, z = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s
+        w, x, y, z = (
+            (m[0, 2] - m[2, 0]) / s,
+            (m[0, 1] + m[1, 0]) / s,
+            0.25 * s,
+            (m[1, 2] + m[2, 1]) / s,
+        )
     else:
         s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-        w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s
+        w, x, y, z = (
+            (m[1, 0] - m[0, 1]) / s,
+            (m[0, 2] + m[2, 0]) / s,
+            (m[1, 2] + m[2, 1]) / s,
+            0.25 * s,
+        )
     return (float(x), float(y), float(z), float(w))
 
 
@@ -153,11 +180,15 @@ class PandaChain:
         return tuple(float(v) for v in q)
 
 
-def spread_seeds(chain: PandaChain, count: int = 12, seed: int = 0) -> tuple[tuple[float, ...], ...]:
+def spread_seeds(
+    chain: PandaChain, count: int = 12, seed: int = 0
+) -> tuple[tuple[float, ...], ...]:
     """A fixed, seeded spread of arm configurations over the joint ranges (IK restarts)."""
     rng = np.random.default_rng(seed)
     lo, hi = np.asarray(chain.lower), np.asarray(chain.upper)
-    return tuple(tuple(float(v) for v in lo + (hi - lo) * rng.random(ARM_DOF)) for _ in range(count))
+    return tuple(
+        tuple(float(v) for v in lo + (hi - lo) * rng.random(ARM_DOF)) for _ in range(count)
+    )
 
 
 @functools.lru_cache(maxsize=1)
@@ -183,12 +214,18 @@ def panda_chain(data_path: str) -> PandaChain:
     upper: list[float] = []
     for j in chain:
         o = j.find("origin")
-        xyz = [float(v) for v in (o.attrib.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
-        rpy = [float(v) for v in (o.attrib.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
+        xyz = [
+            float(v) for v in (o.attrib.get("xyz", "0 0 0") if o is not None else "0 0 0").split()
+        ]
+        rpy = [
+            float(v) for v in (o.attrib.get("rpy", "0 0 0") if o is not None else "0 0 0").split()
+        ]
         axis: Array | None = None
         if j.attrib["type"] in ("revolute", "continuous"):
             a = j.find("axis")
-            axis = np.array([float(v) for v in (a.attrib["xyz"] if a is not None else "1 0 0").split()])
+            axis = np.array(
+                [float(v) for v in (a.attrib["xyz"] if a is not None else "1 0 0").split()]
+            )
             lim = j.find("limit")
             assert lim is not None
             lower.append(float(lim.attrib["lower"]))

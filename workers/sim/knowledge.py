@@ -21,20 +21,24 @@ def initial_domain(scene: SceneInfo, domain_file: str) -> Domain:
     for a in domain.actions:
         if a.name in NAV_ACTIONS:
             unchecked = tuple(
-                lit
-                for lit in a.effects
-                if not lit.positive and "?current_pos" in lit.atom.args
+                lit for lit in a.effects if not lit.positive and "?current_pos" in lit.atom.args
             )
             a = replace(a, unchecked_effects=unchecked)
         actions.append(a)
     return replace(domain, actions=tuple(actions))
 
 
-def initial_kb(domain: Domain, object_types: dict[str, tuple[str, ...]], scene: str) -> KnowledgeBase:
+def initial_kb(
+    domain: Domain, object_types: dict[str, tuple[str, ...]], scene: str
+) -> KnowledgeBase:
     """The KB of the four basic skills over the scene's entities (constants stay in the
     domain), with the position `origin`."""
     constants = {c for c, _ in domain.constants}
-    objects = tuple(sorted((o, t) for o, t in object_types.items() if o not in constants and "position" not in t))
+    objects = tuple(
+        sorted(
+            (o, t) for o, t in object_types.items() if o not in constants and "position" not in t
+        )
+    )
     return KnowledgeBase(domain=domain, objects=objects, positions=(ORIGIN,), scene=scene)
 
 
@@ -54,8 +58,21 @@ def problem_from_world(
         world.add_position(p)
     cands = world.candidate_atoms() if atoms is None else tuple(atoms)
     init = world.state(cands)
-    objects = tuple(sorted({**dict(kb.objects), **{p.name: ("position",) for p in kb.positions if p.name not in dict(kb.domain.constants)}}.items()))
-    return Problem(name=name, domain_name=kb.domain.name, objects=objects, init=init, goal=tuple(goal))
+    objects = tuple(
+        sorted(
+            {
+                **dict(kb.objects),
+                **{
+                    p.name: ("position",)
+                    for p in kb.positions
+                    if p.name not in dict(kb.domain.constants)
+                },
+            }.items()
+        )
+    )
+    return Problem(
+        name=name, domain_name=kb.domain.name, objects=objects, init=init, goal=tuple(goal)
+    )
 
 
 def negated(atom: Atom) -> Literal:

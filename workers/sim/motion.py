@@ -45,7 +45,7 @@ def move_joints(
     the guard fired; the motors then hold the reached joints."""
     start = core.robot.arm_joints()
     span = max(abs(t - s) for t, s in zip(target, start, strict=True))
-    steps = max(int(math.ceil(span / speed / core.dt)), int(math.ceil(min_time / core.dt)), 1)
+    steps = max(math.ceil(span / speed / core.dt), math.ceil(min_time / core.dt), 1)
     for i in range(1, steps + 1):
         f = i / steps
         core.robot.command_arm(tuple(s + f * (t - s) for s, t in zip(start, target, strict=True)))
@@ -76,7 +76,7 @@ def open_gripper(core: SimCore, seconds: float = 0.1) -> None:
 
 def wait(core: SimCore, seconds: float, guard: Guard | None = None) -> Motion:
     """Step for `seconds` with the current motor targets."""
-    for _ in range(int(round(seconds / core.dt))):
+    for _ in range(round(seconds / core.dt)):
         core.step()
         if guard is not None and (why := guard(core)) is not None:
             return Motion(False, why)

@@ -52,7 +52,7 @@ def run_oracle(scenario_id: str, snapshot: Path | None = None, seed: int = 0) ->
     world, kb = open_for(scenario, seed)
     try:
         conts = [dict(s.continuous) if s.continuous else None for s in scenario.oracle]
-        report, summary = run_plan(world, kb, scenario.plan(), scenario.goal_literals(), conts)  # type: ignore[arg-type]
+        report, summary = run_plan(world, kb, scenario.plan(), scenario.goal_literals(), conts)
         if snapshot is not None:
             world.snapshot_png(snapshot)
     finally:

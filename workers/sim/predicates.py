@@ -48,7 +48,12 @@ class Groundings:
     def _grasped_with(self, obj: str, gid: str, rob: str) -> bool:
         """In hand, and the grasp used was `gid`."""
         held = self.core.held
-        return self._has_grasp(obj, gid) and self._in_hand(obj, rob) and held is not None and held.gid == gid
+        return (
+            self._has_grasp(obj, gid)
+            and self._in_hand(obj, rob)
+            and held is not None
+            and held.gid == gid
+        )
 
     def _between_fingers(self, obj: str) -> bool:
         core = self.core
@@ -58,10 +63,7 @@ class Groundings:
             return False
         d = self.p.in_hand_distance
         arm = core.robot.arm_body
-        for finger in FINGER_JOINTS:
-            if self._finger_distance(e, arm, finger, d) >= d:
-                return False
-        return True
+        return all(self._finger_distance(e, arm, finger, d) < d for finger in FINGER_JOINTS)
 
     def _finger_distance(self, e: object, arm: int, finger: int, d: float) -> float:
         from workers.sim.builder import Entity
@@ -104,7 +106,10 @@ class Groundings:
         """The contained AABB lies within the container's AABB."""
         if container == contained:
             return False
-        (a0, a1), (b0, b1) = self.core.aabb(self.core.entity(container)), self.core.aabb(self.core.entity(contained))
+        (a0, a1), (b0, b1) = (
+            self.core.aabb(self.core.entity(container)),
+            self.core.aabb(self.core.entity(contained)),
+        )
         return all(a0[k] <= b0[k] and b1[k] <= a1[k] for k in range(3))
 
     def _on(self, supporting: str, supported: str) -> bool:

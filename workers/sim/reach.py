@@ -39,7 +39,7 @@ def approach_axis(orn: Quat) -> Vec3:
 
 def _headings(base: float, step: float, around: float) -> list[float]:
     """`base + k * step` for all k in one turn, nearest to `around` first."""
-    n = max(1, int(round(360.0 / math.degrees(step))))
+    n = max(1, round(360.0 / math.degrees(step)))
     cands = [base + k * step for k in range(n)]
     return sorted(cands, key=lambda h: (round(abs(wrap(h - around)), 9), wrap(h)))
 

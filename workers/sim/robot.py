@@ -40,18 +40,26 @@ class Robot:
     arm_com_offset: Vec3  # the arm base's inertial origin in its link frame
 
     def __post_init__(self) -> None:
-        self.ik = IKSolver(self.bullet, self.client, self.arm_body, TCP_LINK, self.chain, self.home, 9)
+        self.ik = IKSolver(
+            self.bullet, self.client, self.arm_body, TCP_LINK, self.chain, self.home, 9
+        )
         self.seeds = (self.home, *spread_seeds(self.chain))
         #: the last motor targets: arm joints, and finger opening and force
         self.arm_target: tuple[float, ...] = self.home
         self.finger_target: tuple[float, float] = (FINGER_OPEN, 20.0)
-        self.x, self.y, self.yaw = self.spec.start[0], self.spec.start[1], math.radians(self.spec.start[2])
+        self.x, self.y, self.yaw = (
+            self.spec.start[0],
+            self.spec.start[1],
+            math.radians(self.spec.start[2]),
+        )
 
     # --- base -----------------------------------------------------------------------------
 
     def base_pose(self) -> tuple[float, float, float]:
         """(x, y, yaw) of the base as pybullet has it now."""
-        pos, orn = self.bullet.getBasePositionAndOrientation(self.base_body, physicsClientId=self.client)
+        pos, orn = self.bullet.getBasePositionAndOrientation(
+            self.base_body, physicsClientId=self.client
+        )
         m = self.bullet.getMatrixFromQuaternion(orn)
         return float(pos[0]), float(pos[1]), math.atan2(m[3], m[0])
 
@@ -60,7 +68,9 @@ class Robot:
         q = rot_z(yaw)
         return compose((x, y, self.spec.base_z), q, self.spec.arm_mount, (0.0, 0.0, 0.0, 1.0))
 
-    def link0_matrix(self, x: float | None = None, y: float | None = None, yaw: float | None = None) -> Array:
+    def link0_matrix(
+        self, x: float | None = None, y: float | None = None, yaw: float | None = None
+    ) -> Array:
         """panda_link0's 4x4 pose (the current one by default)."""
         if x is None or y is None or yaw is None:
             x, y, yaw = self.base_pose()
@@ -74,7 +84,9 @@ class Robot:
         """Teleport base and arm to (x, y, yaw) with zero velocity (arm joints unchanged)."""
         b = self.bullet
         q = rot_z(yaw)
-        b.resetBasePositionAndOrientation(self.base_body, (x, y, self.spec.base_z), q, physicsClientId=self.client)
+        b.resetBasePositionAndOrientation(
+            self.base_body, (x, y, self.spec.base_z), q, physicsClientId=self.client
+        )
         p0, q0 = self.link0_pose(x, y, yaw)
         com, _ = compose(p0, q0, self.arm_com_offset, (0.0, 0.0, 0.0, 1.0))
         b.resetBasePositionAndOrientation(self.arm_body, com, q0, physicsClientId=self.client)
@@ -82,11 +94,15 @@ class Robot:
     # --- arm ------------------------------------------------------------------------------
 
     def arm_joints(self) -> tuple[float, ...]:
-        states = self.bullet.getJointStates(self.arm_body, list(range(ARM_DOF)), physicsClientId=self.client)
+        states = self.bullet.getJointStates(
+            self.arm_body, list(range(ARM_DOF)), physicsClientId=self.client
+        )
         return tuple(float(s[0]) for s in states)
 
     def fingers(self) -> tuple[float, float]:
-        states = self.bullet.getJointStates(self.arm_body, list(FINGER_JOINTS), physicsClientId=self.client)
+        states = self.bullet.getJointStates(
+            self.arm_body, list(FINGER_JOINTS), physicsClientId=self.client
+        )
         return float(states[0][0]), float(states[1][0])
 
     def reset_arm(self, q: tuple[float, ...], fingers: float = FINGER_OPEN) -> None:

@@ -39,7 +39,7 @@ def open_pybullet_scene(
     try:
         built = build(pybullet, client, spec, variant, pybullet_data.getDataPath())
         core = SimCore(pybullet, client, spec, built)
-        core.step(int(round(SETTLE_S / spec.time_step)))
+        core.step(round(SETTLE_S / spec.time_step))
         core.sim_time_s = 0.0
         core.steps = 0
         domain = initial_domain(scene, spec.domain)

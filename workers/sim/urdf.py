@@ -109,10 +109,8 @@ def render(robot: Robot) -> str:
             )
         for s in link.shapes:
             origin = f'<origin xyz="{_vec(s.xyz)}" rpy="{_vec(s.rpy)}"/>'
-            out.append(
-                f"<visual>{origin}<geometry>{s.geometry()}</geometry>"
-                f'<material name="m_{link.name}"><color rgba="{r} {g} {b} {a}"/></material></visual>'
-            )
+            material = f'<material name="m_{link.name}"><color rgba="{r} {g} {b} {a}"/></material>'
+            out.append(f"<visual>{origin}<geometry>{s.geometry()}</geometry>{material}</visual>")
             out.append(f"<collision>{origin}<geometry>{s.geometry()}</geometry></collision>")
         out.append("</link>")
     for j in robot.joints:

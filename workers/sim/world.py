@@ -158,7 +158,9 @@ class SimWorld:
             if a[1] not in self.positions:
                 return ExecResult(False, f"unknown position {a[1]}")
             if core.held is not None and core.held.gid != a[2]:
-                return ExecResult(False, f"{core.held.entity} is held with {core.held.gid}, not {a[2]}")
+                return ExecResult(
+                    False, f"{core.held.entity} is held with {core.held.gid}, not {a[2]}"
+                )
             return place(core, a[0], self.positions[a[1]])
         if action == "move":
             self._check_gid(a[1])

@@ -32,5 +32,3 @@ def collision_guard(limit: float) -> Guard:
         return f"contact force {f:.0f} N above {limit:.0f} N" if f > limit else None
 
     return guard
-
-

@@ -14,10 +14,10 @@ def grasp(core: SimCore, obj: str, gid: str) -> ExecResult:
     """Grasp `obj` with its grasp `gid`.
 
     Before: an empty hand, the grasp pose in reach. After success: the object is fixed to the
-    hand, the fingers are closed on it, and a free object is lifted by the approach distance,
-    straight up (a part such as a drawer handle stays where it is). On failure before any motion (full
-    hand, no such grasp, out of reach) the world is unchanged; a collision on the way stops
-    the arm and it returns to its start joints with an open, empty hand."""
+    hand, the fingers are closed on it, and a free object is lifted straight up by the
+    approach distance (a part such as a drawer handle stays where it is). On failure before
+    any motion (full hand, no such grasp, out of reach) the world is unchanged; a collision
+    on the way stops the arm, which returns to its start joints with an open, empty hand."""
     t0 = core.sim_time_s
     if core.held is not None:
         return ExecResult(False, f"hand is not empty: holding {core.held.entity}")
@@ -38,7 +38,9 @@ def grasp(core: SimCore, obj: str, gid: str) -> ExecResult:
     if not m.done:
         open_gripper(core, 0.05)
         move_joints(core, start, sk.joint_speed)
-        return ExecResult(False, f"approach to {obj} stopped: {m.stopped}", sim_time_s=core.sim_time_s - t0)
+        return ExecResult(
+            False, f"approach to {obj} stopped: {m.stopped}", sim_time_s=core.sim_time_s - t0
+        )
     hand_p, hand_q = core.hand_com()
     obj_p, obj_q = core.com_pose(e)
     ip, iq = invert(hand_p, hand_q)
@@ -48,7 +50,9 @@ def grasp(core: SimCore, obj: str, gid: str) -> ExecResult:
     core.attach(Held(obj, gid, g, rel_p, rel_q, quat_mul(quat_inv(rot_z(yaw)), tcp_q)))
     set_gripper(core, 0.0, sk.finger_force, 0.12)
     if not e.is_part:
-        up = core.robot.solve(add(plan.pos, (0.0, 0.0, sk.approach_distance)), plan.orn, near=plan.at)
+        up = core.robot.solve(
+            add(plan.pos, (0.0, 0.0, sk.approach_distance)), plan.orn, near=plan.at
+        )
         if up is not None:
             move_joints(core, up, sk.joint_speed, None, sk.approach_distance / sk.cartesian_speed)
     return ExecResult(True, sim_time_s=core.sim_time_s - t0)

@@ -40,7 +40,10 @@ def move(core: SimCore, obj: str, direction: Sequence[float], distance: float) -
     for i in range(1, n + 1):
         sol = core.robot.follow(add(start, d, distance * i / n), orn, q)
         if sol is None:
-            return ExecResult(False, f"motion of {obj} leaves the arm's reach after {distance * (i - 1) / n:.2f} m")
+            return ExecResult(
+                False,
+                f"motion of {obj} leaves the arm's reach after {distance * (i - 1) / n:.2f} m",
+            )
         path.append(sol)
         q = sol
     sk = core.scene.skills
@@ -70,7 +73,9 @@ def move(core: SimCore, obj: str, direction: Sequence[float], distance: float) -
     core.detach()
     open_gripper(core, 0.1)
     here, orn = core.robot.tcp_pose()
-    back = core.robot.solve(add(here, approach_axis(orn), -sk.retreat), orn, near=core.robot.arm_joints())
+    back = core.robot.solve(
+        add(here, approach_axis(orn), -sk.retreat), orn, near=core.robot.arm_joints()
+    )
     if back is not None:
         move_joints(core, back, sk.joint_speed, None, sk.retreat / sk.cartesian_speed)
     wait(core, 0.05)

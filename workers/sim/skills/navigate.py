@@ -15,10 +15,12 @@ from workers.world import ExecResult
 PENETRATION = -0.002  # m: closer than this counts as a collision
 
 
-def _candidates(core: SimCore, target: Vec3, angle: float | None, min_dist: float) -> list[tuple[float, float, float]]:
+def _candidates(
+    core: SimCore, target: Vec3, angle: float | None, min_dist: float
+) -> list[tuple[float, float, float]]:
     sk = core.scene.skills
     r0, r1, dr = sk.nav_radii
-    radii = [r0 + i * dr for i in range(int(round((r1 - r0) / dr)) + 1)]
+    radii = [r0 + i * dr for i in range(round((r1 - r0) / dr) + 1)]
     if angle is None:
         angles = [2 * math.pi * k / sk.nav_angles for k in range(sk.nav_angles)]
     else:
@@ -41,7 +43,9 @@ def _collides(core: SimCore, moving: tuple[int, ...]) -> bool:
     return False
 
 
-def navigate(core: SimCore, target: str | tuple[str, Vec3], gid: str | None, reach: bool) -> ExecResult:
+def navigate(
+    core: SimCore, target: str | tuple[str, Vec3], gid: str | None, reach: bool
+) -> ExecResult:
     """Go to `target` (an entity name, or a named position with coordinates).
 
     Before: anything but a held part. After success: the arm is at its start joints and the
@@ -52,7 +56,7 @@ def navigate(core: SimCore, target: str | tuple[str, Vec3], gid: str | None, rea
     if core.held is not None and core.entity(core.held.entity).is_part:
         return ExecResult(False, f"cannot drive while holding the part {core.held.entity}")
     if isinstance(target, tuple):
-        name, point = target
+        point = target[1]
         angle, min_dist = None, core.scene.skills.nav_position_min_dist
         entity = None
     else:
@@ -62,7 +66,11 @@ def navigate(core: SimCore, target: str | tuple[str, Vec3], gid: str | None, rea
     sk = core.scene.skills
     m = move_joints(core, core.robot.home, sk.joint_speed, collision_guard(sk.contact_force * 2))
     if not m.done:
-        return ExecResult(False, f"arm could not return to its start joints: {m.stopped}", sim_time_s=core.sim_time_s - t0)
+        return ExecResult(
+            False,
+            f"arm could not return to its start joints: {m.stopped}",
+            sim_time_s=core.sim_time_s - t0,
+        )
     start = core.robot.base_pose()
     held = held_bodies(core)
     carried = [_relative(core, b, start) for b in held]
@@ -92,7 +100,10 @@ def _relative(core: SimCore, body: int, base: tuple[float, float, float]) -> tup
 
 
 def _teleport(
-    core: SimCore, pose: tuple[float, float, float], held: tuple[int, ...], rel: list[tuple[Vec3, Quat]]
+    core: SimCore,
+    pose: tuple[float, float, float],
+    held: tuple[int, ...],
+    rel: list[tuple[Vec3, Quat]],
 ) -> None:
     x, y, yaw = pose
     core.robot.set_base(x, y, yaw)

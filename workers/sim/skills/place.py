@@ -10,6 +10,7 @@ from workers.sim.reach import plan_place
 from workers.sim.skills.common import collision_guard, held_bodies
 from workers.world import ExecResult
 
+
 def _contact_guard(limit: float, bodies: tuple[int, ...]) -> Guard:
     """Stop lowering when the held object (or the hand) presses with more than `limit` N."""
 
