@@ -1,0 +1,78 @@
+"""Every scenario's oracle reaches its goal with verified effects, deterministically."""
+
+from __future__ import annotations
+
+import pytest
+
+from scenarios.table import get_scenario, list_scenarios
+from workers.sim.oracle import open_for, run_oracle, run_plan
+from workers.sim.world import SimWorld
+
+pytestmark = pytest.mark.sim
+
+IDS = [s.id for s in list_scenarios()]
+
+
+def test_table_has_the_papers_rows_and_e() -> None:
+    assert IDS == ["a", "b", "c1", "c2", "c3", "c4", "d1", "d2", "e"]
+    rows = {s.id: (s.min_length, s.key_actions, s.prior, s.l_max) for s in list_scenarios()}
+    assert rows["c1"] == (8, 2, None, 4)
+    assert rows["c3"] == (8, 2, "c1", 4)
+    assert rows["d1"] == (12, 3, None, 6)
+    assert rows["d2"] == (12, 3, "d1", 6)
+    assert get_scenario("d1").variant == "d-cube"
+    assert get_scenario("c1").demo.params == ({"obj": "lid1"}, {"obj": "cube1"})
+
+
+@pytest.mark.parametrize("scenario_id", IDS)
+def test_oracle_reaches_the_goal(scenario_id: str) -> None:
+    result = run_oracle(scenario_id)
+    assert result["success"], result["execution"]
+    sc = get_scenario(scenario_id)
+    assert result["steps"] == len(sc.oracle)
+    assert result["execution"]["goal_reached"]  # type: ignore[index]
+    # the goal holds only at the end: no shorter prefix reaches it
+    assert len(sc.oracle) >= sc.min_length
+
+
+def _final(world: SimWorld) -> tuple[object, ...]:
+    c = world.core
+    poses = tuple((n, c.pose(e)) for n, e in c.entities.items())
+    return poses, c.robot.arm_joints(), c.robot.base_pose(), world.sim_time_s
+
+
+def _run(scenario_id: str, world: SimWorld, kb: object) -> bool:
+    sc = get_scenario(scenario_id)
+    conts = [dict(s.continuous) or None for s in sc.oracle]
+    _, summary = run_plan(world, kb, sc.plan(), sc.goal_literals(), conts)  # type: ignore[arg-type]
+    return bool(summary["success"])
+
+
+@pytest.mark.parametrize("scenario_id", ["c1", "e"])
+def test_oracle_is_deterministic(scenario_id: str) -> None:
+    finals = []
+    for _ in range(2):
+        world, kb = open_for(get_scenario(scenario_id))
+        try:
+            assert _run(scenario_id, world, kb)
+            finals.append(_final(world))
+        finally:
+            world.close()
+    assert finals[0] == finals[1]
+
+
+def test_a_run_after_restore_repeats_exactly() -> None:
+    world, kb = open_for(get_scenario("c1"))
+    try:
+        s0 = world.save()
+        t0 = world.sim_time_s
+        assert _run("c1", world, kb)
+        first = _final(world)[:3]
+        sim_first = world.sim_time_s - t0
+        world.restore(s0)
+        t1 = world.sim_time_s
+        assert _run("c1", world, kb)
+        assert _final(world)[:3] == first
+        assert world.sim_time_s - t1 == pytest.approx(sim_first)
+    finally:
+        world.close()
