@@ -4,10 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
-from domains_store.model import Action, Atom, Domain, KnowledgeBase, Literal, Position, Problem, neg
+from domains_store.model import Action, Atom, Domain, KnowledgeBase, Literal, Position, Problem
 from domains_store.pddl_parse import parse_domain
 from scenarios.catalog import SceneInfo
+
+if TYPE_CHECKING:
+    from workers.sim.world import SimWorld
 
 NAV_ACTIONS = ("nav-in-reach", "nav-at")
 ORIGIN = Position("origin", (0.0, 0.0, 0.0))
@@ -31,8 +35,8 @@ def initial_domain(scene: SceneInfo, domain_file: str) -> Domain:
 def initial_kb(
     domain: Domain, object_types: dict[str, tuple[str, ...]], scene: str
 ) -> KnowledgeBase:
-    """The KB of the four basic skills over the scene's entities (constants stay in the
-    domain), with the position `origin`."""
+    """The KB of the basic skills over the scene's entities (the constants robot1, origin,
+    grasp0 and grasp1 stay in the domain), knowing the position `origin`."""
     constants = {c for c, _ in domain.constants}
     objects = tuple(
         sorted(
@@ -43,37 +47,27 @@ def initial_kb(
 
 
 def problem_from_world(
-    world: object,
+    world: SimWorld,
     kb: KnowledgeBase,
     goal: Sequence[Literal],
     atoms: Sequence[Atom] | None = None,
     name: str = "sim-problem",
 ) -> Problem:
-    """A problem whose initial state is measured in `world` now: the true atoms among
-    `atoms` (default: every typed grounding over the KB's objects, constants and positions)."""
-    from workers.sim.world import SimWorld
-
-    assert isinstance(world, SimWorld)
+    """A problem over the KB's objects and positions whose initial state is measured in
+    `world` now: the true atoms among `atoms` (default: every typed grounding of the domain's
+    predicates over the world's names). The world learns the KB's positions first."""
     for p in kb.positions:
         world.add_position(p)
-    cands = world.candidate_atoms() if atoms is None else tuple(atoms)
-    init = world.state(cands)
-    objects = tuple(
-        sorted(
-            {
-                **dict(kb.objects),
-                **{
-                    p.name: ("position",)
-                    for p in kb.positions
-                    if p.name not in dict(kb.domain.constants)
-                },
-            }.items()
-        )
-    )
+    init = world.state(world.candidate_atoms() if atoms is None else tuple(atoms))
+    constants = {c for c, _ in kb.domain.constants}
+    objects = dict(kb.objects)
+    for p in kb.positions:
+        if p.name not in constants:
+            objects.setdefault(p.name, ("position",))
     return Problem(
-        name=name, domain_name=kb.domain.name, objects=objects, init=init, goal=tuple(goal)
+        name=name,
+        domain_name=kb.domain.name,
+        objects=tuple(sorted(objects.items())),
+        init=init,
+        goal=tuple(goal),
     )
-
-
-def negated(atom: Atom) -> Literal:
-    return neg(atom.predicate, *atom.args)
