@@ -39,7 +39,7 @@ MOVE_PARAMS = (
 )
 
 #: the fixed camera of snapshots: eye, target
-CAMERA = ((1.2, -2.4, 2.6), (1.9, 0.0, 0.45))
+CAMERA = ((3.4, -2.9, 3.6), (1.7, 0.15, 0.3))
 
 
 @dataclass(frozen=True)
