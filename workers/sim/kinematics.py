@@ -23,7 +23,7 @@ TCP_LINK = "panda_grasptarget"
 ARM_DOF = 7
 #: height of joint 2 above panda_link0, and a bound on the TCP's distance from it
 SHOULDER_HEIGHT = 0.333
-MAX_REACH = 1.0
+MAX_REACH = 0.95
 
 
 def _tf(xyz: Sequence[float], rpy: Sequence[float]) -> Array:
@@ -46,6 +46,15 @@ def _tf(xyz: Sequence[float], rpy: Sequence[float]) -> Array:
     )
     t[:3, 3] = xyz
     return t
+
+
+def _cross_rows(a: Array, b: Array) -> Array:
+    """Row-wise cross products of two (n, 3) arrays (much cheaper than np.cross here)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def _rot_axis(axis: Array, angle: float) -> Array:
@@ -147,21 +156,22 @@ class PandaChain:
         damping = 0.02
         best = math.inf
         stalls = 0
+        eye6 = damping**2 * np.eye(6)
         for _ in range(iterations):
             t = base.copy()
-            axes: list[Array] = []
-            origins: list[Array] = []
+            axes = np.empty((ARM_DOF, 3))
+            origins = np.empty((ARM_DOF, 3))
             i = 0
             for j in self.joints:
                 t = t @ j.origin
                 if j.axis is not None:
-                    axes.append(t[:3, :3] @ j.axis)
-                    origins.append(t[:3, 3].copy())
+                    axes[i] = t[:3, :3] @ j.axis
+                    origins[i] = t[:3, 3]
                     t = t @ _rot_axis(j.axis, float(q[i]))
                     i += 1
             p, r = t[:3, 3], t[:3, :3]
             e_p = target_p - p
-            e_o = 0.5 * sum(np.cross(r[:, k], target_r[:, k]) for k in range(3))
+            e_o = 0.5 * _cross_rows(r.T, target_r.T).sum(axis=0)
             size = float(np.linalg.norm(e_p) + 0.1 * np.linalg.norm(e_o))
             if size < 2e-4 or size > 0.98 * best:
                 stalls += 1
@@ -170,13 +180,11 @@ class PandaChain:
             else:
                 stalls = 0
             best = min(best, size)
-            jac = np.zeros((6, ARM_DOF))
-            for k, (z, o) in enumerate(zip(axes, origins, strict=True)):
-                jac[:3, k] = np.cross(z, p - o)
-                jac[3:, k] = z
+            jac = np.empty((6, ARM_DOF))
+            jac[:3] = _cross_rows(axes, p - origins).T
+            jac[3:] = axes.T
             err = np.concatenate([e_p, e_o])
-            jjt = jac @ jac.T + damping**2 * np.eye(6)
-            q = np.clip(q + jac.T @ np.linalg.solve(jjt, err), lo, hi)
+            q = np.clip(q + jac.T @ np.linalg.solve(jac @ jac.T + eye6, err), lo, hi)
         return tuple(float(v) for v in q)
 
 

@@ -173,6 +173,17 @@ def entity_reachable(core: SimCore, e: Entity, gid: str | None = None) -> bool:
     return False
 
 
+def arm_can_place(core: SimCore, pos: Vec3) -> bool:
+    """True if the arm alone (ignoring obstacles) could reach above and at `pos` in one of
+    the place orientations."""
+    above = add(pos, (0.0, 0.0, core.scene.skills.hover))
+    for orn in place_orientations(core):
+        q = core.robot.solve(above, orn)
+        if q is not None and core.robot.solve(pos, orn, near=q) is not None:
+            return True
+    return False
+
+
 def position_reachable(core: SimCore, pos: Vec3) -> bool:
     """True if place could move the hand above and to `pos` now."""
     return plan_place(core, pos) is not None

@@ -16,6 +16,8 @@ FINGER_JOINTS = (9, 10)
 FINGER_OPEN = 0.04
 HAND_LINK = 8
 TCP_LINK = 11
+#: IK restarts from a fixed spread of arm configurations when the first guesses fail
+IK_RESTARTS = 6
 #: a joint moving more than this (rad) between consecutive waypoints means another IK branch
 BRANCH_JUMP = 1.0
 ARM_FORCES = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
@@ -43,7 +45,7 @@ class Robot:
         self.ik = IKSolver(
             self.bullet, self.client, self.arm_body, TCP_LINK, self.chain, self.home, 9
         )
-        self.seeds = (self.home, *spread_seeds(self.chain))
+        self.seeds = (self.home, *spread_seeds(self.chain, IK_RESTARTS))
         #: the last motor targets: arm joints, and finger opening and force
         self.arm_target: tuple[float, ...] = self.home
         self.finger_target: tuple[float, float] = (FINGER_OPEN, 20.0)

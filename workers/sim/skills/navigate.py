@@ -8,7 +8,7 @@ import math
 from workers.sim.core import SimCore
 from workers.sim.geometry import Quat, Vec3, compose, invert, rot_z
 from workers.sim.motion import move_joints
-from workers.sim.reach import entity_reachable, position_reachable
+from workers.sim.reach import arm_can_place, entity_reachable, position_reachable
 from workers.sim.skills.common import collision_guard, held_bodies
 from workers.world import ExecResult
 
@@ -17,7 +17,9 @@ PENETRATION = -0.002  # m: closer than this counts as a collision
 
 def _candidates(
     core: SimCore, target: Vec3, angle: float | None, min_dist: float
-) -> list[tuple[float, float, float]]:
+) -> list[tuple[int, float, float, float]]:
+    """(ring, x, y, yaw) of the base poses on circles around `target`, inner rings first;
+    the robot faces the target."""
     sk = core.scene.skills
     r0, r1, dr = sk.nav_radii
     radii = [r0 + i * dr for i in range(round((r1 - r0) / dr) + 1)]
@@ -26,10 +28,12 @@ def _candidates(
     else:
         angles = [math.radians(angle)]
     out = []
-    for r in radii:
+    for ring, r in enumerate(radii):
         for a in angles:
             rr = r + min_dist
-            out.append((target[0] + rr * math.cos(a), target[1] + rr * math.sin(a), a + math.pi))
+            out.append(
+                (ring, target[0] + rr * math.cos(a), target[1] + rr * math.sin(a), a + math.pi)
+            )
     return out
 
 
@@ -75,8 +79,16 @@ def navigate(
     held = held_bodies(core)
     carried = [_relative(core, b, start) for b in held]
     moving = (*core.robot_bodies, *held)
-    for x, y, yaw in _candidates(core, point, angle, min_dist):
+    ring_ok: dict[int, bool] = {}
+    for ring, x, y, yaw in _candidates(core, point, angle, min_dist):
         _teleport(core, (x, y, yaw), held, carried)
+        if reach and entity is None:
+            # a position's reachability depends only on its place relative to the robot,
+            # which is the same all around a ring: one arm check per ring rules rings out
+            if ring not in ring_ok:
+                ring_ok[ring] = arm_can_place(core, point)
+            if not ring_ok[ring]:
+                continue
         if _collides(core, moving):
             continue
         if reach:
