@@ -5,6 +5,7 @@ from __future__ import annotations
 import statistics
 import time
 from collections import defaultdict
+from collections.abc import Callable
 
 from scenarios.catalog import get_scene
 from scenarios.table import get_scenario, list_scenarios, load_table
@@ -37,28 +38,29 @@ def _build_times(repeats: int) -> tuple[float, float]:
 
 
 def _restore_times(n: int) -> tuple[float, float, float]:
-    """Mean ms of pybullet's restoreState, of SimWorld.restore (empty hand), and of
-    SimWorld.restore with an object in the hand."""
+    """Mean ms of one restore, alternating between the initial state and a state after the
+    first skills (so every restore has work to do): pybullet's restoreState alone,
+    SimWorld.restore to an empty hand, and SimWorld.restore to an object in the hand."""
     world, _ = open_for(get_scenario("c1"))
     try:
         b, client = world.core.b, world.core.client
+        raw_a = b.saveState(physicsClientId=client)
         empty = world.save()
-        raw = b.saveState(physicsClientId=client)
-        t0 = time.perf_counter()
-        for _ in range(n):
-            b.restoreState(stateId=raw, physicsClientId=client)
-        t_raw = (time.perf_counter() - t0) / n * 1e3
-        t0 = time.perf_counter()
-        for _ in range(n):
-            world.restore(empty)
-        t_world = (time.perf_counter() - t0) / n * 1e3
         world.execute("nav-in-reach", ["origin", "cube1", "grasp0", "robot1"])
+        raw_b = b.saveState(physicsClientId=client)
+        moved = world.save()
         world.execute("grasp", ["cube1", "grasp0", "robot1"])
         holding = world.save()
-        t0 = time.perf_counter()
-        for _ in range(n):
-            world.restore(holding)
-        t_held = (time.perf_counter() - t0) / n * 1e3
+
+        def timed(fn: Callable[[int], None], a: int, c: int) -> float:
+            t0 = time.perf_counter()
+            for i in range(n):
+                fn(a if i % 2 else c)
+            return (time.perf_counter() - t0) / n * 1e3
+
+        t_raw = timed(lambda s: b.restoreState(stateId=s, physicsClientId=client), raw_a, raw_b)
+        t_world = timed(world.restore, empty, moved)
+        t_held = timed(world.restore, holding, empty)
     finally:
         world.close()
     return t_raw, t_world, t_held

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from workers.sim.builder import Entity
 from workers.sim.core import SimCore
 from workers.sim.geometry import Vec3
 from workers.sim.reach import GRASP_IDS, entity_reachable, grasp_index, position_reachable
@@ -65,10 +66,7 @@ class Groundings:
         arm = core.robot.arm_body
         return all(self._finger_distance(e, arm, finger, d) < d for finger in FINGER_JOINTS)
 
-    def _finger_distance(self, e: object, arm: int, finger: int, d: float) -> float:
-        from workers.sim.builder import Entity
-
-        assert isinstance(e, Entity)
+    def _finger_distance(self, e: Entity, arm: int, finger: int, d: float) -> float:
         best = math.inf
         links = e.links if (e.link >= 0 or len(e.links) > 1) else (-1,)
         for link in links:
