@@ -52,6 +52,10 @@ def test_unknown_names_are_errors(fresh: Sim) -> None:
         fresh.holds("on", "table", "nothing")
     with pytest.raises(KeyError):
         fresh.holds("flying", "cube1")
+    with pytest.raises(KeyError):
+        fresh.holds("on", "table")
+    with pytest.raises(KeyError):
+        fresh.holds("at", "p-unknown", "robot1")
 
 
 def test_objects_near(fresh: Sim) -> None:

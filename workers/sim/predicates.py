@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from workers.sim.builder import Entity
 from workers.sim.core import SimCore
@@ -23,11 +24,25 @@ class Groundings:
         self.core = core
         self.positions = positions
         self.p = core.scene.predicates
+        self._table: dict[str, Callable[..., bool]] = {
+            "empty-hand": self._empty_hand,
+            "in-hand": self._in_hand,
+            "grasped-with": self._grasped_with,
+            "in-reach": self._in_reach,
+            "at": self._at,
+            "inside": self._inside,
+            "on": self._on,
+            "open": self._open,
+            "has-grasp": self._has_grasp,
+        }
 
     def holds(self, predicate: str, args: tuple[str, ...]) -> bool:
-        fn = getattr(self, "_" + predicate.replace("-", "_"), None)
+        fn = self._table.get(predicate)
         if fn is None:
             raise KeyError(f"predicate {predicate} has no grounding")
+        arity = fn.__code__.co_argcount - 1  # bound methods: minus self
+        if len(args) != arity:
+            raise KeyError(f"predicate {predicate} takes {arity} arguments, got {len(args)}")
         return bool(fn(*args))
 
     def _robot(self, rob: str) -> None:
