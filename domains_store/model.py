@@ -68,14 +68,24 @@ class Atom:
     def __str__(self) -> str:
         return "(" + " ".join((self.predicate, *self.args)) + ")"
 
+    @staticmethod
+    def trusted(predicate: str, args: tuple[str, ...]) -> Atom:
+        """An atom from names already checked (grounding builds thousands of them)."""
+        atom = object.__new__(Atom)
+        object.__setattr__(atom, "predicate", predicate)
+        object.__setattr__(atom, "args", args)
+        return atom
+
     @property
     def is_ground(self) -> bool:
         """True if no argument is a variable."""
         return not any(is_variable(a) for a in self.args)
 
     def substitute(self, binding: Mapping[str, str]) -> Atom:
-        """The atom with every variable in `binding` replaced; other terms are kept."""
-        return Atom(self.predicate, tuple(binding.get(a, a) for a in self.args))
+        """The atom with every variable in `binding` replaced; other terms are kept.
+
+        Values must be names the model already holds (they are not checked again)."""
+        return Atom.trusted(self.predicate, tuple(binding.get(a, a) for a in self.args))
 
 
 @dataclass(frozen=True, order=True)

@@ -89,19 +89,17 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         lmax = l_max
         variant: str | None = None
         if scenario is not None:
-            from scenarios.table import get_scenario  # type: ignore[import-not-found,unused-ignore]
+            from workers.bench.explore import scenario_run
 
             try:
-                sc = get_scenario(scenario)
+                sc = scenario_run(scenario)
             except KeyError as exc:
                 fail(str(exc.args[0]))
             scene, variant = sc.scene, sc.variant
             goal = goal or sc.goal
             lmax = lmax or sc.l_max
-            if demo is None and method.upper() == "OD" and sc.demonstration is not None:
-                demonstration = Demonstration(
-                    tuple(sc.demonstration.skills), tuple(sc.demonstration.parameters)
-                )
+            if demo is None and method.upper() == "OD":
+                demonstration = sc.demonstration
         w: World
         kb: KnowledgeBase
         if world == "pddl":
@@ -230,10 +228,10 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             if m not in ("OA", "ONA", "OFL", "OFLA", "OD", "MCTS"):
                 fail(f"unknown method {m!r}")
         try:
-            from scenarios.table import get_scenario  # type: ignore[import-not-found,unused-ignore]
+            from workers.bench.explore import scenario_run
 
             for sc in scenario_list:
-                get_scenario(sc)
+                scenario_run(sc)
         except KeyError as exc:
             fail(str(exc.args[0]))
         cells = grid(method_list, scenario_list, runs, seed0)

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from workers.explore.api import Demonstration
+
 log = logging.getLogger(__name__)
 
 #: The scenarios of the paper's Table I plus the running example.
@@ -58,10 +60,29 @@ def read_results(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def _scenario(scenario_id: str) -> Any:
-    from scenarios.table import get_scenario  # type: ignore[import-not-found,unused-ignore]
+@dataclass(frozen=True)
+class ScenarioRun:
+    """What a run needs of a scenario of the table."""
 
-    return get_scenario(scenario_id)
+    id: str
+    scene: str
+    variant: str | None
+    goal: str
+    l_max: int
+    prior: str | None
+    demonstration: Demonstration | None
+
+
+def scenario_run(scenario_id: str) -> ScenarioRun:
+    """The scenario `scenario_id` of the table (UnknownScenario, a KeyError, if none)."""
+    from scenarios.table import get_scenario, load_table
+
+    sc = get_scenario(scenario_id)
+    demo = Demonstration(tuple(sc.demo.skills), tuple(dict(p) for p in sc.demo.params))
+    return ScenarioRun(sc.id, load_table().scene, sc.variant, sc.goal, sc.l_max, sc.prior, demo)
+
+
+_scenario = scenario_run
 
 
 def prior_path(out: Path, scenario_id: str) -> Path:
@@ -73,7 +94,7 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
     with the demonstration variant (OD) and stored; later calls return the stored file."""
     from domains_store.pddl_parse import parse_literals
     from domains_store.serialize import dumps, loads
-    from workers.explore.api import Demonstration, GoalRequest, run_goal
+    from workers.explore.api import GoalRequest, run_goal
     from workers.worlds import open_scene
 
     path = prior_path(out, scenario_id)
@@ -86,11 +107,7 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
         try:
             if sc.prior:
                 kb = loads(make_prior(out, sc.prior, budget_s).read_text())
-            demo = (
-                Demonstration(tuple(sc.demonstration.skills), tuple(sc.demonstration.parameters))
-                if sc.demonstration is not None
-                else None
-            )
+            demo = sc.demonstration
             outcome = run_goal(
                 kb,
                 world,
@@ -118,7 +135,7 @@ def run_cell(cell: Cell, budget_s: float, out: str) -> dict[str, Any]:
     """Run one cell from a fresh scene and its prior knowledge; returns its result row."""
     from domains_store.pddl_parse import parse_literals
     from domains_store.serialize import loads
-    from workers.explore.api import Demonstration, GoalRequest, run_goal
+    from workers.explore.api import GoalRequest, run_goal
     from workers.worlds import open_scene
 
     sc = _scenario(cell.scenario)
@@ -127,9 +144,7 @@ def run_cell(cell: Cell, budget_s: float, out: str) -> dict[str, Any]:
     try:
         if sc.prior:
             kb = loads(prior_path(Path(out), sc.prior).read_text())
-        demo = None
-        if cell.method == "OD" and sc.demonstration is not None:
-            demo = Demonstration(tuple(sc.demonstration.skills), tuple(sc.demonstration.parameters))
+        demo = sc.demonstration if cell.method == "OD" else None
         request = GoalRequest(
             tuple(parse_literals(sc.goal)),
             method=cell.method,

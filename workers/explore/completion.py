@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from domains_store.model import Atom, KnowledgeBase, Literal
 from workers.explore.context import ExplorationContext, SequenceRun, Step
-from workers.explore.observation import observe_state
+from workers.explore.observation import observe_positions, observe_state
 from workers.explore.sampling import (
     continuous_specs,
     is_position_type,
@@ -126,6 +126,27 @@ def _fill(
     return fill, kb
 
 
+def _with_new_positions(
+    ctx: ExplorationContext, kb: KnowledgeBase, init: frozenset[Atom]
+) -> frozenset[Atom]:
+    """`init` plus what holds of the sampled positions in `kb` in the initial state."""
+    fresh = [p for p in kb.position_index if p in ctx.temp_positions]
+    if not fresh:
+        return init
+    ctx.world.restore(ctx.initial_state)
+    return init | observe_positions(ctx.world, kb, ctx.observe_objects, fresh)
+
+
+def _observe(ctx: ExplorationContext, kb: KnowledgeBase, init: frozenset[Atom]) -> frozenset[Atom]:
+    """The state now: atoms over the observed objects as measured, others as they were
+    initially (measuring is what costs; far-away objects rarely change)."""
+    seen = observe_state(ctx.world, kb, ctx.observe_objects)
+    covered = (
+        set(ctx.observe_objects) | {c for c, _ in kb.domain.constants} | set(kb.position_index)
+    )
+    return seen | {a for a in init if not covered.issuperset(a.args)}
+
+
 def complete_and_run(
     ctx: ExplorationContext,
     kb: KnowledgeBase,
@@ -141,6 +162,7 @@ def complete_and_run(
 
     None if some fill cannot be planned; otherwise the completion (cut where execution
     stopped) and the run, which tells whether and where the goal was reached."""
+    init = _with_new_positions(ctx, kb, init)
     if not ctx.closed_loop:
         comp = complete_sequence(ctx, kb, keys, init, relevant, inflation)
         if comp is None:
@@ -155,7 +177,7 @@ def complete_and_run(
             run = ctx.run_sequence(kb, pre + main)
             if run.failed_at is not None or run.reached:
                 return Completion(tuple(pre), tuple(main), tuple(key_idx)), run
-            state = observe_state(ctx.world, kb, ctx.observe_objects)
+            state = _observe(ctx, kb, init)
         got = _fill(ctx, kb, key, state, relevant, inflation)
         if got is None:
             return None
@@ -183,7 +205,7 @@ def complete_sequence(
 
     Returns None if some key action's preconditions cannot be planned for (or an equality
     precondition is false). `kb` must already contain the positions the keys use."""
-    state = init
+    state = _with_new_positions(ctx, kb, init)
     pre: list[Step] = []
     main: list[Step] = []
     key_idx: list[int] = []

@@ -43,6 +43,9 @@ class ExplorerConfig:
     planner_timeout_s: float = 10.0
     #: in generalization, the chance of reusing a learned position instead of a fresh sample
     reuse_learned_position: float = 0.5
+    #: chance that a sampled position is drawn at a goal entity rather than any relevant one
+    #: (0 is the paper's uniform choice)
+    goal_position_bias: float = 0.5
     refine: bool = True
     #: plan each key action's fill from the state observed after executing what precedes it
     #: (False: the paper's open-loop Algorithm 2, from the model's prediction)

@@ -314,6 +314,8 @@ class Explorer:
                 self.config.bbox_inflation,
                 reuse_positions,
                 self.config.reuse_learned_position,
+                self.entities,
+                self.config.goal_position_bias,
             )
             if step is None:
                 return None
@@ -344,6 +346,8 @@ class Explorer:
         counters: Counter[str] = Counter()
         n = 0
         ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
+        # Closed-loop completion observes the phase's relevant objects (and the goal's).
+        ctx.observe_objects = tuple(sorted(set(relevant) | set(self.entities)))
         log.info("phase %s: %.1f s, lengths %s, relevant %s", phase, budget, lengths, relevant)
         result: ExplorationResult | None = None
         while ctx.clock.elapsed() - t_start < budget:

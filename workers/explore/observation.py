@@ -48,5 +48,26 @@ def observe_state(world: World, kb: KnowledgeBase, objects: Sequence[str]) -> fr
     known = {p.name for p in kb.domain.predicates}
     if world.name == "pddl":
         return frozenset(a for a in world.state() if a.predicate in known)
+    add_position = getattr(world, "add_position", None)
+    if add_position is not None:  # a geometric world must know where named positions are
+        for p in kb.positions:
+            add_position(p)
     names = sorted(set(objects) | {c for c, _ in kb.domain.constants} | set(kb.position_index))
     return world.state(relevant_atoms(kb, names))
+
+
+def observe_positions(
+    world: World, kb: KnowledgeBase, objects: Sequence[str], positions: Sequence[str]
+) -> frozenset[Atom]:
+    """The atoms that mention one of `positions` and hold now (over `objects`, constants and
+    those positions): what the robot learns by looking at freshly sampled positions."""
+    if not positions or world.name == "pddl":
+        return frozenset()
+    add_position = getattr(world, "add_position", None)
+    if add_position is not None:
+        for name in positions:
+            add_position(kb.position_index[name])
+    wanted = set(positions)
+    names = sorted(set(objects) | {c for c, _ in kb.domain.constants} | wanted)
+    atoms = [a for a in relevant_atoms(kb, names) if wanted.intersection(a.args)]
+    return world.state(atoms)

@@ -53,17 +53,26 @@ def relevant_objects(
 
 
 def sample_position(
-    ctx: ExplorationContext, relevant: Sequence[str], inflation: float
+    ctx: ExplorationContext,
+    relevant: Sequence[str],
+    inflation: float,
+    prefer: Sequence[str] = (),
+    prefer_probability: float = 0.0,
 ) -> Position | None:
     """A fresh position, uniform in the bounding box of a random relevant entity inflated by
-    `inflation` metres on every side, with z kept above the arm's reach floor.
+    `inflation` metres on every side, with z kept above the arm's reach floor. With
+    probability `prefer_probability` the entity is drawn from `prefer` (the goal entities)
+    instead, where a goal's position most likely is.
 
     None if the world has no geometry (the physics-free world)."""
     bbox_of = getattr(ctx.world, "bounding_box", None)
     if bbox_of is None:
         return None
+    pool = list(relevant)
+    if prefer and ctx.rng.random() < prefer_probability:
+        pool = list(prefer)
     boxes = []
-    for name in relevant:
+    for name in pool:
         try:
             box = bbox_of(name)
         except (KeyError, ValueError):
@@ -159,6 +168,8 @@ def sample_action(
     inflation: float,
     reuse_positions: Mapping[str, Sequence[str]] | None = None,
     reuse_probability: float = 0.0,
+    prefer: Sequence[str] = (),
+    prefer_probability: float = 0.0,
 ) -> Step | None:
     """One parameterised action: positions sampled first, then a uniformly chosen binding of
     the other parameters; None if no binding satisfies the static preconditions."""
@@ -171,7 +182,7 @@ def sample_action(
         if reuse and ctx.rng.random() < reuse_probability:
             fixed[p.name] = ctx.rng.choice(sorted(reuse))
             continue
-        pos = sample_position(ctx, relevant, inflation)
+        pos = sample_position(ctx, relevant, inflation, prefer, prefer_probability)
         if pos is None:
             return None
         fixed[p.name] = pos.name

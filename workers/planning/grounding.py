@@ -77,11 +77,22 @@ def _objects_by_type(
     return {t: tuple(sorted(objs)) for t, objs in by_type.items()}
 
 
-def _static_ok(lit: Literal, binding: dict[str, str], static: frozenset[Atom]) -> bool:
-    atom = lit.atom.substitute(binding)
-    if atom.predicate == "=":
-        return (atom.args[0] == atom.args[1]) == lit.positive
-    return (atom in static) == lit.positive
+#: A literal template: (predicate, positive, args) where an int arg is a parameter index and
+#: a str arg an object name. Grounding works on these tuples, not on Atom objects, because it
+#: is on the planner's hot path (one grounding per sample with fresh positions).
+_Template = tuple[str, bool, tuple[int | str, ...]]
+
+
+def _template(lit: Literal, position: dict[str, int]) -> _Template:
+    return (
+        lit.atom.predicate,
+        lit.positive,
+        tuple(position.get(a, a) if a.startswith("?") else a for a in lit.atom.args),
+    )
+
+
+def _inst(args: tuple[int | str, ...], values: list[str]) -> tuple[str, ...]:
+    return tuple(values[a] if isinstance(a, int) else a for a in args)
 
 
 def _bindings(
@@ -89,49 +100,52 @@ def _bindings(
     meta: MetaAction | None,
     by_type: dict[str, tuple[str, ...]],
     fluent: frozenset[str],
-    static: frozenset[Atom],
-) -> Iterator[dict[str, str]]:
-    """Type-correct bindings of `action` whose static preconditions hold.
+    static: set[tuple[str, tuple[str, ...]]],
+) -> Iterator[list[str]]:
+    """Type-correct bindings (values in parameter order) of `action` whose static and
+    equality preconditions hold.
 
     Backtracking over parameters in declaration order; each static precondition is checked as
     soon as all its variables are bound, which keeps the enumeration small.
     """
     params = action.parameters
-    checks: list[list[Literal]] = [[] for _ in params]
     position = {p.name: i for i, p in enumerate(params)}
+    checks: list[list[_Template]] = [[] for _ in range(max(1, len(params)))]
     for lit in action.preconditions:
         if lit.atom.predicate != "=" and lit.atom.predicate in fluent:
             continue
-        if params:
-            vars_ = [position[a] for a in lit.atom.args if a in position]
-            checks[max(vars_) if vars_ else 0].append(lit)
+        vars_ = [position[a] for a in lit.atom.args if a in position]
+        checks[max(vars_) if vars_ else 0].append(_template(lit, position))
     # Learned position parameters may only take the recorded values (a learned place position
     # is known to work with the objects it was learned with, nothing more).
-    allowed: list[dict[str, str]] = [dict(p) for p in meta.parameterizations] if meta else []
+    allowed = (
+        [[(position[k], v) for k, v in p if k in position] for p in meta.parameterizations]
+        if meta
+        else []
+    )
+    values: list[str] = [""] * len(params)
 
-    binding: dict[str, str] = {}
+    def ok(t: _Template) -> bool:
+        pred, positive, targs = t
+        args = _inst(targs, values)
+        if pred == "=":
+            return (args[0] == args[1]) == positive
+        return ((pred, args) in static) == positive
 
-    def rec(i: int) -> Iterator[dict[str, str]]:
+    def rec(i: int) -> Iterator[list[str]]:
         if i == len(params):
-            if allowed and not any(all(binding.get(k) == v for k, v in p.items()) for p in allowed):
+            if allowed and not any(all(values[k] == v for k, v in p) for p in allowed):
                 return
-            yield dict(binding)
+            yield list(values)
             return
-        p = params[i]
-        for obj in by_type.get(p.type, ()):
-            binding[p.name] = obj
-            if all(_static_ok(lit, binding, static) for lit in checks[i]):
+        for obj in by_type.get(params[i].type, ()):
+            values[i] = obj
+            if all(ok(t) for t in checks[i]):
                 yield from rec(i + 1)
-        binding.pop(p.name, None)
 
     if not params:
-        static_pre = [
-            lit
-            for lit in action.preconditions
-            if lit.atom.predicate == "=" or lit.atom.predicate not in fluent
-        ]
-        if all(_static_ok(lit, {}, static) for lit in static_pre):
-            yield {}
+        if all(ok(t) for t in checks[0]):
+            yield []
         return
     yield from rec(0)
 
@@ -154,42 +168,43 @@ def _ground_cached(
 ) -> GroundTask:
     fluent = fluent_predicates(domain)
     by_type = _objects_by_type(objects, domain.hierarchy)
-    atoms: dict[Atom, int] = {}
+    static_set = {(a.predicate, a.args) for a in static}
+    atoms: dict[tuple[str, tuple[str, ...]], int] = {}
 
-    def idx(atom: Atom) -> int:
-        if atom not in atoms:
-            atoms[atom] = len(atoms)
-        return atoms[atom]
+    def idx(pred: str, args: tuple[str, ...]) -> int:
+        key = (pred, args)
+        i = atoms.get(key)
+        if i is None:
+            i = atoms[key] = len(atoms)
+        return i
 
     ops: list[GroundOperator] = []
     metas = {m.name: m for m in domain.meta_actions}
     for action in domain.all_actions():
-        for binding in _bindings(action, metas.get(action.name), by_type, fluent, static):
-            pre_pos: list[int] = []
-            pre_neg: list[int] = []
-            for lit in action.preconditions:
-                if lit.atom.predicate == "=" or lit.atom.predicate not in fluent:
-                    continue
-                (pre_pos if lit.positive else pre_neg).append(idx(lit.atom.substitute(binding)))
-            if set(pre_pos) & set(pre_neg):
+        position = {p.name: i for i, p in enumerate(action.parameters)}
+        pre_t = [
+            _template(lit, position)
+            for lit in action.preconditions
+            if lit.atom.predicate != "=" and lit.atom.predicate in fluent
+        ]
+        eff_t = [_template(lit, position) for lit in action.effects]
+        for values in _bindings(action, metas.get(action.name), by_type, fluent, static_set):
+            pre_pos = {idx(p, _inst(a, values)) for p, positive, a in pre_t if positive}
+            pre_neg = {idx(p, _inst(a, values)) for p, positive, a in pre_t if not positive}
+            if pre_pos & pre_neg:
                 continue
-            add = sorted(
-                {idx(lit.atom.substitute(binding)) for lit in action.effects if lit.positive}
-            )
+            add = {idx(p, _inst(a, values)) for p, positive, a in eff_t if positive}
             # Deletes first, then adds: an atom both deleted and added ends up true.
-            delete = sorted(
-                {idx(lit.atom.substitute(binding)) for lit in action.effects if not lit.positive}
-                - set(add)
-            )
-            args = tuple(binding[p.name] for p in action.parameters)
+            delete = {idx(p, _inst(a, values)) for p, positive, a in eff_t if not positive} - add
             ops.append(
                 GroundOperator(
                     action.name,
-                    args,
-                    tuple(sorted(set(pre_pos))),
-                    tuple(sorted(set(pre_neg))),
-                    tuple(add),
-                    tuple(delete),
+                    tuple(values),
+                    tuple(sorted(pre_pos)),
+                    tuple(sorted(pre_neg)),
+                    tuple(sorted(add)),
+                    tuple(sorted(delete)),
                 )
             )
-    return GroundTask(tuple(atoms), tuple(ops), static, fluent)
+    atom_list = tuple(Atom.trusted(p, a) for p, a in atoms)
+    return GroundTask(atom_list, tuple(ops), static, fluent)
