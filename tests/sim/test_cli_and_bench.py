@@ -27,6 +27,14 @@ def test_oracle_json() -> None:
     assert data["sim_time_s"] > 0 and data["wall_s"] > 0
 
 
+def test_run_oracle_with_snapshot(tmp_path: Path) -> None:
+    from workers.sim.oracle import run_oracle
+
+    result = run_oracle("c1", tmp_path / "goal.png")
+    assert result["success"] and result["steps"] == 8
+    assert (tmp_path / "goal.png").read_bytes()[:4] == b"\x89PNG"
+
+
 def test_unknown_scenario_is_a_clean_error() -> None:
     res = CliRunner().invoke(app, ["oracle", "--scenario", "zz"])
     assert res.exit_code == 2

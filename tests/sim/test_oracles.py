@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from scenarios.table import get_scenario, list_scenarios
-from workers.sim.oracle import open_for, run_oracle, run_plan
+from workers.sim.oracle import open_for, run_plan
 from workers.sim.world import SimWorld
 
 pytestmark = pytest.mark.sim
@@ -24,17 +24,6 @@ def test_table_has_the_papers_rows_and_e() -> None:
     assert get_scenario("c1").demo.params == ({"obj": "lid1"}, {"obj": "cube1"})
 
 
-@pytest.mark.parametrize("scenario_id", IDS)
-def test_oracle_reaches_the_goal(scenario_id: str) -> None:
-    result = run_oracle(scenario_id)
-    assert result["success"], result["execution"]
-    sc = get_scenario(scenario_id)
-    assert result["steps"] == len(sc.oracle)
-    assert result["execution"]["goal_reached"]  # type: ignore[index]
-    # the goal holds only at the end: no shorter prefix reaches it
-    assert len(sc.oracle) >= sc.min_length
-
-
 def _final(world: SimWorld) -> tuple[object, ...]:
     c = world.core
     poses = tuple((n, c.pose(e)) for n, e in c.entities.items())
@@ -42,17 +31,24 @@ def _final(world: SimWorld) -> tuple[object, ...]:
 
 
 def _run(scenario_id: str, world: SimWorld, kb: object) -> bool:
+    """Execute the oracle with verification; True if every step and the goal held."""
     sc = get_scenario(scenario_id)
     conts = [dict(s.continuous) or None for s in sc.oracle]
-    _, summary = run_plan(world, kb, sc.plan(), sc.goal_literals(), conts)  # type: ignore[arg-type]
-    return bool(summary["success"])
+    report, summary = run_plan(world, kb, sc.plan(), sc.goal_literals(), conts)  # type: ignore[arg-type]
+    assert report.failed is None, report.to_json()
+    assert summary["steps"] == len(sc.oracle)
+    return bool(summary["success"]) and report.goal_reached
 
 
-@pytest.mark.parametrize("scenario_id", ["c1", "e"])
-def test_oracle_is_deterministic(scenario_id: str) -> None:
+@pytest.mark.parametrize("scenario_id", IDS)
+def test_oracle_reaches_the_goal_deterministically(scenario_id: str) -> None:
+    """Run twice in fresh worlds: both reach the goal with every effect verified, and end in
+    exactly the same state at the same simulated time."""
+    sc = get_scenario(scenario_id)
+    assert len(sc.oracle) >= sc.min_length
     finals = []
     for _ in range(2):
-        world, kb = open_for(get_scenario(scenario_id))
+        world, kb = open_for(sc)
         try:
             assert _run(scenario_id, world, kb)
             finals.append(_final(world))
