@@ -54,6 +54,7 @@ class DrawerSpec(_Spec):
     bottom: float = Field(ge=0.0)
     height: float = Field(gt=0.0)
     travel: float = Field(gt=0.0)
+    handle_x: float = 0.0  # the handle's offset along the front (clear of the handle above)
     damping: float = Field(default=8.0, ge=0.0)
     friction: float = Field(default=0.0, ge=0.0)
     nav_angle: float | None = None

@@ -131,8 +131,10 @@ def cupboard(spec: ObjectSpec) -> Robot:
         bar_y = front_y - HANDLE_STANDOFF
 
         # shapes relative to the handle axis (the link frame)
+        bar_x = d.handle_x
+
         def rel(x: float, y: float, z: float) -> tuple[float, float, float]:
-            return (x, y - bar_y, z - bar_z)  # noqa: B023
+            return (x - bar_x, y - bar_y, z - bar_z)  # noqa: B023
 
         wall_h = min(0.12, d.height - 0.02)
         box_y0 = front_y + w
@@ -158,11 +160,11 @@ def cupboard(spec: ObjectSpec) -> Robot:
                 xyz=(0, 0, 0), rpy=(0, math.pi / 2, 0), radius=HANDLE_RADIUS, length=HANDLE_LENGTH
             ),
             Shape(
-                xyz=rel(HANDLE_LENGTH / 2 - 0.01, (front_y + bar_y) / 2, bar_z),
+                xyz=rel(bar_x + HANDLE_LENGTH / 2 - 0.01, (front_y + bar_y) / 2, bar_z),
                 size=(0.015, HANDLE_STANDOFF, 0.015),
             ),
             Shape(
-                xyz=rel(-HANDLE_LENGTH / 2 + 0.01, (front_y + bar_y) / 2, bar_z),
+                xyz=rel(bar_x - HANDLE_LENGTH / 2 + 0.01, (front_y + bar_y) / 2, bar_z),
                 size=(0.015, HANDLE_STANDOFF, 0.015),
             ),
         )
@@ -173,7 +175,7 @@ def cupboard(spec: ObjectSpec) -> Robot:
                 "prismatic",
                 "corpus",
                 d.name,
-                xyz=(0, bar_y, bar_z),
+                xyz=(bar_x, bar_y, bar_z),
                 axis=(0.0, -1.0, 0.0),
                 lower=0.0,
                 upper=d.travel,

@@ -165,6 +165,7 @@ objects:
         bottom: 0.04
         height: 0.27
         travel: 0.3
+        handle_x: 0.17
         damping: 8.0
         friction: 2.0
         nav_angle: 270
