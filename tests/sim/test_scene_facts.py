@@ -58,6 +58,18 @@ def test_unknown_names_are_errors(fresh: Sim) -> None:
         fresh.holds("at", "p-unknown", "robot1")
 
 
+def test_positions_are_learned_and_forgotten(fresh: Sim) -> None:
+    from domains_store.model import Position
+
+    world = fresh.world
+    world.add_position(Position("t-pos", (0.1, 0.2, 0.5)))
+    assert world.holds(Atom("at", ("t-pos", "robot1")))
+    assert world.holds(Atom("has-grasp", ("t-pos", "grasp0")))
+    world.remove_position("t-pos")
+    with pytest.raises(KeyError):
+        world.holds(Atom("at", ("t-pos", "robot1")))
+
+
 def test_objects_near(fresh: Sim) -> None:
     near = fresh.world.objects_near(["container1", "cube1"], 0.1)
     assert set(near) == {"container1", "cube1", "lid1", "table"}

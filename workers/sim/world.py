@@ -111,6 +111,11 @@ class SimWorld:
         """Make a named position known (execute also learns positions from its arguments)."""
         self.positions[position.name] = tuple(float(v) for v in position.xyz)  # type: ignore[assignment]
 
+    def remove_position(self, name: str) -> None:
+        """Forget a named position (not `origin`); unknown names are ignored."""
+        if name != "origin":
+            self.positions.pop(name, None)
+
     def _name(self, arg: Arg) -> str:
         if isinstance(arg, Position):
             self.add_position(arg)
@@ -266,6 +271,12 @@ class SimWorld:
         )
         rgba = np.reshape(np.asarray(img[2], dtype=np.uint8), (height, width, 4))
         write_png(path, width, height, rgba[:, :, :3].tobytes())
+
+    def __enter__(self) -> SimWorld:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def close(self) -> None:
         """Disconnect the client (idempotent)."""
