@@ -40,6 +40,12 @@ def test_initial_kb(fresh: Sim) -> None:
     assert not produced & {"on", "inside", "open"}, "placement goals start as case C1"
 
 
+def test_initial_kb_round_trips_through_json(fresh: Sim) -> None:
+    from domains_store.serialize import dumps, loads
+
+    assert loads(dumps(fresh.kb)) == fresh.kb
+
+
 def test_problem_and_plan_from_the_live_scene(fresh: Sim) -> None:
     goal = (pos("in-hand", "cube1", "robot1"),)
     problem = problem_from_world(fresh.world, fresh.kb, goal)
