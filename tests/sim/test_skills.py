@@ -25,7 +25,15 @@ def _grasped(sim: Sim, obj: str, gid: str = "grasp0") -> None:
 
 @pytest.mark.parametrize(
     ("obj", "gid"),
-    [("cube1", "grasp0"), ("duck", "grasp0"), ("tall_box", "grasp0"), ("tall_box", "grasp1")],
+    [
+        ("cube1", "grasp0"),
+        ("lego", "grasp0"),
+        ("duck", "grasp0"),
+        ("can", "grasp0"),
+        ("can", "grasp1"),
+        ("tall_box", "grasp0"),
+        ("tall_box", "grasp1"),
+    ],
 )
 def test_grasp_objects(fresh: Sim, obj: str, gid: str) -> None:
     _grasped(fresh, obj, gid)

@@ -20,6 +20,7 @@ if TYPE_CHECKING:
 Guard = Callable[["SimCore"], str | None]
 
 SETTLE_TOL = 0.01  # rad
+OPEN_FORCE_FACTOR = 2.5
 MAX_SETTLE_S = 0.15
 
 
@@ -70,8 +71,14 @@ def set_gripper(core: SimCore, opening: float, force: float, seconds: float) -> 
     wait(core, seconds)
 
 
-def open_gripper(core: SimCore, seconds: float = 0.1) -> None:
-    set_gripper(core, FINGER_OPEN, core.scene.skills.finger_force, seconds)
+def open_gripper(core: SimCore, seconds: float = 0.25) -> None:
+    """Open the fingers (with more force than they close) until both are nearly open or
+    `seconds` passed, so that a released object is not dragged along."""
+    core.robot.command_fingers(FINGER_OPEN, OPEN_FORCE_FACTOR * core.scene.skills.finger_force)
+    for _ in range(round(seconds / core.dt)):
+        if min(core.robot.fingers()) >= 0.9 * FINGER_OPEN:
+            break
+        core.step()
 
 
 def wait(core: SimCore, seconds: float, guard: Guard | None = None) -> Motion:

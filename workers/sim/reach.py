@@ -73,13 +73,15 @@ class GraspPlan:
 def plan_grasp(
     core: SimCore, e: Entity, g: GraspSpec, shift: Vec3 = (0.0, 0.0, 0.0)
 ) -> GraspPlan | None:
-    """The first grasp equivalent where the open hand touches nothing but `e` and whose
-    pre-grasp and grasp poses have IK solutions."""
+    """The first grasp equivalent where the open hand touches nothing but `e` (at the
+    pre-grasp and the grasp pose) and whose pre-grasp and grasp poses have IK solutions."""
     d = core.scene.skills.approach_distance
     for pos, orn in grasp_poses(core, e, g, shift):
         if not core.hand_clear(pos, orn, (e.body,)):
             continue
         pre_pos = add(pos, approach_axis(orn), -d)
+        if not core.hand_clear(pre_pos, orn, (e.body,)):
+            continue
         q_pre = core.robot.solve(pre_pos, orn)
         if q_pre is None:
             continue

@@ -82,14 +82,14 @@ objects:
     friction: 1.0
     rgba: [0.8, 0.0, 0.0, 1.0]
     grasps:
-      - {approach: top, offset: [0, 0, 0.03], symmetry: 360}
-      - {approach: side, offset: [0, 0, 0.0], symmetry: 360}
+      - {approach: top, offset: [0, 0, 0.03], symmetry: 90}
+      - {approach: side, offset: [0, 0, 0.035], symmetry: 45}
   - name: tall_box
     model: box
     size: [0.03, 0.03, 0.14]
     mass: 0.2
     pose: {xyz: [2.8, 0.25, 0.7], rpy: [0, 0, -20]}
-    friction: 2.0
+    friction: 1.0
     rgba: [0.2, 0.5, 0.9, 1.0]
     grasps:
       - {approach: top, offset: [0, 0, 0.055], symmetry: 90}

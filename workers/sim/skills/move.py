@@ -70,8 +70,8 @@ def move(core: SimCore, obj: str, direction: Sequence[float], distance: float) -
             break
     moved = math.dist(start, core.robot.tcp_pose()[0])
     core.robot.command_arm(core.robot.arm_joints())
+    open_gripper(core)  # while the constraint still holds the object: no finger drags it
     core.detach()
-    open_gripper(core, 0.1)
     here, orn = core.robot.tcp_pose()
     back = core.robot.solve(
         add(here, approach_axis(orn), -sk.retreat), orn, near=core.robot.arm_joints()

@@ -6,7 +6,7 @@ from __future__ import annotations
 from workers.sim.core import SimCore
 from workers.sim.geometry import Vec3, add
 from workers.sim.motion import Guard, move_joints, open_gripper, wait
-from workers.sim.reach import plan_place
+from workers.sim.reach import approach_axis, plan_place
 from workers.sim.skills.common import collision_guard, held_bodies
 from workers.world import ExecResult
 
@@ -30,7 +30,8 @@ def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
 
     Before: `obj` in the hand. After success: the hand moved above `pos`, lowered until the
     object pressed on a surface with the contact force (or to `max_descent` below `pos`),
-    released it and rose back above `pos`; the object was left to settle. On failure before
+    released it, opened the fingers and backed off along the approach axis (and out of a
+    shelf compartment); the object was left to settle. On failure before
     any motion (not holding `obj`, `pos` out of reach) the world is unchanged; a collision on
     the way to the hover pose stops the arm, which keeps the object."""
     t0 = core.sim_time_s
@@ -56,9 +57,14 @@ def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
     lower = _contact_guard(sk.contact_force, held_bodies(core))
     move_joints(core, target, sk.joint_speed, lower, depth / (sk.cartesian_speed * 0.5))
     core.robot.command_arm(core.robot.arm_joints())
+    open_gripper(core)  # while the constraint still holds the object: no finger drags it
     core.detach()
-    open_gripper(core, 0.1)
-    move_joints(core, plan.hover, sk.joint_speed, None, sk.hover / sk.cartesian_speed)
+    here, orn = core.robot.tcp_pose()
+    back = core.robot.solve(
+        add(here, approach_axis(orn), -sk.retreat), orn, near=core.robot.arm_joints()
+    )
+    if back is not None:  # back off along the approach (up for a top-down hand)
+        move_joints(core, back, sk.joint_speed, None, sk.retreat / sk.cartesian_speed)
     if plan.entry is not None:
         move_joints(core, plan.entry, sk.joint_speed, None, sk.entry_distance / sk.cartesian_speed)
     wait(core, sk.settle)
