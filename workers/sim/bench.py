@@ -13,8 +13,9 @@ from workers.execution import execute_step
 from workers.sim.oracle import open_for
 
 
-def _build_times(repeats: int) -> tuple[float, float]:
-    """Mean seconds to build the scene (connect and load) and to open it (plus settling)."""
+def _build_times(repeats: int) -> tuple[float, float, float]:
+    """Seconds to build the scene (connect and load) the first time in a process, then on
+    average, and on average to open it (build, settle, KB)."""
     import pybullet
     import pybullet_data
 
@@ -24,7 +25,7 @@ def _build_times(repeats: int) -> tuple[float, float]:
     scene = get_scene(load_table().scene)
     spec = load_rearrangement(scene)
     builds, opens = [], []
-    for _ in range(repeats):
+    for _ in range(repeats + 1):
         t0 = time.perf_counter()
         client = pybullet.connect(pybullet.DIRECT)
         build(pybullet, client, spec, None, pybullet_data.getDataPath())
@@ -34,7 +35,7 @@ def _build_times(repeats: int) -> tuple[float, float]:
         world, _ = open_for(get_scenario("c1"))
         opens.append(time.perf_counter() - t0)
         world.close()
-    return statistics.mean(builds), statistics.mean(opens)
+    return builds[0], statistics.mean(builds[1:]), statistics.mean(opens[1:])
 
 
 def _restore_times(n: int) -> tuple[float, float, float]:
@@ -110,10 +111,11 @@ def _oracle_runs(repeats: int) -> tuple[float, dict[str, dict[str, float]], floa
 
 def run_sim_benchmark(repeats: int = 3, restores: int = 2000) -> dict[str, object]:
     """All figures of `metaskill bench sim`."""
-    build_s, open_s = _build_times(repeats)
+    first_s, build_s, open_s = _build_times(repeats)
     t_raw, t_world, t_held = _restore_times(restores)
     c1_wall, skills, rate = _oracle_runs(repeats)
     return {
+        "scene_build_first_s": round(first_s, 4),
         "scene_build_s": round(build_s, 4),
         "scene_open_s": round(open_s, 4),
         "restore_state_ms": round(t_raw, 4),
