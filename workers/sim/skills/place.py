@@ -3,12 +3,17 @@ release, retreat."""
 
 from __future__ import annotations
 
+import math
+
 from workers.sim.core import SimCore
 from workers.sim.geometry import Vec3, add
 from workers.sim.motion import Guard, move_joints, open_gripper, wait
 from workers.sim.reach import approach_axis, plan_place
 from workers.sim.skills.common import collision_guard, held_bodies
 from workers.world import ExecResult
+
+#: a transfer stopped by contact this close (m) to the hover pose counts as placed there
+NEAR_HOVER = 0.10
 
 
 def _contact_guard(limit: float, bodies: tuple[int, ...]) -> Guard:
@@ -31,9 +36,10 @@ def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
     Before: `obj` in the hand. After success: the hand moved above `pos`, lowered until the
     object pressed on a surface with the contact force (or to `max_descent` below `pos`),
     released it, opened the fingers and backed off along the approach axis (and out of a
-    shelf compartment); the object was left to settle. On failure before
-    any motion (not holding `obj`, `pos` out of reach) the world is unchanged; a collision on
-    the way to the hover pose stops the arm, which keeps the object."""
+    shelf compartment); the object was left to settle. Contact within NEAR_HOVER of the hover
+    pose counts as the object meeting its support: it is released there. On failure before
+    any motion (not holding `obj`, `pos` out of reach) the world is unchanged; a collision
+    farther on the way to the hover pose stops the arm, which keeps the object."""
     t0 = core.sim_time_s
     if core.held is None or core.held.entity != obj:
         what = "nothing" if core.held is None else core.held.entity
@@ -50,12 +56,19 @@ def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
         slow = sk.entry_distance / sk.cartesian_speed if plan.entry else 0.0
         m = move_joints(core, plan.hover, sk.joint_speed, guard, slow)
     if not m.done:
-        return ExecResult(False, f"transfer stopped: {m.stopped}", sim_time_s=core.sim_time_s - t0)
-    low = core.robot.solve(add(pos, (0.0, 0.0, -sk.max_descent)), plan.orn, near=plan.at)
-    target = low if low is not None else plan.at
-    depth = sk.hover + (sk.max_descent if low is not None else 0.0)
-    lower = _contact_guard(sk.contact_force, held_bodies(core))
-    move_joints(core, target, sk.joint_speed, lower, depth / (sk.cartesian_speed * 0.5))
+        hover_tcp = core.robot.tcp_pose(plan.hover)[0]
+        if math.dist(core.robot.tcp_pose()[0], hover_tcp) > NEAR_HOVER:
+            core.robot.command_arm(core.robot.arm_joints())
+            reason = f"transfer stopped: {m.stopped}"
+            return ExecResult(False, reason, sim_time_s=core.sim_time_s - t0)
+        # contact just above the position (e.g. a wide object meeting a rim): the object
+        # rests on something already, so release it here as lowering would have
+    else:
+        low = core.robot.solve(add(pos, (0.0, 0.0, -sk.max_descent)), plan.orn, near=plan.at)
+        target = low if low is not None else plan.at
+        depth = sk.hover + (sk.max_descent if low is not None else 0.0)
+        lower = _contact_guard(sk.contact_force, held_bodies(core))
+        move_joints(core, target, sk.joint_speed, lower, depth / (sk.cartesian_speed * 0.5))
     core.robot.command_arm(core.robot.arm_joints())
     open_gripper(core)  # while the constraint still holds the object: no finger drags it
     core.detach()
