@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from metaskill.cli import emit, fail, load_domain, load_problem, log, read_text, say
+from metaskill.cli_common import emit, fail, load_domain, load_problem, log, read_text, say
 
 
 def _progress(budget: float, enabled: bool) -> tuple[Any, Any]:

@@ -11,7 +11,7 @@ import typer
 
 def _cli() -> Any:
     """The CLI's helpers (imported late: the CLI module imports this one)."""
-    from metaskill import cli
+    from metaskill import cli_common as cli
 
     return cli
 
