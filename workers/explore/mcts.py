@@ -1,0 +1,651 @@
+"""The MCTS baseline of the paper (§V-B; reference digest §6), over the robot's basic skills.
+
+A tree whose nodes are world states (saved in the world) and whose edges are executed basic
+actions. Every iteration descends from the root until it reaches a terminal node: at each node
+it *expands* (executes a random untried option in simulation and creates the child) if the node
+has untried options and either has no children, has only terminal children, or the progressive
+widening law says so (floor(N^alpha) > floor((N-1)^alpha), N the node's visit count); otherwise
+it *selects* the child with the best UCT score (wins/visits + c * sqrt(ln N_parent / n_child),
+terminal children at -inf). There are no random rollouts: the descent keeps expanding until a
+terminal node (the action failed, the depth reached `max_depth`, or the goal holds). The reward
+is 1 at the goal, else 0, back-propagated along the path; the search stops at the first success.
+
+Options of a node are the basic actions (no meta-actions) whose preconditions, in the robot's
+model, hold in the node's observed state, with arguments drawn from the relevant objects (the
+goal entities and the objects within 0.1 m of them; every object in the physics-free world) and
+the constants. Position parameters get 2 plain and 2 reachable (`in-reach` holds) samples per
+node; continuous skill parameters a fresh sample. An option with a sampled position or
+continuous values is "infinite": when used it is replaced by a fresh sample of the same action.
+Parameter sampling is the exploration's own (`workers.explore.sampling`), so both methods share
+the same limits. MCTS never extends the domain.
+
+Saved world states are freed as soon as their node becomes terminal, and all of them when the
+search ends; the world is left in the state it was in when the search started.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+import random
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
+from workers.execution import execute_step
+from workers.explore.context import Cancelled, Clock, ExplorationContext, Step
+from workers.explore.explorer import goal_entities
+from workers.explore.observation import observe_state
+from workers.explore.sampling import (
+    candidate_bindings,
+    continuous_specs,
+    is_position_type,
+    relevant_objects,
+    sample_continuous,
+    sample_position,
+    static_predicates,
+)
+from workers.planning.base import PlanningTask, PlanResult, PlanStatus
+from workers.world import World
+
+log = logging.getLogger(__name__)
+
+#: Radius around the goal entities within which objects are candidate arguments (digest §6).
+CLOSEBY_RADIUS = 0.1
+#: Plain and reachable position samples drawn per node for each action with positions.
+PLAIN_SAMPLES = 2
+REACHABLE_SAMPLES = 2
+#: Tries to find one position where `in-reach` holds.
+REACHABLE_TRIES = 60
+#: Inflation of the bounding boxes positions are sampled in (the exploration's default).
+BBOX_INFLATION = 0.1
+#: Bindings considered per action and position sample at most.
+MAX_BINDINGS = 20000
+#: Emit a progress event every this many iterations.
+PROGRESS_EVERY = 25
+
+EventSink = Callable[[dict[str, object]], None]
+
+
+def widening_expands(n_visits: int, alpha: float) -> bool:
+    """Progressive widening: True iff floor(N^alpha) > floor((N-1)^alpha) for N = `n_visits`.
+
+    Before: `n_visits` >= 1 (the current visit counts) and 0 <= `alpha` <= 1. After: the law is
+    evaluated exactly in integers for `alpha` as a fraction p/q (denominator at most 1000), so
+    perfect powers are right where float powers are not (float gives floor(32**0.6) == 7)."""
+    if n_visits < 1:
+        raise ValueError(f"visit count must be at least 1, got {n_visits}")
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"alpha must be in [0, 1], got {alpha}")
+    frac = Fraction(alpha).limit_denominator(1000)
+    return _floor_power(n_visits, frac) > _floor_power(n_visits - 1, frac)
+
+
+def _floor_power(n: int, exponent: Fraction) -> int:
+    """floor(n ** exponent) for n >= 0 and a non-negative fraction p/q, in exact integers."""
+    if n == 0:
+        return 0 if exponent > 0 else 1
+    return _integer_root(n**exponent.numerator, exponent.denominator)
+
+
+def _integer_root(m: int, q: int) -> int:
+    """The largest k with k**q <= m (m >= 0, q >= 1), by Newton's method from above."""
+    if q == 1 or m < 2:
+        return m
+    k = 1 << -(-m.bit_length() // q)  # k**q >= m
+    while True:
+        nxt = ((q - 1) * k + m // k ** (q - 1)) // q
+        if nxt >= k:
+            return k
+        k = nxt
+
+
+class _NoPlanner:
+    """The planner slot of the sampling context: MCTS never plans, so every call says so."""
+
+    name = "none"
+
+    def solve(self, task: PlanningTask, timeout_s: float = 10.0) -> PlanResult:
+        return PlanResult(PlanStatus.ERROR, message="MCTS does not plan")
+
+    def close(self) -> None:
+        return None
+
+
+@dataclass(frozen=True)
+class Option:
+    """An untried edge of a node: a step, and how to draw a fresh one like it.
+
+    `kind` is "finite" (no sampled values), "plain"/"reachable" (a sampled position of that
+    kind) or "continuous" (only continuous values sampled). All but finite ones are infinite:
+    when used, a fresh sample of the same action and other arguments takes their place."""
+
+    step: Step
+    kind: str = "finite"
+    positions: tuple[str, ...] = ()
+
+    @property
+    def infinite(self) -> bool:
+        return self.kind != "finite"
+
+
+@dataclass(eq=False)
+class Node:
+    """A tree node: the world state after `step` from `parent`.
+
+    Invariant: `state_id` is a live saved world state iff the node is not terminal."""
+
+    depth: int
+    step: Step | None = None
+    parent: Node | None = None
+    state_id: int | None = None
+    terminal: bool = False
+    goal: bool = False
+    failed: bool = False
+    untried: list[Option] = field(default_factory=list)
+    children: list[Node] = field(default_factory=list)
+    visits: int = 0
+    wins: float = 0.0
+    observed: frozenset[Atom] = frozenset()
+    live: dict[Atom, bool] = field(default_factory=dict)
+
+    def path(self) -> list[Step]:
+        """The steps from the root to this node."""
+        steps: list[Step] = []
+        node: Node | None = self
+        while node is not None and node.step is not None:
+            steps.append(node.step)
+            node = node.parent
+        return steps[::-1]
+
+
+@dataclass(frozen=True)
+class Visit:
+    """One decision at a node: what the widening law saw and what the search did."""
+
+    depth: int
+    n_visits: int
+    untried: int
+    children: int
+    all_children_terminal: bool
+    expanded: bool
+
+
+@dataclass
+class MCTSResult:
+    """What one search did. `time_s` is the time to success, or the whole search time."""
+
+    success: bool
+    time_s: float
+    iterations: int
+    expansions: int
+    sim_time_s: float
+    max_tree_depth: int
+    sequence: list[Step] = field(default_factory=list)
+    metrics: dict[str, float | int] = field(default_factory=dict)
+    stop_reason: str = ""
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "success": self.success,
+            "time_s": round(self.time_s, 4),
+            "iterations": self.iterations,
+            "expansions": self.expansions,
+            "sim_time_s": round(self.sim_time_s, 4),
+            "max_tree_depth": self.max_tree_depth,
+            "sequence": [str(s) for s in self.sequence],
+            "metrics": dict(self.metrics),
+            "stop_reason": self.stop_reason,
+        }
+
+
+class _Search:
+    """One MCTS run; `run()` once. Holds the tree, the sampling context and the counters."""
+
+    def __init__(
+        self,
+        kb: KnowledgeBase,
+        world: World,
+        goal: tuple[Literal, ...],
+        *,
+        budget_s: float,
+        seed: int,
+        max_depth: int,
+        alpha: float,
+        c: float,
+        on_event: EventSink | None,
+        should_stop: Callable[[], bool] | None,
+        trace: Callable[[Visit], None] | None,
+    ) -> None:
+        self.kb, self.world, self.goal = kb, world, goal
+        self.budget_s, self.max_depth, self.alpha, self.c = budget_s, max_depth, alpha, c
+        self.on_event, self.trace = on_event, trace
+        self.rng = random.Random(seed)
+        self.clock = Clock()
+        self.ctx = ExplorationContext(
+            kb, world, _NoPlanner(), goal, self.rng, 0, budget_s, should_stop=should_stop
+        )
+        self.counters: dict[str, int] = dict.fromkeys(
+            ("iterations", "expansions", "failed_actions", "nodes", "saves", "frees", "options"), 0
+        )
+        self.max_tree_depth = 0
+        self.geometric = world.name != "pddl" and hasattr(world, "bounding_box")
+        self.relevant: tuple[str, ...] = ()
+        self.observed_names: frozenset[str] = frozenset()
+        self.static_state: frozenset[Atom] = frozenset()
+        self._bindings: dict[str, tuple[dict[str, str], ...]] = {}
+        self.reach = self._reach_predicate()
+
+    # --- setup -----------------------------------------------------------------------------
+    def _reach_predicate(self) -> tuple[str, str] | None:
+        """("in-reach", robot) if the KB has a binary `in-reach` over (target, robot), else None."""
+        domain = self.kb.domain
+        if not self.geometric or not domain.has_predicate("in-reach"):
+            return None
+        pred = domain.predicate("in-reach")
+        if pred.arity != 2:
+            return None
+        robots = self.kb.objects_of_type(pred.params[1].type)
+        return ("in-reach", robots[0]) if robots else None
+
+    def _measure_root(self) -> None:
+        """Fix the candidate arguments and what is observed. Before: world in the root state."""
+        entities = goal_entities(self.goal)
+        constants = {name for name, _ in self.kb.domain.constants}
+        near = relevant_objects(self.ctx, self.kb, entities, CLOSEBY_RADIUS)
+        self.relevant = tuple(sorted(set(near) | constants))
+        if self.world.name == "pddl":
+            self.observed_names = frozenset(name for name, _ in self.kb.all_objects())
+        else:
+            self.observed_names = frozenset(
+                set(self.relevant) | set(self.kb.position_index) | constants
+            )
+        static = static_predicates(self.kb.domain)
+        root_state = observe_state(self.world, self.kb, self.relevant)
+        self.static_state = frozenset(a for a in root_state if a.predicate in static)
+
+    # --- measuring in a node ---------------------------------------------------------------
+    def _holds(self, node: Node, lit: Literal) -> bool:
+        """Truth of a ground literal in `node`'s state: from its observed atoms if every name
+        is observed, else measured live (memoised). Before: the world is in `node`'s state."""
+        atom = lit.atom
+        if atom.predicate == "=":
+            return (atom.args[0] == atom.args[1]) == lit.positive
+        if all(a in self.observed_names for a in atom.args):
+            return (atom in node.observed) == lit.positive
+        value = node.live.get(atom)
+        if value is None:
+            try:
+                value = self.world.holds(atom)
+            except (KeyError, ValueError):
+                value = False
+            node.live[atom] = value
+        return value == lit.positive
+
+    def _feasible(self, node: Node, action: Action, args: tuple[str, ...]) -> bool:
+        """True if every model precondition of `action(args)` holds in `node`'s state."""
+        return all(self._holds(node, lit) for lit in action.ground(args).preconditions)
+
+    def _goal_holds(self) -> bool:
+        return all(self.world.holds(g.atom) == g.positive for g in self.goal)
+
+    # --- options -----------------------------------------------------------------------------
+    def _position_params(self, action: Action) -> tuple[str, ...]:
+        """Parameters sampled as fresh positions (only in a world with geometry)."""
+        if not self.geometric:
+            return ()
+        return tuple(p.name for p in action.parameters if is_position_type(self.kb.domain, p.type))
+
+    def _base_bindings(self, action: Action) -> tuple[dict[str, str], ...]:
+        """Bindings over the candidate arguments passing the static preconditions (cached)."""
+        got = self._bindings.get(action.name)
+        if got is None:
+            got = tuple(self._bindings_with(action, {}))
+            self._bindings[action.name] = got
+        return got
+
+    def _bindings_with(self, action: Action, fixed: dict[str, str]) -> Iterator[dict[str, str]]:
+        it = candidate_bindings(self.kb, action, fixed, self.relevant, self.static_state)
+        return itertools.islice(it, MAX_BINDINGS)
+
+    def _sample(self, kind: str) -> Position | None:
+        """A fresh position of `kind` ("plain", or "reachable": `in-reach` holds for it now).
+        Before: the world is in the node's state. Failed tries are forgotten."""
+        tries = REACHABLE_TRIES if kind == "reachable" else 1
+        for _ in range(tries):
+            pos = sample_position(self.ctx, self.relevant, BBOX_INFLATION)
+            if pos is None:
+                return None
+            if kind == "plain" or self._reachable(pos):
+                return pos
+            self.ctx.temp_positions.pop(pos.name, None)
+        return None
+
+    def _reachable(self, pos: Position) -> bool:
+        assert self.reach is not None
+        add = getattr(self.world, "add_position", None)
+        if add is not None:
+            add(pos)
+        try:
+            return self.world.holds(Atom(self.reach[0], (pos.name, self.reach[1])))
+        except (KeyError, ValueError):
+            return False
+
+    def _step(self, action: Action, binding: dict[str, str]) -> Step:
+        args = tuple(binding[p.name] for p in action.parameters)
+        cont = sample_continuous(self.rng, continuous_specs(self.ctx, action.name))
+        return Step(action.name, args, cont)
+
+    def _options(self, node: Node) -> list[Option]:
+        """Every feasible option of `node`. Before: the world is in `node`'s state."""
+        out: list[Option] = []
+        for action in self.kb.domain.actions:
+            pos_params = self._position_params(action)
+            if not pos_params:
+                kind = "continuous" if continuous_specs(self.ctx, action.name) else "finite"
+                for b in self._base_bindings(action):
+                    args = tuple(b[p.name] for p in action.parameters)
+                    if self._feasible(node, action, args):
+                        out.append(Option(self._step(action, b), kind))
+                continue
+            kinds = ["plain"] * PLAIN_SAMPLES
+            if self.reach is not None:
+                kinds += ["reachable"] * REACHABLE_SAMPLES
+            for kind in kinds:
+                out.extend(self._sampled_options(node, action, pos_params, kind, {}))
+        self.counters["options"] += len(out)
+        return out
+
+    def _sampled_options(
+        self,
+        node: Node,
+        action: Action,
+        pos_params: tuple[str, ...],
+        kind: str,
+        given: dict[str, str],
+    ) -> list[Option]:
+        """Feasible options of `action` with fresh positions of `kind` for `pos_params` and the
+        other parameters as `given` (all candidates if empty)."""
+        fixed = dict(given)
+        names: list[str] = []
+        for p in pos_params:
+            pos = self._sample(kind)
+            if pos is None:
+                return []
+            fixed[p] = pos.name
+            names.append(pos.name)
+        out: list[Option] = []
+        for b in self._bindings_with(action, fixed):
+            args = tuple(b[p.name] for p in action.parameters)
+            if self._feasible(node, action, args):
+                out.append(Option(self._step(action, b), kind, tuple(names)))
+        return out
+
+    def _replacement(self, node: Node, used: Option) -> Option | None:
+        """A fresh sample like the infinite option `used`: same action and unsampled
+        arguments, new positions and continuous values; None if it is not feasible."""
+        action = self.kb.domain.action(used.step.action)
+        if used.kind == "continuous":
+            b = dict(zip((p.name for p in action.parameters), used.step.args, strict=True))
+            return Option(self._step(action, b), "continuous")
+        pos_params = self._position_params(action)
+        given = {
+            p.name: a
+            for p, a in zip(action.parameters, used.step.args, strict=True)
+            if p.name not in pos_params
+        }
+        fresh = self._sampled_options(node, action, pos_params, used.kind, given)
+        return fresh[0] if fresh else None
+
+    # --- the tree ----------------------------------------------------------------------------
+    def _save(self) -> int:
+        self.counters["saves"] += 1
+        return self.world.save()
+
+    def _make_terminal(self, node: Node) -> None:
+        """Mark `node` terminal and free its saved state. After: the invariant holds."""
+        node.terminal = True
+        node.untried.clear()
+        if node.state_id is not None:
+            self.world.free(node.state_id)
+            self.counters["frees"] += 1
+            node.state_id = None
+
+    def _open(self, node: Node) -> None:
+        """Observe a new non-terminal node and list its options. Before: world in its state."""
+        with self.clock.timed("observe"):
+            node.observed = observe_state(self.world, self.kb, self.relevant)
+        with self.clock.timed("sample_feasible"):
+            node.untried = self._options(node)
+
+    def _expand(self, node: Node) -> Node:
+        """Execute a random untried option of `node` and return the new child.
+
+        Before: `node` is not terminal and has untried options. After: the world is in the
+        child's state (or wherever a failed action left it); the child is terminal, or has a
+        saved state and its options."""
+        option = node.untried.pop(self.rng.randrange(len(node.untried)))
+        assert node.state_id is not None
+        self.world.restore(node.state_id)
+        if option.infinite:
+            with self.clock.timed("sample_feasible"):
+                fresh = self._replacement(node, option)
+            if fresh is not None:
+                node.untried.append(fresh)
+        work_kb = self.ctx.with_positions(self.kb, option.positions)
+        with self.clock.timed("sim"):
+            report = execute_step(
+                self.world, work_kb, option.step.pddl, dict(option.step.continuous)
+            )
+        self.counters["expansions"] += 1
+        child = Node(node.depth + 1, option.step, node)
+        self.counters["nodes"] += 1
+        self.max_tree_depth = max(self.max_tree_depth, child.depth)
+        node.children.append(child)
+        if not report.success:
+            self.counters["failed_actions"] += 1
+            child.failed = child.terminal = True
+            return child
+        child.goal = self._goal_holds()
+        if child.goal or child.depth >= self.max_depth:
+            child.terminal = True
+            return child
+        child.state_id = self._save()
+        self._open(child)
+        return child
+
+    def _uct(self, parent: Node, child: Node) -> float:
+        if child.terminal:
+            return -math.inf
+        exploit = child.wins / child.visits
+        return exploit + self.c * math.sqrt(math.log(parent.visits) / child.visits)
+
+    def _select(self, node: Node) -> Node:
+        """The child of `node` with the best UCT score (the first of equals)."""
+        best = node.children[0]
+        best_score = self._uct(node, best)
+        for child in node.children[1:]:
+            score = self._uct(node, child)
+            if score > best_score:
+                best, best_score = child, score
+        return best
+
+    def _decide(self, node: Node) -> str:
+        """ "expand", "select" or "exhausted" for the visit of `node` just counted."""
+        all_terminal = all(ch.terminal for ch in node.children)
+        law = widening_expands(node.visits, self.alpha)
+        expand = bool(node.untried) and (not node.children or all_terminal or law)
+        if self.trace is not None:
+            self.trace(
+                Visit(
+                    node.depth,
+                    node.visits,
+                    len(node.untried),
+                    len(node.children),
+                    bool(node.children) and all_terminal,
+                    expand,
+                )
+            )
+        if expand:
+            return "expand"
+        return "exhausted" if all_terminal else "select"
+
+    def _iterate(self, root: Node) -> tuple[Node, list[Node]] | None:
+        """One descent from the root to a terminal node, then back-propagation.
+
+        Returns (terminal node, path) or None if the budget ran out mid-way."""
+        node, path = root, [root]
+        while True:
+            self.ctx.check_stop()
+            if self.clock.elapsed() >= self.budget_s:
+                return None
+            node.visits += 1
+            if node.terminal:
+                break
+            with self.clock.timed("check_expanding"):
+                decision = self._decide(node)
+            if decision == "exhausted":
+                self._make_terminal(node)
+                break
+            if decision == "expand":
+                with self.clock.timed("expand"):
+                    node = self._expand(node)
+            else:
+                with self.clock.timed("select_child"):
+                    node = self._select(node)
+            path.append(node)
+        reward = 1.0 if node.goal else 0.0
+        for n in path:
+            n.wins += reward
+        return node, path
+
+    def _nodes(self, root: Node) -> Iterator[Node]:
+        stack = [root]
+        while stack:
+            n = stack.pop()
+            yield n
+            stack.extend(n.children)
+
+    def _release(self, root: Node) -> None:
+        """Restore the root state, then free every saved state of the tree."""
+        if root.state_id is not None:
+            self.world.restore(root.state_id)
+        for n in self._nodes(root):
+            if n.state_id is not None:
+                self.world.free(n.state_id)
+                self.counters["frees"] += 1
+                n.state_id = None
+
+    def _emit(self, kind: str, **data: object) -> None:
+        if self.on_event is not None:
+            self.on_event({"event": kind, "t": round(self.clock.elapsed(), 3), **data})
+
+    def run(self) -> MCTSResult:
+        """The search. After: the world is in its initial state and no saved state is left."""
+        sim0 = float(getattr(self.world, "sim_time_s", 0.0))
+        root_state = self._save()
+        root = Node(0, state_id=root_state)
+        self.ctx.initial_state = root_state
+        self.counters["nodes"] = 1
+        success: Node | None = None
+        reason = "budget"
+        try:
+            self._measure_root()
+            if self._goal_holds():
+                root.goal = True
+                success, reason = root, "goal"
+            else:
+                self._open(root)
+            while success is None and self.clock.elapsed() < self.budget_s:
+                if root.terminal:
+                    reason = "exhausted"
+                    break
+                got = self._iterate(root)
+                if got is None:
+                    break
+                self.counters["iterations"] += 1
+                if got[0].goal:
+                    success, reason = got[0], "goal"
+                elif self.counters["iterations"] % PROGRESS_EVERY == 0:
+                    self._emit("mcts", phase="MCTS", n=self.counters["iterations"])
+            elapsed = self.clock.elapsed()
+        finally:
+            self._release(root)
+        sim = float(getattr(self.world, "sim_time_s", 0.0)) - sim0
+        result = MCTSResult(
+            success is not None,
+            elapsed,
+            self.counters["iterations"],
+            self.counters["expansions"],
+            sim,
+            self.max_tree_depth,
+            success.path() if success is not None else [],
+            self._metrics(elapsed),
+            reason,
+        )
+        self._emit("mcts_finished", success=result.success, n=result.iterations)
+        log.info(
+            "MCTS %s after %.2f s, %d iterations, %d expansions",
+            "succeeded" if result.success else f"stopped ({reason})",
+            elapsed,
+            result.iterations,
+            result.expansions,
+        )
+        return result
+
+    def _metrics(self, elapsed: float) -> dict[str, float | int]:
+        out: dict[str, float | int] = dict(self.counters)
+        out["max_tree_depth"] = self.max_tree_depth
+        out["time_s"] = round(elapsed, 4)
+        for name, t in sorted(self.clock.timers.items()):
+            out[f"t_{name}"] = round(t, 4)
+        return out
+
+
+def run_mcts(
+    kb: KnowledgeBase,
+    world: World,
+    goal: Sequence[Literal],
+    *,
+    budget_s: float,
+    seed: int,
+    max_depth: int = 16,
+    alpha: float = 0.6,
+    c: float = math.sqrt(2),
+    on_event: EventSink | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    trace: Callable[[Visit], None] | None = None,
+) -> MCTSResult:
+    """Search for a sequence of basic actions that reaches `goal` from the world's current state.
+
+    Before: the world is in the state to search from. After: the world is back in that state,
+    every state the search saved is freed, `kb` is unchanged (MCTS never extends the domain).
+    Same inputs and seed, same result (up to where the time budget cuts the search). `trace`,
+    if given, sees every expand-or-select decision. Raises Cancelled if `should_stop` says so."""
+    if max_depth < 1:
+        raise ValueError(f"max_depth must be at least 1, got {max_depth}")
+    t0 = time.perf_counter()
+    search = _Search(
+        kb,
+        world,
+        tuple(goal),
+        budget_s=budget_s,
+        seed=seed,
+        max_depth=max_depth,
+        alpha=alpha,
+        c=c,
+        on_event=on_event,
+        should_stop=should_stop,
+        trace=trace,
+    )
+    try:
+        return search.run()
+    except Cancelled:
+        log.info("MCTS cancelled after %.2f s", time.perf_counter() - t0)
+        raise
+
+
+__all__ = ["MCTSResult", "Node", "Option", "Visit", "run_mcts", "widening_expands"]
