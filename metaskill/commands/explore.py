@@ -62,7 +62,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         domain: Annotated[
             Path | None, typer.Option(help="pddl world: the robot's (damaged) domain.")
         ] = None,
-        method: Annotated[str, typer.Option(help="OA, ONA, OFL, OFLA or OD.")] = "OFL",
+        method: Annotated[str, typer.Option(help="OA, ONA, OFL, OFLA, OD or MCTS.")] = "OFL",
         budget: Annotated[float, typer.Option(help="Seconds of exploration.", min=0.1)] = 900.0,
         seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
         l_max: Annotated[
@@ -153,8 +153,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 demonstration.check(kb)
             except ValueError as exc:
                 fail(f"demonstration: {exc}")
-        if method.upper() not in ("OA", "ONA", "OFL", "OFLA", "OD"):
-            fail(f"unknown method {method!r}; use OA, ONA, OFL, OFLA or OD")
+        if method.upper() not in ("OA", "ONA", "OFL", "OFLA", "OD", "MCTS"):
+            fail(f"unknown method {method!r}; use OA, ONA, OFL, OFLA, OD or MCTS")
         request = GoalRequest(
             literals,
             method=method.upper(),

@@ -21,6 +21,7 @@ from workers.explore.explorer import (
     KeyAction,
     goal_entities,
 )
+from workers.explore.mcts import run_mcts
 from workers.explore.observation import observe_state
 from workers.explore.sampling import relevant_objects
 from workers.planning.base import Planner, PlanningTask
@@ -104,7 +105,9 @@ class GoalRequest:
 class GoalOutcome:
     """What happened to a goal."""
 
-    status: str  # solved_by_planning | extended | budget_exhausted | failed | cancelled
+    #: solved_by_planning | extended | reached_by_search (MCTS) | budget_exhausted | failed |
+    #: cancelled
+    status: str
     kb: KnowledgeBase
     plan: list[tuple[str, ...]] = field(default_factory=list)
     new_actions: list[str] = field(default_factory=list)
@@ -116,7 +119,7 @@ class GoalOutcome:
 
     @property
     def success(self) -> bool:
-        return self.status in ("solved_by_planning", "extended")
+        return self.status in ("solved_by_planning", "extended", "reached_by_search")
 
     def to_json(self) -> dict[str, object]:
         return {
@@ -233,6 +236,40 @@ def _explore(
         ctx.exec_cache.clear()
 
 
+def _search_mcts(
+    kb: KnowledgeBase,
+    world: World,
+    request: GoalRequest,
+    initial: int,
+    case: str,
+    metrics: dict[str, float | int],
+    on_event: Callable[[dict[str, object]], None] | None,
+    should_stop: Callable[[], bool] | None,
+) -> GoalOutcome:
+    """The MCTS baseline for a goal planning did not reach, from the initial state, with
+    depth 4 * l_max (16 or 24 as in the paper). It never extends `kb`."""
+    world.restore(initial)
+    res = run_mcts(
+        kb,
+        world,
+        request.goal,
+        budget_s=request.budget_s,
+        seed=request.seed,
+        max_depth=4 * request.l_max,
+        on_event=on_event,
+        should_stop=should_stop,
+    )
+    metrics.update({k: v for k, v in res.metrics.items() if k != "time_s"})
+    metrics.update(case=1 if case == "C1" else 2, search_time_s=round(res.time_s, 4))
+    sequence = [str(s) for s in res.sequence]
+    if res.success:
+        metrics["time_to_success_s"] = round(res.time_s, 4)
+        msg = f"case {case}: MCTS reached the goal in {len(sequence)} steps"
+        return GoalOutcome("reached_by_search", kb, message=msg, sequence=sequence)
+    msg = f"case {case}: MCTS did not reach the goal ({res.stop_reason}, {res.time_s:.0f} s)"
+    return GoalOutcome("budget_exhausted", kb, message=msg)
+
+
 def run_goal(
     kb: KnowledgeBase,
     world: World,
@@ -277,6 +314,10 @@ def run_goal(
             )
         case = "C1" if status == "no_plan" else "C2"
         emit("exploring", case=case, reason=msg)
+        if request.method.upper() == "MCTS":
+            return finish(
+                _search_mcts(kb, world, request, initial, case, metrics, on_event, should_stop)
+            )
         cfg = _config(request, world)
         t_explore = time.perf_counter()
         # Several goal literals: explore for each one no plan reaches, one at a time, so
