@@ -136,7 +136,8 @@ class Option:
 class Node:
     """A tree node: the world state after `step` from `parent`.
 
-    Invariant: `state_id` is a live saved world state iff the node is not terminal."""
+    Invariant: `state_id` is a live saved world state iff the node is not terminal (or is the
+    root, whose state lives until the search ends)."""
 
     depth: int
     step: Step | None = None
@@ -406,10 +407,11 @@ class _Search:
         return self.world.save()
 
     def _make_terminal(self, node: Node) -> None:
-        """Mark `node` terminal and free its saved state. After: the invariant holds."""
+        """Mark `node` terminal and free its saved state, except the root's: that is the
+        state the world is returned to at the end, freed last (see `_release`)."""
         node.terminal = True
         node.untried.clear()
-        if node.state_id is not None:
+        if node.state_id is not None and node.parent is not None:
             self.world.free(node.state_id)
             self.counters["frees"] += 1
             node.state_id = None
