@@ -150,8 +150,16 @@ class Node:
     children: list[Node] = field(default_factory=list)
     visits: int = 0
     wins: float = 0.0
+    #: names whose atoms `observed` holds (true ones; the others false), and the true atoms
+    names: frozenset[str] = frozenset()
     observed: frozenset[Atom] = frozenset()
+    #: atoms of static predicates that hold (over observed names)
+    static: frozenset[Atom] = frozenset()
+    #: atoms measured live, over names not observed (e.g. a replacement sample)
     live: dict[Atom, bool] = field(default_factory=dict)
+    #: position samples: (action, kind, one position per position parameter)
+    samples: list[tuple[str, str, tuple[str, ...]]] = field(default_factory=list)
+    sample_kind: dict[str, str] = field(default_factory=dict)
 
     def path(self) -> list[Step]:
         """The steps from the root to this node."""
@@ -236,8 +244,8 @@ class _Search:
         self.geometric = world.name != "pddl" and hasattr(world, "bounding_box")
         self.relevant: tuple[str, ...] = ()
         self.observed_names: frozenset[str] = frozenset()
-        self.static_state: frozenset[Atom] = frozenset()
-        self._bindings: dict[str, tuple[dict[str, str], ...]] = {}
+        self.static_preds = static_predicates(kb.domain)
+        self._bindings_cache: dict[tuple[str, frozenset[Atom]], tuple[dict[str, str], ...]] = {}
         self.reach = self._reach_predicate()
 
     # --- setup -----------------------------------------------------------------------------
@@ -253,7 +261,7 @@ class _Search:
         return ("in-reach", robots[0]) if robots else None
 
     def _measure_root(self) -> None:
-        """Fix the candidate arguments and what is observed. Before: world in the root state."""
+        """Fix the candidate arguments and the names observed in every node."""
         entities = goal_entities(self.goal)
         constants = {name for name, _ in self.kb.domain.constants}
         near = relevant_objects(self.ctx, self.kb, entities, CLOSEBY_RADIUS)
@@ -264,18 +272,16 @@ class _Search:
             self.observed_names = frozenset(
                 set(self.relevant) | set(self.kb.position_index) | constants
             )
-        static = static_predicates(self.kb.domain)
-        root_state = observe_state(self.world, self.kb, self.relevant)
-        self.static_state = frozenset(a for a in root_state if a.predicate in static)
 
     # --- measuring in a node ---------------------------------------------------------------
     def _holds(self, node: Node, lit: Literal) -> bool:
         """Truth of a ground literal in `node`'s state: from its observed atoms if every name
-        is observed, else measured live (memoised). Before: the world is in `node`'s state."""
+        is observed there, else measured live (memoised). Before: the world is in `node`'s
+        state."""
         atom = lit.atom
         if atom.predicate == "=":
             return (atom.args[0] == atom.args[1]) == lit.positive
-        if all(a in self.observed_names for a in atom.args):
+        if all(a in node.names for a in atom.args):
             return (atom in node.observed) == lit.positive
         value = node.live.get(atom)
         if value is None:
@@ -293,33 +299,25 @@ class _Search:
     def _goal_holds(self) -> bool:
         return all(self.world.holds(g.atom) == g.positive for g in self.goal)
 
-    # --- options -----------------------------------------------------------------------------
+    # --- position samples ----------------------------------------------------------------------
     def _position_params(self, action: Action) -> tuple[str, ...]:
         """Parameters sampled as fresh positions (only in a world with geometry)."""
         if not self.geometric:
             return ()
         return tuple(p.name for p in action.parameters if is_position_type(self.kb.domain, p.type))
 
-    def _base_bindings(self, action: Action) -> tuple[dict[str, str], ...]:
-        """Bindings over the candidate arguments passing the static preconditions (cached)."""
-        got = self._bindings.get(action.name)
-        if got is None:
-            got = tuple(self._bindings_with(action, {}))
-            self._bindings[action.name] = got
-        return got
-
-    def _bindings_with(self, action: Action, fixed: dict[str, str]) -> Iterator[dict[str, str]]:
-        it = candidate_bindings(self.kb, action, fixed, self.relevant, self.static_state)
-        return itertools.islice(it, MAX_BINDINGS)
-
     def _sample(self, kind: str) -> Position | None:
-        """A fresh position of `kind` ("plain", or "reachable": `in-reach` holds for it now).
-        Before: the world is in the node's state. Failed tries are forgotten."""
+        """A fresh position of `kind` ("plain", or "reachable": `in-reach` holds for it now),
+        made known to the world. Before: the world is in the node's state. Failed tries are
+        forgotten."""
         tries = REACHABLE_TRIES if kind == "reachable" else 1
+        add = getattr(self.world, "add_position", None)
         for _ in range(tries):
             pos = sample_position(self.ctx, self.relevant, BBOX_INFLATION)
             if pos is None:
                 return None
+            if add is not None:
+                add(pos)
             if kind == "plain" or self._reachable(pos):
                 return pos
             self.ctx.temp_positions.pop(pos.name, None)
@@ -327,79 +325,98 @@ class _Search:
 
     def _reachable(self, pos: Position) -> bool:
         assert self.reach is not None
-        add = getattr(self.world, "add_position", None)
-        if add is not None:
-            add(pos)
         try:
             return self.world.holds(Atom(self.reach[0], (pos.name, self.reach[1])))
         except (KeyError, ValueError):
             return False
 
+    def _draw_samples(self, node: Node) -> None:
+        """The node's position samples: for each action with position parameters, 2 plain and
+        (if `in-reach` exists) 2 reachable sets, one fresh position per parameter each."""
+        kinds = ["plain"] * PLAIN_SAMPLES
+        if self.reach is not None:
+            kinds += ["reachable"] * REACHABLE_SAMPLES
+        for action in self.kb.domain.actions:
+            pos_params = self._position_params(action)
+            if not pos_params:
+                continue
+            for kind in kinds:
+                drawn = [self._sample(kind) for _ in pos_params]
+                if all(p is not None for p in drawn):
+                    names = tuple(p.name for p in drawn if p is not None)
+                    node.samples.append((action.name, kind, names))
+                    node.sample_kind.update(dict.fromkeys(names, kind))
+
+    # --- options -----------------------------------------------------------------------------
     def _step(self, action: Action, binding: dict[str, str]) -> Step:
         args = tuple(binding[p.name] for p in action.parameters)
         cont = sample_continuous(self.rng, continuous_specs(self.ctx, action.name))
         return Step(action.name, args, cont)
 
+    def _option(self, node: Node, action: Action, binding: dict[str, str]) -> Option:
+        """The option for a feasible binding: infinite if it uses samples or continuous values."""
+        step = self._step(action, binding)
+        used = tuple(a for a in step.args if a in node.sample_kind)
+        if used:
+            return Option(step, node.sample_kind[used[0]], used)
+        return Option(step, "continuous" if step.continuous else "finite")
+
+    def _bindings(
+        self, node: Node, action: Action, fixed: dict[str, str]
+    ) -> tuple[dict[str, str], ...]:
+        """Bindings over the candidate arguments and the node's samples that pass the static
+        preconditions in the node (cached per action and static state while there are no
+        samples, as in a world without geometry)."""
+        key = (action.name, node.static)
+        if not node.sample_kind and not fixed and key in self._bindings_cache:
+            return self._bindings_cache[key]
+        kb = self.ctx.with_positions(self.kb, sorted(node.sample_kind))
+        relevant = tuple(sorted(set(self.relevant) | set(node.sample_kind)))
+        it = candidate_bindings(kb, action, fixed, relevant, node.static)
+        got = tuple(itertools.islice(it, MAX_BINDINGS))
+        if not node.sample_kind and not fixed:
+            self._bindings_cache[key] = got
+        return got
+
     def _options(self, node: Node) -> list[Option]:
-        """Every feasible option of `node`. Before: the world is in `node`'s state."""
+        """Every feasible option of `node`. Before: the world is in `node`'s state, its samples
+        are drawn and its atoms observed."""
         out: list[Option] = []
         for action in self.kb.domain.actions:
             pos_params = self._position_params(action)
-            if not pos_params:
-                kind = "continuous" if continuous_specs(self.ctx, action.name) else "finite"
-                for b in self._base_bindings(action):
+            if pos_params:
+                fixings = [
+                    dict(zip(pos_params, names, strict=True))
+                    for name, _, names in node.samples
+                    if name == action.name
+                ]
+            else:
+                fixings = [{}]
+            for fixed in fixings:
+                for b in self._bindings(node, action, fixed):
                     args = tuple(b[p.name] for p in action.parameters)
                     if self._feasible(node, action, args):
-                        out.append(Option(self._step(action, b), kind))
-                continue
-            kinds = ["plain"] * PLAIN_SAMPLES
-            if self.reach is not None:
-                kinds += ["reachable"] * REACHABLE_SAMPLES
-            for kind in kinds:
-                out.extend(self._sampled_options(node, action, pos_params, kind, {}))
+                        out.append(self._option(node, action, b))
         self.counters["options"] += len(out)
         return out
 
-    def _sampled_options(
-        self,
-        node: Node,
-        action: Action,
-        pos_params: tuple[str, ...],
-        kind: str,
-        given: dict[str, str],
-    ) -> list[Option]:
-        """Feasible options of `action` with fresh positions of `kind` for `pos_params` and the
-        other parameters as `given` (all candidates if empty)."""
-        fixed = dict(given)
-        names: list[str] = []
-        for p in pos_params:
-            pos = self._sample(kind)
-            if pos is None:
-                return []
-            fixed[p] = pos.name
-            names.append(pos.name)
-        out: list[Option] = []
-        for b in self._bindings_with(action, fixed):
-            args = tuple(b[p.name] for p in action.parameters)
-            if self._feasible(node, action, args):
-                out.append(Option(self._step(action, b), kind, tuple(names)))
-        return out
-
     def _replacement(self, node: Node, used: Option) -> Option | None:
-        """A fresh sample like the infinite option `used`: same action and unsampled
-        arguments, new positions and continuous values; None if it is not feasible."""
+        """A fresh sample like the infinite option `used`: the same action and other
+        arguments, fresh positions of the same kind and fresh continuous values; None if it is
+        not feasible. Before: the world is in `node`'s state."""
         action = self.kb.domain.action(used.step.action)
-        if used.kind == "continuous":
-            b = dict(zip((p.name for p in action.parameters), used.step.args, strict=True))
-            return Option(self._step(action, b), "continuous")
-        pos_params = self._position_params(action)
-        given = {
-            p.name: a
-            for p, a in zip(action.parameters, used.step.args, strict=True)
-            if p.name not in pos_params
-        }
-        fresh = self._sampled_options(node, action, pos_params, used.kind, given)
-        return fresh[0] if fresh else None
+        fresh: dict[str, str] = {}
+        for name in used.positions:
+            pos = self._sample(used.kind)
+            if pos is None:
+                return None
+            fresh[name] = pos.name
+        args = tuple(fresh.get(a, a) for a in used.step.args)
+        if fresh and not self._feasible(node, action, args):
+            return None
+        binding = dict(zip((p.name for p in action.parameters), args, strict=True))
+        step = self._step(action, binding)
+        return Option(step, used.kind, tuple(fresh[n] for n in used.positions))
 
     # --- the tree ----------------------------------------------------------------------------
     def _save(self) -> int:
@@ -417,9 +434,15 @@ class _Search:
             node.state_id = None
 
     def _open(self, node: Node) -> None:
-        """Observe a new non-terminal node and list its options. Before: world in its state."""
+        """Draw a new non-terminal node's samples, observe it, list its options.
+        Before: the world is in its state."""
+        with self.clock.timed("sample_feasible"):
+            self._draw_samples(node)
         with self.clock.timed("observe"):
-            node.observed = observe_state(self.world, self.kb, self.relevant)
+            kb = self.ctx.with_positions(self.kb, sorted(node.sample_kind))
+            node.observed = observe_state(self.world, kb, self.relevant)
+            node.names = self.observed_names | frozenset(node.sample_kind)
+            node.static = frozenset(a for a in node.observed if a.predicate in self.static_preds)
         with self.clock.timed("sample_feasible"):
             node.untried = self._options(node)
 
