@@ -15,6 +15,7 @@ from domains_store import Atom, KnowledgeBase, Literal, parse_literals
 from domains_store.model import HiddenValue
 from tests.explore.helpers import damaged
 from workers.explore.api import GoalRequest, run_goal
+from workers.explore.context import Cancelled
 from workers.explore.mcts import Visit, run_mcts, widening_expands
 from workers.symbolic.world import SymbolicWorld
 from workers.world import Arg, ExecResult
@@ -256,3 +257,13 @@ def test_run_goal_with_mcts_plans_first_and_reports_exhaustion() -> None:
     out = run_goal(kb, world, GoalRequest(hopeless, method="MCTS", budget_s=1.0, l_max=4))
     assert out.status == "budget_exhausted" and not out.success
     assert out.kb == kb and out.metrics["iterations"] >= 1
+
+
+def test_cancellation_frees_the_states_and_restores_the_world() -> None:
+    inner, kb, goal = _rover("(communicated_soil_data waypoint1)")
+    world = CountingWorld(inner)
+    before = inner.state()
+    calls = iter(range(10**6))
+    with pytest.raises(Cancelled):
+        run_mcts(kb, world, goal, budget_s=30, seed=0, should_stop=lambda: next(calls) >= 200)
+    assert world.saves > 1 and world.saves == world.frees and inner.state() == before
