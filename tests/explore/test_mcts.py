@@ -11,7 +11,14 @@ from collections.abc import Mapping, Sequence
 
 import pytest
 
-from domains_store import Atom, KnowledgeBase, Literal, parse_literals
+from domains_store import (
+    Atom,
+    KnowledgeBase,
+    Literal,
+    parse_domain,
+    parse_literals,
+    parse_problem,
+)
 from domains_store.model import HiddenValue
 from tests.explore.helpers import damaged
 from workers.explore.api import GoalRequest, run_goal
@@ -267,3 +274,72 @@ def test_cancellation_frees_the_states_and_restores_the_world() -> None:
     with pytest.raises(Cancelled):
         run_mcts(kb, world, goal, budget_s=30, seed=0, should_stop=lambda: next(calls) >= 200)
     assert world.saves > 1 and world.saves == world.frees and inner.state() == before
+
+
+NAV_TRUTH = """
+(define (domain carry)
+  (:requirements :strips :typing)
+  (:types spot item)
+  (:predicates (at ?p - spot) (in ?i - item ?p - spot) (holding ?i - item) (free) (done))
+  (:action nav-in-reach
+    :parameters (?current_pos - spot ?goal_pos - spot)
+    :precondition (at ?current_pos)
+    :effect (and (at ?goal_pos) (not (at ?current_pos))))
+  (:action nav-at
+    :parameters (?current_pos - spot ?goal_pos - spot)
+    :precondition (at ?current_pos)
+    :effect (and (at ?goal_pos) (not (at ?current_pos))))
+  (:action pick
+    :parameters (?i - item ?p - spot)
+    :precondition (and (at ?p) (in ?i ?p) (free))
+    :effect (and (holding ?i) (not (in ?i ?p)) (not (free))))
+  (:action drop
+    :parameters (?i - item ?p - spot)
+    :precondition (and (at ?p) (holding ?i))
+    :effect (and (free) (not (holding ?i)) (in ?i ?p))))
+"""
+NAV_PROBLEM = """
+(define (problem carry-1) (:domain carry)
+  (:objects s1 s2 s3 - spot box - item)
+  (:init (at s1) (in box s1) (free))
+  (:goal (in box s3)))
+"""
+
+
+def _carry() -> tuple[SymbolicWorld, KnowledgeBase]:
+    truth = parse_domain(NAV_TRUTH)
+    problem = parse_problem(NAV_PROBLEM, truth)
+    return SymbolicWorld(truth, problem), KnowledgeBase(truth, problem.objects)
+
+
+def _is_nav(step: object) -> bool:
+    return getattr(step, "action", "").startswith("nav-")
+
+
+def test_navigation_pruning_follows_the_authors_rules() -> None:
+    world, kb = _carry()
+    hopeless = tuple(parse_literals("(done)"))
+    pruned: list[Visit] = []
+    res = run_mcts(kb, world, hopeless, budget_s=30, seed=0, max_depth=4, trace=pruned.append)
+    assert res.stop_reason == "exhausted"  # every option was tried
+    full: list[Visit] = []
+    res_full = run_mcts(
+        kb, world, hopeless, budget_s=30, seed=0, max_depth=4, trace=full.append, nav_pruning=False
+    )
+    assert res_full.stop_reason == "exhausted" and res_full.expansions > res.expansions
+    assert any(_is_nav(v.node_step) and _is_nav(v.expanded_step) for v in full)
+    goals_per_node: dict[int, list[str]] = {}
+    for v in pruned:
+        step = v.expanded_step
+        if step is None or not _is_nav(step):
+            continue
+        assert not _is_nav(v.node_step), "navigation right after navigation"
+        assert step.args[0] != step.args[1], "navigation to where the robot is"
+        assert step.action == "nav-in-reach", "nav-at kept where nav-in-reach covers the goal"
+        goals_per_node.setdefault(v.node, []).append(step.args[1])
+    for goals in goals_per_node.values():
+        assert len(goals) == len(set(goals)), "two navigation options to one goal"
+    assert goals_per_node
+    # Pruned, the goal is still reached: pick, navigate, drop.
+    found = run_mcts(kb, world, tuple(parse_literals("(in box s3)")), budget_s=30, seed=0)
+    assert found.success and [s.action for s in found.sequence][-1] == "drop"

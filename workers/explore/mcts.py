@@ -17,7 +17,10 @@ the constants. Position parameters get 2 plain and 2 reachable (`in-reach` holds
 node; continuous skill parameters a fresh sample. An option with a sampled position or
 continuous values is "infinite": when used it is replaced by a fresh sample of the same action.
 Parameter sampling is the exploration's own (`workers.explore.sampling`), so both methods share
-the same limits. MCTS never extends the domain.
+the same limits. Sampled positions are objects of their node, so navigation can target them. The
+authors' navigation pruning applies to actions with `?current_pos` and `?goal_pos` parameters
+(none after a navigation, none to where the robot is, one per goal). MCTS never extends the
+domain.
 
 Saved world states are freed as soon as their node becomes terminal, and all of them when the
 search ends; the world is left in the state it was in when the search started.
@@ -31,7 +34,7 @@ import math
 import random
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
@@ -140,6 +143,7 @@ class Node:
     root, whose state lives until the search ends)."""
 
     depth: int
+    index: int = 0  # creation order, 0 for the root
     step: Step | None = None
     parent: Node | None = None
     state_id: int | None = None
@@ -176,11 +180,14 @@ class Visit:
     """One decision at a node: what the widening law saw and what the search did."""
 
     depth: int
+    node: int  # the node's creation index
     n_visits: int
     untried: int
     children: int
     all_children_terminal: bool
     expanded: bool
+    node_step: Step | None = None  # the step that led to the node (None at the root)
+    expanded_step: Step | None = None  # the step executed, when the node was expanded
 
 
 @dataclass
@@ -228,6 +235,7 @@ class _Search:
         on_event: EventSink | None,
         should_stop: Callable[[], bool] | None,
         trace: Callable[[Visit], None] | None,
+        nav_pruning: bool,
     ) -> None:
         self.kb, self.world, self.goal = kb, world, goal
         self.budget_s, self.max_depth, self.alpha, self.c = budget_s, max_depth, alpha, c
@@ -247,8 +255,19 @@ class _Search:
         self.static_preds = static_predicates(kb.domain)
         self._bindings_cache: dict[tuple[str, frozenset[Atom]], tuple[dict[str, str], ...]] = {}
         self.reach = self._reach_predicate()
+        self.nav_pruning = nav_pruning
+        self.nav_actions = self._navigation_actions()
 
     # --- setup -----------------------------------------------------------------------------
+    def _navigation_actions(self) -> dict[str, tuple[int, int]]:
+        """Actions with `?current_pos` and `?goal_pos`: their indexes, by action name."""
+        out: dict[str, tuple[int, int]] = {}
+        for action in self.kb.domain.actions:
+            names = [p.name for p in action.parameters]
+            if "?current_pos" in names and "?goal_pos" in names:
+                out[action.name] = (names.index("?current_pos"), names.index("?goal_pos"))
+        return out
+
     def _reach_predicate(self) -> tuple[str, str] | None:
         """("in-reach", robot) if the KB has a binary `in-reach` over (target, robot), else None."""
         domain = self.kb.domain
@@ -397,8 +416,31 @@ class _Search:
                     args = tuple(b[p.name] for p in action.parameters)
                     if self._feasible(node, action, args):
                         out.append(self._option(node, action, b))
+        if self.nav_pruning:
+            out = self._prune_navigation(node, out)
         self.counters["options"] += len(out)
         return out
+
+    def _prune_navigation(self, node: Node, options: list[Option]) -> list[Option]:
+        """The authors' navigation pruning (digest §6), for actions with `?current_pos` and
+        `?goal_pos` parameters: none after a navigation step; none to where the robot is; one
+        per goal (the first in domain order, so nav-in-reach before nav-at)."""
+        nav = self.nav_actions
+        if not nav:
+            return options
+        if node.step is not None and node.step.action in nav:
+            return [o for o in options if o.step.action not in nav]
+        kept: list[Option] = []
+        goals: set[str] = set()
+        for o in options:
+            slots = nav.get(o.step.action)
+            if slots is not None:
+                current, goal = o.step.args[slots[0]], o.step.args[slots[1]]
+                if current == goal or goal in goals:
+                    continue
+                goals.add(goal)
+            kept.append(o)
+        return kept
 
     def _replacement(self, node: Node, used: Option) -> Option | None:
         """A fresh sample like the infinite option `used`: the same action and other
@@ -466,7 +508,7 @@ class _Search:
                 self.world, work_kb, option.step.pddl, dict(option.step.continuous)
             )
         self.counters["expansions"] += 1
-        child = Node(node.depth + 1, option.step, node)
+        child = Node(node.depth + 1, self.counters["nodes"], option.step, node)
         self.counters["nodes"] += 1
         self.max_tree_depth = max(self.max_tree_depth, child.depth)
         node.children.append(child)
@@ -498,25 +540,25 @@ class _Search:
                 best, best_score = child, score
         return best
 
-    def _decide(self, node: Node) -> str:
-        """ "expand", "select" or "exhausted" for the visit of `node` just counted."""
+    def _decide(self, node: Node) -> tuple[str, Visit]:
+        """ "expand", "select" or "exhausted" for the visit of `node` just counted, and the
+        record of what the widening law saw."""
         all_terminal = all(ch.terminal for ch in node.children)
         law = widening_expands(node.visits, self.alpha)
         expand = bool(node.untried) and (not node.children or all_terminal or law)
-        if self.trace is not None:
-            self.trace(
-                Visit(
-                    node.depth,
-                    node.visits,
-                    len(node.untried),
-                    len(node.children),
-                    bool(node.children) and all_terminal,
-                    expand,
-                )
-            )
+        visit = Visit(
+            node.depth,
+            node.index,
+            node.visits,
+            len(node.untried),
+            len(node.children),
+            bool(node.children) and all_terminal,
+            expand,
+            node.step,
+        )
         if expand:
-            return "expand"
-        return "exhausted" if all_terminal else "select"
+            return "expand", visit
+        return ("exhausted" if all_terminal else "select"), visit
 
     def _iterate(self, root: Node) -> tuple[Node, list[Node]] | None:
         """One descent from the root to a terminal node, then back-propagation.
@@ -531,16 +573,20 @@ class _Search:
             if node.terminal:
                 break
             with self.clock.timed("check_expanding"):
-                decision = self._decide(node)
+                decision, visit = self._decide(node)
             if decision == "exhausted":
                 self._make_terminal(node)
-                break
-            if decision == "expand":
+            elif decision == "expand":
                 with self.clock.timed("expand"):
                     node = self._expand(node)
+                visit = replace(visit, expanded_step=node.step)
             else:
                 with self.clock.timed("select_child"):
                     node = self._select(node)
+            if self.trace is not None:
+                self.trace(visit)
+            if decision == "exhausted":
+                break
             path.append(node)
         reward = 1.0 if node.goal else 0.0
         for n in path:
@@ -643,13 +689,16 @@ def run_mcts(
     on_event: EventSink | None = None,
     should_stop: Callable[[], bool] | None = None,
     trace: Callable[[Visit], None] | None = None,
+    nav_pruning: bool = True,
 ) -> MCTSResult:
     """Search for a sequence of basic actions that reaches `goal` from the world's current state.
 
     Before: the world is in the state to search from. After: the world is back in that state,
     every state the search saved is freed, `kb` is unchanged (MCTS never extends the domain).
     Same inputs and seed, same result (up to where the time budget cuts the search). `trace`,
-    if given, sees every expand-or-select decision. Raises Cancelled if `should_stop` says so."""
+    if given, sees every expand-or-select decision. `nav_pruning` applies the authors'
+    navigation rules (see `_prune_navigation`; no effect on domains without `?current_pos` and
+    `?goal_pos` parameters). Raises Cancelled if `should_stop` says so."""
     if max_depth < 1:
         raise ValueError(f"max_depth must be at least 1, got {max_depth}")
     t0 = time.perf_counter()
@@ -665,6 +714,7 @@ def run_mcts(
         on_event=on_event,
         should_stop=should_stop,
         trace=trace,
+        nav_pruning=nav_pruning,
     )
     try:
         return search.run()
