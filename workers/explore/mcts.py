@@ -254,6 +254,7 @@ class _Search:
         self.observed_names: frozenset[str] = frozenset()
         self.static_preds = static_predicates(kb.domain)
         self._bindings_cache: dict[tuple[str, frozenset[Atom]], tuple[dict[str, str], ...]] = {}
+        self._interned: dict[frozenset[Atom], frozenset[Atom]] = {}
         self.reach = self._reach_predicate()
         self.nav_pruning = nav_pruning
         self.nav_actions = self._navigation_actions()
@@ -470,10 +471,16 @@ class _Search:
         state the world is returned to at the end, freed last (see `_release`)."""
         node.terminal = True
         node.untried.clear()
+        node.live.clear()
+        node.observed = node.static = frozenset()
         if node.state_id is not None and node.parent is not None:
             self.world.free(node.state_id)
             self.counters["frees"] += 1
             node.state_id = None
+
+    def _intern(self, atoms: frozenset[Atom]) -> frozenset[Atom]:
+        """One shared copy per distinct set of atoms (many nodes observe equal states)."""
+        return self._interned.setdefault(atoms, atoms)
 
     def _open(self, node: Node) -> None:
         """Draw a new non-terminal node's samples, observe it, list its options.
@@ -482,9 +489,14 @@ class _Search:
             self._draw_samples(node)
         with self.clock.timed("observe"):
             kb = self.ctx.with_positions(self.kb, sorted(node.sample_kind))
-            node.observed = observe_state(self.world, kb, self.relevant)
-            node.names = self.observed_names | frozenset(node.sample_kind)
-            node.static = frozenset(a for a in node.observed if a.predicate in self.static_preds)
+            node.observed = self._intern(observe_state(self.world, kb, self.relevant))
+            node.names = (
+                self.observed_names | frozenset(node.sample_kind)
+                if node.sample_kind
+                else self.observed_names
+            )
+            static = frozenset(a for a in node.observed if a.predicate in self.static_preds)
+            node.static = self._intern(static)
         with self.clock.timed("sample_feasible"):
             node.untried = self._options(node)
 
