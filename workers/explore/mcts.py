@@ -250,11 +250,14 @@ class _Search:
         )
         self.max_tree_depth = 0
         self.geometric = world.name != "pddl" and hasattr(world, "bounding_box")
+        #: the physics-free world hands over its whole state, so observations are complete
+        self.complete = world.name == "pddl"
         self.relevant: tuple[str, ...] = ()
         self.observed_names: frozenset[str] = frozenset()
         self.static_preds = static_predicates(kb.domain)
         self._bindings_cache: dict[tuple[str, frozenset[Atom]], tuple[dict[str, str], ...]] = {}
         self._interned: dict[frozenset[Atom], frozenset[Atom]] = {}
+        self._pre: dict[tuple[str, tuple[str, ...]], tuple[tuple[Atom, bool], ...]] = {}
         self.reach = self._reach_predicate()
         self.nav_pruning = nav_pruning
         self.nav_actions = self._navigation_actions()
@@ -294,15 +297,14 @@ class _Search:
             )
 
     # --- measuring in a node ---------------------------------------------------------------
-    def _holds(self, node: Node, lit: Literal) -> bool:
+    def _holds(self, node: Node, atom: Atom, positive: bool) -> bool:
         """Truth of a ground literal in `node`'s state: from its observed atoms if every name
         is observed there, else measured live (memoised). Before: the world is in `node`'s
         state."""
-        atom = lit.atom
         if atom.predicate == "=":
-            return (atom.args[0] == atom.args[1]) == lit.positive
-        if all(a in node.names for a in atom.args):
-            return (atom in node.observed) == lit.positive
+            return (atom.args[0] == atom.args[1]) == positive
+        if self.complete or all(a in node.names for a in atom.args):
+            return (atom in node.observed) == positive
         value = node.live.get(atom)
         if value is None:
             try:
@@ -310,11 +312,26 @@ class _Search:
             except (KeyError, ValueError):
                 value = False
             node.live[atom] = value
-        return value == lit.positive
+        return value == positive
+
+    def _ground_preconditions(
+        self, action: Action, args: tuple[str, ...]
+    ) -> tuple[tuple[Atom, bool], ...]:
+        """`action(args)`'s model preconditions as (atom, sign), memoised by name and args
+        (grounding through the schema hashes the whole action on every call)."""
+        key = (action.name, args)
+        got = self._pre.get(key)
+        if got is None:
+            got = tuple((lit.atom, lit.positive) for lit in action.ground(args).preconditions)
+            self._pre[key] = got
+        return got
 
     def _feasible(self, node: Node, action: Action, args: tuple[str, ...]) -> bool:
         """True if every model precondition of `action(args)` holds in `node`'s state."""
-        return all(self._holds(node, lit) for lit in action.ground(args).preconditions)
+        return all(
+            self._holds(node, atom, positive)
+            for atom, positive in self._ground_preconditions(action, args)
+        )
 
     def _goal_holds(self) -> bool:
         return all(self.world.holds(g.atom) == g.positive for g in self.goal)
