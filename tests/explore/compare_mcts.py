@@ -5,7 +5,8 @@
 Each run is `run_goal` from a fresh world and the damaged KB (communicate_soil_data lost its
 communicated_soil_data effect), with its own seed, so both methods plan first and then explore
 (OFL) or search (MCTS, depth 4 * l_max). Prints per instance and method the successes, the
-median and quartiles of time-to-success, and the median iterations.
+median and quartiles of time-to-success, and the medians of iterations, of actions executed in
+the world and of planner time.
 """
 
 from __future__ import annotations
@@ -51,6 +52,10 @@ def one_run(method: str, instance: int, seed: int, budget: float, l_max: int) ->
         "time_to_success_s": out.metrics.get("time_to_success_s"),
         "time_s": out.metrics.get("time_s"),
         "iterations": out.metrics.get("iterations", 0),
+        # actions run in the world: what dominates the cost once every action is simulated
+        "executed_actions": out.metrics.get("executed_steps", out.metrics.get("expansions", 0)),
+        "planner_calls": out.metrics.get("planner_calls", 0),
+        "planner_time_s": out.metrics.get("t_planner", 0.0),
         "sequence_length": len(out.sequence),
     }
 
@@ -63,16 +68,20 @@ def _quartiles(values: Sequence[float]) -> tuple[float, float, float]:
 
 
 def table(rows: Sequence[dict[str, object]], runs: int) -> str:
-    """A Markdown table: successes, time-to-success quartiles, median iterations."""
+    """A Markdown table: successes, time-to-success quartiles, median iterations, executed
+    actions and planner time."""
     lines = [
-        "| instance | method | successes | median tts (s) | q1-q3 tts (s) | median iterations |",
-        "|---|---|---|---|---|---|",
+        "| instance | method | successes | median tts (s) | q1-q3 tts (s) | median iterations "
+        "| median executed actions | median planner time (s) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     keys = sorted({(int(str(r["instance"])), str(r["method"])) for r in rows})
     for instance, method in keys:
         group = [r for r in rows if r["instance"] == instance and r["method"] == method]
         ok = [float(str(r["time_to_success_s"])) for r in group if r["success"]]
         its = [float(str(r["iterations"])) for r in group]
+        acts = [float(str(r["executed_actions"])) for r in group]
+        plan_t = [float(str(r["planner_time_s"])) for r in group]
         if ok:
             q1, q2, q3 = _quartiles(sorted(ok))
             tts, iqr = f"{q2:.3f}", f"{q1:.3f}-{q3:.3f}"
@@ -80,7 +89,8 @@ def table(rows: Sequence[dict[str, object]], runs: int) -> str:
             tts, iqr = "-", "-"
         lines.append(
             f"| {instance} | {method} | {len(ok)}/{runs} | {tts} | {iqr} | "
-            f"{statistics.median(its):.0f} |"
+            f"{statistics.median(its):.0f} | {statistics.median(acts):.0f} | "
+            f"{statistics.median(plan_t):.3f} |"
         )
     return "\n".join(lines)
 
