@@ -132,7 +132,12 @@ def test_mcts_reaches_the_damaged_rover_goal() -> None:
     data = res.to_json()
     assert data["success"] is True and data["sequence"] == [str(s) for s in res.sequence]
     timers = res.metrics
-    assert timers["t_expand"] >= timers["t_sim"] > 0 and timers["expansions"] == res.expansions
+    assert (
+        timers["t_expand"] >= timers["t_execution"] > 0 and timers["expansions"] == res.expansions
+    )
+    inside = timers["t_execution"] + timers["t_observe"]
+    assert timers["t_expand"] + timers["t_sample_feasible"] >= inside
+    assert timers["t_check_expanding"] + timers["t_expand"] + timers["t_select_child"] <= res.time_s
 
 
 def test_mcts_reaches_a_gripper_goal() -> None:

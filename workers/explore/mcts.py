@@ -192,7 +192,12 @@ class Visit:
 
 @dataclass
 class MCTSResult:
-    """What one search did. `time_s` is the time to success, or the whole search time."""
+    """What one search did. `time_s` is the time to success, or the whole search time.
+
+    `metrics` holds the counters (iterations, expansions, failed_actions, nodes, saves, frees,
+    options, max_tree_depth) and the accumulated timers of the authors' code: t_check_expanding,
+    t_select_child, t_expand (which contains t_execution, their time_sim, t_observe and most of
+    t_sample_feasible)."""
 
     success: bool
     time_s: float
@@ -532,7 +537,7 @@ class _Search:
             if fresh is not None:
                 node.untried.append(fresh)
         work_kb = self.ctx.with_positions(self.kb, option.positions)
-        with self.clock.timed("sim"):
+        with self.clock.timed("execution"):
             report = execute_step(
                 self.world, work_kb, option.step.pddl, dict(option.step.continuous)
             )
