@@ -7,9 +7,13 @@ from collections.abc import Callable
 
 from workers.sim.builder import Entity
 from workers.sim.core import SimCore
+from workers.sim.furniture import HANDLE_RADIUS, HANDLE_STANDOFF
 from workers.sim.geometry import Vec3
 from workers.sim.reach import GRASP_IDS, entity_reachable, grasp_index, position_reachable
 from workers.sim.robot import FINGER_JOINTS
+
+#: The thickness of a drawer's front plate allowed for (the cupboard's walls are thinner).
+DRAWER_FRONT = 0.03
 
 ROBOT = "robot1"
 
@@ -116,13 +120,16 @@ class Groundings:
     # --- objects --------------------------------------------------------------------------
 
     def _inside(self, container: str, contained: str) -> bool:
-        """The contained AABB lies within the container's AABB."""
+        """The contained AABB lies within the container's AABB; for a drawer, within its bin,
+        i.e. behind its front plate (the handle stands off in front, and an object resting on
+        the handle is not in the drawer)."""
         if container == contained:
             return False
-        (a0, a1), (b0, b1) = (
-            self.core.aabb(self.core.entity(container)),
-            self.core.aabb(self.core.entity(contained)),
-        )
+        c = self.core.entity(container)
+        (a0, a1), (b0, b1) = self.core.aabb(c), self.core.aabb(self.core.entity(contained))
+        if c.is_part:
+            front = HANDLE_STANDOFF + HANDLE_RADIUS + DRAWER_FRONT
+            a0 = (a0[0], a0[1] + front, a0[2])
         return all(a0[k] <= b0[k] and b1[k] <= a1[k] for k in range(3))
 
     def _on(self, supporting: str, supported: str) -> bool:
