@@ -1,0 +1,1 @@
+"""Alembic migrations of the metaskill schema (run with `domains_store.db.upgrade`)."""

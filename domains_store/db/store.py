@@ -1,0 +1,263 @@
+"""Domain history operations: create, read, commit under optimistic locking, restore.
+
+`commit_version` is the only writer of versions. It reads the head, and if the head moved past
+the version the job started from, rebases the job's change onto the new head; it then inserts
+version head+1 and moves the head with a version-counted UPDATE. A concurrent commit makes the
+UPDATE (or the unique (domain, number) insert) fail; the transaction is rolled back and the
+whole step is retried on the new head. Content equal to the head is never stored twice.
+"""
+
+from __future__ import annotations
+
+import logging
+import random
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError, OperationalError
+from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm.exc import StaleDataError
+
+from domains_store.db.diff import RebaseConflict, changes, is_empty, rebase
+from domains_store.db.models import Domain, DomainVersion, utcnow
+from domains_store.model import KnowledgeBase
+from domains_store.pddl_render import render_knowledge
+from domains_store.serialize import content_hash, kb_from_dict, kb_to_dict
+
+log = logging.getLogger(__name__)
+
+MAX_ATTEMPTS = 20
+
+
+class DomainNotFound(LookupError):
+    pass
+
+
+class VersionNotFound(LookupError):
+    pass
+
+
+class SceneMismatch(ValueError):
+    """The domain exists for another scene."""
+
+
+@dataclass(frozen=True)
+class CommitResult:
+    """What a commit did: `number` is the head after it; `created` is False when the content
+    was already the head (nothing stored); `rebased` when the head had moved on."""
+
+    number: int
+    created: bool
+    rebased: bool
+    changes: dict[str, Any]
+
+
+def get_domain(session: Session, name: str) -> Domain:
+    d = session.scalar(select(Domain).where(Domain.name == name))
+    if d is None:
+        raise DomainNotFound(f"unknown domain {name!r}")
+    return d
+
+
+def ensure_domain(session: Session, name: str, scene: str) -> Domain:
+    """The domain `name`, created for `scene` if new (commits). SceneMismatch if it exists
+    for another scene."""
+    d = session.scalar(select(Domain).where(Domain.name == name))
+    if d is None:
+        d = Domain(name=name, scene=scene, head_number=0)
+        session.add(d)
+        try:
+            session.commit()
+        except IntegrityError:
+            session.rollback()
+            d = get_domain(session, name)
+    if d.scene != scene:
+        raise SceneMismatch(f"domain {name!r} belongs to scene {d.scene!r}, not {scene!r}")
+    return d
+
+
+def get_version(session: Session, domain: Domain, number: int) -> DomainVersion:
+    v = session.scalar(
+        select(DomainVersion).where(
+            DomainVersion.domain_id == domain.id, DomainVersion.number == number
+        )
+    )
+    if v is None:
+        raise VersionNotFound(f"domain {domain.name!r} has no version {number}")
+    return v
+
+
+def head_version(session: Session, domain: Domain) -> DomainVersion | None:
+    return None if domain.head_number == 0 else get_version(session, domain, domain.head_number)
+
+
+def load_kb(version: DomainVersion) -> KnowledgeBase:
+    return kb_from_dict(version.kb)
+
+
+def count_versions(session: Session, domain: Domain) -> int:
+    n = session.scalar(
+        select(func.count()).select_from(DomainVersion).where(DomainVersion.domain_id == domain.id)
+    )
+    return int(n or 0)
+
+
+def list_versions(
+    session: Session, domain: Domain, *, offset: int = 0, limit: int = 50, newest_first: bool = True
+) -> list[tuple[int, int | None, str, str | None, str, Any]]:
+    """(number, parent, hash, job, message, created_at) rows, without the heavy columns."""
+    order = DomainVersion.number.desc() if newest_first else DomainVersion.number.asc()
+    rows = session.execute(
+        select(
+            DomainVersion.number,
+            DomainVersion.parent_number,
+            DomainVersion.content_hash,
+            DomainVersion.job_id,
+            DomainVersion.message,
+            DomainVersion.created_at,
+        )
+        .where(DomainVersion.domain_id == domain.id)
+        .order_by(order)
+        .offset(offset)
+        .limit(limit)
+    ).all()
+    return [tuple(r) for r in rows]  # type: ignore[misc]
+
+
+def commit_version(
+    sessions: sessionmaker[Session],
+    domain_name: str,
+    kb: KnowledgeBase,
+    *,
+    base_number: int | None,
+    job_id: str | None = None,
+    message: str = "",
+) -> CommitResult:
+    """Store `kb`, derived from version `base_number` (None: from nothing), as the new head.
+
+    If the head is no longer `base_number`, the change base -> kb is re-applied to the head.
+    If the result equals the head's content, nothing is stored. Raises RebaseConflict if the
+    change cannot be re-applied, DomainNotFound for an unknown domain."""
+    for attempt in range(MAX_ATTEMPTS):
+        with sessions() as session:
+            try:
+                return _commit_once(session, domain_name, kb, base_number, job_id, message)
+            except (StaleDataError, IntegrityError, OperationalError) as exc:
+                session.rollback()
+                if isinstance(exc, OperationalError) and "lock" not in str(exc).lower():
+                    raise
+                log.info("commit on %s raced (attempt %d): %s", domain_name, attempt + 1, exc)
+                time.sleep(random.uniform(0.005, 0.05) * (attempt + 1))
+    raise RuntimeError(f"could not commit to domain {domain_name!r} after {MAX_ATTEMPTS} tries")
+
+
+def _commit_once(
+    session: Session,
+    domain_name: str,
+    kb: KnowledgeBase,
+    base_number: int | None,
+    job_id: str | None,
+    message: str,
+) -> CommitResult:
+    domain = get_domain(session, domain_name)
+    head = head_version(session, domain)
+    head_kb = load_kb(head) if head is not None else None
+    rebased = False
+    target = kb
+    base_kb: KnowledgeBase | None = None
+    if base_number:
+        base_kb = load_kb(get_version(session, domain, base_number))
+    if head is not None and (base_number or 0) != head.number:
+        if base_kb is None:
+            # Derived from nothing while a history exists: re-apply it as a change of the head.
+            base_kb = head_kb
+        assert head_kb is not None and base_kb is not None
+        target = rebase(base_kb, head_kb, kb)
+        rebased = True
+    digest = content_hash(target)
+    if head is not None and head.content_hash == digest:
+        return CommitResult(head.number, False, rebased, {"summary": []})
+    ch = changes(head_kb, target)
+    if head is not None and is_empty(ch):
+        return CommitResult(head.number, False, rebased, ch)
+    number = domain.head_number + 1
+    session.add(
+        DomainVersion(
+            domain_id=domain.id,
+            number=number,
+            parent_number=head.number if head is not None else None,
+            kb=kb_to_dict(target),
+            pddl=render_knowledge(target),
+            content_hash=digest,
+            job_id=job_id,
+            changes=ch,
+            message=(f"{message} (rebased)".strip() if rebased else message),
+        )
+    )
+    domain.head_number = number
+    domain.updated_at = utcnow()
+    session.flush()  # the version-counted UPDATE: StaleDataError if another commit won
+    session.commit()
+    return CommitResult(number, True, rebased, ch)
+
+
+def restore_version(
+    sessions: sessionmaker[Session], domain_name: str, number: int, job_id: str | None = None
+) -> CommitResult:
+    """A new head equal to version `number` (nothing stored if it already is the head)."""
+    with sessions() as session:
+        domain = get_domain(session, domain_name)
+        kb = load_kb(get_version(session, domain, number))
+    for _ in range(MAX_ATTEMPTS):
+        with sessions() as session:
+            try:
+                domain = get_domain(session, domain_name)
+                head = head_version(session, domain)
+                assert head is not None
+                digest = content_hash(kb)
+                if head.content_hash == digest:
+                    return CommitResult(head.number, False, False, {"summary": []})
+                ch = changes(load_kb(head), kb)
+                new = domain.head_number + 1
+                session.add(
+                    DomainVersion(
+                        domain_id=domain.id,
+                        number=new,
+                        parent_number=head.number,
+                        kb=kb_to_dict(kb),
+                        pddl=render_knowledge(kb),
+                        content_hash=digest,
+                        job_id=job_id,
+                        changes=ch,
+                        message=f"restored version {number}",
+                    )
+                )
+                domain.head_number = new
+                domain.updated_at = utcnow()
+                session.flush()
+                session.commit()
+                return CommitResult(new, True, False, ch)
+            except (StaleDataError, IntegrityError):
+                session.rollback()
+                time.sleep(random.uniform(0.005, 0.05))
+    raise RuntimeError(f"could not restore on domain {domain_name!r}")
+
+
+__all__ = [
+    "CommitResult",
+    "DomainNotFound",
+    "RebaseConflict",
+    "SceneMismatch",
+    "VersionNotFound",
+    "commit_version",
+    "count_versions",
+    "ensure_domain",
+    "get_domain",
+    "get_version",
+    "head_version",
+    "list_versions",
+    "load_kb",
+    "restore_version",
+]
