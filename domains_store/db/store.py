@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import random
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -134,16 +135,20 @@ def commit_version(
     base_number: int | None,
     job_id: str | None = None,
     message: str = "",
+    on_commit: Callable[[Session, CommitResult], None] | None = None,
 ) -> CommitResult:
     """Store `kb`, derived from version `base_number` (None: from nothing), as the new head.
 
     If the head is no longer `base_number`, the change base -> kb is re-applied to the head.
     If the result equals the head's content, nothing is stored. Raises RebaseConflict if the
-    change cannot be re-applied, DomainNotFound for an unknown domain."""
+    change cannot be re-applied, DomainNotFound for an unknown domain. `on_commit` runs in the
+    same transaction just before it commits (the job row is updated atomically with the head)."""
     for attempt in range(MAX_ATTEMPTS):
         with sessions() as session:
             try:
-                return _commit_once(session, domain_name, kb, base_number, job_id, message)
+                return _commit_once(
+                    session, domain_name, kb, base_number, job_id, message, on_commit
+                )
             except (StaleDataError, IntegrityError, OperationalError) as exc:
                 session.rollback()
                 if isinstance(exc, OperationalError) and "lock" not in str(exc).lower():
@@ -160,6 +165,7 @@ def _commit_once(
     base_number: int | None,
     job_id: str | None,
     message: str,
+    on_commit: Callable[[Session, CommitResult], None] | None,
 ) -> CommitResult:
     domain = get_domain(session, domain_name)
     head = head_version(session, domain)
@@ -177,11 +183,13 @@ def _commit_once(
         target = rebase(base_kb, head_kb, kb)
         rebased = True
     digest = content_hash(target)
-    if head is not None and head.content_hash == digest:
-        return CommitResult(head.number, False, rebased, {"summary": []})
     ch = changes(head_kb, target)
-    if head is not None and is_empty(ch):
-        return CommitResult(head.number, False, rebased, ch)
+    if head is not None and (head.content_hash == digest or is_empty(ch)):
+        same = CommitResult(head.number, False, rebased, {"summary": []})
+        if on_commit is not None:
+            on_commit(session, same)
+            session.commit()
+        return same
     number = domain.head_number + 1
     session.add(
         DomainVersion(
@@ -199,8 +207,11 @@ def _commit_once(
     domain.head_number = number
     domain.updated_at = utcnow()
     session.flush()  # the version-counted UPDATE: StaleDataError if another commit won
+    result = CommitResult(number, True, rebased, ch)
+    if on_commit is not None:
+        on_commit(session, result)
     session.commit()
-    return CommitResult(number, True, rebased, ch)
+    return result
 
 
 def restore_version(

@@ -1,0 +1,153 @@
+"""The FastAPI application: `create_app(settings)`; `app.main:app` builds it from the
+environment (for `uvicorn app.main:app`)."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator, Awaitable, Callable, MutableMapping
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from redis.exceptions import RedisError
+from sqlalchemy.exc import DBAPIError, OperationalError
+
+from app.reconcile import Reconciler
+from app.routes import domains, goals, health, jobs, scenarios
+from app.settings import Settings
+from app.state import Services
+
+log = logging.getLogger(__name__)
+
+Scope = MutableMapping[str, Any]
+Message = MutableMapping[str, Any]
+Receive = Callable[[], Awaitable[Message]]
+Send = Callable[[Message], Awaitable[None]]
+ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
+
+
+class BodyLimit:
+    """Reject request bodies above `limit` bytes with 413 before the app parses them."""
+
+    def __init__(self, app: ASGIApp, limit: int) -> None:
+        self.app = app
+        self.limit = limit
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope["method"] in ("GET", "HEAD", "OPTIONS"):
+            await self.app(scope, receive, send)
+            return
+        for name, value in scope.get("headers", []):
+            if name == b"content-length":
+                try:
+                    too_big = int(value) > self.limit
+                except ValueError:
+                    await _reply(send, 400, "bad Content-Length")
+                    return
+                if too_big:
+                    await _reply(send, 413, f"request body above {self.limit} bytes")
+                    return
+        chunks: list[bytes] = []
+        size = 0
+        while True:
+            msg = await receive()
+            if msg["type"] != "http.request":
+                break
+            body = msg.get("body", b"")
+            size += len(body)
+            if size > self.limit:
+                await _reply(send, 413, f"request body above {self.limit} bytes")
+                return
+            chunks.append(body)
+            if not msg.get("more_body", False):
+                break
+        data = b"".join(chunks)
+        sent = False
+
+        async def replay() -> Message:
+            nonlocal sent
+            if not sent:
+                sent = True
+                return {"type": "http.request", "body": data, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)
+
+
+async def _reply(send: Send, status: int, detail: str) -> None:
+    import json
+
+    body = json.dumps({"detail": detail}).encode()
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [
+                (b"content-type", b"application/json"),
+                (b"content-length", b"%d" % len(body)),
+            ],
+        }
+    )
+    await send({"type": "http.response.body", "body": body})
+
+
+def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> FastAPI:
+    """The API over the database and Redis named by `settings` (default: the environment)."""
+    settings = settings or Settings()
+    services = Services.create(settings)
+
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        rec = Reconciler(services) if reconciler else None
+        if rec is not None:
+            rec.start()
+        try:
+            yield
+        finally:
+            if rec is not None:
+                rec.stop()
+            services.close()
+
+    app = FastAPI(
+        title="metaskill",
+        version="0.1.0",
+        description="A mobile manipulator that extends its own symbolic skill set. Submit "
+        "goals and demonstrations; follow jobs; browse the version history of the domain.",
+        lifespan=lifespan,
+    )
+    app.state.services = services
+    for module in (goals, jobs, domains, scenarios, health):
+        app.include_router(module.router)
+
+    @app.exception_handler(OperationalError)
+    @app.exception_handler(DBAPIError)
+    async def _db_down(_request: Request, exc: Exception) -> JSONResponse:
+        log.error("database error: %s", exc)
+        return JSONResponse({"detail": "the database is unavailable"}, status_code=503)
+
+    @app.exception_handler(RedisError)
+    async def _redis_down(_request: Request, exc: Exception) -> JSONResponse:
+        log.error("redis error: %s", exc)
+        return JSONResponse({"detail": "Redis is unavailable"}, status_code=503)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_request: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = exc.errors()
+        if any(e.get("type") == "json_invalid" for e in errors):
+            return JSONResponse({"detail": "request body is not valid JSON"}, status_code=400)
+        safe = [
+            {"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")), "type": e.get("type")}
+            for e in errors
+        ]
+        return JSONResponse({"detail": safe}, status_code=422)
+
+    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    return app
+
+
+def __getattr__(name: str) -> Any:
+    if name == "app":  # `uvicorn app.main:app`: built on first use from the environment
+        return create_app()
+    raise AttributeError(name)

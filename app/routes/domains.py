@@ -1,0 +1,195 @@
+"""Domains and their version history: list, one version, its PDDL, diffs, restore."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, HTTPException, Path, Query
+from fastapi.responses import PlainTextResponse
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from app.deps import Authorized, ServicesDep, SessionDep
+from app.errors import READ, WRITE, responses
+from app.schemas import (
+    DiffOut,
+    DomainOut,
+    DomainPage,
+    RestoreIn,
+    RestoreOut,
+    VersionOut,
+    VersionPage,
+    VersionSummary,
+)
+from domains_store.db.diff import changes, pddl_diff
+from domains_store.db.models import Domain, DomainVersion
+from domains_store.db.store import (
+    DomainNotFound,
+    VersionNotFound,
+    count_versions,
+    get_domain,
+    get_version,
+    list_versions,
+    load_kb,
+    restore_version,
+)
+
+router = APIRouter(prefix="/domains", tags=["domains"])
+
+DomainName = Annotated[str, Path(pattern=r"^[a-z][a-z0-9_\-]{0,99}$", description="Domain.")]
+Number = Annotated[int, Path(ge=1, le=10**9, description="Version number.")]
+
+
+def _domain(session: Session, name: str) -> Domain:
+    try:
+        return get_domain(session, name)
+    except DomainNotFound as exc:
+        raise HTTPException(404, str(exc.args[0])) from None
+
+
+def _version(session: Session, domain: Domain, number: int) -> DomainVersion:
+    try:
+        return get_version(session, domain, number)
+    except VersionNotFound as exc:
+        raise HTTPException(404, str(exc.args[0])) from None
+
+
+@router.get("", response_model=DomainPage, responses=responses(*READ))
+def list_domains(
+    session: SessionDep,
+    offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
+    limit: Annotated[int, Query(ge=1, le=200)] = 50,
+) -> DomainPage:
+    total = session.scalar(select(func.count()).select_from(Domain)) or 0
+    counts = (
+        select(DomainVersion.domain_id, func.count().label("n"))
+        .group_by(DomainVersion.domain_id)
+        .subquery()
+    )
+    rows = session.execute(
+        select(Domain, func.coalesce(counts.c.n, 0))
+        .outerjoin(counts, counts.c.domain_id == Domain.id)
+        .order_by(Domain.name)
+        .offset(offset)
+        .limit(limit)
+    ).all()
+    items = [
+        DomainOut(
+            name=d.name, scene=d.scene, head=d.head_number, versions=n, updated_at=d.updated_at
+        )
+        for d, n in rows
+    ]
+    return DomainPage(items=items, total=total, offset=offset, limit=limit)
+
+
+@router.get("/{name}", response_model=DomainOut, responses=responses(*READ))
+def get_domain_route(name: DomainName, session: SessionDep) -> DomainOut:
+    d = _domain(session, name)
+    return DomainOut(
+        name=d.name,
+        scene=d.scene,
+        head=d.head_number,
+        versions=count_versions(session, d),
+        updated_at=d.updated_at,
+    )
+
+
+@router.get("/{name}/versions", response_model=VersionPage, responses=responses(*READ))
+def get_versions(
+    name: DomainName,
+    session: SessionDep,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+    limit: Annotated[int, Query(ge=1, le=200)] = 50,
+    order: Annotated[str, Query(pattern=r"^(newest|oldest)$")] = "newest",
+) -> VersionPage:
+    """The history, newest first by default, paged."""
+    d = _domain(session, name)
+    rows = list_versions(session, d, offset=offset, limit=limit, newest_first=order == "newest")
+    items = [
+        VersionSummary(number=n, parent=p, content_hash=h, job_id=j, message=m, created_at=c)
+        for n, p, h, j, m, c in rows
+    ]
+    # Versions are numbered 1..head without gaps, so the head is the count.
+    return VersionPage(
+        domain=d.name,
+        head=d.head_number,
+        items=items,
+        total=d.head_number,
+        offset=offset,
+        limit=limit,
+    )
+
+
+@router.get("/{name}/versions/{number}", response_model=VersionOut, responses=responses(*READ))
+def get_version_route(name: DomainName, number: Number, session: SessionDep) -> VersionOut:
+    d = _domain(session, name)
+    v = _version(session, d, number)
+    return VersionOut(
+        domain=d.name,
+        number=v.number,
+        parent=v.parent_number,
+        content_hash=v.content_hash,
+        job_id=v.job_id,
+        message=v.message,
+        created_at=v.created_at,
+        is_head=v.number == d.head_number,
+        changes=v.changes,
+        kb=v.kb,
+    )
+
+
+@router.get(
+    "/{name}/versions/{number}/pddl",
+    response_class=PlainTextResponse,
+    responses={
+        200: {"content": {"text/plain": {"schema": {"type": "string"}}}, "description": "PDDL"},
+        **responses(*READ),
+    },
+)
+def get_version_pddl(name: DomainName, number: Number, session: SessionDep) -> PlainTextResponse:
+    """The version's domain as PDDL, its objects and positions as comments."""
+    d = _domain(session, name)
+    v = _version(session, d, number)
+    return PlainTextResponse(
+        v.pddl,
+        headers={"Content-Disposition": f'inline; filename="{d.name}-v{v.number}.pddl"'},
+    )
+
+
+@router.get("/{name}/diff", response_model=DiffOut, responses=responses(*READ))
+def get_diff(
+    name: DomainName,
+    session: SessionDep,
+    from_: Annotated[int, Query(alias="from", ge=1, le=10**9)],
+    to: Annotated[int, Query(ge=1, le=10**9)],
+) -> DiffOut:
+    """What changed from version `from` to version `to`: actions, meta-actions, types,
+    predicates, objects and positions added, removed or changed; and a unified PDDL diff."""
+    d = _domain(session, name)
+    a, b = load_kb(_version(session, d, from_)), load_kb(_version(session, d, to))
+    return DiffOut(
+        domain=d.name,
+        from_version=from_,
+        to_version=to,
+        changes=changes(a, b),
+        unified=pddl_diff(a, b, f"{d.name}-v{from_}.pddl", f"{d.name}-v{to}.pddl"),
+    )
+
+
+@router.post(
+    "/{name}/restore",
+    status_code=201,
+    response_model=RestoreOut,
+    responses=responses(*WRITE),
+    dependencies=[Authorized],
+)
+def restore(
+    name: DomainName, body: RestoreIn, services: ServicesDep, session: SessionDep
+) -> RestoreOut:
+    """Make a new head version equal to version `version` (nothing new if it already is)."""
+    d = _domain(session, name)
+    _version(session, d, body.version)
+    result = restore_version(services.sessions, d.name, body.version)
+    return RestoreOut(
+        domain=d.name, head=result.number, created=result.created, restored_from=body.version
+    )

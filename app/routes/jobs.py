@@ -1,0 +1,204 @@
+"""Jobs: status, list, cancel, and the Server-Sent Events stream of a job's progress."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections.abc import AsyncIterator
+from typing import Annotated
+
+import anyio
+from fastapi import APIRouter, Header, HTTPException, Path, Query
+from fastapi.responses import StreamingResponse
+from redis.exceptions import RedisError
+from sqlalchemy import func, select, update
+from sqlalchemy.orm import Session
+
+from app.deps import Authorized, ServicesDep, SessionDep
+from app.errors import READ, WRITE, responses
+from app.schemas import JobOut, JobPage, JobStatusName
+from app.state import Services
+from domains_store.db.lifecycle import end_event, events_key, finish
+from domains_store.db.models import TERMINAL, Job, JobStatus, utcnow
+
+router = APIRouter(tags=["jobs"])
+
+JobId = Annotated[str, Path(pattern=r"^[0-9a-f\-]{1,36}$", description="Job id.")]
+KEEPALIVE_S = 15.0
+
+
+def to_out(job: Job) -> JobOut:
+    return JobOut(
+        id=job.id,
+        kind=job.kind,  # type: ignore[arg-type]
+        domain=job.domain,
+        scene=job.scene,
+        status=job.status,  # type: ignore[arg-type]
+        request=job.request,
+        progress=job.progress or {},
+        result=job.result,
+        error=job.error,
+        base_version=job.base_version,
+        result_version=job.result_version,
+        attempts=job.attempts,
+        cancel_requested=job.cancel_requested,
+        created_at=job.created_at,
+        started_at=job.started_at,
+        finished_at=job.finished_at,
+    )
+
+
+def _get(session: Session, job_id: str) -> Job:
+    job = session.get(Job, job_id)
+    if job is None:
+        raise HTTPException(404, f"unknown job {job_id!r}")
+    return job
+
+
+@router.get("/jobs", response_model=JobPage, responses=responses(*READ))
+def list_jobs(
+    session: SessionDep,
+    status: JobStatusName | None = None,
+    domain: Annotated[str | None, Query(pattern=r"^[a-z][a-z0-9_\-]{0,99}$")] = None,
+    kind: Annotated[str | None, Query(pattern=r"^(goal|demonstration)$")] = None,
+    offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
+    limit: Annotated[int, Query(ge=1, le=200)] = 50,
+) -> JobPage:
+    """Jobs, newest first, filtered by status, domain and kind."""
+    q = select(Job)
+    if status is not None:
+        q = q.where(Job.status == status)
+    if domain is not None:
+        q = q.where(Job.domain == domain)
+    if kind is not None:
+        q = q.where(Job.kind == kind)
+    total = session.scalar(select(func.count()).select_from(q.subquery())) or 0
+    rows = session.scalars(q.order_by(Job.created_at.desc()).offset(offset).limit(limit)).all()
+    return JobPage(items=[to_out(j) for j in rows], total=total, offset=offset, limit=limit)
+
+
+@router.get("/jobs/{job_id}", response_model=JobOut, responses=responses(*READ))
+def get_job(job_id: JobId, session: SessionDep) -> JobOut:
+    """Status, progress and (when finished) the result: solved by planning, extended to
+    version N, or budget exhausted, with metrics."""
+    return to_out(_get(session, job_id))
+
+
+@router.post(
+    "/jobs/{job_id}/cancel",
+    status_code=202,
+    response_model=JobOut,
+    responses=responses(*WRITE),
+    dependencies=[Authorized],
+)
+def cancel_job(job_id: JobId, services: ServicesDep, session: SessionDep) -> JobOut:
+    """Cancel a job: a queued job is cancelled at once; a running one is asked to stop and is
+    killed if it has not stopped within the grace period."""
+    job = _get(session, job_id)
+    if job.status in TERMINAL:
+        raise HTTPException(409, f"job {job_id} already {job.status}")
+    session.execute(
+        update(Job)
+        .where(Job.id == job_id)
+        .values(cancel_requested=True, cancel_requested_at=utcnow())
+    )
+    moved = finish(
+        session,
+        job_id,
+        JobStatus.CANCELLED,
+        from_statuses=(JobStatus.QUEUED,),
+        result={"outcome": "cancelled", "message": "cancelled before it started"},
+    )
+    session.commit()
+    if moved:
+        try:
+            from rq.job import Job as RQJob
+            from rq.serializers import JSONSerializer
+
+            RQJob.fetch(job.rq_id or job_id, services.redis, JSONSerializer).cancel()
+        except Exception:  # the RQ job may be gone already; the DB row is what counts
+            pass
+        services.publish(job_id, end_event(JobStatus.CANCELLED, None, None))
+    else:
+        services.publish(job_id, {"type": "status", "status": "cancel_requested"})
+    session.refresh(job)
+    return to_out(job)
+
+
+def _format(seq: int, event: dict[str, object]) -> str:
+    kind = str(event.get("type", "message")).replace("\n", " ")
+    return f"id: {seq}\nevent: {kind}\ndata: {json.dumps(event, default=str)}\n\n"
+
+
+async def _stream(services: Services, job_id: str, start: int) -> AsyncIterator[str]:
+    key = events_key(services.settings.redis_prefix, job_id)
+    seq = start
+    last_sent = time.monotonic()
+    last_db_check = 0.0
+    deadline = time.monotonic() + services.settings.max_budget_s + services.settings.job_margin_s
+    yield "retry: 2000\n\n"
+    while time.monotonic() < deadline:
+        try:
+            raw = await anyio.to_thread.run_sync(services.redis.lrange, key, seq, seq + 199)
+        except RedisError:
+            yield ": redis unavailable\n\n"
+            await asyncio.sleep(1.0)
+            continue
+        for item in raw:
+            event = json.loads(item)
+            yield _format(seq, event)
+            seq += 1
+            last_sent = time.monotonic()
+            if event.get("type") == "end":
+                return
+        if raw:
+            continue
+        now = time.monotonic()
+        if now - last_db_check > 2.0:
+            last_db_check = now
+
+            def status() -> str | None:
+                with services.sessions() as s:
+                    j = s.get(Job, job_id)
+                    return None if j is None else j.status
+
+            st = await anyio.to_thread.run_sync(status)
+            if st is None or st in TERMINAL:
+                # Terminal without an end event (e.g. Redis lost it): say so and stop.
+                yield _format(seq, {"type": "end", "status": st})
+                return
+        if now - last_sent > KEEPALIVE_S:
+            yield ": keepalive\n\n"
+            last_sent = now
+        await asyncio.sleep(0.2)
+
+
+@router.get(
+    "/jobs/{job_id}/events",
+    response_class=StreamingResponse,
+    responses={
+        200: {
+            "content": {"text/event-stream": {"schema": {"type": "string"}}},
+            "description": "Server-Sent Events: status, phase, iteration, result, end.",
+        },
+        **responses(*READ),
+    },
+)
+def job_events(
+    job_id: JobId,
+    services: ServicesDep,
+    session: SessionDep,
+    last_event_id: Annotated[
+        str | None, Header(alias="Last-Event-ID", max_length=20, pattern=r"^[0-9]{1,18}$")
+    ] = None,
+) -> StreamingResponse:
+    """The job's events from the beginning (or after `Last-Event-ID`), then live until the
+    job ends. Each event's data is JSON with a `type`."""
+    _get(session, job_id)
+    start = int(last_event_id) + 1 if last_event_id is not None else 0
+    return StreamingResponse(
+        _stream(services, job_id, start),
+        media_type="text/event-stream",
+        headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
+    )

@@ -1,0 +1,66 @@
+"""The service's settings, from the environment (one class, pydantic-settings)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import AliasChoices, Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Where the database and Redis are, the API token, and the job-handling knobs.
+
+    With neither DATABASE_URL nor REDIS_URL the embedded default applies: SQLite in
+    `data_dir` and a Redis that `metaskill serve` starts itself.
+    """
+
+    model_config = SettingsConfigDict(extra="ignore", populate_by_name=True)
+
+    database_url: str | None = Field(default=None, validation_alias=AliasChoices("DATABASE_URL"))
+    redis_url: str | None = Field(default=None, validation_alias=AliasChoices("REDIS_URL"))
+    api_token: SecretStr | None = Field(
+        default=None, validation_alias=AliasChoices("METASKILL_API_TOKEN")
+    )
+    data_dir: Path = Field(
+        default=Path("data"), validation_alias=AliasChoices("METASKILL_DATA_DIR")
+    )
+    #: prefix of our Redis keys and name of the RQ queue (tests use a unique one)
+    redis_prefix: str = Field(
+        default="metaskill",
+        pattern=r"^[a-z0-9_\-]{1,40}$",
+        validation_alias="METASKILL_REDIS_PREFIX",
+    )
+    #: seconds added to a job's budget to get RQ's job_timeout
+    job_margin_s: float = Field(default=120.0, validation_alias="METASKILL_JOB_MARGIN_S")
+    #: how often a running job reports that it is alive
+    heartbeat_s: float = Field(default=2.0, gt=0, validation_alias="METASKILL_HEARTBEAT_S")
+    #: a running job silent for this long belongs to a dead worker
+    lost_after_s: float = Field(default=10.0, gt=0, validation_alias="METASKILL_LOST_AFTER_S")
+    #: how often the API's reconciler looks for lost and stuck jobs
+    reconcile_interval_s: float = Field(default=2.0, gt=0, validation_alias="METASKILL_RECONCILE_S")
+    #: runs per job: 1 means a job of a dead worker fails, 2 re-queues it once, ...
+    max_attempts: int = Field(default=1, ge=1, le=5, validation_alias="METASKILL_MAX_ATTEMPTS")
+    #: after a cancel, a job that has not stopped by itself is killed after this long
+    cancel_grace_s: float = Field(default=5.0, ge=0, validation_alias="METASKILL_CANCEL_GRACE_S")
+    max_budget_s: float = Field(default=3600.0, gt=0, validation_alias="METASKILL_MAX_BUDGET_S")
+    max_body_bytes: int = Field(default=65536, gt=0, validation_alias="METASKILL_MAX_BODY_BYTES")
+    planner: str = Field(default="fast-downward", validation_alias="METASKILL_PLANNER")
+
+    def resolved_database_url(self) -> str:
+        """DATABASE_URL, or SQLite in the data folder."""
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{(self.data_dir / 'metaskill.sqlite').resolve()}"
+
+    def resolved_redis_url(self) -> str:
+        if not self.redis_url:
+            raise RuntimeError("REDIS_URL is not set (metaskill serve starts an embedded Redis)")
+        return self.redis_url
+
+    @property
+    def queue_name(self) -> str:
+        return self.redis_prefix
+
+    def token(self) -> str | None:
+        return self.api_token.get_secret_value() if self.api_token else None

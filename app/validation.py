@@ -1,0 +1,101 @@
+"""Goals and demonstrations checked against what the robot knows: predicates, objects with
+their types, and skills. Every error names the culprit; nothing unchecked reaches PDDL."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from domains_store.model import KnowledgeBase, Literal
+from domains_store.names import is_name
+from domains_store.pddl_parse import PDDLError, parse_literals
+
+MAX_GOAL_LITERALS = 16
+
+
+class Invalid(ValueError):
+    """Bad input; the message says which part and why."""
+
+
+def parse_goal(text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
+    """The goal's literals, checked against `kb` when there is one (syntax only otherwise)."""
+    try:
+        lits = parse_literals(text)
+    except PDDLError as exc:
+        raise Invalid(f"goal: {exc}") from None
+    if len(lits) > MAX_GOAL_LITERALS:
+        raise Invalid(f"goal: at most {MAX_GOAL_LITERALS} literals, got {len(lits)}")
+    for lit in lits:
+        if lit.atom.predicate == "=":
+            raise Invalid(f"goal: {lit}: equality cannot be a goal")
+    if kb is None:
+        return tuple(lits)
+    dom = kb.domain
+    objects = dict(kb.all_objects())
+    h = dom.hierarchy
+    for lit in lits:
+        atom = lit.atom
+        if not dom.has_predicate(atom.predicate):
+            known = ", ".join(p.name for p in dom.predicates)
+            raise Invalid(f"goal: unknown predicate {atom.predicate!r} (known: {known})")
+        pred = dom.predicate(atom.predicate)
+        if len(atom.args) != pred.arity:
+            raise Invalid(
+                f"goal: predicate {pred.name!r} takes {pred.arity} arguments, got {len(atom.args)}"
+            )
+        for p, arg in zip(pred.params, atom.args, strict=True):
+            types = objects.get(arg)
+            if types is None:
+                raise Invalid(f"goal: unknown object {arg!r} in {lit}")
+            if not any(h.known(t) and h.is_subtype(t, p.type) for t in types):
+                raise Invalid(
+                    f"goal: object {arg!r} is a {'/'.join(types)}, but {pred.name} needs a "
+                    f"{p.type} there"
+                )
+    return tuple(lits)
+
+
+def check_demonstration(
+    kb: KnowledgeBase | None,
+    skills: Sequence[str],
+    parameters: Sequence[Mapping[str, str]],
+) -> None:
+    """Skills must be actions of `kb`; each parameter a parameter of its skill (without '?')
+    bound to an object of a fitting type. Parameters may be partial."""
+    if len(parameters) not in (0, len(skills)):
+        raise Invalid(
+            f"parameters: one mapping per skill expected ({len(skills)}), got {len(parameters)}"
+        )
+    for i, skill in enumerate(skills):
+        if not is_name(skill):
+            raise Invalid(f"sequence[{i}]: invalid skill name {skill!r}")
+        params = parameters[i] if parameters else {}
+        for key, value in params.items():
+            if not is_name(key) or not is_name(value):
+                raise Invalid(f"parameters[{i}]: invalid name in {key!r}: {value!r}")
+        if kb is None:
+            continue
+        dom = kb.domain
+        if not dom.has_action(skill):
+            known = ", ".join(a.name for a in dom.all_actions())
+            raise Invalid(f"sequence[{i}]: unknown skill {skill!r} (known: {known})")
+        action = dom.action(skill)
+        by_name = {p.name[1:]: p for p in action.parameters}
+        objects = dict(kb.all_objects())
+        h = dom.hierarchy
+        for key, value in params.items():
+            p = by_name.get(key)
+            if p is None:
+                names = ", ".join(by_name) or "none"
+                raise Invalid(
+                    f"parameters[{i}]: skill {skill!r} has no parameter {key!r} (has: {names})"
+                )
+            if value in kb.position_index:
+                continue
+            types = objects.get(value)
+            if types is None:
+                raise Invalid(f"parameters[{i}]: unknown object {value!r}")
+            if not any(h.known(t) and h.is_subtype(t, p.type) for t in types):
+                raise Invalid(
+                    f"parameters[{i}]: object {value!r} is a {'/'.join(types)}, but {skill} "
+                    f"needs a {p.type} for {key!r}"
+                )

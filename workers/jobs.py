@@ -1,0 +1,391 @@
+"""RQ job entry points. They take JSON-able ids only; everything else is in the database.
+
+`run_job(job_id)` runs a goal or demonstration job: it loads the domain's head version (or, for
+a domain without one, stores the scene's initial knowledge as version 1), opens the world,
+plans with the head knowledge and executes the plan with verification. If the goal is reached,
+the job ends "solved by planning" and no version is written. Otherwise exploration
+(`workers.explore.api.run_goal`) runs, and an extension is committed as a new version
+atomically with the job's success. The outcome is stored in SQL, never only in RQ's result
+(which expires after 500 s by default).
+
+While it runs, a heartbeat thread stamps the job row every `heartbeat_s` (the reconciler
+declares a silent job lost), copies the latest progress into it, and turns a cancel request
+into `should_stop()`.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from redis import Redis
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.settings import Settings
+from app.validation import Invalid, parse_goal
+from domains_store.db import make_engine, make_sessionmaker
+from domains_store.db.lifecycle import MAX_EVENTS, end_event, finish, publish_event
+from domains_store.db.models import Demonstration, Job, JobStatus, utcnow
+from domains_store.db.store import (
+    CommitResult,
+    commit_version,
+    get_domain,
+    head_version,
+    load_kb,
+)
+from domains_store.model import KnowledgeBase, Literal
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Context:
+    """Per-process resources of a worker (created after the fork, never inherited)."""
+
+    settings: Settings
+    sessions: sessionmaker[Session]
+    redis: Redis
+    pid: int
+
+
+_CONTEXT: Context | None = None
+
+
+def context() -> Context:
+    global _CONTEXT
+    if _CONTEXT is None or _CONTEXT.pid != os.getpid():
+        settings = Settings()
+        engine = make_engine(settings.resolved_database_url(), pool_size=2)
+        redis = Redis.from_url(settings.resolved_redis_url())
+        _CONTEXT = Context(settings, make_sessionmaker(engine), redis, os.getpid())
+    return _CONTEXT
+
+
+class JobError(RuntimeError):
+    """The job cannot run as asked; the message is shown to the user."""
+
+
+class Progress:
+    """Publishes events and keeps the latest summary for the heartbeat to store."""
+
+    def __init__(self, ctx: Context, job_id: str) -> None:
+        self.ctx = ctx
+        self.job_id = job_id
+        self.latest: dict[str, Any] = {}
+        self.count = 0
+        self.lock = threading.Lock()
+
+    def __call__(self, event: dict[str, Any]) -> None:
+        with self.lock:
+            self.count += 1
+            kind = str(event.get("type", "event"))
+            self.latest = {**self.latest, **{k: v for k, v in event.items() if _scalar(v)}}
+            self.latest["events"] = self.count
+            if self.count > MAX_EVENTS and kind not in ("phase", "result", "end"):
+                return
+        publish_event(self.ctx.redis, self.ctx.settings.redis_prefix, self.job_id, event)
+
+
+def _scalar(v: object) -> bool:
+    return isinstance(v, str | int | float | bool) or v is None
+
+
+class Heartbeat(threading.Thread):
+    def __init__(self, ctx: Context, job_id: str, progress: Progress, stop: threading.Event):
+        super().__init__(name=f"heartbeat-{job_id[:8]}", daemon=True)
+        self.ctx, self.job_id, self.progress, self.stop_flag = ctx, job_id, progress, stop
+        self.done = threading.Event()
+
+    def run(self) -> None:
+        while not self.done.wait(self.ctx.settings.heartbeat_s):
+            try:
+                with self.ctx.sessions() as s:
+                    with self.progress.lock:
+                        latest = dict(self.progress.latest)
+                    res = s.execute(
+                        update(Job)
+                        .where(Job.id == self.job_id, Job.status == JobStatus.RUNNING.value)
+                        .values(heartbeat_at=utcnow(), progress=latest)
+                    )
+                    cancel = s.scalar(select(Job.cancel_requested).where(Job.id == self.job_id))
+                    s.commit()
+                if cancel or not getattr(res, "rowcount", 0):
+                    self.stop_flag.set()
+            except Exception as exc:  # a missed beat is tolerated; the next one retries
+                log.warning("heartbeat of %s: %s", self.job_id, exc)
+
+
+def _claim(ctx: Context, job_id: str) -> bool:
+    """queued -> running, unless cancelled meanwhile; False if someone else has it."""
+    now = utcnow()
+    with ctx.sessions() as s:
+        res = s.execute(
+            update(Job)
+            .where(
+                Job.id == job_id,
+                Job.status == JobStatus.QUEUED.value,
+                Job.cancel_requested.is_(False),
+            )
+            .values(
+                status=JobStatus.RUNNING.value,
+                started_at=now,
+                heartbeat_at=now,
+                attempts=Job.attempts + 1,
+                worker=f"{socket.gethostname()}:{os.getpid()}",
+            )
+        )
+        s.commit()
+        return bool(getattr(res, "rowcount", 0))
+
+
+def run_job(job_id: str) -> dict[str, Any]:
+    """The RQ entry point: run job `job_id` and store its outcome in SQL."""
+    ctx = context()
+    if not _claim(ctx, job_id):
+        log.info("job %s is not queued any more; skipping", job_id)
+        return {"job_id": job_id, "skipped": True}
+    progress = Progress(ctx, job_id)
+    progress({"type": "status", "status": "running", "pid": os.getpid()})
+    stop = threading.Event()
+    beat = Heartbeat(ctx, job_id, progress, stop)
+    beat.start()
+    try:
+        status, result, error = _run(ctx, job_id, progress, stop)
+    except JobError as exc:
+        status, result, error = JobStatus.FAILED, None, str(exc)
+    except Exception as exc:
+        log.exception("job %s crashed", job_id)
+        status, result, error = JobStatus.FAILED, None, f"{type(exc).__name__}: {exc}"
+    finally:
+        beat.done.set()
+    if status is not None:  # None: already finished together with a new version
+        with ctx.sessions() as s:
+            finish(s, job_id, status, result=result, error=error)
+            s.commit()
+    with ctx.sessions() as s:
+        job = s.get(Job, job_id)
+        final = JobStatus(job.status) if job else JobStatus.FAILED
+        final_result, final_error = (job.result, job.error) if job else (result, error)
+    progress(end_event(final, final_result, final_error))
+    return {"job_id": job_id, "status": final.value}
+
+
+def _run(
+    ctx: Context, job_id: str, progress: Progress, stop: threading.Event
+) -> tuple[JobStatus | None, dict[str, Any] | None, str | None]:
+    from workers.execution import execute_plan
+    from workers.planning import PlanningTask, make_planner
+    from workers.worlds import open_scene
+
+    with ctx.sessions() as s:
+        job = s.get(Job, job_id)
+        assert job is not None
+        request = dict(job.request)
+        kind, domain_name, scene = job.kind, job.domain, job.scene
+        demo = s.scalar(select(Demonstration).where(Demonstration.job_id == job_id))
+        demo_data = (list(demo.skills), list(demo.parameters)) if demo is not None else None
+        domain = get_domain(s, domain_name)
+        head = head_version(s, domain)
+        kb = load_kb(head) if head is not None else None
+        base = head.number if head is not None else None
+
+    progress({"type": "phase", "phase": "opening", "scene": scene})
+    seed = int(request.get("seed", 0))
+    world, scene_kb = open_scene(scene, request.get("variant"), seed)
+    try:
+        if kb is None:
+            first = commit_version(
+                ctx.sessions,
+                domain_name,
+                scene_kb,
+                base_number=None,
+                message=f"initial knowledge of scene {scene}",
+            )
+            with ctx.sessions() as s:
+                v = head_version(s, get_domain(s, domain_name))
+                assert v is not None
+                kb, base = load_kb(v), v.number
+            log.info("domain %s: initial version %d", domain_name, first.number)
+        with ctx.sessions() as s:
+            s.execute(update(Job).where(Job.id == job_id).values(base_version=base))
+            s.commit()
+        try:
+            goal = parse_goal(str(request["goal"]), kb)
+        except Invalid as exc:
+            raise JobError(str(exc)) from None
+        if stop.is_set():
+            return JobStatus.CANCELLED, {"outcome": "cancelled", "message": "cancelled"}, None
+
+        planner = make_planner(ctx.settings.planner)
+        budget = float(request.get("budget_s", 900.0))
+        progress({"type": "phase", "phase": "planning"})
+        t0 = time.monotonic()
+        plan = planner.solve(PlanningTask.from_kb(kb, world.state(), goal), min(60.0, budget))
+        plan_time = time.monotonic() - t0
+        if plan.solved:
+            progress({"type": "phase", "phase": "executing", "plan_length": len(plan.plan)})
+            saved = world.save()
+            report = execute_plan(world, kb, plan.plan, goal, stop_at_goal=True)
+            world.restore(saved)
+            world.free(saved)
+            if report.goal_reached:
+                result = {
+                    "outcome": "solved_by_planning",
+                    "message": f"solved by planning with version {base}",
+                    "version": base,
+                    "plan": [list(step) for step in plan.plan],
+                    "new_actions": [],
+                    "metrics": {
+                        "planning_time_s": round(plan_time, 4),
+                        "plan_length": len(plan.plan),
+                    },
+                }
+                progress({"type": "result", **result})
+                return JobStatus.SUCCEEDED, result, None
+            progress({"type": "phase", "phase": "plan_failed", "execution": report.to_json()})
+        else:
+            progress({"type": "phase", "phase": "no_plan", "planner": plan.status.value})
+        return _explore(
+            ctx, job_id, kind, request, demo_data, kb, base, world, goal, planner, progress, stop
+        )
+    finally:
+        world.close()
+
+
+def _explore(
+    ctx: Context,
+    job_id: str,
+    kind: str,
+    request: dict[str, Any],
+    demo_data: tuple[list[Any], list[Any]] | None,
+    kb: KnowledgeBase,
+    base: int | None,
+    world: Any,
+    goal: tuple[Literal, ...],
+    planner: Any,
+    progress: Progress,
+    stop: threading.Event,
+) -> tuple[JobStatus | None, dict[str, Any] | None, str | None]:
+    try:
+        from workers.explore import api as explore_api  # type: ignore[attr-defined,unused-ignore]
+    except ImportError as exc:
+        raise JobError(
+            f"planning with version {base} does not reach the goal, and exploration is not "
+            f"available in this installation ({exc})"
+        ) from None
+    demonstration = None
+    if demo_data is not None:
+        skills, params = demo_data
+        demonstration = explore_api.Demonstration(
+            skills=tuple(skills),
+            parameters=tuple(dict(p) for p in params) if params else tuple({} for _ in skills),
+        )
+    goal_request = explore_api.GoalRequest(
+        goal=goal,
+        method=str(request.get("method", "OFL")),
+        budget_s=float(request.get("budget_s", 900.0)),
+        seed=int(request.get("seed", 0)),
+        demonstration=demonstration,
+    )
+    progress({"type": "phase", "phase": "exploring", "method": goal_request.method})
+    outcome = explore_api.run_goal(
+        kb, world, goal_request, planner=planner, on_event=progress, should_stop=stop.is_set
+    )
+    summary = outcome.to_json()
+    summary.pop("kb", None)
+    base_result = {
+        "outcome": outcome.status,
+        "message": outcome.message,
+        "plan": [list(step) for step in outcome.plan],
+        "new_actions": list(outcome.new_actions),
+        "solved_by_planning_after": outcome.solved_by_planning_after,
+        "metrics": dict(outcome.metrics),
+        "version": base,
+    }
+    if outcome.status == "extended":
+
+        def mark(session: Session, commit: CommitResult) -> None:
+            result = {
+                **base_result,
+                "version": commit.number,
+                "new_version": commit.created,
+                "rebased": commit.rebased,
+                "changes": commit.changes.get("summary", []),
+            }
+            if not commit.created:
+                result["message"] = (
+                    f"{outcome.message}; the head (version {commit.number}) already had it"
+                ).strip("; ")
+            finish(
+                session, job_id, JobStatus.SUCCEEDED, result=result, result_version=commit.number
+            )
+
+        commit_version(
+            ctx.sessions,
+            request["domain"],
+            outcome.kb,
+            base_number=base,
+            job_id=job_id,
+            message=f"{kind} {request['goal']} ({goal_request.method})",
+            on_commit=mark,
+        )
+        progress({"type": "result", **base_result})
+        return None, None, None
+    progress({"type": "result", **base_result})
+    if outcome.status == "cancelled":
+        return JobStatus.CANCELLED, base_result, None
+    if outcome.status == "failed":
+        return JobStatus.FAILED, base_result, outcome.message or "exploration failed"
+    return JobStatus.SUCCEEDED, base_result, None
+
+
+def _our_id(rq_job: Any) -> str | None:
+    args = getattr(rq_job, "args", None) or ()
+    return str(args[0]) if args else None
+
+
+def on_rq_failure(rq_job: Any, connection: Any, exc_type: Any, value: Any, tb: Any) -> None:
+    """RQ failure callback (timeouts, a killed work horse): the job row fails too."""
+    job_id = _our_id(rq_job)
+    if job_id is None:
+        return
+    ctx = context()
+    name = getattr(exc_type, "__name__", str(exc_type))
+    error = f"{name}: {value}" if value else name
+    with ctx.sessions() as s:
+        moved = finish(s, job_id, JobStatus.FAILED, from_statuses=(JobStatus.RUNNING,), error=error)
+        s.commit()
+    if moved:
+        publish_event(
+            ctx.redis, ctx.settings.redis_prefix, job_id, end_event(JobStatus.FAILED, None, error)
+        )
+
+
+def on_rq_stopped(rq_job: Any, connection: Any) -> None:
+    """RQ stopped callback (our cancel killed the work horse): the job row is cancelled."""
+    job_id = _our_id(rq_job)
+    if job_id is None:
+        return
+    ctx = context()
+    with ctx.sessions() as s:
+        moved = finish(
+            s,
+            job_id,
+            JobStatus.CANCELLED,
+            from_statuses=(JobStatus.RUNNING, JobStatus.QUEUED),
+            result={"outcome": "cancelled", "message": "stopped"},
+        )
+        s.commit()
+    if moved:
+        publish_event(
+            ctx.redis,
+            ctx.settings.redis_prefix,
+            job_id,
+            end_event(JobStatus.CANCELLED, None, None),
+        )
