@@ -12,6 +12,7 @@ import contextlib
 import logging
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -118,12 +119,34 @@ class WorkerPool:
                 p.kill()
 
 
+def _watch_parent() -> None:
+    """A worker started by `serve` stops when `serve` is gone (even if it was SIGKILLed)."""
+    parent = os.environ.get("METASKILL_PARENT_PID")
+    if not parent or not parent.isdigit():
+        return
+    pid = int(parent)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                os.kill(os.getpid(), signal.SIGTERM)
+                return
+            except PermissionError:
+                return
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
 def _service_env(settings: Any) -> dict[str, str]:
     env = dict(os.environ)
     env["DATABASE_URL"] = settings.resolved_database_url()
     env["REDIS_URL"] = settings.resolved_redis_url()
     env["METASKILL_DATA_DIR"] = str(settings.data_dir)
     env["METASKILL_REDIS_PREFIX"] = settings.redis_prefix
+    env["METASKILL_PARENT_PID"] = str(os.getpid())
     return env
 
 
@@ -161,6 +184,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         if pool is not None:
             pool.start()
         logging.getLogger().setLevel(logging.INFO)
+
+        def _exit(signum: int, _frame: Any) -> None:
+            raise SystemExit(128 + signum)
+
+        # uvicorn re-raises the signal it caught after shutting down; exit through `finally`.
+        signal.signal(signal.SIGTERM, _exit)
         try:
             uvicorn.run(
                 "app.main:create_app",
@@ -198,6 +227,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         queue = make_queue(settings, redis)
         w = Worker([queue], connection=redis, serializer=JSONSerializer, name=name)
         logging.getLogger().setLevel(logging.INFO)
+        _watch_parent()
         w.work(burst=burst, logging_level="WARNING", with_scheduler=False)
 
     @bench_app.command("api")

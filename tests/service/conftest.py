@@ -1,0 +1,173 @@
+"""Service fixtures: a fresh database (PostgreSQL when DATABASE_URL is set, else SQLite), a
+Redis (REDIS_URL, else an embedded one) with a unique key prefix and queue, the app, and real
+`metaskill worker` processes."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy import create_engine, text
+from sqlalchemy.engine import make_url
+
+from app.main import create_app
+from app.settings import Settings
+from domains_store.db import upgrade
+from metaskill.commands.service import EmbeddedRedis
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="session")
+def database_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    base = os.environ.get("DATABASE_URL")
+    if not base:
+        path = tmp_path_factory.mktemp("db") / "metaskill.sqlite"
+        url = f"sqlite:///{path}"
+        upgrade(url)
+        yield url
+        return
+    name = f"metaskill_t_{uuid.uuid4().hex[:10]}"
+    admin = create_engine(base, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+    url = make_url(base).set(database=name).render_as_string(hide_password=False)
+    upgrade(url)
+    yield url
+    with admin.connect() as conn:
+        conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+    admin.dispose()
+
+
+@pytest.fixture(scope="session")
+def redis_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    url = os.environ.get("REDIS_URL")
+    if url:
+        yield url
+        return
+    embedded = EmbeddedRedis(tmp_path_factory.mktemp("redis"))
+    yield embedded.start()
+    embedded.stop()
+
+
+@pytest.fixture(scope="session")
+def settings(
+    database_url: str, redis_url: str, tmp_path_factory: pytest.TempPathFactory
+) -> Settings:
+    return Settings(
+        database_url=database_url,
+        redis_url=redis_url,
+        data_dir=tmp_path_factory.mktemp("data"),
+        redis_prefix=f"mst-{uuid.uuid4().hex[:10]}",
+        heartbeat_s=0.3,
+        lost_after_s=2.0,
+        reconcile_interval_s=0.3,
+        cancel_grace_s=1.0,
+        job_margin_s=30.0,
+    )
+
+
+def settings_env(settings: Settings) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(
+        {
+            "DATABASE_URL": settings.resolved_database_url(),
+            "REDIS_URL": settings.resolved_redis_url(),
+            "METASKILL_DATA_DIR": str(settings.data_dir),
+            "METASKILL_REDIS_PREFIX": settings.redis_prefix,
+            "METASKILL_HEARTBEAT_S": str(settings.heartbeat_s),
+            "METASKILL_LOST_AFTER_S": str(settings.lost_after_s),
+            "METASKILL_RECONCILE_S": str(settings.reconcile_interval_s),
+            "METASKILL_CANCEL_GRACE_S": str(settings.cancel_grace_s),
+            "METASKILL_JOB_MARGIN_S": str(settings.job_margin_s),
+            "PYTHONPATH": str(REPO),
+        }
+    )
+    env.pop("METASKILL_API_TOKEN", None)
+    return env
+
+
+@pytest.fixture(scope="session")
+def env(settings: Settings) -> dict[str, str]:
+    return settings_env(settings)
+
+
+@pytest.fixture(scope="session")
+def client(settings: Settings) -> Iterator[TestClient]:
+    app = create_app(settings)
+    with TestClient(app) as c:
+        yield c
+
+
+class Workers:
+    """Real `metaskill worker` processes, each in its own process group."""
+
+    def __init__(self, env: dict[str, str]) -> None:
+        self.env = env
+        self.procs: list[subprocess.Popen[bytes]] = []
+
+    def start(self) -> subprocess.Popen[bytes]:
+        p = subprocess.Popen(
+            [sys.executable, "-m", "metaskill.cli", "worker"],
+            env=self.env,
+            cwd=REPO,
+            start_new_session=True,
+        )
+        self.procs.append(p)
+        return p
+
+    def kill(self, p: subprocess.Popen[bytes]) -> None:
+        """SIGKILL the worker and its work horse (the whole process group)."""
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        p.wait(10)
+
+    def stop_all(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                self.kill(p)
+        self.procs.clear()
+
+
+@pytest.fixture(scope="session")
+def workers(env: dict[str, str]) -> Iterator[Workers]:
+    w = Workers(env)
+    w.start()
+    yield w
+    w.stop_all()
+
+
+def wait_for(
+    predicate: Callable[[], Any], timeout: float = 30.0, interval: float = 0.1, what: str = ""
+) -> Any:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what or predicate}")
+
+
+def wait_job(client: TestClient, job_id: str, timeout: float = 60.0) -> dict[str, Any]:
+    def done() -> dict[str, Any] | None:
+        body = client.get(f"/jobs/{job_id}").json()
+        return body if body["status"] in ("succeeded", "failed", "cancelled") else None
+
+    result: dict[str, Any] = wait_for(done, timeout, what=f"job {job_id}")
+    return result
+
+
+def unique(prefix: str) -> str:
+    return f"{prefix}-{uuid.uuid4().hex[:8]}"
