@@ -12,7 +12,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from redis.exceptions import RedisError
-from sqlalchemy.exc import DBAPIError, OperationalError
+from sqlalchemy.exc import IntegrityError, InterfaceError, OperationalError
 
 from app.reconcile import Reconciler
 from app.routes import domains, goals, health, jobs, scenarios
@@ -121,8 +121,13 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
     for module in (goals, jobs, domains, scenarios, health):
         app.include_router(module.router)
 
+    @app.exception_handler(IntegrityError)
+    async def _conflict(_request: Request, exc: Exception) -> JSONResponse:
+        log.warning("integrity error: %s", exc)
+        return JSONResponse({"detail": "conflict with a concurrent change"}, status_code=409)
+
     @app.exception_handler(OperationalError)
-    @app.exception_handler(DBAPIError)
+    @app.exception_handler(InterfaceError)
     async def _db_down(_request: Request, exc: Exception) -> JSONResponse:
         log.error("database error: %s", exc)
         return JSONResponse({"detail": "the database is unavailable"}, status_code=503)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import logging
+from dataclasses import replace
 
 from domains_store.model import KnowledgeBase
 from domains_store.pddl_parse import PDDLError, parse_domain, parse_problem
@@ -17,7 +18,15 @@ from scenarios.catalog import SceneInfo, UnknownScene, get_scene, list_scenes
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SceneInfo", "UnknownScene", "get_scene", "initial_kb", "list_scenes", "variant_ok"]
+__all__ = [
+    "SceneInfo",
+    "UnknownScene",
+    "get_scene",
+    "initial_kb",
+    "list_scenes",
+    "variant_ok",
+    "with_scene_objects",
+]
 
 
 def variant_ok(scene: SceneInfo, variant: str | None) -> bool:
@@ -48,3 +57,14 @@ def initial_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase | N
         log.error("scene %s does not load: %s", scene_name, exc)
         return None
     return KnowledgeBase(domain=initial, objects=problem.objects, scene=scene.name)
+
+
+def with_scene_objects(kb: KnowledgeBase, scene_kb: KnowledgeBase) -> KnowledgeBase:
+    """`kb` acting on the objects of `scene_kb` (another initial-state variant): the scene's
+    objects with their types, plus the types `kb` learned for objects of the same name."""
+    learned = kb.object_types
+    objects = []
+    for name, types in scene_kb.objects:
+        extra = tuple(t for t in learned.get(name, ()) if t not in types)
+        objects.append((name, (*types, *extra)))
+    return replace(kb, objects=tuple(objects))

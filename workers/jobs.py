@@ -27,6 +27,7 @@ from redis import Redis
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.scenes import with_scene_objects
 from app.settings import Settings
 from app.validation import Invalid, parse_goal
 from domains_store.db import make_engine, make_sessionmaker
@@ -215,6 +216,8 @@ def _run(
         with ctx.sessions() as s:
             s.execute(update(Job).where(Job.id == job_id).values(base_version=base))
             s.commit()
+        if request.get("variant"):
+            kb = with_scene_objects(kb, scene_kb)
         try:
             goal = parse_goal(str(request["goal"]), kb)
         except Invalid as exc:

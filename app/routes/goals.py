@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import uuid
-from dataclasses import replace
 
 from fastapi import APIRouter, HTTPException
 from redis.exceptions import RedisError
@@ -13,7 +12,7 @@ from sqlalchemy.orm import Session
 
 from app.deps import Authorized, ServicesDep, SessionDep
 from app.errors import WRITE, responses
-from app.scenes import UnknownScene, get_scene, initial_kb, variant_ok
+from app.scenes import UnknownScene, get_scene, initial_kb, variant_ok, with_scene_objects
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
 from app.state import Services, enqueue_job
 from app.validation import Invalid, check_demonstration, parse_goal
@@ -59,7 +58,7 @@ def _domain_and_kb(
     if kb is not None and body.variant is not None:
         other = initial_kb(scene.name, body.variant)
         if other is not None:
-            kb = replace(kb, objects=other.objects)
+            kb = with_scene_objects(kb, other)
     return domain, kb
 
 
@@ -94,6 +93,7 @@ def _submit(services: Services, session: Session, body: GoalIn | DemonstrationIn
         rq_id=job_id,
     )
     session.add(job)
+    session.flush()  # the job row first: the demonstration refers to it
     if isinstance(body, DemonstrationIn):
         session.add(
             Demonstration(

@@ -4,6 +4,7 @@ Redis (REDIS_URL, else an embedded one) with a unique key prefix and queue, the 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -14,6 +15,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import psutil
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, text
@@ -126,11 +128,17 @@ class Workers:
         return p
 
     def kill(self, p: subprocess.Popen[bytes]) -> None:
-        """SIGKILL the worker and its work horse (the whole process group)."""
+        """SIGKILL the worker and its work horse (RQ puts the horse in a session of its own,
+        so it is found as a child, not through the process group)."""
         try:
+            children = psutil.Process(p.pid).children(recursive=True)
+        except psutil.NoSuchProcess:
+            children = []
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(p.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+        for c in children:
+            with contextlib.suppress(psutil.NoSuchProcess):
+                c.kill()
         p.wait(10)
 
     def stop_all(self) -> None:

@@ -1,0 +1,179 @@
+"""The whole flow through HTTP with real `metaskill worker` processes on the physics-free
+pantry scene: jobs, results, events, cancel, and a worker killed mid-job."""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+from tests.service.conftest import Workers, unique, wait_for, wait_job
+
+EXPLORER = importlib.util.find_spec("workers.explore.api") is not None
+needs_explorer = pytest.mark.skipif(not EXPLORER, reason="workers.explore.api has not landed")
+
+#: A goal the damaged initial domain cannot reach: put-in does not say the item ends inside.
+HARD = "(inside container1 cube1)"
+#: The large variant takes seconds to ground and plan: long enough to kill or cancel a job.
+LARGE_GOAL = "(and (on-shelf lid3) (holding item7))"
+
+
+def submit(client: TestClient, path: str = "/goals", **body: object) -> str:
+    r = client.post(path, json={"scene": "pantry", **body})
+    assert r.status_code == 202, r.text
+    data = r.json()
+    assert data["status_url"] == f"/jobs/{data['job_id']}"
+    return str(data["job_id"])
+
+
+def versions(client: TestClient, domain: str) -> int:
+    return int(client.get(f"/domains/{domain}").json()["versions"])
+
+
+def test_goal_solved_by_planning(client: TestClient, workers: Workers) -> None:
+    domain = unique("plan")
+    job_id = submit(client, domain=domain, goal="(and (on-shelf lid1) (holding cube2))")
+    job = wait_job(client, job_id)
+    assert job["status"] == "succeeded", job
+    res = job["result"]
+    assert res["outcome"] == "solved_by_planning" and res["version"] == 1
+    assert res["plan"][-1] == ["grasp", "cube2"]
+    assert job["result_version"] is None and job["base_version"] == 1
+    assert versions(client, domain) == 1  # no new version
+    events = client.get(f"/jobs/{job_id}/events").text
+    for kind in ("event: status", "event: phase", "event: result", "event: end"):
+        assert kind in events
+    # Replaying after the last seen id gives only what came later.
+    last = events.strip().split("\n\n")[-1]
+    last_id = int(last.split("\n")[0].removeprefix("id: "))
+    tail = client.get(f"/jobs/{job_id}/events", headers={"Last-Event-ID": str(last_id - 1)}).text
+    assert tail.count("id: ") == 1 and "event: end" in tail
+
+
+def test_demonstration_job_runs(client: TestClient, workers: Workers) -> None:
+    domain = unique("demo")
+    job_id = submit(
+        client,
+        "/demonstrations",
+        domain=domain,
+        goal="(holding cube1)",
+        sequence=["grasp"],
+        parameters=[{"obj": "cube1"}],
+    )
+    job = wait_job(client, job_id)
+    assert job["kind"] == "demonstration" and job["status"] == "succeeded", job
+    assert job["result"]["outcome"] == "solved_by_planning"
+
+
+@pytest.mark.skipif(EXPLORER, reason="only meaningful without the explorer")
+def test_unreachable_goal_without_explorer_fails_clearly(
+    client: TestClient, workers: Workers
+) -> None:
+    domain = unique("noexp")
+    job = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=5))
+    assert job["status"] == "failed"
+    assert "exploration is not available" in job["error"]
+    assert versions(client, domain) == 1
+
+
+@needs_explorer
+def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Workers) -> None:
+    domain = unique("ext")
+    job = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
+    assert job["status"] == "succeeded", job
+    assert job["result"]["outcome"] == "extended" and job["result_version"] == 2
+    v2 = client.get(f"/domains/{domain}/versions/2").json()
+    assert v2["job_id"] == job["id"] and v2["parent"] == 1
+    assert v2["changes"]["meta_actions"]["added"]
+    again = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
+    assert again["result"]["outcome"] == "solved_by_planning"
+    assert versions(client, domain) == 2
+
+
+@needs_explorer
+def test_demonstration_extends(client: TestClient, workers: Workers) -> None:
+    domain = unique("demox")
+    job_id = submit(
+        client,
+        "/demonstrations",
+        domain=domain,
+        goal=HARD,
+        budget_s=120,
+        sequence=["open-lid", "place", "grasp", "put-in"],
+        parameters=[{"l": "lid1"}, {"obj": "lid1"}, {"obj": "cube1"}, {"i": "cube1"}],
+    )
+    job = wait_job(client, job_id, 180)
+    assert job["status"] == "succeeded" and job["result"]["outcome"] == "extended", job
+    again = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
+    assert again["result"]["outcome"] == "solved_by_planning"
+
+
+@needs_explorer
+def test_two_jobs_from_the_same_head_both_land(client: TestClient, workers: Workers) -> None:
+    extra = workers.start()  # two workers, so both jobs run at once
+    try:
+        domain = unique("two")
+        a = submit(client, domain=domain, goal=HARD, budget_s=120)
+        b = submit(client, domain=domain, goal="(inside container2 cube2)", budget_s=120)
+        ja, jb = wait_job(client, a, 180), wait_job(client, b, 180)
+        assert ja["base_version"] == jb["base_version"] == 1
+        assert {ja["result"]["outcome"], jb["result"]["outcome"]} <= {"extended"}
+        head = client.get(f"/domains/{domain}").json()["head"]
+        kb = client.get(f"/domains/{domain}/versions/{head}").json()["kb"]
+        names = {m["action"]["name"] for m in kb["domain"]["meta_actions"]}
+        assert set(ja["result"]["new_actions"]) | set(jb["result"]["new_actions"]) <= names | {
+            n + "-r2" for n in names
+        }
+    finally:
+        workers.kill(extra)
+
+
+def _wait_running(client: TestClient, job_id: str) -> dict:
+    return wait_for(
+        lambda: (j := client.get(f"/jobs/{job_id}").json())["status"] == "running" and j,
+        30,
+        0.05,
+        "job running",
+    )
+
+
+def test_worker_killed_mid_job(client: TestClient, workers: Workers) -> None:
+    victim = workers.start()
+    domain = unique("kill")
+    # Hold the other workers back: only the victim may take this job, so stop them first.
+    others = [p for p in workers.procs if p is not victim]
+    for p in others:
+        workers.kill(p)
+    workers.procs = [victim]
+    job_id = submit(client, domain=domain, variant="large", goal=LARGE_GOAL, budget_s=60)
+    _wait_running(client, job_id)
+    time.sleep(0.3)
+    workers.kill(victim)
+    t0 = time.monotonic()
+    job = wait_job(client, job_id, 20)
+    elapsed = time.monotonic() - t0
+    assert job["status"] == "failed" and "worker lost" in job["error"], job
+    assert elapsed < 10, elapsed  # lost_after_s=2, reconcile every 0.3 s
+    assert versions(client, domain) == 1  # nothing partial
+    workers.start()
+    nxt = wait_job(client, submit(client, domain=domain, goal="(holding cube1)"), 60)
+    assert nxt["status"] == "succeeded"
+
+
+def test_cancel_running_job_stops_it(client: TestClient, workers: Workers) -> None:
+    if not any(p.poll() is None for p in workers.procs):
+        workers.start()
+    job_id = submit(client, domain=unique("cancel"), variant="large", goal=LARGE_GOAL, budget_s=60)
+    _wait_running(client, job_id)
+    r = client.post(f"/jobs/{job_id}/cancel")
+    assert r.status_code == 202 and r.json()["cancel_requested"] is True
+    t0 = time.monotonic()
+    job = wait_job(client, job_id, 20)
+    assert job["status"] == "cancelled", job
+    assert time.monotonic() - t0 < 10  # grace 1 s, then the work horse is stopped
+    assert "event: end" in client.get(f"/jobs/{job_id}/events").text
+    # The worker survives a cancel and takes the next job.
+    nxt = wait_job(client, submit(client, domain=unique("after"), goal="(holding cube1)"), 60)
+    assert nxt["status"] == "succeeded"
