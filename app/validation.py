@@ -75,8 +75,8 @@ def check_demonstration(
         if kb is None:
             continue
         dom = kb.domain
-        if not dom.has_action(skill):
-            known = ", ".join(a.name for a in dom.all_actions())
+        if not dom.has_action(skill) or dom.meta_action(skill) is not None:
+            known = ", ".join(a.name for a in dom.actions)
             raise Invalid(f"sequence[{i}]: unknown skill {skill!r} (known: {known})")
         action = dom.action(skill)
         by_name = {p.name[1:]: p for p in action.parameters}

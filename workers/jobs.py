@@ -83,6 +83,8 @@ class Progress:
         self.lock = threading.Lock()
 
     def __call__(self, event: dict[str, Any]) -> None:
+        if "type" not in event:  # the explorer names its events under "event"
+            event = {"type": str(event.get("event", "progress")), **event}
         with self.lock:
             self.count += 1
             kind = str(event.get("type", "event"))
@@ -321,6 +323,10 @@ def _explore(
                 "rebased": commit.rebased,
                 "changes": commit.changes.get("summary", []),
             }
+            if commit.created and commit.rebased:  # names may have changed on re-application
+                added = commit.changes.get("meta_actions", {}).get("added", [])
+                added += commit.changes.get("actions", {}).get("added", [])
+                result["new_actions"] = sorted(added)
             if not commit.created:
                 result["message"] = (
                     f"{outcome.message}; the head (version {commit.number}) already had it"

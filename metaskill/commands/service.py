@@ -91,7 +91,7 @@ class WorkerPool:
 
     def _spawn(self) -> subprocess.Popen[bytes]:
         return subprocess.Popen(
-            [sys.executable, "-m", "metaskill.cli", "worker"],
+            [sys.executable, "-m", "metaskill", "worker"],
             env=self.env,
             start_new_session=True,
         )

@@ -119,7 +119,7 @@ class Workers:
 
     def start(self) -> subprocess.Popen[bytes]:
         p = subprocess.Popen(
-            [sys.executable, "-m", "metaskill.cli", "worker"],
+            [sys.executable, "-m", "metaskill", "worker"],
             env=self.env,
             cwd=REPO,
             start_new_session=True,

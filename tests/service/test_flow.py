@@ -3,16 +3,11 @@ pantry scene: jobs, results, events, cancel, and a worker killed mid-job."""
 
 from __future__ import annotations
 
-import importlib.util
 import time
 
-import pytest
 from fastapi.testclient import TestClient
 
 from tests.service.conftest import Workers, unique, wait_for, wait_job
-
-EXPLORER = importlib.util.find_spec("workers.explore.api") is not None
-needs_explorer = pytest.mark.skipif(not EXPLORER, reason="workers.explore.api has not landed")
 
 #: A goal the damaged initial domain cannot reach: put-in does not say the item ends inside.
 HARD = "(inside container1 cube1)"
@@ -67,18 +62,6 @@ def test_demonstration_job_runs(client: TestClient, workers: Workers) -> None:
     assert job["result"]["outcome"] == "solved_by_planning"
 
 
-@pytest.mark.skipif(EXPLORER, reason="only meaningful without the explorer")
-def test_unreachable_goal_without_explorer_fails_clearly(
-    client: TestClient, workers: Workers
-) -> None:
-    domain = unique("noexp")
-    job = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=5))
-    assert job["status"] == "failed"
-    assert "exploration is not available" in job["error"]
-    assert versions(client, domain) == 1
-
-
-@needs_explorer
 def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Workers) -> None:
     domain = unique("ext")
     job = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
@@ -92,7 +75,6 @@ def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Wo
     assert versions(client, domain) == 2
 
 
-@needs_explorer
 def test_demonstration_extends(client: TestClient, workers: Workers) -> None:
     domain = unique("demox")
     job_id = submit(
@@ -110,24 +92,35 @@ def test_demonstration_extends(client: TestClient, workers: Workers) -> None:
     assert again["result"]["outcome"] == "solved_by_planning"
 
 
-@needs_explorer
 def test_two_jobs_from_the_same_head_both_land(client: TestClient, workers: Workers) -> None:
-    extra = workers.start()  # two workers, so both jobs run at once
+    extra = workers.start()  # two idle workers, so both jobs start from version 1 at once
     try:
+        wait_for(lambda: client.get("/health").json()["workers"] >= 2, 30, what="2 workers")
         domain = unique("two")
         a = submit(client, domain=domain, goal=HARD, budget_s=120)
         b = submit(client, domain=domain, goal="(inside container2 cube2)", budget_s=120)
         ja, jb = wait_job(client, a, 180), wait_job(client, b, 180)
-        assert ja["base_version"] == jb["base_version"] == 1
-        assert {ja["result"]["outcome"], jb["result"]["outcome"]} <= {"extended"}
+        assert ja["base_version"] == jb["base_version"] == 1, (ja, jb)
+        assert ja["result"]["outcome"] == jb["result"]["outcome"] == "extended", (ja, jb)
+        created = [j for j in (ja, jb) if j["result"]["new_version"]]
         head = client.get(f"/domains/{domain}").json()["head"]
+        assert head == 1 + len(created)
+        assert sorted(j["result_version"] for j in (ja, jb))[-1] == head
+        if len(created) == 2:  # the later one was re-applied on top of the earlier one
+            later = max(created, key=lambda j: j["result_version"])
+            assert later["result"]["rebased"] and later["result_version"] == 3
         kb = client.get(f"/domains/{domain}/versions/{head}").json()["kb"]
         names = {m["action"]["name"] for m in kb["domain"]["meta_actions"]}
-        assert set(ja["result"]["new_actions"]) | set(jb["result"]["new_actions"]) <= names | {
-            n + "-r2" for n in names
-        }
+        for j in (ja, jb):
+            for n in j["result"]["new_actions"]:
+                assert n in names, (n, names)
+        # Both goals are now reached by planning alone.
+        for goal in (HARD, "(inside container2 cube2)"):
+            again = wait_job(client, submit(client, domain=domain, goal=goal), 120)
+            assert again["result"]["outcome"] == "solved_by_planning", again
     finally:
         workers.kill(extra)
+        workers.procs.remove(extra)
 
 
 def _wait_running(client: TestClient, job_id: str) -> dict:
