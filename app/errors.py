@@ -18,14 +18,18 @@ _WORDS = {
 }
 
 
+_ERROR_SCHEMA = ErrorOut.model_json_schema()
+
+
 def responses(*codes: int) -> dict[int | str, dict[str, Any]]:
-    """OpenAPI `responses` for these error codes (422 keeps FastAPI's own schema)."""
+    """OpenAPI `responses` for these error codes: `{"detail": ...}` as JSON (for 422 the
+    detail is a message, or FastAPI's list of field errors)."""
     out: dict[int | str, dict[str, Any]] = {}
     for c in codes:
-        if c == 422:
-            out[c] = {"description": _WORDS[c]}
-        else:
-            out[c] = {"model": ErrorOut, "description": _WORDS[c]}
+        out[c] = {
+            "description": _WORDS[c],
+            "content": {"application/json": {"schema": _ERROR_SCHEMA}},
+        }
     return out
 
 
