@@ -7,9 +7,9 @@ from typing import Any
 
 import pytest
 import schemathesis
-from schemathesis.specs.openapi import checks
 from hypothesis import HealthCheck, settings
 from pydantic import SecretStr
+from schemathesis.specs.openapi import checks
 
 from app.main import create_app
 from app.settings import Settings
