@@ -38,18 +38,54 @@ def make_queue(settings: Settings, redis: Redis) -> Queue:
     )
 
 
-def enqueue_job(queue: Queue, job_id: str, rq_id: str, timeout_s: float) -> None:
-    """Put job `job_id` on the queue under RQ id `rq_id` (JSON arguments only)."""
-    queue.enqueue(
+def enqueue_job(
+    queue: Queue,
+    job_id: str,
+    rq_id: str,
+    timeout_s: float,
+    event: tuple[str, dict[str, Any]] | None = None,
+) -> None:
+    """Put job `job_id` on the queue under RQ id `rq_id` (JSON arguments only), and append
+    `event` (prefix, event) to its event list, all in one Redis round trip."""
+    pipe = queue.connection.pipeline()
+    queue.enqueue_call(
         RUN_JOB,
-        job_id,
+        args=(job_id,),
         job_id=rq_id,
-        job_timeout=int(timeout_s) + 1,
+        timeout=int(timeout_s) + 1,
         result_ttl=3600,
         failure_ttl=7 * 24 * 3600,
         on_failure=Callback(ON_FAILURE),
         on_stopped=Callback(ON_STOPPED),
+        pipeline=pipe,
     )
+    if event is not None:
+        prefix, data = event
+        publish_event(pipe, prefix, job_id, data)
+    pipe.execute()
+
+
+class LRU:
+    """A small thread-safe LRU map for immutable values."""
+
+    def __init__(self, size: int = 1024) -> None:
+        self.size = size
+        self._data: OrderedDict[Any, Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: Any) -> Any:
+        with self._lock:
+            value = self._data.get(key)
+            if value is not None:
+                self._data.move_to_end(key)
+            return value
+
+    def put(self, key: Any, value: Any) -> None:
+        with self._lock:
+            self._data[key] = value
+            self._data.move_to_end(key)
+            while len(self._data) > self.size:
+                self._data.popitem(last=False)
 
 
 @dataclass
@@ -59,8 +95,8 @@ class Services:
     sessions: sessionmaker[Session]
     redis: Redis
     queue: Queue
-    _kb_cache: OrderedDict[tuple[int, int], KnowledgeBase] = field(default_factory=OrderedDict)
-    _lock: threading.Lock = field(default_factory=threading.Lock)
+    kb_cache: LRU = field(default_factory=lambda: LRU(256))
+    page_cache: LRU = field(default_factory=lambda: LRU(4096))
 
     @staticmethod
     def create(settings: Settings) -> Services:
@@ -77,16 +113,10 @@ class Services:
         if domain.head_number == 0:
             return None
         key = (domain.id, domain.head_number)
-        with self._lock:
-            kb = self._kb_cache.get(key)
-            if kb is not None:
-                self._kb_cache.move_to_end(key)
-                return kb
-        kb = load_kb(get_version(session, domain, domain.head_number))
-        with self._lock:
-            self._kb_cache[key] = kb
-            while len(self._kb_cache) > 256:
-                self._kb_cache.popitem(last=False)
+        kb: KnowledgeBase | None = self.kb_cache.get(key)
+        if kb is None:
+            kb = load_kb(get_version(session, domain, domain.head_number))
+            self.kb_cache.put(key, kb)
         return kb
 
     def publish(self, job_id: str, event: dict[str, Any]) -> None:

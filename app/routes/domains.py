@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Path, Query
-from fastapi.responses import PlainTextResponse
+from fastapi.responses import PlainTextResponse, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -95,29 +95,43 @@ def get_domain_route(name: DomainName, session: SessionDep) -> DomainOut:
 
 
 @router.get("/{name}/versions", response_model=VersionPage, responses=responses(*READ))
-def get_versions(
+async def get_versions(
     name: DomainName,
+    services: ServicesDep,
     session: SessionDep,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     order: Annotated[str, Query(pattern=r"^(newest|oldest)$")] = "newest",
-) -> VersionPage:
+) -> Response:
     """The history, newest first by default, paged."""
-    d = _domain(session, name)
-    rows = list_versions(session, d, offset=offset, limit=limit, newest_first=order == "newest")
-    items = [
-        VersionSummary(number=n, parent=p, content_hash=h, job_id=j, message=m, created_at=c)
-        for n, p, h, j, m, c in rows
-    ]
-    # Versions are numbered 1..head without gaps, so the head is the count.
-    return VersionPage(
-        domain=d.name,
-        head=d.head_number,
-        items=items,
-        total=d.head_number,
-        offset=offset,
-        limit=limit,
-    )
+    row = session.execute(
+        select(Domain.id, Domain.head_number, Domain.created_at).where(Domain.name == name)
+    ).one_or_none()
+    if row is None:
+        raise HTTPException(404, f"unknown domain {name!r}")
+    domain_id, head, created = row
+    # Versions are immutable and numbered 1..head, so a page is fixed once the head is known.
+    key = (domain_id, name, created, head, offset, limit, order)
+    body = services.page_cache.get(key)
+    if body is None:
+        d = _domain(session, name)
+        rows = list_versions(session, d, offset=offset, limit=limit, newest_first=order == "newest")
+        page = VersionPage(
+            domain=name,
+            head=head,
+            items=[
+                VersionSummary(
+                    number=n, parent=p, content_hash=h, job_id=j, message=m, created_at=c
+                )
+                for n, p, h, j, m, c in rows
+            ],
+            total=head,
+            offset=offset,
+            limit=limit,
+        )
+        body = page.model_dump_json().encode()
+        services.page_cache.put(key, body)
+    return Response(body, media_type="application/json")
 
 
 @router.get("/{name}/versions/{number}", response_model=VersionOut, responses=responses(*READ))

@@ -106,7 +106,13 @@ def _submit(services: Services, session: Session, body: GoalIn | DemonstrationIn
         )
     session.commit()
     try:
-        enqueue_job(services.queue, job_id, job_id, timeout)
+        enqueue_job(
+            services.queue,
+            job_id,
+            job_id,
+            timeout,
+            (settings.redis_prefix, {"type": "status", "status": "queued"}),
+        )
     except RedisError as exc:
         log.error("could not enqueue job %s: %s", job_id, exc)
         finish(
@@ -118,7 +124,6 @@ def _submit(services: Services, session: Session, body: GoalIn | DemonstrationIn
         )
         session.commit()
         raise HTTPException(503, "the job queue (Redis) is unavailable") from None
-    services.publish(job_id, {"type": "status", "status": "queued"})
     return JobAccepted(
         job_id=job_id,
         status="queued",
@@ -135,7 +140,7 @@ def _submit(services: Services, session: Session, body: GoalIn | DemonstrationIn
     dependencies=[Authorized],
     summary="Submit a goal; the robot plans, and explores if planning is not enough.",
 )
-def post_goal(body: GoalIn, services: ServicesDep, session: SessionDep) -> JobAccepted:
+async def post_goal(body: GoalIn, services: ServicesDep, session: SessionDep) -> JobAccepted:
     return _submit(services, session, body)
 
 

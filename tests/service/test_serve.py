@@ -86,5 +86,5 @@ def test_serve_from_a_clean_data_folder(tmp_path: Path) -> None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(5)
     # serve stops its workers (and the embedded Redis) with it
-    gone, alive = psutil.wait_procs(children, timeout=15)
+    _gone, alive = psutil.wait_procs(children, timeout=15)
     assert not alive, alive

@@ -1,0 +1,248 @@
+"""`metaskill bench api`: API latency under concurrent load on loopback.
+
+A server (`metaskill serve --workers 0`) runs in its own process over the configured database
+and Redis (or SQLite and an embedded Redis); a domain with `versions` versions is stored first.
+`clients` concurrent keep-alive connections then send `requests` requests per endpoint as
+fast as the server answers (closed loop), and the latencies are reported as p50/p90/p99/max
+with the throughput. No worker consumes the queued jobs: the figures are the API's own.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def seed_domain(database_url: str, name: str, versions: int) -> None:
+    """Store `versions` real versions (the pantry KB with one more learned position each)."""
+    from app.scenes import initial_kb
+    from domains_store.db import DomainVersion, make_engine, make_sessionmaker
+    from domains_store.db.store import ensure_domain
+    from domains_store.model import Position
+    from domains_store.pddl_render import render_knowledge
+    from domains_store.serialize import content_hash, kb_to_dict
+
+    kb = initial_kb("pantry")
+    assert kb is not None
+    engine = make_engine(database_url)
+    sessions = make_sessionmaker(engine)
+    with sessions() as s:
+        domain = ensure_domain(s, name, "pantry")
+        rows = []
+        for n in range(1, versions + 1):
+            kb = replace(kb, positions=(*kb.positions, Position(f"p{n}", (n * 0.01, 0.0, 0.5))))
+            rows.append(
+                DomainVersion(
+                    domain_id=domain.id,
+                    number=n,
+                    parent_number=n - 1 or None,
+                    kb=kb_to_dict(kb),
+                    pddl=render_knowledge(kb),
+                    content_hash=content_hash(kb),
+                    job_id=None,
+                    changes={
+                        "positions": {"added": [f"p{n}"], "removed": [], "changed": []},
+                        "summary": [f"added position p{n}"],
+                    },
+                    message=f"benchmark version {n}",
+                )
+            )
+        s.add_all(rows)
+        domain.head_number = versions
+        s.commit()
+    engine.dispose()
+
+
+def _cleanup(database_url: str, redis_url: str, prefix: str, name: str) -> None:
+    from redis import Redis
+    from rq import Queue
+    from sqlalchemy import delete
+
+    from domains_store.db import Demonstration, Domain, Job, make_engine, make_sessionmaker
+
+    engine = make_engine(database_url)
+    with make_sessionmaker(engine)() as s:
+        s.execute(delete(Demonstration).where(Demonstration.domain == name))
+        s.execute(delete(Job).where(Job.domain == name))
+        s.execute(delete(Domain).where(Domain.name == name))
+        s.commit()
+    engine.dispose()
+    r = Redis.from_url(redis_url)
+    Queue(prefix, connection=r).empty()
+    for key in r.scan_iter(f"{prefix}:*", count=1000):
+        r.delete(key)
+    r.close()
+
+
+async def _request(
+    reader: asyncio.StreamReader, writer: asyncio.StreamWriter, raw: bytes
+) -> tuple[int, float]:
+    t0 = time.perf_counter()
+    writer.write(raw)
+    head = await reader.readuntil(b"\r\n\r\n")
+    status = int(head[9:12])
+    length = 0
+    for line in head.split(b"\r\n"):
+        if line[:15].lower() == b"content-length:":
+            length = int(line[15:])
+    if length:
+        await reader.readexactly(length)
+    return status, time.perf_counter() - t0
+
+
+async def _load(port: int, raw: bytes, clients: int, total: int) -> dict[str, Any]:
+    latencies: list[float] = []
+    statuses: dict[int, int] = {}
+    remaining = total
+
+    async def client() -> None:
+        nonlocal remaining
+        reader, writer = await asyncio.open_connection("127.0.0.1", port)
+        try:
+            while remaining > 0:
+                remaining -= 1
+                status, dt = await _request(reader, writer, raw)
+                statuses[status] = statuses.get(status, 0) + 1
+                latencies.append(dt)
+        finally:
+            writer.close()
+
+    t0 = time.perf_counter()
+    await asyncio.gather(*(client() for _ in range(clients)))
+    wall = time.perf_counter() - t0
+    latencies.sort()
+
+    def q(p: float) -> float:
+        return round(latencies[min(len(latencies) - 1, int(p * len(latencies)))] * 1000, 2)
+
+    return {
+        "requests": len(latencies),
+        "p50_ms": q(0.50),
+        "p90_ms": q(0.90),
+        "p99_ms": q(0.99),
+        "max_ms": round(latencies[-1] * 1000, 2),
+        "mean_ms": round(statistics.fmean(latencies) * 1000, 2),
+        "req_per_s": round(len(latencies) / wall, 1),
+        "statuses": {str(k): v for k, v in sorted(statuses.items())},
+    }
+
+
+def _http(method: str, path: str, body: dict[str, Any] | None = None) -> bytes:
+    data = json.dumps(body).encode() if body is not None else b""
+    head = f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+    if body is not None:
+        head += f"Content-Type: application/json\r\nContent-Length: {len(data)}\r\n"
+    return head.encode() + b"\r\n" + data
+
+
+def run_api_benchmark(
+    clients: int = 50, requests: int = 5000, versions: int = 1000, api_workers: int = 1
+) -> dict[str, Any]:
+    import httpx
+
+    from app.settings import Settings
+    from domains_store.db import upgrade
+    from metaskill.commands.service import EmbeddedRedis
+
+    settings = Settings()
+    tmp = Path(tempfile.mkdtemp(prefix="metaskill-bench-"))
+    embedded: EmbeddedRedis | None = None
+    database_url = settings.database_url or f"sqlite:///{tmp / 'bench.sqlite'}"
+    redis_url = settings.redis_url
+    if not redis_url:
+        embedded = EmbeddedRedis(tmp / "redis")
+        redis_url = embedded.start()
+    prefix = f"bench-{uuid.uuid4().hex[:8]}"
+    name = prefix
+    upgrade(database_url)
+    t0 = time.perf_counter()
+    seed_domain(database_url, name, versions)
+    seed_s = time.perf_counter() - t0
+    port = _free_port()
+    env = dict(os.environ)
+    env.update(
+        {
+            "DATABASE_URL": database_url,
+            "REDIS_URL": redis_url,
+            "METASKILL_REDIS_PREFIX": prefix,
+            "METASKILL_DATA_DIR": str(tmp),
+        }
+    )
+    env.pop("METASKILL_API_TOKEN", None)
+    server = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "metaskill",
+            "serve",
+            "--port",
+            str(port),
+            "--workers",
+            "0",
+            "--api-workers",
+            str(api_workers),
+        ],
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline or server.poll() is not None:
+                raise RuntimeError("the benchmark server did not start")
+            time.sleep(0.2)
+        goal = _http(
+            "POST",
+            "/goals",
+            {"domain": name, "scene": "pantry", "goal": "(inside container1 cube1)"},
+        )
+        versions_req = _http("GET", f"/domains/{name}/versions")
+        report: dict[str, Any] = {
+            "clients": clients,
+            "api_workers": api_workers,
+            "database": database_url.split(":", 1)[0],
+            "domain_versions": versions,
+            "seed_s": round(seed_s, 2),
+        }
+        for label, raw in (("post_goals", goal), ("get_versions", versions_req)):
+            asyncio.run(_load(port, raw, min(clients, 10), 200))  # warm-up
+            report[label] = asyncio.run(_load(port, raw, clients, requests))
+        return report
+    finally:
+        server.send_signal(signal.SIGTERM)
+        try:
+            server.wait(20)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+        try:
+            _cleanup(database_url, redis_url, prefix, name)
+        except Exception as exc:  # best effort: the figures are already measured
+            log.warning("benchmark cleanup: %s", exc)
+        if embedded is not None:
+            embedded.stop()
