@@ -63,4 +63,6 @@ class Settings(BaseSettings):
         return self.redis_prefix
 
     def token(self) -> str | None:
-        return self.api_token.get_secret_value() if self.api_token else None
+        """The API token, or None when unset or empty (then no route needs one)."""
+        value = self.api_token.get_secret_value() if self.api_token else ""
+        return value or None
