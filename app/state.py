@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 from collections import OrderedDict
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -97,6 +99,9 @@ class Services:
     queue: Queue
     kb_cache: LRU = field(default_factory=lambda: LRU(256))
     page_cache: LRU = field(default_factory=lambda: LRU(4096))
+    #: SQLite has one writer at a time; queueing the API's writes on a lock avoids SQLite's
+    #: sleep-and-retry busy handler (long tails). PostgreSQL writes run concurrently.
+    write_lock: AbstractContextManager[Any] = field(default_factory=contextlib.nullcontext)
 
     @staticmethod
     def create(settings: Settings) -> Services:
@@ -104,9 +109,12 @@ class Services:
         redis = Redis.from_url(
             settings.resolved_redis_url(), socket_timeout=5, socket_connect_timeout=5
         )
-        return Services(
+        services = Services(
             settings, engine, make_sessionmaker(engine), redis, make_queue(settings, redis)
         )
+        if engine.dialect.name == "sqlite":
+            services.write_lock = threading.Lock()
+        return services
 
     def head_kb(self, session: Session, domain: Domain) -> KnowledgeBase | None:
         """The head version's knowledge base (versions are immutable, so it is cached)."""

@@ -92,19 +92,21 @@ def _submit(services: Services, session: Session, body: GoalIn | DemonstrationIn
         timeout_s=timeout,
         rq_id=job_id,
     )
-    session.add(job)
-    session.flush()  # the job row first: the demonstration refers to it
-    if isinstance(body, DemonstrationIn):
-        session.add(
-            Demonstration(
-                job_id=job_id,
-                domain=domain.name,
-                goal=request["goal"],
-                skills=list(body.sequence),
-                parameters=[dict(p) for p in body.parameters],
+    session.commit()  # end the read transaction before writing (SQLite upgrades badly)
+    with services.write_lock:
+        session.add(job)
+        session.flush()  # the job row first: the demonstration refers to it
+        if isinstance(body, DemonstrationIn):
+            session.add(
+                Demonstration(
+                    job_id=job_id,
+                    domain=domain.name,
+                    goal=request["goal"],
+                    skills=list(body.sequence),
+                    parameters=[dict(p) for p in body.parameters],
+                )
             )
-        )
-    session.commit()
+        session.commit()
     try:
         enqueue_job(
             services.queue,
@@ -140,7 +142,7 @@ def _submit(services: Services, session: Session, body: GoalIn | DemonstrationIn
     dependencies=[Authorized],
     summary="Submit a goal; the robot plans, and explores if planning is not enough.",
 )
-async def post_goal(body: GoalIn, services: ServicesDep, session: SessionDep) -> JobAccepted:
+def post_goal(body: GoalIn, services: ServicesDep, session: SessionDep) -> JobAccepted:
     return _submit(services, session, body)
 
 
