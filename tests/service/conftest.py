@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -175,6 +176,12 @@ def wait_job(client: TestClient, job_id: str, timeout: float = 60.0) -> dict[str
 
     result: dict[str, Any] = wait_for(done, timeout, what=f"job {job_id}")
     return result
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 def unique(prefix: str) -> str:

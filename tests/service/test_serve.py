@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -13,13 +12,7 @@ from pathlib import Path
 import httpx
 import psutil
 
-from tests.service.conftest import REPO, wait_for
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from tests.service.conftest import REPO, free_port, wait_for
 
 
 def test_serve_from_a_clean_data_folder(tmp_path: Path) -> None:
