@@ -331,9 +331,11 @@ def _explore(
                 result["message"] = (
                     f"{outcome.message}; the head (version {commit.number}) already had it"
                 ).strip("; ")
-            finish(
+            if not finish(
                 session, job_id, JobStatus.SUCCEEDED, result=result, result_version=commit.number
-            )
+            ):
+                # Declared lost or cancelled meanwhile: roll the version back with the job.
+                raise JobError("the job was finished elsewhere; its extension is not stored")
 
         commit_version(
             ctx.sessions,
@@ -355,8 +357,14 @@ def _explore(
 
 
 def _our_id(rq_job: Any) -> str | None:
+    """Our job id, if `rq_job` is the current run of it (not an earlier, re-queued one)."""
     args = getattr(rq_job, "args", None) or ()
-    return str(args[0]) if args else None
+    if not args:
+        return None
+    job_id = str(args[0])
+    with context().sessions() as s:
+        current = s.scalar(select(Job.rq_id).where(Job.id == job_id))
+    return job_id if current in (None, getattr(rq_job, "id", None)) else None
 
 
 def on_rq_failure(rq_job: Any, connection: Any, exc_type: Any, value: Any, tb: Any) -> None:
