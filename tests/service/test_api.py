@@ -221,3 +221,34 @@ def test_jobs_listing_and_cancel_of_a_queued_job(client: TestClient) -> None:
     assert client.post(f"/jobs/{ids[0]}/cancel").status_code == 409
     events = client.get(f"/jobs/{ids[0]}/events").text
     assert "event: end" in events and '"cancelled"' in events
+
+
+def test_the_api_never_imports_the_workers(settings: Settings) -> None:
+    """The API enqueues by dotted name: serving requests loads neither the workers nor
+    PyBullet."""
+    import json
+    import subprocess
+    import sys
+
+    from tests.service.conftest import REPO, settings_env
+
+    code = """
+import sys
+from fastapi.testclient import TestClient
+from app.main import create_app
+with TestClient(create_app(reconciler=False)) as c:
+    assert c.get("/scenarios").status_code == 200
+    assert c.post("/goals", json={"scene": "pantry", "goal": "(holding cube1)"}).status_code == 202
+    assert c.get("/domains/pantry/versions").status_code == 200
+print(sorted(m for m in sys.modules if m.split(".")[0] in ("workers", "pybullet")))
+"""
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env=settings_env(settings),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().splitlines()[-1].replace("'", '"')) == []

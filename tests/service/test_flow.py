@@ -3,6 +3,7 @@ pantry scene: jobs, results, events, cancel, and a worker killed mid-job."""
 
 from __future__ import annotations
 
+import json
 import time
 
 from fastapi.testclient import TestClient
@@ -64,7 +65,20 @@ def test_demonstration_job_runs(client: TestClient, workers: Workers) -> None:
 
 def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Workers) -> None:
     domain = unique("ext")
-    job = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
+    job_id = submit(client, domain=domain, goal=HARD, budget_s=120)
+    # Follow the job live over Server-Sent Events until it ends.
+    kinds, last = [], {}
+    with client.stream("GET", f"/jobs/{job_id}/events") as stream:
+        assert stream.headers["content-type"].startswith("text/event-stream")
+        for line in stream.iter_lines():
+            if line.startswith("event: "):
+                kinds.append(line.removeprefix("event: "))
+            elif line.startswith("data: "):
+                last = json.loads(line.removeprefix("data: "))
+    assert kinds[0] == "status" and kinds[-1] == "end", kinds
+    assert "exploring" in kinds or "phase" in kinds
+    assert last["status"] == "succeeded" and last["result"]["outcome"] == "extended", last
+    job = wait_job(client, job_id, 180)
     assert job["status"] == "succeeded", job
     assert job["result"]["outcome"] == "extended" and job["result_version"] == 2
     v2 = client.get(f"/domains/{domain}/versions/2").json()
