@@ -17,16 +17,23 @@ class ErrorOut(BaseModel):
     detail: str | list[Any] = Field(description="What was wrong, naming the culprit.")
 
 
+ScenarioId = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9]{0,19}$")]
+Goal = Annotated[str, StringConstraints(min_length=1, max_length=2000)]
+
+
 class _TaskIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     domain: Name | None = Field(None, description="Domain name (default: the scene's name).")
     scene: Name | None = Field(None, description="Scene to act in (see GET /scenarios).")
-    scenario: Name | None = Field(None, description="Alias of `scene`.")
+    scenario: ScenarioId | None = Field(
+        None,
+        description="A row of the scenario table (GET /scenarios): sets the scene and the "
+        "variant, and the goal (and demonstration) when they are not given.",
+    )
     variant: Name | None = Field(None, description="Initial-state variant of the scene.")
-    goal: str = Field(
-        min_length=1,
-        max_length=2000,
+    goal: Goal | None = Field(
+        None,
         description="PDDL literals, e.g. `(inside container1 cube1)`.",
         examples=["(inside container1 cube1)"],
     )
@@ -35,22 +42,12 @@ class _TaskIn(BaseModel):
     seed: int = Field(0, ge=0, le=2**31 - 1)
 
     @model_validator(mode="after")
-    def _one_scene(self) -> _TaskIn:
+    def _target(self) -> _TaskIn:
         if self.scene is None and self.scenario is None:
-            raise ValueError("give `scene` (or `scenario`)")
-        if self.scene is not None and self.scenario is not None and self.scene != self.scenario:
-            raise ValueError("`scene` and `scenario` differ")
+            raise ValueError("give `scene` or `scenario`")
+        if self.goal is None and self.scenario is None:
+            raise ValueError("give `goal` (or a `scenario` that has one)")
         return self
-
-    @property
-    def scene_name(self) -> str:
-        name = self.scene or self.scenario
-        assert name is not None
-        return name
-
-    @property
-    def domain_name(self) -> str:
-        return self.domain or self.scene_name
 
 
 class GoalIn(_TaskIn):
@@ -60,13 +57,21 @@ class GoalIn(_TaskIn):
 class DemonstrationIn(_TaskIn):
     """A goal with a demonstration of key skills (parameters may be partial)."""
 
-    sequence: list[Name] = Field(min_length=1, max_length=16, examples=[["place", "place"]])
+    sequence: list[Name] | None = Field(
+        None,
+        min_length=1,
+        max_length=16,
+        examples=[["place", "place"]],
+        description="Key skills (default: the scenario's demonstration).",
+    )
     parameters: list[dict[Name, Name]] = Field(
         default_factory=list, max_length=16, examples=[[{"obj": "lid1"}, {"obj": "cube1"}]]
     )
 
     @model_validator(mode="after")
     def _param_sizes(self) -> DemonstrationIn:
+        if self.sequence is None and self.scenario is None:
+            raise ValueError("give `sequence` (or a `scenario` that has a demonstration)")
         for i, p in enumerate(self.parameters):
             if len(p) > 16:
                 raise ValueError(f"parameters[{i}]: at most 16 parameters")
@@ -169,6 +174,16 @@ class RestoreOut(BaseModel):
     restored_from: int
 
 
+class ScenarioOut(BaseModel):
+    id: str
+    title: str
+    scene: str
+    goal: str
+    initial: str
+    variant: str | None
+    demonstration: dict[str, Any]
+
+
 class SceneOut(BaseModel):
     name: str
     kind: str
@@ -177,6 +192,11 @@ class SceneOut(BaseModel):
     skills: list[str]
     objects: dict[str, list[str]]
     snapshot_url: str | None
+
+
+class CatalogOut(BaseModel):
+    scenes: list[SceneOut]
+    scenarios: list[ScenarioOut]
 
 
 class HealthOut(BaseModel):

@@ -29,6 +29,7 @@ log = logging.getLogger(__name__)
 RUN_JOB = "workers.jobs.run_job"
 ON_FAILURE = "workers.jobs.on_rq_failure"
 ON_STOPPED = "workers.jobs.on_rq_stopped"
+RENDER_SNAPSHOT = "workers.jobs.render_snapshot"
 
 
 def make_queue(settings: Settings, redis: Redis) -> Queue:

@@ -21,6 +21,7 @@ import socket
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from redis import Redis
@@ -406,3 +407,23 @@ def on_rq_stopped(rq_job: Any, connection: Any) -> None:
             job_id,
             end_event(JobStatus.CANCELLED, None, None),
         )
+
+
+def render_snapshot(scene: str, path: str) -> dict[str, Any]:
+    """RQ job: render a picture of `scene` in its initial state to `path` (PNG), for
+    GET /scenes/{name}/snapshot.png. Worlds without a camera (physics-free) render nothing."""
+    from workers.worlds import open_scene
+
+    world, _kb = open_scene(scene)
+    try:
+        snap = getattr(world, "snapshot_png", None)
+        if snap is None:
+            return {"scene": scene, "rendered": False}
+        target = Path(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_suffix(f".{os.getpid()}.tmp")
+        snap(tmp)
+        tmp.replace(target)  # atomic: the API never serves half a file
+        return {"scene": scene, "rendered": True}
+    finally:
+        world.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import uuid
+from dataclasses import dataclass
 
 from fastapi import APIRouter, HTTPException
 from redis.exceptions import RedisError
@@ -20,24 +21,65 @@ from domains_store.db.lifecycle import finish
 from domains_store.db.models import Demonstration, Domain, Job, JobStatus
 from domains_store.db.store import SceneMismatch, commit_version, ensure_domain
 from domains_store.model import KnowledgeBase
+from scenarios.table import UnknownScenario, get_scenario, load_table
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["goals"])
 
 
+@dataclass(frozen=True)
+class Target:
+    """What a request is about, with the scenario's defaults filled in."""
+
+    scene: str
+    variant: str | None
+    domain: str
+    goal: str
+    sequence: tuple[str, ...]
+    parameters: tuple[dict[str, str], ...]
+    scenario: str | None
+
+
+def resolve(body: GoalIn | DemonstrationIn) -> Target:
+    """Scene, variant, goal and demonstration: from the body, else from its scenario."""
+    scene, variant, goal = body.scene, body.variant, body.goal
+    sequence: tuple[str, ...] = ()
+    parameters: tuple[dict[str, str], ...] = ()
+    if isinstance(body, DemonstrationIn):
+        sequence = tuple(body.sequence or ())
+        parameters = tuple(dict(p) for p in body.parameters)
+    if body.scenario is not None:
+        try:
+            sc = get_scenario(body.scenario)
+        except UnknownScenario as exc:
+            raise HTTPException(422, f"scenario: {exc.args[0]}") from None
+        table_scene = load_table().scene
+        if scene is not None and scene != table_scene:
+            raise HTTPException(
+                422, f"scene: scenario {sc.id!r} is in scene {table_scene!r}, not {scene!r}"
+            )
+        scene = table_scene
+        variant = variant if variant is not None else sc.variant
+        goal = goal if goal is not None else sc.goal
+        if isinstance(body, DemonstrationIn) and body.sequence is None:
+            sequence, parameters = sc.demo.skills, sc.demo.params
+    assert scene is not None and goal is not None  # the schema's validator saw to it
+    return Target(scene, variant, body.domain or scene, goal, sequence, parameters, body.scenario)
+
+
 def _domain_and_kb(
-    services: Services, session: Session, body: GoalIn | DemonstrationIn
+    services: Services, session: Session, target: Target
 ) -> tuple[Domain, KnowledgeBase | None]:
     try:
-        scene = get_scene(body.scene_name)
+        scene = get_scene(target.scene)
     except UnknownScene as exc:
         raise HTTPException(422, f"scene: {exc.args[0]}") from None
-    if not variant_ok(scene, body.variant):
-        raise HTTPException(422, f"variant: scene {scene.name!r} has no variant {body.variant!r}")
-    domain = session.scalar(select(Domain).where(Domain.name == body.domain_name))
+    if not variant_ok(scene, target.variant):
+        raise HTTPException(422, f"variant: scene {scene.name!r} has no variant {target.variant!r}")
+    domain = session.scalar(select(Domain).where(Domain.name == target.domain))
     if domain is None:
         try:
-            domain = ensure_domain(session, body.domain_name, scene.name)
+            domain = ensure_domain(session, target.domain, scene.name)
         except SceneMismatch as exc:
             raise HTTPException(409, str(exc)) from None
         first = initial_kb(scene.name)
@@ -55,8 +97,8 @@ def _domain_and_kb(
             409, f"domain {domain.name!r} belongs to scene {domain.scene!r}, not {scene.name!r}"
         )
     kb = services.head_kb(session, domain)
-    if kb is not None and body.variant is not None:
-        other = initial_kb(scene.name, body.variant)
+    if kb is not None and target.variant is not None:
+        other = initial_kb(scene.name, target.variant)
         if other is not None:
             kb = with_scene_objects(kb, other)
     return domain, kb
@@ -66,18 +108,19 @@ def _submit(services: Services, session: Session, body: GoalIn | DemonstrationIn
     settings = services.settings
     if body.budget_s > settings.max_budget_s:
         raise HTTPException(422, f"budget_s: at most {settings.max_budget_s:g} s")
-    domain, kb = _domain_and_kb(services, session, body)
+    target = resolve(body)
+    domain, kb = _domain_and_kb(services, session, target)
     try:
-        goal = parse_goal(body.goal, kb)
+        goal = parse_goal(target.goal, kb)
         if isinstance(body, DemonstrationIn):
-            check_demonstration(kb, body.sequence, body.parameters)
+            check_demonstration(kb, target.sequence, target.parameters)
     except Invalid as exc:
         raise HTTPException(422, str(exc)) from None
     kind = "demonstration" if isinstance(body, DemonstrationIn) else "goal"
-    request = body.model_dump(mode="json")
+    request = body.model_dump(mode="json", exclude={"sequence", "parameters"})
     request["goal"] = " ".join(str(lit) for lit in goal)
     request["domain"], request["scene"] = domain.name, domain.scene
-    request.pop("scenario", None)
+    request["variant"] = target.variant
     job_id = str(uuid.uuid4())
     timeout = body.budget_s + settings.job_margin_s
     job = Job(
@@ -102,8 +145,8 @@ def _submit(services: Services, session: Session, body: GoalIn | DemonstrationIn
                     job_id=job_id,
                     domain=domain.name,
                     goal=request["goal"],
-                    skills=list(body.sequence),
-                    parameters=[dict(p) for p in body.parameters],
+                    skills=list(target.sequence),
+                    parameters=[dict(p) for p in target.parameters],
                 )
             )
         session.commit()

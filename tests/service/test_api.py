@@ -44,7 +44,9 @@ GOAL = {"scene": "pantry", "goal": "(holding cube1)"}
         ({**GOAL, "goal": "(holding cube1) " * 200}, "goal"),
         ({**GOAL, "surprise": 1}, "surprise"),
         ({"goal": "(holding cube1)"}, "scene"),
-        ({**GOAL, "scenario": "other"}, "differ"),
+        ({**GOAL, "scenario": "zz"}, "unknown scenario 'zz'"),
+        ({**GOAL, "scenario": "a"}, "scenario 'a' is in scene 'rearrangement'"),
+        ({"scene": "pantry"}, "goal"),
     ],
 )
 def test_bad_goals_get_422_naming_the_culprit(client: TestClient, body: dict, culprit: str) -> None:
@@ -198,7 +200,11 @@ def test_history_pddl_diff_restore(client: TestClient) -> None:
 
 
 def test_scenarios_and_health(client: TestClient) -> None:
-    scenes = {s["name"]: s for s in client.get("/scenarios").json()}
+    catalog = client.get("/scenarios").json()
+    scenes = {s["name"]: s for s in catalog["scenes"]}
+    assert scenes["rearrangement"]["kind"] == "pybullet"
+    rows = {r["id"]: r for r in catalog["scenarios"]}
+    assert rows["a"]["scene"] == "rearrangement" and rows["a"]["goal"]
     assert scenes["pantry"]["kind"] == "pddl"
     assert "inside" in scenes["pantry"]["predicates"]
     assert scenes["pantry"]["objects"]["cube1"] == ["item"]
