@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from redis import Redis
+from rq.timeouts import JobTimeoutException
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -163,6 +164,15 @@ def run_job(job_id: str) -> dict[str, Any]:
         status, result, error = _run(ctx, job_id, progress, stop)
     except JobError as exc:
         status, result, error = JobStatus.FAILED, None, str(exc)
+    except JobTimeoutException as exc:
+        # RQ's hard limit (budget + margin): record it, then let RQ see the timeout too.
+        beat.done.set()
+        error = f"timed out: {exc}"
+        with ctx.sessions() as s:
+            finish(s, job_id, JobStatus.FAILED, error=error)
+            s.commit()
+        progress(end_event(JobStatus.FAILED, None, error))
+        raise
     except Exception as exc:
         log.exception("job %s crashed", job_id)
         status, result, error = JobStatus.FAILED, None, f"{type(exc).__name__}: {exc}"

@@ -76,3 +76,27 @@ def test_database_down_is_503(settings: Settings, tmp_path) -> None:  # type: ig
         assert (
             c.post("/goals", json={"scene": "pantry", "goal": "(holding cube1)"}).status_code == 503
         )
+
+
+def test_rq_job_timeout_fails_the_job(
+    client: TestClient, workers: Workers, settings: Settings
+) -> None:
+    """job_timeout = budget + margin is a hard limit: a job over it is killed and fails."""
+    if not any(p.poll() is None for p in workers.procs):
+        workers.start()
+    tight = settings.model_copy(update={"job_margin_s": 0.5})
+    with TestClient(create_app(tight, reconciler=False)) as c:
+        r = c.post(
+            "/goals",
+            json={
+                "scene": "pantry",
+                "domain": unique("timeout"),
+                "variant": "large",
+                "goal": "(holding item7)",
+                "budget_s": 1,
+            },
+        )
+        assert r.status_code == 202, r.text
+        job = wait_job(c, r.json()["job_id"], 60)
+    assert job["status"] == "failed" and "timed out" in job["error"], job
+    assert job["finished_at"] is not None
