@@ -50,7 +50,7 @@ def enqueue_job(
 ) -> None:
     """Put job `job_id` on the queue under RQ id `rq_id` (JSON arguments only), and append
     `event` (prefix, event) to its event list, all in one Redis round trip."""
-    pipe = queue.connection.pipeline()
+    pipe = queue.connection.pipeline(transaction=False)
     queue.enqueue_call(
         RUN_JOB,
         args=(job_id,),
@@ -103,6 +103,7 @@ class Services:
     #: SQLite has one writer at a time; queueing the API's writes on a lock avoids SQLite's
     #: sleep-and-retry busy handler (long tails). PostgreSQL writes run concurrently.
     write_lock: AbstractContextManager[Any] = field(default_factory=contextlib.nullcontext)
+    sqlite: bool = False
 
     @staticmethod
     def create(settings: Settings) -> Services:
@@ -115,6 +116,7 @@ class Services:
         )
         if engine.dialect.name == "sqlite":
             services.write_lock = threading.Lock()
+            services.sqlite = True
         return services
 
     def head_kb(self, session: Session, domain: Domain) -> KnowledgeBase | None:

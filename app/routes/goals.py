@@ -135,7 +135,8 @@ def _submit(services: Services, session: Session, body: GoalIn | DemonstrationIn
         timeout_s=timeout,
         rq_id=job_id,
     )
-    session.commit()  # end the read transaction before writing (SQLite upgrades badly)
+    if services.sqlite:
+        session.commit()  # end the read transaction first: SQLite cannot upgrade it safely
     with services.write_lock:
         session.add(job)
         session.flush()  # the job row first: the demonstration refers to it
