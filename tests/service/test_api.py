@@ -221,11 +221,32 @@ def test_jobs_listing_and_cancel_of_a_queued_job(client: TestClient) -> None:
         client.get("/jobs", params={"domain": name, "kind": "demonstration"}).json()["total"] == 0
     )
     assert client.get("/jobs", params={"status": "bogus"}).status_code == 422
-    # No worker listens on this test's queue yet, so the jobs are still queued.
-    r = client.post(f"/jobs/{ids[0]}/cancel")
+    # A job no worker has taken yet (inserted as queued; its RQ job does not exist).
+    import uuid
+
+    from domains_store.db.models import Job
+
+    queued = str(uuid.uuid4())
+    with client.app.state.services.sessions() as s:  # type: ignore[attr-defined]
+        s.add(
+            Job(
+                id=queued,
+                kind="goal",
+                domain=name,
+                scene="pantry",
+                status="queued",
+                request={"goal": "(holding cube1)"},
+                progress={},
+                timeout_s=60,
+                rq_id=queued,
+            )
+        )
+        s.commit()
+    r = client.post(f"/jobs/{queued}/cancel")
     assert r.status_code == 202 and r.json()["status"] == "cancelled"
-    assert client.post(f"/jobs/{ids[0]}/cancel").status_code == 409
-    events = client.get(f"/jobs/{ids[0]}/events").text
+    assert r.json()["result"]["outcome"] == "cancelled"
+    assert client.post(f"/jobs/{queued}/cancel").status_code == 409
+    events = client.get(f"/jobs/{queued}/events").text
     assert "event: end" in events and '"cancelled"' in events
 
 
