@@ -239,7 +239,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Latency of POST /goals and GET .../versions under concurrent load on loopback."""
-        from metaskill.cli import emit, say
+        from metaskill.cli_common import emit, say
         from metaskill.commands.bench_api import run_api_benchmark
 
         report = run_api_benchmark(

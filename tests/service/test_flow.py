@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import time
 
-import pytest
 from fastapi.testclient import TestClient
 
 from tests.service.conftest import Workers, unique, wait_for, wait_job
@@ -205,10 +204,7 @@ def test_scenario_on_the_simulated_scene(client: TestClient, workers: Workers) -
         "/goals", json={"scene": "rearrangement", "domain": domain, "goal": "(on cupboard ghost)"}
     )
     assert bad.status_code == 422 and "ghost" in bad.text
-    if job["status"] != "succeeded":
-        # Seen with the first merged explorer and simulator: exploration asks the simulated
-        # world about a sampled position it does not know ("unknown scene entity 'sample-N'").
-        pytest.xfail(f"exploration on the simulated scene failed: {job['error'][-300:]}")
+    assert job["status"] == "succeeded", job
     assert job["result"]["outcome"] in ("extended", "budget_exhausted", "solved_by_planning")
 
 
