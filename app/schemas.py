@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_vali
 
 #: A PDDL-safe name, as `domains_store.names.check_name` accepts it.
 Name = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9_\-]{0,99}$", max_length=100)]
-Method = Literal["OA", "ONA", "OFL", "OFLA", "OD"]
+Method = Literal["OA", "ONA", "OFL", "OFLA", "OD", "MCTS"]
 JobStatusName = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
 

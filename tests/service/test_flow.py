@@ -226,3 +226,14 @@ def test_snapshot_of_the_simulated_scene_is_rendered_by_a_worker(
     scenes = {s["name"]: s for s in client.get("/scenarios").json()["scenes"]}
     assert scenes["rearrangement"]["snapshot_url"] == "/scenes/rearrangement/snapshot.png"
     assert client.get("/scenes/pantry/snapshot.png").status_code == 404
+
+
+def test_mcts_baseline_job(client: TestClient, workers: Workers) -> None:
+    """The MCTS baseline searches without extending the domain: no new version."""
+    if not any(p.poll() is None for p in workers.procs):
+        workers.start()
+    domain = unique("mcts")
+    job = wait_job(client, submit(client, domain=domain, goal=HARD, method="MCTS", budget_s=20), 90)
+    assert job["status"] == "succeeded", job
+    assert job["result"]["outcome"] in ("reached_by_search", "budget_exhausted"), job
+    assert job["result_version"] is None and versions(client, domain) == 1
