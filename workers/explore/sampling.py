@@ -120,12 +120,15 @@ def candidate_bindings(
     fixed: Mapping[str, str],
     relevant: Sequence[str],
     state: frozenset[Atom],
+    skip: Sequence[str] = (),
 ) -> Iterator[dict[str, str]]:
     """Bindings of `action`'s parameters: `fixed` ones as given, the others over relevant
     objects of the right type (all objects of that type if none is relevant), keeping only
-    bindings whose static and equality preconditions hold in `state`."""
+    bindings whose static and equality preconditions hold in `state`. Parameters in `skip`
+    are left out (and so are the preconditions that mention them)."""
     static = static_predicates(kb.domain)
-    params = action.parameters
+    skipped = set(skip)
+    params = tuple(p for p in action.parameters if p.name not in skipped)
     relevant_set = set(relevant)
     domains: list[tuple[str, ...]] = []
     for p in params:
@@ -139,6 +142,8 @@ def candidate_bindings(
     checks: list[list[Literal]] = [[] for _ in params]
     for lit in action.preconditions:
         if lit.atom.predicate != "=" and lit.atom.predicate not in static:
+            continue
+        if skipped.intersection(lit.atom.args):
             continue
         vars_ = [index[a] for a in lit.atom.args if a in index]
         if vars_:
@@ -171,30 +176,43 @@ def sample_action(
     prefer: Sequence[str] = (),
     prefer_probability: float = 0.0,
 ) -> Step | None:
-    """One parameterised action: positions sampled first, then a uniformly chosen binding of
-    the other parameters; None if no binding satisfies the static preconditions."""
+    """One parameterised action: a uniformly chosen binding of the object parameters whose
+    static preconditions hold, then positions (a learned one with `reuse_probability`, else a
+    fresh sample, drawn at a `prefer`red entity with `prefer_probability` unless that entity is
+    an argument of the action itself: nobody places the cube at the cube). None if no binding
+    satisfies the static preconditions or the world has no geometry for a position."""
     action = kb.domain.action(action_name)
     fixed: dict[str, str] = {k if k.startswith("?") else f"?{k}": v for k, v in given.items()}
-    for p in action.parameters:
-        if p.name in fixed or not is_position_type(kb.domain, p.type):
-            continue
-        reuse = (reuse_positions or {}).get(p.name, ())
-        if reuse and ctx.rng.random() < reuse_probability:
-            fixed[p.name] = ctx.rng.choice(sorted(reuse))
-            continue
-        pos = sample_position(ctx, relevant, inflation, prefer, prefer_probability)
-        if pos is None:
-            return None
-        fixed[p.name] = pos.name
+    free_positions = tuple(
+        p.name
+        for p in action.parameters
+        if p.name not in fixed and is_position_type(kb.domain, p.type)
+    )
     work_kb = ctx.with_positions(kb, [v for v in fixed.values() if v in ctx.temp_positions])
     static = static_predicates(kb.domain)
     static_state = frozenset(a for a in state if a.predicate in static)
     options = _options(
-        work_kb, action, tuple(sorted(fixed.items())), tuple(sorted(set(relevant))), static_state
+        work_kb,
+        action,
+        tuple(sorted(fixed.items())),
+        tuple(sorted(set(relevant))),
+        static_state,
+        free_positions,
     )
     if not options:
         return None
-    binding = ctx.rng.choice(options)
+    binding = dict(ctx.rng.choice(options))
+    used = set(binding.values())
+    for name in free_positions:
+        reuse = (reuse_positions or {}).get(name, ())
+        if reuse and ctx.rng.random() < reuse_probability:
+            binding[name] = ctx.rng.choice(sorted(reuse))
+            continue
+        targets = [e for e in prefer if e not in used]
+        pos = sample_position(ctx, relevant, inflation, targets, prefer_probability)
+        if pos is None:
+            return None
+        binding[name] = pos.name
     args = tuple(binding[p.name] for p in action.parameters)
     return Step(action_name, args, sample_continuous(ctx.rng, continuous_specs(ctx, action_name)))
 
@@ -206,10 +224,11 @@ def _options(
     fixed: tuple[tuple[str, str], ...],
     relevant: tuple[str, ...],
     static_state: frozenset[Atom],
+    skip: tuple[str, ...] = (),
 ) -> tuple[dict[str, str], ...]:
     """Memoised `candidate_bindings` (sampling asks the same question thousands of times)."""
     out = []
-    for b in candidate_bindings(kb, action, dict(fixed), relevant, static_state):
+    for b in candidate_bindings(kb, action, dict(fixed), relevant, static_state, skip):
         out.append(b)
         if len(out) >= _MAX_BINDINGS:
             break
