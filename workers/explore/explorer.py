@@ -71,19 +71,33 @@ def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
 
 
 def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
-    """The KB for generalization: goal entities may fill any parameter (they get every
-    type), other relevant objects every learned parameter type below their first type, and
-    learned actions lose their parameterization restrictions (their positions are
-    re-sampled anyway)."""
+    """The KB for generalization: goal entities may fill any parameter of their kind (they get
+    every type under their top-level type, e.g. every sub-type of `item`), other relevant
+    objects every learned parameter type below their first type, and learned actions lose
+    their parameterization restrictions (their positions are re-sampled anyway)."""
     domain = kb.domain
-    all_types = [t.name for t in domain.types if not is_position_type(domain, t.name)]
+    h = domain.hierarchy
+
+    def top(t: str) -> str:
+        chain = h.ancestors(t) if h.known(t) else (t, ROOT_TYPE)
+        return chain[-2] if len(chain) > 1 else chain[0]
+
     param_types = sorted(
         {p.type for m in domain.meta_actions for p in m.action.parameters} - {ROOT_TYPE}
     )
-    h = domain.hierarchy
     for e in entities:
-        if e in kb.object_types:
-            kb = kb.with_object_types(e, all_types)
+        types = kb.object_types.get(e)
+        if not types:
+            continue
+        kinds = {top(t) for t in types}
+        kb = kb.with_object_types(
+            e,
+            [
+                t.name
+                for t in domain.types
+                if top(t.name) in kinds and not is_position_type(domain, t.name)
+            ],
+        )
     for o in others:
         types = kb.object_types.get(o)
         if not types or o in entities:
