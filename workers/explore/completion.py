@@ -72,6 +72,14 @@ def _resample_free_positions(
     does (e.g. where the robot is); any other position is the planner's arbitrary choice and
     is replaced by a fresh sample, consistently across the fill."""
     fixed = {a for g in goal for a in g.atom.args}
+    # A learned action restricted to recorded positions did not pick them arbitrarily.
+    for step in fill:
+        meta = kb.domain.meta_action(step.action)
+        if meta is not None and meta.parameterizations:
+            keys = {k for p in meta.parameterizations for k, _ in p}
+            for p, a in zip(meta.action.parameters, step.args, strict=True):
+                if p.name in keys:
+                    fixed.add(a)
     renamed: dict[str, str] = {}
     out: list[Step] = []
     current = state

@@ -73,8 +73,8 @@ def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
 def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
     """The KB for generalization: goal entities may fill any parameter of their kind (they get
     every type under their top-level type, e.g. every sub-type of `item`), other relevant
-    objects every learned parameter type below their first type, and learned actions lose
-    their parameterization restrictions (their positions are re-sampled anyway)."""
+    objects every learned parameter type below their first type, and learned actions keep
+    their learned positions but may use them with any objects."""
     domain = kb.domain
     h = domain.hierarchy
 
@@ -105,7 +105,22 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
         kb = kb.with_object_types(
             o, [t for t in param_types if t != types[0] and h.is_subtype(t, types[0])]
         )
-    metas = tuple(replace(m, parameterizations=()) for m in domain.meta_actions)
+    # Learned positions stay tied to their actions, but no longer to the objects.
+    metas = tuple(
+        replace(
+            m,
+            parameterizations=tuple(
+                sorted(
+                    {
+                        tuple((k, v) for k, v in p if v in kb.position_index)
+                        for p in m.parameterizations
+                    }
+                    - {()}
+                )
+            ),
+        )
+        for m in domain.meta_actions
+    )
     return replace(kb, domain=replace(kb.domain, meta_actions=metas))
 
 
@@ -231,7 +246,8 @@ class Explorer:
         if not kb.domain.meta_actions:
             return None
         t0 = time.perf_counter()
-        relevant = relevant_objects(ctx, kb, self.entities, max(self.config.radii))
+        # The closest objects are the likeliest to play the parts the learned action needs.
+        relevant = relevant_objects(ctx, kb, self.entities, min(self.config.radii))
         relaxed = relax_types(kb, self.entities, relevant)
         result = ctx.plan(relaxed, self.init, ctx.goal)
         if not result.solved or not result.plan:
@@ -277,6 +293,7 @@ class Explorer:
             relevant,
             mode="generalize",
             reuse_positions=reuse,
+            obstacle_bias=0.5,
         )
 
     # --- the sampling loop -------------------------------------------------------------
@@ -308,6 +325,7 @@ class Explorer:
         given: Sequence[KeyAction],
         relevant: Sequence[str],
         reuse_positions: Mapping[str, Sequence[str]] | None,
+        obstacle_bias: float = 0.0,
     ) -> list[Step] | None:
         ctx = self.ctx
         allowed = self._allowed_actions(kb)
@@ -330,6 +348,7 @@ class Explorer:
                 self.config.reuse_learned_position,
                 self.entities,
                 self.config.goal_position_bias,
+                obstacle_bias,
             )
             if step is None:
                 return None
@@ -350,6 +369,7 @@ class Explorer:
         relevant: Sequence[str],
         mode: str,
         reuse_positions: Mapping[str, Sequence[str]] | None = None,
+        obstacle_bias: float = 0.0,
     ) -> ExplorationResult | None:
         ctx, cfg = self.ctx, self.config
         budget = min(budget, ctx.time_left())
@@ -382,7 +402,9 @@ class Explorer:
                     break
                 counters["samples"] += 1
                 with ctx.clock.timed("sampling"):
-                    keys = self._sample_keys(kb, length, given, relevant, reuse_positions)
+                    keys = self._sample_keys(
+                        kb, length, given, relevant, reuse_positions, obstacle_bias
+                    )
                 if keys is None:
                     only_duplicates = False
                     counters["no_parameters"] += 1

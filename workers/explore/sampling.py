@@ -175,6 +175,7 @@ def sample_action(
     reuse_probability: float = 0.0,
     prefer: Sequence[str] = (),
     prefer_probability: float = 0.0,
+    obstacle_bias: float = 0.0,
 ) -> Step | None:
     """One parameterised action: a uniformly chosen binding of the object parameters whose
     static preconditions hold, then positions (a learned one with `reuse_probability`, else a
@@ -201,6 +202,11 @@ def sample_action(
     )
     if not options:
         return None
+    if obstacle_bias and ctx.rng.random() < obstacle_bias:
+        # Bindings for which a negative precondition is false now: something is in the way,
+        # which is the situation a learned action's chained preconditions were learned in.
+        blocked = [b for b in options if _blocked(action, b, state)]
+        options = tuple(blocked) or options
     binding = dict(ctx.rng.choice(options))
     used = set(binding.values())
     for name in free_positions:
@@ -215,6 +221,15 @@ def sample_action(
         binding[name] = pos.name
     args = tuple(binding[p.name] for p in action.parameters)
     return Step(action_name, args, sample_continuous(ctx.rng, continuous_specs(ctx, action_name)))
+
+
+def _blocked(action: Action, binding: Mapping[str, str], state: frozenset[Atom]) -> bool:
+    for lit in action.preconditions:
+        if lit.positive or lit.atom.predicate == "=":
+            continue
+        if all(a in binding for a in lit.atom.args) and lit.atom.substitute(binding) in state:
+            return True
+    return False
 
 
 @functools.lru_cache(maxsize=4096)
