@@ -218,6 +218,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         jobs: Annotated[int, typer.Option(help="Local processes.", min=1)] = 1,
         seed0: Annotated[int, typer.Option(help="First seed.")] = 0,
         out: Annotated[Path, typer.Option(help="Output folder.")] = Path("runs/bench"),
+        queue: Annotated[
+            bool,
+            typer.Option(
+                "--queue", help="Run as RQ jobs for `metaskill worker` processes (REDIS_URL)."
+            ),
+        ] = False,
     ) -> None:
         """Run the paper's evaluation grid (resumable): results.jsonl, table.md, figure.png."""
         from workers.bench.explore import grid, run_grid, write_report
@@ -253,7 +259,23 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 bar.advance(task)
                 log.info("%s", row)
 
-            run_grid(cells, budget, out, jobs=jobs, on_row=on_row)
+            if queue:
+                from redis import Redis
+
+                from app.settings import Settings
+                from app.state import make_queue
+                from workers.bench.explore import run_grid_queued
+
+                settings = Settings()
+                try:
+                    url = settings.resolved_redis_url()
+                except RuntimeError as exc:
+                    fail(str(exc))
+                run_grid_queued(
+                    cells, budget, out, make_queue(settings, Redis.from_url(url)), on_row=on_row
+                )
+            else:
+                run_grid(cells, budget, out, jobs=jobs, on_row=on_row)
         write_report(out, method_list, scenario_list, budget)
         say((out / "table.md").read_text())
         say(f"results: {out / 'results.jsonl'}  figure: {out / 'figure.png'}")

@@ -131,10 +131,13 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
     raise RuntimeError(f"could not make the prior knowledge of scenario {scenario_id}")
 
 
-def run_cell(cell: Cell, budget_s: float, out: str) -> dict[str, Any]:
-    """Run one cell from a fresh scene and its prior knowledge; returns its result row."""
+def run_cell(
+    cell: Cell, budget_s: float, out: str, prior: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Run one cell from a fresh scene and its prior knowledge (`prior`, or the stored file
+    under `out`); returns its result row."""
     from domains_store.pddl_parse import parse_literals
-    from domains_store.serialize import loads
+    from domains_store.serialize import kb_from_dict, loads
     from workers.explore.api import GoalRequest, run_goal
     from workers.worlds import open_scene
 
@@ -142,7 +145,9 @@ def run_cell(cell: Cell, budget_s: float, out: str) -> dict[str, Any]:
     t0 = time.perf_counter()
     world, kb = open_scene(sc.scene, sc.variant, cell.seed)
     try:
-        if sc.prior:
+        if prior is not None:
+            kb = kb_from_dict(prior)
+        elif sc.prior:
             kb = loads(prior_path(Path(out), sc.prior).read_text())
         demo = sc.demonstration if cell.method == "OD" else None
         request = GoalRequest(
@@ -181,6 +186,89 @@ def _run_cell_args(args: tuple[Cell, float, str]) -> dict[str, Any]:
     return run_cell(*args)
 
 
+def run_cell_job(
+    scenario: str, method: str, seed: int, budget_s: float, prior: dict[str, Any] | None
+) -> dict[str, Any]:
+    """RQ entry point for one cell: JSON in (the prior knowledge travels with the job, so any
+    machine can run it), JSON out."""
+    return run_cell(Cell(scenario, method, seed), budget_s, ".", prior)
+
+
+def _todo(cells: Iterable[Cell], results: Path) -> list[Cell]:
+    done = {
+        (r["method"], r["scenario"], r["seed"])
+        for r in read_results(results)
+        if r.get("status") != "error"
+    }
+    return [c for c in cells if c.key not in done]
+
+
+def run_grid_queued(
+    cells: Iterable[Cell],
+    budget_s: float,
+    out: Path,
+    queue: Any,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+    poll_s: float = 0.5,
+    margin_s: float = 120.0,
+) -> list[dict[str, Any]]:
+    """Like `run_grid`, but as RQ jobs on `queue` (an rq.Queue with the JSON serializer) for
+    any number of `metaskill worker` processes, on this machine or others. Waits for them and
+    appends each row as its job finishes; a job that fails is recorded as an error row (which
+    a later invocation runs again)."""
+    from domains_store.serialize import loads
+
+    out.mkdir(parents=True, exist_ok=True)
+    results = out / "results.jsonl"
+    todo = _todo(cells, results)
+    priors: dict[str, dict[str, Any]] = {}
+    for sc in sorted({c.scenario for c in todo}):
+        prior = _scenario(sc).prior
+        if prior and prior not in priors:
+            from domains_store.serialize import kb_to_dict
+
+            path = make_prior(out, prior, max(budget_s, 300.0))
+            priors[prior] = kb_to_dict(loads(path.read_text()))
+    pending = {}
+    for c in todo:
+        prior_name = _scenario(c.scenario).prior
+        job = queue.enqueue_call(
+            "workers.bench.explore.run_cell_job",
+            args=(c.scenario, c.method, c.seed, budget_s, priors.get(prior_name or "")),
+            timeout=int(budget_s + margin_s),
+            result_ttl=24 * 3600,
+            failure_ttl=24 * 3600,
+        )
+        pending[job.id] = (c, job)
+    with results.open("a") as fh:
+        while pending:
+            for jid, (c, job) in list(pending.items()):
+                status = job.get_status(refresh=True)
+                if status == "finished":
+                    row = job.return_value()
+                elif status in ("failed", "stopped", "canceled"):
+                    row = {
+                        "method": c.method,
+                        "scenario": c.scenario,
+                        "seed": c.seed,
+                        "status": "error",
+                        "success": False,
+                        "time_to_success_s": None,
+                        "budget_s": budget_s,
+                        "error": str(status),
+                    }
+                else:
+                    continue
+                del pending[jid]
+                fh.write(json.dumps(row) + "\n")
+                fh.flush()
+                if on_row is not None:
+                    on_row(row)
+            if pending:
+                time.sleep(poll_s)
+    return read_results(results)
+
+
 def run_grid(
     cells: Iterable[Cell],
     budget_s: float,
@@ -192,8 +280,7 @@ def run_grid(
     (each builds its own scene), appending each row as it finishes. Returns all rows."""
     out.mkdir(parents=True, exist_ok=True)
     results = out / "results.jsonl"
-    done = {(r["method"], r["scenario"], r["seed"]) for r in read_results(results)}
-    todo = [c for c in cells if c.key not in done]
+    todo = _todo(cells, results)
     for sc in sorted({c.scenario for c in todo}):
         prior = _scenario(sc).prior
         if prior:
