@@ -237,3 +237,29 @@ def test_case_c2_adds_the_missing_precondition(planner) -> None:
     assert pos("empty", "?s") in out.kb.domain.action("sample_soil").preconditions
     assert out.solved_by_planning_after
     assert any(step[0] == "drop" for step in out.plan)
+
+
+def test_open_loop_completion_is_the_papers_algorithm_2(planner) -> None:
+    from dataclasses import replace
+
+    from workers.explore.config import preset
+
+    world, kb, goal, _, _ = _rover(1)
+    cfg = replace(preset("OFL", l_max=2, budget_s=60, physics_free=True), closed_loop=False)
+    out = run_goal(kb, world, GoalRequest(goal, budget_s=60, config=cfg), planner=planner)
+    assert out.status == "extended" and out.solved_by_planning_after
+    # Open loop plans every fill from the model's prediction: on the damaged logistics task
+    # the second key action's fill needs the unmodelled effect of the first, which only the
+    # closed loop can observe.
+    world2, kb2, goal2, _, _ = damaged(
+        "logistics-strips-typed", 1, "unload-truck", "at", "(at obj23 pos1)"
+    )
+    ctx = _ctx(world2, kb2, goal2, planner)
+    init = observe_state(world2, kb2, ())
+    keys = [
+        Step("unload-truck", ("obj23", "tru2", "apt2")),
+        Step("unload-truck", ("obj23", "tru1", "pos1")),
+    ]
+    assert complete_sequence(ctx, kb2, keys, init, ()) is None
+    got = complete_and_run(ctx, kb2, keys, init, ())
+    assert got is not None and got[1].reached
