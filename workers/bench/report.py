@@ -119,7 +119,7 @@ def figure(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colors = ["#3d5a80", "#98c1d9", "#ee6c4d", "#293241", "#e0fbfc", "#7f8c8d", "#c9ada7"]
+    colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#7f7f7f", "#8c564b"]
     fig, (ax, ax2) = plt.subplots(
         1,
         2,
