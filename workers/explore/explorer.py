@@ -72,16 +72,11 @@ def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
 
 def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
     """The KB for generalization: goal entities may fill any parameter of their kind (they get
-    every type under their top-level type, e.g. every sub-type of `item`), other relevant
+    every sub-type of the types they have, e.g. every sub-type of `item`), other relevant
     objects every learned parameter type below their first type, and learned actions keep
     their learned positions but may use them with any objects."""
     domain = kb.domain
     h = domain.hierarchy
-
-    def top(t: str) -> str:
-        chain = h.ancestors(t) if h.known(t) else (t, ROOT_TYPE)
-        return chain[-2] if len(chain) > 1 else chain[0]
-
     param_types = sorted(
         {p.type for m in domain.meta_actions for p in m.action.parameters} - {ROOT_TYPE}
     )
@@ -89,13 +84,13 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
         types = kb.object_types.get(e)
         if not types:
             continue
-        kinds = {top(t) for t in types}
         kb = kb.with_object_types(
             e,
             [
                 t.name
                 for t in domain.types
-                if top(t.name) in kinds and not is_position_type(domain, t.name)
+                if not is_position_type(domain, t.name)
+                and any(h.known(b) and h.is_subtype(t.name, b) for b in types)
             ],
         )
     for o in others:
