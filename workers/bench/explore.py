@@ -122,7 +122,9 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
             )
         finally:
             world.close()
-        if outcome.status == "extended" and outcome.solved_by_planning_after:
+        # The paper's prior is the knowledge after the prior scenario's exploration succeeded,
+        # whether or not re-planning with it then worked.
+        if outcome.status == "extended":
             tmp = path.with_suffix(".tmp")
             tmp.write_text(dumps(outcome.kb))
             tmp.replace(path)
