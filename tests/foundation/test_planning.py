@@ -175,3 +175,25 @@ def test_negative_goal(fd: FastDownwardPlanner) -> None:
 def test_unknown_planner_name() -> None:
     with pytest.raises(KeyError, match="fast-downward"):
         make_planner("metric-ff")
+
+
+def test_learned_parameterizations_restrict_the_planner(fd: FastDownwardPlanner) -> None:
+    from domains_store.model import Action, MetaAction, MetaStep, Param
+
+    domain = parse_domain(MULTI.replace("(done ?x - item))", "(done ?x - item) (at ?x - item))"))
+    put = Action(
+        "put", (Param("?x", "item"), Param("?p", "item")), (pos("held", "?x"),), (pos("at", "?p"),)
+    )
+    meta = MetaAction(
+        put,
+        (MetaStep("finish", (("?x", "?x"),)),),
+        parameterizations=((("?p", "spot2"), ("?x", "cube")),),
+    )
+    domain = domain.with_meta_action(meta)
+    objects = (("cube", ("graspable", "special")), ("spot1", ("item",)), ("spot2", ("item",)))
+    init = frozenset({Atom("free", ())})
+    ok = fd.solve(PlanningTask(domain, objects, init, (pos("at", "spot2"),)))
+    assert ok.status is PlanStatus.SOLVED and ok.plan[-1] == ("put", "cube", "spot2")
+    # spot1 was never verified for `put`: no plan may use it there.
+    bad = fd.solve(PlanningTask(domain, objects, init, (pos("at", "spot1"),)))
+    assert bad.status is PlanStatus.UNSOLVABLE

@@ -118,8 +118,8 @@ def _bindings(
         checks[max(vars_) if vars_ else 0].append(_template(lit, position))
     # Learned position parameters may only take the recorded values (a learned place position
     # is known to work with the objects it was learned with, nothing more).
-    allowed = (
-        [[(position[k], v) for k, v in p if k in position] for p in meta.parameterizations]
+    allowed: list[dict[int, str]] = (
+        [{position[k]: v for k, v in p if k in position} for p in meta.parameterizations]
         if meta
         else []
     )
@@ -132,22 +132,24 @@ def _bindings(
             return (args[0] == args[1]) == positive
         return ((pred, args) in static) == positive
 
-    def rec(i: int) -> Iterator[list[str]]:
+    def rec(i: int, alive: list[dict[int, str]]) -> Iterator[list[str]]:
         if i == len(params):
-            if allowed and not any(all(values[k] == v for k, v in p) for p in allowed):
-                return
             yield list(values)
             return
         for obj in by_type.get(params[i].type, ()):
+            # A recorded parameterization prunes as soon as a parameter it fixes is bound.
+            still = [p for p in alive if p.get(i, obj) == obj] if allowed else alive
+            if allowed and not still:
+                continue
             values[i] = obj
             if all(ok(t) for t in checks[i]):
-                yield from rec(i + 1)
+                yield from rec(i + 1, still)
 
     if not params:
         if all(ok(t) for t in checks[0]):
             yield []
         return
-    yield from rec(0)
+    yield from rec(0, allowed)
 
 
 def ground(
