@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
-from domains_store.model import Action, HiddenValue, KnowledgeBase, Literal, Position
+from domains_store.model import Action, HiddenValue, KnowledgeBase, Literal
 from workers.world import Arg, World
 
 
@@ -194,8 +194,3 @@ def execute_plan(
         else:
             report.goal_reached = False
     return report
-
-
-def position_of(kb: KnowledgeBase, name: str) -> Position | None:
-    """The learned position called `name`, if any."""
-    return kb.position_index.get(name)
