@@ -33,7 +33,7 @@ def test_initial_kb(fresh: Sim) -> None:
         "grasp1": "grasp_id",
     }
     types = dict(kb.objects)
-    assert types["cube1"] == ("item", "item-graspable")
+    assert types["cube1"] == ("item", "item-graspable", "item-loose")
     assert types["table"] == ("item",)
     assert types["drawer1"] == ("item", "item-graspable")
     produced = {lit.atom.predicate for a in kb.domain.actions for lit in a.effects if lit.positive}

@@ -121,11 +121,14 @@ def candidate_bindings(
     relevant: Sequence[str],
     state: frozenset[Atom],
     skip: Sequence[str] = (),
+    now: frozenset[Atom] | None = None,
 ) -> Iterator[dict[str, str]]:
     """Bindings of `action`'s parameters: `fixed` ones as given, the others over relevant
     objects of the right type (all objects of that type if none is relevant), keeping only
     bindings whose static and equality preconditions hold in `state`. Parameters in `skip`
-    are left out (and so are the preconditions that mention them)."""
+    are left out (and so are the preconditions that mention them). Given the atoms that hold
+    `now`, bindings with a fluent precondition that is false now and `achievable` by no
+    action are left out too."""
     static = static_predicates(kb.domain)
     skipped = set(skip)
     params = tuple(p for p in action.parameters if p.name not in skipped)
@@ -148,10 +151,25 @@ def candidate_bindings(
         vars_ = [index[a] for a in lit.atom.args if a in index]
         if vars_:
             checks[max(vars_)].append(lit)
+    # Fluent preconditions over bound parameters that do not hold now must be achievable.
+    needed = [
+        lit.atom
+        for lit in action.preconditions
+        if now is not None
+        and lit.positive
+        and lit.atom.predicate != "="
+        and lit.atom.predicate not in static
+        and not skipped.intersection(lit.atom.args)
+    ]
+    holding = now if now is not None else frozenset()
     binding: dict[str, str] = {}
 
     def rec(i: int) -> Iterator[dict[str, str]]:
         if i == len(params):
+            for atom in needed:
+                ground = atom.substitute(binding)
+                if ground not in holding and not achievable(kb.domain, ground, state):
+                    return
             yield dict(binding)
             return
         for obj in domains[i]:
@@ -161,6 +179,49 @@ def candidate_bindings(
         binding.pop(params[i].name, None)
 
     yield from rec(0)
+
+
+@functools.lru_cache(maxsize=64)
+def _achievers(domain: Domain, predicate: str) -> tuple[tuple[Action, Atom], ...]:
+    """(action, lifted positive effect) pairs of `domain` that add atoms of `predicate`."""
+    return tuple(
+        (a, lit.atom)
+        for a in domain.all_actions()
+        for lit in a.effects
+        if lit.positive and lit.atom.predicate == predicate
+    )
+
+
+def achievable(domain: Domain, atom: Atom, state: frozenset[Atom]) -> bool:
+    """False only if no action can add `atom`: every action with an effect that unifies with
+    it has a static precondition, over the variables the unification binds, that is false in
+    `state` (e.g. grasping with a grasp id the object does not have). A necessary condition,
+    so a False never prunes a sample the planner could complete."""
+    static = static_predicates(domain)
+    for action, effect in _achievers(domain, atom.predicate):
+        binding: dict[str, str] = {}
+        ok = True
+        for var, value in zip(effect.args, atom.args, strict=True):
+            if var.startswith("?"):
+                if binding.setdefault(var, value) != value:
+                    ok = False
+                    break
+            elif var != value:
+                ok = False
+                break
+        if not ok:
+            continue
+        for lit in action.preconditions:
+            if lit.atom.predicate != "=" and lit.atom.predicate not in static:
+                continue
+            if not all(a in binding or not a.startswith("?") for a in lit.atom.args):
+                continue
+            if not _static_ok(lit, binding, state):
+                ok = False
+                break
+        if ok:
+            return True
+    return False
 
 
 def sample_action(
@@ -199,6 +260,7 @@ def sample_action(
         tuple(sorted(set(relevant))),
         static_state,
         free_positions,
+        state,
     )
     if not options:
         return None
@@ -240,10 +302,11 @@ def _options(
     relevant: tuple[str, ...],
     static_state: frozenset[Atom],
     skip: tuple[str, ...] = (),
+    now: frozenset[Atom] | None = None,
 ) -> tuple[dict[str, str], ...]:
     """Memoised `candidate_bindings` (sampling asks the same question thousands of times)."""
     out = []
-    for b in candidate_bindings(kb, action, dict(fixed), relevant, static_state, skip):
+    for b in candidate_bindings(kb, action, dict(fixed), relevant, static_state, skip, now):
         out.append(b)
         if len(out) >= _MAX_BINDINGS:
             break

@@ -217,7 +217,12 @@ class SimWorld:
         """Names the world knows, with their types in the initial domain."""
         out: dict[str, tuple[str, ...]] = {c: (t,) for c, t in self.domain.constants}
         for name, e in self.core.entities.items():
-            out[name] = ("item", "item-graspable") if e.grasps else ("item",)
+            if not e.grasps:
+                out[name] = ("item",)
+            elif e.is_part:
+                out[name] = ("item", "item-graspable")
+            else:
+                out[name] = ("item", "item-graspable", "item-loose")
         for p in self.positions:
             out.setdefault(p, ("position",))
         return out

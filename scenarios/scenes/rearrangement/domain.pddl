@@ -3,12 +3,15 @@
 ; No basic action produces on, inside or open, so placement goals start as case C1.
 ; `move` moves a grasped part (or object) along a direction and distance, force bounded, then
 ; releases it; direction and distance are continuous parameters the planner never sees.
+; Loose objects (item-loose) can be placed; parts of furniture (the drawers) are graspable but
+; only move with their joint, so `place` takes loose objects only.
 (define (domain rearrangement)
   (:requirements :strips :typing :negative-preconditions)
   (:types
     robot navgoal grasp_id - object
     position item - navgoal
-    item-graspable - item)
+    item-graspable - item
+    item-loose - item-graspable)
   (:constants
     robot1 - robot
     origin - position
@@ -38,7 +41,7 @@
     :effect (and (at ?goal_pos ?rob) (not (at ?current_pos ?rob))
                  (not (in-reach ?current_pos ?rob))))
   (:action place
-    :parameters (?obj - item-graspable ?pos - position ?gid - grasp_id ?rob - robot)
+    :parameters (?obj - item-loose ?pos - position ?gid - grasp_id ?rob - robot)
     :precondition (and (in-reach ?pos ?rob) (not (empty-hand ?rob)) (in-hand ?obj ?rob)
                        (grasped-with ?obj ?gid ?rob))
     :effect (and (empty-hand ?rob) (not (in-hand ?obj ?rob))
