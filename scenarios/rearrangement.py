@@ -124,6 +124,10 @@ class SkillSpec(_Spec):
     hover: float = Field(gt=0.0)
     entry_distance: float = Field(gt=0.0)
     max_descent: float = Field(gt=0.0)
+    #: a place position where the open hand would collide is raised by up to this much (in
+    #: `lift_step` steps) to the first clear height, and the object set down from there
+    max_lift: float = Field(default=0.0, ge=0.0)
+    lift_step: float = Field(default=0.02, gt=0.0)
     contact_force: float = Field(gt=0.0)
     move_force: float = Field(gt=0.0)
     retreat: float = Field(gt=0.0)

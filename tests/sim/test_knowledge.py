@@ -35,7 +35,7 @@ def test_initial_kb(fresh: Sim) -> None:
     types = dict(kb.objects)
     assert types["cube1"] == ("item", "item-graspable", "item-loose")
     assert types["table"] == ("item",)
-    assert types["drawer1"] == ("item", "item-graspable")
+    assert types["drawer1"] == ("item", "item-graspable", "item-part")
     produced = {lit.atom.predicate for a in kb.domain.actions for lit in a.effects if lit.positive}
     assert not produced & {"on", "inside", "open"}, "placement goals start as case C1"
 

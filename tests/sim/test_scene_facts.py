@@ -94,7 +94,7 @@ def test_variant_d_puts_the_object_inside_container1_under_its_lid(variant: str,
         # (on table obj) may hold too: the container's floor is within the on-tolerance of
         # the table top, as in the authors' grounding
         assert kb.scene == "rearrangement"
-        assert ("drawer1", ("item", "item-graspable")) in kb.objects
+        assert ("drawer1", ("item", "item-graspable", "item-part")) in kb.objects
     finally:
         world.close()
 

@@ -31,7 +31,13 @@ from workers.explore.extension import (
 )
 from workers.explore.observation import observe_state
 from workers.explore.refinement import refine_sequence
-from workers.explore.sampling import dedup_key, is_position_type, relevant_objects, sample_action
+from workers.explore.sampling import (
+    dedup_key,
+    has_bindings,
+    is_position_type,
+    relevant_objects,
+    sample_action,
+)
 
 log = logging.getLogger(__name__)
 
@@ -323,7 +329,9 @@ class Explorer:
         obstacle_bias: float = 0.0,
     ) -> list[Step] | None:
         ctx = self.ctx
-        allowed = self._allowed_actions(kb)
+        allowed = tuple(
+            a for a in self._allowed_actions(kb) if has_bindings(kb, a, relevant, self.init)
+        )
         extra = max(0, length - len(given))
         if extra and not allowed:
             return None

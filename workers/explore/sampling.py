@@ -285,6 +285,27 @@ def sample_action(
     return Step(action_name, args, sample_continuous(ctx.rng, continuous_specs(ctx, action_name)))
 
 
+def has_bindings(
+    kb: KnowledgeBase, action_name: str, relevant: Sequence[str], state: frozenset[Atom]
+) -> bool:
+    """True if `sample_action` could bind `action_name`'s object parameters at all (so
+    sampling never draws an action that is bound to fail, like moving a part where none is)."""
+    action = kb.domain.action(action_name)
+    static = static_predicates(kb.domain)
+    free_positions = tuple(p.name for p in action.parameters if is_position_type(kb.domain, p.type))
+    return bool(
+        _options(
+            kb,
+            action,
+            (),
+            tuple(sorted(set(relevant))),
+            frozenset(a for a in state if a.predicate in static),
+            free_positions,
+            state,
+        )
+    )
+
+
 def _blocked(action: Action, binding: Mapping[str, str], state: frozenset[Atom]) -> bool:
     for lit in action.preconditions:
         if lit.positive or lit.atom.predicate == "=":

@@ -123,6 +123,7 @@ def _matrix_of(q: Quat) -> Array:
 class _ChainJoint:
     origin: Array
     axis: Array | None  # None for fixed joints
+    z_axis: bool = False  # the axis is the local z (all of the Panda's are)
 
 
 @dataclass(frozen=True)
@@ -133,15 +134,41 @@ class PandaChain:
     lower: tuple[float, ...]
     upper: tuple[float, ...]
 
-    def fk(self, q: Sequence[float], base: Array) -> tuple[Vec3, Quat]:
-        """The TCP pose for arm joints `q`, with `base` the 4x4 pose of panda_link0."""
+    def frames(
+        self,
+        q: Sequence[float],
+        base: Array,
+        axes: Array | None = None,
+        origins: Array | None = None,
+    ) -> Array:
+        """The TCP's 4x4 pose for arm joints `q`, with `base` the pose of panda_link0; fills
+        `axes` and `origins` (7 x 3) with the joint axes and positions in the world."""
         t = base.copy()
         i = 0
         for j in self.joints:
             t = t @ j.origin
-            if j.axis is not None:
+            if j.axis is None:
+                continue
+            if axes is not None and origins is not None:
+                origins[i] = t[:3, 3]
+            c, s = math.cos(q[i]), math.sin(q[i])
+            if j.z_axis:
+                # a turn about the local z axis mixes the first two columns only
+                c0 = t[:3, 0].copy()
+                t[:3, 0] = c * c0 + s * t[:3, 1]
+                t[:3, 1] = c * t[:3, 1] - s * c0
+                if axes is not None:
+                    axes[i] = t[:3, 2]
+            else:
+                if axes is not None:
+                    axes[i] = t[:3, :3] @ j.axis
                 t = t @ _rot_axis(j.axis, q[i])
-                i += 1
+            i += 1
+        return t
+
+    def fk(self, q: Sequence[float], base: Array) -> tuple[Vec3, Quat]:
+        """The TCP pose for arm joints `q`, with `base` the 4x4 pose of panda_link0."""
+        t = self.frames(q, base)
         p = t[:3, 3]
         return (float(p[0]), float(p[1]), float(p[2])), _quat_of(t[:3, :3])
 
@@ -157,18 +184,10 @@ class PandaChain:
         best = math.inf
         stalls = 0
         eye6 = damping**2 * np.eye(6)
+        axes = np.empty((ARM_DOF, 3))
+        origins = np.empty((ARM_DOF, 3))
         for _ in range(iterations):
-            t = base.copy()
-            axes = np.empty((ARM_DOF, 3))
-            origins = np.empty((ARM_DOF, 3))
-            i = 0
-            for j in self.joints:
-                t = t @ j.origin
-                if j.axis is not None:
-                    axes[i] = t[:3, :3] @ j.axis
-                    origins[i] = t[:3, 3]
-                    t = t @ _rot_axis(j.axis, float(q[i]))
-                    i += 1
+            t = self.frames(q, base, axes, origins)
             p, r = t[:3, 3], t[:3, :3]
             e_p = target_p - p
             e_o = 0.5 * _cross_rows(r.T, target_r.T).sum(axis=0)
@@ -238,7 +257,8 @@ def panda_chain(data_path: str) -> PandaChain:
             assert lim is not None
             lower.append(float(lim.attrib["lower"]))
             upper.append(float(lim.attrib["upper"]))
-        joints.append(_ChainJoint(_tf(xyz, rpy), axis))
+        z_axis = axis is not None and bool(np.allclose(axis, (0.0, 0.0, 1.0)))
+        joints.append(_ChainJoint(_tf(xyz, rpy), axis, z_axis))
     if len(lower) != ARM_DOF:
         raise ValueError(f"expected {ARM_DOF} arm joints to {TCP_LINK}, found {len(lower)}")
     return PandaChain(tuple(joints), tuple(lower), tuple(upper))

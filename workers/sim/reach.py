@@ -76,7 +76,10 @@ def plan_grasp(
     """The first grasp equivalent where the open hand touches nothing but `e` (at the
     pre-grasp and the grasp pose) and whose pre-grasp and grasp poses have IK solutions."""
     d = core.scene.skills.approach_distance
-    for pos, orn in grasp_poses(core, e, g, shift):
+    poses = grasp_poses(core, e, g, shift)
+    if poses and not core.robot.within_reach(poses[0][0]):
+        return None  # every equivalent shares the grasp point: no collision probes needed
+    for pos, orn in poses:
         if not core.hand_clear(pos, orn, (e.body,)):
             continue
         pre_pos = add(pos, approach_axis(orn), -d)
@@ -108,25 +111,46 @@ def place_orientations(core: SimCore) -> list[Quat]:
 class PlacePlan:
     """Joints above the place position and at it, with the orientation used; for a
     horizontal hand also `entry`, the hover pose backed off horizontally towards the arm (so
-    the hand enters a shelf compartment straight from the robot's side)."""
+    the hand enters a shelf compartment straight from the robot's side). `pos` is where the
+    TCP goes: the requested position, or above it where that is clear."""
 
     hover: tuple[float, ...]
     at: tuple[float, ...]
     orn: Quat
     entry: tuple[float, ...] | None = None
+    pos: Vec3 = (0.0, 0.0, 0.0)
 
 
 def plan_place(core: SimCore, pos: Vec3) -> PlacePlan | None:
+    """The plan at `pos`, or, where the open hand at `pos` would collide with something (a
+    position slightly inside a table top or a container wall), at the first clear height
+    above it within `max_lift`: the object is then lowered onto what is below, as the
+    authors' arm stopped at the contact and released there."""
+    sk = core.scene.skills
+    if not core.robot.within_reach(pos):
+        return None
+    steps = round(sk.max_lift / sk.lift_step) if sk.max_lift > 0 else 0
+    for k in range(steps + 1):
+        at = add(pos, (0.0, 0.0, k * sk.lift_step))
+        plan, clear = _plan_place_at(core, at)
+        if clear:  # free space: reachable or not, raising it would change the request
+            return plan
+    return None
+
+
+def _plan_place_at(core: SimCore, pos: Vec3) -> tuple[PlacePlan | None, bool]:
     """The first place orientation where the open hand at `pos` touches nothing but the held
     object, with IK solutions above `pos` (hover) and at `pos` (and at the entry pose, for a
-    horizontal hand)."""
+    horizontal hand); and whether the hand was clear at `pos` in some orientation."""
     sk = core.scene.skills
     above = add(pos, (0.0, 0.0, sk.hover))
     held = core.held
     ignore = (core.entity(held.entity).body,) if held is not None else ()
+    clear = False
     for orn in place_orientations(core):
         if not core.hand_clear(pos, orn, ignore):
             continue
+        clear = True
         axis = approach_axis(orn)
         entry: tuple[float, ...] | None = None
         if abs(axis[2]) < HORIZONTAL:
@@ -142,8 +166,8 @@ def plan_place(core: SimCore, pos: Vec3) -> PlacePlan | None:
             continue
         q_at = core.robot.solve(pos, orn, near=q_hover)
         if q_at is not None:
-            return PlacePlan(q_hover, q_at, orn, entry)
-    return None
+            return PlacePlan(q_hover, q_at, orn, entry, pos), True
+    return None, clear
 
 
 def travel_shift(core: SimCore, e: Entity) -> Vec3:
@@ -176,13 +200,17 @@ def entity_reachable(core: SimCore, e: Entity, gid: str | None = None) -> bool:
 
 
 def arm_can_place(core: SimCore, pos: Vec3) -> bool:
-    """True if the arm alone (ignoring obstacles) could reach above and at `pos` in one of
-    the place orientations."""
-    above = add(pos, (0.0, 0.0, core.scene.skills.hover))
-    for orn in place_orientations(core):
-        q = core.robot.solve(above, orn)
-        if q is not None and core.robot.solve(pos, orn, near=q) is not None:
-            return True
+    """True if the arm alone (ignoring obstacles) could reach above and at `pos`, or at the
+    highest lift of `pos` (`plan_place`), in one of the place orientations."""
+    sk = core.scene.skills
+    for at in (pos, add(pos, (0.0, 0.0, sk.max_lift))) if sk.max_lift > 0 else (pos,):
+        if not core.robot.within_reach(at):
+            continue
+        above = add(at, (0.0, 0.0, sk.hover))
+        for orn in place_orientations(core):
+            q = core.robot.solve(above, orn)
+            if q is not None and core.robot.solve(at, orn, near=q) is not None:
+                return True
     return False
 
 

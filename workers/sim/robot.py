@@ -10,7 +10,14 @@ import numpy as np
 
 from scenarios.rearrangement import RobotSpec
 from workers.sim.geometry import Array, Quat, Vec3, compose, quat_mul, quat_rpy, rot_z
-from workers.sim.kinematics import ARM_DOF, IKSolver, PandaChain, spread_seeds
+from workers.sim.kinematics import (
+    ARM_DOF,
+    MAX_REACH,
+    SHOULDER_HEIGHT,
+    IKSolver,
+    PandaChain,
+    spread_seeds,
+)
 
 FINGER_JOINTS = (9, 10)
 FINGER_OPEN = 0.04
@@ -147,6 +154,13 @@ class Robot:
     ) -> tuple[float, ...] | None:
         """Arm joints reaching the TCP pose from the current base, or None (reads only)."""
         return self.ik.solve(self.link0_matrix(), pos, orn, self.seeds, near)
+
+    def within_reach(self, pos: Vec3, margin: float = 0.0) -> bool:
+        """False if `pos` is beyond any TCP position from the current base (plus `margin`):
+        a necessary condition for `solve`, checked without IK."""
+        base = self.link0_matrix()
+        shoulder = base[:3, 3] + base[:3, 2] * SHOULDER_HEIGHT
+        return float(np.linalg.norm(np.asarray(pos) - shoulder)) <= MAX_REACH + margin
 
     def follow(self, pos: Vec3, orn: Quat, near: tuple[float, ...]) -> tuple[float, ...] | None:
         """Joints reaching the TCP pose by continuing from `near` only (one IK branch), or

@@ -220,7 +220,7 @@ class SimWorld:
             if not e.grasps:
                 out[name] = ("item",)
             elif e.is_part:
-                out[name] = ("item", "item-graspable")
+                out[name] = ("item", "item-graspable", "item-part")
             else:
                 out[name] = ("item", "item-graspable", "item-loose")
         for p in self.positions:

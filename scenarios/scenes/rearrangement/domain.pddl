@@ -1,17 +1,17 @@
 ; The robot's initial domain for the rearrangement scene: the four basic skills.
 ; As in the authors' code (digest §4.2), plus `move` and the predicate `open`.
 ; No basic action produces on, inside or open, so placement goals start as case C1.
-; `move` moves a grasped part (or object) along a direction and distance, force bounded, then
+; `move` moves a grasped part along a direction and distance, force bounded, then
 ; releases it; direction and distance are continuous parameters the planner never sees.
-; Loose objects (item-loose) can be placed; parts of furniture (the drawers) are graspable but
-; only move with their joint, so `place` takes loose objects only.
+; Loose objects (item-loose) are carried and set down by `place`; parts of furniture
+; (item-part: the drawers) are graspable but move only along their joint, by `move`.
 (define (domain rearrangement)
   (:requirements :strips :typing :negative-preconditions)
   (:types
     robot navgoal grasp_id - object
     position item - navgoal
     item-graspable - item
-    item-loose - item-graspable)
+    item-loose item-part - item-graspable)
   (:constants
     robot1 - robot
     origin - position
@@ -47,7 +47,7 @@
     :effect (and (empty-hand ?rob) (not (in-hand ?obj ?rob))
                  (not (grasped-with ?obj ?gid ?rob))))
   (:action move
-    :parameters (?obj - item-graspable ?gid - grasp_id ?rob - robot)
+    :parameters (?obj - item-part ?gid - grasp_id ?rob - robot)
     :precondition (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob))
     :effect (and (empty-hand ?rob) (not (in-hand ?obj ?rob))
                  (not (grasped-with ?obj ?gid ?rob))))

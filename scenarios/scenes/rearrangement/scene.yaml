@@ -26,6 +26,8 @@ skills:
   hover: 0.06                     # pre-place height above the place position
   entry_distance: 0.22            # a horizontal hand enters the hover pose from this far back
   max_descent: 0.12               # how far below the place position lowering may go
+  max_lift: 0.16                  # a place position inside an obstacle is raised to clear it
+  lift_step: 0.02                 # (the authors' arm stopped at the contact and released there)
   contact_force: 150.0            # N: contact stop while lowering (digest: 150 N)
   move_force: 250.0               # N: bound of move's force along its direction
   retreat: 0.08                   # back-off after releasing

@@ -33,7 +33,8 @@ def _contact_guard(limit: float, bodies: tuple[int, ...]) -> Guard:
 def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
     """Place the held `obj` at `pos` (where the TCP, i.e. the grasp point, should end up).
 
-    Before: `obj` in the hand. After success: the hand moved above `pos`, lowered until the
+    Before: `obj` in the hand. After success: the hand moved above `pos` (raised until the
+    open hand is clear, if `pos` is inside something: `plan_place`), lowered until the
     object pressed on a surface with the contact force (or to `max_descent` below `pos`),
     released it, opened the fingers and backed off along the approach axis (and out of a
     shelf compartment); the object was left to settle. Contact within NEAR_HOVER of the hover
@@ -64,7 +65,7 @@ def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
         # contact just above the position (e.g. a wide object meeting a rim): the object
         # rests on something already, so release it here as lowering would have
     else:
-        low = core.robot.solve(add(pos, (0.0, 0.0, -sk.max_descent)), plan.orn, near=plan.at)
+        low = core.robot.solve(add(plan.pos, (0.0, 0.0, -sk.max_descent)), plan.orn, near=plan.at)
         target = low if low is not None else plan.at
         depth = sk.hover + (sk.max_descent if low is not None else 0.0)
         lower = _contact_guard(sk.contact_force, held_bodies(core))
