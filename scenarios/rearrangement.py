@@ -164,6 +164,8 @@ class RearrangementScene(BaseModel):
     kind: Literal["pybullet"]
     domain: str
     time_step: float = Field(gt=0.0)
+    #: constraint solver iterations per step (pybullet's default is 50)
+    solver_iterations: int = Field(default=50, ge=1)
     gravity: float
     robot: RobotSpec
     skills: SkillSpec

@@ -11,6 +11,7 @@ from workers.explore.observation import observe_positions, observe_state
 from workers.explore.sampling import (
     continuous_specs,
     is_position_type,
+    redraw_position,
     sample_continuous,
     sample_position,
 )
@@ -162,11 +163,15 @@ def complete_and_run(
     init: frozenset[Atom],
     relevant: Sequence[str],
     inflation: float = 0.1,
+    redraw: bool = False,
 ) -> tuple[Completion, SequenceRun] | None:
     """Complete and execute `keys`: in closed loop (the default) each key action's fill is
     planned from the state observed after executing everything before it, so side effects
     the model does not know about can still be planned with; in open loop, as Algorithm 2,
-    from the model's prediction, and the whole sequence is executed afterwards.
+    from the model's prediction, and the whole sequence is executed afterwards. With
+    `redraw` (closed loop), the sampled positions of a key action after the first are drawn
+    again relative to their entity's box as it is when the key action is reached (a position
+    in a drawer's box means the open drawer once it was opened).
 
     None if some fill cannot be planned; otherwise the completion (cut where execution
     stopped) and the run, which tells whether and where the goal was reached."""
@@ -185,6 +190,8 @@ def complete_and_run(
             run = ctx.run_sequence(kb, pre + main)
             if run.failed_at is not None or run.reached:
                 return Completion(tuple(pre), tuple(main), tuple(key_idx)), run
+            if redraw:
+                key, kb = _redraw(ctx, kb, key)
             state = _observe(ctx, kb, init)
         got = _fill(ctx, kb, key, state, relevant, inflation)
         if got is None:
@@ -198,6 +205,18 @@ def complete_and_run(
         main.append(key)
     comp = Completion(tuple(pre), tuple(main), tuple(key_idx))
     return comp, ctx.run_sequence(kb, comp.steps)
+
+
+def _redraw(ctx: ExplorationContext, kb: KnowledgeBase, key: Step) -> tuple[Step, KnowledgeBase]:
+    """`key` with its sampled positions drawn again in their entities' boxes as they are now."""
+    args = list(key.args)
+    for i, a in enumerate(args):
+        new = redraw_position(ctx, a)
+        if new is not None:
+            args[i] = new.name
+    if args == list(key.args):
+        return key, kb
+    return Step(key.action, tuple(args), key.continuous), ctx.with_positions(kb, args)
 
 
 def complete_sequence(

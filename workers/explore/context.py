@@ -134,6 +134,11 @@ class ExplorationContext:
     observe_objects: tuple[str, ...] = ()
     #: plan each key action's fill from the observed state after what precedes it
     closed_loop: bool = True
+    #: how a sampled position was drawn: the entity whose inflated box it is in, where in the
+    #: box (fractions of each side), and the inflation; so it can be drawn again later
+    position_anchors: dict[str, tuple[str, tuple[float, float, float], float]] = field(
+        default_factory=dict
+    )
     _position_counter: int = 0
 
     def __post_init__(self) -> None:

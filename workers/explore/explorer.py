@@ -422,7 +422,7 @@ class Explorer:
                 work_kb = ctx.with_positions(kb, [a for s in keys for a in s.args])
                 with ctx.clock.timed("completion"):
                     got = complete_and_run(
-                        ctx, work_kb, keys, self.init, relevant, cfg.bbox_inflation
+                        ctx, work_kb, keys, self.init, relevant, cfg.bbox_inflation, redraw=True
                     )
                 if got is not None:
                     completion, run = got

@@ -78,15 +78,52 @@ def sample_position(
         except (KeyError, ValueError):
             continue
         if box is not None:
-            boxes.append(box)
+            boxes.append((name, box))
     if not boxes:
         return None
-    (x0, y0, z0), (x1, y1, z1) = ctx.rng.choice(boxes)
+    entity, box = ctx.rng.choice(boxes)
+    u = (ctx.rng.random(), ctx.rng.random(), ctx.rng.random())
+    pos = ctx.new_position(_in_box(ctx, box, u, inflation))
+    ctx.position_anchors[pos.name] = (entity, u, inflation)
+    return pos
+
+
+def _in_box(
+    ctx: ExplorationContext,
+    box: tuple[tuple[float, float, float], tuple[float, float, float]],
+    u: tuple[float, float, float],
+    inflation: float,
+) -> tuple[float, float, float]:
+    """The point at fractions `u` of `box` inflated by `inflation`, z above the reach floor."""
+    (x0, y0, z0), (x1, y1, z1) = box
     z_floor = float(getattr(ctx.world, "arm_base_z", 0.0)) - 0.15
-    lo = [x0 - inflation, y0 - inflation, max(z0 - inflation, z_floor)]
-    hi = [x1 + inflation, y1 + inflation, max(z1 + inflation, lo[2] + 0.01)]
-    x, y, z = (round(ctx.rng.uniform(a, b), 4) for a, b in zip(lo, hi, strict=True))
-    return ctx.new_position((x, y, z))
+    lo = (x0 - inflation, y0 - inflation, max(z0 - inflation, z_floor))
+    hi = (x1 + inflation, y1 + inflation, max(z1 + inflation, lo[2] + 0.01))
+    x, y, z = (round(a + f * (b - a), 4) for a, b, f in zip(lo, hi, u, strict=True))
+    return (x, y, z)
+
+
+def redraw_position(ctx: ExplorationContext, name: str) -> Position | None:
+    """A new position drawn like sampled position `name`, at the same place relative to its
+    entity's inflated box as the box is now (a drawer that was opened since, an object that
+    was moved); None if `name` was not sampled, its entity has no box now, or the box has
+    not moved."""
+    anchor = ctx.position_anchors.get(name)
+    bbox_of = getattr(ctx.world, "bounding_box", None)
+    if anchor is None or bbox_of is None:
+        return None
+    entity, u, inflation = anchor
+    try:
+        box = bbox_of(entity)
+    except (KeyError, ValueError):
+        return None
+    xyz = _in_box(ctx, box, u, inflation)
+    old = ctx.temp_positions.get(name)
+    if old is not None and tuple(old.xyz) == xyz:
+        return None  # the box has not moved: the position stands
+    pos = ctx.new_position(xyz)
+    ctx.position_anchors[pos.name] = anchor
+    return pos
 
 
 def sample_continuous(

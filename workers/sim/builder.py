@@ -144,7 +144,10 @@ def build(
     # no warm starting from cached contact impulses: a run after restoreState repeats a run
     # from the same state exactly (pybullet does not save the contact cache)
     b.setPhysicsEngineParameter(
-        deterministicOverlappingPairs=1, warmStartingFactor=0.0, physicsClientId=client
+        deterministicOverlappingPairs=1,
+        warmStartingFactor=0.0,
+        numSolverIterations=scene.solver_iterations,
+        physicsClientId=client,
     )
     plane = int(b.loadURDF(str(Path(data) / "plane.urdf"), physicsClientId=client))
     overrides = scene.variants[variant].poses if variant else {}

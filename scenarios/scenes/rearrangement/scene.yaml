@@ -9,6 +9,9 @@ description: >-
 discovery_predicates: ["on", "inside", "open"]
 domain: domain.pddl
 time_step: 0.004166666666666667
+# pybullet's default; at 20 steps are 2.3x faster, but a run after restoreState no longer
+# repeats the first exactly (at 30 neither), so determinism wins
+solver_iterations: 50
 gravity: -9.81
 
 robot:
