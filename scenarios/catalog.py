@@ -32,6 +32,10 @@ class SceneInfo(BaseModel):
     initial_domain: str | None = None
     #: predicates precondition discovery may consider (empty: all)
     discovery_predicates: tuple[str, ...] = ()
+    #: predicates whose observed truth the domain cannot keep track of as the robot moves
+    #: (it adds `in-reach` of where it goes but cannot delete it of everything else), so
+    #: closed-loop completion does not plan with what was observed of them
+    volatile_predicates: tuple[str, ...] = ()
     folder: Path = Field(default=Path("."), exclude=True)
 
     def path(self, relative: str) -> Path:

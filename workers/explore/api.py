@@ -147,14 +147,18 @@ def _config(request: GoalRequest, world: World, kb: KnowledgeBase) -> ExplorerCo
         physics_free=world.name == "pddl",
     )
     allow = tuple(getattr(world, "discovery_predicates", ()) or ())
-    if not allow and kb.scene:
+    volatile: tuple[str, ...] = ()
+    if kb.scene:
         from scenarios.catalog import UnknownScene, get_scene
 
         try:
-            allow = tuple(get_scene(kb.scene).discovery_predicates)
+            info = get_scene(kb.scene)
         except UnknownScene:
-            allow = ()
-    return replace(cfg, discovery_predicates=allow)
+            pass
+        else:
+            allow = allow or tuple(info.discovery_predicates)
+            volatile = tuple(info.volatile_predicates)
+    return replace(cfg, discovery_predicates=allow, volatile_predicates=volatile)
 
 
 def plan_and_execute(
@@ -223,6 +227,7 @@ def _explore(
         on_event,
         should_stop,
         closed_loop=cfg.closed_loop,
+        volatile_predicates=cfg.volatile_predicates,
     )
     demo = (
         request.demonstration.key_actions()

@@ -149,7 +149,8 @@ def _with_new_positions(
 def _observe(ctx: ExplorationContext, kb: KnowledgeBase, init: frozenset[Atom]) -> frozenset[Atom]:
     """The state now: atoms over the observed objects as measured, others as they were
     initially (measuring is what costs; far-away objects rarely change)."""
-    seen = observe_state(ctx.world, kb, ctx.observe_objects)
+    # Volatile atoms hold now, but the plan's first move would leave them stale in the model.
+    seen = observe_state(ctx.world, kb, ctx.observe_objects, ctx.volatile_predicates)
     covered = (
         set(ctx.observe_objects) | {c for c, _ in kb.domain.constants} | set(kb.position_index)
     )

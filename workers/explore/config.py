@@ -38,6 +38,8 @@ class ExplorerConfig:
     exhausted_after: int = 3
     #: predicates precondition discovery may report (empty: all of the domain's)
     discovery_predicates: tuple[str, ...] = ()
+    #: predicates closed-loop completion does not take from observation (the scene's)
+    volatile_predicates: tuple[str, ...] = ()
     #: radius for the initial-state measurement around the goal entities
     measure_radius: float = 1.0
     planner_timeout_s: float = 10.0

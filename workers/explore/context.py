@@ -134,6 +134,8 @@ class ExplorationContext:
     observe_objects: tuple[str, ...] = ()
     #: plan each key action's fill from the observed state after what precedes it
     closed_loop: bool = True
+    #: predicates whose observed atoms closed-loop completion leaves out of its plans' start
+    volatile_predicates: tuple[str, ...] = ()
     #: how a sampled position was drawn: the entity whose inflated box it is in, where in the
     #: box (fractions of each side), and the inflation; so it can be drawn again later
     position_anchors: dict[str, tuple[str, tuple[float, float, float], float]] = field(

@@ -41,11 +41,14 @@ def _relevant_atoms(
     return tuple(sorted(out))
 
 
-def observe_state(world: World, kb: KnowledgeBase, objects: Sequence[str]) -> frozenset[Atom]:
-    """The robot's view of the world now: every atom of its predicates over `objects` (plus
-    constants and known positions) that holds. The physics-free world hands over its whole
-    state, which is the same thing without the enumeration."""
-    known = {p.name for p in kb.domain.predicates}
+def observe_state(
+    world: World, kb: KnowledgeBase, objects: Sequence[str], skip: Sequence[str] = ()
+) -> frozenset[Atom]:
+    """The robot's view of the world now: every atom of its predicates (but those in `skip`,
+    which are not even measured) over `objects` (plus constants and known positions) that
+    holds. The physics-free world hands over its whole state, which is the same thing without
+    the enumeration."""
+    known = {p.name for p in kb.domain.predicates} - set(skip)
     if world.name == "pddl":
         return frozenset(a for a in world.state() if a.predicate in known)
     add_position = getattr(world, "add_position", None)
@@ -53,7 +56,10 @@ def observe_state(world: World, kb: KnowledgeBase, objects: Sequence[str]) -> fr
         for p in kb.positions:
             add_position(p)
     names = sorted(set(objects) | {c for c, _ in kb.domain.constants} | set(kb.position_index))
-    return world.state(relevant_atoms(kb, names))
+    atoms = relevant_atoms(kb, names)
+    if skip:
+        atoms = tuple(a for a in atoms if a.predicate in known)
+    return world.state(atoms)
 
 
 def observe_positions(
