@@ -36,6 +36,9 @@ class ExplorerConfig:
     bbox_inflation: float = 0.1
     #: a length whose samples were all duplicates this many iterations in a row is exhausted
     exhausted_after: int = 3
+    #: a phase whose samples all ended at an already-failed prefix this many times in a row
+    #: is stuck (nothing new is being tried) and is left
+    stuck_after: int = 25
     #: predicates precondition discovery may report (empty: all of the domain's)
     discovery_predicates: tuple[str, ...] = ()
     #: predicates closed-loop completion does not take from observation (the scene's)

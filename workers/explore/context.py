@@ -41,6 +41,10 @@ class Step:
         return (self.action, *self.args)
 
 
+#: the reason of a run that stopped at a prefix that failed before (restored, not re-run)
+CACHED_FAILURE = "failed before (cached)"
+
+
 class Cancelled(Exception):
     """The caller asked the exploration to stop."""
 
@@ -224,7 +228,7 @@ class ExplorationContext:
             if not ok:
                 self.world.restore(sid)
                 self.exec_cache.hits += 1
-                return SequenceRun(i, i, goal_at, "failed before (cached)")
+                return SequenceRun(i, i, goal_at, CACHED_FAILURE)
             resume_at, resume_state = i + 1, sid
             if goal_held:
                 goal_at = i if goal_at is None else goal_at

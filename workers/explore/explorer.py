@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 from domains_store.model import ROOT_TYPE, Atom, KnowledgeBase, Literal
 from workers.explore.completion import Completion, complete_and_run
 from workers.explore.config import ExplorerConfig, LengthStrategy
-from workers.explore.context import ExplorationContext, SequenceRun, Step
+from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun, Step
 from workers.explore.discovery import discover_preconditions
 from workers.explore.extension import (
     Extension,
@@ -79,8 +79,8 @@ def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
 def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
     """The KB for generalization: goal entities may fill any parameter of their kind (they get
     every sub-type of the types they have, e.g. every sub-type of `item`), other relevant
-    objects every learned parameter type below their first type, and learned actions keep
-    their learned positions but may use them with any objects."""
+    objects that have no learned role yet every learned parameter type below their first type,
+    and learned actions keep their learned positions but may use them with any objects."""
     domain = kb.domain
     h = domain.hierarchy
     param_types = sorted(
@@ -99,9 +99,15 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
                 and any(h.known(b) and h.is_subtype(t.name, b) for b in types)
             ],
         )
+    learned = set(param_types)
     for o in others:
         types = kb.object_types.get(o)
         if not types or o in entities:
+            continue
+        if learned.intersection(types[1:]):
+            # it has a role in what was learned already: it keeps that one (otherwise every
+            # known object could play every part, and grounding a learned action with nine
+            # parameters explodes)
             continue
         kb = kb.with_object_types(
             o, [t for t in param_types if t != types[0] and h.is_subtype(t, types[0])]
@@ -380,6 +386,7 @@ class Explorer:
         lengths = list(range(max(l_min, len(given), 1), max(l_max, len(given), 1) + 1))
         exhausted: set[int] = set()
         duplicate_runs: Counter[int] = Counter()
+        repeated_failures = 0
         counters: Counter[str] = Counter()
         n = 0
         ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
@@ -437,6 +444,15 @@ class Explorer:
                 continue
             duplicate_runs[length] = 0
             counters["valid_sequences"] += 1
+            if run.failed_at is not None and run.reason == CACHED_FAILURE:
+                repeated_failures += 1
+                if repeated_failures >= cfg.stuck_after:
+                    counters["stuck"] += 1
+                    ctx.emit("phase_stuck", phase=phase, step=str(completion.steps[run.failed_at]))
+                    log.info("phase %s: every sample fails at one known step; leaving it", phase)
+                    break
+            else:
+                repeated_failures = 0
             work_kb = ctx.with_positions(work_kb, completion.positions(work_kb))
             if run.failed_at is None:
                 counters["plan_success"] += 1

@@ -199,10 +199,18 @@ def candidate_bindings(
         and not skipped.intersection(lit.atom.args)
     ]
     holding = now if now is not None else frozenset()
+    # A learned action's parameters stand for distinct objects of the sequence it was learned
+    # from; two of them bound to one object is a sample that cannot mean anything.
+    distinct = kb.domain.meta_action(action.name) is not None
+    constants = {c for c, _ in kb.domain.constants}
     binding: dict[str, str] = {}
 
     def rec(i: int) -> Iterator[dict[str, str]]:
         if i == len(params):
+            if distinct:
+                values = [v for v in binding.values() if v not in constants]
+                if len(values) != len(set(values)):
+                    return
             for atom in needed:
                 ground = atom.substitute(binding)
                 if ground not in holding and not achievable(kb.domain, ground, state):
