@@ -6,6 +6,7 @@ import pytest
 
 from domains_store.model import Position
 from tests.sim.conftest import Sim
+from workers.sim.reach import plan_place
 
 pytestmark = pytest.mark.sim
 
@@ -91,6 +92,31 @@ def test_place_inside_a_container(fresh: Sim) -> None:
     fresh.run("nav-in-reach", "cube1", q, "grasp0", R)
     fresh.run("place", "cube1", q, "grasp0", R)
     assert fresh.holds("inside", "container2", "cube1")
+
+
+def test_a_place_position_inside_the_table_top_is_raised_and_placed_on_it(fresh: Sim) -> None:
+    """3 cm inside the table top the open hand collides: the position is raised to the first
+    clear height and the cube set down from there (the authors' arm stopped at the contact)."""
+    _grasped(fresh, "cube1")
+    top = fresh.world.bounding_box("table")[1][2]
+    p = Position("t-in-table", (2.75, -0.15, top - 0.03))
+    core = fresh.world.core
+    fresh.run("nav-in-reach", "cube1", p, "grasp0", R)
+    plan = plan_place(core, p.xyz)
+    assert plan is not None and plan.pos[2] > p.xyz[2], "planned above the requested height"
+    assert plan.pos[:2] == p.xyz[:2] and plan.pos[2] - p.xyz[2] <= 0.16 + 1e-9
+    fresh.run("place", "cube1", p, "grasp0", R)
+    assert fresh.holds("on", "table", "cube1")
+
+
+def test_a_clear_place_position_is_not_raised(fresh: Sim) -> None:
+    """Raising only clears collisions: a position in free space is planned where it is."""
+    _grasped(fresh, "cube1")
+    top = fresh.world.bounding_box("table")[1][2]
+    p = Position("t-above-table", (2.75, -0.15, top + 0.04))
+    fresh.run("nav-in-reach", "cube1", p, "grasp0", R)
+    plan = plan_place(fresh.world.core, p.xyz)
+    assert plan is not None and plan.pos == p.xyz
 
 
 def test_move_opens_and_closes_a_drawer(fresh: Sim) -> None:
