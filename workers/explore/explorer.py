@@ -77,8 +77,8 @@ def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
 
 
 def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
-    """The KB for generalization: goal entities may fill any parameter of their kind (they get
-    every sub-type of the types they have, e.g. every sub-type of `item`), other relevant
+    """The KB for generalization: goal entities may fill any learned parameter of their kind
+    (they get every learned sub-type of the types they have, e.g. `item-cube1-1`), other relevant
     objects that have no learned role yet every learned parameter type below their first type,
     and learned actions keep their learned positions but may use them with any objects."""
     domain = kb.domain
@@ -86,6 +86,8 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
     param_types = sorted(
         {p.type for m in domain.meta_actions for p in m.action.parameters} - {ROOT_TYPE}
     )
+    # Learned roles only: the duck may play the cube's part, not become a drawer.
+    learned = set(param_types)
     for e in entities:
         types = kb.object_types.get(e)
         if not types:
@@ -95,11 +97,11 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
             [
                 t.name
                 for t in domain.types
-                if not is_position_type(domain, t.name)
+                if t.name in learned
+                and not is_position_type(domain, t.name)
                 and any(h.known(b) and h.is_subtype(t.name, b) for b in types)
             ],
         )
-    learned = set(param_types)
     for o in others:
         types = kb.object_types.get(o)
         if not types or o in entities:
@@ -289,13 +291,35 @@ class Explorer:
                 for k, v in record:
                     if v in kb.position_index:
                         reuse.setdefault(k, []).append(v)
-        return self._sampling_loop(
+        t_phase = ctx.clock.elapsed()
+        found = self._sampling_loop(
             "generalize",
             budget,
             (candidate,),
             1,
             1,
             LengthStrategy.FULL,
+            relaxed,
+            relevant,
+            mode="generalize",
+            reuse_positions=reuse,
+            obstacle_bias=0.5,
+        )
+        if found is not None or not self.phase_log or not self.phase_log[-1].get("stuck"):
+            return found
+        # Every completion of the candidate alone fails at one step (e.g. grasping what the
+        # prior did not know to uncover first): sample key actions before it, as C2's prepend
+        # phase does, for what is left of this phase's budget.
+        rest = budget - (ctx.clock.elapsed() - t_phase)
+        if rest <= 0:
+            return None
+        return self._sampling_loop(
+            "generalize-prepend",
+            rest,
+            (candidate,),
+            2,
+            max(2, self.config.l_max),
+            LengthStrategy.ALTERNATING,
             relaxed,
             relevant,
             mode="generalize",
