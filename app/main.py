@@ -106,6 +106,7 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         try:
             yield
         finally:
+            await services.aclose()
             if rec is not None:
                 rec.stop()
             services.close()

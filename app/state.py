@@ -6,22 +6,25 @@ import contextlib
 import logging
 import threading
 from collections import OrderedDict
+from collections.abc import Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 from redis import Redis
 from rq import Callback, Queue
 from rq.serializers import JSONSerializer
-from sqlalchemy import Engine
+from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.batcher import Batcher
 from app.settings import Settings
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.lifecycle import publish_event
-from domains_store.db.models import Domain
-from domains_store.db.store import get_version, load_kb
+from domains_store.db.models import Domain, DomainVersion
+from domains_store.db.store import VersionNotFound
 from domains_store.model import KnowledgeBase
+from domains_store.serialize import kb_from_dict
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +44,40 @@ def make_queue(settings: Settings, redis: Redis) -> Queue:
     )
 
 
+class JobSpec(NamedTuple):
+    job_id: str
+    rq_id: str
+    timeout_s: float
+
+
+def enqueue_jobs(
+    queue: Queue, jobs: Sequence[JobSpec], event: tuple[str, dict[str, Any]] | None = None
+) -> None:
+    """Put each job on the queue under its RQ id (JSON arguments only), and append `event`
+    (prefix, event) to its event list, all in one Redis round trip."""
+    on_failure, on_stopped = Callback(ON_FAILURE), Callback(ON_STOPPED)
+    data = [
+        Queue.prepare_data(
+            RUN_JOB,
+            args=(j.job_id,),
+            job_id=j.rq_id,
+            timeout=int(j.timeout_s) + 1,
+            result_ttl=3600,
+            failure_ttl=7 * 24 * 3600,
+            on_failure=on_failure,
+            on_stopped=on_stopped,
+        )
+        for j in jobs
+    ]
+    pipe = queue.connection.pipeline(transaction=False)
+    queue.enqueue_many(data, pipeline=pipe)
+    if event is not None:
+        prefix, payload = event
+        for j in jobs:
+            publish_event(pipe, prefix, j.job_id, payload)
+    pipe.execute()
+
+
 def enqueue_job(
     queue: Queue,
     job_id: str,
@@ -48,24 +85,8 @@ def enqueue_job(
     timeout_s: float,
     event: tuple[str, dict[str, Any]] | None = None,
 ) -> None:
-    """Put job `job_id` on the queue under RQ id `rq_id` (JSON arguments only), and append
-    `event` (prefix, event) to its event list, all in one Redis round trip."""
-    pipe = queue.connection.pipeline(transaction=False)
-    queue.enqueue_call(
-        RUN_JOB,
-        args=(job_id,),
-        job_id=rq_id,
-        timeout=int(timeout_s) + 1,
-        result_ttl=3600,
-        failure_ttl=7 * 24 * 3600,
-        on_failure=Callback(ON_FAILURE),
-        on_stopped=Callback(ON_STOPPED),
-        pipeline=pipe,
-    )
-    if event is not None:
-        prefix, data = event
-        publish_event(pipe, prefix, job_id, data)
-    pipe.execute()
+    """`enqueue_jobs` of one job."""
+    enqueue_jobs(queue, [JobSpec(job_id, rq_id, timeout_s)], event)
 
 
 class LRU:
@@ -91,6 +112,36 @@ class LRU:
                 self._data.popitem(last=False)
 
 
+class Head(NamedTuple):
+    """What a domain's version pages depend on: its id, head number and creation time."""
+
+    id: int
+    head: int
+    created_at: Any
+
+
+def read_heads(services: Services, names: list[str]) -> list[Head | None]:
+    """The heads of `names` (None for an unknown domain), in one query. Each read starts after
+    its request arrived, so it sees every commit that had completed by then."""
+    with services.engine.connect() as conn:
+        rows = conn.execute(
+            select(Domain.name, Domain.id, Domain.head_number, Domain.created_at).where(
+                Domain.name.in_(sorted(set(names)))
+            )
+        ).all()
+    found = {r[0]: Head(r[1], r[2], r[3]) for r in rows}
+    return [found.get(n) for n in names]
+
+
+def _read_failed(exc: BaseException) -> BaseException:
+    from fastapi import HTTPException
+    from sqlalchemy.exc import DBAPIError
+
+    if isinstance(exc, DBAPIError):
+        return HTTPException(503, "the database is unavailable")
+    return HTTPException(500, f"could not read the domain ({type(exc).__name__})")
+
+
 @dataclass
 class Services:
     settings: Settings
@@ -99,11 +150,23 @@ class Services:
     redis: Redis
     queue: Queue
     kb_cache: LRU = field(default_factory=lambda: LRU(256))
+    #: checked goals per (domain, head, variant, text): the normalised goal or its Invalid
+    goal_cache: LRU = field(default_factory=lambda: LRU(4096))
     page_cache: LRU = field(default_factory=lambda: LRU(4096))
     #: SQLite has one writer at a time; queueing the API's writes on a lock avoids SQLite's
     #: sleep-and-retry busy handler (long tails). PostgreSQL writes run concurrently.
     write_lock: AbstractContextManager[Any] = field(default_factory=contextlib.nullcontext)
     sqlite: bool = False
+    #: job creation in group commits (see app.submissions)
+    jobs: Batcher[Any, str] = field(init=False)
+    #: domain heads, one query for all concurrent readers
+    heads: Batcher[str, Head | None] = field(init=False)
+
+    def __post_init__(self) -> None:
+        from app.submissions import batch_failed, create_jobs
+
+        self.jobs = Batcher("jobs", lambda subs: create_jobs(self, subs), batch_failed)
+        self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
 
     @staticmethod
     def create(settings: Settings) -> Services:
@@ -119,20 +182,27 @@ class Services:
             services.sqlite = True
         return services
 
-    def head_kb(self, session: Session, domain: Domain) -> KnowledgeBase | None:
-        """The head version's knowledge base (versions are immutable, so it is cached)."""
-        if domain.head_number == 0:
-            return None
-        key = (domain.id, domain.head_number)
-        kb: KnowledgeBase | None = self.kb_cache.get(key)
-        if kb is None:
-            kb = load_kb(get_version(session, domain, domain.head_number))
-            self.kb_cache.put(key, kb)
-        return kb
+    def kb_at(self, session: Session, domain_id: int, name: str, number: int) -> KnowledgeBase:
+        """The knowledge base of version `number` (uncached; see `kb_cache`)."""
+        data = session.scalar(
+            select(DomainVersion.kb).where(
+                DomainVersion.domain_id == domain_id, DomainVersion.number == number
+            )
+        )
+        if data is None:
+            raise VersionNotFound(f"domain {name!r} has no version {number}")
+        return kb_from_dict(data)
 
     def publish(self, job_id: str, event: dict[str, Any]) -> None:
         publish_event(self.redis, self.settings.redis_prefix, job_id, event)
 
+    async def aclose(self) -> None:
+        """Answer what is pending in the batchers, then refuse new work."""
+        await self.jobs.aclose()
+        await self.heads.aclose()
+
     def close(self) -> None:
+        self.jobs.shutdown()
+        self.heads.shutdown()
         self.engine.dispose()
         self.redis.close()

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Path, Query
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import PlainTextResponse, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -21,6 +22,7 @@ from app.schemas import (
     VersionPage,
     VersionSummary,
 )
+from app.state import Services
 from domains_store.db.diff import changes, pddl_diff
 from domains_store.db.models import Domain, DomainVersion
 from domains_store.db.store import (
@@ -98,40 +100,51 @@ def get_domain_route(name: DomainName, session: SessionDep) -> DomainOut:
 async def get_versions(
     name: DomainName,
     services: ServicesDep,
-    session: SessionDep,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     order: Annotated[str, Query(pattern=r"^(newest|oldest)$")] = "newest",
 ) -> Response:
     """The history, newest first by default, paged."""
-    row = session.execute(
-        select(Domain.id, Domain.head_number, Domain.created_at).where(Domain.name == name)
-    ).one_or_none()
-    if row is None:
+    head = await services.heads.submit(name)  # concurrent readers share one query
+    if head is None:
         raise HTTPException(404, f"unknown domain {name!r}")
-    domain_id, head, created = row
     # Versions are immutable and numbered 1..head, so a page is fixed once the head is known.
-    key = (domain_id, name, created, head, offset, limit, order)
+    key = (head.id, name, head.created_at, head.head, offset, limit, order)
     body = services.page_cache.get(key)
     if body is None:
-        d = _domain(session, name)
-        rows = list_versions(session, d, offset=offset, limit=limit, newest_first=order == "newest")
-        page = VersionPage(
-            domain=name,
-            head=head,
-            items=[
-                VersionSummary(
-                    number=n, parent=p, content_hash=h, job_id=j, message=m, created_at=c
-                )
-                for n, p, h, j, m, c in rows
-            ],
-            total=head,
-            offset=offset,
-            limit=limit,
+        body = await run_in_threadpool(
+            _versions_page, services, name, head.id, head.head, offset, limit, order
         )
-        body = page.model_dump_json().encode()
         services.page_cache.put(key, body)
     return Response(body, media_type="application/json")
+
+
+def _versions_page(
+    services: Services, name: str, domain_id: int, head: int, offset: int, limit: int, order: str
+) -> bytes:
+    """Page `offset`/`limit` of versions 1..`head` (versions above `head`, committed since the
+    head was read, are left out so that the page matches its cache key)."""
+    with services.sessions() as session:
+        rows = list_versions(
+            session,
+            domain_id,
+            offset=offset,
+            limit=limit,
+            newest_first=order == "newest",
+            up_to=head,
+        )
+    page = VersionPage(
+        domain=name,
+        head=head,
+        items=[
+            VersionSummary(number=n, parent=p, content_hash=h, job_id=j, message=m, created_at=c)
+            for n, p, h, j, m, c in rows
+        ],
+        total=head,
+        offset=offset,
+        limit=limit,
+    )
+    return page.model_dump_json().encode()
 
 
 @router.get("/{name}/versions/{number}", response_model=VersionOut, responses=responses(*READ))

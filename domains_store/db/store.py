@@ -106,24 +106,29 @@ def count_versions(session: Session, domain: Domain) -> int:
 
 
 def list_versions(
-    session: Session, domain: Domain, *, offset: int = 0, limit: int = 50, newest_first: bool = True
+    session: Session,
+    domain: Domain | int,
+    *,
+    offset: int = 0,
+    limit: int = 50,
+    newest_first: bool = True,
+    up_to: int | None = None,
 ) -> list[tuple[int, int | None, str, str | None, str, Any]]:
-    """(number, parent, hash, job, message, created_at) rows, without the heavy columns."""
+    """(number, parent, hash, job, message, created_at) rows, without the heavy columns, of
+    `domain` (or its id); only versions up to number `up_to` when it is given."""
+    domain_id = domain if isinstance(domain, int) else domain.id
     order = DomainVersion.number.desc() if newest_first else DomainVersion.number.asc()
-    rows = session.execute(
-        select(
-            DomainVersion.number,
-            DomainVersion.parent_number,
-            DomainVersion.content_hash,
-            DomainVersion.job_id,
-            DomainVersion.message,
-            DomainVersion.created_at,
-        )
-        .where(DomainVersion.domain_id == domain.id)
-        .order_by(order)
-        .offset(offset)
-        .limit(limit)
-    ).all()
+    query = select(
+        DomainVersion.number,
+        DomainVersion.parent_number,
+        DomainVersion.content_hash,
+        DomainVersion.job_id,
+        DomainVersion.message,
+        DomainVersion.created_at,
+    ).where(DomainVersion.domain_id == domain_id)
+    if up_to is not None:
+        query = query.where(DomainVersion.number <= up_to)
+    rows = session.execute(query.order_by(order).offset(offset).limit(limit)).all()
     return [tuple(r) for r in rows]  # type: ignore[misc]
 
 

@@ -1,0 +1,300 @@
+"""Job creation in batches: POST /goals and POST /demonstrations go through `create_jobs`.
+
+A batch reads the heads of its domains in one query, checks each goal (and demonstration)
+against its domain's head knowledge, inserts all the accepted jobs in one transaction and puts
+them on the queue in one Redis pipeline. Only then are the requests answered, so every 202 is a
+job that is in the database and on the queue. Each request gets its own outcome: a 4xx naming
+what is wrong with it, or a 503 naming what was unavailable when its batch could not be stored.
+"""
+
+from __future__ import annotations
+
+import logging
+import uuid
+from dataclasses import dataclass, field
+from typing import Any
+
+from fastapi import HTTPException
+from redis.exceptions import RedisError
+from sqlalchemy import insert, select, update
+from sqlalchemy.exc import DBAPIError, IntegrityError
+from sqlalchemy.orm import Session
+
+from app.scenes import SceneInfo, initial_kb, with_scene_objects
+from app.schemas import DemonstrationIn, GoalIn
+from app.state import JobSpec, Services, enqueue_jobs
+from app.validation import Invalid, check_demonstration, parse_goal
+from domains_store.db.models import Demonstration, Domain, Job, JobStatus, utcnow
+from domains_store.db.store import SceneMismatch, commit_version, ensure_domain
+from domains_store.model import KnowledgeBase
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Submission:
+    """A checked request body with its scenario defaults filled in (see `goals.resolve`)."""
+
+    body: GoalIn | DemonstrationIn
+    scene: SceneInfo
+    variant: str | None
+    domain: str
+    goal: str
+    sequence: tuple[str, ...] = ()
+    parameters: tuple[dict[str, str], ...] = ()
+    job_id: str = field(default_factory=lambda: str(uuid.uuid4()))
+
+    @property
+    def is_demonstration(self) -> bool:
+        return isinstance(self.body, DemonstrationIn)
+
+
+@dataclass(frozen=True)
+class DomainRow:
+    id: int
+    name: str
+    scene: str
+    head: int
+
+
+def db_unavailable() -> HTTPException:
+    return HTTPException(503, "the database is unavailable; the job was not recorded")
+
+
+def queue_unavailable() -> HTTPException:
+    return HTTPException(503, "the job queue (Redis) is unavailable; the job was not queued")
+
+
+def batch_failed(exc: BaseException) -> BaseException:
+    """The error each request of a batch gets when the batch failed as a whole."""
+    if isinstance(exc, DBAPIError) and not isinstance(exc, IntegrityError):
+        return db_unavailable()
+    if isinstance(exc, RedisError):
+        return queue_unavailable()
+    return HTTPException(500, f"the job could not be created ({type(exc).__name__})")
+
+
+def _read_domains(session: Session, names: set[str]) -> dict[str, DomainRow]:
+    rows = session.execute(
+        select(Domain.id, Domain.name, Domain.scene, Domain.head_number).where(
+            Domain.name.in_(sorted(names))
+        )
+    ).all()
+    return {r.name: DomainRow(r.id, r.name, r.scene, r.head_number) for r in rows}
+
+
+def _create_domain(services: Services, name: str, scene: SceneInfo) -> None:
+    """A new domain for `scene`, with the scene's initial knowledge as version 1 (if any)."""
+    with services.sessions() as session:
+        try:
+            domain = ensure_domain(session, name, scene.name)
+        except SceneMismatch as exc:
+            raise HTTPException(409, str(exc)) from None
+        head = domain.head_number
+    first = initial_kb(scene.name)
+    if first is not None and head == 0:
+        commit_version(
+            services.sessions,
+            name,
+            first,
+            base_number=None,
+            message=f"initial knowledge of scene {scene.name}",
+        )
+
+
+def _kb(services: Services, session: Session, row: DomainRow, variant: str | None) -> Any:
+    """The head's knowledge (on the variant's objects), cached: versions are immutable."""
+    if row.head == 0:
+        return None
+    key = (row.id, row.head, variant)
+    kb: KnowledgeBase | None = services.kb_cache.get(key)
+    if kb is None:
+        kb = services.kb_at(session, row.id, row.name, row.head)
+        if variant is not None:
+            other = initial_kb(row.scene, variant)
+            if other is not None:
+                kb = with_scene_objects(kb, other)
+        services.kb_cache.put(key, kb)
+    return kb
+
+
+def _goal(services: Services, row: DomainRow, sub: Submission, kb: Any) -> str:
+    """The goal, checked against `kb`, normalised (cached per head and variant)."""
+    key = (row.id, row.head, sub.variant, sub.goal)
+    cached: str | Invalid | None = services.goal_cache.get(key)
+    if cached is None:
+        try:
+            cached = " ".join(str(lit) for lit in parse_goal(sub.goal, kb))
+        except Invalid as exc:
+            cached = exc
+        services.goal_cache.put(key, cached)
+    if isinstance(cached, Invalid):
+        raise HTTPException(422, str(cached))
+    return cached
+
+
+def _rows(
+    services: Services, session: Session, row: DomainRow, sub: Submission
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The job row (and demonstration row) of an accepted submission; HTTPException if not."""
+    if row.scene != sub.scene.name:
+        raise HTTPException(
+            409, f"domain {row.name!r} belongs to scene {row.scene!r}, not {sub.scene.name!r}"
+        )
+    kb = _kb(services, session, row, sub.variant)
+    goal = _goal(services, row, sub, kb)
+    if sub.is_demonstration:
+        try:
+            check_demonstration(kb, sub.sequence, sub.parameters)
+        except Invalid as exc:
+            raise HTTPException(422, str(exc)) from None
+    request = sub.body.model_dump(mode="json", exclude={"sequence", "parameters"})
+    request["goal"] = goal
+    request["domain"], request["scene"] = row.name, row.scene
+    request["variant"] = sub.variant
+    job = {
+        "id": sub.job_id,
+        "kind": "demonstration" if sub.is_demonstration else "goal",
+        "domain": row.name,
+        "scene": row.scene,
+        "status": JobStatus.QUEUED.value,
+        "request": request,
+        "progress": {},
+        "base_version": row.head or None,
+        "timeout_s": sub.body.budget_s + services.settings.job_margin_s,
+        "rq_id": sub.job_id,
+        "created_at": utcnow(),
+    }
+    demo = None
+    if sub.is_demonstration:
+        demo = {
+            "job_id": sub.job_id,
+            "domain": row.name,
+            "goal": goal,
+            "skills": list(sub.sequence),
+            "parameters": [dict(p) for p in sub.parameters],
+            "created_at": job["created_at"],
+        }
+    return job, demo
+
+
+def _insert(session: Session, rows: list[tuple[dict[str, Any], dict[str, Any] | None]]) -> None:
+    session.execute(insert(Job), [job for job, _ in rows])
+    demos = [demo for _, demo in rows if demo is not None]
+    if demos:
+        session.execute(insert(Demonstration), demos)
+    session.commit()
+
+
+def create_jobs(services: Services, subs: list[Submission]) -> list[str | BaseException]:
+    """Record and enqueue the jobs of `subs` (one batch); per item its job id or its error."""
+    results: list[str | BaseException | None] = [None] * len(subs)
+    accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]] = []
+    with services.sessions() as session:
+        names = {s.domain for s in subs}
+        domains = _read_domains(session, names)
+        missing = names - domains.keys()
+        for name in sorted(missing):
+            scene = next(s.scene for s in subs if s.domain == name)
+            try:
+                _create_domain(services, name, scene)
+            except HTTPException as exc:
+                for i, s in enumerate(subs):
+                    if s.domain == name:
+                        results[i] = HTTPException(exc.status_code, exc.detail)
+        if missing:
+            domains.update(_read_domains(session, missing))
+        for i, sub in enumerate(subs):
+            if results[i] is not None:
+                continue
+            try:
+                job, demo = _rows(services, session, domains[sub.domain], sub)
+            except HTTPException as exc:
+                results[i] = exc
+                continue
+            accepted.append((i, job, demo))
+        if services.sqlite:
+            session.commit()  # end the read transaction: SQLite cannot upgrade it safely
+        if accepted:
+            stored = _store(services, session, accepted, results)
+            _enqueue(services, session, [accepted[k] for k in stored], results)
+    return [r if r is not None else RuntimeError("no result") for r in results]
+
+
+def _store(
+    services: Services,
+    session: Session,
+    accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]],
+    results: list[str | BaseException | None],
+) -> list[int]:
+    """Insert the accepted jobs in one transaction; on a conflict, one by one so that only the
+    conflicting ones fail. Returns the indexes (into `accepted`) of those stored."""
+    try:
+        with services.write_lock:
+            _insert(session, [(job, demo) for _, job, demo in accepted])
+        return list(range(len(accepted)))
+    except IntegrityError as exc:
+        session.rollback()
+        log.warning("batch of %d jobs conflicted (%s); inserting one by one", len(accepted), exc)
+    except DBAPIError as exc:
+        session.rollback()
+        log.error("could not record %d jobs: %s", len(accepted), exc)
+        for i, _, _ in accepted:
+            results[i] = db_unavailable()
+        return []
+    stored = []
+    for k, (i, job, demo) in enumerate(accepted):
+        try:
+            with services.write_lock:
+                _insert(session, [(job, demo)])
+            stored.append(k)
+        except IntegrityError as exc:
+            session.rollback()
+            log.warning("job %s conflicts: %s", job["id"], exc.orig)
+            results[i] = HTTPException(409, "conflict with a concurrent change")
+        except DBAPIError as exc:
+            session.rollback()
+            log.error("could not record job %s: %s", job["id"], exc)
+            results[i] = db_unavailable()
+    return stored
+
+
+def _enqueue(
+    services: Services,
+    session: Session,
+    stored: list[tuple[int, dict[str, Any], dict[str, Any] | None]],
+    results: list[str | BaseException | None],
+) -> None:
+    """Queue the stored jobs in one Redis round trip; if Redis fails, they fail (in SQL too)."""
+    if not stored:
+        return
+    specs = [JobSpec(job["id"], job["rq_id"], job["timeout_s"]) for _, job, _ in stored]
+    try:
+        enqueue_jobs(
+            services.queue,
+            specs,
+            (services.settings.redis_prefix, {"type": "status", "status": "queued"}),
+        )
+    except RedisError as exc:
+        log.error("could not enqueue %d jobs: %s", len(specs), exc)
+        ids = [s.job_id for s in specs]
+        try:
+            with services.write_lock:
+                session.execute(
+                    update(Job)
+                    .where(Job.id.in_(ids), Job.status == JobStatus.QUEUED.value)
+                    .values(
+                        status=JobStatus.FAILED.value,
+                        finished_at=utcnow(),
+                        error=f"could not enqueue: {exc}"[:4000],
+                    )
+                )
+                session.commit()
+        except DBAPIError as db_exc:  # the reconciler re-enqueues jobs left queued
+            session.rollback()
+            log.error("could not mark %d unqueued jobs failed: %s", len(ids), db_exc)
+        for i, _, _ in stored:
+            results[i] = queue_unavailable()
+        return
+    for i, job, _ in stored:
+        results[i] = job["id"]
