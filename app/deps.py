@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hmac
 from collections.abc import AsyncIterator
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -36,18 +36,16 @@ SessionDep = Annotated[Session, Depends(get_session)]
 _bearer = HTTPBearer(auto_error=False, description="METASKILL_API_TOKEN, when it is set.")
 
 
-async def require_token(
-    services: ServicesDep,
-    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
-) -> None:
-    """Mutating routes need `Authorization: Bearer <token>` when a token is configured."""
+def _check_bearer(services: Services, authorization: str | None) -> None:
+    """401 unless `authorization` is `Bearer <token>` when a token is configured."""
     expected = services.settings.token()
     if expected is None:
         return
-    given = credentials.credentials if credentials is not None else ""
+    scheme, _, given = (authorization or "").partition(" ")
+    given = given.strip()
     if (
-        credentials is None
-        or credentials.scheme.lower() != "bearer"
+        not given
+        or scheme.lower() != "bearer"
         or not hmac.compare_digest(given.encode(), expected.encode())
     ):
         raise HTTPException(
@@ -57,4 +55,24 @@ async def require_token(
         )
 
 
+async def require_token(
+    services: ServicesDep,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+) -> None:
+    """Mutating routes need `Authorization: Bearer <token>` when a token is configured."""
+    header = f"{credentials.scheme} {credentials.credentials}" if credentials else None
+    _check_bearer(services, header)
+
+
 Authorized = Depends(require_token)
+
+
+async def require_token_fast(request: Request) -> None:
+    """`require_token` for the hot routes: one dependency instead of three (FastAPI's
+    dependency solving is a good part of a request's cost). The same check, the same 401."""
+    _check_bearer(request.app.state.services, request.headers.get("authorization"))
+
+
+#: for routes with `FastAuthorized`: what `Authorized` puts in their OpenAPI operation
+BEARER_SECURITY: dict[str, Any] = {"security": [{"HTTPBearer": []}]}
+FastAuthorized = Depends(require_token_fast)

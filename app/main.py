@@ -3,6 +3,7 @@ environment (for `uvicorn app.main:app`)."""
 
 from __future__ import annotations
 
+import gc
 import logging
 from collections.abc import AsyncIterator, Awaitable, Callable, MutableMapping
 from contextlib import asynccontextmanager
@@ -103,6 +104,11 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         rec = Reconciler(services) if reconciler else None
         if rec is not None:
             rec.start()
+        # What start-up loaded (modules, schemas, the ORM) lives as long as the process: moved
+        # out of the collector's sight, a full collection scans only the objects made since,
+        # and stops the event loop for a few ms instead of 50-100 ms under load.
+        gc.collect()
+        gc.freeze()
         try:
             yield
         finally:

@@ -12,11 +12,11 @@ from __future__ import annotations
 import logging
 import uuid
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 from fastapi import HTTPException
 from redis.exceptions import RedisError
-from sqlalchemy import insert, select, update
+from sqlalchemy import Table, insert, select, update
 from sqlalchemy.exc import DBAPIError, IntegrityError
 from sqlalchemy.orm import Session
 
@@ -178,11 +178,17 @@ def _rows(
     return job, demo
 
 
+_JOBS = cast(Table, Job.__table__)
+_DEMONSTRATIONS = cast(Table, Demonstration.__table__)
+
+
 def _insert(session: Session, rows: list[tuple[dict[str, Any], dict[str, Any] | None]]) -> None:
-    session.execute(insert(Job), [job for job, _ in rows])
+    """One executemany per table (Core, not the ORM's bulk path), then the commit."""
+    conn = session.connection()
+    conn.execute(insert(_JOBS), [job for job, _ in rows])
     demos = [demo for _, demo in rows if demo is not None]
     if demos:
-        session.execute(insert(Demonstration), demos)
+        conn.execute(insert(_DEMONSTRATIONS), demos)
     session.commit()
 
 

@@ -7,10 +7,10 @@ import json
 import logging
 from dataclasses import dataclass
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import Response
 
-from app.deps import Authorized, ServicesDep
+from app.deps import BEARER_SECURITY, FastAuthorized
 from app.errors import WRITE, responses
 from app.scenes import UnknownScene, get_scene, variant_ok
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
@@ -108,11 +108,12 @@ async def _submit(services: Services, body: GoalIn | DemonstrationIn) -> Respons
     status_code=202,
     response_model=JobAccepted,
     responses=responses(*WRITE),
-    dependencies=[Authorized],
+    dependencies=[FastAuthorized],
+    openapi_extra=BEARER_SECURITY,
     summary="Submit a goal; the robot plans, and explores if planning is not enough.",
 )
-async def post_goal(body: GoalIn, services: ServicesDep) -> Response:
-    return await _submit(services, body)
+async def post_goal(body: GoalIn, request: Request) -> Response:
+    return await _submit(request.app.state.services, body)
 
 
 @router.post(
@@ -120,8 +121,9 @@ async def post_goal(body: GoalIn, services: ServicesDep) -> Response:
     status_code=202,
     response_model=JobAccepted,
     responses=responses(*WRITE),
-    dependencies=[Authorized],
+    dependencies=[FastAuthorized],
+    openapi_extra=BEARER_SECURITY,
     summary="Submit a goal with a demonstration of key skills.",
 )
-async def post_demonstration(body: DemonstrationIn, services: ServicesDep) -> Response:
-    return await _submit(services, body)
+async def post_demonstration(body: DemonstrationIn, request: Request) -> Response:
+    return await _submit(request.app.state.services, body)

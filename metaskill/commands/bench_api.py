@@ -4,12 +4,15 @@ A server (`metaskill serve --workers 0`) runs in its own process over the config
 and Redis (or SQLite and an embedded Redis); a domain with `versions` versions is stored first.
 `clients` concurrent keep-alive connections then send `requests` requests per endpoint as
 fast as the server answers (closed loop), and the latencies are reported as p50/p90/p99/max
-with the throughput. No worker consumes the queued jobs: the figures are the API's own.
+with the throughput. No worker consumes the queued jobs: the figures are the API's own. The
+load generator shares the machine (and its cores) with the server; its own garbage collector is
+paused while it measures (see `_measure`).
 """
 
 from __future__ import annotations
 
 import asyncio
+import gc
 import json
 import logging
 import os
@@ -148,6 +151,20 @@ async def _load(port: int, raw: bytes, clients: int, total: int) -> dict[str, An
     }
 
 
+def _measure(port: int, raw: bytes, clients: int, total: int) -> dict[str, Any]:
+    """`_load`, with this (load-generating) process's garbage collector paused: a full
+    collection here (50-200 ms after seeding) would stall every client at once and be counted
+    as server latency. A run allocates little that only the collector could free."""
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        return asyncio.run(_load(port, raw, clients, total))
+    finally:
+        gc.enable()
+        gc.unfreeze()
+
+
 def _http(method: str, path: str, body: dict[str, Any] | None = None) -> bytes:
     data = json.dumps(body).encode() if body is not None else b""
     head = f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n"
@@ -232,7 +249,7 @@ def run_api_benchmark(
         }
         for label, raw in (("post_goals", goal), ("get_versions", versions_req)):
             asyncio.run(_load(port, raw, min(clients, 10), 200))  # warm-up
-            report[label] = asyncio.run(_load(port, raw, clients, requests))
+            report[label] = _measure(port, raw, clients, requests)
         return report
     finally:
         server.send_signal(signal.SIGTERM)

@@ -1,0 +1,213 @@
+"""Group commit of job creation and coalesced head reads: many concurrent requests share a
+batch, every 202 is a row and a queue entry, and a failing batch fails its own requests with a
+clear error."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Iterator
+from dataclasses import replace
+from typing import Any
+
+import httpx
+import pytest
+from rq.job import Job as RQJob
+from sqlalchemy import select
+from sqlalchemy.exc import OperationalError
+
+from app import submissions
+from app.batcher import Batcher
+from app.main import create_app
+from app.routes.goals import _submission
+from app.scenes import initial_kb
+from app.schemas import GoalIn
+from app.settings import Settings
+from app.state import Services
+from domains_store.db.models import Demonstration, Job
+from domains_store.db.store import commit_version
+from domains_store.model import Position
+from tests.service.conftest import free_port, unique
+
+GOAL = {"scene": "pantry", "goal": "(holding cube1)"}
+
+
+@pytest.fixture()
+def app_services(settings: Settings) -> Iterator[tuple[Any, Services]]:
+    app = create_app(settings, reconciler=False)
+    services: Services = app.state.services
+    yield app, services
+    services.close()
+
+
+async def _post_many(app: Any, bodies: list[dict[str, Any]], path: str = "/goals") -> list[Any]:
+    transport = httpx.ASGITransport(app=app)
+    async with httpx.AsyncClient(transport=transport, base_url="http://t") as c:
+        return list(await asyncio.gather(*(c.post(path, json=b) for b in bodies)))
+
+
+def test_concurrent_goals_all_land_in_sql_and_on_the_queue(
+    app_services: tuple[Any, Services],
+) -> None:
+    app, services = app_services
+    name = unique("many")
+    n = 120
+    bodies = [{**GOAL, "domain": name, "seed": i} for i in range(n)]
+    bodies += [  # a few bad ones in the same batches: only they fail
+        {**GOAL, "domain": name, "goal": "(flying cube1)"},
+        {**GOAL, "domain": name, "goal": "(holding ghost)"},
+    ]
+    demo = {**GOAL, "domain": name, "sequence": ["grasp"], "parameters": [{"obj": "cube1"}]}
+    responses = asyncio.run(_post_many(app, bodies))
+    demos = asyncio.run(_post_many(app, [demo] * 5, "/demonstrations"))
+    ok = responses[:n]
+    assert all(r.status_code == 202 for r in ok), {r.status_code for r in ok}
+    assert responses[n].status_code == 422 and "unknown predicate 'flying'" in responses[n].text
+    assert responses[n + 1].status_code == 422 and "unknown object 'ghost'" in responses[n + 1].text
+    assert all(r.status_code == 202 for r in demos), [r.text for r in demos]
+    ids = [r.json()["job_id"] for r in ok]
+    demo_ids = [r.json()["job_id"] for r in demos]
+    assert len(set(ids)) == n
+    assert services.jobs.batches < services.jobs.items  # requests did share batches
+    with services.sessions() as s:
+        rows = s.scalars(select(Job).where(Job.domain == name)).all()
+        by_id = {j.id: j for j in rows}
+        assert set(by_id) == set(ids) | set(demo_ids)
+        assert {j.status for j in rows} == {"queued"}
+        assert {j.base_version for j in rows} == {1}
+        assert sorted(by_id[i].request["seed"] for i in ids) == list(range(n))
+        assert all(by_id[i].kind == "demonstration" for i in demo_ids)
+        assert (
+            s.scalars(select(Demonstration.skills).where(Demonstration.job_id.in_(demo_ids))).all()
+            == [["grasp"]] * 5
+        )
+    queued = set(services.queue.get_job_ids())
+    assert set(ids) | set(demo_ids) <= queued
+    rq_job = RQJob.fetch(ids[0], services.redis, serializer=services.queue.serializer)
+    assert list(rq_job.args) == [ids[0]] and rq_job.func_name == "workers.jobs.run_job"
+    events = services.redis.lrange(f"{services.settings.redis_prefix}:events:{ids[0]}", 0, -1)
+    assert len(events) == 1 and b'"queued"' in events[0]
+
+
+def test_database_failure_fails_the_batch_with_503_and_queues_nothing(
+    app_services: tuple[Any, Services], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    app, services = app_services
+    name = unique("dbfail")
+    assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].status_code == 202
+    before = set(services.queue.get_job_ids())
+
+    def broken(*_a: Any, **_k: Any) -> None:
+        raise OperationalError("INSERT", {}, Exception("disk I/O error"))
+
+    monkeypatch.setattr(submissions, "_insert", broken)
+    responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 20))
+    assert {r.status_code for r in responses} == {503}
+    assert all("database is unavailable" in r.json()["detail"] for r in responses)
+    assert set(services.queue.get_job_ids()) == before
+    with services.sessions() as s:
+        assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 1
+
+
+def test_redis_failure_fails_the_batch_with_503_and_marks_the_jobs_failed(
+    settings: Settings,
+) -> None:
+    dead = settings.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0"})
+    app = create_app(dead, reconciler=False)
+    services: Services = app.state.services
+    name = unique("redisfail")
+    try:
+        responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 10))
+        assert {r.status_code for r in responses} == {503}
+        assert all("Redis" in r.json()["detail"] for r in responses)
+        with services.sessions() as s:
+            rows = s.scalars(select(Job).where(Job.domain == name)).all()
+            assert len(rows) == 10
+            assert {j.status for j in rows} == {"failed"}
+            assert all("could not enqueue" in (j.error or "") for j in rows)
+    finally:
+        services.close()
+
+
+def test_a_conflicting_job_fails_alone(app_services: tuple[Any, Services]) -> None:
+    """One row of a batch violates a constraint: the batch is stored row by row, and only
+    that request gets the 409."""
+    app, services = app_services
+    name = unique("conflict")
+    first = asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].json()["job_id"]
+    body = GoalIn.model_validate({**GOAL, "domain": name})
+    subs = [_submission(services, body) for _ in range(5)]
+    subs[2] = replace(subs[2], job_id=first)  # the primary key of an existing job
+    results = submissions.create_jobs(services, subs)
+    assert isinstance(results[2], Exception) and getattr(results[2], "status_code", 0) == 409
+    good = [r for i, r in enumerate(results) if i != 2]
+    assert all(isinstance(r, str) for r in good), results
+    queued = set(services.queue.get_job_ids())
+    assert set(good) <= queued  # type: ignore[arg-type]
+    with services.sessions() as s:
+        assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 5
+
+
+def test_batcher_runs_alone_when_idle_and_fails_each_item_of_a_broken_batch() -> None:
+    seen: list[list[int]] = []
+
+    def process(items: list[int]) -> list[int | BaseException]:
+        seen.append(items)
+        if 13 in items:
+            raise RuntimeError("boom")
+        return [x * 2 if x >= 0 else ValueError(f"negative: {x}") for x in items]
+
+    batcher: Batcher[int, int] = Batcher("t", process, lambda e: LookupError(f"batch: {e}"))
+
+    async def run() -> None:
+        assert await batcher.submit(1) == 2  # idle: a batch of one, at once
+        assert seen == [[1]]
+        results = await asyncio.gather(
+            *(batcher.submit(x) for x in (2, 3, -4, 5)), return_exceptions=True
+        )
+        assert results[0] == 4 and results[1] == 6 and results[3] == 10
+        assert isinstance(results[2], ValueError) and "negative: -4" in str(results[2])
+        broken = await asyncio.gather(
+            *(batcher.submit(x) for x in (12, 13)), return_exceptions=True
+        )
+        assert all(isinstance(e, LookupError) and "boom" in str(e) for e in broken)
+        assert broken[0] is not broken[1]  # each request raises its own exception
+        assert await batcher.submit(7) == 14  # and the batcher goes on
+        await batcher.aclose()
+
+    asyncio.run(run())
+    batcher.shutdown()
+    assert seen[1] in ([2, 3, -4, 5], [2]) and len(seen) >= 4
+
+
+def test_versions_page_sees_a_new_head_and_readers_share_queries(
+    app_services: tuple[Any, Services],
+) -> None:
+    app, services = app_services
+    name = unique("heads")
+    assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].status_code == 202
+
+    async def get_many(n: int) -> list[Any]:
+        transport = httpx.ASGITransport(app=app)
+        async with httpx.AsyncClient(transport=transport, base_url="http://t") as c:
+            return list(
+                await asyncio.gather(*(c.get(f"/domains/{name}/versions") for _ in range(n)))
+            )
+
+    pages = asyncio.run(get_many(60))
+    assert {r.status_code for r in pages} == {200}
+    assert {r.json()["head"] for r in pages} == {1}
+    assert services.heads.batches < services.heads.items
+    kb = initial_kb("pantry")
+    assert kb is not None
+    kb2 = replace(kb, positions=(*kb.positions, Position("p-new", (0.1, 0.2, 0.5))))
+    assert commit_version(services.sessions, name, kb2, base_number=1).number == 2
+    after = asyncio.run(get_many(3))
+    assert all(r.json()["head"] == 2 and r.json()["items"][0]["number"] == 2 for r in after)
+    assert asyncio.run(get_many(1))[0].json()["total"] == 2
+    transport = httpx.ASGITransport(app=app)
+
+    async def missing() -> int:
+        async with httpx.AsyncClient(transport=transport, base_url="http://t") as c:
+            return (await c.get("/domains/nowhere-at-all/versions")).status_code
+
+    assert asyncio.run(missing()) == 404
