@@ -55,9 +55,9 @@ class Batcher(Generic[T, R]):
         self._pending.append((item, future))
         if self._task is None:
             self._task = loop.create_task(self._drain(), name=f"batch-{self.name}")
-        # The batch goes on if this request is cancelled (the client went away): the work,
-        # once begun, completes for all its items.
-        return await asyncio.shield(future)
+        # If this request is cancelled (the client went away), so is its future; the batch
+        # still does its work and then skips the answer.
+        return await future
 
     async def _drain(self) -> None:
         loop = asyncio.get_running_loop()

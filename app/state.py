@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 from redis import Redis
+from redis.connection import Encoder, PythonRespSerializer
 from rq import Callback, Queue
 from rq.serializers import JSONSerializer
 from sqlalchemy import Engine, select
@@ -26,6 +27,13 @@ from domains_store.db.store import VersionNotFound
 from domains_store.model import KnowledgeBase
 from domains_store.serialize import kb_from_dict
 
+try:
+    import hiredis
+
+    HIREDIS = True
+except ImportError:  # pragma: no cover - a dependency; redis-py works without it
+    HIREDIS = False
+
 log = logging.getLogger(__name__)
 
 #: The job entry point and RQ callbacks, by dotted name (the API never imports the workers).
@@ -33,6 +41,30 @@ RUN_JOB = "workers.jobs.run_job"
 ON_FAILURE = "workers.jobs.on_rq_failure"
 ON_STOPPED = "workers.jobs.on_rq_stopped"
 RENDER_SNAPSHOT = "workers.jobs.render_snapshot"
+
+
+class HiredisPacker:
+    """redis-py's hiredis command packer without its per-argument Python encoding: hiredis
+    encodes str (UTF-8), int, float and bytes itself, and a batch of jobs packs thousands of
+    arguments. Anything hiredis refuses goes to redis-py's own packer (and its errors)."""
+
+    def __init__(self) -> None:
+        self._fallback = PythonRespSerializer(6000, Encoder("utf-8", "strict", False).encode)
+
+    def pack(self, *args: Any) -> list[bytes]:
+        command = args[0]
+        if isinstance(command, str) and " " in command:  # e.g. "CLIENT SETNAME"
+            args = (*command.split(), *args[1:])
+        try:
+            return [hiredis.pack_command(args)]
+        except TypeError:
+            packed: list[bytes] = self._fallback.pack(*args)
+            return packed
+
+
+def make_redis(url: str) -> Redis:
+    extra: dict[str, Any] = {"command_packer": HiredisPacker()} if HIREDIS else {}
+    return Redis.from_url(url, socket_timeout=5, socket_connect_timeout=5, **extra)
 
 
 def make_queue(settings: Settings, redis: Redis) -> Queue:
@@ -171,9 +203,7 @@ class Services:
     @staticmethod
     def create(settings: Settings) -> Services:
         engine = make_engine(settings.resolved_database_url())
-        redis = Redis.from_url(
-            settings.resolved_redis_url(), socket_timeout=5, socket_connect_timeout=5
-        )
+        redis = make_redis(settings.resolved_redis_url())
         services = Services(
             settings, engine, make_sessionmaker(engine), redis, make_queue(settings, redis)
         )

@@ -211,3 +211,29 @@ def test_versions_page_sees_a_new_head_and_readers_share_queries(
             return (await c.get("/domains/nowhere-at-all/versions")).status_code
 
     assert asyncio.run(missing()) == 404
+
+
+def test_hiredis_packer_matches_redis_py(redis_url: str) -> None:
+    from redis.exceptions import DataError
+
+    from app.state import HiredisPacker, make_redis
+
+    packer = HiredisPacker()
+    assert packer.pack("CLIENT SETNAME", "x") == [
+        b"*3\r\n$6\r\nCLIENT\r\n$7\r\nSETNAME\r\n$1\r\nx\r\n"
+    ]
+    r = make_redis(redis_url)
+    key = unique("packer")
+    try:
+        r.hset(key, mapping={"s": "é", "i": 7, "f": 0.1 + 0.2, "b": b"\x00\xff"})
+        assert r.hgetall(key) == {
+            b"s": "é".encode(),
+            b"i": b"7",
+            b"f": b"0.30000000000000004",
+            b"b": b"\x00\xff",
+        }
+        with pytest.raises(DataError):
+            r.set(key, True)  # type: ignore[arg-type]
+    finally:
+        r.delete(key)
+        r.close()
