@@ -12,6 +12,7 @@ from fastapi.responses import Response
 
 from app.deps import BEARER_SECURITY, FastAuthorized
 from app.errors import WRITE, responses
+from app.hotroute import HotJSONRoute
 from app.scenes import UnknownScene, get_scene, variant_ok
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
 from app.state import Services
@@ -19,7 +20,7 @@ from app.submissions import Submission
 from scenarios.table import UnknownScenario, get_scenario, load_table
 
 log = logging.getLogger(__name__)
-router = APIRouter(tags=["goals"])
+router = APIRouter(tags=["goals"], route_class=HotJSONRoute)
 
 
 @dataclass(frozen=True)
