@@ -12,7 +12,7 @@ from typing import Any
 import httpx
 import pytest
 from rq.job import Job as RQJob
-from sqlalchemy import select
+from sqlalchemy import delete, select
 from sqlalchemy.exc import OperationalError
 
 from app import submissions
@@ -32,8 +32,26 @@ GOAL = {"scene": "pantry", "goal": "(holding cube1)"}
 
 
 @pytest.fixture()
-def app_services(settings: Settings) -> Iterator[tuple[Any, Services]]:
-    app = create_app(settings, reconciler=False)
+def own_queue(settings: Settings) -> Iterator[Settings]:
+    """The settings with a queue of their own: no worker of the session takes these jobs
+    (they would delay the flow tests' jobs)."""
+    mine = settings.model_copy(update={"redis_prefix": unique("batch")})
+    yield mine
+    services = Services.create(mine)
+    ids = services.queue.get_job_ids()
+    with services.sessions() as s:  # else the session's reconciler re-enqueues them later
+        s.execute(delete(Demonstration).where(Demonstration.job_id.in_(ids)))
+        s.execute(delete(Job).where(Job.id.in_(ids)))
+        s.commit()
+    services.queue.empty()
+    for key in services.redis.scan_iter(f"{mine.redis_prefix}:*", count=1000):
+        services.redis.delete(key)
+    services.close()
+
+
+@pytest.fixture()
+def app_services(own_queue: Settings) -> Iterator[tuple[Any, Services]]:
+    app = create_app(own_queue, reconciler=False)
     services: Services = app.state.services
     yield app, services
     services.close()
@@ -109,9 +127,9 @@ def test_database_failure_fails_the_batch_with_503_and_queues_nothing(
 
 
 def test_redis_failure_fails_the_batch_with_503_and_marks_the_jobs_failed(
-    settings: Settings,
+    own_queue: Settings,
 ) -> None:
-    dead = settings.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0"})
+    dead = own_queue.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0"})
     app = create_app(dead, reconciler=False)
     services: Services = app.state.services
     name = unique("redisfail")
@@ -239,7 +257,7 @@ def test_hiredis_packer_matches_redis_py(redis_url: str) -> None:
         r.close()
 
 
-def test_hot_route_fast_path_and_fallbacks(settings: Settings) -> None:
+def test_hot_route_fast_path_and_fallbacks(own_queue: Settings) -> None:
     """POST /goals takes the fast path only for a valid JSON body; anything else is
     FastAPI's own handling, with its usual answers; the token is checked first."""
     from fastapi.testclient import TestClient
@@ -264,7 +282,7 @@ def test_hot_route_fast_path_and_fallbacks(settings: Settings) -> None:
     mp.setattr(hotroute.APIRoute, "get_route_handler", counting)
     try:
         app = create_app(
-            settings.model_copy(update={"api_token": SecretStr("tok")}), reconciler=False
+            own_queue.model_copy(update={"api_token": SecretStr("tok")}), reconciler=False
         )
         with TestClient(app) as c:
             ok = {"Authorization": "Bearer tok"}
