@@ -1,10 +1,10 @@
 """Group commit: concurrent requests share one round of blocking work.
 
-`Batcher.submit(item)` queues `item` and waits for its result. While no batch is running, the
-first submission starts one at once with everything pending (nothing is added when idle); while
-a batch runs in the batcher's own thread, new submissions wait and form the next batch. Under
-load the batches grow by themselves, so one database commit and one Redis round trip serve many
-requests.
+`Batcher.submit(item)` queues `item` and waits for its result. While fewer than `concurrency`
+batches are running, a submission starts one at once with everything pending (nothing is added
+when idle); otherwise new submissions wait and form the next batch, taken by the first batch
+thread to be free. Under load the batches grow by themselves, so one database commit and one
+Redis round trip serve many requests.
 
 `process(items)` runs in that thread and returns one result per item, in order: a value, or an
 exception that is raised to that item's caller only. If `process` itself raises, every item of
@@ -33,15 +33,18 @@ class Batcher(Generic[T, R]):
         error_for: Callable[[BaseException], BaseException],
         *,
         max_batch: int = 256,
+        concurrency: int = 1,
     ) -> None:
         self.name = name
         self.process = process
         self.error_for = error_for
         self.max_batch = max_batch
-        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"batch-{name}")
+        self.concurrency = concurrency
+        self._executor = ThreadPoolExecutor(
+            max_workers=concurrency, thread_name_prefix=f"batch-{name}"
+        )
         self._pending: list[tuple[T, asyncio.Future[R]]] = []
-        self._current: list[tuple[T, asyncio.Future[R]]] = []
-        self._task: asyncio.Task[None] | None = None
+        self._tasks: set[asyncio.Task[None]] = set()
         self._closed = False
         #: batches run and items processed (for tests and diagnostics)
         self.batches = 0
@@ -53,17 +56,20 @@ class Batcher(Generic[T, R]):
         loop = asyncio.get_running_loop()
         future: asyncio.Future[R] = loop.create_future()
         self._pending.append((item, future))
-        if self._task is None:
-            self._task = loop.create_task(self._drain(), name=f"batch-{self.name}")
+        if len(self._tasks) < self.concurrency:
+            task = loop.create_task(self._drain(), name=f"batch-{self.name}")
+            self._tasks.add(task)
+            task.add_done_callback(self._tasks.discard)
         # If this request is cancelled (the client went away), so is its future; the batch
         # still does its work and then skips the answer.
         return await future
 
     async def _drain(self) -> None:
         loop = asyncio.get_running_loop()
+        batch: list[tuple[T, asyncio.Future[R]]] = []
         try:
             while self._pending:
-                batch = self._current = self._pending[: self.max_batch]
+                batch = self._pending[: self.max_batch]
                 del self._pending[: self.max_batch]
                 items = [item for item, _ in batch]
                 try:
@@ -84,22 +90,26 @@ class Batcher(Generic[T, R]):
                         future.set_exception(result)
                     else:
                         future.set_result(result)
-                self._current = []
+                batch = []
         finally:
-            self._task = None
             # Cancelled mid-batch (the loop is shutting down): nobody is left to answer.
-            for _, future in (*self._current, *self._pending):
+            for _, future in batch:
                 if not future.done():
                     future.set_exception(self.error_for(RuntimeError("shutting down")))
-            self._current = []
-            self._pending.clear()
+            me = asyncio.current_task()
+            if me is not None:  # now, not in a done callback: a submit may come first
+                self._tasks.discard(me)
+            if not self._tasks:  # the last drain: fail what nobody will take
+                for _, future in self._pending:
+                    if not future.done():
+                        future.set_exception(self.error_for(RuntimeError("shutting down")))
+                self._pending.clear()
 
     async def aclose(self) -> None:
         """Finish what is pending, then refuse new submissions."""
         self._closed = True
-        task = self._task
-        if task is not None:
-            await asyncio.shield(task)
+        while self._tasks:
+            await asyncio.shield(next(iter(self._tasks)))
 
     def shutdown(self) -> None:
         self._closed = True

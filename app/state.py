@@ -197,20 +197,26 @@ class Services:
     def __post_init__(self) -> None:
         from app.submissions import batch_failed, create_jobs
 
-        self.jobs = Batcher("jobs", lambda subs: create_jobs(self, subs), batch_failed)
+        if self.engine.dialect.name == "sqlite":
+            self.write_lock = threading.Lock()
+            self.sqlite = True
+        # PostgreSQL takes concurrent writers: with two batches in flight, one's commit (a WAL
+        # flush) overlaps the other's work. SQLite has one writer; a second batch only waits.
+        self.jobs = Batcher(
+            "jobs",
+            lambda subs: create_jobs(self, subs),
+            batch_failed,
+            concurrency=1 if self.sqlite else 2,
+        )
         self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
 
     @staticmethod
     def create(settings: Settings) -> Services:
         engine = make_engine(settings.resolved_database_url())
         redis = make_redis(settings.resolved_redis_url())
-        services = Services(
+        return Services(
             settings, engine, make_sessionmaker(engine), redis, make_queue(settings, redis)
         )
-        if engine.dialect.name == "sqlite":
-            services.write_lock = threading.Lock()
-            services.sqlite = True
-        return services
 
     def kb_at(self, session: Session, domain_id: int, name: str, number: int) -> KnowledgeBase:
         """The knowledge base of version `number` (uncached; see `kb_cache`)."""

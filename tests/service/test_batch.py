@@ -197,6 +197,40 @@ def test_batcher_runs_alone_when_idle_and_fails_each_item_of_a_broken_batch() ->
     assert seen[1] in ([2, 3, -4, 5], [2]) and len(seen) >= 4
 
 
+def test_batcher_with_two_batches_in_flight() -> None:
+    import threading
+    import time
+
+    running = 0
+    peak = 0
+    lock = threading.Lock()
+
+    def process(items: list[int]) -> list[int | BaseException]:
+        nonlocal running, peak
+        with lock:
+            running += 1
+            peak = max(peak, running)
+        time.sleep(0.02)
+        with lock:
+            running -= 1
+        return [x + 1 for x in items]
+
+    batcher: Batcher[int, int] = Batcher("t2", process, RuntimeError, concurrency=2)
+
+    async def run() -> list[int]:
+        async def one(x: int) -> int:
+            await asyncio.sleep(0.001 * (x % 7))  # arrivals spread over the batches
+            return await batcher.submit(x)
+
+        out = await asyncio.gather(*(one(x) for x in range(200)))
+        await batcher.aclose()
+        return list(out)
+
+    assert asyncio.run(run()) == [x + 1 for x in range(200)]
+    batcher.shutdown()
+    assert peak == 2 and batcher.items == 200 and batcher.batches < 200
+
+
 def test_versions_page_sees_a_new_head_and_readers_share_queries(
     app_services: tuple[Any, Services],
 ) -> None:
