@@ -304,6 +304,8 @@ def run_grid(
                 args = [(c, budget_s, str(out)) for c in todo]
                 for row in pool.imap_unordered(_run_cell_args, args):
                     record(row)
+                pool.close()  # let the last workers exit on their own, not terminated mid-send
+                pool.join()
     return read_results(results)
 
 
