@@ -7,6 +7,7 @@ base means building a new one with `dataclasses.replace` or the `with_*` helpers
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
@@ -17,6 +18,22 @@ ROOT_TYPE = "object"
 
 #: A hidden value of a meta-action step: an object or position name, a number, or a vector.
 HiddenValue = str | float | tuple[float, ...]
+
+
+def _cached_hash(obj: object) -> int:
+    """The hash of a frozen dataclass's compared fields, computed once per instance (domains
+    and knowledge bases key many caches; hashing one walks every action)."""
+    d = obj.__dict__
+    h = d.get("_hash_cache")
+    if h is None:
+        h = hash(tuple(getattr(obj, f.name) for f in dataclasses.fields(obj) if f.compare))  # type: ignore[arg-type]
+        object.__setattr__(obj, "_hash_cache", h)
+    return int(h)
+
+
+def _state_without_hash(obj: object) -> dict[str, object]:
+    """Pickled state without the cached hash (string hashes differ between processes)."""
+    return {k: v for k, v in obj.__dict__.items() if k != "_hash_cache"}
 
 
 @dataclass(frozen=True, order=True)
@@ -149,6 +166,12 @@ class Action:
     `unchecked_effects` are effects that execution does not verify in the world (the
     navigation actions' deletions of where the robot was, which the world cannot observe).
     """
+
+    def __hash__(self) -> int:
+        return _cached_hash(self)
+
+    def __getstate__(self) -> dict[str, object]:
+        return _state_without_hash(self)
 
     name: str
     parameters: tuple[Param, ...] = ()
@@ -318,6 +341,12 @@ class Position:
 class Domain:
     """A PDDL domain: types, constants, predicates, basic actions and meta-actions."""
 
+    def __hash__(self) -> int:
+        return _cached_hash(self)
+
+    def __getstate__(self) -> dict[str, object]:
+        return _state_without_hash(self)
+
     name: str
     types: tuple[TypeDef, ...] = ()
     predicates: tuple[Predicate, ...] = ()
@@ -452,6 +481,12 @@ class KnowledgeBase:
     Objects may carry several types at once (the extender gives the objects used by a new
     meta-action a fresh sub-type per parameter, in addition to the types they had).
     """
+
+    def __hash__(self) -> int:
+        return _cached_hash(self)
+
+    def __getstate__(self) -> dict[str, object]:
+        return _state_without_hash(self)
 
     domain: Domain
     objects: tuple[tuple[str, tuple[str, ...]], ...] = ()
