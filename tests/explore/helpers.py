@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 from dataclasses import replace
 
 from domains_store import (
@@ -48,3 +52,22 @@ def damaged(
     world = SymbolicWorld(truth, problem)
     kb = KnowledgeBase(robot, problem.objects, scene=name)
     return world, kb, tuple(parse_literals(goal)), truth, problem
+
+
+def last_json_line_per_hashseed(
+    script: str, hashseeds: tuple[str, ...], timeout: float
+) -> list[dict[str, object]]:
+    """Run `script` in a fresh interpreter per PYTHONHASHSEED; the JSON of each run's last line."""
+    outs = []
+    for hashseed in hashseeds:
+        env = {**os.environ, "PYTHONHASHSEED": hashseed}
+        proc = subprocess.run(
+            [sys.executable, "-c", script],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            check=True,
+        )
+        outs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    return outs

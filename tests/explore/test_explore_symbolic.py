@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import os
 import random
-import subprocess
-import sys
 
 import pytest
 
 from domains_store import Atom, parse_literals
 from domains_store.model import neg, pos
-from tests.explore.helpers import damaged
+from tests.explore.helpers import damaged, last_json_line_per_hashseed
 from workers.explore.api import Demonstration, GoalRequest, run_goal
 from workers.explore.completion import complete_and_run, complete_sequence
 from workers.explore.context import ExplorationContext, Step
@@ -202,18 +199,7 @@ print(json.dumps({{"status": out.status, "sequence": out.sequence, "iterations":
 
 def test_same_seed_same_result_in_fresh_processes() -> None:
     repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    outs = []
-    for hashseed in ("1", "12345"):
-        env = {**os.environ, "PYTHONHASHSEED": hashseed}
-        res = subprocess.run(
-            [sys.executable, "-c", SCRIPT.format(repo=repo)],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=300,
-            check=True,
-        )
-        outs.append(json.loads(res.stdout.strip().splitlines()[-1]))
+    outs = last_json_line_per_hashseed(SCRIPT.format(repo=repo), ("1", "12345"), timeout=300)
     assert outs[0] == outs[1]
     assert outs[0]["status"] == "extended"
 

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import subprocess
-import sys
 from collections.abc import Mapping, Sequence
 
 import pytest
@@ -20,7 +17,7 @@ from domains_store import (
     parse_problem,
 )
 from domains_store.model import HiddenValue
-from tests.explore.helpers import damaged
+from tests.explore.helpers import damaged, last_json_line_per_hashseed
 from workers.explore.api import GoalRequest, run_goal
 from workers.explore.context import Cancelled
 from workers.explore.mcts import Visit, run_mcts, widening_expands
@@ -225,18 +222,7 @@ print(json.dumps({{k: r[k] for k in ("success", "iterations", "expansions", "max
 
 
 def test_same_seed_same_search_in_fresh_processes() -> None:
-    outs = []
-    for hashseed in ("1", "4242"):
-        env = {**os.environ, "PYTHONHASHSEED": hashseed}
-        proc = subprocess.run(
-            [sys.executable, "-c", SCRIPT.format(repo=REPO)],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=120,
-            check=True,
-        )
-        outs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    outs = last_json_line_per_hashseed(SCRIPT.format(repo=REPO), ("1", "4242"), timeout=120)
     assert outs[0] == outs[1]
     assert outs[0]["success"] and outs[0]["expansions"] > 1
 

@@ -152,6 +152,7 @@ class Explorer:
         self.phase_log: list[dict[str, object]] = []
         self.entities = goal_entities(ctx.goal)
         self.discovery_predicates = config.discovery_predicates
+        self._allowed: dict[tuple[KnowledgeBase, tuple[str, ...]], tuple[str, ...]] = {}
 
     # --- the outer loop ----------------------------------------------------------------
     def run(self) -> ExplorationResult:
@@ -193,9 +194,17 @@ class Explorer:
         return result
 
     # --- phases ------------------------------------------------------------------------
-    def _allowed_actions(self, kb: KnowledgeBase) -> tuple[str, ...]:
-        deny = set(self.config.denylist)
-        return tuple(a.name for a in kb.domain.actions if a.name not in deny)
+    def _allowed_actions(self, kb: KnowledgeBase, relevant: tuple[str, ...]) -> tuple[str, ...]:
+        """Basic actions not deny-listed that have a binding over `relevant` (once per phase)."""
+        key = (kb, relevant)
+        if key not in self._allowed:
+            deny = set(self.config.denylist)
+            self._allowed[key] = tuple(
+                a.name
+                for a in kb.domain.actions
+                if a.name not in deny and has_bindings(kb, a.name, relevant, self.init)
+            )
+        return self._allowed[key]
 
     def _phase_radius(self, radius: float, budget: float) -> ExplorationResult | None:
         relevant = relevant_objects(self.ctx, self.ctx.kb, self.entities, radius)
@@ -359,9 +368,7 @@ class Explorer:
         obstacle_bias: float = 0.0,
     ) -> list[Step] | None:
         ctx = self.ctx
-        allowed = tuple(
-            a for a in self._allowed_actions(kb) if has_bindings(kb, a, relevant, self.init)
-        )
+        allowed = self._allowed_actions(kb, tuple(relevant))
         extra = max(0, length - len(given))
         if extra and not allowed:
             return None

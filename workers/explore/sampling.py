@@ -290,23 +290,9 @@ def sample_action(
     satisfies the static preconditions or the world has no geometry for a position."""
     action = kb.domain.action(action_name)
     fixed: dict[str, str] = {k if k.startswith("?") else f"?{k}": v for k, v in given.items()}
-    free_positions = tuple(
-        p.name
-        for p in action.parameters
-        if p.name not in fixed and is_position_type(kb.domain, p.type)
-    )
+    free_positions = _free_positions(kb, action, fixed)
     work_kb = ctx.with_positions(kb, [v for v in fixed.values() if v in ctx.temp_positions])
-    static = static_predicates(kb.domain)
-    static_state = frozenset(a for a in state if a.predicate in static)
-    options = _options(
-        work_kb,
-        action,
-        tuple(sorted(fixed.items())),
-        tuple(sorted(set(relevant))),
-        static_state,
-        free_positions,
-        state,
-    )
+    options = _binding_options(work_kb, action, fixed, relevant, state)
     if not options:
         return None
     if obstacle_bias and ctx.rng.random() < obstacle_bias:
@@ -335,19 +321,36 @@ def has_bindings(
 ) -> bool:
     """True if `sample_action` could bind `action_name`'s object parameters at all (so
     sampling never draws an action that is bound to fail, like moving a part where none is)."""
-    action = kb.domain.action(action_name)
+    return bool(_binding_options(kb, kb.domain.action(action_name), {}, relevant, state))
+
+
+def _free_positions(kb: KnowledgeBase, action: Action, fixed: Mapping[str, str]) -> tuple[str, ...]:
+    """`action`'s position parameters that `fixed` does not bind (sampled, not enumerated)."""
+    return tuple(
+        p.name
+        for p in action.parameters
+        if p.name not in fixed and is_position_type(kb.domain, p.type)
+    )
+
+
+def _binding_options(
+    kb: KnowledgeBase,
+    action: Action,
+    fixed: Mapping[str, str],
+    relevant: Sequence[str],
+    state: frozenset[Atom],
+) -> tuple[dict[str, str], ...]:
+    """The memoised bindings of `action`'s object parameters in `state` (`candidate_bindings`
+    with `now` = `state`), free positions left out."""
     static = static_predicates(kb.domain)
-    free_positions = tuple(p.name for p in action.parameters if is_position_type(kb.domain, p.type))
-    return bool(
-        _options(
-            kb,
-            action,
-            (),
-            tuple(sorted(set(relevant))),
-            frozenset(a for a in state if a.predicate in static),
-            free_positions,
-            state,
-        )
+    return _options(
+        kb,
+        action,
+        tuple(sorted(fixed.items())),
+        tuple(sorted(set(relevant))),
+        frozenset(a for a in state if a.predicate in static),
+        _free_positions(kb, action, fixed),
+        state,
     )
 
 
