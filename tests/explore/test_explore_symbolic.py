@@ -12,8 +12,10 @@ from domains_store.model import neg, pos
 from tests.explore.helpers import damaged, last_json_line_per_hashseed
 from workers.explore.api import Demonstration, GoalRequest, run_goal
 from workers.explore.completion import complete_and_run, complete_sequence
+from workers.explore.config import ExplorerConfig
 from workers.explore.context import ExplorationContext, Step
 from workers.explore.discovery import Candidate, filter_candidates
+from workers.explore.explorer import Explorer
 from workers.explore.observation import observe_state
 from workers.planning import make_planner
 
@@ -249,3 +251,31 @@ def test_open_loop_completion_is_the_papers_algorithm_2(planner) -> None:
     assert complete_sequence(ctx, kb2, keys, init, ()) is None
     got = complete_and_run(ctx, kb2, keys, init, ())
     assert got is not None and got[1].reached
+
+
+def test_a_sample_may_start_with_the_keys_that_reached_a_new_state(planner) -> None:
+    world, kb, goal, _, _ = damaged("gripper-round-1-strips", 1, "drop", "at", "(at ball1 roomb)")
+    ctx = _ctx(world, kb, goal, planner)
+    ctx.observe_objects = tuple(sorted(o for o, _ in kb.all_objects()))
+    init = observe_state(world, kb, ())
+    pick = Step("pick", ("ball1", "rooma", "left"))
+    keys = [pick, Step("move", ("rooma", "roomb"))]
+    assert complete_and_run(ctx, kb, keys, init, ()) is not None
+    # closed loop observed the state after the first key action before planning the second
+    assert [k for k, _ in ctx.reached_prefixes] == [(pick,)]
+    explorer = Explorer(ctx, ExplorerConfig(prefix_reuse=1.0, l_max=2))
+    explorer.init = init
+    store: dict[frozenset[Atom], tuple[Step, ...]] = {}
+    explorer._note_prefixes(store, explorer._signature(init))
+    assert list(store.values()) == [(pick,)] and not ctx.reached_prefixes
+    # the start itself is no prefix worth keeping
+    ctx.reached_prefixes.append(((), init))
+    explorer._note_prefixes(store, explorer._signature(init))
+    assert len(store) == 1
+    relevant = tuple(sorted(o for o, _ in kb.all_objects()))
+    steps = explorer._sample_keys(kb, 2, (), relevant, None, 0.0, store)
+    assert steps is not None and len(steps) == 2 and steps[0] == pick
+    never = Explorer(ctx, ExplorerConfig(prefix_reuse=0.0, l_max=2))
+    never.init = init
+    firsts = {never._sample_keys(kb, 2, (), relevant, None, 0.0, store)[0] for _ in range(20)}  # type: ignore[index]
+    assert len(firsts) > 1, "without reuse every key action is drawn"

@@ -10,8 +10,9 @@ import pytest
 
 from domains_store.model import Atom
 from domains_store.serialize import loads
-from workers.explore.context import ExplorationContext
-from workers.explore.explorer import relax_types
+from workers.explore.completion import focus_objects, ground_preconditions
+from workers.explore.context import ExplorationContext, Step
+from workers.explore.explorer import relax_types, repair_key
 from workers.explore.observation import observe_state
 from workers.explore.sampling import (
     achievable,
@@ -20,6 +21,7 @@ from workers.explore.sampling import (
     redraw_position,
     sample_position,
     static_predicates,
+    transfer_position,
 )
 from workers.planning.registry import make_planner
 from workers.sim.world import SimWorld
@@ -125,3 +127,67 @@ def test_observation_can_leave_out_volatile_predicates(scene) -> None:  # type: 
     skipped = observe_state(world, kb, objects, skip=("in-reach",))
     assert skipped == frozenset(a for a in full if a.predicate != "in-reach")
     world.restore(start)
+
+
+def test_a_learned_position_moves_with_the_object_that_takes_its_part(scene) -> None:  # type: ignore[no-untyped-def]
+    world, kb, _ = scene
+    start = world.save()
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, 10.0)
+    (lo1, hi1), (lo2, hi2) = world.bounding_box("container1"), world.bounding_box("container2")
+    above_c1 = (3.63, -0.2707, hi1[2] + 0.06)  # where (c1) put the cube: above container1
+    recorded = {"?container1": "container1", "?cube1": "cube1", "?table": "table"}
+    moved = transfer_position(
+        ctx, above_c1, recorded, {"?container1": "container2", "?cube1": "duck"}
+    )
+    assert moved is not None and moved.name in ctx.temp_positions
+    # the same place relative to container2 (same size, 0.5 m further along y)
+    assert moved.xyz[0] == pytest.approx(above_c1[0], abs=1e-3)
+    assert moved.xyz[1] == pytest.approx(above_c1[1] + (lo2[1] - lo1[1]), abs=1e-3)
+    assert moved.xyz[2] == pytest.approx(hi2[2] + 0.06, abs=1e-3)
+    # the container keeps its part (only the cube changes): the position stands
+    assert transfer_position(ctx, above_c1, recorded, {"?cube1": "duck"}) is None
+    # a point on the table away from the containers is anchored to the table, which stays
+    on_table = (3.0, 0.0, 0.64)
+    assert transfer_position(ctx, on_table, recorded, {"?container1": "container2"}) is None
+
+
+def test_a_fill_is_planned_over_the_focus_objects_first(scene) -> None:  # type: ignore[no-untyped-def]
+    world, kb, init = scene
+    start = world.save()
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, 10.0)
+    key = Step("grasp", ("cube1", "grasp0", "robot1"))
+    goal = tuple(ground_preconditions(kb, key))
+    focus = focus_objects(kb, init, key, goal, ["cube1", "table"])
+    assert {"cube1", "robot1", "grasp0", "origin", "table"} <= focus
+    assert "lid2" not in focus and "container2" not in focus
+    seen: list[int] = []
+    solve = ctx.planner.solve
+
+    def counting(task, timeout_s=10.0):  # type: ignore[no-untyped-def]
+        seen.append(len(task.objects))
+        return solve(task, timeout_s)
+
+    ctx.planner.solve = counting  # type: ignore[method-assign]
+    result = ctx.plan(kb, init, goal, focus)
+    assert result.solved and result.plan[0][0] == "nav-in-reach"
+    assert len(seen) == 1 and seen[0] < len(tuple(kb.all_objects()))
+    # a focus that leaves out what the plan needs (the lid to reach) falls back to all
+    seen.clear()
+    lid_goal = tuple(ground_preconditions(kb, Step("grasp", ("lid1", "grasp0", "robot1"))))
+    result = ctx.plan(kb, init, lid_goal, {"cube1", "robot1"})
+    assert result.solved and len(seen) == 2 and ctx.counters["planner_focus_misses"] == 1
+
+
+def test_a_learned_step_that_keeps_failing_is_repaired_with_a_fresh_position() -> None:
+    prior = loads(PRIOR_C1.read_text())
+    meta = next(m for m in prior.domain.meta_actions if m.action.name.startswith("place-on"))
+    record = dict(meta.parameterizations[0])
+    args = tuple(record[p.name] for p in meta.action.parameters)
+    key = repair_key(prior, Step(meta.action.name, args))
+    assert key is not None and key.action == meta.action.name
+    given = dict(key.given)
+    positions = [p.name for p in meta.action.parameters if p.type == "position"]
+    assert positions and not set(positions) & set(given), "its position is drawn anew"
+    assert len(given) == len(meta.action.parameters) - len(positions)
+    assert repair_key(prior, Step("grasp", ("cube1", "grasp0", "robot1"))) is None
+    assert repair_key(prior, None) is None

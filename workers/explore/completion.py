@@ -15,6 +15,7 @@ from workers.explore.sampling import (
     sample_continuous,
     sample_position,
 )
+from workers.planning.grounding import fluent_predicates
 
 
 @dataclass(frozen=True)
@@ -104,6 +105,27 @@ def _resample_free_positions(
     return out
 
 
+def focus_objects(
+    kb: KnowledgeBase,
+    state: frozenset[Atom],
+    key: Step,
+    goal: Sequence[Literal],
+    relevant: Sequence[str],
+) -> frozenset[str]:
+    """The objects a fill for `key` is first planned with: the relevant ones, those of the key
+    action and of its preconditions, and those in a fluent atom of `state` with one of the
+    latter (where the robot stands, what the object stands on)."""
+    core = set(key.args) | {a for g in goal for a in g.atom.args}
+    fluent = fluent_predicates(kb.domain)
+    near = {
+        a
+        for atom in state
+        if atom.predicate in fluent and not core.isdisjoint(atom.args)
+        for a in atom.args
+    }
+    return frozenset(core | near | set(relevant))
+
+
 def _fill(
     ctx: ExplorationContext,
     kb: KnowledgeBase,
@@ -122,7 +144,7 @@ def _fill(
             goal.append(lit)
     if all(lit.holds_in(state) for lit in goal):
         return [], kb
-    result = ctx.plan(kb, state, tuple(goal))
+    result = ctx.plan(kb, state, tuple(goal), focus_objects(kb, state, key, goal, relevant))
     if not result.solved:
         return None
     fill = [Step(s[0], tuple(s[1:])) for s in result.plan]
@@ -194,6 +216,7 @@ def complete_and_run(
             if redraw:
                 key, kb = _redraw(ctx, kb, key)
             state = _observe(ctx, kb, init)
+            ctx.reached_prefixes.append((tuple(main[i] for i in key_idx), state))
         got = _fill(ctx, kb, key, state, relevant, inflation)
         if got is None:
             return None

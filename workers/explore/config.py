@@ -51,6 +51,11 @@ class ExplorerConfig:
     #: chance that a sampled position is drawn at a goal entity rather than any relevant one
     #: (0 is the paper's uniform choice)
     goal_position_bias: float = 0.5
+    #: chance that a sample keeps the key actions of an earlier one up to a state it reached
+    #: that differs symbolically from the start (the lid off the container) and draws only the
+    #: rest; the execution cache restores that state instead of re-running it (0: the
+    #: paper's independent samples)
+    prefix_reuse: float = 0.5
     refine: bool = True
     #: plan each key action's fill from the state observed after executing what precedes it
     #: (False: the paper's open-loop Algorithm 2, from the model's prediction)

@@ -6,9 +6,9 @@ import logging
 import random
 import time
 from collections import Counter, OrderedDict, defaultdict
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from domains_store.model import (
     Atom,
@@ -145,6 +145,9 @@ class ExplorationContext:
     position_anchors: dict[str, tuple[str, tuple[float, float, float], float]] = field(
         default_factory=dict
     )
+    #: (key actions executed so far, the state observed after them) at each key boundary
+    #: closed-loop completion reached since the explorer last took them
+    reached_prefixes: list[tuple[tuple[Step, ...], frozenset[Atom]]] = field(default_factory=list)
     _position_counter: int = 0
 
     def __post_init__(self) -> None:
@@ -187,11 +190,28 @@ class ExplorationContext:
 
     # --- planning --------------------------------------------------------------------
     def plan(
-        self, kb: KnowledgeBase, init: frozenset[Atom], goal: tuple[Literal, ...]
+        self,
+        kb: KnowledgeBase,
+        init: frozenset[Atom],
+        goal: tuple[Literal, ...],
+        focus: Collection[str] | None = None,
     ) -> PlanResult:
+        """A plan for `goal` from `init` with `kb`. With `focus`, first with only those
+        objects (and the domain's constants): a plan over fewer objects is valid over all of
+        them and far cheaper to ground and search; if there is none, with every object."""
         self.counters["planner_calls"] += 1
         with self.clock.timed("planner"):
-            return self.planner.solve(PlanningTask.from_kb(kb, init, goal), self.planner_timeout_s)
+            task = PlanningTask.from_kb(kb, init, goal)
+            if focus is not None:
+                constants = {c for c, _ in kb.domain.constants}
+                objects = tuple(o for o in task.objects if o[0] in focus or o[0] in constants)
+                if len(objects) < len(task.objects):
+                    small = replace(task, objects=objects)
+                    result = self.planner.solve(small, self.planner_timeout_s)
+                    if result.solved:
+                        return result
+                    self.counters["planner_focus_misses"] += 1
+            return self.planner.solve(task, self.planner_timeout_s)
 
     # --- execution -------------------------------------------------------------------
     def goal_holds(self) -> bool:

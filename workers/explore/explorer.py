@@ -37,6 +37,7 @@ from workers.explore.sampling import (
     is_position_type,
     relevant_objects,
     sample_action,
+    transfer_position,
 )
 
 log = logging.getLogger(__name__)
@@ -133,6 +134,25 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
     return replace(kb, domain=replace(kb.domain, meta_actions=metas))
 
 
+def repair_key(kb: KnowledgeBase, step: Step | None) -> KeyAction | None:
+    """`step` as a key action with its objects kept and its positions left to sample, if it
+    is a learned action with position parameters; otherwise None."""
+    if step is None:
+        return None
+    meta = kb.domain.meta_action(step.action)
+    if meta is None:
+        return None
+    params = meta.action.parameters
+    if not any(is_position_type(kb.domain, p.type) for p in params):
+        return None
+    given = tuple(
+        (p.name, a)
+        for p, a in zip(params, step.args, strict=True)
+        if not is_position_type(kb.domain, p.type)
+    )
+    return KeyAction(step.action, given)
+
+
 class Explorer:
     """Runs Algorithm 1 for one goal on one world."""
 
@@ -152,6 +172,7 @@ class Explorer:
         self.phase_log: list[dict[str, object]] = []
         self.entities = goal_entities(ctx.goal)
         self.discovery_predicates = config.discovery_predicates
+        self.stuck_step: Step | None = None
         self._allowed: dict[tuple[KnowledgeBase, tuple[str, ...]], tuple[str, ...]] = {}
 
     # --- the outer loop ----------------------------------------------------------------
@@ -296,10 +317,16 @@ class Explorer:
         reuse: dict[str, list[str]] = {}
         meta = kb.domain.meta_action(candidate.action)
         if meta is not None:
+            given = dict(candidate.given)
             for record in meta.parameterizations:
+                objects = {k: v for k, v in record if v not in kb.position_index}
                 for k, v in record:
-                    if v in kb.position_index:
-                        reuse.setdefault(k, []).append(v)
+                    if v not in kb.position_index:
+                        continue
+                    # where the learned position was relative to the object it belonged to,
+                    # if the candidate puts another object in that part
+                    moved = transfer_position(ctx, kb.position_index[v].xyz, objects, given)
+                    reuse.setdefault(k, []).append(moved.name if moved else v)
         t_phase = ctx.clock.elapsed()
         found = self._sampling_loop(
             "generalize",
@@ -316,6 +343,27 @@ class Explorer:
         )
         if found is not None or not self.phase_log or not self.phase_log[-1].get("stuck"):
             return found
+        repair = repair_key(relaxed, self.stuck_step)
+        if repair is not None:
+            # The step every completion fails at is a learned action at its learned position
+            # (lid2 set down where lid1 was): the same step, at a position drawn anew, goes
+            # first as a key action; closed-loop completion plans the rest from what it does.
+            rest = budget - (ctx.clock.elapsed() - t_phase)
+            found = self._sampling_loop(
+                "generalize-repair",
+                rest / 2,
+                (repair, candidate),
+                2,
+                2,
+                LengthStrategy.FULL,
+                relaxed,
+                relevant,
+                mode="generalize",
+                reuse_positions=reuse,
+                obstacle_bias=0.5,
+            )
+            if found is not None:
+                return found
         # Every completion of the candidate alone fails at one step (e.g. grasping what the
         # prior did not know to uncover first): sample key actions before it, as C2's prepend
         # phase does, for what is left of this phase's budget.
@@ -366,7 +414,10 @@ class Explorer:
         relevant: Sequence[str],
         reuse_positions: Mapping[str, Sequence[str]] | None,
         obstacle_bias: float = 0.0,
+        prefixes: Mapping[frozenset[Atom], tuple[Step, ...]] | None = None,
     ) -> list[Step] | None:
+        """Key actions for one sample: `length - len(given)` drawn ones, then `given`; with
+        `config.prefix_reuse`, the first ones may be those that reached one of `prefixes`."""
         ctx = self.ctx
         allowed = self._allowed_actions(kb, tuple(relevant))
         extra = max(0, length - len(given))
@@ -375,7 +426,10 @@ class Explorer:
         keys: list[KeyAction] = [KeyAction(ctx.rng.choice(allowed)) for _ in range(extra)]
         keys.extend(given)
         steps: list[Step] = []
-        for k in keys:
+        if prefixes and ctx.rng.random() < self.config.prefix_reuse:
+            options = list(prefixes.values())
+            steps.extend(options[ctx.rng.randrange(len(options))])
+        for k in keys[len(steps) :]:
             step = sample_action(
                 ctx,
                 kb,
@@ -396,6 +450,25 @@ class Explorer:
                 step = Step(step.action, step.args, tuple(k.continuous))  # type: ignore[arg-type]
             steps.append(step)
         return steps
+
+    def _signature(self, state: frozenset[Atom]) -> frozenset[Atom]:
+        """What of `state` tells two states apart for prefix reuse: atoms of the discovery
+        predicates (all but the volatile ones if none are set) over the observed objects."""
+        preds = set(self.discovery_predicates) or {
+            p.name for p in self.ctx.kb.domain.predicates
+        } - set(self.ctx.volatile_predicates)
+        seen = set(self.ctx.observe_objects)
+        return frozenset(a for a in state if a.predicate in preds and seen.issuperset(a.args))
+
+    def _note_prefixes(
+        self, store: dict[frozenset[Atom], tuple[Step, ...]], start: frozenset[Atom]
+    ) -> None:
+        """Keep the key actions of each newly reached state that differs from `start`."""
+        for keys, state in self.ctx.reached_prefixes:
+            sig = self._signature(state)
+            if sig != start and sig not in store:
+                store[sig] = keys
+        self.ctx.reached_prefixes.clear()
 
     def _sampling_loop(
         self,
@@ -423,6 +496,11 @@ class Explorer:
         ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
         # Closed-loop completion observes the phase's relevant objects (and the goal's).
         ctx.observe_objects = tuple(sorted(set(relevant) | set(self.entities)))
+        # per sequence length: states reached that differ from the start, and the key actions
+        # that reached each first
+        prefixes: dict[int, dict[frozenset[Atom], tuple[Step, ...]]] = {}
+        start_signature = self._signature(self.init)
+        ctx.reached_prefixes.clear()
         log.info("phase %s: %.1f s, lengths %s, relevant %s", phase, budget, lengths, relevant)
         result: ExplorationResult | None = None
         while ctx.clock.elapsed() - t_start < budget:
@@ -444,7 +522,13 @@ class Explorer:
                 counters["samples"] += 1
                 with ctx.clock.timed("sampling"):
                     keys = self._sample_keys(
-                        kb, length, given, relevant, reuse_positions, obstacle_bias
+                        kb,
+                        length,
+                        given,
+                        relevant,
+                        reuse_positions,
+                        obstacle_bias,
+                        prefixes.get(length),
                     )
                 if keys is None:
                     only_duplicates = False
@@ -462,6 +546,7 @@ class Explorer:
                     got = complete_and_run(
                         ctx, work_kb, keys, self.init, relevant, cfg.bbox_inflation, redraw=True
                     )
+                self._note_prefixes(prefixes.setdefault(length, {}), start_signature)
                 if got is not None:
                     completion, run = got
                     break
@@ -479,6 +564,7 @@ class Explorer:
                 repeated_failures += 1
                 if repeated_failures >= cfg.stuck_after:
                     counters["stuck"] += 1
+                    self.stuck_step = completion.steps[run.failed_at]
                     ctx.emit("phase_stuck", phase=phase, step=str(completion.steps[run.failed_at]))
                     log.info("phase %s: every sample fails at one known step; leaving it", phase)
                     break

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import functools
 import random
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 
 from domains_store.model import (
     Action,
@@ -40,6 +40,9 @@ def static_predicates(domain: Domain) -> frozenset[str]:
     """Predicates no action of `domain` changes (for the robot they are facts of the world)."""
     fluent = {lit.atom.predicate for a in domain.all_actions() for lit in a.effects}
     return frozenset(p.name for p in domain.predicates if p.name not in fluent)
+
+
+_Box = tuple[tuple[float, float, float], tuple[float, float, float]]
 
 
 def relevant_objects(
@@ -124,6 +127,58 @@ def redraw_position(ctx: ExplorationContext, name: str) -> Position | None:
     pos = ctx.new_position(xyz)
     ctx.position_anchors[pos.name] = anchor
     return pos
+
+
+def transfer_position(
+    ctx: ExplorationContext,
+    xyz: tuple[float, float, float],
+    recorded: Mapping[str, str],
+    now: Mapping[str, str],
+    margin: float = 0.02,
+    above: float = 0.3,
+) -> Position | None:
+    """A learned position carried over to other objects. Its anchor is the object of
+    `recorded` with the smallest footprint that holds `xyz` (x and y within `margin` of the
+    box, z from the box's bottom to `above` its top: a place position is above what it puts
+    into). If `now` binds the anchor's parameter to another object, the result is at the same
+    place relative to that object's box (x and y as fractions of the footprint, z as height
+    over the top): inside container2 where it was inside container1. None if the anchor is
+    unchanged, there is none, or the world has no geometry."""
+    bbox_of = getattr(ctx.world, "bounding_box", None)
+    if bbox_of is None:
+        return None
+    best: tuple[float, str, _Box] | None = None
+    for param, obj in recorded.items():
+        box = _box_or_none(bbox_of, obj)
+        if box is None:
+            continue
+        lo, hi = box
+        inside_xy = all(lo[i] - margin <= xyz[i] <= hi[i] + margin for i in range(2))
+        if inside_xy and lo[2] - margin <= xyz[2] <= hi[2] + above:
+            area = (hi[0] - lo[0] + 2 * margin) * (hi[1] - lo[1] + 2 * margin)
+            if best is None or area < best[0]:
+                best = (area, param, box)
+    if best is None:
+        return None
+    _, param, (lo, hi) = best
+    target = now.get(param)
+    if target is None or target == recorded[param]:
+        return None
+    new_box = _box_or_none(bbox_of, target)
+    if new_box is None:
+        return None
+    nlo, nhi = new_box
+    u = [(xyz[i] - (lo[i] - margin)) / (hi[i] - lo[i] + 2 * margin) for i in range(2)]
+    x, y = (round(nlo[i] - margin + u[i] * (nhi[i] - nlo[i] + 2 * margin), 4) for i in range(2))
+    z = round(xyz[2] - hi[2] + nhi[2], 4)
+    return ctx.new_position((x, y, z))
+
+
+def _box_or_none(bbox_of: Callable[[str], _Box | None], name: str) -> _Box | None:
+    try:
+        return bbox_of(name)
+    except (KeyError, ValueError):
+        return None
 
 
 def sample_continuous(
