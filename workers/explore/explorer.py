@@ -496,9 +496,15 @@ class Explorer:
         ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
         # Closed-loop completion observes the phase's relevant objects (and the goal's).
         ctx.observe_objects = tuple(sorted(set(relevant) | set(self.entities)))
-        # per sequence length: states reached that differ from the start, and the key actions
-        # that reached each first
+        # States reached that differ from the start, and the key actions that reached each
+        # first. Without given key actions any prefix shorter than a sample can start it (what
+        # length 1 uncovered, length 2 builds on); with them (kept at the end), a prefix may hold
+        # some, so prefixes stay with the length they were reached at.
         prefixes: dict[int, dict[frozenset[Atom], tuple[Step, ...]]] = {}
+
+        def store_for(length: int) -> dict[frozenset[Atom], tuple[Step, ...]]:
+            return prefixes.setdefault(length if given else 0, {})
+
         start_signature = self._signature(self.init)
         ctx.reached_prefixes.clear()
         log.info("phase %s: %.1f s, lengths %s, relevant %s", phase, budget, lengths, relevant)
@@ -528,7 +534,7 @@ class Explorer:
                         relevant,
                         reuse_positions,
                         obstacle_bias,
-                        prefixes.get(length),
+                        {s: k for s, k in store_for(length).items() if len(k) < length},
                     )
                 if keys is None:
                     only_duplicates = False
@@ -546,7 +552,7 @@ class Explorer:
                     got = complete_and_run(
                         ctx, work_kb, keys, self.init, relevant, cfg.bbox_inflation, redraw=True
                     )
-                self._note_prefixes(prefixes.setdefault(length, {}), start_signature)
+                self._note_prefixes(store_for(length), start_signature)
                 if got is not None:
                     completion, run = got
                     break
