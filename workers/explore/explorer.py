@@ -173,7 +173,7 @@ class Explorer:
         self.entities = goal_entities(ctx.goal)
         self.discovery_predicates = config.discovery_predicates
         self.stuck_step: Step | None = None
-        self._allowed: dict[tuple[KnowledgeBase, tuple[str, ...]], tuple[str, ...]] = {}
+        self._allowed: dict[tuple[KnowledgeBase, tuple[str, ...], bool], tuple[str, ...]] = {}
 
     # --- the outer loop ----------------------------------------------------------------
     def run(self) -> ExplorationResult:
@@ -215,14 +215,18 @@ class Explorer:
         return result
 
     # --- phases ------------------------------------------------------------------------
-    def _allowed_actions(self, kb: KnowledgeBase, relevant: tuple[str, ...]) -> tuple[str, ...]:
-        """Basic actions not deny-listed that have a binding over `relevant` (once per phase)."""
-        key = (kb, relevant)
+    def _allowed_actions(
+        self, kb: KnowledgeBase, relevant: tuple[str, ...], learned: bool = False
+    ) -> tuple[str, ...]:
+        """Basic actions (and with `learned` the learned ones) not deny-listed that have a
+        binding over `relevant` (once per phase)."""
+        key = (kb, relevant, learned)
         if key not in self._allowed:
             deny = set(self.config.denylist)
+            pool = [*kb.domain.actions, *(m.action for m in kb.domain.meta_actions if learned)]
             self._allowed[key] = tuple(
                 a.name
-                for a in kb.domain.actions
+                for a in pool
                 if a.name not in deny and has_bindings(kb, a.name, relevant, self.init)
             )
         return self._allowed[key]
@@ -367,9 +371,18 @@ class Explorer:
         # Every completion of the candidate alone fails at one step (e.g. grasping what the
         # prior did not know to uncover first): sample key actions before it, as C2's prepend
         # phase does, for what is left of this phase's budget.
+        # The key actions drawn may be learned ones too (lid1 off container1, as the prior
+        # learned it, before the duck under it is grasped), at their learned positions half of
+        # the time.
         rest = budget - (ctx.clock.elapsed() - t_phase)
         if rest <= 0:
             return None
+        reuse_all = {k: list(v) for k, v in reuse.items()}
+        for m in relaxed.domain.meta_actions:
+            for record in m.parameterizations:
+                for k, v in record:
+                    if v in kb.position_index and m.name != candidate.action:
+                        reuse_all.setdefault(k, []).append(v)
         return self._sampling_loop(
             "generalize-prepend",
             rest,
@@ -380,8 +393,9 @@ class Explorer:
             relaxed,
             relevant,
             mode="generalize",
-            reuse_positions=reuse,
+            reuse_positions=reuse_all,
             obstacle_bias=0.5,
+            learned_keys=True,
         )
 
     # --- the sampling loop -------------------------------------------------------------
@@ -415,11 +429,12 @@ class Explorer:
         reuse_positions: Mapping[str, Sequence[str]] | None,
         obstacle_bias: float = 0.0,
         prefixes: Mapping[frozenset[Atom], tuple[Step, ...]] | None = None,
+        learned_keys: bool = False,
     ) -> list[Step] | None:
         """Key actions for one sample: `length - len(given)` drawn ones, then `given`; with
         `config.prefix_reuse`, the first ones may be those that reached one of `prefixes`."""
         ctx = self.ctx
-        allowed = self._allowed_actions(kb, tuple(relevant))
+        allowed = self._allowed_actions(kb, tuple(relevant), learned_keys)
         extra = max(0, length - len(given))
         if extra and not allowed:
             return None
@@ -483,6 +498,7 @@ class Explorer:
         mode: str,
         reuse_positions: Mapping[str, Sequence[str]] | None = None,
         obstacle_bias: float = 0.0,
+        learned_keys: bool = False,
     ) -> ExplorationResult | None:
         ctx, cfg = self.ctx, self.config
         budget = min(budget, ctx.time_left())
@@ -535,6 +551,7 @@ class Explorer:
                         reuse_positions,
                         obstacle_bias,
                         {s: k for s, k in store_for(length).items() if len(k) < length},
+                        learned_keys,
                     )
                 if keys is None:
                     only_duplicates = False
