@@ -11,8 +11,9 @@ import pytest
 from domains_store.model import Atom
 from domains_store.serialize import loads
 from workers.explore.completion import focus_objects, ground_preconditions
+from workers.explore.config import NAV_GRASP_DENYLIST, ExplorerConfig
 from workers.explore.context import ExplorationContext, Step
-from workers.explore.explorer import relax_types, repair_key
+from workers.explore.explorer import Explorer, relax_types, repair_key
 from workers.explore.observation import observe_state
 from workers.explore.sampling import (
     achievable,
@@ -191,3 +192,16 @@ def test_a_learned_step_that_keeps_failing_is_repaired_with_a_fresh_position() -
     assert len(given) == len(meta.action.parameters) - len(positions)
     assert repair_key(prior, Step("grasp", ("cube1", "grasp0", "robot1"))) is None
     assert repair_key(prior, None) is None
+
+
+def test_learned_actions_are_drawn_as_key_actions_only_when_asked(scene) -> None:  # type: ignore[no-untyped-def]
+    world, _, init = scene
+    prior = loads(PRIOR_C1.read_text())
+    ctx = ExplorationContext(prior, world, make_planner(), (), random.Random(0), world.save(), 10.0)
+    explorer = Explorer(ctx, ExplorerConfig(denylist=NAV_GRASP_DENYLIST))
+    explorer.init = init
+    relevant = ("container1", "cube1", "lid1", "table")
+    basic = explorer._allowed_actions(prior, relevant)
+    both = explorer._allowed_actions(prior, relevant, learned=True)
+    assert set(basic) <= {"place", "move"}, "navigation and grasps are deny-listed"
+    assert set(both) - set(basic) == {m.name for m in prior.domain.meta_actions}
