@@ -4,9 +4,11 @@ A server (`metaskill serve --workers 0`) runs in its own process over the config
 and Redis (or SQLite and an embedded Redis); a domain with `versions` versions is stored first.
 `clients` concurrent keep-alive connections then send `requests` requests per endpoint as
 fast as the server answers (closed loop), and the latencies are reported as p50/p90/p99/max
-with the throughput. No worker consumes the queued jobs: the figures are the API's own. The
-load generator shares the machine (and its cores) with the server; its own garbage collector is
-paused while it measures (see `_measure`).
+with the throughput, and the CPU time each request cost the server process, the load generator
+and, when they run on this machine, the PostgreSQL and Redis server processes (from /proc; any
+other client of those servers is counted too). No worker consumes the queued jobs: the figures
+are the API's own. The load generator shares the machine (and its cores) with the server; its
+own garbage collector is paused while it measures (see `_measure`).
 """
 
 from __future__ import annotations
@@ -165,6 +167,63 @@ def _measure(port: int, raw: bytes, clients: int, total: int) -> dict[str, Any]:
         gc.unfreeze()
 
 
+#: the endpoints `run_api_benchmark` measures, in order
+ENDPOINTS = ("post_goals", "get_versions")
+
+
+def _cpu_s(pid: int) -> float:
+    """User plus system CPU seconds of process `pid` (0 if it is gone)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            fields = f.read().rsplit(b")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _cpu_by_name(names: tuple[str, ...]) -> dict[str, float]:
+    """CPU seconds of all processes whose command name is one of `names`, per name (Linux)."""
+    totals = dict.fromkeys(names, 0.0)
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry.name}/comm") as f:
+                comm = f.read().strip()
+        except OSError:
+            continue
+        if comm in totals:
+            totals[comm] += _cpu_s(int(entry.name))
+    return totals
+
+
+def _tree_cpu_s(pid: int) -> float:
+    """CPU seconds of `pid` and its live children (uvicorn's worker processes)."""
+    total = _cpu_s(pid)
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            children = [int(c) for c in f.read().split()]
+    except OSError:
+        children = []
+    return total + sum(_tree_cpu_s(c) for c in children)
+
+
+def _cpu_report(before: dict[str, float], after: dict[str, float], n: int) -> dict[str, float]:
+    """Microseconds of CPU per request, by process kind."""
+    return {f"{k}_us": round((after[k] - before[k]) / n * 1e6, 1) for k in before}
+
+
+def _measure_cpu(pid: int, port: int, raw: bytes, clients: int, total: int) -> dict[str, Any]:
+    """`_measure`, with the CPU per request of the server (`pid`), PostgreSQL, Redis and the
+    load generator (this process)."""
+    names = ("postgres", "redis-server")
+    before = {"server": _tree_cpu_s(pid), **_cpu_by_name(names), "client": time.process_time()}
+    report = _measure(port, raw, clients, total)
+    after = {"server": _tree_cpu_s(pid), **_cpu_by_name(names), "client": time.process_time()}
+    report["cpu_per_request"] = _cpu_report(before, after, report["requests"])
+    return report
+
+
 def _http(method: str, path: str, body: dict[str, Any] | None = None) -> bytes:
     data = json.dumps(body).encode() if body is not None else b""
     head = f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n"
@@ -174,9 +233,18 @@ def _http(method: str, path: str, body: dict[str, Any] | None = None) -> bytes:
 
 
 def run_api_benchmark(
-    clients: int = 50, requests: int = 5000, versions: int = 1000, api_workers: int = 1
+    clients: int = 50,
+    requests: int = 5000,
+    versions: int = 1000,
+    api_workers: int = 1,
+    only: tuple[str, ...] = ENDPOINTS,
 ) -> dict[str, Any]:
+    """Start a server, seed its domain, and measure each endpoint of `only` (see ENDPOINTS)."""
     import httpx
+
+    unknown = set(only) - set(ENDPOINTS)
+    if unknown:
+        raise ValueError(f"unknown endpoints {sorted(unknown)}; choose from {ENDPOINTS}")
 
     from app.settings import Settings
     from domains_store.db import upgrade
@@ -246,10 +314,13 @@ def run_api_benchmark(
             "database": database_url.split(":", 1)[0],
             "domain_versions": versions,
             "seed_s": round(seed_s, 2),
+            "load_average": [round(x, 2) for x in os.getloadavg()],
         }
         for label, raw in (("post_goals", goal), ("get_versions", versions_req)):
+            if label not in only:
+                continue
             asyncio.run(_load(port, raw, min(clients, 10), 200))  # warm-up
-            report[label] = _measure(port, raw, clients, requests)
+            report[label] = _measure_cpu(server.pid, port, raw, clients, requests)
         return report
     finally:
         server.send_signal(signal.SIGTERM)

@@ -236,14 +236,25 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         requests: Annotated[int, typer.Option(help="Requests per endpoint.", min=10)] = 5000,
         versions: Annotated[int, typer.Option(help="Versions of the benchmark domain.")] = 1000,
         api_workers: Annotated[int, typer.Option(help="API processes.", min=1)] = 1,
+        only: Annotated[
+            list[str] | None,
+            typer.Option(help="Only this endpoint: post_goals or get_versions (repeatable)."),
+        ] = None,
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Latency of POST /goals and GET .../versions under concurrent load on loopback."""
         from metaskill.cli_common import emit, say
-        from metaskill.commands.bench_api import run_api_benchmark
+        from metaskill.commands.bench_api import ENDPOINTS, run_api_benchmark
 
+        chosen = tuple(only) if only else ENDPOINTS
+        if not set(chosen) <= set(ENDPOINTS):
+            raise typer.BadParameter(f"--only: choose from {', '.join(ENDPOINTS)}")
         report = run_api_benchmark(
-            clients=clients, requests=requests, versions=versions, api_workers=api_workers
+            clients=clients,
+            requests=requests,
+            versions=versions,
+            api_workers=api_workers,
+            only=chosen,
         )
         if as_json:
             emit(report)
