@@ -15,7 +15,7 @@ from redis import Redis
 from redis.connection import Encoder, PythonRespSerializer
 from rq import Callback, Queue
 from rq.serializers import JSONSerializer
-from sqlalchemy import Engine, select
+from sqlalchemy import Connection, Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.batcher import Batcher
@@ -144,6 +144,58 @@ class LRU:
                 self._data.popitem(last=False)
 
 
+class ThreadConnections:
+    """One long-lived database connection per thread (the job batcher's threads): a batch
+    neither checks a connection out of the pool nor pings it. A connection that failed is
+    replaced on the next `get` (see `app.submissions.create_jobs` for the retry)."""
+
+    def __init__(self, engine: Engine) -> None:
+        self.engine = engine
+        self._local = threading.local()
+        self._all: set[Connection] = set()
+        self._lock = threading.Lock()
+        #: connections opened so far (for tests and diagnostics)
+        self.opened = 0
+
+    def get(self) -> Connection:
+        """This thread's connection, opened (from the engine) if it has none or lost it."""
+        conn: Connection | None = getattr(self._local, "conn", None)
+        if conn is None or conn.closed or conn.invalidated:
+            if conn is not None:
+                self.discard()
+            conn = self.engine.connect()
+            self._local.conn = conn
+            with self._lock:
+                self._all.add(conn)
+                self.opened += 1
+        return conn
+
+    def discard(self) -> None:
+        """Close this thread's connection (after a failure); the next `get` opens another."""
+        conn: Connection | None = getattr(self._local, "conn", None)
+        self._local.conn = None
+        if conn is None:
+            return
+        with self._lock:
+            self._all.discard(conn)
+        try:
+            if not conn.invalidated:
+                conn.invalidate()  # the DBAPI connection is not returned to the pool
+            conn.close()
+        except Exception as exc:  # already broken: nothing more to release
+            log.debug("closing a failed batch connection: %s", exc)
+
+    def close(self) -> None:
+        """Close every thread's connection (at shutdown, once the threads have stopped)."""
+        with self._lock:
+            conns, self._all = list(self._all), set()
+        for conn in conns:
+            try:
+                conn.close()
+            except Exception as exc:  # the database is gone: nothing to release
+                log.debug("closing a batch connection: %s", exc)
+
+
 class Head(NamedTuple):
     """What a domain's version pages depend on: its id, head number and creation time."""
 
@@ -191,6 +243,8 @@ class Services:
     sqlite: bool = False
     #: job creation in group commits (see app.submissions)
     jobs: Batcher[Any, str] = field(init=False)
+    #: the job batches' own connections, one per batch thread
+    batch_db: ThreadConnections = field(init=False)
     #: domain heads, one query for all concurrent readers
     heads: Batcher[str, Head | None] = field(init=False)
 
@@ -208,6 +262,7 @@ class Services:
             batch_failed,
             concurrency=1 if self.sqlite else 2,
         )
+        self.batch_db = ThreadConnections(self.engine)
         self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
 
     @staticmethod
@@ -218,7 +273,9 @@ class Services:
             settings, engine, make_sessionmaker(engine), redis, make_queue(settings, redis)
         )
 
-    def kb_at(self, session: Session, domain_id: int, name: str, number: int) -> KnowledgeBase:
+    def kb_at(
+        self, session: Session | Connection, domain_id: int, name: str, number: int
+    ) -> KnowledgeBase:
         """The knowledge base of version `number` (uncached; see `kb_cache`)."""
         data = session.scalar(
             select(DomainVersion.kb).where(
@@ -240,5 +297,6 @@ class Services:
     def close(self) -> None:
         self.jobs.shutdown()
         self.heads.shutdown()
+        self.batch_db.close()
         self.engine.dispose()
         self.redis.close()

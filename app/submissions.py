@@ -16,9 +16,8 @@ from typing import Any, cast
 
 from fastapi import HTTPException
 from redis.exceptions import RedisError
-from sqlalchemy import Table, insert, select, update
+from sqlalchemy import Connection, Table, bindparam, insert, select, update
 from sqlalchemy.exc import DBAPIError, IntegrityError
-from sqlalchemy.orm import Session
 
 from app.scenes import SceneInfo, initial_kb, with_scene_objects
 from app.schemas import DemonstrationIn, GoalIn
@@ -74,13 +73,17 @@ def batch_failed(exc: BaseException) -> BaseException:
     return HTTPException(500, f"the job could not be created ({type(exc).__name__})")
 
 
-def _read_domains(session: Session, names: set[str]) -> dict[str, DomainRow]:
-    rows = session.execute(
-        select(Domain.id, Domain.name, Domain.scene, Domain.head_number).where(
-            Domain.name.in_(sorted(names))
-        )
-    ).all()
-    return {r.name: DomainRow(r.id, r.name, r.scene, r.head_number) for r in rows}
+_DOMAINS = cast(Table, Domain.__table__)
+_JOBS = cast(Table, Job.__table__)
+_DEMONSTRATIONS = cast(Table, Demonstration.__table__)
+_READ_DOMAINS = select(
+    _DOMAINS.c.id, _DOMAINS.c.name, _DOMAINS.c.scene, _DOMAINS.c.head_number
+).where(_DOMAINS.c.name.in_(bindparam("names", expanding=True)))
+
+
+def _read_domains(conn: Connection, names: set[str]) -> dict[str, DomainRow]:
+    rows = conn.execute(_READ_DOMAINS, {"names": sorted(names)}).all()
+    return {r[1]: DomainRow(r[0], r[1], r[2], r[3]) for r in rows}
 
 
 def _create_domain(services: Services, name: str, scene: SceneInfo) -> None:
@@ -102,14 +105,14 @@ def _create_domain(services: Services, name: str, scene: SceneInfo) -> None:
         )
 
 
-def _kb(services: Services, session: Session, row: DomainRow, variant: str | None) -> Any:
+def _kb(services: Services, conn: Connection, row: DomainRow, variant: str | None) -> Any:
     """The head's knowledge (on the variant's objects), cached: versions are immutable."""
     if row.head == 0:
         return None
     key = (row.id, row.head, variant)
     kb: KnowledgeBase | None = services.kb_cache.get(key)
     if kb is None:
-        kb = services.kb_at(session, row.id, row.name, row.head)
+        kb = services.kb_at(conn, row.id, row.name, row.head)
         if variant is not None:
             other = initial_kb(row.scene, variant)
             if other is not None:
@@ -134,14 +137,14 @@ def _goal(services: Services, row: DomainRow, sub: Submission, kb: Any) -> str:
 
 
 def _rows(
-    services: Services, session: Session, row: DomainRow, sub: Submission
+    services: Services, conn: Connection, row: DomainRow, sub: Submission
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """The job row (and demonstration row) of an accepted submission; HTTPException if not."""
     if row.scene != sub.scene.name:
         raise HTTPException(
             409, f"domain {row.name!r} belongs to scene {row.scene!r}, not {sub.scene.name!r}"
         )
-    kb = _kb(services, session, row, sub.variant)
+    kb = _kb(services, conn, row, sub.variant)
     goal = _goal(services, row, sub, kb)
     if sub.is_demonstration:
         try:
@@ -178,58 +181,80 @@ def _rows(
     return job, demo
 
 
-_JOBS = cast(Table, Job.__table__)
-_DEMONSTRATIONS = cast(Table, Demonstration.__table__)
-
-
-def _insert(session: Session, rows: list[tuple[dict[str, Any], dict[str, Any] | None]]) -> None:
+def _insert(conn: Connection, rows: list[tuple[dict[str, Any], dict[str, Any] | None]]) -> None:
     """One executemany per table (Core, not the ORM's bulk path), then the commit."""
-    conn = session.connection()
     conn.execute(insert(_JOBS), [job for job, _ in rows])
     demos = [demo for _, demo in rows if demo is not None]
     if demos:
         conn.execute(insert(_DEMONSTRATIONS), demos)
-    session.commit()
+    conn.commit()
 
 
 def create_jobs(services: Services, subs: list[Submission]) -> list[str | BaseException]:
-    """Record and enqueue the jobs of `subs` (one batch); per item its job id or its error."""
+    """Record and enqueue the jobs of `subs` (one batch); per item its job id or its error.
+
+    Runs on a batch thread's own connection (`Services.batch_db`). If that connection turns out
+    to be lost (the database restarted or dropped it) at the batch's first query, it is replaced
+    and the query retried once, as a pool's ping at checkout would have."""
+    names = {s.domain for s in subs}
+    conn = services.batch_db.get()
+    try:
+        domains = _read_domains(conn, names)
+    except DBAPIError as exc:
+        if not exc.connection_invalidated:
+            raise
+        log.warning("the batch connection was lost (%s); reconnecting", exc.orig)
+        services.batch_db.discard()
+        conn = services.batch_db.get()
+        domains = _read_domains(conn, names)
+    try:
+        return _create(services, conn, subs, domains)
+    except DBAPIError as exc:
+        if exc.connection_invalidated:
+            services.batch_db.discard()
+        raise
+    finally:
+        if not conn.closed and conn.in_transaction():
+            conn.rollback()  # a batch that stored nothing (or failed) ends its transaction
+
+
+def _create(
+    services: Services, conn: Connection, subs: list[Submission], domains: dict[str, DomainRow]
+) -> list[str | BaseException]:
+    """`create_jobs` once the batch's domains are read."""
     results: list[str | BaseException | None] = [None] * len(subs)
     accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]] = []
-    with services.sessions() as session:
-        names = {s.domain for s in subs}
-        domains = _read_domains(session, names)
-        missing = names - domains.keys()
-        for name in sorted(missing):
-            scene = next(s.scene for s in subs if s.domain == name)
-            try:
-                _create_domain(services, name, scene)
-            except HTTPException as exc:
-                for i, s in enumerate(subs):
-                    if s.domain == name:
-                        results[i] = HTTPException(exc.status_code, exc.detail)
-        if missing:
-            domains.update(_read_domains(session, missing))
-        for i, sub in enumerate(subs):
-            if results[i] is not None:
-                continue
-            try:
-                job, demo = _rows(services, session, domains[sub.domain], sub)
-            except HTTPException as exc:
-                results[i] = exc
-                continue
-            accepted.append((i, job, demo))
-        if services.sqlite:
-            session.commit()  # end the read transaction: SQLite cannot upgrade it safely
-        if accepted:
-            stored = _store(services, session, accepted, results)
-            _enqueue(services, session, [accepted[k] for k in stored], results)
+    missing = {s.domain for s in subs} - domains.keys()
+    for name in sorted(missing):
+        scene = next(s.scene for s in subs if s.domain == name)
+        try:
+            _create_domain(services, name, scene)
+        except HTTPException as exc:
+            for i, s in enumerate(subs):
+                if s.domain == name:
+                    results[i] = HTTPException(exc.status_code, exc.detail)
+    if missing:
+        domains.update(_read_domains(conn, missing))
+    for i, sub in enumerate(subs):
+        if results[i] is not None:
+            continue
+        try:
+            job, demo = _rows(services, conn, domains[sub.domain], sub)
+        except HTTPException as exc:
+            results[i] = exc
+            continue
+        accepted.append((i, job, demo))
+    if services.sqlite:
+        conn.commit()  # end the read transaction: SQLite cannot upgrade it safely
+    if accepted:
+        stored = _store(services, conn, accepted, results)
+        _enqueue(services, conn, [accepted[k] for k in stored], results)
     return [r if r is not None else RuntimeError("no result") for r in results]
 
 
 def _store(
     services: Services,
-    session: Session,
+    conn: Connection,
     accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]],
     results: list[str | BaseException | None],
 ) -> list[int]:
@@ -237,13 +262,13 @@ def _store(
     conflicting ones fail. Returns the indexes (into `accepted`) of those stored."""
     try:
         with services.write_lock:
-            _insert(session, [(job, demo) for _, job, demo in accepted])
+            _insert(conn, [(job, demo) for _, job, demo in accepted])
         return list(range(len(accepted)))
     except IntegrityError as exc:
-        session.rollback()
+        conn.rollback()
         log.warning("batch of %d jobs conflicted (%s); inserting one by one", len(accepted), exc)
     except DBAPIError as exc:
-        session.rollback()
+        conn.rollback()
         log.error("could not record %d jobs: %s", len(accepted), exc)
         for i, _, _ in accepted:
             results[i] = db_unavailable()
@@ -252,14 +277,14 @@ def _store(
     for k, (i, job, demo) in enumerate(accepted):
         try:
             with services.write_lock:
-                _insert(session, [(job, demo)])
+                _insert(conn, [(job, demo)])
             stored.append(k)
         except IntegrityError as exc:
-            session.rollback()
+            conn.rollback()
             log.warning("job %s conflicts: %s", job["id"], exc.orig)
             results[i] = HTTPException(409, "conflict with a concurrent change")
         except DBAPIError as exc:
-            session.rollback()
+            conn.rollback()
             log.error("could not record job %s: %s", job["id"], exc)
             results[i] = db_unavailable()
     return stored
@@ -267,7 +292,7 @@ def _store(
 
 def _enqueue(
     services: Services,
-    session: Session,
+    conn: Connection,
     stored: list[tuple[int, dict[str, Any], dict[str, Any] | None]],
     results: list[str | BaseException | None],
 ) -> None:
@@ -286,18 +311,18 @@ def _enqueue(
         ids = [s.job_id for s in specs]
         try:
             with services.write_lock:
-                session.execute(
-                    update(Job)
-                    .where(Job.id.in_(ids), Job.status == JobStatus.QUEUED.value)
+                conn.execute(
+                    update(_JOBS)
+                    .where(_JOBS.c.id.in_(ids), _JOBS.c.status == JobStatus.QUEUED.value)
                     .values(
                         status=JobStatus.FAILED.value,
                         finished_at=utcnow(),
                         error=f"could not enqueue: {exc}"[:4000],
                     )
                 )
-                session.commit()
+                conn.commit()
         except DBAPIError as db_exc:  # the reconciler re-enqueues jobs left queued
-            session.rollback()
+            conn.rollback()
             log.error("could not mark %d unqueued jobs failed: %s", len(ids), db_exc)
         for i, _, _ in stored:
             results[i] = queue_unavailable()

@@ -344,3 +344,75 @@ def test_hot_route_fast_path_and_fallbacks(own_queue: Settings) -> None:
             assert slow_calls == 3  # valid body, invalid goal: the endpoint's own 422
     finally:
         mp.undo()
+
+
+def test_batches_keep_their_connection(app_services: tuple[Any, Services]) -> None:
+    """Batch after batch runs on the batch threads' own connections: none is opened per
+    batch."""
+    app, services = app_services
+    name = unique("keep")
+    for _ in range(6):
+        assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 3))[0].status_code == 202
+    assert services.jobs.batches >= 6
+    assert 1 <= services.batch_db.opened <= services.jobs.concurrency
+
+
+def test_a_lost_batch_connection_is_replaced_and_the_batch_retried(
+    app_services: tuple[Any, Services], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The first query of a batch finds its connection lost (the database restarted): the
+    connection is replaced and the batch goes on, as a pool's ping would have made it."""
+    app, services = app_services
+    name = unique("lost")
+    assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].status_code == 202
+    opened = services.batch_db.opened
+    real = submissions._read_domains
+    calls = 0
+
+    def lost_once(conn: Any, names: set[str]) -> Any:
+        nonlocal calls
+        calls += 1
+        if calls == 1:
+            conn.invalidate()
+            raise OperationalError(
+                "SELECT", {}, Exception("server closed the connection"), connection_invalidated=True
+            )
+        return real(conn, names)
+
+    monkeypatch.setattr(submissions, "_read_domains", lost_once)
+    responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 5))
+    assert {r.status_code for r in responses} == {202}, [r.text for r in responses]
+    assert services.batch_db.opened == opened + 1
+    monkeypatch.undo()
+    with services.sessions() as s:
+        assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 6
+
+
+def test_batch_connections_survive_the_database_dropping_them(
+    app_services: tuple[Any, Services],
+) -> None:
+    """PostgreSQL terminates the batch connections' backends (as a restart would): the next
+    requests are answered 202 on new connections, not 503."""
+    from sqlalchemy import text
+
+    app, services = app_services
+    if services.sqlite:
+        pytest.skip("PostgreSQL only: SQLite has no server to drop a connection")
+    name = unique("dropped")
+    for _ in range(4):
+        assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 4))[0].status_code == 202
+    pids = [
+        c.connection.dbapi_connection.info.backend_pid  # type: ignore[union-attr]
+        for c in list(services.batch_db._all)
+    ]
+    assert pids
+    with services.engine.connect() as admin:
+        for pid in pids:
+            assert admin.scalar(text("SELECT pg_terminate_backend(:p)"), {"p": pid})
+    opened = services.batch_db.opened
+    for _ in range(4):
+        responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 4))
+        assert {r.status_code for r in responses} == {202}, [r.text for r in responses]
+    assert services.batch_db.opened > opened
+    with services.sessions() as s:
+        assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 32
