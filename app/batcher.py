@@ -114,3 +114,11 @@ class Batcher(Generic[T, R]):
     def shutdown(self) -> None:
         self._closed = True
         self._executor.shutdown(wait=True)
+        if self.batches:
+            log.info(
+                "batcher %s: %d items in %d batches (%.1f a batch)",
+                self.name,
+                self.items,
+                self.batches,
+                self.items / self.batches,
+            )

@@ -5,16 +5,20 @@ from __future__ import annotations
 import contextlib
 import logging
 import threading
+import zlib
 from collections import OrderedDict
 from collections.abc import Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 from redis import Redis
 from redis.connection import Encoder, PythonRespSerializer
+from redis.typing import EncodableT, FieldT
 from rq import Callback, Queue
+from rq.job import JobStatus as RQStatus
 from rq.serializers import JSONSerializer
+from rq.utils import now, utcformat
 from sqlalchemy import Connection, Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -82,27 +86,106 @@ class JobSpec(NamedTuple):
     timeout_s: float
 
 
-def enqueue_jobs(
-    queue: Queue, jobs: Sequence[JobSpec], event: tuple[str, dict[str, Any]] | None = None
-) -> None:
-    """Put each job on the queue under its RQ id (JSON arguments only), and append `event`
-    (prefix, event) to its event list, all in one Redis round trip."""
-    on_failure, on_stopped = Callback(ON_FAILURE), Callback(ON_STOPPED)
-    data = [
-        Queue.prepare_data(
+#: stands for the job id in a `JobTemplate` (a valid UUID that no job gets)
+_PLACEHOLDER = "00000000-0000-4000-8000-000000000000"
+#: RQ's job hash fields that hold the enqueue time
+_TIMES = ("created_at", "enqueued_at")
+#: an RQ job hash, as written to Redis
+JobHash = dict[FieldT, EncodableT]
+
+
+class JobTemplate:
+    """The Redis hash of a `run_job` RQ job as RQ itself builds it (`Queue.create_job`,
+    `Job.to_dict`), made once per timeout for a placeholder id; `mapping` fills in a job's id
+    (in its serialized arguments and its description) and enqueue time. Enqueuing a batch is
+    then one HSET per job and one RPUSH for all, instead of an RQ `Job` object, two HSETs and an
+    RPUSH per job; `tests/service/test_batch.py` checks the hash equals RQ's own."""
+
+    def __init__(self, queue: Queue) -> None:
+        self.queue = queue
+        self._by_timeout: dict[int, tuple[JobHash, bytes, bytes, str, str]] = {}
+        self._lock = threading.Lock()
+
+    def _parts(self, timeout: int) -> tuple[JobHash, bytes, bytes, str, str]:
+        parts = self._by_timeout.get(timeout)
+        if parts is not None:
+            return parts
+        job = self.queue.create_job(
             RUN_JOB,
-            args=(j.job_id,),
-            job_id=j.rq_id,
-            timeout=int(j.timeout_s) + 1,
+            args=(_PLACEHOLDER,),
+            job_id=_PLACEHOLDER,
+            timeout=timeout,
             result_ttl=3600,
             failure_ttl=7 * 24 * 3600,
-            on_failure=on_failure,
-            on_stopped=on_stopped,
+            on_failure=Callback(ON_FAILURE),
+            on_stopped=Callback(ON_STOPPED),
+            status=RQStatus.QUEUED,
         )
-        for j in jobs
-    ]
+        job.origin = self.queue.name  # what Queue._prepare_for_queue sets at enqueue
+        job.enqueued_at = now()
+        mapping: JobHash = job.to_dict()
+        data = zlib.decompress(cast(bytes, mapping.pop("data")))
+        description = str(mapping.pop("description"))
+        if (
+            data.count(_PLACEHOLDER.encode()) != 1
+            or description.count(_PLACEHOLDER) != 1
+            or any(_PLACEHOLDER in str(v) for v in mapping.values())
+        ):
+            raise RuntimeError("RQ's job hash holds the job id where the template cannot fill it")
+        data_head, data_tail = data.split(_PLACEHOLDER.encode())
+        desc_head, desc_tail = description.split(_PLACEHOLDER)
+        mapping["status"] = RQStatus.QUEUED.value
+        parts = (mapping, data_head, data_tail, desc_head, desc_tail)
+        with self._lock:
+            self._by_timeout[timeout] = parts
+        return parts
+
+    def mapping(self, job_id: str, timeout: int, at: str) -> JobHash:
+        """The hash of job `job_id` with RQ timeout `timeout`, enqueued at `at` (RQ's format)."""
+        base, data_head, data_tail, desc_head, desc_tail = self._parts(timeout)
+        out = dict(base)
+        out["data"] = zlib.compress(data_head + job_id.encode() + data_tail)
+        out["description"] = desc_head + job_id + desc_tail
+        for name in _TIMES:
+            out[name] = at
+        return out
+
+
+def enqueue_jobs(
+    queue: Queue,
+    jobs: Sequence[JobSpec],
+    event: tuple[str, dict[str, Any]] | None = None,
+    template: JobTemplate | None = None,
+) -> None:
+    """Put each job on the queue under its RQ id (JSON arguments only), and append `event`
+    (prefix, event) to its event list, all in one Redis round trip. With `template` (for
+    `queue`), the RQ job hashes are written from it (see `JobTemplate`), else by RQ."""
     pipe = queue.connection.pipeline(transaction=False)
-    queue.enqueue_many(data, pipeline=pipe)
+    if template is None:
+        on_failure, on_stopped = Callback(ON_FAILURE), Callback(ON_STOPPED)
+        data = [
+            Queue.prepare_data(
+                RUN_JOB,
+                args=(j.job_id,),
+                job_id=j.rq_id,
+                timeout=int(j.timeout_s) + 1,
+                result_ttl=3600,
+                failure_ttl=7 * 24 * 3600,
+                on_failure=on_failure,
+                on_stopped=on_stopped,
+            )
+            for j in jobs
+        ]
+        queue.enqueue_many(data, pipeline=pipe)
+    else:
+        if template.queue is not queue:
+            raise ValueError("the job template belongs to another queue")
+        at = utcformat(now())
+        pipe.sadd(Queue.redis_queues_keys, queue.key)
+        for j in jobs:
+            mapping = template.mapping(j.job_id, int(j.timeout_s) + 1, at)
+            pipe.hset(queue.job_class.key_for(j.rq_id), mapping=mapping)
+        pipe.rpush(queue.key, *[j.rq_id for j in jobs])
     if event is not None:
         prefix, payload = event
         for j in jobs:
@@ -245,6 +328,8 @@ class Services:
     jobs: Batcher[Any, str] = field(init=False)
     #: the job batches' own connections, one per batch thread
     batch_db: ThreadConnections = field(init=False)
+    #: RQ's job hash for the batches' enqueues
+    job_template: JobTemplate = field(init=False)
     #: domain heads, one query for all concurrent readers
     heads: Batcher[str, Head | None] = field(init=False)
 
@@ -263,6 +348,7 @@ class Services:
             concurrency=1 if self.sqlite else 2,
         )
         self.batch_db = ThreadConnections(self.engine)
+        self.job_template = JobTemplate(self.queue)
         self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
 
     @staticmethod

@@ -305,6 +305,7 @@ def _enqueue(
             services.queue,
             specs,
             (services.settings.redis_prefix, {"type": "status", "status": "queued"}),
+            services.job_template,
         )
     except RedisError as exc:
         log.error("could not enqueue %d jobs: %s", len(specs), exc)

@@ -5,6 +5,7 @@ clear error."""
 from __future__ import annotations
 
 import asyncio
+import zlib
 from collections.abc import Iterator
 from dataclasses import replace
 from typing import Any
@@ -416,3 +417,40 @@ def test_batch_connections_survive_the_database_dropping_them(
     assert services.batch_db.opened > opened
     with services.sessions() as s:
         assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 32
+
+
+def test_job_template_writes_the_hash_rq_writes(own_queue: Settings) -> None:
+    """A job enqueued from the `JobTemplate` is stored exactly as RQ's `enqueue_many` stores it
+    (but for the enqueue times), sits on the queue in order, and RQ reads it back."""
+    from app.state import JobSpec, JobTemplate, enqueue_jobs
+
+    services = Services.create(own_queue)
+    try:
+        template = JobTemplate(services.queue)
+        ours = [JobSpec(unique("tpl"), "", 61.5) for _ in range(3)]
+        ours = [j._replace(rq_id=j.job_id) for j in ours]
+        ours.append(JobSpec(unique("tpl"), unique("tpl-a2"), 3600.0))  # a re-queued attempt
+        theirs = [JobSpec(unique("rq"), "", j.timeout_s) for j in ours]
+        theirs = [j._replace(rq_id=f"{j.job_id}-rq") for j in theirs]
+        enqueue_jobs(services.queue, ours, None, template)
+        enqueue_jobs(services.queue, theirs)
+        for mine, rq in zip(ours, theirs, strict=True):
+            a = services.redis.hgetall(RQJob.key_for(mine.rq_id))
+            b = services.redis.hgetall(RQJob.key_for(rq.rq_id))
+            for h, spec in ((a, mine), (b, rq)):
+                h[b"data"] = zlib.decompress(h[b"data"]).replace(spec.job_id.encode(), b"ID")
+                h[b"description"] = h[b"description"].replace(spec.job_id.encode(), b"ID")
+                assert set(h) >= {b"created_at", b"enqueued_at"}
+                del h[b"created_at"], h[b"enqueued_at"]
+            assert a == b
+            job = RQJob.fetch(mine.rq_id, services.redis, serializer=services.queue.serializer)
+            assert job.func_name == "workers.jobs.run_job" and list(job.args) == [mine.job_id]
+            assert job.timeout == int(mine.timeout_s) + 1 and job.get_status() == "queued"
+            assert job.failure_callback is not None and job.origin == services.queue.name
+        ids = services.queue.get_job_ids()
+        assert ids[: len(ours)] == [j.rq_id for j in ours]
+        assert services.queue.name.encode() in {
+            q.rsplit(b":", 1)[-1] for q in services.redis.smembers("rq:queues")
+        }
+    finally:
+        services.close()
