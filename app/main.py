@@ -15,6 +15,7 @@ from fastapi.responses import JSONResponse
 from redis.exceptions import RedisError
 from sqlalchemy.exc import IntegrityError, InterfaceError, OperationalError
 
+from app.hotroute import HotPaths
 from app.reconcile import Reconciler
 from app.routes import domains, goals, health, jobs, scenarios
 from app.settings import Settings
@@ -155,6 +156,7 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         ]
         return JSONResponse({"detail": safe}, status_code=422)
 
+    app.add_middleware(HotPaths, paths=goals.HOT_PATHS)  # inside the body limit
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     return app
 

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import Response
 
-from app.deps import BEARER_SECURITY, FastAuthorized
+from app.deps import BEARER_SECURITY, FastAuthorized, require_token_fast
 from app.errors import WRITE, responses
-from app.hotroute import HotJSONRoute
+from app.hotroute import HotJSONRoute, HotPath
 from app.scenes import UnknownScene, get_scene, variant_ok
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
 from app.state import Services
@@ -128,3 +128,11 @@ async def post_goal(body: GoalIn, request: Request) -> Response:
 )
 async def post_demonstration(body: DemonstrationIn, request: Request) -> Response:
     return await _submit(request.app.state.services, body)
+
+
+#: what `app.hotroute.HotPaths` serves before the routing (the routes' dependencies are the
+#: check: a test keeps the two in step)
+HOT_PATHS = {
+    "/goals": HotPath(GoalIn, require_token_fast, post_goal),
+    "/demonstrations": HotPath(DemonstrationIn, require_token_fast, post_demonstration),
+}

@@ -5,6 +5,7 @@ clear error."""
 from __future__ import annotations
 
 import asyncio
+import json
 import zlib
 from collections.abc import Iterator
 from dataclasses import replace
@@ -454,3 +455,91 @@ def test_job_template_writes_the_hash_rq_writes(own_queue: Settings) -> None:
         }
     finally:
         services.close()
+
+
+def _hot_paths(app: Any) -> Any:
+    """The app's `HotPaths` middleware (its stack is built by the first request)."""
+    from app.hotroute import HotPaths
+
+    layer = app.middleware_stack
+    while layer is not None and not isinstance(layer, HotPaths):
+        layer = getattr(layer, "app", None)
+    assert layer is not None, "no HotPaths in the middleware stack"
+    return layer
+
+
+def test_hot_paths_serve_the_common_case_and_answer_the_rest_as_the_app(
+    own_queue: Settings, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`HotPaths` serves a valid POST /goals before the routing; everything else is the app's
+    answer, and an error of the endpoint gets the response the app's handler gives it."""
+    from fastapi.testclient import TestClient
+    from pydantic import SecretStr
+    from redis.exceptions import ConnectionError as RedisConnectionError
+
+    from app.routes import goals
+
+    settings = own_queue.model_copy(update={"api_token": SecretStr("tok"), "max_body_bytes": 2000})
+    app = create_app(settings, reconciler=False)
+    ok = {"Authorization": "Bearer tok"}
+    via_app = {**ok, "content-type": "application/json; charset=utf-8"}  # never served hot
+    with TestClient(app, raise_server_exceptions=False) as c:
+        r = c.post("/goals", json={**GOAL, "domain": unique("hotpath")}, headers=ok)
+        assert r.status_code == 202 and r.json()["status_url"].startswith("/jobs/")
+        hot = _hot_paths(app)
+        assert (hot.served, hot.passed) == (1, 0)
+        r = c.post("/demonstrations", json={**GOAL, "sequence": ["grasp"]}, headers=ok)
+        assert r.status_code == 202 and hot.served == 2
+        # passed on: the app's own answers
+        r = c.post("/goals", json=GOAL, headers={"Authorization": "Bearer nope"})
+        assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
+        assert c.post("/goals", json={"scene": "pantry"}, headers=ok).status_code == 422
+        bad = c.post("/goals", content=b"{nope", headers={**ok, "content-type": "application/json"})
+        assert bad.status_code == 400
+        assert c.get("/goals").status_code == 405
+        big = {**GOAL, "domain": "x" * 3000}
+        assert c.post("/goals", json=big, headers=ok).status_code == 413  # the body limit
+        assert hot.served == 2 and hot.passed == 4
+        # an endpoint's HTTPException: the same response as through the app
+        flying = {**GOAL, "goal": "(flying cube1)"}
+        for path, extra in (("/goals", {}), ("/demonstrations", {"sequence": ["grasp"]})):
+            served = c.post(path, json={**flying, **extra}, headers=ok)
+            routed = c.post(path, content=json.dumps({**flying, **extra}).encode(), headers=via_app)
+            assert served.status_code == routed.status_code == 422
+            assert served.content == routed.content and b"unknown predicate" in served.content
+            assert served.headers["content-type"] == routed.headers["content-type"]
+            assert served.headers["content-length"] == routed.headers["content-length"]
+        assert hot.served == 4
+
+        # other exceptions: the app's handler by class (RedisError: 503), else a 500
+        async def down(_services: Any, _body: Any) -> Any:
+            raise RedisConnectionError("gone")
+
+        monkeypatch.setattr(goals, "_submit", down)
+        r = c.post("/goals", json=GOAL, headers=ok)
+        assert r.status_code == 503 and r.json() == {"detail": "Redis is unavailable"}
+
+        async def broken(_services: Any, _body: Any) -> Any:
+            raise RuntimeError("bug")
+
+        monkeypatch.setattr(goals, "_submit", broken)
+        assert c.post("/goals", json=GOAL, headers=ok).status_code == 500
+
+
+def test_hot_paths_match_their_routes() -> None:
+    """Each hot path is a declared POST route with the same endpoint, body model and
+    dependencies (its check): a dependency added to the route must be added to the check."""
+    from fastapi.params import Depends
+
+    from app.routes import goals
+
+    routes = {r.path: r for r in goals.router.routes if hasattr(r, "endpoint")}
+    assert not goals.router.dependencies
+    for path, hot in goals.HOT_PATHS.items():
+        route = routes[path]
+        assert route.methods == {"POST"} and route.endpoint is hot.endpoint  # type: ignore[attr-defined]
+        deps = route.dependencies  # type: ignore[attr-defined]
+        assert [d.dependency for d in deps if isinstance(d, Depends)] == [hot.check]
+        assert len(deps) == 1
+        body = route.dependant.body_params  # type: ignore[attr-defined]
+        assert [f.field_info.annotation for f in body] == [hot.model]
