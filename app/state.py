@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import threading
+import time
 import zlib
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -230,10 +231,13 @@ class LRU:
 class ThreadConnections:
     """One long-lived database connection per thread (the job batcher's threads): a batch
     neither checks a connection out of the pool nor pings it. A connection that failed is
-    replaced on the next `get` (see `app.submissions.create_jobs` for the retry)."""
+    replaced on the next `get` (see `app.submissions.create_jobs` for the retry), and so is one
+    older than `max_age_s` (as the pool recycles its own, for servers and proxies that drop
+    idle connections)."""
 
-    def __init__(self, engine: Engine) -> None:
+    def __init__(self, engine: Engine, max_age_s: float = 1800.0) -> None:
         self.engine = engine
+        self.max_age_s = max_age_s
         self._local = threading.local()
         self._all: set[Connection] = set()
         self._lock = threading.Lock()
@@ -241,20 +245,25 @@ class ThreadConnections:
         self.opened = 0
 
     def get(self) -> Connection:
-        """This thread's connection, opened (from the engine) if it has none or lost it."""
+        """This thread's connection, opened (from the engine) if it has none, lost it, or it
+        is too old."""
         conn: Connection | None = getattr(self._local, "conn", None)
+        if conn is not None and time.monotonic() - self._local.since > self.max_age_s:
+            self.discard(failed=False)
+            conn = None
         if conn is None or conn.closed or conn.invalidated:
             if conn is not None:
                 self.discard()
             conn = self.engine.connect()
-            self._local.conn = conn
+            self._local.conn, self._local.since = conn, time.monotonic()
             with self._lock:
                 self._all.add(conn)
                 self.opened += 1
         return conn
 
-    def discard(self) -> None:
-        """Close this thread's connection (after a failure); the next `get` opens another."""
+    def discard(self, *, failed: bool = True) -> None:
+        """Close this thread's connection; the next `get` opens another. A failed one is
+        invalidated (not given back to the pool), a healthy one goes back to the pool."""
         conn: Connection | None = getattr(self._local, "conn", None)
         self._local.conn = None
         if conn is None:
@@ -262,7 +271,7 @@ class ThreadConnections:
         with self._lock:
             self._all.discard(conn)
         try:
-            if not conn.invalidated:
+            if failed and not conn.invalidated:
                 conn.invalidate()  # the DBAPI connection is not returned to the pool
             conn.close()
         except Exception as exc:  # already broken: nothing more to release

@@ -543,3 +543,24 @@ def test_hot_paths_match_their_routes() -> None:
         assert len(deps) == 1
         body = route.dependant.body_params  # type: ignore[attr-defined]
         assert [f.field_info.annotation for f in body] == [hot.model]
+
+
+def test_thread_connection_is_kept_then_replaced_when_old_or_closed(settings: Settings) -> None:
+    from app.state import ThreadConnections
+    from domains_store.db import make_engine
+
+    engine = make_engine(settings.resolved_database_url())
+    conns = ThreadConnections(engine, max_age_s=3600)
+    try:
+        first = conns.get()
+        assert conns.get() is first and conns.opened == 1
+        first.invalidate()  # e.g. a disconnect seen by SQLAlchemy
+        second = conns.get()
+        assert second is not first and conns.opened == 2
+        conns.max_age_s = 0.0
+        third = conns.get()  # too old: back to the pool, a fresh checkout
+        assert third is not second and second.closed and conns.opened == 3
+        assert third.scalar(select(1)) == 1
+    finally:
+        conns.close()
+        engine.dispose()
