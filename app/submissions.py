@@ -214,8 +214,19 @@ def create_jobs(services: Services, subs: list[Submission]) -> list[str | BaseEx
             services.batch_db.discard()
         raise
     finally:
-        if not conn.closed and conn.in_transaction():
-            conn.rollback()  # a batch that stored nothing (or failed) ends its transaction
+        _end_transaction(services, conn)
+
+
+def _end_transaction(services: Services, conn: Connection) -> None:
+    """Roll back what a batch left open (it stored nothing, or failed); a connection that
+    cannot even do that is replaced."""
+    if conn.closed or not conn.in_transaction():
+        return
+    try:
+        conn.rollback()
+    except DBAPIError as exc:
+        log.warning("could not end a batch's transaction (%s); reconnecting", exc.orig)
+        services.batch_db.discard()
 
 
 def _create(
