@@ -143,7 +143,7 @@ class HotPath:
 class HotPaths:
     """ASGI middleware: the common case of the hot write routes (POST /goals and
     /demonstrations) goes straight to its endpoint, past FastAPI's exception, routing and
-    request-handling layers (about a quarter of such a request's server CPU).
+    request-handling layers (in-process, the app's part of a request went from 48 to 26 us).
 
     A request is taken when it is a POST to one of `paths`, its content type is exactly
     `application/json`, its check passes and its body validates; everything else goes on to

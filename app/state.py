@@ -87,6 +87,16 @@ class JobSpec(NamedTuple):
     timeout_s: float
 
 
+def _job_options() -> dict[str, Any]:
+    """What every `run_job` RQ job is created with, besides its id, arguments and timeout."""
+    return {
+        "result_ttl": 3600,
+        "failure_ttl": 7 * 24 * 3600,
+        "on_failure": Callback(ON_FAILURE),
+        "on_stopped": Callback(ON_STOPPED),
+    }
+
+
 #: stands for the job id in a `JobTemplate` (a valid UUID that no job gets)
 _PLACEHOLDER = "00000000-0000-4000-8000-000000000000"
 #: RQ's job hash fields that hold the enqueue time
@@ -116,11 +126,8 @@ class JobTemplate:
             args=(_PLACEHOLDER,),
             job_id=_PLACEHOLDER,
             timeout=timeout,
-            result_ttl=3600,
-            failure_ttl=7 * 24 * 3600,
-            on_failure=Callback(ON_FAILURE),
-            on_stopped=Callback(ON_STOPPED),
             status=RQStatus.QUEUED,
+            **_job_options(),
         )
         job.origin = self.queue.name  # what Queue._prepare_for_queue sets at enqueue
         job.enqueued_at = now()
@@ -163,17 +170,10 @@ def enqueue_jobs(
     `queue`), the RQ job hashes are written from it (see `JobTemplate`), else by RQ."""
     pipe = queue.connection.pipeline(transaction=False)
     if template is None:
-        on_failure, on_stopped = Callback(ON_FAILURE), Callback(ON_STOPPED)
+        options = _job_options()
         data = [
             Queue.prepare_data(
-                RUN_JOB,
-                args=(j.job_id,),
-                job_id=j.rq_id,
-                timeout=int(j.timeout_s) + 1,
-                result_ttl=3600,
-                failure_ttl=7 * 24 * 3600,
-                on_failure=on_failure,
-                on_stopped=on_stopped,
+                RUN_JOB, args=(j.job_id,), job_id=j.rq_id, timeout=int(j.timeout_s) + 1, **options
             )
             for j in jobs
         ]
