@@ -79,10 +79,17 @@ def seed_domain(database_url: str, name: str, versions: int) -> None:
     engine.dispose()
 
 
+#: the tables a run writes to (and deletes from again)
+_WRITTEN = ("jobs", "demonstrations", "domain_versions", "domains")
+
+
 def _cleanup(database_url: str, redis_url: str, prefix: str, name: str) -> None:
+    """Delete the run's domain, jobs and Redis keys. On PostgreSQL the written tables are then
+    vacuumed: with autovacuum off (as on the benchmark machine) each run would otherwise leave
+    its ~5,000 deleted job rows, and their index entries, to slow the next runs down."""
     from redis import Redis
     from rq import Queue
-    from sqlalchemy import delete
+    from sqlalchemy import delete, text
 
     from domains_store.db import Demonstration, Domain, Job, make_engine, make_sessionmaker
 
@@ -92,6 +99,9 @@ def _cleanup(database_url: str, redis_url: str, prefix: str, name: str) -> None:
         s.execute(delete(Job).where(Job.domain == name))
         s.execute(delete(Domain).where(Domain.name == name))
         s.commit()
+    if engine.dialect.name == "postgresql":
+        with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+            conn.execute(text(f"VACUUM (ANALYZE) {', '.join(_WRITTEN)}"))
     engine.dispose()
     r = Redis.from_url(redis_url)
     Queue(prefix, connection=r).empty()
