@@ -5,17 +5,22 @@ from __future__ import annotations
 import contextlib
 import logging
 import threading
+import time
+import zlib
 from collections import OrderedDict
 from collections.abc import Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 from redis import Redis
 from redis.connection import Encoder, PythonRespSerializer
+from redis.typing import EncodableT, FieldT
 from rq import Callback, Queue
+from rq.job import JobStatus as RQStatus
 from rq.serializers import JSONSerializer
-from sqlalchemy import Engine, select
+from rq.utils import now, utcformat
+from sqlalchemy import Connection, Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.batcher import Batcher
@@ -82,27 +87,106 @@ class JobSpec(NamedTuple):
     timeout_s: float
 
 
+def _job_options() -> dict[str, Any]:
+    """What every `run_job` RQ job is created with, besides its id, arguments and timeout."""
+    return {
+        "result_ttl": 3600,
+        "failure_ttl": 7 * 24 * 3600,
+        "on_failure": Callback(ON_FAILURE),
+        "on_stopped": Callback(ON_STOPPED),
+    }
+
+
+#: stands for the job id in a `JobTemplate` (a valid UUID that no job gets)
+_PLACEHOLDER = "00000000-0000-4000-8000-000000000000"
+#: RQ's job hash fields that hold the enqueue time
+_TIMES = ("created_at", "enqueued_at")
+#: an RQ job hash, as written to Redis
+JobHash = dict[FieldT, EncodableT]
+
+
+class JobTemplate:
+    """The Redis hash of a `run_job` RQ job as RQ itself builds it (`Queue.create_job`,
+    `Job.to_dict`), made once per timeout for a placeholder id; `mapping` fills in a job's id
+    (in its serialized arguments and its description) and enqueue time. Enqueuing a batch is
+    then one HSET per job and one RPUSH for all, instead of an RQ `Job` object, two HSETs and an
+    RPUSH per job; `tests/service/test_batch.py` checks the hash equals RQ's own."""
+
+    def __init__(self, queue: Queue) -> None:
+        self.queue = queue
+        self._by_timeout: dict[int, tuple[JobHash, bytes, bytes, str, str]] = {}
+        self._lock = threading.Lock()
+
+    def _parts(self, timeout: int) -> tuple[JobHash, bytes, bytes, str, str]:
+        parts = self._by_timeout.get(timeout)
+        if parts is not None:
+            return parts
+        job = self.queue.create_job(
+            RUN_JOB,
+            args=(_PLACEHOLDER,),
+            job_id=_PLACEHOLDER,
+            timeout=timeout,
+            status=RQStatus.QUEUED,
+            **_job_options(),
+        )
+        job.origin = self.queue.name  # what Queue._prepare_for_queue sets at enqueue
+        job.enqueued_at = now()
+        mapping: JobHash = job.to_dict()
+        data = zlib.decompress(cast(bytes, mapping.pop("data")))
+        description = str(mapping.pop("description"))
+        if (
+            data.count(_PLACEHOLDER.encode()) != 1
+            or description.count(_PLACEHOLDER) != 1
+            or any(_PLACEHOLDER in str(v) for v in mapping.values())
+        ):
+            raise RuntimeError("RQ's job hash holds the job id where the template cannot fill it")
+        data_head, data_tail = data.split(_PLACEHOLDER.encode())
+        desc_head, desc_tail = description.split(_PLACEHOLDER)
+        mapping["status"] = RQStatus.QUEUED.value
+        parts = (mapping, data_head, data_tail, desc_head, desc_tail)
+        with self._lock:
+            self._by_timeout[timeout] = parts
+        return parts
+
+    def mapping(self, job_id: str, timeout: int, at: str) -> JobHash:
+        """The hash of job `job_id` with RQ timeout `timeout`, enqueued at `at` (RQ's format)."""
+        base, data_head, data_tail, desc_head, desc_tail = self._parts(timeout)
+        out = dict(base)
+        out["data"] = zlib.compress(data_head + job_id.encode() + data_tail)
+        out["description"] = desc_head + job_id + desc_tail
+        for name in _TIMES:
+            out[name] = at
+        return out
+
+
 def enqueue_jobs(
-    queue: Queue, jobs: Sequence[JobSpec], event: tuple[str, dict[str, Any]] | None = None
+    queue: Queue,
+    jobs: Sequence[JobSpec],
+    event: tuple[str, dict[str, Any]] | None = None,
+    template: JobTemplate | None = None,
 ) -> None:
     """Put each job on the queue under its RQ id (JSON arguments only), and append `event`
-    (prefix, event) to its event list, all in one Redis round trip."""
-    on_failure, on_stopped = Callback(ON_FAILURE), Callback(ON_STOPPED)
-    data = [
-        Queue.prepare_data(
-            RUN_JOB,
-            args=(j.job_id,),
-            job_id=j.rq_id,
-            timeout=int(j.timeout_s) + 1,
-            result_ttl=3600,
-            failure_ttl=7 * 24 * 3600,
-            on_failure=on_failure,
-            on_stopped=on_stopped,
-        )
-        for j in jobs
-    ]
+    (prefix, event) to its event list, all in one Redis round trip. With `template` (for
+    `queue`), the RQ job hashes are written from it (see `JobTemplate`), else by RQ."""
     pipe = queue.connection.pipeline(transaction=False)
-    queue.enqueue_many(data, pipeline=pipe)
+    if template is None:
+        options = _job_options()
+        data = [
+            Queue.prepare_data(
+                RUN_JOB, args=(j.job_id,), job_id=j.rq_id, timeout=int(j.timeout_s) + 1, **options
+            )
+            for j in jobs
+        ]
+        queue.enqueue_many(data, pipeline=pipe)
+    else:
+        if template.queue is not queue:
+            raise ValueError("the job template belongs to another queue")
+        at = utcformat(now())
+        pipe.sadd(Queue.redis_queues_keys, queue.key)
+        for j in jobs:
+            mapping = template.mapping(j.job_id, int(j.timeout_s) + 1, at)
+            pipe.hset(queue.job_class.key_for(j.rq_id), mapping=mapping)
+        pipe.rpush(queue.key, *[j.rq_id for j in jobs])
     if event is not None:
         prefix, payload = event
         for j in jobs:
@@ -142,6 +226,66 @@ class LRU:
             self._data.move_to_end(key)
             while len(self._data) > self.size:
                 self._data.popitem(last=False)
+
+
+class ThreadConnections:
+    """One long-lived database connection per thread (the job batcher's threads): a batch
+    neither checks a connection out of the pool nor pings it. A connection that failed is
+    replaced on the next `get` (see `app.submissions.create_jobs` for the retry), and so is one
+    older than `max_age_s` (as the pool recycles its own, for servers and proxies that drop
+    idle connections)."""
+
+    def __init__(self, engine: Engine, max_age_s: float = 1800.0) -> None:
+        self.engine = engine
+        self.max_age_s = max_age_s
+        self._local = threading.local()
+        self._all: set[Connection] = set()
+        self._lock = threading.Lock()
+        #: connections opened so far (for tests and diagnostics)
+        self.opened = 0
+
+    def get(self) -> Connection:
+        """This thread's connection, opened (from the engine) if it has none, lost it, or it
+        is too old."""
+        conn: Connection | None = getattr(self._local, "conn", None)
+        if conn is not None and time.monotonic() - self._local.since > self.max_age_s:
+            self.discard(failed=False)
+            conn = None
+        if conn is None or conn.closed or conn.invalidated:
+            if conn is not None:
+                self.discard()
+            conn = self.engine.connect()
+            self._local.conn, self._local.since = conn, time.monotonic()
+            with self._lock:
+                self._all.add(conn)
+                self.opened += 1
+        return conn
+
+    def discard(self, *, failed: bool = True) -> None:
+        """Close this thread's connection; the next `get` opens another. A failed one is
+        invalidated (not given back to the pool), a healthy one goes back to the pool."""
+        conn: Connection | None = getattr(self._local, "conn", None)
+        self._local.conn = None
+        if conn is None:
+            return
+        with self._lock:
+            self._all.discard(conn)
+        try:
+            if failed and not conn.invalidated:
+                conn.invalidate()  # the DBAPI connection is not returned to the pool
+            conn.close()
+        except Exception as exc:  # already broken: nothing more to release
+            log.debug("closing a failed batch connection: %s", exc)
+
+    def close(self) -> None:
+        """Close every thread's connection (at shutdown, once the threads have stopped)."""
+        with self._lock:
+            conns, self._all = list(self._all), set()
+        for conn in conns:
+            try:
+                conn.close()
+            except Exception as exc:  # the database is gone: nothing to release
+                log.debug("closing a batch connection: %s", exc)
 
 
 class Head(NamedTuple):
@@ -191,6 +335,10 @@ class Services:
     sqlite: bool = False
     #: job creation in group commits (see app.submissions)
     jobs: Batcher[Any, str] = field(init=False)
+    #: the job batches' own connections, one per batch thread
+    batch_db: ThreadConnections = field(init=False)
+    #: RQ's job hash for the batches' enqueues
+    job_template: JobTemplate = field(init=False)
     #: domain heads, one query for all concurrent readers
     heads: Batcher[str, Head | None] = field(init=False)
 
@@ -208,6 +356,8 @@ class Services:
             batch_failed,
             concurrency=1 if self.sqlite else 2,
         )
+        self.batch_db = ThreadConnections(self.engine)
+        self.job_template = JobTemplate(self.queue)
         self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
 
     @staticmethod
@@ -218,7 +368,9 @@ class Services:
             settings, engine, make_sessionmaker(engine), redis, make_queue(settings, redis)
         )
 
-    def kb_at(self, session: Session, domain_id: int, name: str, number: int) -> KnowledgeBase:
+    def kb_at(
+        self, session: Session | Connection, domain_id: int, name: str, number: int
+    ) -> KnowledgeBase:
         """The knowledge base of version `number` (uncached; see `kb_cache`)."""
         data = session.scalar(
             select(DomainVersion.kb).where(
@@ -240,5 +392,6 @@ class Services:
     def close(self) -> None:
         self.jobs.shutdown()
         self.heads.shutdown()
+        self.batch_db.close()
         self.engine.dispose()
         self.redis.close()

@@ -5,6 +5,8 @@ clear error."""
 from __future__ import annotations
 
 import asyncio
+import json
+import zlib
 from collections.abc import Iterator
 from dataclasses import replace
 from typing import Any
@@ -344,3 +346,221 @@ def test_hot_route_fast_path_and_fallbacks(own_queue: Settings) -> None:
             assert slow_calls == 3  # valid body, invalid goal: the endpoint's own 422
     finally:
         mp.undo()
+
+
+def test_batches_keep_their_connection(app_services: tuple[Any, Services]) -> None:
+    """Batch after batch runs on the batch threads' own connections: none is opened per
+    batch."""
+    app, services = app_services
+    name = unique("keep")
+    for _ in range(6):
+        assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 3))[0].status_code == 202
+    assert services.jobs.batches >= 6
+    assert 1 <= services.batch_db.opened <= services.jobs.concurrency
+
+
+def test_a_lost_batch_connection_is_replaced_and_the_batch_retried(
+    app_services: tuple[Any, Services], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The first query of a batch finds its connection lost (the database restarted): the
+    connection is replaced and the batch goes on, as a pool's ping would have made it."""
+    app, services = app_services
+    name = unique("lost")
+    assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].status_code == 202
+    opened = services.batch_db.opened
+    real = submissions._read_domains
+    calls = 0
+
+    def lost_once(conn: Any, names: set[str]) -> Any:
+        nonlocal calls
+        calls += 1
+        if calls == 1:
+            conn.invalidate()
+            raise OperationalError(
+                "SELECT", {}, Exception("server closed the connection"), connection_invalidated=True
+            )
+        return real(conn, names)
+
+    monkeypatch.setattr(submissions, "_read_domains", lost_once)
+    responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 5))
+    assert {r.status_code for r in responses} == {202}, [r.text for r in responses]
+    assert services.batch_db.opened == opened + 1
+    monkeypatch.undo()
+    with services.sessions() as s:
+        assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 6
+
+
+def test_batch_connections_survive_the_database_dropping_them(
+    app_services: tuple[Any, Services],
+) -> None:
+    """PostgreSQL terminates the batch connections' backends (as a restart would): the next
+    requests are answered 202 on new connections, not 503."""
+    from sqlalchemy import text
+
+    app, services = app_services
+    if services.sqlite:
+        pytest.skip("PostgreSQL only: SQLite has no server to drop a connection")
+    name = unique("dropped")
+    for _ in range(4):
+        assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 4))[0].status_code == 202
+    pids = [
+        c.connection.dbapi_connection.info.backend_pid  # type: ignore[union-attr]
+        for c in list(services.batch_db._all)
+    ]
+    assert pids
+    with services.engine.connect() as admin:
+        for pid in pids:
+            assert admin.scalar(text("SELECT pg_terminate_backend(:p)"), {"p": pid})
+    opened = services.batch_db.opened
+    for _ in range(4):
+        responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 4))
+        assert {r.status_code for r in responses} == {202}, [r.text for r in responses]
+    assert services.batch_db.opened > opened
+    with services.sessions() as s:
+        assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 32
+
+
+def test_job_template_writes_the_hash_rq_writes(own_queue: Settings) -> None:
+    """A job enqueued from the `JobTemplate` is stored exactly as RQ's `enqueue_many` stores it
+    (but for the enqueue times), sits on the queue in order, and RQ reads it back."""
+    from app.state import JobSpec, JobTemplate, enqueue_jobs
+
+    services = Services.create(own_queue)
+    try:
+        template = JobTemplate(services.queue)
+        ours = [JobSpec(unique("tpl"), "", 61.5) for _ in range(3)]
+        ours = [j._replace(rq_id=j.job_id) for j in ours]
+        ours.append(JobSpec(unique("tpl"), unique("tpl-a2"), 3600.0))  # a re-queued attempt
+        theirs = [JobSpec(unique("rq"), "", j.timeout_s) for j in ours]
+        theirs = [j._replace(rq_id=f"{j.job_id}-rq") for j in theirs]
+        enqueue_jobs(services.queue, ours, None, template)
+        enqueue_jobs(services.queue, theirs)
+        for mine, rq in zip(ours, theirs, strict=True):
+            a = services.redis.hgetall(RQJob.key_for(mine.rq_id))
+            b = services.redis.hgetall(RQJob.key_for(rq.rq_id))
+            for h, spec in ((a, mine), (b, rq)):
+                h[b"data"] = zlib.decompress(h[b"data"]).replace(spec.job_id.encode(), b"ID")
+                h[b"description"] = h[b"description"].replace(spec.job_id.encode(), b"ID")
+                assert set(h) >= {b"created_at", b"enqueued_at"}
+                del h[b"created_at"], h[b"enqueued_at"]
+            assert a == b
+            job = RQJob.fetch(mine.rq_id, services.redis, serializer=services.queue.serializer)
+            assert job.func_name == "workers.jobs.run_job" and list(job.args) == [mine.job_id]
+            assert job.timeout == int(mine.timeout_s) + 1 and job.get_status() == "queued"
+            assert job.failure_callback is not None and job.origin == services.queue.name
+        ids = services.queue.get_job_ids()
+        assert ids[: len(ours)] == [j.rq_id for j in ours]
+        assert services.queue.name.encode() in {
+            q.rsplit(b":", 1)[-1] for q in services.redis.smembers("rq:queues")
+        }
+    finally:
+        services.close()
+
+
+def _hot_paths(app: Any) -> Any:
+    """The app's `HotPaths` middleware (its stack is built by the first request)."""
+    from app.hotroute import HotPaths
+
+    layer = app.middleware_stack
+    while layer is not None and not isinstance(layer, HotPaths):
+        layer = getattr(layer, "app", None)
+    assert layer is not None, "no HotPaths in the middleware stack"
+    return layer
+
+
+def test_hot_paths_serve_the_common_case_and_answer_the_rest_as_the_app(
+    own_queue: Settings, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`HotPaths` serves a valid POST /goals before the routing; everything else is the app's
+    answer, and an error of the endpoint gets the response the app's handler gives it."""
+    from fastapi.testclient import TestClient
+    from pydantic import SecretStr
+    from redis.exceptions import ConnectionError as RedisConnectionError
+
+    from app.routes import goals
+
+    settings = own_queue.model_copy(update={"api_token": SecretStr("tok"), "max_body_bytes": 2000})
+    app = create_app(settings, reconciler=False)
+    ok = {"Authorization": "Bearer tok"}
+    via_app = {**ok, "content-type": "application/json; charset=utf-8"}  # never served hot
+    with TestClient(app, raise_server_exceptions=False) as c:
+        r = c.post("/goals", json={**GOAL, "domain": unique("hotpath")}, headers=ok)
+        assert r.status_code == 202 and r.json()["status_url"].startswith("/jobs/")
+        hot = _hot_paths(app)
+        assert (hot.served, hot.passed) == (1, 0)
+        r = c.post("/demonstrations", json={**GOAL, "sequence": ["grasp"]}, headers=ok)
+        assert r.status_code == 202 and hot.served == 2
+        # passed on: the app's own answers
+        r = c.post("/goals", json=GOAL, headers={"Authorization": "Bearer nope"})
+        assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
+        assert c.post("/goals", json={"scene": "pantry"}, headers=ok).status_code == 422
+        bad = c.post("/goals", content=b"{nope", headers={**ok, "content-type": "application/json"})
+        assert bad.status_code == 400
+        assert c.get("/goals").status_code == 405
+        big = {**GOAL, "domain": "x" * 3000}
+        assert c.post("/goals", json=big, headers=ok).status_code == 413  # the body limit
+        assert hot.served == 2 and hot.passed == 4
+        # an endpoint's HTTPException: the same response as through the app
+        flying = {**GOAL, "goal": "(flying cube1)"}
+        for path, extra in (("/goals", {}), ("/demonstrations", {"sequence": ["grasp"]})):
+            served = c.post(path, json={**flying, **extra}, headers=ok)
+            routed = c.post(path, content=json.dumps({**flying, **extra}).encode(), headers=via_app)
+            assert served.status_code == routed.status_code == 422
+            assert served.content == routed.content and b"unknown predicate" in served.content
+            assert served.headers["content-type"] == routed.headers["content-type"]
+            assert served.headers["content-length"] == routed.headers["content-length"]
+        assert hot.served == 4
+
+        # other exceptions: the app's handler by class (RedisError: 503), else a 500
+        async def down(_services: Any, _body: Any) -> Any:
+            raise RedisConnectionError("gone")
+
+        monkeypatch.setattr(goals, "_submit", down)
+        r = c.post("/goals", json=GOAL, headers=ok)
+        assert r.status_code == 503 and r.json() == {"detail": "Redis is unavailable"}
+
+        async def broken(_services: Any, _body: Any) -> Any:
+            raise RuntimeError("bug")
+
+        monkeypatch.setattr(goals, "_submit", broken)
+        assert c.post("/goals", json=GOAL, headers=ok).status_code == 500
+
+
+def test_hot_paths_match_their_routes() -> None:
+    """Each hot path is a declared POST route with the same endpoint, body model and
+    dependencies (its check): a dependency added to the route must be added to the check."""
+    from fastapi.params import Depends
+
+    from app.routes import goals
+
+    routes = {r.path: r for r in goals.router.routes if hasattr(r, "endpoint")}
+    assert not goals.router.dependencies
+    for path, hot in goals.HOT_PATHS.items():
+        route = routes[path]
+        assert route.methods == {"POST"} and route.endpoint is hot.endpoint  # type: ignore[attr-defined]
+        deps = route.dependencies  # type: ignore[attr-defined]
+        assert [d.dependency for d in deps if isinstance(d, Depends)] == [hot.check]
+        assert len(deps) == 1
+        body = route.dependant.body_params  # type: ignore[attr-defined]
+        assert [f.field_info.annotation for f in body] == [hot.model]
+
+
+def test_thread_connection_is_kept_then_replaced_when_old_or_closed(settings: Settings) -> None:
+    from app.state import ThreadConnections
+    from domains_store.db import make_engine
+
+    engine = make_engine(settings.resolved_database_url())
+    conns = ThreadConnections(engine, max_age_s=3600)
+    try:
+        first = conns.get()
+        assert conns.get() is first and conns.opened == 1
+        first.invalidate()  # e.g. a disconnect seen by SQLAlchemy
+        second = conns.get()
+        assert second is not first and conns.opened == 2
+        conns.max_age_s = 0.0
+        third = conns.get()  # too old: back to the pool, a fresh checkout
+        assert third is not second and second.closed and conns.opened == 3
+        assert third.scalar(select(1)) == 1
+    finally:
+        conns.close()
+        engine.dispose()
