@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from domains_store.model import Atom
+from domains_store.model import Atom, pos
 from domains_store.serialize import loads
+from workers.explore.api import plan_and_execute
 from workers.explore.completion import focus_objects, ground_preconditions
 from workers.explore.config import NAV_GRASP_DENYLIST, ExplorerConfig
 from workers.explore.context import ExplorationContext, Step
@@ -24,6 +25,7 @@ from workers.explore.sampling import (
     static_predicates,
     transfer_position,
 )
+from workers.planning.base import PlanResult, PlanStatus
 from workers.planning.registry import make_planner
 from workers.sim.world import SimWorld
 from workers.worlds import open_scene
@@ -205,3 +207,36 @@ def test_learned_actions_are_drawn_as_key_actions_only_when_asked(scene) -> None
     both = explorer._allowed_actions(prior, relevant, learned=True)
     assert set(basic) <= {"place", "move"}, "navigation and grasps are deny-listed"
     assert set(both) - set(basic) == {m.name for m in prior.domain.meta_actions}
+
+
+def test_a_plan_trusting_a_stale_in_reach_is_planned_again_before_that_step(scene) -> None:  # type: ignore[no-untyped-def]
+    world, kb, _ = scene
+    start = world.save()
+    real = make_planner()
+    # The domain lets a plan grasp the cube after walking to the lid (navigating cannot delete
+    # in-reach for everything else); the world does not.
+    bad = (
+        ("nav-in-reach", "origin", "lid1", "grasp0", "robot1"),
+        ("grasp", "cube1", "grasp0", "robot1"),
+    )
+    calls: list[int] = []
+
+    class FirstPlanBad:
+        def solve(self, task, timeout_s=10.0):  # type: ignore[no-untyped-def]
+            calls.append(len(calls))
+            if len(calls) == 1:
+                return PlanResult(PlanStatus.SOLVED, bad, 0.0)
+            return real.solve(task, timeout_s)
+
+        def close(self) -> None:
+            real.close()
+
+    goal = (pos("in-hand", "cube1", "robot1"),)
+    outcome, steps, msg = plan_and_execute(kb, world, goal, FirstPlanBad(), start)  # type: ignore[arg-type]
+    assert outcome == "reached", msg
+    assert steps[0] == bad[0] and steps[-1] == bad[1] and len(calls) == 2
+    assert any(s[0] == "nav-in-reach" and s[2] == "cube1" for s in steps[1:-1])
+    calls.clear()
+    outcome, _, msg = plan_and_execute(kb, world, goal, FirstPlanBad(), start, max_replans=0)  # type: ignore[arg-type]
+    assert outcome == "failed_execution" and "out of reach" in msg
+    world.restore(start)

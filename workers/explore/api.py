@@ -10,9 +10,10 @@ import random
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from domains_store.model import KnowledgeBase, Literal
-from workers.execution import execute_plan
+from workers.execution import ExecutionReport, execute_plan, execute_step
 from workers.explore.config import ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
 from workers.explore.explorer import (
@@ -147,18 +148,29 @@ def _config(request: GoalRequest, world: World, kb: KnowledgeBase) -> ExplorerCo
         physics_free=world.name == "pddl",
     )
     allow = tuple(getattr(world, "discovery_predicates", ()) or ())
-    volatile: tuple[str, ...] = ()
-    if kb.scene:
-        from scenarios.catalog import UnknownScene, get_scene
+    info = _scene_info(kb)
+    if info is not None:
+        allow = allow or tuple(info.discovery_predicates)
+    return replace(cfg, discovery_predicates=allow, volatile_predicates=volatile_predicates(kb))
 
-        try:
-            info = get_scene(kb.scene)
-        except UnknownScene:
-            pass
-        else:
-            allow = allow or tuple(info.discovery_predicates)
-            volatile = tuple(info.volatile_predicates)
-    return replace(cfg, discovery_predicates=allow, volatile_predicates=volatile)
+
+def _scene_info(kb: KnowledgeBase) -> Any:
+    """The catalog entry of `kb`'s scene, or None if it has none or the catalog lacks it."""
+    if not kb.scene:
+        return None
+    from scenarios.catalog import UnknownScene, get_scene
+
+    try:
+        return get_scene(kb.scene)
+    except UnknownScene:
+        return None
+
+
+def volatile_predicates(kb: KnowledgeBase) -> tuple[str, ...]:
+    """Predicates of `kb`'s scene that a plan must not take from observation (`in-reach`:
+    navigating adds it for the target but cannot delete it for everything else)."""
+    info = _scene_info(kb)
+    return tuple(info.volatile_predicates) if info is not None else ()
 
 
 def plan_and_execute(
@@ -168,28 +180,77 @@ def plan_and_execute(
     planner: Planner,
     initial_state: int,
     timeout_s: float = 30.0,
+    max_replans: int = 3,
 ) -> tuple[str, list[tuple[str, ...]], str]:
-    """Plan from the observed initial state and execute with verification.
+    """Plan from the observed initial state and execute with verification. Before a step whose
+    precondition on a volatile predicate (the scene's `in-reach`, which the domain cannot keep
+    up to date as the robot moves) is false in the world, the rest is planned again from the
+    state observed then, at most `max_replans` times.
 
-    Returns (outcome, plan, message), outcome one of: reached, no_plan, failed_execution."""
+    Returns (outcome, the steps executed or planned, message), outcome one of: reached,
+    no_plan, failed_execution."""
     world.restore(initial_state)
     ctx = ExplorationContext(kb, world, planner, goal, random.Random(0), initial_state, 1e9)
     objects = relevant_objects(ctx, kb, goal_entities(goal), 1.0)
-    init = observe_state(world, kb, objects)
+    volatile = volatile_predicates(kb)
+    # Without the volatile atoms: a plan that trusted `in-reach` of the start would grasp there
+    # after walking away.
+    init = observe_state(world, kb, objects, volatile)
     result = planner.solve(PlanningTask.from_kb(kb, init, goal), timeout_s)
     if not result.solved:
         return "no_plan", [], result.message or result.status.value
     world.restore(initial_state)
-    report = execute_plan(world, kb, list(result.plan), goal)
+    if not volatile:
+        return _executed(execute_plan(world, kb, list(result.plan), goal), list(result.plan))
+    done: list[tuple[str, ...]] = []
+    todo = [tuple(s) for s in result.plan]
+    replans = 0
+    while todo:
+        step = todo[0]
+        ground = kb.domain.action(step[0]).ground(tuple(step[1:]))
+        stale = [
+            lit
+            for lit in ground.preconditions
+            if lit.atom.predicate in volatile and world.holds(lit.atom) != lit.positive
+        ]
+        if stale and replans < max_replans:
+            replans += 1
+            now = observe_state(world, kb, objects, volatile)
+            again = planner.solve(PlanningTask.from_kb(kb, now, goal), timeout_s)
+            if not again.solved:
+                return (
+                    "failed_execution",
+                    done,
+                    f"no plan from step {len(done)}: {stale[0]} is false",
+                )
+            todo = [tuple(s) for s in again.plan]
+            continue
+        rep = execute_step(world, kb, step, index=len(done))
+        if not rep.success:
+            return (
+                "failed_execution",
+                done + todo,
+                f"step {len(done)} {' '.join(step)} failed: {rep.reason}",
+            )
+        done.append(step)
+        todo.pop(0)
+    if all(world.holds(g.atom) == g.positive for g in goal):
+        return "reached", done, ""
+    return "failed_execution", done, "plan executed but the goal does not hold"
+
+
+def _executed(
+    report: ExecutionReport, plan: list[tuple[str, ...]]
+) -> tuple[str, list[tuple[str, ...]], str]:
     if report.success and report.goal_reached:
-        return "reached", list(result.plan), ""
+        return "reached", plan, ""
     failed = report.failed
     msg = (
         f"step {failed.index} {' '.join(failed.step)} failed: {failed.reason}"
         if failed is not None
         else "plan executed but the goal does not hold"
     )
-    return "failed_execution", list(result.plan), msg
+    return "failed_execution", plan, msg
 
 
 def _plannable(

@@ -243,6 +243,8 @@ class SimWorld:
                         d = min(core.closest(e, ge.body, radius, link) for link in _links(ge))
                 elif g in self.positions:
                     d = _point_distance(self.positions[g], core.aabb(e))
+                elif g == ROBOT:
+                    continue  # a goal about the robot's hand: only its objects have a place
                 else:
                     raise KeyError(f"unknown entity {g!r}")
                 if d <= radius:
