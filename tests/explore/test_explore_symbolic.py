@@ -274,7 +274,8 @@ def test_a_sample_may_start_with_the_keys_that_reached_a_new_state(planner) -> N
     assert len(store) == 1
     relevant = tuple(sorted(o for o, _ in kb.all_objects()))
     steps = explorer._sample_keys(kb, 2, (), relevant, None, 0.0, store)
-    assert steps is not None and len(steps) == 2 and steps[0] == pick
+    # without given key actions the two drawn ones follow the prefix
+    assert steps is not None and len(steps) == 3 and steps[0] == pick
     never = Explorer(ctx, ExplorerConfig(prefix_reuse=0.0, l_max=2))
     never.init = init
     firsts = {never._sample_keys(kb, 2, (), relevant, None, 0.0, store)[0] for _ in range(20)}  # type: ignore[index]

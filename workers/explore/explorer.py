@@ -431,8 +431,11 @@ class Explorer:
         prefixes: Mapping[frozenset[Atom], tuple[Step, ...]] | None = None,
         learned_keys: bool = False,
     ) -> list[Step] | None:
-        """Key actions for one sample: `length - len(given)` drawn ones, then `given`; with
-        `config.prefix_reuse`, the first ones may be those that reached one of `prefixes`."""
+        """Key actions for one sample: `length - len(given)` drawn ones, then `given`. With
+        `config.prefix_reuse` the sample may start from one of `prefixes` (key actions that
+        reached a new state): without given key actions, all `length` drawn ones follow it (the
+        length counts what is drawn from that state on); with them, it stands in for the first
+        ones."""
         ctx = self.ctx
         allowed = self._allowed_actions(kb, tuple(relevant), learned_keys)
         extra = max(0, length - len(given))
@@ -441,10 +444,13 @@ class Explorer:
         keys: list[KeyAction] = [KeyAction(ctx.rng.choice(allowed)) for _ in range(extra)]
         keys.extend(given)
         steps: list[Step] = []
+        start = 0
         if prefixes and ctx.rng.random() < self.config.prefix_reuse:
             options = list(prefixes.values())
-            steps.extend(options[ctx.rng.randrange(len(options))])
-        for k in keys[len(steps) :]:
+            prefix = options[ctx.rng.randrange(len(options))]
+            steps.extend(prefix)
+            start = len(prefix) if given else 0
+        for k in keys[start:]:
             step = sample_action(
                 ctx,
                 kb,
@@ -513,9 +519,10 @@ class Explorer:
         # Closed-loop completion observes the phase's relevant objects (and the goal's).
         ctx.observe_objects = tuple(sorted(set(relevant) | set(self.entities)))
         # States reached that differ from the start, and the key actions that reached each
-        # first. Without given key actions any prefix shorter than a sample can start it (what
-        # length 1 uncovered, length 2 builds on); with them (kept at the end), a prefix may hold
-        # some, so prefixes stay with the length they were reached at.
+        # first. Without given key actions a sample may continue from any of them (what one key
+        # action uncovered, the next builds on), from prefixes of fewer than l_max key actions;
+        # with them (kept at the end), a prefix may hold some, so prefixes stay with the length
+        # they were reached at and stand in for the first key actions.
         prefixes: dict[int, dict[frozenset[Atom], tuple[Step, ...]]] = {}
 
         def store_for(length: int) -> dict[frozenset[Atom], tuple[Step, ...]]:
@@ -550,7 +557,11 @@ class Explorer:
                         relevant,
                         reuse_positions,
                         obstacle_bias,
-                        {s: k for s, k in store_for(length).items() if len(k) < length},
+                        {
+                            s: k
+                            for s, k in store_for(length).items()
+                            if len(k) < (length if given else max(2, cfg.l_max))
+                        },
                         learned_keys,
                     )
                 if keys is None:
