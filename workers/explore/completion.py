@@ -228,7 +228,11 @@ def complete_and_run(
         key_idx.append(len(main))
         main.append(key)
     comp = Completion(tuple(pre), tuple(main), tuple(key_idx))
-    return comp, ctx.run_sequence(kb, comp.steps)
+    run = ctx.run_sequence(kb, comp.steps)
+    if run.failed_at is None and not run.reached:
+        # where the whole sequence got to, for a later sample to continue from
+        ctx.reached_prefixes.append((tuple(main[i] for i in key_idx), _observe(ctx, kb, init)))
+    return comp, run
 
 
 def _redraw(ctx: ExplorationContext, kb: KnowledgeBase, key: Step) -> tuple[Step, KnowledgeBase]:
