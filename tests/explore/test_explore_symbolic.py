@@ -261,21 +261,22 @@ def test_a_sample_may_start_with_the_keys_that_reached_a_new_state(planner) -> N
     pick = Step("pick", ("ball1", "rooma", "left"))
     keys = [pick, Step("move", ("rooma", "roomb"))]
     assert complete_and_run(ctx, kb, keys, init, ()) is not None
-    # closed loop observed the state after the first key action before planning the second
-    assert [k for k, _ in ctx.reached_prefixes] == [(pick,)]
+    # closed loop observed the state after the first key action before planning the second,
+    # and the state the whole sequence reached
+    assert [k for k, _ in ctx.reached_prefixes] == [(pick,), tuple(keys)]
     explorer = Explorer(ctx, ExplorerConfig(prefix_reuse=1.0, l_max=2))
     explorer.init = init
     store: dict[frozenset[Atom], tuple[Step, ...]] = {}
     explorer._note_prefixes(store, explorer._signature(init))
-    assert list(store.values()) == [(pick,)] and not ctx.reached_prefixes
+    assert list(store.values()) == [(pick,), tuple(keys)] and not ctx.reached_prefixes
     # the start itself is no prefix worth keeping
     ctx.reached_prefixes.append(((), init))
     explorer._note_prefixes(store, explorer._signature(init))
-    assert len(store) == 1
+    assert len(store) == 2
     relevant = tuple(sorted(o for o, _ in kb.all_objects()))
     steps = explorer._sample_keys(kb, 2, (), relevant, None, 0.0, store)
     # without given key actions the two drawn ones follow the prefix
-    assert steps is not None and len(steps) == 3 and steps[0] == pick
+    assert steps is not None and len(steps) in (3, 4) and steps[0] == pick
     never = Explorer(ctx, ExplorerConfig(prefix_reuse=0.0, l_max=2))
     never.init = init
     firsts = {never._sample_keys(kb, 2, (), relevant, None, 0.0, store)[0] for _ in range(20)}  # type: ignore[index]
