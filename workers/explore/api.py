@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from domains_store.model import KnowledgeBase, Literal
-from workers.execution import ExecutionReport, execute_plan, execute_step
+from workers.execution import execute_step
 from workers.explore.config import ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
 from workers.explore.explorer import (
@@ -200,8 +200,6 @@ def plan_and_execute(
     if not result.solved:
         return "no_plan", [], result.message or result.status.value
     world.restore(initial_state)
-    if not volatile:
-        return _executed(execute_plan(world, kb, list(result.plan), goal), list(result.plan))
     done: list[tuple[str, ...]] = []
     todo = [tuple(s) for s in result.plan]
     replans = 0
@@ -237,20 +235,6 @@ def plan_and_execute(
     if all(world.holds(g.atom) == g.positive for g in goal):
         return "reached", done, ""
     return "failed_execution", done, "plan executed but the goal does not hold"
-
-
-def _executed(
-    report: ExecutionReport, plan: list[tuple[str, ...]]
-) -> tuple[str, list[tuple[str, ...]], str]:
-    if report.success and report.goal_reached:
-        return "reached", plan, ""
-    failed = report.failed
-    msg = (
-        f"step {failed.index} {' '.join(failed.step)} failed: {failed.reason}"
-        if failed is not None
-        else "plan executed but the goal does not hold"
-    )
-    return "failed_execution", plan, msg
 
 
 def _plannable(

@@ -332,19 +332,31 @@ class Explorer:
                     moved = transfer_position(ctx, kb.position_index[v].xyz, objects, given)
                     reuse.setdefault(k, []).append(moved.name if moved else v)
         t_phase = ctx.clock.elapsed()
-        found = self._sampling_loop(
-            "generalize",
-            budget,
-            (candidate,),
-            1,
-            1,
-            LengthStrategy.FULL,
-            relaxed,
-            relevant,
-            mode="generalize",
-            reuse_positions=reuse,
-            obstacle_bias=0.5,
-        )
+
+        def explore(
+            phase: str,
+            phase_budget: float,
+            given: tuple[KeyAction, ...],
+            lengths: tuple[int, int],
+            strategy: LengthStrategy,
+            reuse_positions: Mapping[str, Sequence[str]],
+            learned_keys: bool = False,
+        ) -> ExplorationResult | None:
+            return self._sampling_loop(
+                phase,
+                phase_budget,
+                given,
+                *lengths,
+                strategy,
+                relaxed,
+                relevant,
+                mode="generalize",
+                reuse_positions=reuse_positions,
+                obstacle_bias=0.5,
+                learned_keys=learned_keys,
+            )
+
+        found = explore("generalize", budget, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
         if found is not None or not self.phase_log or not self.phase_log[-1].get("stuck"):
             return found
         repair = repair_key(relaxed, self.stuck_step)
@@ -353,27 +365,21 @@ class Explorer:
             # (lid2 set down where lid1 was): the same step, at a position drawn anew, goes
             # first as a key action; closed-loop completion plans the rest from what it does.
             rest = budget - (ctx.clock.elapsed() - t_phase)
-            found = self._sampling_loop(
+            found = explore(
                 "generalize-repair",
                 rest / 2,
                 (repair, candidate),
-                2,
-                2,
+                (2, 2),
                 LengthStrategy.FULL,
-                relaxed,
-                relevant,
-                mode="generalize",
-                reuse_positions=reuse,
-                obstacle_bias=0.5,
+                reuse,
             )
             if found is not None:
                 return found
         # Every completion of the candidate alone fails at one step (e.g. grasping what the
         # prior did not know to uncover first): sample key actions before it, as C2's prepend
-        # phase does, for what is left of this phase's budget.
-        # The key actions drawn may be learned ones too (lid1 off container1, as the prior
-        # learned it, before the duck under it is grasped), at their learned positions half of
-        # the time.
+        # phase does, for what is left of this phase's budget. The key actions drawn may be
+        # learned ones too (lid1 off container1, as the prior learned it, before the duck under
+        # it is grasped), at their learned positions half of the time.
         rest = budget - (ctx.clock.elapsed() - t_phase)
         if rest <= 0:
             return None
@@ -383,18 +389,13 @@ class Explorer:
                 for k, v in record:
                     if v in kb.position_index and m.name != candidate.action:
                         reuse_all.setdefault(k, []).append(v)
-        return self._sampling_loop(
+        return explore(
             "generalize-prepend",
             rest,
             (candidate,),
-            2,
-            max(2, self.config.l_max),
+            (2, max(2, self.config.l_max)),
             LengthStrategy.ALTERNATING,
-            relaxed,
-            relevant,
-            mode="generalize",
-            reuse_positions=reuse_all,
-            obstacle_bias=0.5,
+            reuse_all,
             learned_keys=True,
         )
 

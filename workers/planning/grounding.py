@@ -54,8 +54,10 @@ class GroundTask:
         return frozenset(i for op in self.operators for i in op.delete)
 
 
+@functools.lru_cache(maxsize=64)
 def fluent_predicates(domain: Domain) -> frozenset[str]:
-    """Predicates that appear in some action's effects."""
+    """Predicates that appear in some action's effects (memoised: asked on every planner call
+    and every fill)."""
     return frozenset(lit.atom.predicate for a in domain.all_actions() for lit in a.effects)
 
 
