@@ -33,8 +33,10 @@ from workers.explore.observation import observe_state
 from workers.explore.refinement import refine_sequence
 from workers.explore.sampling import (
     dedup_key,
+    draw_key_actions,
     has_bindings,
     is_position_type,
+    navigation_actions,
     relevant_objects,
     sample_action,
     transfer_position,
@@ -442,8 +444,6 @@ class Explorer:
         extra = max(0, length - len(given))
         if extra and not allowed:
             return None
-        keys: list[KeyAction] = [KeyAction(ctx.rng.choice(allowed)) for _ in range(extra)]
-        keys.extend(given)
         steps: list[Step] = []
         start = 0
         if prefixes and ctx.rng.random() < self.config.prefix_reuse:
@@ -451,6 +451,18 @@ class Explorer:
             prefix = options[ctx.rng.randrange(len(options))]
             steps.extend(prefix)
             start = len(prefix) if given else 0
+        navigation = navigation_actions(kb.domain)
+        drawn = draw_key_actions(
+            ctx.rng,
+            allowed,
+            extra,
+            navigation,
+            before=steps[-1].action if steps and not given else None,
+            after=given[0].action if given else None,
+            navigation_last=self._goal_about_navigation(kb),
+        )
+        keys: list[KeyAction] = [KeyAction(a) for a in drawn]
+        keys.extend(given)
         for k in keys[start:]:
             step = sample_action(
                 ctx,
@@ -472,6 +484,12 @@ class Explorer:
                 step = Step(step.action, step.args, tuple(k.continuous))  # type: ignore[arg-type]
             steps.append(step)
         return steps
+
+    def _goal_about_navigation(self, kb: KnowledgeBase) -> bool:
+        """True if a goal literal's predicate is one a navigation action changes."""
+        nav = navigation_actions(kb.domain)
+        changed = {e.atom.predicate for a in kb.domain.actions if a.name in nav for e in a.effects}
+        return any(g.atom.predicate in changed for g in self.ctx.goal)
 
     def _signature(self, state: frozenset[Atom]) -> frozenset[Atom]:
         """What of `state` tells two states apart for prefix reuse: atoms of the discovery

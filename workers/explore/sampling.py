@@ -42,6 +42,49 @@ def static_predicates(domain: Domain) -> frozenset[str]:
     return frozenset(p.name for p in domain.predicates if p.name not in fluent)
 
 
+@functools.lru_cache(maxsize=256)
+def navigation_actions(domain: Domain) -> frozenset[str]:
+    """Basic actions that move the robot: those with `?current_pos` and `?goal_pos` parameters
+    (the authors' test for navigation, digest §6)."""
+    out = set()
+    for action in domain.actions:
+        names = {p.name for p in action.parameters}
+        if {"?current_pos", "?goal_pos"} <= names:
+            out.add(action.name)
+    return frozenset(out)
+
+
+def draw_key_actions(
+    rng: random.Random,
+    allowed: Sequence[str],
+    n: int,
+    navigation: frozenset[str],
+    before: str | None = None,
+    after: str | None = None,
+    navigation_last: bool = True,
+) -> list[str]:
+    """`n` action names drawn uniformly from `allowed`, with two navigation rules where a
+    non-navigation action is allowed: none directly after a navigation (`before` is the action
+    in front of the first drawn one), since the second would undo the first (MCTS prunes the
+    same); and, without `navigation_last`, none last when nothing (`after`) follows: the goal is
+    tested after every step, so a final navigation only matters for a goal about where the
+    robot is."""
+    others = [a for a in allowed if a not in navigation]
+    out: list[str] = []
+    previous = before
+    for i in range(n):
+        pool: Sequence[str] = allowed
+        follows_nav = previous in navigation
+        last = i == n - 1
+        before_nav = last and after in navigation
+        ends = last and after is None and not navigation_last
+        if others and (follows_nav or before_nav or ends):
+            pool = others
+        previous = rng.choice(pool)
+        out.append(previous)
+    return out
+
+
 _Box = tuple[tuple[float, float, float], tuple[float, float, float]]
 
 
