@@ -175,6 +175,10 @@ class Explorer:
         self.entities = goal_entities(ctx.goal)
         self.discovery_predicates = config.discovery_predicates
         self.stuck_step: Step | None = None
+        #: the prefix (by signature) the last sample started from, and per prefix how many
+        #: samples started from it reached neither the goal nor a new state
+        self.prefix_used: frozenset[Atom] | None = None
+        self.prefix_dead: Counter[frozenset[Atom]] = Counter()
         self._allowed: dict[tuple[KnowledgeBase, tuple[str, ...], bool], tuple[str, ...]] = {}
 
     # --- the outer loop ----------------------------------------------------------------
@@ -446,9 +450,13 @@ class Explorer:
             return None
         steps: list[Step] = []
         start = 0
+        self.prefix_used = None
         if prefixes and ctx.rng.random() < self.config.prefix_reuse:
-            options = list(prefixes.values())
-            prefix = options[ctx.rng.randrange(len(options))]
+            sigs = list(prefixes)
+            weights = [1.0 / (1 + self.prefix_dead.get(sig, 0)) for sig in sigs]
+            sig = ctx.rng.choices(sigs, weights)[0]
+            self.prefix_used = sig
+            prefix = prefixes[sig]
             steps.extend(prefix)
             start = len(prefix) if given else 0
         navigation = navigation_actions(kb.domain)
@@ -599,7 +607,15 @@ class Explorer:
                     got = complete_and_run(
                         ctx, work_kb, keys, self.init, relevant, cfg.bbox_inflation, redraw=True
                     )
-                self._note_prefixes(store_for(length), start_signature)
+                store = store_for(length)
+                before = len(store)
+                self._note_prefixes(store, start_signature)
+                if (
+                    self.prefix_used is not None
+                    and len(store) == before
+                    and (got is None or not got[1].reached)
+                ):
+                    self.prefix_dead[self.prefix_used] += 1
                 if got is not None:
                     completion, run = got
                     break
