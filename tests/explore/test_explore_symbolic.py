@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import random
+from collections import Counter
 
 import pytest
 
@@ -281,3 +282,33 @@ def test_a_sample_may_start_with_the_keys_that_reached_a_new_state(planner) -> N
     never.init = init
     firsts = {never._sample_keys(kb, 2, (), relevant, None, 0.0, store)[0] for _ in range(20)}  # type: ignore[index]
     assert len(firsts) > 1, "without reuse every key action is drawn"
+
+
+def test_a_prefix_that_led_nowhere_is_drawn_less_often(planner) -> None:
+    world, kb, goal, _, _ = damaged("gripper-round-1-strips", 1, "drop", "at", "(at ball1 roomb)")
+    ctx = _ctx(world, kb, goal, planner)
+    ctx.observe_objects = tuple(sorted(o for o, _ in kb.all_objects()))
+    init = observe_state(world, kb, ())
+    pick = Step("pick", ("ball1", "rooma", "left"))
+    keys = [pick, Step("move", ("rooma", "roomb"))]
+    assert complete_and_run(ctx, kb, keys, init, ()) is not None
+    explorer = Explorer(ctx, ExplorerConfig(prefix_reuse=1.0, l_max=2))
+    explorer.init = init
+    store: dict[frozenset[Atom], tuple[Step, ...]] = {}
+    explorer._note_prefixes(store, explorer._signature(init))
+    (picked, moved) = list(store)
+    relevant = tuple(sorted(o for o, _ in kb.all_objects()))
+
+    def starts() -> Counter[frozenset[Atom]]:
+        out: Counter[frozenset[Atom]] = Counter()
+        for _ in range(200):
+            assert explorer._sample_keys(kb, 1, (), relevant, None, 0.0, store) is not None
+            assert explorer.prefix_used is not None
+            out[explorer.prefix_used] += 1
+        return out
+
+    even = starts()
+    assert even[picked] > 60 and even[moved] > 60  # uniform while neither has led nowhere
+    explorer.prefix_dead[moved] = 19  # weight 1/20
+    skewed = starts()
+    assert skewed[moved] < 30 < skewed[picked]
