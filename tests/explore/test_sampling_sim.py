@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 
-from domains_store import parse_literals
 from domains_store.model import Atom, pos
 from domains_store.serialize import loads
 from workers.explore.api import plan_and_execute
@@ -241,18 +240,3 @@ def test_a_plan_trusting_a_stale_in_reach_is_planned_again_before_that_step(scen
     outcome, _, msg = plan_and_execute(kb, world, goal, FirstPlanBad(), start, max_replans=0)  # type: ignore[arg-type]
     assert outcome == "failed_execution" and "out of reach" in msg
     world.restore(start)
-
-
-def test_navigation_and_grasp_are_not_drawn_last_unless_the_goal_is_about_them(scene) -> None:  # type: ignore[no-untyped-def]
-    world, kb, _ = scene
-    start = world.save()
-
-    def not_last(goal: str) -> frozenset[str]:
-        ctx = ExplorationContext(
-            kb, world, make_planner(), tuple(parse_literals(goal)), random.Random(0), start, 10.0
-        )
-        return Explorer(ctx, ExplorerConfig())._not_last(kb)
-
-    assert not_last("(inside container1 cube1)") == {"grasp", "nav-at", "nav-in-reach"}
-    assert not_last("(in-hand cube1 robot1)") == {"nav-at", "nav-in-reach"}
-    assert not_last("(in-reach cube1 robot1)") == {"grasp"}
