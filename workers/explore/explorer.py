@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, replace
 
 from domains_store.model import ROOT_TYPE, Atom, KnowledgeBase, Literal
 from workers.explore.completion import Completion, complete_and_run
-from workers.explore.config import NAV_GRASP_DENYLIST, ExplorerConfig, LengthStrategy
+from workers.explore.config import ExplorerConfig, LengthStrategy
 from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun, Step
 from workers.explore.discovery import discover_preconditions
 from workers.explore.extension import (
@@ -467,7 +467,7 @@ class Explorer:
             navigation,
             before=steps[-1].action if steps and not given else None,
             after=given[0].action if given else None,
-            not_last=self._not_last(kb),
+            navigation_last=self._goal_about_navigation(kb),
         )
         keys: list[KeyAction] = [KeyAction(a) for a in drawn]
         keys.extend(given)
@@ -493,16 +493,11 @@ class Explorer:
             steps.append(step)
         return steps
 
-    def _not_last(self, kb: KnowledgeBase) -> frozenset[str]:
-        """The navigation and grasp skills (those completion adds by itself) that change no
-        predicate of the goal: none of them is drawn as the last key action."""
-        skills = navigation_actions(kb.domain) | set(NAV_GRASP_DENYLIST)
-        goal = {g.atom.predicate for g in self.ctx.goal}
-        return frozenset(
-            a.name
-            for a in kb.domain.actions
-            if a.name in skills and not goal & {e.atom.predicate for e in a.effects}
-        )
+    def _goal_about_navigation(self, kb: KnowledgeBase) -> bool:
+        """True if a goal literal's predicate is one a navigation action changes."""
+        nav = navigation_actions(kb.domain)
+        changed = {e.atom.predicate for a in kb.domain.actions if a.name in nav for e in a.effects}
+        return any(g.atom.predicate in changed for g in self.ctx.goal)
 
     def _signature(self, state: frozenset[Atom]) -> frozenset[Atom]:
         """What of `state` tells two states apart for prefix reuse: atoms of the discovery

@@ -61,24 +61,25 @@ def draw_key_actions(
     navigation: frozenset[str],
     before: str | None = None,
     after: str | None = None,
-    not_last: frozenset[str] = frozenset(),
+    navigation_last: bool = True,
 ) -> list[str]:
-    """`n` action names drawn uniformly from `allowed`, with two rules where another action is
-    allowed: no navigation directly after a navigation (`before` is the action in front of the
-    first drawn one, `after` the one behind the last), since the second would undo the first
-    (MCTS prunes the same); and, when nothing follows, none of `not_last` last: the goal is
-    tested after every step, so a final step that cannot bring it about (a navigation or a grasp
-    for a goal about where objects are) would only come after the goal is reached."""
+    """`n` action names drawn uniformly from `allowed`, with two navigation rules where a
+    non-navigation action is allowed: none directly after a navigation (`before` is the action
+    in front of the first drawn one), since the second would undo the first (MCTS prunes the
+    same); and, without `navigation_last`, none last when nothing (`after`) follows: the goal is
+    tested after every step, so a final navigation only matters for a goal about where the
+    robot is."""
+    others = [a for a in allowed if a not in navigation]
     out: list[str] = []
     previous = before
     for i in range(n):
+        pool: Sequence[str] = allowed
+        follows_nav = previous in navigation
         last = i == n - 1
-        banned: set[str] = set()
-        if previous in navigation or (last and after in navigation):
-            banned |= navigation
-        if last and after is None:
-            banned |= not_last
-        pool = [a for a in allowed if a not in banned] or list(allowed)
+        before_nav = last and after in navigation
+        ends = last and after is None and not navigation_last
+        if others and (follows_nav or before_nav or ends):
+            pool = others
         previous = rng.choice(pool)
         out.append(previous)
     return out
