@@ -254,14 +254,21 @@ def test_open_loop_completion_is_the_papers_algorithm_2(planner) -> None:
     assert got is not None and got[1].reached
 
 
-def test_a_sample_may_start_with_the_keys_that_reached_a_new_state(planner) -> None:
+def _gripper_pick_and_move(planner):  # type: ignore[no-untyped-def]
+    """Gripper with a damaged drop, after running the key actions pick ball1, move to roomb:
+    (ctx, kb, init, keys)."""
     world, kb, goal, _, _ = damaged("gripper-round-1-strips", 1, "drop", "at", "(at ball1 roomb)")
     ctx = _ctx(world, kb, goal, planner)
     ctx.observe_objects = tuple(sorted(o for o, _ in kb.all_objects()))
     init = observe_state(world, kb, ())
-    pick = Step("pick", ("ball1", "rooma", "left"))
-    keys = [pick, Step("move", ("rooma", "roomb"))]
+    keys = [Step("pick", ("ball1", "rooma", "left")), Step("move", ("rooma", "roomb"))]
     assert complete_and_run(ctx, kb, keys, init, ()) is not None
+    return ctx, kb, init, keys
+
+
+def test_a_sample_may_start_with_the_keys_that_reached_a_new_state(planner) -> None:
+    ctx, kb, init, keys = _gripper_pick_and_move(planner)
+    pick = keys[0]
     # closed loop observed the state after the first key action before planning the second,
     # and the state the whole sequence reached
     assert [k for k, _ in ctx.reached_prefixes] == [(pick,), tuple(keys)]
@@ -285,13 +292,7 @@ def test_a_sample_may_start_with_the_keys_that_reached_a_new_state(planner) -> N
 
 
 def test_a_prefix_that_led_nowhere_is_drawn_less_often(planner) -> None:
-    world, kb, goal, _, _ = damaged("gripper-round-1-strips", 1, "drop", "at", "(at ball1 roomb)")
-    ctx = _ctx(world, kb, goal, planner)
-    ctx.observe_objects = tuple(sorted(o for o, _ in kb.all_objects()))
-    init = observe_state(world, kb, ())
-    pick = Step("pick", ("ball1", "rooma", "left"))
-    keys = [pick, Step("move", ("rooma", "roomb"))]
-    assert complete_and_run(ctx, kb, keys, init, ()) is not None
+    ctx, kb, init, _ = _gripper_pick_and_move(planner)
     explorer = Explorer(ctx, ExplorerConfig(prefix_reuse=1.0, l_max=2))
     explorer.init = init
     store: dict[frozenset[Atom], tuple[Step, ...]] = {}

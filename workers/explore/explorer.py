@@ -18,7 +18,7 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
-from domains_store.model import ROOT_TYPE, Atom, KnowledgeBase, Literal
+from domains_store.model import ROOT_TYPE, Atom, Domain, KnowledgeBase, Literal
 from workers.explore.completion import Completion, complete_and_run
 from workers.explore.config import ExplorerConfig, LengthStrategy
 from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun, Step
@@ -180,6 +180,7 @@ class Explorer:
         self.prefix_used: frozenset[Atom] | None = None
         self.prefix_dead: Counter[frozenset[Atom]] = Counter()
         self._allowed: dict[tuple[KnowledgeBase, tuple[str, ...], bool], tuple[str, ...]] = {}
+        self._navigation_goal: dict[Domain, bool] = {}
 
     # --- the outer loop ----------------------------------------------------------------
     def run(self) -> ExplorationResult:
@@ -494,10 +495,17 @@ class Explorer:
         return steps
 
     def _goal_about_navigation(self, kb: KnowledgeBase) -> bool:
-        """True if a goal literal's predicate is one a navigation action changes."""
-        nav = navigation_actions(kb.domain)
-        changed = {e.atom.predicate for a in kb.domain.actions if a.name in nav for e in a.effects}
-        return any(g.atom.predicate in changed for g in self.ctx.goal)
+        """True if a goal literal's predicate is one a navigation action changes (once per
+        domain: it is asked for every sample)."""
+        if kb.domain not in self._navigation_goal:
+            nav = navigation_actions(kb.domain)
+            changed = {
+                e.atom.predicate for a in kb.domain.actions if a.name in nav for e in a.effects
+            }
+            self._navigation_goal[kb.domain] = any(
+                g.atom.predicate in changed for g in self.ctx.goal
+            )
+        return self._navigation_goal[kb.domain]
 
     def _signature(self, state: frozenset[Atom]) -> frozenset[Atom]:
         """What of `state` tells two states apart for prefix reuse: atoms of the discovery

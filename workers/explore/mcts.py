@@ -46,6 +46,7 @@ from workers.explore.sampling import (
     candidate_bindings,
     continuous_specs,
     is_position_type,
+    navigation_actions,
     relevant_objects,
     sample_continuous,
     sample_position,
@@ -271,10 +272,11 @@ class _Search:
     def _navigation_actions(self) -> dict[str, tuple[int, int]]:
         """Actions with `?current_pos` and `?goal_pos`: their indexes, by action name."""
         out: dict[str, tuple[int, int]] = {}
-        for action in self.kb.domain.actions:
-            names = [p.name for p in action.parameters]
-            if "?current_pos" in names and "?goal_pos" in names:
-                out[action.name] = (names.index("?current_pos"), names.index("?goal_pos"))
+        nav = navigation_actions(self.kb.domain)
+        for action in self.kb.domain.actions:  # in domain order
+            if action.name in nav:
+                params = [p.name for p in action.parameters]
+                out[action.name] = (params.index("?current_pos"), params.index("?goal_pos"))
         return out
 
     def _reach_predicate(self) -> tuple[str, str] | None:
