@@ -126,17 +126,21 @@ def bench_planner(
     ] = 60,
     seed: Annotated[int, typer.Option(help="Random seed of the workload.")] = 0,
     ipc_dir: Annotated[
-        Path | None, typer.Option(help="Folder with the IPC domains (default: ../shared/data/ipc).")
+        Path | None,
+        typer.Option(help="Add rovers and logistics from this IPC folder to the workload."),
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
-    """Planner latency on a sequence-completion-like workload (rovers and logistics)."""
-    from workers.bench.planner import find_ipc_dir, run_planner_benchmark
+    """Planner latency on a sequence-completion-like workload: the test domains in tests/pddl
+    (with --ipc-dir also rovers and logistics)."""
+    from workers.bench.planner import run_planner_benchmark
 
-    root = ipc_dir or find_ipc_dir()
-    if root is None or not root.exists():
-        fail("IPC domains not found; pass --ipc-dir")
-    report = run_planner_benchmark(root, calls=calls, driver_calls=driver_calls, seed=seed)
+    if ipc_dir is not None and not ipc_dir.is_dir():
+        fail(f"--ipc-dir {ipc_dir} is not a folder")
+    try:
+        report = run_planner_benchmark(ipc_dir, calls=calls, driver_calls=driver_calls, seed=seed)
+    except FileNotFoundError as exc:
+        fail(str(exc))
     if as_json:
         emit(report)
     else:

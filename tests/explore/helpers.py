@@ -1,4 +1,4 @@
-"""Damaged IPC domains for exploration tests."""
+"""Damaged test domains (tests/pddl, or IPC ones when present) for exploration tests."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from domains_store import (
     parse_literals,
     parse_problem,
 )
-from tests.conftest import IPC
+from tests.conftest import domain_dir
 from workers.symbolic.world import SymbolicWorld
 
 
@@ -46,8 +46,9 @@ def remove_precondition(domain: Domain, action: str, predicate: str) -> Domain:
 def damaged(
     name: str, instance: int, action: str, predicate: str, goal: str
 ) -> tuple[SymbolicWorld, KnowledgeBase, tuple[Literal, ...], Domain, Problem]:
-    truth = parse_domain((IPC / name / "domain.pddl").read_text())
-    problem = parse_problem((IPC / name / f"instance-{instance}.pddl").read_text(), truth)
+    folder = domain_dir(name)
+    truth = parse_domain((folder / "domain.pddl").read_text())
+    problem = parse_problem((folder / f"instance-{instance}.pddl").read_text(), truth)
     robot = remove_effect(truth, action, predicate)
     world = SymbolicWorld(truth, problem)
     kb = KnowledgeBase(robot, problem.objects, scene=name)

@@ -10,6 +10,7 @@ import pytest
 
 from domains_store import Atom, parse_literals
 from domains_store.model import neg, pos
+from tests.conftest import needs_ipc
 from tests.explore.helpers import damaged, last_json_line_per_hashseed
 from workers.explore.api import Demonstration, GoalRequest, run_goal
 from workers.explore.completion import complete_and_run, complete_sequence
@@ -200,6 +201,7 @@ print(json.dumps({{"status": out.status, "sequence": out.sequence, "iterations":
 """
 
 
+@needs_ipc  # the script reads an IPC domain in a fresh process
 def test_same_seed_same_result_in_fresh_processes() -> None:
     repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     outs = last_json_line_per_hashseed(SCRIPT.format(repo=repo), ("1", "12345"), timeout=300)

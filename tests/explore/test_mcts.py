@@ -17,6 +17,7 @@ from domains_store import (
     parse_problem,
 )
 from domains_store.model import HiddenValue
+from tests.conftest import needs_ipc
 from tests.explore.helpers import damaged, last_json_line_per_hashseed
 from workers.explore.api import GoalRequest, run_goal
 from workers.explore.context import Cancelled
@@ -221,6 +222,7 @@ print(json.dumps({{k: r[k] for k in ("success", "iterations", "expansions", "max
 """
 
 
+@needs_ipc  # the script reads an IPC domain in a fresh process
 def test_same_seed_same_search_in_fresh_processes() -> None:
     outs = last_json_line_per_hashseed(SCRIPT.format(repo=REPO), ("1", "4242"), timeout=120)
     assert outs[0] == outs[1]

@@ -15,12 +15,12 @@ from domains_store import (
     render_problem,
 )
 from domains_store.model import neg, pos
-from tests.conftest import IPC, IPC_DOMAINS
+from tests.conftest import IPC_DOMAINS, OWN_DOMAINS, domain_dir
 
 
-@pytest.mark.parametrize("name", IPC_DOMAINS)
+@pytest.mark.parametrize("name", [*OWN_DOMAINS, *IPC_DOMAINS])
 def test_render_parse_render_is_stable(name: str) -> None:
-    folder = IPC / name
+    folder = domain_dir(name)
     domain = parse_domain((folder / "domain.pddl").read_text())
     text = render_domain(domain)
     again = parse_domain(text)
@@ -35,11 +35,29 @@ def test_render_parse_render_is_stable(name: str) -> None:
 
 
 def test_names_are_lower_cased_and_types_collected() -> None:
-    domain = parse_domain((IPC / "logistics-strips-typed" / "domain.pddl").read_text())
+    domain = parse_domain((domain_dir("logistics-strips-typed") / "domain.pddl").read_text())
     assert {a.name for a in domain.actions} >= {"load-truck", "fly-airplane"}
     h = domain.hierarchy
     assert h.is_subtype("truck", "physobj")
     assert h.is_subtype("airport", "place")
+
+
+def test_own_domains_cover_hierarchy_constants_multityping_and_untyped() -> None:
+    courier = parse_domain((domain_dir("courier") / "domain.pddl").read_text())
+    h = courier.hierarchy
+    assert h.is_subtype("van", "vehicle") and h.is_subtype("airfield", "place")
+    assert not h.is_subtype("van", "place")
+    problem = parse_problem((domain_dir("courier") / "instance-1.pddl").read_text(), courier)
+    assert problem.object_types["port2"] == ("depot", "airfield")
+    survey = parse_domain((domain_dir("survey") / "domain.pddl").read_text())
+    assert survey.constants == (("hub", "site"),)
+    towers = parse_domain((domain_dir("towers") / "domain.pddl").read_text())
+    lift = towers.action("lift")
+    assert neg("crane-busy") in lift.preconditions
+    assert any(p.atom.predicate == "=" for p in towers.action("stack").preconditions)
+    porter = parse_domain((domain_dir("porter") / "domain.pddl").read_text())
+    assert porter.requirements == (":strips",)
+    assert {p.type for a in porter.actions for p in a.parameters} == {"object"}
 
 
 DOMAIN_OK = """(define (domain d)

@@ -1,4 +1,5 @@
-"""Planning with Fast Downward: IPC instances, unsolvable goals, timeouts, caching, typing."""
+"""Planning with Fast Downward: the test domains (and IPC instances when present), unsolvable
+goals, timeouts, caching, typing."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import pytest
 
 from domains_store import parse_domain, parse_problem
 from domains_store.model import Atom, Literal, neg, pos
-from tests.conftest import IPC, IPC_DOMAINS
+from tests.conftest import IPC_DOMAINS, OWN_DOMAINS, domain_dir
 from workers.planning import PlanningTask, PlanStatus, make_planner
 from workers.planning.cache import CachingPlanner
 from workers.planning.fast_downward import FastDownwardDriverPlanner, FastDownwardPlanner
@@ -24,14 +25,15 @@ def fd() -> FastDownwardPlanner:
 
 
 def _load(name: str, instance: int) -> tuple:
-    domain = parse_domain((IPC / name / "domain.pddl").read_text())
-    problem = parse_problem((IPC / name / f"instance-{instance}.pddl").read_text(), domain)
+    folder = domain_dir(name)
+    domain = parse_domain((folder / "domain.pddl").read_text())
+    problem = parse_problem((folder / f"instance-{instance}.pddl").read_text(), domain)
     return domain, problem
 
 
 @pytest.mark.parametrize("instance", [1, 2])
-@pytest.mark.parametrize("name", IPC_DOMAINS)
-def test_solves_ipc_instances_and_plans_execute(
+@pytest.mark.parametrize("name", [*OWN_DOMAINS, *IPC_DOMAINS])
+def test_solves_instances_and_plans_execute(
     fd: FastDownwardPlanner, name: str, instance: int
 ) -> None:
     domain, problem = _load(name, instance)
@@ -46,7 +48,7 @@ def test_solves_ipc_instances_and_plans_execute(
 
 
 def test_driver_agrees_on_solvability(fd: FastDownwardPlanner) -> None:
-    domain, problem = _load("rovers-strips-automatic", 1)
+    domain, problem = _load("survey", 3)
     task = PlanningTask(domain, problem.objects, problem.init, problem.goal)
     driver = FastDownwardDriverPlanner()
     try:
@@ -60,21 +62,21 @@ def test_driver_agrees_on_solvability(fd: FastDownwardPlanner) -> None:
 
 
 def test_goal_already_holding_gives_empty_plan(fd: FastDownwardPlanner) -> None:
-    domain, problem = _load("blocks-strips-typed", 1)
+    domain, problem = _load("towers", 1)
     some = next(iter(sorted(problem.init)))
     res = fd.solve(PlanningTask(domain, problem.objects, problem.init, (Literal(some),)))
     assert res.status is PlanStatus.SOLVED and res.plan == ()
 
 
 def test_unsolvable(fd: FastDownwardPlanner) -> None:
-    domain, problem = _load("blocks-strips-typed", 1)
-    # A block on itself: the predicate is fluent, the atom is reachable in no plan.
-    goal = (pos("on", "a", "b"), pos("on", "b", "a"))
+    domain, problem = _load("towers", 1)
+    # Each crate on the other: either atom is reachable, both together in no state.
+    goal = (pos("over", "a", "b"), pos("over", "b", "a"))
     res = fd.solve(PlanningTask(domain, problem.objects, problem.init, goal))
     assert res.status is PlanStatus.UNSOLVABLE
     # A static atom that is false is decided without calling the search.
-    gdom, gprob = _load("gripper-round-1-strips", 1)
-    res = fd.solve(PlanningTask(gdom, gprob.objects, gprob.init, (pos("room", "ball1"),)))
+    gdom, gprob = _load("porter", 1)
+    res = fd.solve(PlanningTask(gdom, gprob.objects, gprob.init, (pos("hall", "bag1"),)))
     assert res.status is PlanStatus.UNSOLVABLE
 
 
@@ -126,7 +128,7 @@ def test_error_carries_the_planner_message() -> None:
 
 
 def test_cache_hits_and_does_not_cache_timeouts() -> None:
-    domain, problem = _load("logistics-strips-typed", 1)
+    domain, problem = _load("courier", 1)
     task = PlanningTask(domain, problem.objects, problem.init, problem.goal)
     cp = CachingPlanner(FastDownwardPlanner())
     try:

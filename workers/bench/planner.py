@@ -1,7 +1,7 @@
 """Planner benchmark: a sequence-completion-like stream of small planning calls.
 
 The workload mimics what sequence completion asks: the domain and objects stay fixed while the
-initial state moves (here: a short random walk from an IPC instance's initial state) and the
+initial state moves (here: a short random walk from an instance's initial state) and the
 goal is small (one to three atoms that a further random walk makes true). Queries repeat now
 and then, as they do in exploration, which is what the cache is for.
 """
@@ -23,17 +23,11 @@ from workers.planning.grounding import GroundTask, ground, split_static
 
 log = logging.getLogger(__name__)
 
+#: the default workload: the project's own test domains (in the repository, beside the code)
+OWN_DIR = Path(__file__).resolve().parents[2] / "tests" / "pddl"
+OWN_WORKLOAD = ("courier", "porter", "survey", "towers")
+#: added from an IPC folder when one is given
 WORKLOAD_DOMAINS = ("rovers-strips-automatic", "logistics-strips-typed")
-
-
-def find_ipc_dir() -> Path | None:
-    """`../shared/data/ipc` relative to the working directory or the repository."""
-    here = Path(__file__).resolve()
-    for base in (Path.cwd(), *here.parents):
-        cand = base.parent / "shared" / "data" / "ipc"
-        if cand.exists():
-            return cand
-    return None
 
 
 def _walk(
@@ -82,17 +76,31 @@ def _ms(values: list[float]) -> tuple[float, float]:
     return statistics.median(ordered) * 1000, p90 * 1000
 
 
-def run_planner_benchmark(
-    ipc_dir: Path, calls: int = 500, driver_calls: int = 60, seed: int = 0
-) -> dict[str, float | int]:
-    """Run the workload three ways and return the figures (milliseconds)."""
-    instances = []
-    for name in WORKLOAD_DOMAINS:
-        dom = parse_domain((ipc_dir / name / "domain.pddl").read_text())
+def load_instances(root: Path, names: tuple[str, ...]) -> list[tuple[str, Domain, Problem]]:
+    """(`name/instance-N`, domain, problem) for instances 1-4 of each domain folder in `names`;
+    FileNotFoundError naming the folder if a domain is missing."""
+    out = []
+    for name in names:
+        folder = root / name
+        if not (folder / "domain.pddl").is_file():
+            raise FileNotFoundError(f"no domain.pddl in {folder}")
+        dom = parse_domain((folder / "domain.pddl").read_text())
         for i in (1, 2, 3, 4):
-            path = ipc_dir / name / f"instance-{i}.pddl"
+            path = folder / f"instance-{i}.pddl"
             if path.exists():
-                instances.append((dom, parse_problem(path.read_text(), dom)))
+                out.append((f"{name}/{path.stem}", dom, parse_problem(path.read_text(), dom)))
+    return out
+
+
+def run_planner_benchmark(
+    ipc_dir: Path | None = None, calls: int = 500, driver_calls: int = 60, seed: int = 0
+) -> dict[str, float | int | str]:
+    """Run the workload three ways and return the figures (milliseconds). The workload is the
+    own test domains' instances, plus rovers and logistics from `ipc_dir` when given."""
+    named = load_instances(OWN_DIR, OWN_WORKLOAD)
+    if ipc_dir is not None:
+        named += load_instances(ipc_dir, WORKLOAD_DOMAINS)
+    instances = [(dom, prob) for _, dom, prob in named]
     tasks = make_workload(instances, calls, seed)
     # Ground once per instance before timing, as a worker does once per exploration.
     for dom, prob in instances:
@@ -131,6 +139,7 @@ def run_planner_benchmark(
     dm, dp90 = _ms(driver_times)
     hm = statistics.median(hit_times) * 1000 if hit_times else float("nan")
     return {
+        "workload": " ".join(name for name, _, _ in named),
         "calls": len(tasks),
         "solved": solved,
         "uncached_median_ms": round(um, 3),
