@@ -5,15 +5,18 @@ from __future__ import annotations
 
 import gc
 import logging
+import re
 from collections.abc import AsyncIterator, Awaitable, Callable, MutableMapping
 from contextlib import asynccontextmanager
 from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from redis.exceptions import RedisError
 from sqlalchemy.exc import IntegrityError, InterfaceError, OperationalError
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.hotroute import HotPaths
 from app.reconcile import Reconciler
@@ -95,6 +98,17 @@ async def _reply(send: Send, status: int, detail: str) -> None:
     await send({"type": "http.response.body", "body": body})
 
 
+def _allowed_methods(openapi: dict[str, Any]) -> list[tuple[re.Pattern[str], str]]:
+    """(path pattern, `Allow` value) for every path of the OpenAPI schema."""
+    out = []
+    for path, item in openapi.get("paths", {}).items():
+        literal_parts = re.split(r"\{[^}]+\}", path)  # between the {parameters}
+        pattern = re.compile("[^/]+".join(re.escape(part) for part in literal_parts))
+        methods = sorted(m.upper() for m in item if m in ("get", "post", "put", "patch", "delete"))
+        out.append((pattern, ", ".join(methods)))
+    return out
+
+
 def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> FastAPI:
     """The API over the database and Redis named by `settings` (default: the environment)."""
     settings = settings or Settings()
@@ -128,6 +142,21 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
     app.state.services = services
     for module in (goals, jobs, domains, scenarios, health):
         app.include_router(module.router)
+
+    allowed: list[tuple[re.Pattern[str], str]] = []
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(request: Request, exc: StarletteHTTPException) -> Response:
+        if exc.status_code == 405:
+            # Starlette's Allow names the methods of the first route on the path only; a path
+            # served by several routes (GET and POST /domains) allows what the schema lists.
+            if not allowed:
+                allowed.extend(_allowed_methods(app.openapi()))
+            for pattern, methods in allowed:
+                if pattern.fullmatch(request.url.path):
+                    exc.headers = {**(exc.headers or {}), "Allow": methods}
+                    break
+        return await http_exception_handler(request, exc)
 
     @app.exception_handler(IntegrityError)
     async def _conflict(_request: Request, exc: Exception) -> JSONResponse:

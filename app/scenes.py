@@ -1,10 +1,6 @@
-"""What the API knows about scenes without opening a world: names, files, initial knowledge.
-
-Physics-free (`kind: pddl`) scenes are data: the robot's initial knowledge base is their
-initial domain over the problem's objects, read here exactly as the worker's world reads it.
-Simulated scenes are built by workers; until a worker has stored their first version, the API
-knows their names only (and a scene.yaml may list `objects` to check goals against).
-"""
+"""What the API knows about scenes without opening a world: names, files, variants, and the
+robot's initial knowledge of each (`scenarios.knowledge`: read from the scene's data, for the
+simulated scene too, so goals are checked before any job exists)."""
 
 from __future__ import annotations
 
@@ -13,8 +9,8 @@ import logging
 from dataclasses import replace
 
 from domains_store.model import KnowledgeBase
-from domains_store.pddl_parse import PDDLError, parse_domain, parse_problem
 from scenarios.catalog import SceneInfo, UnknownScene, get_scene, list_scenes
+from scenarios.knowledge import SceneDataError, scene_kb, variants
 
 log = logging.getLogger(__name__)
 
@@ -24,47 +20,45 @@ __all__ = [
     "get_scene",
     "initial_kb",
     "list_scenes",
+    "scene_variants",
     "variant_ok",
     "with_scene_objects",
 ]
 
 
+@functools.lru_cache(maxsize=64)
+def scene_variants(scene_name: str) -> tuple[str, ...]:
+    """The scene's initial-state variants (scene files are package data: they do not change)."""
+    return variants(get_scene(scene_name))
+
+
 def variant_ok(scene: SceneInfo, variant: str | None) -> bool:
-    """True if `variant` (a checked name) names a problem file of a physics-free scene."""
-    if variant is None:
-        return True
-    if scene.kind != "pddl":
-        return True  # simulated scenes interpret variants themselves
-    reserved = {scene.truth, scene.initial_domain}
-    fname = f"{variant}.pddl"
-    return fname not in reserved and scene.path(fname).is_file()
+    """True if `variant` (a checked name) is None or one of the scene's variants."""
+    return variant is None or variant in scene_variants(scene.name)
 
 
-@functools.lru_cache(maxsize=128)
 def initial_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase | None:
-    """The robot's initial knowledge of a physics-free scene (None for simulated scenes or a
-    scene whose files do not parse)."""
-    scene = get_scene(scene_name)
-    if scene.kind != "pddl":
-        return None
+    """The robot's initial knowledge of a scene in `variant` (None if the variant is unknown or
+    the scene's files do not load; that is logged)."""
     try:
-        truth = parse_domain(scene.read(scene.truth))
-        problem = parse_problem(
-            scene.read(scene.problem if variant is None else f"{variant}.pddl"), truth
-        )
-        initial = parse_domain(scene.read(scene.initial_domain))
-    except (OSError, PDDLError, ValueError) as exc:
-        log.error("scene %s does not load: %s", scene_name, exc)
+        return scene_kb(scene_name, variant)
+    except KeyError:
         return None
-    return KnowledgeBase(domain=initial, objects=problem.objects, scene=scene.name)
+    except SceneDataError as exc:
+        log.error("%s", exc)
+        return None
 
 
 def with_scene_objects(kb: KnowledgeBase, scene_kb: KnowledgeBase) -> KnowledgeBase:
     """`kb` acting on the objects of `scene_kb` (another initial-state variant): the scene's
-    objects with their types, plus the types `kb` learned for objects of the same name."""
+    objects with their types, plus the types `kb` learned for objects of the same name; the
+    types `kb` learned for the domain's constants and its learned positions are kept."""
     learned = kb.object_types
     objects = []
     for name, types in scene_kb.objects:
         extra = tuple(t for t in learned.get(name, ()) if t not in types)
         objects.append((name, (*types, *extra)))
+    listed = {name for name, _ in scene_kb.objects}
+    kept = {c for c, _ in kb.domain.constants} | set(kb.position_index)
+    objects += [(n, t) for n, t in kb.objects if n in kept and n not in listed]
     return replace(kb, objects=tuple(objects))

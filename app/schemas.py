@@ -119,6 +119,15 @@ class DomainOut(BaseModel):
     updated_at: datetime
 
 
+class DomainIn(BaseModel):
+    """A new domain: a version history of the robot's knowledge of one scene."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: Name = Field(description="The domain's name (goals name it in `domain`).")
+    scene: Name = Field(description="The scene it is about (see GET /scenarios).")
+
+
 class DomainPage(BaseModel):
     items: list[DomainOut]
     total: int
@@ -184,14 +193,59 @@ class ScenarioOut(BaseModel):
     demonstration: dict[str, Any]
 
 
-class SceneOut(BaseModel):
+class ParamOut(BaseModel):
+    name: str = Field(description="Parameter name without '?' (as demonstrations name it).")
+    type: str
+
+
+class PredicateOut(BaseModel):
     name: str
-    kind: str
+    parameters: list[ParamOut]
+
+
+class SkillOut(BaseModel):
+    name: str
+    parameters: list[ParamOut]
+
+
+class TypeOut(BaseModel):
+    name: str
+    parent: str = Field(description="The supertype (`object` at the root).")
+
+
+class VariantOut(BaseModel):
+    name: str
     description: str
-    predicates: list[str]
-    skills: list[str]
-    objects: dict[str, list[str]]
+
+
+class SceneOut(BaseModel):
+    """A scene and what goals and demonstrations in it may name, read from its data."""
+
+    name: str
+    kind: str = Field(description="`pybullet` (simulated) or `pddl` (physics-free).")
+    description: str
+    predicates: list[str] = Field(description="Predicate names (details: predicate_details).")
+    skills: list[str] = Field(description="The basic skills' names (details: skill_details).")
+    objects: dict[str, list[str]] = Field(description="Each object with its types.")
     snapshot_url: str | None
+    default_domain: str = Field(
+        description="The domain a goal without `domain` goes to (created on first use)."
+    )
+    predicate_details: list[PredicateOut] = Field(
+        default_factory=list, description="Each predicate with its typed parameters."
+    )
+    skill_details: list[SkillOut] = Field(
+        default_factory=list, description="Each basic skill with its typed parameters."
+    )
+    constants: dict[str, str] = Field(
+        default_factory=dict,
+        description="Names every domain of the scene has (robot, grasps, ...), with their type.",
+    )
+    types: list[TypeOut] = Field(default_factory=list, description="The type hierarchy.")
+    positions: list[str] = Field(default_factory=list, description="Named positions known.")
+    variants: list[VariantOut] = Field(
+        default_factory=list, description="Initial-state variants (`variant` in a goal)."
+    )
 
 
 class CatalogOut(BaseModel):

@@ -86,8 +86,9 @@ def _read_domains(conn: Connection, names: set[str]) -> dict[str, DomainRow]:
     return {r[1]: DomainRow(r[0], r[1], r[2], r[3]) for r in rows}
 
 
-def _create_domain(services: Services, name: str, scene: SceneInfo) -> None:
-    """A new domain for `scene`, with the scene's initial knowledge as version 1 (if any)."""
+def create_domain(services: Services, name: str, scene: SceneInfo) -> None:
+    """A domain for `scene` (kept if it exists for that scene; 409 if for another), with the
+    scene's initial knowledge as version 1 unless it has a version already."""
     with services.sessions() as session:
         try:
             domain = ensure_domain(session, name, scene.name)
@@ -106,9 +107,10 @@ def _create_domain(services: Services, name: str, scene: SceneInfo) -> None:
 
 
 def _kb(services: Services, conn: Connection, row: DomainRow, variant: str | None) -> Any:
-    """The head's knowledge (on the variant's objects), cached: versions are immutable."""
+    """The head's knowledge (on the variant's objects), cached: versions are immutable. A
+    domain without a version yet is checked against the scene's initial knowledge."""
     if row.head == 0:
-        return None
+        return initial_kb(row.scene, variant)
     key = (row.id, row.head, variant)
     kb: KnowledgeBase | None = services.kb_cache.get(key)
     if kb is None:
@@ -239,7 +241,14 @@ def _create(
     for name in sorted(missing):
         scene = next(s.scene for s in subs if s.domain == name)
         try:
-            _create_domain(services, name, scene)
+            if name != scene.name:  # only a scene's default domain is made on first use
+                raise HTTPException(
+                    404,
+                    f"unknown domain {name!r}; create it with POST /domains "
+                    f'{{"name": "{name}", "scene": "{scene.name}"}}, or leave `domain` out '
+                    f"to use the scene's default domain {scene.name!r}",
+                )
+            create_domain(services, name, scene)
         except HTTPException as exc:
             for i, s in enumerate(subs):
                 if s.domain == name:

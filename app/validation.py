@@ -22,6 +22,8 @@ def parse_goal(text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
         lits = parse_literals(text)
     except PDDLError as exc:
         raise Invalid(f"goal: {exc}") from None
+    if not lits:
+        raise Invalid("goal: empty; give at least one literal, e.g. (inside container1 cube1)")
     if len(lits) > MAX_GOAL_LITERALS:
         raise Invalid(f"goal: at most {MAX_GOAL_LITERALS} literals, got {len(lits)}")
     for lit in lits:

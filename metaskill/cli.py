@@ -5,11 +5,32 @@ from __future__ import annotations
 import logging
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from metaskill.cli_common import emit, fail, load_domain, load_problem, read_plan, say
+
+
+def _flags_without_a_type() -> None:
+    """typer 0.29 shows `<bool>` beside on/off flags in help, as if they took a value; show
+    nothing there (flags such as --json take none)."""
+    from typer.core import TyperOption
+
+    shown = getattr(TyperOption, "display_type_rich", None)
+    if shown is None or getattr(shown, "_flags_fixed", False):
+        return  # older typer shows flags as flags
+
+    def display_type_rich(self: TyperOption, ctx: Any) -> str | None:
+        if self.is_flag and not self.count:
+            return None
+        return shown(self, ctx)
+
+    display_type_rich._flags_fixed = True  # type: ignore[attr-defined]
+    setattr(TyperOption, "display_type_rich", display_type_rich)  # noqa: B010
+
+
+_flags_without_a_type()
 
 app = typer.Typer(
     help="A mobile manipulator that extends its own symbolic skill set.",
@@ -133,12 +154,23 @@ def bench_planner(
 ) -> None:
     """Planner latency on a sequence-completion-like workload: the test domains in tests/pddl
     (with --ipc-dir also rovers and logistics)."""
+    from metaskill.progress import ProgressLine, wanted
     from workers.bench.planner import run_planner_benchmark
 
     if ipc_dir is not None and not ipc_dir.is_dir():
         fail(f"--ipc-dir {ipc_dir} is not a folder")
+    total = 2 * calls + min(driver_calls, calls)
+    # drawn between calls, in this thread: no drawing thread disturbs the timings
+    line = ProgressLine(wanted(as_json), "planner calls", total, "calls", auto_refresh=False)
     try:
-        report = run_planner_benchmark(ipc_dir, calls=calls, driver_calls=driver_calls, seed=seed)
+        with line:
+            report = run_planner_benchmark(
+                ipc_dir,
+                calls=calls,
+                driver_calls=driver_calls,
+                seed=seed,
+                on_call=lambda name: line.update(description=name, advance=1),
+            )
     except FileNotFoundError as exc:
         fail(str(exc))
     if as_json:

@@ -10,7 +10,7 @@ from typing import NoReturn
 
 import typer
 
-from domains_store.model import Domain, Problem
+from domains_store.model import Domain, KnowledgeBase, Problem
 from domains_store.pddl_parse import PDDLError, parse_domain, parse_problem
 
 log = logging.getLogger("metaskill")
@@ -75,3 +75,64 @@ def read_plan(path: Path) -> list[tuple[str, ...]]:
             fail(f"{path}: line {n}: empty step")
         steps.append(tuple(w.lower() for w in words))
     return steps
+
+
+def load_knowledge(
+    kb_file: Path | None,
+    version: int | None,
+    domain: str | None,
+    data_dir: Path | None,
+    default_domain: str,
+) -> KnowledgeBase | None:
+    """The knowledge base a command is given: a JSON file (`--kb`, as `explore --out` writes
+    it), or version `version` of a stored domain (`--domain`, default `default_domain`) in the
+    store named by DATABASE_URL, else the SQLite file of `--data-dir` (default ./data); None
+    if neither is given. Exits with a message naming what is missing or malformed."""
+    from domains_store.serialize import loads
+
+    if kb_file is not None and version is not None:
+        fail("give --kb or --version, not both")
+    if kb_file is not None:
+        try:
+            return loads(read_text(kb_file, "knowledge base"))
+        except (ValueError, KeyError, TypeError) as exc:
+            fail(f"{kb_file}: not a knowledge base ({exc})")
+    if version is None:
+        if domain is not None or data_dir is not None:
+            fail("--domain and --data-dir choose a stored version: give --version N too")
+        return None
+    return _stored_version(version, domain or default_domain, data_dir)
+
+
+def _stored_version(number: int, domain: str, data_dir: Path | None) -> KnowledgeBase:
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from app.settings import Settings
+    from domains_store.db import make_engine, make_sessionmaker
+    from domains_store.db.store import (
+        DomainNotFound,
+        VersionNotFound,
+        get_domain,
+        get_version,
+        load_kb,
+    )
+
+    settings = Settings()
+    if data_dir is not None:
+        settings = settings.model_copy(update={"data_dir": data_dir})
+    url = settings.resolved_database_url()
+    if not settings.database_url:
+        path = (settings.data_dir / "metaskill.sqlite").resolve()
+        if not path.is_file():
+            fail(f"no store at {path}: give the --data-dir that `metaskill serve` used")
+    engine = make_engine(url)
+    try:
+        with make_sessionmaker(engine)() as session:
+            try:
+                return load_kb(get_version(session, get_domain(session, domain), number))
+            except (DomainNotFound, VersionNotFound) as exc:
+                fail(str(exc.args[0]))
+    except SQLAlchemyError as exc:
+        fail(f"cannot read the store ({type(exc).__name__}: {exc})")
+    finally:
+        engine.dispose()

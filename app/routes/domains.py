@@ -12,8 +12,10 @@ from sqlalchemy.orm import Session
 
 from app.deps import Authorized, ServicesDep, SessionDep
 from app.errors import READ, WRITE, responses
+from app.scenes import UnknownScene, get_scene
 from app.schemas import (
     DiffOut,
+    DomainIn,
     DomainOut,
     DomainPage,
     RestoreIn,
@@ -23,6 +25,7 @@ from app.schemas import (
     VersionSummary,
 )
 from app.state import Services
+from app.submissions import create_domain
 from domains_store.db.diff import changes, pddl_diff
 from domains_store.db.models import Domain, DomainVersion
 from domains_store.db.store import (
@@ -82,6 +85,40 @@ def list_domains(
         for d, n in rows
     ]
     return DomainPage(items=items, total=total, offset=offset, limit=limit)
+
+
+@router.post(
+    "",
+    status_code=201,
+    response_model=DomainOut,
+    responses=responses(*WRITE),
+    dependencies=[Authorized],
+)
+def create_domain_route(body: DomainIn, services: ServicesDep, session: SessionDep) -> DomainOut:
+    """Create a domain for a scene, its version 1 the scene's initial knowledge. Goals and
+    demonstrations name it in `domain`; without `domain` they go to the scene's default
+    domain (named like the scene), which is made on first use."""
+    try:
+        scene = get_scene(body.scene)
+    except UnknownScene as exc:
+        raise HTTPException(422, f"scene: {exc.args[0]}") from None
+    existing = session.scalar(select(Domain).where(Domain.name == body.name))
+    if existing is not None:
+        raise HTTPException(
+            409,
+            f"domain {body.name!r} already exists (scene {existing.scene!r}, "
+            f"head version {existing.head_number})",
+        )
+    create_domain(services, body.name, scene)
+    with services.sessions() as fresh:
+        d = _domain(fresh, body.name)
+        return DomainOut(
+            name=d.name,
+            scene=d.scene,
+            head=d.head_number,
+            versions=count_versions(fresh, d),
+            updated_at=d.updated_at,
+        )
 
 
 @router.get("/{name}", response_model=DomainOut, responses=responses(*READ))

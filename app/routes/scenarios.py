@@ -10,10 +10,21 @@ from fastapi.responses import FileResponse
 
 from app.deps import ServicesDep
 from app.errors import READ, responses
-from app.scenes import UnknownScene, get_scene, initial_kb, list_scenes
-from app.schemas import CatalogOut, ScenarioOut, SceneOut
+from app.scenes import UnknownScene, get_scene, initial_kb, list_scenes, scene_variants
+from app.schemas import (
+    CatalogOut,
+    ParamOut,
+    PredicateOut,
+    ScenarioOut,
+    SceneOut,
+    SkillOut,
+    TypeOut,
+    VariantOut,
+)
 from app.state import RENDER_SNAPSHOT, Services
+from domains_store.model import Param
 from scenarios.catalog import SceneInfo
+from scenarios.rearrangement import load_rearrangement
 from scenarios.table import load_table
 
 router = APIRouter(tags=["scenarios"])
@@ -30,26 +41,62 @@ def _snapshot(services: Services, scene: SceneInfo) -> str | None:
     return None
 
 
+def _params(params: tuple[Param, ...]) -> list[ParamOut]:
+    return [ParamOut(name=p.name.lstrip("?"), type=p.type) for p in params]
+
+
+def _variants(scene: SceneInfo) -> list[VariantOut]:
+    described: dict[str, str] = {}
+    if scene.kind == "pybullet":
+        described = {n: v.description for n, v in load_rearrangement(scene).variants.items()}
+    return [
+        VariantOut(name=v, description=described.get(v, "")) for v in scene_variants(scene.name)
+    ]
+
+
+def scene_out(services: Services, scene: SceneInfo) -> SceneOut:
+    """What a scene lets goals and demonstrations name, from its data (empty lists if its
+    files do not load, which is logged)."""
+    kb = initial_kb(scene.name)
+    snapshot = f"/scenes/{scene.name}/snapshot.png" if _snapshot(services, scene) else None
+    out = SceneOut(
+        name=scene.name,
+        kind=scene.kind,
+        description=scene.description.strip(),
+        predicates=[],
+        skills=[],
+        objects={},
+        snapshot_url=snapshot,
+        default_domain=scene.name,
+        variants=_variants(scene),
+    )
+    if kb is None:
+        return out
+    dom = kb.domain
+    return out.model_copy(
+        update={
+            "predicates": [p.name for p in dom.predicates],
+            "skills": [a.name for a in dom.actions],
+            "objects": {o: list(t) for o, t in kb.objects},
+            "predicate_details": [
+                PredicateOut(name=p.name, parameters=_params(p.params)) for p in dom.predicates
+            ],
+            "skill_details": [
+                SkillOut(name=a.name, parameters=_params(a.parameters)) for a in dom.actions
+            ],
+            "constants": dict(dom.constants),
+            "types": [TypeOut(name=t.name, parent=t.parent) for t in dom.types],
+            "positions": [p.name for p in kb.positions],
+        }
+    )
+
+
 @router.get("/scenarios", response_model=CatalogOut, responses=responses(*READ))
 def get_scenarios(services: ServicesDep) -> CatalogOut:
-    """Every scene, with the predicates, skills and objects goals may name (known before the
-    first job for physics-free scenes), and the scenario table (the paper's Table I)."""
-    out = []
-    for scene in list_scenes():
-        kb = initial_kb(scene.name)
-        out.append(
-            SceneOut(
-                name=scene.name,
-                kind=scene.kind,
-                description=scene.description.strip(),
-                predicates=[p.name for p in kb.domain.predicates] if kb else [],
-                skills=[a.name for a in kb.domain.actions] if kb else [],
-                objects={o: list(t) for o, t in kb.objects} if kb else {},
-                snapshot_url=f"/scenes/{scene.name}/snapshot.png"
-                if _snapshot(services, scene)
-                else None,
-            )
-        )
+    """Every scene, with what goals and demonstrations may name in it (objects with their
+    types, predicates and skills with typed parameters, constants, variants: read from the
+    scene's data, before any job), and the scenario table (the paper's Table I)."""
+    out = [scene_out(services, scene) for scene in list_scenes()]
     table = load_table()
     rows = [
         ScenarioOut(

@@ -26,6 +26,7 @@ import sys
 import tempfile
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -248,10 +249,14 @@ def run_api_benchmark(
     versions: int = 1000,
     api_workers: int = 1,
     only: tuple[str, ...] = ENDPOINTS,
+    on_stage: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Start a server, seed its domain, and measure each endpoint of `only` (see ENDPOINTS)."""
+    """Start a server, seed its domain, and measure each endpoint of `only` (see ENDPOINTS).
+    `on_stage(what)` is called as each stage starts (seeding, start-up, each warm-up and
+    measurement): 2 + 2 * len(only) stages."""
     import httpx
 
+    stage = on_stage or (lambda _what: None)
     unknown = set(only) - set(ENDPOINTS)
     if unknown:
         raise ValueError(f"unknown endpoints {sorted(unknown)}; choose from {ENDPOINTS}")
@@ -272,6 +277,7 @@ def run_api_benchmark(
     name = prefix
     upgrade(database_url)
     t0 = time.perf_counter()
+    stage(f"storing {versions} versions")
     seed_domain(database_url, name, versions)
     seed_s = time.perf_counter() - t0
     port = _free_port()
@@ -285,6 +291,7 @@ def run_api_benchmark(
         }
     )
     env.pop("METASKILL_API_TOKEN", None)
+    stage("starting the server")
     server = subprocess.Popen(
         [
             sys.executable,
@@ -299,6 +306,7 @@ def run_api_benchmark(
             str(api_workers),
         ],
         env=env,
+        stdout=subprocess.DEVNULL,  # its start-up banner; our stdout is the report
         start_new_session=True,
     )
     try:
@@ -329,7 +337,9 @@ def run_api_benchmark(
         for label, raw in (("post_goals", goal), ("get_versions", versions_req)):
             if label not in only:
                 continue
-            asyncio.run(_load(port, raw, min(clients, 10), 200))  # warm-up
+            stage(f"warm-up {label}")
+            asyncio.run(_load(port, raw, min(clients, 10), 200))
+            stage(f"measuring {label}: {requests} requests")
             report[label] = _measure_cpu(server.pid, port, raw, clients, requests)
         return report
     finally:

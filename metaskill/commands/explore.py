@@ -2,48 +2,37 @@
 
 from __future__ import annotations
 
-import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
 from metaskill.cli_common import emit, fail, load_domain, load_problem, log, read_text, say
+from metaskill.progress import ProgressLine, wanted
 
 
-def _progress(budget: float, enabled: bool) -> tuple[Any, Any]:
-    """A progress bar on stderr fed by exploration events; (callback, bar)."""
-    if not enabled:
-        return None, None
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    bar = Progress(
-        TextColumn("[bold]{task.fields[phase]}"),
-        BarColumn(),
-        TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
-        TextColumn("it {task.fields[it]}"),
-        TimeElapsedColumn(),
-        console=Console(stderr=True),
-        transient=True,
-    )
-    task = bar.add_task("explore", total=budget, phase="planning", it=0)
+def explore_progress(line: ProgressLine, budget: float) -> Callable[[dict[str, object]], None]:
+    """An exploration event callback (`run_goal`'s `on_event`) that keeps `line` up to date:
+    the phase, the iteration, the seconds spent of the budget."""
+    t0 = time.monotonic()
 
     def on_event(e: dict[str, object]) -> None:
-        t = e.get("t")
+        kind = e.get("event")
         phase = e.get("phase")
-        upd: dict[str, Any] = {}
-        if isinstance(phase, str):
-            upd["phase"] = phase
+        upd: dict[str, object] = {}
+        if kind == "planning":
+            upd["description"] = "planning"
+        elif kind == "exploring":
+            upd["description"] = f"exploring ({e.get('case')})"
+        elif isinstance(phase, str):
+            upd["description"] = phase
         if isinstance(e.get("n"), int):
             upd["it"] = e["n"]
-        if e.get("event") == "exploring":
-            upd["phase"] = f"exploring ({e.get('case')})"
-        bar.update(
-            task, completed=min(float(t), budget) if isinstance(t, int | float) else None, **upd
-        )
+        line.update(completed=min(time.monotonic() - t0, budget), **upd)  # type: ignore[arg-type]
 
-    return on_event, bar
+    return on_event
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
@@ -53,7 +42,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             str | None, typer.Option(help='Goal literals, e.g. "(inside container2 lego)".')
         ] = None,
         scenario: Annotated[str | None, typer.Option(help="Scenario id (a, b, c1, ...).")] = None,
-        scene: Annotated[str, typer.Option(help="Scene name (see scenes).")] = "rearrangement",
+        scene: Annotated[
+            str, typer.Option(help="Scene name (see `metaskill scenes`).")
+        ] = "rearrangement",
         world: Annotated[str, typer.Option(help="'scene' or 'pddl' (physics-free files).")] = (
             "scene"
         ),
@@ -70,7 +61,11 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         ] = None,
         prior: Annotated[Path | None, typer.Option(help="Start from this knowledge base.")] = None,
         out: Annotated[
-            Path | None, typer.Option(help="Write the resulting knowledge base.")
+            Path | None, typer.Option(help="Write the resulting knowledge base (JSON).")
+        ] = None,
+        plan_out: Annotated[
+            Path | None,
+            typer.Option(help="Write the final plan, one (action arg ...) per line."),
         ] = None,
         demo: Annotated[
             str | None, typer.Option(help='Demonstration, e.g. "place obj=lid1; place obj=cube1".')
@@ -78,8 +73,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Reach a goal by planning, exploring and extending the domain when planning fails."""
+        from app.validation import Invalid, parse_goal
         from domains_store.model import KnowledgeBase
-        from domains_store.pddl_parse import PDDLError, parse_literals
         from domains_store.pddl_render import render_action
         from domains_store.serialize import dumps, loads
         from workers.explore.api import Demonstration, GoalRequest, run_goal
@@ -132,19 +127,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         if goal is None:
             fail("give --goal or --scenario")
         try:
-            literals = tuple(parse_literals(goal))
-        except PDDLError as exc:
-            fail(f"goal: {exc}")
-        objects = dict(kb.all_objects())
-        for lit in literals:
-            if not kb.domain.has_predicate(lit.atom.predicate):
-                fail(f"goal: unknown predicate {lit.atom.predicate}")
-            decl = kb.domain.predicate(lit.atom.predicate)
-            if decl.arity != len(lit.atom.args):
-                fail(f"goal: {lit.atom.predicate} takes {decl.arity} arguments")
-            for a in lit.atom.args:
-                if a not in objects:
-                    fail(f"goal: unknown object {a}")
+            literals = parse_goal(goal, kb)
+        except Invalid as exc:
+            fail(str(exc))
         if demo is not None:
             try:
                 demonstration = Demonstration.parse(demo)
@@ -161,17 +146,16 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             demonstration=demonstration,
             l_max=lmax or 4,
         )
-        on_event, bar = _progress(budget, sys.stderr.isatty())
+        line = ProgressLine(wanted(as_json), "planning", total=budget, unit="s", it=0)
         try:
-            if bar is not None:
-                bar.start()
-            outcome = run_goal(kb, w, request, on_event=on_event)
+            with line:
+                outcome = run_goal(kb, w, request, on_event=explore_progress(line, budget))
         finally:
-            if bar is not None:
-                bar.stop()
             w.close()
         if out is not None:
             out.write_text(dumps(outcome.kb))
+        if plan_out is not None:
+            plan_out.write_text("".join("(" + " ".join(s) + ")\n" for s in outcome.plan))
         new_pddl = [
             render_action(outcome.kb.domain.action(n), outcome.kb.domain.meta_action(n))
             for n in outcome.new_actions
@@ -224,9 +208,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 "--queue", help="Run as RQ jobs for `metaskill worker` processes (REDIS_URL)."
             ),
         ] = False,
+        as_json: Annotated[
+            bool, typer.Option("--json", help="Print the summary as JSON, not the table.")
+        ] = False,
     ) -> None:
         """Run the paper's evaluation grid (resumable): results.jsonl, table.md, figure.png."""
-        from workers.bench.explore import grid, run_grid, write_report
+        from workers.bench.explore import Cell, grid, run_grid, write_report
 
         method_list = [m.strip().upper() for m in methods.split(",") if m.strip()]
         scenario_list = [s.strip().lower() for s in scenarios.split(",") if s.strip()]
@@ -241,24 +228,34 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         except KeyError as exc:
             fail(str(exc.args[0]))
         cells = grid(method_list, scenario_list, runs, seed0)
-        from rich.console import Console
-        from rich.progress import Progress
+        from workers.bench.explore import read_results
 
-        done = 0
-        with Progress(console=Console(stderr=True), transient=True) as bar:
-            task = bar.add_task("runs", total=len(cells))
-            from workers.bench.explore import read_results
+        already = {
+            (r["method"], r["scenario"], r["seed"])
+            for r in read_results(out / "results.jsonl")
+            if r.get("status") != "error"  # run again
+        }
+        line = ProgressLine(
+            wanted(as_json), "runs", total=len(cells), unit="runs", run="", phase=""
+        )
+        line.update(completed=sum(1 for c in cells if c.key in already))
 
-            already = {
-                (r["method"], r["scenario"], r["seed"]) for r in read_results(out / "results.jsonl")
-            }
-            done = sum(1 for c in cells if c.key in already)
-            bar.update(task, completed=done)
+        def on_row(row: dict[str, object]) -> None:
+            line.update(advance=1, run="", phase="")
+            log.info("%s", row)
 
-            def on_row(row: dict[str, object]) -> None:
-                bar.advance(task)
-                log.info("%s", row)
+        def on_cell(cell: Cell) -> Callable[[dict[str, object]], None]:
+            line.update(run=f"{cell.method} ({cell.scenario}) seed {cell.seed}", phase="")
+            t0 = time.monotonic()
 
+            def on_event(e: dict[str, object]) -> None:
+                phase = e.get("phase") or e.get("event")
+                it = f" it {e['n']}" if isinstance(e.get("n"), int) else ""
+                line.update(phase=f"{phase}{it} {time.monotonic() - t0:.0f}/{budget:.0f} s")
+
+            return on_event
+
+        with line:
             if queue:
                 from redis import Redis
 
@@ -275,7 +272,20 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                     cells, budget, out, make_queue(settings, Redis.from_url(url)), on_row=on_row
                 )
             else:
-                run_grid(cells, budget, out, jobs=jobs, on_row=on_row)
-        write_report(out, method_list, scenario_list, budget)
+                run_grid(cells, budget, out, jobs=jobs, on_row=on_row, on_cell=on_cell)
+        summary = write_report(out, method_list, scenario_list, budget)
+        if as_json:
+            emit(
+                {
+                    "results": str(out / "results.jsonl"),
+                    "table": str(out / "table.md"),
+                    "figure": str(out / "figure.png"),
+                    "summary": [
+                        {k: None if isinstance(v, float) and v != v else v for k, v in r.items()}
+                        for r in summary
+                    ],  # NaN (no success) is null in JSON
+                }
+            )
+            return
         say((out / "table.md").read_text())
         say(f"results: {out / 'results.jsonl'}  figure: {out / 'figure.png'}")

@@ -13,6 +13,7 @@ import logging
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -184,6 +185,23 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         if pool is not None:
             pool.start()
         logging.getLogger().setLevel(logging.INFO)
+        from metaskill import banner
+
+        if port == 0:  # choose it here, so that the banner can say where
+            with socket.socket() as s:
+                s.bind((host, 0))
+                port = int(s.getsockname()[1])
+        base = banner.local_url(host, port)
+        banner.print_banner(
+            banner.banner(
+                f"http://{host}:{port}" if host not in ("0.0.0.0", "::") else base,
+                banner.describe_database(url),
+                banner.describe_redis(settings.resolved_redis_url(), embedded is not None),
+                workers,
+                api_workers,
+            )
+        )
+        banner.announce_ready(base)
 
         def _exit(signum: int, _frame: Any) -> None:
             raise SystemExit(128 + signum)
@@ -245,17 +263,36 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         """Latency of POST /goals and GET .../versions under concurrent load on loopback."""
         from metaskill.cli_common import emit, say
         from metaskill.commands.bench_api import ENDPOINTS, run_api_benchmark
+        from metaskill.progress import ProgressLine, wanted
 
         chosen = tuple(only) if only else ENDPOINTS
         if not set(chosen) <= set(ENDPOINTS):
             raise typer.BadParameter(f"--only: choose from {', '.join(ENDPOINTS)}")
-        report = run_api_benchmark(
-            clients=clients,
-            requests=requests,
-            versions=versions,
-            api_workers=api_workers,
-            only=chosen,
+        # redrawn only as a stage starts: no drawing thread competes with the load generator
+        line = ProgressLine(
+            wanted(as_json),
+            "bench api",
+            2 + 2 * len(chosen),
+            "stages",
+            auto_refresh=False,
+            min_interval_s=0.0,
         )
+        done = 0
+
+        def on_stage(what: str) -> None:
+            nonlocal done
+            line.update(description=what, completed=done)
+            done += 1
+
+        with line:
+            report = run_api_benchmark(
+                clients=clients,
+                requests=requests,
+                versions=versions,
+                api_workers=api_workers,
+                only=chosen,
+                on_stage=on_stage,
+            )
         if as_json:
             emit(report)
         else:

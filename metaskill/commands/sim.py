@@ -78,6 +78,18 @@ def _read_sim_plan(
     return steps, conts, positions
 
 
+def _with_learned(learned: Any, scene_kb: Any, variant: str | None) -> Any:
+    """The learned knowledge (over the objects of the scenario's variant), knowing the
+    scenario's positions too."""
+    from app.scenes import with_scene_objects
+
+    kb = with_scene_objects(learned, scene_kb) if variant else learned
+    for p in scene_kb.positions:
+        if p.name not in kb.position_index:
+            kb = kb.with_position(p)
+    return kb
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     @app.command("scene")
     def scene_cmd(
@@ -119,9 +131,16 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         if as_json:
             emit(summary | {"scenario": scenario, "failed_step": failed})
         else:
-            say(json.dumps(summary))
+            reached = "goal reached" if result["success"] else "goal NOT reached"
+            say(f"oracle ({scenario}): {summary['steps']} steps, {reached}")
             if failed:
-                say(f"failed at step {failed['index'] + 1}: {failed['reason']}")
+                say(
+                    f"failed at step {failed['index'] + 1} ({' '.join(failed['step'])}): "
+                    f"{failed['reason']}"
+                )
+            say(f"simulated {summary['sim_time_s']} s in {summary['wall_s']} s")
+            if snapshot is not None:
+                say(f"wrote {snapshot}")
         if not result["success"]:
             raise typer.Exit(1)
 
@@ -131,15 +150,38 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             str, typer.Option(help="Scenario id: scene, variant, goal, positions.")
         ],
         plan_file: Annotated[Path, typer.Option("--plan", help="Plan file.")],
+        kb_file: Annotated[
+            Path | None,
+            typer.Option(
+                "--kb", help="Learned knowledge (`explore --out`): its actions and positions."
+            ),
+        ] = None,
+        version: Annotated[
+            int | None, typer.Option(help="Use stored version N of --domain instead.", min=1)
+        ] = None,
+        domain: Annotated[
+            str | None, typer.Option(help="Stored domain (default: the scenario's scene).")
+        ] = None,
+        data_dir: Annotated[
+            Path | None, typer.Option(help="The store of `metaskill serve` (default: ./data).")
+        ] = None,
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
-        """Execute a plan in the simulation with verification of every effect."""
+        """Execute a plan in the simulation with verification of every effect (learned
+        meta-actions expand into their skills; learned positions come from --kb/--version)."""
         from domains_store.model import Position
         from workers.sim.oracle import open_for, run_plan
 
         sc = _scenario(scenario)
+        from scenarios.table import load_table
+
+        learned = _cli().load_knowledge(kb_file, version, domain, data_dir, load_table().scene)
         steps, conts, positions = _read_sim_plan(plan_file)
         world, kb = open_for(sc)
+        if learned is not None:
+            kb = _with_learned(learned, kb, sc.variant)
+            for p in kb.positions:
+                world.add_position(p)
         try:
             for name, xyz in sorted(positions.items()):
                 try:

@@ -186,3 +186,14 @@ def free_port() -> int:
 
 def unique(prefix: str) -> str:
     return f"{prefix}-{uuid.uuid4().hex[:8]}"
+
+
+def new_domain(services: Any, prefix: str, scene: str = "pantry") -> str:
+    """A new domain for `scene` named `prefix-<random>`, made as POST /domains makes it (goals
+    naming a domain that does not exist get a 404)."""
+    from app.scenes import get_scene
+    from app.submissions import create_domain
+
+    name = unique(prefix)
+    create_domain(services, name, get_scene(scene))
+    return name

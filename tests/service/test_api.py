@@ -14,7 +14,7 @@ from app.scenes import initial_kb
 from app.settings import Settings
 from domains_store.db.store import commit_version
 from domains_store.model import Action, MetaAction, MetaStep, Param, pos
-from tests.service.conftest import unique
+from tests.service.conftest import new_domain
 
 GOAL = {"scene": "pantry", "goal": "(holding cube1)"}
 
@@ -87,7 +87,7 @@ def test_malformed_and_oversized_bodies(client: TestClient) -> None:
 
 
 def test_domain_of_another_scene_conflicts(client: TestClient, settings: Settings) -> None:
-    name = unique("d")
+    name = new_domain(client.app.state.services, "d")
     assert client.post("/goals", json={**GOAL, "domain": name}).status_code == 202
     # A scene that exists but differs would be a 409; with one scene, rename the binding.
     from domains_store.db.models import Domain
@@ -139,7 +139,7 @@ def test_tokens(token_client: TestClient) -> None:
 
 
 def test_history_pddl_diff_restore(client: TestClient) -> None:
-    name = unique("h")
+    name = new_domain(client.app.state.services, "h")
     r = client.post("/goals", json={**GOAL, "domain": name})
     assert r.status_code == 202
     services = client.app.state.services  # type: ignore[attr-defined]
@@ -213,7 +213,7 @@ def test_scenarios_and_health(client: TestClient) -> None:
 
 
 def test_jobs_listing_and_cancel_of_a_queued_job(client: TestClient) -> None:
-    name = unique("q")
+    name = new_domain(client.app.state.services, "q")
     ids = [client.post("/goals", json={**GOAL, "domain": name}).json()["job_id"] for _ in range(3)]
     page = client.get("/jobs", params={"domain": name}).json()
     assert page["total"] == 3 and {j["id"] for j in page["items"]} == set(ids)

@@ -28,7 +28,7 @@ from app.state import Services
 from domains_store.db.models import Demonstration, Job
 from domains_store.db.store import commit_version
 from domains_store.model import Position
-from tests.service.conftest import free_port, unique
+from tests.service.conftest import free_port, new_domain, unique
 
 GOAL = {"scene": "pantry", "goal": "(holding cube1)"}
 
@@ -69,7 +69,7 @@ def test_concurrent_goals_all_land_in_sql_and_on_the_queue(
     app_services: tuple[Any, Services],
 ) -> None:
     app, services = app_services
-    name = unique("many")
+    name = new_domain(services, "many")
     n = 120
     bodies = [{**GOAL, "domain": name, "seed": i} for i in range(n)]
     bodies += [  # a few bad ones in the same batches: only they fail
@@ -112,7 +112,7 @@ def test_database_failure_fails_the_batch_with_503_and_queues_nothing(
     app_services: tuple[Any, Services], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     app, services = app_services
-    name = unique("dbfail")
+    name = new_domain(services, "dbfail")
     assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].status_code == 202
     before = set(services.queue.get_job_ids())
 
@@ -134,7 +134,7 @@ def test_redis_failure_fails_the_batch_with_503_and_marks_the_jobs_failed(
     dead = own_queue.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0"})
     app = create_app(dead, reconciler=False)
     services: Services = app.state.services
-    name = unique("redisfail")
+    name = new_domain(services, "redisfail")
     try:
         responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 10))
         assert {r.status_code for r in responses} == {503}
@@ -152,7 +152,7 @@ def test_a_conflicting_job_fails_alone(app_services: tuple[Any, Services]) -> No
     """One row of a batch violates a constraint: the batch is stored row by row, and only
     that request gets the 409."""
     app, services = app_services
-    name = unique("conflict")
+    name = new_domain(services, "conflict")
     first = asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].json()["job_id"]
     body = GoalIn.model_validate({**GOAL, "domain": name})
     subs = [_submission(services, body) for _ in range(5)]
@@ -237,7 +237,7 @@ def test_versions_page_sees_a_new_head_and_readers_share_queries(
     app_services: tuple[Any, Services],
 ) -> None:
     app, services = app_services
-    name = unique("heads")
+    name = new_domain(services, "heads")
     assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].status_code == 202
 
     async def get_many(n: int) -> list[Any]:
@@ -322,7 +322,9 @@ def test_hot_route_fast_path_and_fallbacks(own_queue: Settings) -> None:
         )
         with TestClient(app) as c:
             ok = {"Authorization": "Bearer tok"}
-            r = c.post("/goals", json={**GOAL, "domain": unique("hot")}, headers=ok)
+            r = c.post(
+                "/goals", json={**GOAL, "domain": new_domain(app.state.services, "hot")}, headers=ok
+            )
             assert r.status_code == 202 and r.json()["status"] == "queued"
             assert slow_calls == 0  # the fast path
             # invalid body without a token: 401 first, as with FastAPI's dependencies
@@ -352,7 +354,7 @@ def test_batches_keep_their_connection(app_services: tuple[Any, Services]) -> No
     """Batch after batch runs on the batch threads' own connections: none is opened per
     batch."""
     app, services = app_services
-    name = unique("keep")
+    name = new_domain(services, "keep")
     for _ in range(6):
         assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 3))[0].status_code == 202
     assert services.jobs.batches >= 6
@@ -365,7 +367,7 @@ def test_a_lost_batch_connection_is_replaced_and_the_batch_retried(
     """The first query of a batch finds its connection lost (the database restarted): the
     connection is replaced and the batch goes on, as a pool's ping would have made it."""
     app, services = app_services
-    name = unique("lost")
+    name = new_domain(services, "lost")
     assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].status_code == 202
     opened = services.batch_db.opened
     real = submissions._read_domains
@@ -400,7 +402,7 @@ def test_batch_connections_survive_the_database_dropping_them(
     app, services = app_services
     if services.sqlite:
         pytest.skip("PostgreSQL only: SQLite has no server to drop a connection")
-    name = unique("dropped")
+    name = new_domain(services, "dropped")
     for _ in range(4):
         assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 4))[0].status_code == 202
     pids = [
@@ -484,7 +486,9 @@ def test_hot_paths_serve_the_common_case_and_answer_the_rest_as_the_app(
     ok = {"Authorization": "Bearer tok"}
     via_app = {**ok, "content-type": "application/json; charset=utf-8"}  # never served hot
     with TestClient(app, raise_server_exceptions=False) as c:
-        r = c.post("/goals", json={**GOAL, "domain": unique("hotpath")}, headers=ok)
+        r = c.post(
+            "/goals", json={**GOAL, "domain": new_domain(app.state.services, "hotpath")}, headers=ok
+        )
         assert r.status_code == 202 and r.json()["status_url"].startswith("/jobs/")
         hot = _hot_paths(app)
         assert (hot.served, hot.passed) == (1, 0)

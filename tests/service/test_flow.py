@@ -8,7 +8,7 @@ import time
 
 from fastapi.testclient import TestClient
 
-from tests.service.conftest import Workers, unique, wait_for, wait_job
+from tests.service.conftest import Workers, new_domain, wait_for, wait_job
 
 #: A goal the damaged initial domain cannot reach: put-in does not say the item ends inside.
 HARD = "(inside container1 cube1)"
@@ -29,7 +29,7 @@ def versions(client: TestClient, domain: str) -> int:
 
 
 def test_goal_solved_by_planning(client: TestClient, workers: Workers) -> None:
-    domain = unique("plan")
+    domain = new_domain(client.app.state.services, "plan")
     job_id = submit(client, domain=domain, goal="(and (on-shelf lid1) (holding cube2))")
     job = wait_job(client, job_id)
     assert job["status"] == "succeeded", job
@@ -49,7 +49,7 @@ def test_goal_solved_by_planning(client: TestClient, workers: Workers) -> None:
 
 
 def test_demonstration_job_runs(client: TestClient, workers: Workers) -> None:
-    domain = unique("demo")
+    domain = new_domain(client.app.state.services, "demo")
     job_id = submit(
         client,
         "/demonstrations",
@@ -64,7 +64,7 @@ def test_demonstration_job_runs(client: TestClient, workers: Workers) -> None:
 
 
 def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Workers) -> None:
-    domain = unique("ext")
+    domain = new_domain(client.app.state.services, "ext")
     job_id = submit(client, domain=domain, goal=HARD, budget_s=120)
     # Follow the job live over Server-Sent Events until it ends.
     kinds, last = [], {}
@@ -90,7 +90,7 @@ def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Wo
 
 
 def test_demonstration_extends(client: TestClient, workers: Workers) -> None:
-    domain = unique("demox")
+    domain = new_domain(client.app.state.services, "demox")
     job_id = submit(
         client,
         "/demonstrations",
@@ -110,7 +110,7 @@ def test_two_jobs_from_the_same_head_both_land(client: TestClient, workers: Work
     extra = workers.start()  # two idle workers, so both jobs start from version 1 at once
     try:
         wait_for(lambda: client.get("/health").json()["workers"] >= 2, 30, what="2 workers")
-        domain = unique("two")
+        domain = new_domain(client.app.state.services, "two")
         a = submit(client, domain=domain, goal=HARD, budget_s=120)
         b = submit(client, domain=domain, goal="(inside container2 cube2)", budget_s=120)
         ja, jb = wait_job(client, a, 180), wait_job(client, b, 180)
@@ -148,7 +148,7 @@ def _wait_running(client: TestClient, job_id: str) -> dict:
 
 def test_worker_killed_mid_job(client: TestClient, workers: Workers) -> None:
     victim = workers.start()
-    domain = unique("kill")
+    domain = new_domain(client.app.state.services, "kill")
     # Hold the other workers back: only the victim may take this job, so stop them first.
     others = [p for p in workers.procs if p is not victim]
     for p in others:
@@ -172,7 +172,13 @@ def test_worker_killed_mid_job(client: TestClient, workers: Workers) -> None:
 def test_cancel_running_job_stops_it(client: TestClient, workers: Workers) -> None:
     if not any(p.poll() is None for p in workers.procs):
         workers.start()
-    job_id = submit(client, domain=unique("cancel"), variant="large", goal=LARGE_GOAL, budget_s=60)
+    job_id = submit(
+        client,
+        domain=new_domain(client.app.state.services, "cancel"),
+        variant="large",
+        goal=LARGE_GOAL,
+        budget_s=60,
+    )
     _wait_running(client, job_id)
     r = client.post(f"/jobs/{job_id}/cancel")
     assert r.status_code == 202 and r.json()["cancel_requested"] is True
@@ -182,28 +188,33 @@ def test_cancel_running_job_stops_it(client: TestClient, workers: Workers) -> No
     assert time.monotonic() - t0 < 10  # grace 1 s, then the work horse is stopped
     assert "event: end" in client.get(f"/jobs/{job_id}/events").text
     # The worker survives a cancel and takes the next job.
-    nxt = wait_job(client, submit(client, domain=unique("after"), goal="(holding cube1)"), 60)
+    nxt = wait_job(
+        client,
+        submit(
+            client, domain=new_domain(client.app.state.services, "after"), goal="(holding cube1)"
+        ),
+        60,
+    )
     assert nxt["status"] == "succeeded"
 
 
 def test_scenario_on_the_simulated_scene(client: TestClient, workers: Workers) -> None:
-    """A row of the scenario table runs in PyBullet; the worker stores the scene's initial
-    knowledge as version 1 (the API cannot read it without opening the simulator)."""
+    """A row of the scenario table runs in PyBullet. The API read the scene's initial
+    knowledge from its data (no simulator in the API) and stored it as version 1."""
     if not any(p.poll() is None for p in workers.procs):
         workers.start()
-    domain = unique("sim")
-    r = client.post("/goals", json={"scenario": "a", "domain": domain, "budget_s": 10})
-    assert r.status_code == 202, r.text
-    assert client.get(f"/domains/{domain}").json()["head"] == 0
-    job = wait_job(client, r.json()["job_id"], 120)
-    assert job["scene"] == "rearrangement" and job["base_version"] == 1, job
+    domain = new_domain(client.app.state.services, "sim", "rearrangement")
+    assert client.get(f"/domains/{domain}").json()["head"] == 1
     v1 = client.get(f"/domains/{domain}/versions/1").json()
     assert v1["message"] == "initial knowledge of scene rearrangement"
-    # Now the API knows the scene's vocabulary and checks goals against it.
     bad = client.post(
         "/goals", json={"scene": "rearrangement", "domain": domain, "goal": "(on cupboard ghost)"}
     )
     assert bad.status_code == 422 and "ghost" in bad.text
+    r = client.post("/goals", json={"scenario": "a", "domain": domain, "budget_s": 10})
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["job_id"], 120)
+    assert job["scene"] == "rearrangement" and job["base_version"] == 1, job
     assert job["status"] == "succeeded", job
     assert job["result"]["outcome"] in ("extended", "budget_exhausted", "solved_by_planning")
 
@@ -232,7 +243,7 @@ def test_mcts_baseline_job(client: TestClient, workers: Workers) -> None:
     """The MCTS baseline searches without extending the domain: no new version."""
     if not any(p.poll() is None for p in workers.procs):
         workers.start()
-    domain = unique("mcts")
+    domain = new_domain(client.app.state.services, "mcts")
     job = wait_job(client, submit(client, domain=domain, goal=HARD, method="MCTS", budget_s=20), 90)
     assert job["status"] == "succeeded", job
     assert job["result"]["outcome"] in ("reached_by_search", "budget_exhausted"), job

@@ -12,7 +12,7 @@ from app.reconcile import reconcile_once
 from app.settings import Settings
 from app.state import Services
 from domains_store.db.models import Job, JobStatus, utcnow
-from tests.service.conftest import Workers, free_port, unique, wait_job
+from tests.service.conftest import Workers, free_port, new_domain, wait_job
 
 
 def test_lost_job_is_requeued_and_completed(
@@ -20,7 +20,7 @@ def test_lost_job_is_requeued_and_completed(
 ) -> None:
     if not any(p.poll() is None for p in workers.procs):
         workers.start()
-    domain = unique("requeue")
+    domain = new_domain(client.app.state.services, "requeue")
     r = client.post("/goals", json={"scene": "pantry", "domain": domain, "goal": "(holding duck)"})
     first = wait_job(client, r.json()["job_id"])
     assert first["status"] == "succeeded"
@@ -90,7 +90,7 @@ def test_rq_job_timeout_fails_the_job(
             "/goals",
             json={
                 "scene": "pantry",
-                "domain": unique("timeout"),
+                "domain": new_domain(c.app.state.services, "timeout"),
                 "variant": "large",
                 "goal": "(holding item7)",
                 "budget_s": 1,

@@ -134,10 +134,14 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
 
 
 def run_cell(
-    cell: Cell, budget_s: float, out: str, prior: dict[str, Any] | None = None
+    cell: Cell,
+    budget_s: float,
+    out: str,
+    prior: dict[str, Any] | None = None,
+    on_event: Callable[[dict[str, object]], None] | None = None,
 ) -> dict[str, Any]:
     """Run one cell from a fresh scene and its prior knowledge (`prior`, or the stored file
-    under `out`); returns its result row."""
+    under `out`); returns its result row. `on_event` gets the exploration's events."""
     from domains_store.pddl_parse import parse_literals
     from domains_store.serialize import kb_from_dict, loads
     from workers.explore.api import GoalRequest, run_goal
@@ -160,7 +164,7 @@ def run_cell(
             demonstration=demo,
             l_max=sc.l_max,
         )
-        outcome = run_goal(kb, world, request)
+        outcome = run_goal(kb, world, request, on_event=on_event)
     finally:
         world.close()
     m = outcome.metrics
@@ -277,9 +281,11 @@ def run_grid(
     out: Path,
     jobs: int = 1,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    on_cell: Callable[[Cell], Callable[[dict[str, object]], None]] | None = None,
 ) -> list[dict[str, Any]]:
     """Run the cells not yet in `<out>/results.jsonl`, `jobs` at a time in separate processes
-    (each builds its own scene), appending each row as it finishes. Returns all rows."""
+    (each builds its own scene), appending each row as it finishes. Returns all rows. With one
+    job, `on_cell(cell)` is called as a cell starts and returns the callback for its events."""
     out.mkdir(parents=True, exist_ok=True)
     results = out / "results.jsonl"
     todo = _todo(cells, results)
@@ -297,7 +303,8 @@ def run_grid(
 
         if jobs <= 1:
             for c in todo:
-                record(run_cell(c, budget_s, str(out)))
+                on_event = on_cell(c) if on_cell is not None else None
+                record(run_cell(c, budget_s, str(out), on_event=on_event))
         else:
             ctx = mp.get_context("spawn")  # PyBullet and the planner want clean processes
             with ctx.Pool(jobs, maxtasksperchild=1) as pool:
@@ -311,8 +318,9 @@ def run_grid(
 
 def write_report(
     out: Path, methods: Sequence[str], scenarios: Sequence[str], budget_s: float
-) -> None:
-    """`table.md` (with the ratios against MCTS when it ran) and `figure.png` from the results."""
+) -> list[dict[str, Any]]:
+    """`table.md` (with the ratios against MCTS when it ran) and `figure.png` from the results;
+    returns the summary per (scenario, method)."""
     from workers.bench.report import figure, markdown_table, ratios_vs, summarize
 
     rows = read_results(out / "results.jsonl")
@@ -331,3 +339,4 @@ def write_report(
             )
     (out / "table.md").write_text(text)
     figure(rows, methods, scenarios, out / "figure.png", budget_s)
+    return summary

@@ -12,6 +12,7 @@ import logging
 import random
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from domains_store.model import Atom, Domain, Literal, Problem
@@ -93,10 +94,16 @@ def load_instances(root: Path, names: tuple[str, ...]) -> list[tuple[str, Domain
 
 
 def run_planner_benchmark(
-    ipc_dir: Path | None = None, calls: int = 500, driver_calls: int = 60, seed: int = 0
+    ipc_dir: Path | None = None,
+    calls: int = 500,
+    driver_calls: int = 60,
+    seed: int = 0,
+    on_call: Callable[[str], None] | None = None,
 ) -> dict[str, float | int | str]:
     """Run the workload three ways and return the figures (milliseconds). The workload is the
-    own test domains' instances, plus rovers and logistics from `ipc_dir` when given."""
+    own test domains' instances, plus rovers and logistics from `ipc_dir` when given.
+    `on_call(configuration)` is called after each planner call (for a progress line)."""
+    done = on_call or (lambda _name: None)
     named = load_instances(OWN_DIR, OWN_WORKLOAD)
     if ipc_dir is not None:
         named += load_instances(ipc_dir, WORKLOAD_DOMAINS)
@@ -114,6 +121,7 @@ def run_planner_benchmark(
         res = fd.solve(task, timeout_s=30)
         uncached.append(time.perf_counter() - t0)
         solved += res.solved
+        done("uncached")
     cached_planner = CachingPlanner(FastDownwardPlanner())
     cached: list[float] = []
     hit_times: list[float] = []
@@ -125,12 +133,14 @@ def run_planner_benchmark(
         cached.append(dt)
         if cached_planner.hits > before:
             hit_times.append(dt)
+        done("cached")
     driver = FastDownwardDriverPlanner()
     driver_times: list[float] = []
     for task in tasks[:driver_calls]:
         t0 = time.perf_counter()
         driver.solve(task, timeout_s=60)
         driver_times.append(time.perf_counter() - t0)
+        done("driver")
     fd.close()
     cached_planner.close()
     driver.close()

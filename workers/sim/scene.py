@@ -26,9 +26,9 @@ def open_pybullet_scene(
     import pybullet
     import pybullet_data
 
+    from scenarios.knowledge import sim_initial_domain, sim_kb
     from workers.sim.builder import build
     from workers.sim.core import SimCore
-    from workers.sim.knowledge import initial_domain, initial_kb
 
     spec = load_rearrangement(scene)
     if variant is not None and variant not in spec.variants:
@@ -42,7 +42,7 @@ def open_pybullet_scene(
         core.step(round(SETTLE_S / spec.time_step))
         core.sim_time_s = 0.0
         core.steps = 0
-        domain = initial_domain(scene, spec.domain)
+        domain = sim_initial_domain(scene, spec.domain)
         world = SimWorld(pybullet, core, domain)
         # pybullet's restoreState is deterministic but not bit-identical to the live state it
         # saved; pass the initial state through it once so that a run from a fresh world and a
@@ -54,4 +54,4 @@ def open_pybullet_scene(
         pybullet.disconnect(physicsClientId=client)
         raise
     log.debug("scene %s (%s) built in %.3f s", scene.name, variant, time.perf_counter() - t0)
-    return world, initial_kb(domain, world.object_types(), scene.name)
+    return world, sim_kb(domain, world.object_types(), scene.name)

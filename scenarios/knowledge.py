@@ -1,0 +1,104 @@
+"""The robot's initial knowledge of every scene, from the scene's data alone (no world opened).
+
+Physics-free (`kind: pddl`) scenes: the initial domain over the problem's objects. Simulated
+(`kind: pybullet`) scenes: the scene's domain file over the entities its `scene.yaml` lists,
+each typed by what the spec says of it (no grasps: `item`; a drawer: a graspable part; else a
+loose graspable item), knowing the position `origin`. The simulated world builds the same
+knowledge from the live scene (a test keeps the two equal). This module imports neither
+PyBullet nor the workers, so the API can check goals against a scene before any job exists.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from dataclasses import replace
+
+from domains_store.model import Action, Domain, KnowledgeBase, Position
+from domains_store.pddl_parse import PDDLError, parse_domain, parse_problem
+from scenarios.catalog import SceneInfo, get_scene
+from scenarios.rearrangement import RearrangementScene, load_rearrangement
+
+log = logging.getLogger(__name__)
+
+#: the navigation skills, whose deletion of where the robot was cannot be observed
+NAV_ACTIONS = ("nav-in-reach", "nav-at")
+#: where the robot starts (the constant `origin` of the simulated scenes' domain)
+ORIGIN = Position("origin", (0.0, 0.0, 0.0))
+#: the types of a simulated scene's entities, by what they are
+FIXED_TYPES = ("item",)
+LOOSE_TYPES = ("item", "item-graspable", "item-loose")
+PART_TYPES = ("item", "item-graspable", "item-part")
+
+
+class SceneDataError(ValueError):
+    """A scene's files do not load."""
+
+
+def sim_initial_domain(scene: SceneInfo, domain_file: str) -> Domain:
+    """A simulated scene's initial domain; the navigation actions' deletions of where the robot
+    was become unchecked effects (the world cannot observe "not where I was")."""
+    domain = parse_domain(scene.read(domain_file))
+    actions: list[Action] = []
+    for a in domain.actions:
+        if a.name in NAV_ACTIONS:
+            unchecked = tuple(
+                lit for lit in a.effects if not lit.positive and "?current_pos" in lit.atom.args
+            )
+            a = replace(a, unchecked_effects=unchecked)
+        actions.append(a)
+    return replace(domain, actions=tuple(actions))
+
+
+def entity_types(spec: RearrangementScene) -> dict[str, tuple[str, ...]]:
+    """Every entity of a simulated scene (objects, then their drawers) with its types."""
+    out: dict[str, tuple[str, ...]] = {}
+    for obj in spec.objects:
+        out[obj.name] = LOOSE_TYPES if obj.grasps else FIXED_TYPES
+        for drawer in obj.drawers:
+            out[drawer.name] = PART_TYPES if drawer.grasps else FIXED_TYPES
+    return out
+
+
+def sim_kb(domain: Domain, object_types: dict[str, tuple[str, ...]], scene: str) -> KnowledgeBase:
+    """The KB of the basic skills over a simulated scene's entities (the domain's constants
+    stay in the domain; positions are not objects), knowing the position `origin`."""
+    constants = {c for c, _ in domain.constants}
+    objects = tuple(
+        sorted(
+            (o, t) for o, t in object_types.items() if o not in constants and "position" not in t
+        )
+    )
+    return KnowledgeBase(domain=domain, objects=objects, positions=(ORIGIN,), scene=scene)
+
+
+def variants(scene: SceneInfo) -> tuple[str, ...]:
+    """The names of a scene's initial-state variants, sorted."""
+    if scene.kind == "pybullet":
+        return tuple(sorted(load_rearrangement(scene).variants))
+    reserved = {scene.truth, scene.initial_domain, scene.problem}
+    return tuple(sorted(p.stem for p in scene.folder.glob("*.pddl") if p.name not in reserved))
+
+
+@functools.lru_cache(maxsize=128)
+def scene_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase:
+    """The robot's initial knowledge of scene `scene_name` in `variant` (None: the base scene).
+    UnknownScene for an unknown scene, KeyError for an unknown variant, SceneDataError if the
+    scene's files do not load."""
+    scene = get_scene(scene_name)
+    if variant is not None and variant not in variants(scene):
+        known = ", ".join(variants(scene)) or "none"
+        raise KeyError(f"scene {scene.name!r} has no variant {variant!r}; known: {known}")
+    try:
+        if scene.kind == "pybullet":
+            spec = load_rearrangement(scene)
+            domain = sim_initial_domain(scene, spec.domain)
+            return sim_kb(domain, entity_types(spec), scene.name)
+        truth = parse_domain(scene.read(scene.truth))
+        problem = parse_problem(
+            scene.read(scene.problem if variant is None else f"{variant}.pddl"), truth
+        )
+        initial = parse_domain(scene.read(scene.initial_domain))
+    except (OSError, PDDLError, ValueError) as exc:
+        raise SceneDataError(f"scene {scene_name} does not load: {exc}") from exc
+    return KnowledgeBase(domain=initial, objects=problem.objects, scene=scene.name)
