@@ -163,7 +163,9 @@ def figure(
     ax.set_xticks(range(len(scenarios)), [f"({s})" for s in scenarios])
     ax.set_yscale("log")
     ax.set_ylabel("time to success (s)")
-    ax.set_ylim(top=budget_s * 1.5)
+    found = [float(r["time_to_success_s"]) for r in rows if r["success"] and r["time_to_success_s"]]
+    # a log axis needs a positive bottom, also when nothing succeeded
+    ax.set_ylim(bottom=min(found) / 2 if found else budget_s / 1000, top=budget_s * 1.5)
     ax.set_title("timeouts per method on top", fontsize=9, pad=16)
     ax.legend(fontsize=8, ncol=len(methods), loc="lower right")
     shares = []
