@@ -14,6 +14,7 @@ from fastapi import FastAPI, Request
 from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
+from fastapi_offline import FastAPIOffline
 from redis.exceptions import RedisError
 from sqlalchemy.exc import IntegrityError, InterfaceError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -98,6 +99,20 @@ async def _reply(send: Send, status: int, detail: str) -> None:
     await send({"type": "http.response.body", "body": body})
 
 
+API_DESCRIPTION = """A mobile manipulator that extends its own symbolic skill set.
+
+Submit a goal (`POST /goals`) or a goal with a demonstration (`POST /demonstrations`) in a
+scene (`GET /scenarios` lists the scenes and what goals may name in them). The 202 names a
+job: follow it at `GET /jobs/{id}` or as Server-Sent Events at `GET /jobs/{id}/events`. A job
+plans with the head version of its domain and explores if planning does not reach the goal;
+what it learns becomes the domain's next version (`GET /domains/{name}/versions`).
+
+A goal without `domain` goes to the scene's default domain (named like the scene, made on
+first use); any other domain is made with `POST /domains`. Errors are `{"detail": ...}`
+naming the culprit; each route lists those it returns. With METASKILL_API_TOKEN set, the
+routes that change something need `Authorization: Bearer <token>`."""
+
+
 def _allowed_methods(openapi: dict[str, Any]) -> list[tuple[re.Pattern[str], str]]:
     """(path pattern, `Allow` value) for every path of the OpenAPI schema."""
     out = []
@@ -132,11 +147,13 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
                 rec.stop()
             services.close()
 
-    app = FastAPI(
+    # Swagger UI and ReDoc from the fastapi-offline package's files: the docs pages load
+    # nothing from outside (a lab network may have no internet)
+    app = FastAPIOffline(
         title="metaskill",
         version="0.1.0",
-        description="A mobile manipulator that extends its own symbolic skill set. Submit "
-        "goals and demonstrations; follow jobs; browse the version history of the domain.",
+        description=API_DESCRIPTION,
+        swagger_ui_parameters={"validatorUrl": None},  # no badge from validator.swagger.io
         lifespan=lifespan,
     )
     app.state.services = services

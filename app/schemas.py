@@ -21,8 +21,24 @@ ScenarioId = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9]{0,19}$")]
 Goal = Annotated[str, StringConstraints(min_length=1, max_length=2000)]
 
 
+def _one_of_given(*alternatives: str) -> dict[str, Any]:
+    """JSON Schema: at least one of these properties is present and not null."""
+    return {
+        "anyOf": [
+            {"required": [name], "properties": {name: {"not": {"type": "null"}}}}
+            for name in alternatives
+        ]
+    }
+
+
 class _TaskIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # the validator's rule, stated in the schema too: `scene` or `scenario`, `goal` or `scenario`
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "allOf": [_one_of_given("scene", "scenario"), _one_of_given("goal", "scenario")]
+        },
+    )
 
     domain: Name | None = Field(None, description="Domain name (default: the scene's name).")
     scene: Name | None = Field(None, description="Scene to act in (see GET /scenarios).")
@@ -56,6 +72,17 @@ class GoalIn(_TaskIn):
 
 class DemonstrationIn(_TaskIn):
     """A goal with a demonstration of key skills (parameters may be partial)."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "allOf": [
+                _one_of_given("scene", "scenario"),
+                _one_of_given("goal", "scenario"),
+                _one_of_given("sequence", "scenario"),
+            ]
+        },
+    )
 
     sequence: list[Name] | None = Field(
         None,

@@ -11,7 +11,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app.deps import Authorized, ServicesDep, SessionDep
-from app.errors import READ, WRITE, responses
+from app.errors import BODY, DATABASE, TOKEN, errors
 from app.scenes import UnknownScene, get_scene
 from app.schemas import (
     DiffOut,
@@ -41,6 +41,10 @@ from domains_store.db.store import (
 
 router = APIRouter(prefix="/domains", tags=["domains"])
 
+_NAME_422 = "`name` is not a domain name (lower case, digits, - and _; up to 100)."
+_NO_DOMAIN = "No domain of that name."
+_NO_VERSION = "No domain of that name, or it has no version of that number."
+
 DomainName = Annotated[str, Path(pattern=r"^[a-z][a-z0-9_\-]{0,99}$", description="Domain.")]
 Number = Annotated[int, Path(ge=1, le=10**9, description="Version number.")]
 
@@ -59,7 +63,11 @@ def _version(session: Session, domain: Domain, number: int) -> DomainVersion:
         raise HTTPException(404, str(exc.args[0])) from None
 
 
-@router.get("", response_model=DomainPage, responses=responses(*READ))
+@router.get(
+    "",
+    response_model=DomainPage,
+    responses=errors({422: "`offset` or `limit` out of range.", **DATABASE}),
+)
 def list_domains(
     session: SessionDep,
     offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
@@ -91,7 +99,15 @@ def list_domains(
     "",
     status_code=201,
     response_model=DomainOut,
-    responses=responses(*WRITE),
+    responses=errors(
+        {
+            **BODY,
+            **TOKEN,
+            409: "A domain of that name exists already.",
+            422: "A schema violation (field errors), or an unknown scene.",
+            **DATABASE,
+        }
+    ),
     dependencies=[Authorized],
 )
 def create_domain_route(body: DomainIn, services: ServicesDep, session: SessionDep) -> DomainOut:
@@ -121,7 +137,11 @@ def create_domain_route(body: DomainIn, services: ServicesDep, session: SessionD
         )
 
 
-@router.get("/{name}", response_model=DomainOut, responses=responses(*READ))
+@router.get(
+    "/{name}",
+    response_model=DomainOut,
+    responses=errors({404: _NO_DOMAIN, 422: _NAME_422, **DATABASE}),
+)
 def get_domain_route(name: DomainName, session: SessionDep) -> DomainOut:
     d = _domain(session, name)
     return DomainOut(
@@ -133,7 +153,17 @@ def get_domain_route(name: DomainName, session: SessionDep) -> DomainOut:
     )
 
 
-@router.get("/{name}/versions", response_model=VersionPage, responses=responses(*READ))
+@router.get(
+    "/{name}/versions",
+    response_model=VersionPage,
+    responses=errors(
+        {
+            404: _NO_DOMAIN,
+            422: "A bad name, or `offset`, `limit` or `order` out of range.",
+            **DATABASE,
+        }
+    ),
+)
 async def get_versions(
     name: DomainName,
     services: ServicesDep,
@@ -184,7 +214,11 @@ def _versions_page(
     return page.model_dump_json().encode()
 
 
-@router.get("/{name}/versions/{number}", response_model=VersionOut, responses=responses(*READ))
+@router.get(
+    "/{name}/versions/{number}",
+    response_model=VersionOut,
+    responses=errors({404: _NO_VERSION, 422: "A bad name, or a number below 1.", **DATABASE}),
+)
 def get_version_route(name: DomainName, number: Number, session: SessionDep) -> VersionOut:
     d = _domain(session, name)
     v = _version(session, d, number)
@@ -207,7 +241,7 @@ def get_version_route(name: DomainName, number: Number, session: SessionDep) -> 
     response_class=PlainTextResponse,
     responses={
         200: {"content": {"text/plain": {"schema": {"type": "string"}}}, "description": "PDDL"},
-        **responses(*READ),
+        **errors({404: _NO_VERSION, 422: "A bad name, or a number below 1.", **DATABASE}),
     },
 )
 def get_version_pddl(name: DomainName, number: Number, session: SessionDep) -> PlainTextResponse:
@@ -220,7 +254,17 @@ def get_version_pddl(name: DomainName, number: Number, session: SessionDep) -> P
     )
 
 
-@router.get("/{name}/diff", response_model=DiffOut, responses=responses(*READ))
+@router.get(
+    "/{name}/diff",
+    response_model=DiffOut,
+    responses=errors(
+        {
+            404: "No domain of that name, or no version `from` or `to`.",
+            422: "A bad name, or `from`/`to` missing or below 1.",
+            **DATABASE,
+        }
+    ),
+)
 def get_diff(
     name: DomainName,
     session: SessionDep,
@@ -244,7 +288,16 @@ def get_diff(
     "/{name}/restore",
     status_code=201,
     response_model=RestoreOut,
-    responses=responses(*WRITE),
+    responses=errors(
+        {
+            **BODY,
+            **TOKEN,
+            404: _NO_VERSION,
+            409: "A concurrent change of the domain's head.",
+            422: "A bad name, or `version` missing or below 1.",
+            **DATABASE,
+        }
+    ),
     dependencies=[Authorized],
 )
 def restore(

@@ -11,7 +11,7 @@ from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import Response
 
 from app.deps import BEARER_SECURITY, FastAuthorized, require_token_fast
-from app.errors import WRITE, responses
+from app.errors import BODY, TOKEN, errors
 from app.hotroute import HotJSONRoute, HotPath
 from app.scenes import UnknownScene, get_scene, variant_ok
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
@@ -21,6 +21,24 @@ from scenarios.table import UnknownScenario, get_scenario, load_table
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["goals"], route_class=HotJSONRoute)
+
+#: what POST /goals and POST /demonstrations answer besides 202
+TASK_ERRORS = errors(
+    {
+        **BODY,
+        **TOKEN,
+        404: "The body names a `domain` that does not exist (create it with POST /domains; "
+        "without `domain` the scene's default domain is used, made on first use).",
+        409: "The domain belongs to another scene, or the job conflicts with a concurrent change.",
+        422: "Invalid input, naming the culprit: a schema violation (a list of field errors); "
+        "an unknown scene, scenario or variant; a goal that is empty, malformed, or names an "
+        "unknown predicate or object, or one of the wrong type or arity; a demonstration "
+        "naming an unknown skill or parameter, or an object of the wrong type; a budget above "
+        "METASKILL_MAX_BUDGET_S.",
+        503: "The database or Redis is unavailable: the job was not recorded (or, if Redis "
+        "refused it, it is recorded as failed).",
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -108,7 +126,7 @@ async def _submit(services: Services, body: GoalIn | DemonstrationIn) -> Respons
     "/goals",
     status_code=202,
     response_model=JobAccepted,
-    responses=responses(*WRITE),
+    responses=TASK_ERRORS,
     dependencies=[FastAuthorized],
     openapi_extra=BEARER_SECURITY,
     summary="Submit a goal; the robot plans, and explores if planning is not enough.",
@@ -121,7 +139,7 @@ async def post_goal(body: GoalIn, request: Request) -> Response:
     "/demonstrations",
     status_code=202,
     response_model=JobAccepted,
-    responses=responses(*WRITE),
+    responses=TASK_ERRORS,
     dependencies=[FastAuthorized],
     openapi_extra=BEARER_SECURITY,
     summary="Submit a goal with a demonstration of key skills.",

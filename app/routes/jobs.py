@@ -16,7 +16,8 @@ from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from app.deps import Authorized, ServicesDep, SessionDep
-from app.errors import READ, WRITE, responses
+from app.errors import DATABASE, TOKEN, errors
+from app.events import markdown as event_table
 from app.schemas import JobOut, JobPage, JobStatusName
 from app.state import Services
 from domains_store.db.lifecycle import end_event, events_key, finish
@@ -25,6 +26,8 @@ from domains_store.db.models import TERMINAL, Job, JobStatus, utcnow
 router = APIRouter(tags=["jobs"])
 
 JobId = Annotated[str, Path(pattern=r"^[0-9a-f\-]{1,36}$", description="Job id.")]
+_NO_JOB = "No job of that id."
+_BAD_ID = "Not a job id (hexadecimal digits and dashes)."
 KEEPALIVE_S = 15.0
 
 
@@ -56,7 +59,11 @@ def _get(session: Session, job_id: str) -> Job:
     return job
 
 
-@router.get("/jobs", response_model=JobPage, responses=responses(*READ))
+@router.get(
+    "/jobs",
+    response_model=JobPage,
+    responses=errors({422: "A filter or `offset`/`limit` out of range.", **DATABASE}),
+)
 def list_jobs(
     session: SessionDep,
     status: JobStatusName | None = None,
@@ -78,10 +85,14 @@ def list_jobs(
     return JobPage(items=[to_out(j) for j in rows], total=total, offset=offset, limit=limit)
 
 
-@router.get("/jobs/{job_id}", response_model=JobOut, responses=responses(*READ))
+@router.get(
+    "/jobs/{job_id}",
+    response_model=JobOut,
+    responses=errors({404: _NO_JOB, 422: _BAD_ID, **DATABASE}),
+)
 def get_job(job_id: JobId, session: SessionDep) -> JobOut:
-    """Status, progress and (when finished) the result: solved by planning, extended to
-    version N, or budget exhausted, with metrics."""
+    """Status, progress (the latest events' fields) and, when finished, the result: its
+    `outcome` and `message`, the plan, the version planned with or written, and metrics."""
     return to_out(_get(session, job_id))
 
 
@@ -89,7 +100,15 @@ def get_job(job_id: JobId, session: SessionDep) -> JobOut:
     "/jobs/{job_id}/cancel",
     status_code=202,
     response_model=JobOut,
-    responses=responses(*WRITE),
+    responses=errors(
+        {
+            **TOKEN,
+            404: _NO_JOB,
+            409: "The job has finished already.",
+            422: _BAD_ID,
+            503: "The database is unavailable.",
+        }
+    ),
     dependencies=[Authorized],
 )
 def cancel_job(job_id: JobId, services: ServicesDep, session: SessionDep) -> JobOut:
@@ -174,15 +193,36 @@ async def _stream(services: Services, job_id: str, start: int) -> AsyncIterator[
         await asyncio.sleep(0.2)
 
 
+_EVENTS_DOC = (
+    "Server-Sent Events, one per line group: `id:` the event's number in the job's stream, "
+    "`event:` its type, `data:` JSON with `type` and the fields below. Comment lines (`:`) "
+    "keep the connection alive. The stream ends after the `end` event.\n\n" + event_table()
+)
+
+
 @router.get(
     "/jobs/{job_id}/events",
     response_class=StreamingResponse,
     responses={
         200: {
             "content": {"text/event-stream": {"schema": {"type": "string"}}},
-            "description": "Server-Sent Events: status, phase, iteration, result, end.",
+            "description": _EVENTS_DOC,
         },
-        **responses(*READ),
+        **errors(
+            {404: _NO_JOB, 422: _BAD_ID + " Or a Last-Event-ID that is not a number.", **DATABASE}
+        ),
+    },
+    # declared here: FastAPI's own declaration of an optional header says it may be null
+    openapi_extra={
+        "parameters": [
+            {
+                "name": "Last-Event-ID",
+                "in": "header",
+                "required": False,
+                "description": "Resume after this event number (as an EventSource does).",
+                "schema": {"type": "string", "pattern": "^[0-9]{1,18}$", "maxLength": 18},
+            }
+        ]
     },
 )
 def job_events(
@@ -190,11 +230,14 @@ def job_events(
     services: ServicesDep,
     session: SessionDep,
     last_event_id: Annotated[
-        str | None, Header(alias="Last-Event-ID", max_length=20, pattern=r"^[0-9]{1,18}$")
+        str | None,
+        Header(
+            alias="Last-Event-ID", max_length=18, pattern=r"^[0-9]{1,18}$", include_in_schema=False
+        ),
     ] = None,
 ) -> StreamingResponse:
     """The job's events from the beginning (or after `Last-Event-ID`), then live until the
-    job ends. Each event's data is JSON with a `type`."""
+    job ends. Each event's data is JSON with a `type` (the table in the 200 response)."""
     _get(session, job_id)
     start = int(last_event_id) + 1 if last_event_id is not None else 0
     return StreamingResponse(

@@ -9,7 +9,7 @@ from fastapi import APIRouter, HTTPException, Path
 from fastapi.responses import FileResponse
 
 from app.deps import ServicesDep
-from app.errors import READ, responses
+from app.errors import errors
 from app.scenes import UnknownScene, get_scene, initial_kb, list_scenes, scene_variants
 from app.schemas import (
     CatalogOut,
@@ -91,7 +91,7 @@ def scene_out(services: Services, scene: SceneInfo) -> SceneOut:
     )
 
 
-@router.get("/scenarios", response_model=CatalogOut, responses=responses(*READ))
+@router.get("/scenarios", response_model=CatalogOut)  # package data only: no error to expect
 def get_scenarios(services: ServicesDep) -> CatalogOut:
     """Every scene, with what goals and demonstrations may name in it (objects with their
     types, predicates and skills with typed parameters, constants, variants: read from the
@@ -118,7 +118,14 @@ def get_scenarios(services: ServicesDep) -> CatalogOut:
     response_class=FileResponse,
     responses={
         200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}}},
-        **responses(*READ),
+        **errors(
+            {
+                404: "No scene of that name, a physics-free scene (no picture), or none "
+                "rendered yet: a worker is asked to render it; retry in a few seconds.",
+                422: "Not a scene name.",
+                503: "Redis is unavailable (the render could not be asked for).",
+            }
+        ),
     },
 )
 def get_snapshot(

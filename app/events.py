@@ -1,0 +1,197 @@
+"""The events of a job's Server-Sent Events stream (GET /jobs/{id}/events): every `type` with
+its fields and what it means, for the API documentation (a test keeps this list complete).
+
+Each event is one SSE message: `id:` its number in the job's stream (send it back as
+`Last-Event-ID` to resume after it), `event:` its type, `data:` a JSON object with `type` and
+the fields below. The exploration's own events also carry `event` (the same name) and `t`
+(seconds since the goal's exploration started)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class EventType:
+    """One kind of event: who sends it, what it means, and its fields."""
+
+    name: str
+    source: str
+    meaning: str
+    fields: tuple[tuple[str, str], ...] = ()
+
+
+EVENT_TYPES: tuple[EventType, ...] = (
+    EventType(
+        "status",
+        "API, worker",
+        "The job's state changed.",
+        (
+            ("status", "queued | running | cancel_requested | requeued"),
+            ("pid", "the worker process (with running)"),
+        ),
+    ),
+    EventType(
+        "phase",
+        "worker",
+        "A step of the job began.",
+        (
+            ("phase", "opening | planning | executing | plan_failed | no_plan | exploring"),
+            ("scene", "with opening"),
+            ("plan_length", "with executing"),
+            ("execution", "with plan_failed: the execution report, naming the failed step"),
+            ("planner", "with no_plan: the planner's status"),
+            ("method", "with exploring: OA, ONA, OFL, OFLA, OD or MCTS"),
+        ),
+    ),
+    EventType(
+        "planning",
+        "exploration",
+        "Planning with the current knowledge, before exploring.",
+        (("t", "seconds"),),
+    ),
+    EventType(
+        "exploring",
+        "exploration",
+        "No plan reached the goal: exploration starts.",
+        (("case", "C1 (no plan) or C2 (a plan failed when executed)"), ("reason", "why")),
+    ),
+    EventType(
+        "exploration_started",
+        "exploration",
+        "The explorer starts on (part of) the goal.",
+        (("goal", "the literals explored for"),),
+    ),
+    EventType(
+        "phase_started",
+        "exploration",
+        "An exploration phase begins (prepend, generalize, demonstration, radius-R, ...).",
+        (
+            ("phase", "its name"),
+            ("budget_s", "seconds it may take"),
+            ("relevant", "the objects it samples over"),
+        ),
+    ),
+    EventType(
+        "generalization_candidate",
+        "exploration",
+        "A learned action the planner proposes to reuse for this goal.",
+        (("action", "its name"), ("given", "parameters bound by the goal")),
+    ),
+    EventType(
+        "iteration",
+        "exploration",
+        "A sampled sequence was tried (sent every few iterations).",
+        (
+            ("phase", "the phase"),
+            ("n", "iterations so far in the phase"),
+            ("length", "key actions in the sample"),
+            ("...", "the phase's counters (samples, planner calls, ...)"),
+        ),
+    ),
+    EventType(
+        "length_exhausted",
+        "exploration",
+        "Every sample of one sequence length was tried.",
+        (("phase", "the phase"), ("length", "the length left")),
+    ),
+    EventType(
+        "phase_stuck",
+        "exploration",
+        "Samples keep failing at one step already known to fail: the phase is left early.",
+        (("phase", "the phase"), ("step", "the failing step")),
+    ),
+    EventType(
+        "goal_reached",
+        "exploration",
+        "A sampled sequence reached the goal in the world.",
+        (("phase", "the phase"), ("n", "iterations"), ("sequence", "the steps executed")),
+    ),
+    EventType(
+        "phase_finished",
+        "exploration",
+        "An exploration phase ended.",
+        (("phase", "the phase"), ("success", "true if it reached the goal"), ("iterations", "")),
+    ),
+    EventType(
+        "preconditions_added",
+        "exploration",
+        "Case C2: the action that failed gets the preconditions it was missing.",
+        (("action", "the action"), ("preconditions", "the literals added")),
+    ),
+    EventType(
+        "exploration_finished",
+        "exploration",
+        "The explorer stopped.",
+        (
+            ("success", "true if it reached the goal"),
+            ("phase", "the phase that did (on success)"),
+            ("new_actions", "the learned actions (on success)"),
+        ),
+    ),
+    EventType(
+        "extended",
+        "exploration",
+        "The knowledge was extended for (part of) the goal.",
+        (
+            ("phase", "the phase"),
+            ("goal", "the literals"),
+            ("new_actions", "learned actions"),
+            ("changed_actions", "actions given new preconditions or parameterizations"),
+        ),
+    ),
+    EventType(
+        "mcts",
+        "exploration",
+        "The MCTS baseline is searching (sent every few iterations).",
+        (("phase", "MCTS"), ("n", "iterations so far")),
+    ),
+    EventType(
+        "mcts_finished",
+        "exploration",
+        "The MCTS baseline stopped.",
+        (("success", "true if it reached the goal"), ("n", "iterations")),
+    ),
+    EventType(
+        "finished",
+        "exploration",
+        "Reaching the goal ended, with its outcome (before the job stores it).",
+        (("status", "the outcome"), ("new_actions", "learned actions")),
+    ),
+    EventType(
+        "result",
+        "worker",
+        "The job's outcome, as GET /jobs/{id} shows it in `result`.",
+        (
+            ("outcome", "e.g. solved_by_planning, or what exploration achieved"),
+            ("message", "in words"),
+            ("version", "the version planned with, or the new version"),
+            ("plan", "the plan, as lists of words"),
+            ("new_actions", "learned actions"),
+            ("metrics", "timings and counters"),
+        ),
+    ),
+    EventType(
+        "end",
+        "API, worker",
+        "The last event: the job is finished; the stream closes.",
+        (
+            ("status", "succeeded | failed | cancelled"),
+            ("result", "as in `result` (or null)"),
+            ("error", "why it failed (or null)"),
+        ),
+    ),
+)
+
+
+def event_names() -> frozenset[str]:
+    return frozenset(e.name for e in EVENT_TYPES)
+
+
+def markdown() -> str:
+    """The event types as a Markdown table (for the OpenAPI description)."""
+    rows = ["| type | from | meaning | fields |", "| --- | --- | --- | --- |"]
+    for e in EVENT_TYPES:
+        fields = "; ".join(f"`{k}`" + (f": {v}" if v else "") for k, v in e.fields)
+        rows.append(f"| `{e.name}` | {e.source} | {e.meaning} | {fields} |")
+    return "\n".join(rows)
