@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import functools
 import logging
-from dataclasses import replace
 
 from domains_store.model import KnowledgeBase
 from domains_store.pddl_parse import PDDLError, parse_domain, parse_problem
@@ -60,11 +59,5 @@ def initial_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase | N
 
 
 def with_scene_objects(kb: KnowledgeBase, scene_kb: KnowledgeBase) -> KnowledgeBase:
-    """`kb` acting on the objects of `scene_kb` (another initial-state variant): the scene's
-    objects with their types, plus the types `kb` learned for objects of the same name."""
-    learned = kb.object_types
-    objects = []
-    for name, types in scene_kb.objects:
-        extra = tuple(t for t in learned.get(name, ()) if t not in types)
-        objects.append((name, (*types, *extra)))
-    return replace(kb, objects=tuple(objects))
+    """`kb` acting on the objects of `scene_kb` (see `KnowledgeBase.on_scene_objects`)."""
+    return kb.on_scene_objects(scene_kb)

@@ -473,6 +473,44 @@ class Problem:
         return dict(self.objects)
 
 
+class PositionConflict(ValueError):
+    """A learned position would move: committed positions are immutable."""
+
+
+@dataclass(frozen=True, order=True)
+class GoalRecord:
+    """A goal this knowledge reaches by planning: its literals and the scene's initial-state
+    variant (`""`: the base scene) it was reached from. `how` is `learned` (an extension was
+    verified for it) or `planned` (the knowledge of the time solved it by planning alone).
+
+    Every version keeps the records of the goals its knowledge is known to solve; a new version
+    is committed only if it still solves all of them (no forgetting)."""
+
+    goal: tuple[Literal, ...]
+    variant: str = ""
+    how: str = "learned"
+
+    def __post_init__(self) -> None:
+        if not self.goal:
+            raise ValueError("a goal record needs a goal")
+        if self.variant:
+            check_name(self.variant, "variant name")
+        if self.how not in ("learned", "planned"):
+            raise ValueError(f"goal record: how must be learned or planned, not {self.how!r}")
+
+    @property
+    def key(self) -> tuple[str, str]:
+        """What identifies the record: the goal's text and the variant."""
+        return (self.goal_text, self.variant)
+
+    @property
+    def goal_text(self) -> str:
+        return " ".join(str(g) for g in self.goal)
+
+    def __str__(self) -> str:
+        return self.goal_text + (f" [{self.variant}]" if self.variant else "")
+
+
 @dataclass(frozen=True)
 class KnowledgeBase:
     """All the robot knows symbolically: its domain, its objects and their types, and the
@@ -492,6 +530,8 @@ class KnowledgeBase:
     objects: tuple[tuple[str, tuple[str, ...]], ...] = ()
     positions: tuple[Position, ...] = ()
     scene: str = ""
+    #: the goals this knowledge is known to reach by planning (see `GoalRecord`)
+    goals: tuple[GoalRecord, ...] = ()
 
     def __post_init__(self) -> None:
         names = [o for o, _ in self.objects]
@@ -541,9 +581,54 @@ class KnowledgeBase:
         return replace(self, objects=tuple(objs.items()))
 
     def with_position(self, position: Position) -> KnowledgeBase:
-        """This KB plus `position` (replacing one of the same name)."""
-        kept = tuple(p for p in self.positions if p.name != position.name)
-        return replace(self, positions=(*kept, position))
+        """This KB plus `position`. A position of that name must not exist elsewhere: learned
+        positions never move (PositionConflict), since what was verified there relies on them.
+        Adding the same position again changes nothing."""
+        have = self.position_index.get(position.name)
+        if have is not None:
+            if tuple(have.xyz) != tuple(position.xyz):
+                raise PositionConflict(
+                    f"position {position.name} is at {have.xyz}; it cannot move to {position.xyz}"
+                )
+            return self
+        return replace(self, positions=(*self.positions, position))
+
+    def fresh_position_name(self, base: str, taken: Iterable[str] = ()) -> str:
+        """`base` if no object or position has that name, else `base-2`, `base-3`, ..."""
+        used = set(self.position_index) | set(self.object_types) | set(taken)
+        used |= {c for c, _ in self.domain.constants}
+        if base not in used:
+            return base
+        k = 2
+        while f"{base}-{k}" in used:
+            k += 1
+        return f"{base}-{k}"
+
+    def on_scene_objects(self, scene: KnowledgeBase) -> KnowledgeBase:
+        """This knowledge acting on the objects of `scene` (the robot's initial knowledge of
+        another initial-state variant): the scene's objects with their types, plus the types
+        this KB learned for objects of the same name, plus this KB's learned positions."""
+        learned = self.object_types
+        objects = []
+        for name, types in scene.objects:
+            extra = tuple(t for t in learned.get(name, ()) if t not in types)
+            objects.append((name, (*types, *extra)))
+        have = scene.object_types
+        objects += [(o, ts) for o, ts in self.objects if o in self.position_index and o not in have]
+        return replace(self, objects=tuple(objects))
+
+    @functools.cached_property
+    def goal_index(self) -> dict[tuple[str, str], GoalRecord]:
+        return {g.key: g for g in self.goals}
+
+    def with_goal(self, record: GoalRecord) -> KnowledgeBase:
+        """This KB with `record` among its goals (a `learned` record replaces a `planned` one
+        for the same goal; otherwise an existing record is kept)."""
+        have = self.goal_index.get(record.key)
+        if have is not None and (have.how == "learned" or record.how == "planned"):
+            return self
+        kept = tuple(g for g in self.goals if g.key != record.key)
+        return replace(self, goals=(*kept, record))
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from domains_store.model import (
     Action,
     Atom,
     Domain,
+    GoalRecord,
     HiddenValue,
     KnowledgeBase,
     Literal,
@@ -149,15 +150,31 @@ def domain_from_dict(d: JSON) -> Domain:
     )
 
 
+def goal_to_dict(g: GoalRecord) -> JSON:
+    return {"goal": [_lit(x) for x in g.goal], "variant": g.variant, "how": g.how}
+
+
+def goal_from_dict(d: JSON) -> GoalRecord:
+    return GoalRecord(
+        goal=tuple(_unlit(x) for x in d["goal"]),
+        variant=str(d.get("variant") or ""),
+        how=str(d.get("how", "learned")),
+    )
+
+
 def kb_to_dict(kb: KnowledgeBase) -> JSON:
-    """The knowledge base as plain JSON data (order preserved)."""
-    return {
+    """The knowledge base as plain JSON data (order preserved). `goals` is left out when
+    there are none, so knowledge stored before goal records existed keeps its hash."""
+    d: JSON = {
         "format": FORMAT_VERSION,
         "scene": kb.scene,
         "domain": domain_to_dict(kb.domain),
         "objects": [[o, list(ts)] for o, ts in kb.objects],
         "positions": [[p.name, list(p.xyz)] for p in kb.positions],
     }
+    if kb.goals:
+        d["goals"] = [goal_to_dict(g) for g in kb.goals]
+    return d
 
 
 def kb_from_dict(d: JSON) -> KnowledgeBase:
@@ -173,6 +190,7 @@ def kb_from_dict(d: JSON) -> KnowledgeBase:
         objects=tuple((str(o), tuple(str(t) for t in ts)) for o, ts in d.get("objects", [])),
         positions=tuple(positions),
         scene=str(d.get("scene", "")),
+        goals=tuple(goal_from_dict(g) for g in d.get("goals", [])),
     )
 
 
@@ -208,7 +226,7 @@ def _canonical(d: JSON) -> JSON:
                 ),
             }
         )
-    return {
+    out = {
         "format": d["format"],
         "scene": d["scene"],
         "domain": {
@@ -223,6 +241,9 @@ def _canonical(d: JSON) -> JSON:
         "objects": sorted([o, sorted(ts)] for o, ts in d["objects"]),
         "positions": sorted(d["positions"]),
     }
+    if d.get("goals"):
+        out["goals"] = sorted(d["goals"], key=json.dumps)
+    return out
 
 
 def content_hash(kb: KnowledgeBase) -> str:

@@ -16,6 +16,7 @@ from typing import Any
 
 from domains_store.model import (
     Action,
+    HiddenValue,
     KnowledgeBase,
     MetaAction,
     MetaStep,
@@ -27,7 +28,7 @@ from domains_store.model import (
 from domains_store.pddl_render import render_knowledge
 from domains_store.serialize import action_to_dict, meta_to_dict
 
-KINDS = ("actions", "meta_actions", "types", "predicates", "objects", "positions")
+KINDS = ("actions", "meta_actions", "types", "predicates", "objects", "positions", "goals")
 
 Items = dict[str, Any]
 
@@ -42,6 +43,7 @@ def _items(kb: KnowledgeBase) -> dict[str, Items]:
         "predicates": {p.name: [[x.name, x.type] for x in p.params] for p in d.predicates},
         "objects": {o: sorted(ts) for o, ts in kb.objects},
         "positions": {p.name: list(p.xyz) for p in kb.positions},
+        "goals": {str(g): g.how for g in kb.goals},
     }
 
 
@@ -169,6 +171,11 @@ def rebase(base: KnowledgeBase, theirs: KnowledgeBase, ours: KnowledgeBase) -> K
     positions: list[Position] = pick(
         "positions", list(theirs.positions), list(ours.positions), lambda p: p.name
     )
+    # Goal records are a set: both sides' records are kept (each side was verified on its own;
+    # the caller re-checks the merge).
+    goals = theirs
+    for g in ours.goals:
+        goals = goals.with_goal(g)
     domain = replace(
         d_t,
         actions=tuple(actions),
@@ -176,14 +183,20 @@ def rebase(base: KnowledgeBase, theirs: KnowledgeBase, ours: KnowledgeBase) -> K
         types=tuple(types),
         predicates=tuple(preds),
     )
-    return replace(theirs, domain=domain, objects=tuple(objects), positions=tuple(positions))
+    return replace(
+        theirs,
+        domain=domain,
+        objects=tuple(objects),
+        positions=tuple(positions),
+        goals=goals.goals,
+    )
 
 
 def _rename_clashes(
     base: KnowledgeBase, theirs: KnowledgeBase, ours: KnowledgeBase
 ) -> KnowledgeBase:
-    """Rename in `ours` the actions and types both sides added under one name with different
-    content."""
+    """Rename in `ours` the actions, types and positions both sides added under one name with
+    different content (a learned position never moves, so ours gets a new name)."""
     bi, ti, oi = _items(base), _items(theirs), _items(ours)
     taken_actions = set(ti["actions"]) | set(ti["meta_actions"]) | set(oi["actions"])
     taken_actions |= set(oi["meta_actions"])
@@ -197,9 +210,15 @@ def _rename_clashes(
     for n, parent in oi["types"].items():
         if n not in bi["types"] and n in ti["types"] and ti["types"][n] != parent:
             type_map[n] = _fresh(n, taken_types)
-    if not action_map and not type_map:
+    taken_positions = set(ti["positions"]) | set(oi["positions"]) | set(ti["objects"])
+    taken_positions |= set(oi["objects"])
+    position_map: dict[str, str] = {}
+    for n, xyz in oi["positions"].items():
+        if n not in bi["positions"] and n in ti["positions"] and ti["positions"][n] != xyz:
+            position_map[n] = _fresh(n, taken_positions)
+    if not action_map and not type_map and not position_map:
         return ours
-    return rename(ours, action_map, type_map)
+    return rename(ours, action_map, type_map, position_map)
 
 
 def _fresh(name: str, taken: set[str]) -> str:
@@ -212,12 +231,19 @@ def _fresh(name: str, taken: set[str]) -> str:
 
 
 def rename(
-    kb: KnowledgeBase, action_map: dict[str, str], type_map: dict[str, str]
+    kb: KnowledgeBase,
+    action_map: dict[str, str],
+    type_map: dict[str, str],
+    position_map: dict[str, str] | None = None,
 ) -> KnowledgeBase:
-    """`kb` with actions and types renamed, every reference included."""
+    """`kb` with actions, types and positions renamed, every reference included."""
+    pmap = position_map or {}
 
     def ty(t: str) -> str:
         return type_map.get(t, t)
+
+    def hidden(v: HiddenValue) -> HiddenValue:
+        return pmap.get(v, v) if isinstance(v, str) else v
 
     def params(ps: tuple[Param, ...]) -> tuple[Param, ...]:
         return tuple(Param(p.name, ty(p.type)) for p in ps)
@@ -227,9 +253,15 @@ def rename(
 
     def meta(m: MetaAction) -> MetaAction:
         steps = tuple(
-            MetaStep(action_map.get(s.action, s.action), s.bindings, s.hidden) for s in m.steps
+            MetaStep(
+                action_map.get(s.action, s.action),
+                s.bindings,
+                tuple((k, hidden(v)) for k, v in s.hidden),
+            )
+            for s in m.steps
         )
-        return replace(m, action=act(m.action), steps=steps)
+        records = tuple(tuple((k, pmap.get(v, v)) for k, v in p) for p in m.parameterizations)
+        return replace(m, action=act(m.action), steps=steps, parameterizations=records)
 
     d = kb.domain
     domain = replace(
@@ -240,5 +272,6 @@ def rename(
         meta_actions=tuple(meta(m) for m in d.meta_actions),
         constants=tuple((c, ty(t)) for c, t in d.constants),
     )
-    objects = tuple((o, tuple(ty(t) for t in ts)) for o, ts in kb.objects)
-    return replace(kb, domain=domain, objects=objects)
+    objects = tuple((pmap.get(o, o), tuple(ty(t) for t in ts)) for o, ts in kb.objects)
+    positions = tuple(replace(p, name=pmap.get(p.name, p.name)) for p in kb.positions)
+    return replace(kb, domain=domain, objects=objects, positions=positions)

@@ -126,9 +126,11 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             fail(f"unknown world {world!r}: use 'scene' or 'pddl'")
         if prior is not None:
             try:
-                kb = loads(read_text(prior, "knowledge base"))
+                learned = loads(read_text(prior, "knowledge base"))
             except (ValueError, KeyError) as exc:
                 fail(f"{prior}: not a knowledge base ({exc})")
+            # the prior's knowledge, acting on the objects of this scene (variant)
+            kb = learned.on_scene_objects(kb) if world == "scene" else learned
         if goal is None:
             fail("give --goal or --scenario")
         try:
@@ -160,6 +162,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             seed=seed,
             demonstration=demonstration,
             l_max=lmax or 4,
+            variant=variant or "",
         )
         on_event, bar = _progress(budget, sys.stderr.isatty())
         try:
@@ -188,6 +191,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 "new_actions": outcome.new_actions,
                 "changed_actions": outcome.changed_actions,
                 "solved_by_planning_after": outcome.solved_by_planning_after,
+                "reached": outcome.to_json()["reached"],
+                "learned": outcome.status == "learned",
+                "checks": outcome.checks,
                 "counters": outcome.metrics,
                 "plan": [list(s) for s in outcome.plan],
                 "new_actions_pddl": new_pddl,

@@ -25,7 +25,7 @@ def test_scenario_a_with_a_demonstration_learns_and_then_plans() -> None:
         out = run_goal(
             kb, world, GoalRequest(goal, method="OD", budget_s=240, seed=0, demonstration=demo)
         )
-        assert out.status == "extended", out.message
+        assert out.status == "learned", out.message
         assert "demonstration" in out.message
         assert len(out.new_actions) == 1
         meta = out.kb.domain.meta_action(out.new_actions[0])
@@ -52,7 +52,7 @@ def test_c2_from_the_c1_prior_takes_the_generalization_path() -> None:
             GoalRequest(goal, method="OFL", budget_s=240, seed=0),
             on_event=events.append,
         )
-        assert out.status == "extended", out.message
+        assert out.status == "learned", out.message
         assert "generalize" in out.message
         assert out.new_actions == []
         assert "place-inside-1" in out.changed_actions

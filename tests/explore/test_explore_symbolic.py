@@ -101,7 +101,7 @@ def test_extension_builds_a_meta_action_with_subtypes(planner) -> None:
     out = run_goal(
         kb, world, GoalRequest(goal, method="OFL", budget_s=60, seed=0, l_max=2), planner=planner
     )
-    assert out.status == "extended" and out.solved_by_planning_after
+    assert out.status == "learned" and out.solved_by_planning_after
     (name,) = out.new_actions
     assert name == "communicate_soil_data-communicated_soil_data-1"
     meta = out.kb.domain.meta_action(name)
@@ -127,7 +127,7 @@ def test_generalization_reuses_a_learned_action(planner) -> None:
         GoalRequest(tuple(parse_literals("(at ball1 roomb)")), budget_s=30, l_max=2),
         planner=planner,
     )
-    assert first.status == "extended"
+    assert first.status == "learned"
     learned = first.new_actions[0]
     second = run_goal(
         first.kb,
@@ -135,7 +135,7 @@ def test_generalization_reuses_a_learned_action(planner) -> None:
         GoalRequest(tuple(parse_literals("(at ball2 roomb)")), budget_s=30, l_max=2),
         planner=planner,
     )
-    assert second.status == "extended" and second.solved_by_planning_after
+    assert second.status == "learned" and second.solved_by_planning_after
     assert second.new_actions == [] and second.changed_actions == [learned]
     assert "generalize" in second.message
     ball_type = next(
@@ -149,7 +149,7 @@ def test_multi_atom_goal_is_explored_atom_by_atom(planner) -> None:
         "blocks-strips-typed", 1, "stack", "on", "(on d c) (on c b) (on b a)"
     )
     out = run_goal(kb, world, GoalRequest(goal, budget_s=60, l_max=2), planner=planner)
-    assert out.status == "extended" and out.solved_by_planning_after
+    assert out.status == "learned" and out.solved_by_planning_after
 
 
 def test_demonstration_narrows_the_search(planner) -> None:
@@ -166,7 +166,7 @@ def test_demonstration_narrows_the_search(planner) -> None:
     plain = run_goal(
         kb, world, GoalRequest(goal, method="OFL", budget_s=60, seed=0, l_max=2), planner=planner
     )
-    assert out.status == "extended" and "demonstration" in out.message
+    assert out.status == "learned" and "demonstration" in out.message
     started = [e["phase"] for e in events if e["event"] == "phase_started"]
     assert started[0] == "demonstration"
     assert out.metrics["iterations"] <= plain.metrics["iterations"]
@@ -182,7 +182,7 @@ def test_damaged_rover_is_repaired(planner, instance: int) -> None:
     out = run_goal(
         kb, world, GoalRequest(goal, budget_s=60, seed=instance, l_max=2), planner=planner
     )
-    assert out.status == "extended", out.message
+    assert out.status == "learned", out.message
     assert out.solved_by_planning_after
     assert out.metrics["time_to_success_s"] < 60
 
@@ -204,7 +204,7 @@ def test_same_seed_same_result_in_fresh_processes() -> None:
     repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     outs = last_json_line_per_hashseed(SCRIPT.format(repo=repo), ("1", "12345"), timeout=300)
     assert outs[0] == outs[1]
-    assert outs[0]["status"] == "extended"
+    assert outs[0]["status"] == "learned"
 
 
 def test_case_c2_adds_the_missing_precondition(planner) -> None:
@@ -220,7 +220,7 @@ def test_case_c2_adds_the_missing_precondition(planner) -> None:
     world = SymbolicWorld(truth, problem)
     kb = replace(kb0, domain=remove_precondition(truth, "sample_soil", "empty"))
     out = run_goal(kb, world, GoalRequest(goal, budget_s=60, seed=0, l_max=2), planner=planner)
-    assert out.status == "extended", out.message
+    assert out.status == "learned", out.message
     assert "C2" in out.message and "prepend" in out.message
     assert "sample_soil" in out.changed_actions
     assert pos("empty", "?s") in out.kb.domain.action("sample_soil").preconditions
@@ -236,7 +236,7 @@ def test_open_loop_completion_is_the_papers_algorithm_2(planner) -> None:
     world, kb, goal, _, _ = _rover(1)
     cfg = replace(preset("OFL", l_max=2, budget_s=60, physics_free=True), closed_loop=False)
     out = run_goal(kb, world, GoalRequest(goal, budget_s=60, config=cfg), planner=planner)
-    assert out.status == "extended" and out.solved_by_planning_after
+    assert out.status == "learned" and out.solved_by_planning_after
     # Open loop plans every fill from the model's prediction: on the damaged logistics task
     # the second key action's fill needs the unmodelled effect of the first, which only the
     # closed loop can observe.

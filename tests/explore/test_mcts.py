@@ -253,7 +253,7 @@ def test_run_goal_with_mcts_plans_first_and_reports_exhaustion() -> None:
     assert first.status == "solved_by_planning" and "iterations" not in first.metrics
     hopeless = tuple(parse_literals("(communicated_soil_data waypoint1)"))
     out = run_goal(kb, world, GoalRequest(hopeless, method="MCTS", budget_s=1.0, l_max=4))
-    assert out.status == "budget_exhausted" and not out.success
+    assert out.status == "not_learned" and not out.success
     assert out.kb == kb and out.metrics["iterations"] >= 1
 
 

@@ -10,7 +10,8 @@ import pytest
 
 from domains_store.model import Atom, pos
 from domains_store.serialize import loads
-from workers.explore.api import plan_and_execute
+from workers.explore.api import volatile_predicates
+from workers.explore.verification import plan_and_execute
 from workers.explore.completion import focus_objects, ground_preconditions
 from workers.explore.config import NAV_GRASP_DENYLIST, ExplorerConfig
 from workers.explore.context import ExplorationContext, Step
@@ -232,11 +233,14 @@ def test_a_plan_trusting_a_stale_in_reach_is_planned_again_before_that_step(scen
             real.close()
 
     goal = (pos("in-hand", "cube1", "robot1"),)
-    outcome, steps, msg = plan_and_execute(kb, world, goal, FirstPlanBad(), start)  # type: ignore[arg-type]
+    volatile = volatile_predicates(kb)
+    run = plan_and_execute(kb, world, goal, FirstPlanBad(), start, volatile)  # type: ignore[arg-type]
+    outcome, steps, msg = run.outcome, run.steps, run.message
     assert outcome == "reached", msg
     assert steps[0] == bad[0] and steps[-1] == bad[1] and len(calls) == 2
     assert any(s[0] == "nav-in-reach" and s[2] == "cube1" for s in steps[1:-1])
     calls.clear()
-    outcome, _, msg = plan_and_execute(kb, world, goal, FirstPlanBad(), start, max_replans=0)  # type: ignore[arg-type]
+    run = plan_and_execute(kb, world, goal, FirstPlanBad(), start, volatile, max_replans=0)  # type: ignore[arg-type]
+    outcome, msg = run.outcome, run.message
     assert outcome == "failed_execution" and "out of reach" in msg
     world.restore(start)

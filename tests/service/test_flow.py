@@ -77,10 +77,10 @@ def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Wo
                 last = json.loads(line.removeprefix("data: "))
     assert kinds[0] == "status" and kinds[-1] == "end", kinds
     assert "exploring" in kinds or "phase" in kinds
-    assert last["status"] == "succeeded" and last["result"]["outcome"] == "extended", last
+    assert last["status"] == "succeeded" and last["result"]["outcome"] == "learned", last
     job = wait_job(client, job_id, 180)
     assert job["status"] == "succeeded", job
-    assert job["result"]["outcome"] == "extended" and job["result_version"] == 2
+    assert job["result"]["outcome"] == "learned" and job["result_version"] == 2
     v2 = client.get(f"/domains/{domain}/versions/2").json()
     assert v2["job_id"] == job["id"] and v2["parent"] == 1
     assert v2["changes"]["meta_actions"]["added"]
@@ -101,7 +101,7 @@ def test_demonstration_extends(client: TestClient, workers: Workers) -> None:
         parameters=[{"l": "lid1"}, {"obj": "lid1"}, {"obj": "cube1"}, {"i": "cube1"}],
     )
     job = wait_job(client, job_id, 180)
-    assert job["status"] == "succeeded" and job["result"]["outcome"] == "extended", job
+    assert job["status"] == "succeeded" and job["result"]["outcome"] == "learned", job
     again = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
     assert again["result"]["outcome"] == "solved_by_planning"
 
@@ -115,7 +115,7 @@ def test_two_jobs_from_the_same_head_both_land(client: TestClient, workers: Work
         b = submit(client, domain=domain, goal="(inside container2 cube2)", budget_s=120)
         ja, jb = wait_job(client, a, 180), wait_job(client, b, 180)
         assert ja["base_version"] == jb["base_version"] == 1, (ja, jb)
-        assert ja["result"]["outcome"] == jb["result"]["outcome"] == "extended", (ja, jb)
+        assert ja["result"]["outcome"] == jb["result"]["outcome"] == "learned", (ja, jb)
         created = [j for j in (ja, jb) if j["result"]["new_version"]]
         head = client.get(f"/domains/{domain}").json()["head"]
         assert head == 1 + len(created)
@@ -205,7 +205,7 @@ def test_scenario_on_the_simulated_scene(client: TestClient, workers: Workers) -
     )
     assert bad.status_code == 422 and "ghost" in bad.text
     assert job["status"] == "succeeded", job
-    assert job["result"]["outcome"] in ("extended", "budget_exhausted", "solved_by_planning")
+    assert job["result"]["outcome"] in ("learned", "not_learned", "solved_by_planning")
 
 
 def test_snapshot_of_the_simulated_scene_is_rendered_by_a_worker(
@@ -235,5 +235,5 @@ def test_mcts_baseline_job(client: TestClient, workers: Workers) -> None:
     domain = unique("mcts")
     job = wait_job(client, submit(client, domain=domain, goal=HARD, method="MCTS", budget_s=20), 90)
     assert job["status"] == "succeeded", job
-    assert job["result"]["outcome"] in ("reached_by_search", "budget_exhausted"), job
+    assert job["result"]["outcome"] in ("reached_by_search", "not_learned"), job
     assert job["result_version"] is None and versions(client, domain) == 1

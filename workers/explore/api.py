@@ -1,6 +1,13 @@
-"""The whole loop for one goal: plan, execute, explore if needed, extend, re-plan.
+"""The whole loop for one goal: plan, execute, explore if needed, extend, verify.
 
-This is what the CLI, the benchmark and the service's jobs call.
+This is what the CLI, the benchmarks and the service's jobs call. A goal ends in one of:
+
+- `solved_by_planning`: the knowledge as it was plans a sequence that, executed, reaches it;
+- `learned`: exploration reached it and an extension was *verified*: from the initial state,
+  planning with the extended knowledge reaches the goal in execution (the paper's definition),
+  and every goal the knowledge recorded before still does (nothing is forgotten);
+- `not_learned`: the budget ran out, or nothing found could be verified;
+- `reached_by_search` (the MCTS baseline, which never extends the knowledge) or `cancelled`.
 """
 
 from __future__ import annotations
@@ -8,23 +15,23 @@ from __future__ import annotations
 import logging
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from domains_store.model import KnowledgeBase, Literal
-from workers.execution import execute_step
-from workers.explore.config import ExplorerConfig, preset
+from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
+from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
-from workers.explore.explorer import (
-    ExplorationResult,
-    Explorer,
-    KeyAction,
-    goal_entities,
-)
+from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
 from workers.explore.mcts import run_mcts
 from workers.explore.observation import observe_state
-from workers.explore.sampling import relevant_objects
+from workers.explore.verification import (
+    VariantOpener,
+    Verifier,
+    WorldPool,
+    goal_entities,
+    plan_and_execute,
+)
 from workers.planning.base import Planner, PlanningTask
 from workers.planning.registry import make_planner
 from workers.world import World
@@ -91,45 +98,60 @@ class Demonstration:
 
 @dataclass(frozen=True)
 class GoalRequest:
-    """A goal and how to explore for it."""
+    """A goal and how to explore for it. `variant` names the scene's initial-state variant the
+    world is in ("" for the base scene): it is recorded with the goal once it is solved."""
 
     goal: tuple[Literal, ...]
     method: str = "OFL"
-    budget_s: float = 900.0
+    budget_s: float = DEFAULT_BUDGET_S
     seed: int = 0
     demonstration: Demonstration | None = None
     l_max: int = 4
     config: ExplorerConfig | None = None
+    variant: str = ""
+
+
+#: The outcomes that count as success.
+SUCCESS = ("solved_by_planning", "learned", "reached_by_search")
 
 
 @dataclass
 class GoalOutcome:
-    """What happened to a goal."""
+    """What happened to a goal (see the module docstring for `status`)."""
 
-    #: solved_by_planning | extended | reached_by_search (MCTS) | budget_exhausted | failed |
-    #: cancelled
     status: str
     kb: KnowledgeBase
     plan: list[tuple[str, ...]] = field(default_factory=list)
     new_actions: list[str] = field(default_factory=list)
     changed_actions: list[str] = field(default_factory=list)
-    solved_by_planning_after: bool = False
     metrics: dict[str, float | int] = field(default_factory=dict)
     message: str = ""
     sequence: list[str] = field(default_factory=list)
+    #: exploration reached the goal in simulation (whether or not that could be kept)
+    reached: bool = False
+    #: the checks of the kept knowledge: this goal and every goal recorded before
+    checks: list[dict[str, object]] = field(default_factory=list)
 
     @property
     def success(self) -> bool:
-        return self.status in ("solved_by_planning", "extended", "reached_by_search")
+        return self.status in SUCCESS
+
+    @property
+    def solved_by_planning_after(self) -> bool:
+        """True if the kept knowledge reaches the goal by planning alone."""
+        return self.status in ("solved_by_planning", "learned")
 
     def to_json(self) -> dict[str, object]:
         return {
             "status": self.status,
             "success": self.success,
+            "reached": self.reached or self.status in SUCCESS,
+            "learned": self.status == "learned",
             "plan": [list(s) for s in self.plan],
             "new_actions": self.new_actions,
             "changed_actions": self.changed_actions,
             "solved_by_planning_after": self.solved_by_planning_after,
+            "checks": self.checks,
             "metrics": self.metrics,
             "message": self.message,
             "sequence": self.sequence,
@@ -173,76 +195,33 @@ def volatile_predicates(kb: KnowledgeBase) -> tuple[str, ...]:
     return tuple(info.volatile_predicates) if info is not None else ()
 
 
-def plan_and_execute(
+def scene_opener(kb: KnowledgeBase, seed: int = 0) -> VariantOpener | None:
+    """Opens `kb`'s catalogued scene in a variant, or None if it has no catalogued scene."""
+    if _scene_info(kb) is None:
+        return None
+
+    def open_variant(variant: str) -> tuple[World, KnowledgeBase]:
+        from workers.worlds import open_scene
+
+        return open_scene(kb.scene, variant or None, seed)
+
+    return open_variant
+
+
+def _plans(
     kb: KnowledgeBase,
     world: World,
     goal: tuple[Literal, ...],
     planner: Planner,
-    initial_state: int,
-    timeout_s: float = 30.0,
-    max_replans: int = 3,
-) -> tuple[str, list[tuple[str, ...]], str]:
-    """Plan from the observed initial state and execute with verification. Before a step whose
-    precondition on a volatile predicate (the scene's `in-reach`, which the domain cannot keep
-    up to date as the robot moves) is false in the world, the rest is planned again from the
-    state observed then, at most `max_replans` times.
-
-    Returns (outcome, the steps executed or planned, message), outcome one of: reached,
-    no_plan, failed_execution."""
-    world.restore(initial_state)
-    ctx = ExplorationContext(kb, world, planner, goal, random.Random(0), initial_state, 1e9)
-    objects = relevant_objects(ctx, kb, goal_entities(goal), 1.0)
-    volatile = volatile_predicates(kb)
-    # Without the volatile atoms: a plan that trusted `in-reach` of the start would grasp there
-    # after walking away.
-    init = observe_state(world, kb, objects, volatile)
-    result = planner.solve(PlanningTask.from_kb(kb, init, goal), timeout_s)
-    if not result.solved:
-        return "no_plan", [], result.message or result.status.value
-    world.restore(initial_state)
-    done: list[tuple[str, ...]] = []
-    todo = [tuple(s) for s in result.plan]
-    replans = 0
-    while todo:
-        step = todo[0]
-        ground = kb.domain.action(step[0]).ground(tuple(step[1:]))
-        stale = [
-            lit
-            for lit in ground.preconditions
-            if lit.atom.predicate in volatile and world.holds(lit.atom) != lit.positive
-        ]
-        if stale and replans < max_replans:
-            replans += 1
-            now = observe_state(world, kb, objects, volatile)
-            again = planner.solve(PlanningTask.from_kb(kb, now, goal), timeout_s)
-            if not again.solved:
-                return (
-                    "failed_execution",
-                    done,
-                    f"no plan from step {len(done)}: {stale[0]} is false",
-                )
-            todo = [tuple(s) for s in again.plan]
-            continue
-        rep = execute_step(world, kb, step, index=len(done))
-        if not rep.success:
-            return (
-                "failed_execution",
-                done + todo,
-                f"step {len(done)} {' '.join(step)} failed: {rep.reason}",
-            )
-        done.append(step)
-        todo.pop(0)
-    if all(world.holds(g.atom) == g.positive for g in goal):
-        return "reached", done, ""
-    return "failed_execution", done, "plan executed but the goal does not hold"
-
-
-def _plannable(
-    kb: KnowledgeBase, world: World, goal: tuple[Literal, ...], planner: Planner, initial: int
+    initial: int,
+    volatile: Sequence[str],
 ) -> bool:
+    """True if the planner finds a plan for `goal` from the observed initial state."""
     world.restore(initial)
-    ctx = ExplorationContext(kb, world, planner, goal, random.Random(0), initial, 1e9)
-    init = observe_state(world, kb, relevant_objects(ctx, kb, goal_entities(goal), 1.0))
+    entities = goal_entities(goal)
+    known = set(kb.object_types) | {c for c, _ in kb.domain.constants}
+    objects = sorted((set(entities) | set(world.objects_near(list(entities), 1.0))) & known)
+    init = observe_state(world, kb, objects, volatile)
     return planner.solve(PlanningTask.from_kb(kb, init, goal), 30.0).solved
 
 
@@ -254,10 +233,11 @@ def _explore(
     cfg: ExplorerConfig,
     request: GoalRequest,
     initial: int,
-    failed_plan: list[tuple[str, ...]],
+    failed_plan: Sequence[tuple[str, ...]],
     metrics: dict[str, float | int],
     on_event: Callable[[dict[str, object]], None] | None,
     should_stop: Callable[[], bool] | None,
+    accept: Callable[[ExplorationResult], ExplorationResult | None],
 ) -> ExplorationResult:
     """One exploration for `goal`; its counters are added to `metrics`."""
     ctx = ExplorationContext(
@@ -273,13 +253,14 @@ def _explore(
         should_stop,
         closed_loop=cfg.closed_loop,
         volatile_predicates=cfg.volatile_predicates,
+        event_interval_s=cfg.event_interval_s,
     )
     demo = (
         request.demonstration.key_actions()
         if request.demonstration is not None and cfg.use_demonstration
         else ()
     )
-    explorer = Explorer(ctx, cfg, demonstration=demo, failed_plan=failed_plan)
+    explorer = Explorer(ctx, cfg, demonstration=demo, failed_plan=failed_plan, accept=accept)
     try:
         return explorer.run()
     finally:
@@ -290,6 +271,7 @@ def _explore(
             "executed_steps": ctx.counters["executed_steps"],
             "exec_cache_hits": ctx.exec_cache.hits,
             "exec_cache_steps_saved": ctx.exec_cache.steps_saved,
+            "extensions_rejected": ctx.counters["extensions_rejected"],
             "explore_time_s": ctx.clock.elapsed(),
             **{f"t_{k}": v for k, v in ctx.clock.timers.items()},
         }
@@ -327,9 +309,45 @@ def _search_mcts(
     if res.success:
         metrics["time_to_success_s"] = round(res.time_s, 4)
         msg = f"case {case}: MCTS reached the goal in {len(sequence)} steps"
-        return GoalOutcome("reached_by_search", kb, message=msg, sequence=sequence)
+        return GoalOutcome("reached_by_search", kb, message=msg, sequence=sequence, reached=True)
     msg = f"case {case}: MCTS did not reach the goal ({res.stop_reason}, {res.time_s:.0f} s)"
-    return GoalOutcome("budget_exhausted", kb, message=msg)
+    return GoalOutcome("not_learned", kb, message=msg)
+
+
+def keep_both(
+    base: KnowledgeBase, candidate: KnowledgeBase, changed: Sequence[str]
+) -> KnowledgeBase:
+    """`candidate` with every action of `changed` back as it is in `base`, and its changed form
+    added beside it under a new name (`<name>-v2`, ...): what worked before keeps working, and
+    the planner may use the new variant where the old one fails. A changed basic action's
+    variant is a meta-action of one step (the skill is the same; only the model differs)."""
+    domain = candidate.domain
+    for name in changed:
+        if not base.domain.has_action(name) or not domain.has_action(name):
+            continue
+        new_action = domain.action(name)
+        k = 2
+        while domain.has_action(f"{name}-v{k}"):
+            k += 1
+        variant_name = f"{name}-v{k}"
+        meta = domain.meta_action(name)
+        if meta is not None:
+            old_meta = base.domain.meta_action(name)
+            variant = replace(meta, action=replace(new_action, name=variant_name))
+            domain = domain.with_meta_action(variant)
+            if old_meta is not None:
+                domain = domain.with_meta_action(old_meta)
+        else:
+            steps = (MetaStep(name, tuple((p.name, p.name) for p in new_action.parameters)),)
+            variant = MetaAction(
+                replace(new_action, name=variant_name),
+                steps,
+                description=f"variant of {name} with the preconditions it lacked",
+            )
+            old = base.domain.action(name)
+            actions = tuple(old if a.name == name else a for a in domain.actions)
+            domain = replace(domain, actions=actions).with_meta_action(variant)
+    return replace(candidate, domain=domain)
 
 
 def run_goal(
@@ -340,16 +358,32 @@ def run_goal(
     planner: Planner | None = None,
     on_event: Callable[[dict[str, object]], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    verifier: Verifier | None = None,
+    protect: Sequence[GoalRecord] = (),
 ) -> GoalOutcome:
-    """Reach `request.goal`: by planning with `kb` if that works, otherwise by exploring; on
-    success the extended KB is re-planned and executed to check the goal is now reached by
-    planning alone. The world ends in its initial state."""
+    """Reach `request.goal`: by planning with `kb` if that works, otherwise by exploring. An
+    extension is kept only if it is verified (see the module docstring) against this goal and
+    against every goal `kb` records plus `protect` (re-checked in their variants' worlds, which
+    `verifier` opens; by default one is made for `kb`'s scene). The outcome's knowledge records
+    the goal when it was solved. The world ends in its initial state."""
     t0 = time.perf_counter()
     sim0 = float(getattr(world, "sim_time_s", 0.0))
     own_planner = planner is None
     planner = planner or make_planner()
     initial = world.save()
     metrics: dict[str, float | int] = {}
+    volatile = volatile_predicates(kb)
+    own_verifier = verifier is None
+    if verifier is None:
+        verifier = Verifier(WorldPool(scene_opener(kb, request.seed)), planner, volatile)
+    verifier.pool.register(request.variant, world, initial, None)
+    record = GoalRecord(request.goal, request.variant)
+    protected = list(kb.goals)
+    for r in protect:
+        if r.key not in {p.key for p in protected}:
+            protected.append(r)
+    protected = [r for r in protected if r.key != record.key]
+    checks_done: list[dict[str, object]] = []
 
     def emit(kind: str, **data: object) -> None:
         if on_event is not None:
@@ -360,22 +394,76 @@ def run_goal(
         outcome.metrics.update(metrics)
         outcome.metrics["time_s"] = round(time.perf_counter() - t0, 4)
         outcome.metrics["sim_time_s"] = round(float(getattr(world, "sim_time_s", 0.0)) - sim0, 4)
-        emit("finished", status=outcome.status, new_actions=outcome.new_actions)
+        outcome.metrics["rechecks_executed"] = verifier.executions
+        outcome.metrics["rechecks_cached"] = verifier.cached
+        emit(
+            "finished",
+            status=outcome.status,
+            new_actions=outcome.new_actions,
+            reached=outcome.reached or outcome.status in SUCCESS,
+        )
         if own_planner:
             planner.close()
+        if own_verifier:
+            verifier.pool.close()
         return outcome
+
+    def verify(
+        candidate: KnowledgeBase, goal: tuple[Literal, ...]
+    ) -> list[dict[str, object]] | None:
+        """The checks of `candidate` (goal first, then every protected record), or None if one
+        fails."""
+        out: list[dict[str, object]] = []
+        target = GoalRecord(goal, request.variant)
+        for rec in (target, *protected):
+            check = verifier.check(candidate, rec)
+            out.append(check.to_json())
+            emit("verification", **check.to_json(), role="goal" if rec is target else "recheck")
+            if not check.ok:
+                return None
+        return out
+
+    def accept_for(
+        goal: tuple[Literal, ...], base: KnowledgeBase
+    ) -> Callable[[ExplorationResult], ExplorationResult | None]:
+        def accept(found: ExplorationResult) -> ExplorationResult | None:
+            tries = [found.kb]
+            if found.changed_actions:
+                tries.append(keep_both(base, found.kb, found.changed_actions))
+            for n, candidate in enumerate(tries):
+                got = verify(candidate, goal)
+                if got is not None:
+                    checks_done[:] = got
+                    if n:
+                        emit("repaired", kept_both=list(found.changed_actions))
+                        added = [a.name for a in candidate.domain.all_actions()]
+                        new = [a for a in added if not base.domain.has_action(a)]
+                        return replace(found, kb=candidate, new_actions=tuple(new))
+                    return replace(found, kb=candidate)
+            metrics["candidates_rejected"] = int(metrics.get("candidates_rejected", 0)) + 1
+            return None
+
+        return accept
 
     try:
         if request.demonstration is not None:
             request.demonstration.check(kb)
         emit("planning")
-        status, plan, msg = plan_and_execute(kb, world, request.goal, planner, initial)
-        if status == "reached":
+        first = plan_and_execute(kb, world, request.goal, planner, initial, volatile)
+        if first.reached:
+            metrics["plan_length"] = len(first.steps)
             return finish(
-                GoalOutcome("solved_by_planning", kb, plan, message="reached by planning")
+                GoalOutcome(
+                    "solved_by_planning",
+                    kb.with_goal(GoalRecord(request.goal, request.variant, "planned")),
+                    list(first.steps),
+                    message="reached by planning",
+                    reached=True,
+                )
             )
-        case = "C1" if status == "no_plan" else "C2"
-        emit("exploring", case=case, reason=msg)
+        case = "C1" if first.outcome == "no_plan" else "C2"
+        metrics["case"] = 1 if case == "C1" else 2
+        emit("exploring", case=case, reason=first.message)
         if request.method.upper() == "MCTS":
             return finish(
                 _search_mcts(kb, world, request, initial, case, metrics, on_event, should_stop)
@@ -383,77 +471,97 @@ def run_goal(
         cfg = _config(request, world, kb)
         t_explore = time.perf_counter()
         # Several goal literals: explore for each one no plan reaches, one at a time, so
-        # each learned action is small and later ones can generalize from earlier ones.
+        # each learned action is small and later ones can generalize from earlier ones. If
+        # what was learned for the parts does not verify for the whole, the whole is explored.
         subgoals: list[tuple[Literal, ...]] = [request.goal]
         if case == "C1" and len(request.goal) > 1:
             subgoals = [
                 (lit,)
                 for lit in request.goal
-                if not _plannable(kb, world, (lit,), planner, initial)
+                if not _plans(kb, world, (lit,), planner, initial, volatile)
             ] or [request.goal]
-        current = kb
-        new_actions: list[str] = []
-        changed: list[str] = []
-        sequence: list[str] = []
-        phases: list[str] = []
-        for n, sub in enumerate(subgoals):
-            if n and _plannable(current, world, sub, planner, initial):
-                continue
-            left = cfg.budget_s - (time.perf_counter() - t_explore)
-            if left <= 0:
-                break
-            share = left / (len(subgoals) - n)
-            result = _explore(
-                current,
-                world,
-                planner,
-                sub,
-                replace(cfg, budget_s=share),
-                request,
-                initial,
-                plan if case == "C2" else [],
-                metrics,
-                on_event,
-                should_stop,
-            )
-            if not result.success:
-                metrics["case"] = 1 if case == "C1" else 2
-                return finish(
-                    GoalOutcome(
-                        "budget_exhausted",
-                        kb,
-                        message=f"case {case}: no sequence found for {' '.join(map(str, sub))} "
-                        f"within {cfg.budget_s:.0f} s",
-                    )
+        rounds = [subgoals] if subgoals == [request.goal] else [subgoals, [request.goal]]
+        reached = False
+        reasons: list[str] = []
+        for parts in rounds:
+            current = kb
+            new_actions: list[str] = []
+            changed: list[str] = []
+            sequence: list[str] = []
+            phases: list[str] = []
+            ok = True
+            for n, sub in enumerate(parts):
+                if n and _plans(current, world, sub, planner, initial, volatile):
+                    continue
+                left = cfg.budget_s - (time.perf_counter() - t_explore)
+                if left <= 0:
+                    ok = False
+                    break
+                share = left / (len(parts) - n)
+                result = _explore(
+                    current,
+                    world,
+                    planner,
+                    sub,
+                    replace(cfg, budget_s=share),
+                    request,
+                    initial,
+                    first.plan if case == "C2" else (),
+                    metrics,
+                    on_event,
+                    should_stop,
+                    accept_for(sub, current),
                 )
-            current = result.kb
-            new_actions.extend(result.new_actions)
-            changed.extend(a for a in result.changed_actions if a not in changed)
-            sequence.extend(str(s) for s in result.sequence)
-            phases.append(result.phase)
-            emit(
-                "extended",
-                phase=result.phase,
-                goal=[str(g) for g in sub],
-                new_actions=list(result.new_actions),
-                changed_actions=list(result.changed_actions),
+                reached = reached or result.reached
+                if not result.success:
+                    ok = False
+                    reasons.append(
+                        f"nothing verified for {' '.join(map(str, sub))} within {share:.0f} s"
+                    )
+                    break
+                current = result.kb
+                new_actions.extend(a for a in result.new_actions if a not in new_actions)
+                changed.extend(a for a in result.changed_actions if a not in changed)
+                sequence.extend(str(s) for s in result.sequence)
+                phases.append(result.phase)
+                emit(
+                    "extended",
+                    phase=result.phase,
+                    goal=[str(g) for g in sub],
+                    new_actions=list(result.new_actions),
+                    changed_actions=list(result.changed_actions),
+                )
+            if not ok:
+                continue
+            if len(parts) > 1:
+                whole = verify(current, request.goal)
+                if whole is None:
+                    reasons.append("what was learned for the parts does not reach the whole goal")
+                    continue
+                checks_done[:] = whole
+            metrics["time_to_success_s"] = round(time.perf_counter() - t_explore, 4)
+            final = plan_and_execute(current, world, request.goal, planner, initial, volatile)
+            return finish(
+                GoalOutcome(
+                    "learned",
+                    current.with_goal(record),
+                    list(final.steps),
+                    new_actions,
+                    changed,
+                    metrics,
+                    message=f"case {case}, learned in phase {', '.join(phases)}; verified "
+                    f"with {len(checks_done)} check(s)",
+                    sequence=sequence,
+                    reached=True,
+                    checks=list(checks_done),
+                )
             )
-        metrics["case"] = 1 if case == "C1" else 2
-        metrics["time_to_success_s"] = round(time.perf_counter() - t_explore, 4)
-        after, plan_after, msg_after = plan_and_execute(
-            current, world, request.goal, planner, initial
-        )
         return finish(
             GoalOutcome(
-                "extended",
-                current,
-                plan_after,
-                new_actions,
-                changed,
-                after == "reached",
-                message=f"case {case}, found in phase {', '.join(phases)}"
-                + ("" if after == "reached" else f"; re-planning: {msg_after}"),
-                sequence=sequence,
+                "not_learned",
+                kb,
+                message=f"case {case}: " + "; ".join(reasons or ["no time left"]),
+                reached=reached,
             )
         )
     except Cancelled:

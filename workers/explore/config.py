@@ -5,6 +5,9 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field, replace
 
+#: Seconds of exploration a goal gets unless it says otherwise (the paper's budget).
+DEFAULT_BUDGET_S = 900.0
+
 
 class LengthStrategy(enum.StrEnum):
     """How Algorithm 1 picks the number of key actions of the next sample."""
@@ -22,7 +25,7 @@ NAV_GRASP_DENYLIST = ("grasp", "nav-at", "nav-in-reach")
 class ExplorerConfig:
     """Every knob of the exploration, with the values of the authors' configuration."""
 
-    budget_s: float = 900.0
+    budget_s: float = DEFAULT_BUDGET_S
     l_min: int = 1
     l_max: int = 4
     strategy: LengthStrategy = LengthStrategy.FULL
@@ -56,6 +59,13 @@ class ExplorerConfig:
     #: rest; the execution cache restores that state instead of re-running it (0: the
     #: paper's independent samples)
     prefix_reuse: float = 0.5
+    #: a phase (but the last) in which this many samples, or `unproductive_share` of its
+    #: budget, gave no sequence to execute yields to the next phase (a prior whose learned
+    #: action fits nothing here must not eat the budget)
+    unproductive_samples: int = 300
+    unproductive_share: float = 0.2
+    #: long work sends a progress event at least this often (seconds)
+    event_interval_s: float = 2.0
     refine: bool = True
     #: plan each key action's fill from the state observed after executing what precedes it
     #: (False: the paper's open-loop Algorithm 2, from the model's prediction)
@@ -80,7 +90,10 @@ PRESETS: dict[str, ExplorerConfig] = {
 
 
 def preset(
-    method: str, l_max: int = 4, budget_s: float = 900.0, physics_free: bool = False
+    method: str,
+    l_max: int = 4,
+    budget_s: float = DEFAULT_BUDGET_S,
+    physics_free: bool = False,
 ) -> ExplorerConfig:
     """The configuration of variant `method` (KeyError naming the known ones otherwise).
 

@@ -148,6 +148,10 @@ class ExplorationContext:
     #: (key actions executed so far, the state observed after them) at each key boundary
     #: closed-loop completion reached since the explorer last took them
     reached_prefixes: list[tuple[tuple[Step, ...], frozenset[Atom]]] = field(default_factory=list)
+    #: the phase now running, and how often (at least) long work reports progress
+    phase: str = ""
+    event_interval_s: float = 2.0
+    _last_event_t: float = 0.0
     _position_counter: int = 0
 
     def __post_init__(self) -> None:
@@ -164,8 +168,15 @@ class ExplorationContext:
             raise Cancelled()
 
     def emit(self, kind: str, **data: object) -> None:
+        self._last_event_t = self.clock.elapsed()
         if self.on_event is not None:
             self.on_event({"event": kind, "t": round(self.clock.elapsed(), 3), **data})
+
+    def tick(self, **data: object) -> None:
+        """An `iteration` event with `data` if nothing was sent for `event_interval_s`, so
+        long work (sampling that finds nothing, refinement, verification) is never silent."""
+        if self.clock.elapsed() - self._last_event_t >= self.event_interval_s:
+            self.emit("iteration", phase=self.phase, **data)
 
     # --- positions -------------------------------------------------------------------
     def new_position(self, xyz: tuple[float, float, float]) -> Position:

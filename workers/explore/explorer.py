@@ -15,16 +15,24 @@ from __future__ import annotations
 import logging
 import time
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
-from domains_store.model import ROOT_TYPE, Atom, Domain, KnowledgeBase, Literal
+from domains_store.model import (
+    ROOT_TYPE,
+    Atom,
+    Domain,
+    KnowledgeBase,
+    Literal,
+    PositionConflict,
+)
 from workers.explore.completion import Completion, complete_and_run
 from workers.explore.config import ExplorerConfig, LengthStrategy
 from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun, Step
 from workers.explore.discovery import discover_preconditions
 from workers.explore.extension import (
     Extension,
+    ExtensionRejected,
     extend_knowledge,
     generalize_action,
     generalize_sequence,
@@ -41,6 +49,7 @@ from workers.explore.sampling import (
     sample_action,
     transfer_position,
 )
+from workers.explore.verification import goal_entities
 
 log = logging.getLogger(__name__)
 
@@ -68,15 +77,10 @@ class ExplorationResult:
     time_s: float = 0.0
     phases: list[dict[str, object]] = field(default_factory=list)
 
-
-def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
-    """The objects the goal mentions, in order of appearance."""
-    out: list[str] = []
-    for lit in goal:
-        for a in lit.atom.args:
-            if a not in out:
-                out.append(a)
-    return tuple(out)
+    @property
+    def reached(self) -> bool:
+        """True if some sample reached the goal in simulation (kept or not)."""
+        return self.success or any(p.get("goal_reached") for p in self.phases)
 
 
 def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
@@ -164,8 +168,12 @@ class Explorer:
         config: ExplorerConfig,
         demonstration: Sequence[KeyAction] = (),
         failed_plan: Sequence[tuple[str, ...]] = (),
+        accept: Callable[[ExplorationResult], ExplorationResult | None] | None = None,
     ) -> None:
+        """`accept` decides whether an extension is kept (it verifies it and may repair it);
+        returning None rejects it and exploration goes on."""
         self.ctx = ctx
+        self.accept = accept
         self.config = config
         self.demonstration = tuple(demonstration)
         self.failed_plan = tuple(failed_plan)
@@ -202,7 +210,7 @@ class Explorer:
             if result is not None or ctx.time_left() <= 0:
                 break
             share = ctx.time_left() / (len(radii) - i)
-            result = self._phase_radius(radius, share)
+            result = self._phase_radius(radius, share, last=i == len(radii) - 1)
         ctx.world.restore(ctx.initial_state)
         if result is None:
             ctx.emit("exploration_finished", success=False)
@@ -238,7 +246,9 @@ class Explorer:
             )
         return self._allowed[key]
 
-    def _phase_radius(self, radius: float, budget: float) -> ExplorationResult | None:
+    def _phase_radius(
+        self, radius: float, budget: float, last: bool = False
+    ) -> ExplorationResult | None:
         relevant = relevant_objects(self.ctx, self.ctx.kb, self.entities, radius)
         return self._sampling_loop(
             f"radius-{radius:g}",
@@ -250,6 +260,7 @@ class Explorer:
             self.ctx.kb,
             relevant,
             mode="c1",
+            may_yield=not last,
         )
 
     def _phase_demo(self, budget: float) -> ExplorationResult | None:
@@ -540,9 +551,15 @@ class Explorer:
         reuse_positions: Mapping[str, Sequence[str]] | None = None,
         obstacle_bias: float = 0.0,
         learned_keys: bool = False,
+        may_yield: bool = True,
     ) -> ExplorationResult | None:
+        """Algorithm 1's loop for one phase. It ends on an accepted extension, when its budget
+        is spent, when every length is exhausted or the phase is stuck, and (with `may_yield`)
+        when `unproductive_samples` samples or `unproductive_share` of the budget gave nothing
+        to execute."""
         ctx, cfg = self.ctx, self.config
         budget = min(budget, ctx.time_left())
+        ctx.phase = phase
         t_start = ctx.clock.elapsed()
         lengths = list(range(max(l_min, len(given), 1), max(l_max, len(given), 1) + 1))
         exhausted: set[int] = set()
@@ -569,6 +586,20 @@ class Explorer:
         result: ExplorationResult | None = None
         while ctx.clock.elapsed() - t_start < budget:
             ctx.check_stop()
+            if may_yield and not counters["executed"]:
+                spent = ctx.clock.elapsed() - t_start
+                if (
+                    counters["samples"] >= cfg.unproductive_samples
+                    or spent >= cfg.unproductive_share * budget
+                ):
+                    counters["yielded"] += 1
+                    ctx.emit("phase_yielded", phase=phase, samples=counters["samples"])
+                    log.info(
+                        "phase %s: nothing to execute after %d samples; leaving it",
+                        phase,
+                        counters["samples"],
+                    )
+                    break
             length = self._choose_length(
                 strategy, lengths, exhausted, n, ctx.clock.elapsed() - t_start, budget
             )
@@ -583,6 +614,13 @@ class Explorer:
             for _ in range(cfg.max_failed_samples):
                 if ctx.clock.elapsed() - t_start >= budget:
                     break
+                if (
+                    may_yield
+                    and not counters["executed"]
+                    and counters["samples"] >= cfg.unproductive_samples
+                ):
+                    break
+                ctx.tick(n=n, length=length, **dict(counters))
                 counters["samples"] += 1
                 with ctx.clock.timed("sampling"):
                     keys = self._sample_keys(
@@ -626,6 +664,7 @@ class Explorer:
                     self.prefix_dead[self.prefix_used] += 1
                 if got is not None:
                     completion, run = got
+                    counters["executed"] += 1
                     break
                 counters["completion_failed"] += 1
             if completion is None or run is None:
@@ -701,15 +740,27 @@ class Explorer:
             return None
         with ctx.clock.timed("extension"):
             # The extension starts from the real KB (not a relaxed one, no temporary positions).
-            if mode == "generalize":
-                ext = _generalize(ctx, ctx.kb, completion)
-            else:
-                ext = extend_knowledge(
-                    ctx, ctx.kb, completion, candidates, ctx.goal, create_final=(mode == "c1")
-                )
-            if mode == "c2":
-                ext = self._adapt_failing_action(kb, ext, completion)
-        return ExplorationResult(
+            try:
+                if mode == "generalize":
+                    ext = _generalize(ctx, ctx.kb, completion)
+                else:
+                    ext = extend_knowledge(
+                        ctx,
+                        ctx.kb,
+                        completion,
+                        candidates,
+                        ctx.goal,
+                        create_final=(mode == "c1"),
+                        volatile=ctx.volatile_predicates,
+                    )
+                if mode == "c2":
+                    ext = self._adapt_failing_action(kb, ext, completion)
+            except (ExtensionRejected, PositionConflict) as exc:
+                ctx.counters["extensions_rejected"] += 1
+                ctx.emit("extension_rejected", phase=phase, reason=str(exc))
+                log.info("phase %s: extension rejected: %s", phase, exc)
+                return None
+        found = ExplorationResult(
             True,
             ext.kb,
             phase,
@@ -720,6 +771,10 @@ class Explorer:
             ctx.clock.elapsed(),
             self.phase_log,
         )
+        if self.accept is None:
+            return found
+        with ctx.clock.timed("verification"):
+            return self.accept(found)
 
     def _adapt_failing_action(
         self, kb: KnowledgeBase, ext: Extension, completion: Completion

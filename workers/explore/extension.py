@@ -16,11 +16,12 @@ Following the paper (Section IV, Fig. 4) and the authors' extender:
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 from domains_store.model import (
     Action,
+    Atom,
     HiddenValue,
     KnowledgeBase,
     Literal,
@@ -32,9 +33,23 @@ from domains_store.model import (
 from workers.explore.completion import Completion
 from workers.explore.context import ExplorationContext, Step
 from workers.explore.discovery import Candidate
+from workers.explore.lifting import (
+    Contradiction,
+    check_action,
+    consistent_steps,
+    net_effects,
+    regress,
+    touches,
+)
+from workers.explore.observation import observe_state
 from workers.explore.sampling import is_position_type
 
 _EXTENSION = re.compile(r"^extension (\d+)")
+_POSITION_NUMBER = re.compile(r"^pos-(\d+)-")
+
+
+class ExtensionRejected(ValueError):
+    """What was found cannot be stored as knowledge; the message says why."""
 
 
 @dataclass(frozen=True)
@@ -47,10 +62,15 @@ class Extension:
 
 
 def next_extension_number(kb: KnowledgeBase) -> int:
-    """1 + the highest extension number recorded in the KB's meta-actions."""
+    """1 + the highest extension number in the KB: of its meta-actions' descriptions and of
+    its learned positions' names (a generalization adds positions but no meta-action)."""
     numbers = [0]
     for m in kb.domain.meta_actions:
         match = _EXTENSION.match(m.description)
+        if match:
+            numbers.append(int(match.group(1)))
+    for p in kb.positions:
+        match = _POSITION_NUMBER.match(p.name)
         if match:
             numbers.append(int(match.group(1)))
     return max(numbers) + 1
@@ -59,13 +79,16 @@ def next_extension_number(kb: KnowledgeBase) -> int:
 def make_positions_permanent(
     ctx: ExplorationContext, kb: KnowledgeBase, steps: Sequence[Step], number: int
 ) -> tuple[KnowledgeBase, list[Step]]:
-    """Give the temporary positions used by `steps` permanent names (`pos-<n>-<k>`), add them
-    to the KB as objects of type `position`, and return the renamed steps."""
+    """Give the temporary positions used by `steps` permanent names (`pos-<n>-<k>`, never one
+    the KB already has: learned positions do not move), add them to the KB as objects of type
+    `position`, and return the renamed steps."""
     renamed: dict[str, str] = {}
     for s in steps:
         for a in s.args:
             if a in ctx.temp_positions and a not in renamed:
-                renamed[a] = f"pos-{number}-{len(renamed) + 1}"
+                renamed[a] = kb.fresh_position_name(
+                    f"pos-{number}-{len(renamed) + 1}", renamed.values()
+                )
     for old, new in renamed.items():
         p = ctx.temp_positions[old]
         kb = kb.with_position(replace(p, name=new)).with_object_types(new, ["position"])
@@ -78,31 +101,6 @@ def _first_type(kb: KnowledgeBase, obj: str) -> str:
         if name == obj:
             return types[0]
     raise KeyError(f"unknown object {obj}")
-
-
-def _net_effects(kb: KnowledgeBase, steps: Sequence[Step]) -> list[Literal]:
-    """Effects of running `steps` in order; a later step overrides an earlier one's effect
-    on the same atom."""
-    last: dict[object, Literal] = {}
-    for s in steps:
-        for lit in kb.domain.action(s.action).ground(s.args).effects:
-            last.pop(lit.atom, None)
-            last[lit.atom] = lit
-    return list(last.values())
-
-
-def _regress(kb: KnowledgeBase, steps: Sequence[Step]) -> list[Literal]:
-    """Preconditions of running `steps` in order: walking back, literals an earlier step
-    produces are dropped and each step's own preconditions are added."""
-    pre: list[Literal] = []
-    for s in reversed(steps):
-        ground = kb.domain.action(s.action).ground(s.args)
-        produced = set(ground.effects)
-        pre = [lit for lit in pre if lit not in produced]
-        for lit in reversed(ground.preconditions):
-            if lit not in pre:
-                pre.insert(0, lit)
-    return pre
 
 
 def _unique(lits: Iterable[Literal]) -> list[Literal]:
@@ -121,20 +119,38 @@ def create_meta_action(
     goals: Sequence[Literal],
     meta_pre: Sequence[Literal],
     number: int,
+    learned_in: frozenset[Atom],
+    observed: Mapping[int, Sequence[Literal]] | None = None,
+    volatile: Sequence[str] = (),
 ) -> tuple[KnowledgeBase, str]:
-    """A new meta-action running `steps`, with effects `goals` plus the steps' net effects and
+    """A new meta-action running `steps` (consistent with the model: see
+    `lifting.consistent_steps`), with effects `goals` plus the steps' net change and
     preconditions regressed through the steps plus `meta_pre`; returns the KB with it (and with
-    the new sub-types given to the objects) and its name."""
+    the new sub-types given to the objects) and its name.
+
+    Parameters are the objects its literals mention (domain constants stay constants, except
+    positions); `learned_in` is the model's state before the steps, where the action must be
+    applicable. Raises ExtensionRejected if the steps contradict themselves or the action could
+    never apply."""
     domain = kb.domain
-    effects = _unique([*goals, *(e for e in _net_effects(kb, steps) if e.negate() not in goals)])
-    # An effect that merely restates a precondition changes nothing.
-    pre = _unique([*_regress(kb, steps), *meta_pre])
+    try:
+        regressed = regress(kb, steps, observed)
+    except Contradiction as exc:
+        raise ExtensionRejected(str(exc)) from None
+    pre = _unique([*regressed, *meta_pre])
     pre = [p for p in pre if p not in goals]
+    net, unchecked_net = net_effects(touches(kb, steps, observed), pre, volatile)
+    effects = _unique([*goals, *(e for e in net if e.negate() not in goals)])
+    unchecked = [u for u in unchecked_net if u in effects]
+    constants = {c for c, _ in domain.constants}
     objects: list[str] = []
     for lit in (*pre, *effects):
         for a in lit.atom.args:
-            if a not in objects:
-                objects.append(a)
+            if a in objects:
+                continue
+            if a in constants and not is_position_type(domain, _first_type(kb, a)):
+                continue  # the robot, a grasp id: the same in every use of the action
+            objects.append(a)
     params: list[Param] = []
     new_types: list[TypeDef] = []
     binding: dict[str, str] = {}
@@ -152,10 +168,6 @@ def create_meta_action(
     def lift(lit: Literal) -> Literal:
         return lit.substitute(binding)
 
-    unchecked: list[Literal] = []
-    for s in steps:
-        ground = domain.action(s.action).ground(s.args)
-        unchecked.extend(u for u in ground.unchecked_effects if u in effects)
     first_pred = next((e.atom.predicate for e in effects), "effect")
     base = f"{steps[0].action}-{first_pred}-{number}"
     name, k = base, 1
@@ -167,7 +179,7 @@ def create_meta_action(
         tuple(params),
         tuple(lift(p) for p in pre),
         tuple(lift(e) for e in effects),
-        tuple(lift(u) for u in _unique(unchecked)),
+        tuple(lift(u) for u in unchecked),
     )
     meta_steps = []
     for s in steps:
@@ -195,6 +207,9 @@ def create_meta_action(
         t = next(p.type for p in params if p.name == binding[obj])
         if t != "position":
             kb = kb.with_object_types(obj, [t])
+    why = check_action(kb, action, objects, learned_in, ignore=volatile)
+    if why is not None:
+        raise ExtensionRejected(why)
     return kb, name
 
 
@@ -257,15 +272,19 @@ def extend_knowledge(
     candidates: Sequence[Candidate],
     goal: Sequence[Literal],
     create_final: bool,
+    volatile: Sequence[str] = (),
 ) -> Extension:
     """ExtendSymbolicDescription: new meta-actions for key actions with side effects and,
     if `create_final` (case C1), for the last key action with the goal as effect; otherwise
-    the last key action's existing action is generalized with the chained side effects."""
+    the last key action's existing action is generalized with the chained side effects.
+
+    The sequence is made consistent with the model from the initial state as the robot sees it
+    (without volatile atoms) before it is lifted. Raises ExtensionRejected if a new action
+    would be unusable."""
     number = next_extension_number(kb)
     kb, steps = make_positions_permanent(ctx, kb, completion.steps, number)
+    start_state = initial_view(ctx, kb, steps, volatile)
     n_pre = len(completion.pre)
-    main = steps[n_pre:]
-    side = assign_candidates(candidates, completion.keys)
     rename = {
         old: new
         for s_old, s_new in zip(completion.steps, steps, strict=True)
@@ -276,30 +295,73 @@ def extend_knowledge(
     def renamed(lits: Sequence[Literal]) -> list[Literal]:
         return [lit.substitute(rename) for lit in lits]
 
+    # Side effects seen after step i of the whole sequence (index -1 of a candidate: the fill).
+    observed: dict[int, list[Literal]] = {}
+    for c in candidates:
+        at = n_pre - 1 if c.index < 0 else n_pre + c.index
+        if at >= 0:
+            observed.setdefault(at, []).extend(renamed([c.literal]))
+    start = start_state
+    if n_pre == 0 and -1 in {c.index for c in candidates}:
+        start = frozenset(_after(start, renamed([c.literal for c in candidates if c.index < 0])))
+    fixed = {a for g in goal for a in g.atom.args}
+    steps, states = consistent_steps(kb, steps, start, observed, fixed)
+    main = steps[n_pre:]
+    main_observed = {i - n_pre: v for i, v in observed.items() if i >= n_pre}
+    side = assign_candidates(candidates, completion.keys)
+
     new_actions: list[str] = []
     changed: list[str] = []
     prev_side: list[Literal] = []
-    start = 0
+    first = 0
     last = len(completion.keys) - 1
+
+    def part(a: int, b: int) -> tuple[list[Step], dict[int, list[Literal]], frozenset[Atom]]:
+        sub_observed = {i - a: v for i, v in main_observed.items() if a <= i <= b}
+        return list(main[a : b + 1]), sub_observed, states[n_pre + a]
+
     for j, k in enumerate(completion.keys):
         if j < last:
             if side[j]:
+                sub, sub_obs, learned_in = part(completion.keys[first], k)
                 kb, name = create_meta_action(
-                    kb, main[completion.keys[start] : k + 1], renamed(side[j]), prev_side, number
+                    kb, sub, renamed(side[j]), prev_side, number, learned_in, sub_obs, volatile
                 )
                 new_actions.append(name)
                 prev_side = renamed(side[j])
-                start = j + 1
+                first = j + 1
             continue
         if create_final:
+            sub, sub_obs, learned_in = part(completion.keys[first], k)
             kb, name = create_meta_action(
-                kb, main[completion.keys[start] : k + 1], list(goal), prev_side, number
+                kb, sub, list(goal), prev_side, number, learned_in, sub_obs, volatile
             )
             new_actions.append(name)
         else:
             kb = generalize_action(kb, main[k], prev_side)
             changed.append(main[k].action)
     return Extension(kb, tuple(new_actions), tuple(changed))
+
+
+def initial_view(
+    ctx: ExplorationContext, kb: KnowledgeBase, steps: Sequence[Step], volatile: Sequence[str]
+) -> frozenset[Atom]:
+    """What the robot observes in the initial state of the objects observed in exploration and
+    those `steps` use, volatile predicates left out (the world is left in that state)."""
+    ctx.world.restore(ctx.initial_state)
+    objects = set(ctx.observe_objects) | {a for s in steps for a in s.args}
+    known = set(kb.object_types) | {c for c, _ in kb.domain.constants}
+    return observe_state(ctx.world, kb, sorted(objects & known), volatile)
+
+
+def _after(state: frozenset[Atom], lits: Sequence[Literal]) -> set[Atom]:
+    out = set(state)
+    for lit in lits:
+        if lit.positive:
+            out.add(lit.atom)
+        else:
+            out.discard(lit.atom)
+    return out
 
 
 def generalize_sequence(

@@ -1,0 +1,344 @@
+"""Verified knowledge: plan with it, execute the plan, see the goal hold.
+
+The paper counts a goal as learned only when the planner, using the extended domain, devises a
+plan that, executed, reaches it. `plan_and_execute` is that test, from a saved initial state;
+`Verifier` applies it to a goal and to every goal a knowledge base records (no forgetting),
+in the worlds of their initial-state variants (`WorldPool`), and skips the execution of a plan
+it has already seen succeed with the same actions and positions (execution is deterministic).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from domains_store.model import GoalRecord, KnowledgeBase, Literal, Position
+from workers.execution import execute_step
+from workers.explore.observation import observe_state
+from workers.planning.base import Planner, PlanningTask
+from workers.world import World
+
+log = logging.getLogger(__name__)
+
+#: Opens the scene in an initial-state variant ("" for the base scene): (world, its objects).
+VariantOpener = Callable[[str], tuple[World, KnowledgeBase]]
+
+
+@dataclass(frozen=True)
+class PlanRun:
+    """What planning and then executing a goal gave.
+
+    `outcome` is `reached`, `no_plan` or `failed_execution`; `plan` is the first plan, `steps`
+    what was executed (or, on failure, executed and still to do)."""
+
+    outcome: str
+    plan: tuple[tuple[str, ...], ...] = ()
+    steps: tuple[tuple[str, ...], ...] = ()
+    message: str = ""
+    replans: int = 0
+
+    @property
+    def reached(self) -> bool:
+        return self.outcome == "reached"
+
+
+def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
+    """The objects the goal mentions, in order of appearance."""
+    out: list[str] = []
+    for lit in goal:
+        for a in lit.atom.args:
+            if a not in out:
+                out.append(a)
+    return tuple(out)
+
+
+def goal_holds(world: World, goal: Sequence[Literal]) -> bool:
+    """True if every goal literal holds in the world now."""
+    return all(world.holds(g.atom) == g.positive for g in goal)
+
+
+def _relevant(world: World, kb: KnowledgeBase, goal: Sequence[Literal], radius: float) -> list[str]:
+    entities = goal_entities(goal)
+    known = set(kb.object_types) | {c for c, _ in kb.domain.constants}
+    return sorted((set(entities) | set(world.objects_near(list(entities), radius))) & known)
+
+
+def plan_and_execute(
+    kb: KnowledgeBase,
+    world: World,
+    goal: tuple[Literal, ...],
+    planner: Planner,
+    initial_state: int,
+    volatile: Sequence[str] = (),
+    timeout_s: float = 30.0,
+    max_replans: int = 3,
+) -> PlanRun:
+    """Plan from the observed initial state and execute with verification. Before a step whose
+    precondition on a `volatile` predicate (the scene's `in-reach`, which the domain cannot keep
+    up to date as the robot moves) is false in the world, the rest is planned again from the
+    state observed then, at most `max_replans` times.
+
+    Before: any world state (the initial one is restored). After: the world where the
+    execution stopped."""
+    world.restore(initial_state)
+    objects = _relevant(world, kb, goal, 1.0)
+    # Without the volatile atoms: a plan that trusted `in-reach` of the start would grasp there
+    # after walking away.
+    init = observe_state(world, kb, objects, volatile)
+    result = planner.solve(PlanningTask.from_kb(kb, init, goal), timeout_s)
+    if not result.solved:
+        return PlanRun("no_plan", message=result.message or result.status.value)
+    first = tuple(tuple(s) for s in result.plan)
+    world.restore(initial_state)
+    done: list[tuple[str, ...]] = []
+    todo = list(first)
+    replans = 0
+    while todo:
+        step = todo[0]
+        ground = kb.domain.action(step[0]).ground(tuple(step[1:]))
+        stale = [
+            lit
+            for lit in ground.preconditions
+            if lit.atom.predicate in volatile and world.holds(lit.atom) != lit.positive
+        ]
+        if stale and replans < max_replans:
+            replans += 1
+            now = observe_state(world, kb, objects, volatile)
+            again = planner.solve(PlanningTask.from_kb(kb, now, goal), timeout_s)
+            if not again.solved:
+                return PlanRun(
+                    "failed_execution",
+                    first,
+                    tuple(done),
+                    f"no plan from step {len(done)}: {stale[0]} is false",
+                    replans,
+                )
+            todo = [tuple(s) for s in again.plan]
+            continue
+        rep = execute_step(world, kb, step, index=len(done))
+        if not rep.success:
+            return PlanRun(
+                "failed_execution",
+                first,
+                tuple(done + todo),
+                f"step {len(done)} {' '.join(step)} failed: {rep.reason}",
+                replans,
+            )
+        done.append(step)
+        todo.pop(0)
+    if goal_holds(world, goal):
+        return PlanRun("reached", first, tuple(done), "", replans)
+    return PlanRun(
+        "failed_execution", first, tuple(done), "plan executed but the goal does not hold", replans
+    )
+
+
+@dataclass
+class WorldEntry:
+    """A world of one variant with its initial state saved and the scene's objects in it."""
+
+    world: World
+    initial_state: int
+    scene_kb: KnowledgeBase | None
+    owned: bool
+
+
+class WorldPool:
+    """Worlds of one scene by initial-state variant, opened on first use and kept open (a
+    re-check in a variant then costs one restore). The caller's own world is registered; the
+    pool closes only the worlds it opened."""
+
+    def __init__(self, opener: VariantOpener | None = None) -> None:
+        self.opener = opener
+        self.entries: dict[str, WorldEntry] = {}
+
+    def register(
+        self, variant: str, world: World, initial_state: int, scene_kb: KnowledgeBase | None
+    ) -> None:
+        self.entries[variant] = WorldEntry(world, initial_state, scene_kb, owned=False)
+
+    def get(self, variant: str) -> WorldEntry | None:
+        """The variant's world, opened now if needed; None if it cannot be opened."""
+        entry = self.entries.get(variant)
+        if entry is None and self.opener is not None:
+            world, scene_kb = self.opener(variant)
+            entry = WorldEntry(world, world.save(), scene_kb, owned=True)
+            self.entries[variant] = entry
+        return entry
+
+    def close(self) -> None:
+        for entry in self.entries.values():
+            if entry.owned:
+                entry.world.close()
+        self.entries.clear()
+
+
+@dataclass(frozen=True)
+class Check:
+    """One goal checked against a knowledge base."""
+
+    goal: str
+    variant: str
+    ok: bool
+    how: str  # executed | cached | error
+    message: str = ""
+    plan_length: int = 0
+    time_s: float = 0.0
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "goal": self.goal,
+            "variant": self.variant,
+            "ok": self.ok,
+            "how": self.how,
+            "message": self.message,
+            "plan_length": self.plan_length,
+            "time_s": round(self.time_s, 3),
+        }
+
+
+@dataclass
+class Verification:
+    """The checks of one candidate knowledge base."""
+
+    checks: list[Check] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+    @property
+    def failed(self) -> list[Check]:
+        return [c for c in self.checks if not c.ok]
+
+
+def plan_fingerprint(kb: KnowledgeBase, plan: Sequence[tuple[str, ...]]) -> tuple[object, ...]:
+    """What executing `plan` with `kb` depends on: the definitions of the actions it uses (meta
+    steps included, recursively) and the positions its arguments and hidden values name."""
+    domain = kb.domain
+    names: list[str] = []
+    values: set[str] = set()
+    todo = [s[0] for s in plan]
+    for s in plan:
+        values.update(s[1:])
+    while todo:
+        name = todo.pop()
+        if name in names:
+            continue
+        names.append(name)
+        meta = domain.meta_action(name)
+        if meta is not None:
+            for step in meta.steps:
+                todo.append(step.action)
+                values.update(v for _, v in step.hidden if isinstance(v, str))
+    positions: list[Position] = sorted(
+        kb.position_index[v] for v in values if v in kb.position_index
+    )
+    return (
+        tuple(sorted((n, domain.action(n), domain.meta_action(n)) for n in names)),
+        tuple(positions),
+    )
+
+
+class Verifier:
+    """Checks goals against knowledge by planning and executing, in the pool's worlds."""
+
+    def __init__(
+        self,
+        pool: WorldPool,
+        planner: Planner,
+        volatile: Sequence[str] = (),
+        timeout_s: float = 30.0,
+    ) -> None:
+        self.pool = pool
+        self.planner = planner
+        self.volatile = tuple(volatile)
+        self.timeout_s = timeout_s
+        #: (goal key) -> (plan, fingerprint) that was executed successfully
+        self._verified: dict[tuple[str, str], tuple[tuple[tuple[str, ...], ...], object]] = {}
+        self.executions = 0
+        self.cached = 0
+
+    def check(self, kb: KnowledgeBase, record: GoalRecord) -> Check:
+        """Plan `record`'s goal with `kb` in its variant's world and execute the plan (unless
+        the same plan with the same actions was seen to succeed). A crash is a failed check."""
+        t0 = time.perf_counter()
+        goal_text, variant = record.key
+        try:
+            entry = self.pool.get(variant)
+        except Exception as exc:  # a world that cannot be opened verifies nothing
+            log.warning("cannot open variant %r for a re-check: %s", variant, exc)
+            return Check(goal_text, variant, False, "error", f"cannot open the scene: {exc}")
+        if entry is None:
+            return Check(goal_text, variant, False, "error", f"no world for variant {variant!r}")
+        work = kb.on_scene_objects(entry.scene_kb) if entry.scene_kb is not None else kb
+        try:
+            init_objects = _relevant(entry.world, work, record.goal, 1.0)
+            entry.world.restore(entry.initial_state)
+            init = observe_state(entry.world, work, init_objects, self.volatile)
+            result = self.planner.solve(
+                PlanningTask.from_kb(work, init, record.goal), self.timeout_s
+            )
+            if not result.solved:
+                msg = result.message or result.status.value
+                return Check(goal_text, variant, False, "executed", f"no plan: {msg}", 0, _dt(t0))
+            plan = tuple(tuple(s) for s in result.plan)
+            known = self._verified.get(record.key)
+            fingerprint = plan_fingerprint(work, plan)
+            if known is not None and known == (plan, fingerprint):
+                self.cached += 1
+                return Check(goal_text, variant, True, "cached", "", len(plan), _dt(t0))
+            self.executions += 1
+            run = plan_and_execute(
+                work,
+                entry.world,
+                record.goal,
+                self.planner,
+                entry.initial_state,
+                self.volatile,
+                self.timeout_s,
+            )
+        except Exception as exc:
+            log.exception("re-check of %s crashed", record)
+            return Check(goal_text, variant, False, "error", f"{type(exc).__name__}: {exc}")
+        finally:
+            try:
+                entry.world.restore(entry.initial_state)
+            except Exception:  # the next use restores again
+                log.debug("could not restore after a re-check", exc_info=True)
+        if run.reached and run.replans == 0 and run.plan == plan:
+            self._verified[record.key] = (plan, fingerprint)
+        return Check(
+            goal_text,
+            variant,
+            run.reached,
+            "executed",
+            run.message,
+            len(run.steps),
+            _dt(t0),
+        )
+
+    def check_all(
+        self,
+        kb: KnowledgeBase,
+        records: Sequence[GoalRecord],
+        on_check: Callable[[Check], None] | None = None,
+        stop_at_failure: bool = True,
+    ) -> Verification:
+        """Every record checked against `kb` (the first failure ends it, unless
+        `stop_at_failure` is False)."""
+        out = Verification()
+        for record in records:
+            check = self.check(kb, record)
+            out.checks.append(check)
+            if on_check is not None:
+                on_check(check)
+            if not check.ok and stop_at_failure:
+                break
+        return out
+
+
+def _dt(t0: float) -> float:
+    return time.perf_counter() - t0
