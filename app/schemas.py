@@ -11,6 +11,11 @@ from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_vali
 Name = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9_\-]{0,99}$", max_length=100)]
 Method = Literal["OA", "ONA", "OFL", "OFLA", "OD", "MCTS"]
 JobStatusName = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+#: What a finished job achieved: solved by planning with the head, learned (a verified
+#: extension, stored as a new version), not learned, reached by the MCTS baseline, cancelled.
+JobOutcomeName = Literal[
+    "solved_by_planning", "learned", "not_learned", "reached_by_search", "cancelled"
+]
 
 
 class ErrorOut(BaseModel):
@@ -91,6 +96,11 @@ class JobOut(BaseModel):
     domain: str
     scene: str
     status: JobStatusName
+    outcome: JobOutcomeName | None = Field(
+        default=None,
+        description="What the job achieved once finished; a job succeeds only if its goal was "
+        "reached (solved_by_planning, learned, reached_by_search).",
+    )
     request: dict[str, Any]
     progress: dict[str, Any]
     result: dict[str, Any] | None

@@ -19,7 +19,6 @@ import logging
 import os
 import socket
 import threading
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,12 +28,12 @@ from rq.timeouts import JobTimeoutException
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.scenes import with_scene_objects
 from app.settings import Settings
 from app.validation import Invalid, parse_goal
 from domains_store.db import make_engine, make_sessionmaker
+from domains_store.db.diff import RebaseConflict
 from domains_store.db.lifecycle import MAX_EVENTS, end_event, finish, publish_event
-from domains_store.db.models import Demonstration, Job, JobStatus, utcnow
+from domains_store.db.models import Demonstration, Job, JobOutcome, JobStatus, utcnow
 from domains_store.db.store import (
     CommitResult,
     commit_version,
@@ -42,7 +41,9 @@ from domains_store.db.store import (
     head_version,
     load_kb,
 )
-from domains_store.model import KnowledgeBase, Literal
+from domains_store.model import GoalRecord, KnowledgeBase
+from domains_store.pddl_parse import PDDLError, parse_literals
+from workers.explore.config import DEFAULT_BUDGET_S
 
 log = logging.getLogger(__name__)
 
@@ -186,15 +187,51 @@ def run_job(job_id: str) -> dict[str, Any]:
         job = s.get(Job, job_id)
         final = JobStatus(job.status) if job else JobStatus.FAILED
         final_result, final_error = (job.result, job.error) if job else (result, error)
+        if job is not None:
+            # the last progress summary says how the job ended, not "running"
+            with progress.lock:
+                latest = {**progress.latest, "status": final.value}
+            if job.outcome:
+                latest["outcome"] = job.outcome
+            s.execute(update(Job).where(Job.id == job_id).values(progress=latest))
+            s.commit()
     progress(end_event(final, final_result, final_error))
     return {"job_id": job_id, "status": final.value}
+
+
+def _planned_goals(ctx: Context, domain_name: str, base: int | None) -> list[GoalRecord]:
+    """Goals jobs on `domain_name` solved by planning alone with version `base`: a new version
+    must keep solving them too, so they are re-checked and recorded with it."""
+    if base is None:
+        return []
+    with ctx.sessions() as s:
+        rows = s.execute(
+            select(Job.request)
+            .where(
+                Job.domain == domain_name,
+                Job.outcome == JobOutcome.SOLVED_BY_PLANNING.value,
+                Job.base_version == base,
+            )
+            .order_by(Job.created_at)
+            .limit(200)
+        ).all()
+    out: dict[tuple[str, str], GoalRecord] = {}
+    for (request,) in rows:
+        try:
+            goal = tuple(parse_literals(str(request.get("goal", ""))))
+            record = GoalRecord(goal, str(request.get("variant") or ""), "planned")
+        except (PDDLError, ValueError):
+            continue
+        out.setdefault(record.key, record)
+    return list(out.values())
 
 
 def _run(
     ctx: Context, job_id: str, progress: Progress, stop: threading.Event
 ) -> tuple[JobStatus | None, dict[str, Any] | None, str | None]:
-    from workers.execution import execute_plan
-    from workers.planning import PlanningTask, make_planner
+    from workers.explore import api as explore_api
+    from workers.explore.verification import Verifier, WorldPool
+    from workers.planning import make_planner
     from workers.worlds import open_scene
 
     with ctx.sessions() as s:
@@ -211,7 +248,14 @@ def _run(
 
     progress({"type": "phase", "phase": "opening", "scene": scene})
     seed = int(request.get("seed", 0))
-    world, scene_kb = open_scene(scene, request.get("variant"), seed)
+    variant = str(request.get("variant") or "")
+    world, scene_kb = open_scene(scene, variant or None, seed)
+
+    def open_variant(name: str) -> tuple[Any, KnowledgeBase]:
+        return open_scene(scene, name or None, seed)
+
+    pool = WorldPool(open_variant)
+    planner = make_planner(ctx.settings.planner)
     try:
         if kb is None:
             first = commit_version(
@@ -229,142 +273,179 @@ def _run(
         with ctx.sessions() as s:
             s.execute(update(Job).where(Job.id == job_id).values(base_version=base))
             s.commit()
-        if request.get("variant"):
-            kb = with_scene_objects(kb, scene_kb)
+        work = kb.on_scene_objects(scene_kb) if variant else kb
         try:
-            goal = parse_goal(str(request["goal"]), kb)
+            goal = parse_goal(str(request["goal"]), work)
         except Invalid as exc:
             raise JobError(str(exc)) from None
         if stop.is_set():
             return JobStatus.CANCELLED, {"outcome": "cancelled", "message": "cancelled"}, None
-
-        planner = make_planner(ctx.settings.planner)
-        budget = float(request.get("budget_s", 900.0))
-        progress({"type": "phase", "phase": "planning"})
-        t0 = time.monotonic()
-        plan = planner.solve(PlanningTask.from_kb(kb, world.state(), goal), min(60.0, budget))
-        plan_time = time.monotonic() - t0
-        if plan.solved:
-            progress({"type": "phase", "phase": "executing", "plan_length": len(plan.plan)})
-            saved = world.save()
-            report = execute_plan(world, kb, plan.plan, goal, stop_at_goal=True)
-            world.restore(saved)
-            world.free(saved)
-            if report.goal_reached:
-                result = {
-                    "outcome": "solved_by_planning",
-                    "message": f"solved by planning with version {base}",
-                    "version": base,
-                    "plan": [list(step) for step in plan.plan],
-                    "new_actions": [],
-                    "metrics": {
-                        "planning_time_s": round(plan_time, 4),
-                        "plan_length": len(plan.plan),
-                    },
-                }
-                progress({"type": "result", **result})
-                return JobStatus.SUCCEEDED, result, None
-            progress({"type": "phase", "phase": "plan_failed", "execution": report.to_json()})
-        else:
-            progress({"type": "phase", "phase": "no_plan", "planner": plan.status.value})
-        return _explore(
-            ctx, job_id, kind, request, demo_data, kb, base, world, goal, planner, progress, stop
+        demonstration = None
+        if demo_data is not None:
+            skills, params = demo_data
+            demonstration = explore_api.Demonstration(
+                skills=tuple(skills),
+                parameters=tuple(dict(p) for p in params) if params else tuple({} for _ in skills),
+            )
+        goal_request = explore_api.GoalRequest(
+            goal=goal,
+            method=str(request.get("method", "OFL")),
+            budget_s=float(request.get("budget_s", DEFAULT_BUDGET_S)),
+            seed=seed,
+            demonstration=demonstration,
+            variant=variant,
         )
+        verifier = Verifier(pool, planner, explore_api.volatile_predicates(kb))
+        initial = world.save()
+        pool.register(variant, world, initial, scene_kb)
+        progress({"type": "phase", "phase": "planning"})
+        outcome = explore_api.run_goal(
+            work,
+            world,
+            goal_request,
+            planner=planner,
+            on_event=progress,
+            should_stop=stop.is_set,
+            verifier=verifier,
+            protect=_planned_goals(ctx, domain_name, base),
+            initial_state=initial,
+        )
+        return _finish_outcome(ctx, job_id, kind, request, kb, base, outcome, verifier, progress)
     finally:
+        pool.close()
+        planner.close()
         world.close()
 
 
-def _explore(
+def _finish_outcome(
     ctx: Context,
     job_id: str,
     kind: str,
     request: dict[str, Any],
-    demo_data: tuple[list[Any], list[Any]] | None,
-    kb: KnowledgeBase,
+    base_kb: KnowledgeBase,
     base: int | None,
-    world: Any,
-    goal: tuple[Literal, ...],
-    planner: Any,
+    outcome: Any,
+    verifier: Any,
     progress: Progress,
-    stop: threading.Event,
 ) -> tuple[JobStatus | None, dict[str, Any] | None, str | None]:
-    try:
-        from workers.explore import api as explore_api  # type: ignore[attr-defined,unused-ignore]
-    except ImportError as exc:
-        raise JobError(
-            f"planning with version {base} does not reach the goal, and exploration is not "
-            f"available in this installation ({exc})"
-        ) from None
-    demonstration = None
-    if demo_data is not None:
-        skills, params = demo_data
-        demonstration = explore_api.Demonstration(
-            skills=tuple(skills),
-            parameters=tuple(dict(p) for p in params) if params else tuple({} for _ in skills),
-        )
-    goal_request = explore_api.GoalRequest(
-        goal=goal,
-        method=str(request.get("method", "OFL")),
-        budget_s=float(request.get("budget_s", 900.0)),
-        seed=int(request.get("seed", 0)),
-        demonstration=demonstration,
-    )
-    progress({"type": "phase", "phase": "exploring", "method": goal_request.method})
-    outcome = explore_api.run_goal(
-        kb, world, goal_request, planner=planner, on_event=progress, should_stop=stop.is_set
-    )
-    summary = outcome.to_json()
-    summary.pop("kb", None)
-    base_result = {
+    """Store what `run_goal` gave: a learned extension becomes a new version (committed with
+    the job's success), anything else only the job's result. A job fails unless its goal was
+    reached."""
+    result = {
         "outcome": outcome.status,
         "message": outcome.message,
         "plan": [list(step) for step in outcome.plan],
         "new_actions": list(outcome.new_actions),
+        "changed_actions": list(outcome.changed_actions),
+        "reached": bool(outcome.to_json()["reached"]),
+        "learned": outcome.status == "learned",
         "solved_by_planning_after": outcome.solved_by_planning_after,
+        "checks": list(outcome.checks),
         "metrics": dict(outcome.metrics),
         "version": base,
     }
-    if outcome.status == "extended":
+    if outcome.status == "learned":
+        committed = _commit_verified(
+            ctx, job_id, kind, request, base_kb, base, outcome.kb, result, verifier, progress
+        )
+        if committed is not None:
+            progress({"type": "result", **committed})
+            return None, None, None
+        result = {**result, "outcome": "not_learned", "learned": False}
+        result["message"] = f"{outcome.message}; {result.pop('conflict', 'not stored')}"
+    progress({"type": "result", **result})
+    if outcome.status == "cancelled":
+        return JobStatus.CANCELLED, result, None
+    if outcome.status in ("solved_by_planning", "reached_by_search"):
+        return JobStatus.SUCCEEDED, result, None
+    return JobStatus.FAILED, result, result["message"] or "the goal was not learned"
 
-        def mark(session: Session, commit: CommitResult) -> None:
-            result = {
-                **base_result,
+
+def _commit_verified(
+    ctx: Context,
+    job_id: str,
+    kind: str,
+    request: dict[str, Any],
+    base_kb: KnowledgeBase,
+    base: int | None,
+    kb: KnowledgeBase,
+    result: dict[str, Any],
+    verifier: Any,
+    progress: Progress,
+) -> dict[str, Any] | None:
+    """Commit `kb` (verified against version `base`'s goals) as the new head, with the job's
+    success in the same transaction. If the head moved meanwhile, the change is rebased onto it
+    and the merge re-checked against every goal it records before it is committed. Returns the
+    job's result, or None (and `result["conflict"]` says why) if nothing could be stored."""
+    from domains_store.db.diff import rebase
+    from domains_store.db.store import HeadMoved
+
+    target, number = kb, base
+    for _ in range(5):
+        with ctx.sessions() as s:
+            head = head_version(s, get_domain(s, request["domain"]))
+            head_number = head.number if head is not None else None
+            head_kb = load_kb(head) if head is not None else None
+        if head_number != number and head_kb is not None:
+            try:
+                target = rebase(base_kb, head_kb, kb)
+            except RebaseConflict as exc:
+                result["conflict"] = f"cannot be combined with version {head_number}: {exc}"
+                return None
+            progress({"type": "phase", "phase": "rechecking", "head": head_number})
+            checks = verifier.check_all(target, list(target.goals))
+            for check in checks.checks:
+                progress({"type": "verification", **check.to_json(), "role": "rebase"})
+            if not checks.ok:
+                bad = checks.failed[0]
+                result["conflict"] = (
+                    f"combined with version {head_number}, {bad.goal} fails: {bad.message}"
+                )
+                return None
+            number = head_number
+        stored: dict[str, Any] = {}
+
+        def mark(
+            session: Session,
+            commit: CommitResult,
+            number: int | None = number,
+            stored: dict[str, Any] = stored,
+        ) -> None:
+            out = {
+                **result,
                 "version": commit.number,
                 "new_version": commit.created,
-                "rebased": commit.rebased,
+                "rebased": number != base,
                 "changes": commit.changes.get("summary", []),
             }
-            if commit.created and commit.rebased:  # names may have changed on re-application
-                added = commit.changes.get("meta_actions", {}).get("added", [])
-                added += commit.changes.get("actions", {}).get("added", [])
-                result["new_actions"] = sorted(added)
+            out.pop("conflict", None)
             if not commit.created:
-                result["message"] = (
-                    f"{outcome.message}; the head (version {commit.number}) already had it"
-                ).strip("; ")
+                out["message"] = (
+                    f"{result['message']}; the head (version {commit.number}) already had it"
+                )
             if not finish(
-                session, job_id, JobStatus.SUCCEEDED, result=result, result_version=commit.number
+                session, job_id, JobStatus.SUCCEEDED, result=out, result_version=commit.number
             ):
                 # Declared lost or cancelled meanwhile: roll the version back with the job.
                 raise JobError("the job was finished elsewhere; its extension is not stored")
+            stored.update(out)
 
-        commit_version(
-            ctx.sessions,
-            request["domain"],
-            outcome.kb,
-            base_number=base,
-            job_id=job_id,
-            message=f"{kind} {request['goal']} ({goal_request.method})",
-            on_commit=mark,
-        )
-        progress({"type": "result", **base_result})
-        return None, None, None
-    progress({"type": "result", **base_result})
-    if outcome.status == "cancelled":
-        return JobStatus.CANCELLED, base_result, None
-    if outcome.status == "failed":
-        return JobStatus.FAILED, base_result, outcome.message or "exploration failed"
-    return JobStatus.SUCCEEDED, base_result, None
+        try:
+            commit_version(
+                ctx.sessions,
+                request["domain"],
+                target,
+                base_number=number,
+                job_id=job_id,
+                message=f"{kind} {request['goal']} ({request.get('method', 'OFL')})",
+                on_commit=mark,
+                rebase=False,
+            )
+        except HeadMoved:
+            continue
+        return stored
+    result["conflict"] = "the head kept moving; nothing stored"
+    return None
 
 
 def _our_id(rq_job: Any) -> str | None:

@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 
 from app.deps import Authorized, ServicesDep, SessionDep
 from app.errors import READ, WRITE, responses
-from app.schemas import JobOut, JobPage, JobStatusName
+from app.schemas import JobOut, JobOutcomeName, JobPage, JobStatusName
 from app.state import Services
 from domains_store.db.lifecycle import end_event, events_key, finish
 from domains_store.db.models import TERMINAL, Job, JobStatus, utcnow
@@ -35,6 +35,7 @@ def to_out(job: Job) -> JobOut:
         domain=job.domain,
         scene=job.scene,
         status=job.status,  # type: ignore[arg-type]
+        outcome=job.outcome,  # type: ignore[arg-type]
         request=job.request,
         progress=job.progress or {},
         result=job.result,
@@ -60,15 +61,18 @@ def _get(session: Session, job_id: str) -> Job:
 def list_jobs(
     session: SessionDep,
     status: JobStatusName | None = None,
+    outcome: JobOutcomeName | None = None,
     domain: Annotated[str | None, Query(pattern=r"^[a-z][a-z0-9_\-]{0,99}$")] = None,
     kind: Annotated[str | None, Query(pattern=r"^(goal|demonstration)$")] = None,
     offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
 ) -> JobPage:
-    """Jobs, newest first, filtered by status, domain and kind."""
+    """Jobs, newest first, filtered by status, outcome, domain and kind."""
     q = select(Job)
     if status is not None:
         q = q.where(Job.status == status)
+    if outcome is not None:
+        q = q.where(Job.outcome == outcome)
     if domain is not None:
         q = q.where(Job.domain == domain)
     if kind is not None:
@@ -80,8 +84,8 @@ def list_jobs(
 
 @router.get("/jobs/{job_id}", response_model=JobOut, responses=responses(*READ))
 def get_job(job_id: JobId, session: SessionDep) -> JobOut:
-    """Status, progress and (when finished) the result: solved by planning, extended to
-    version N, or budget exhausted, with metrics."""
+    """Status, progress and (when finished) the outcome and result: solved by planning, learned
+    (a verified extension stored as version N), not learned, with the checks and metrics."""
     return to_out(_get(session, job_id))
 
 

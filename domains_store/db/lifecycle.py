@@ -59,11 +59,19 @@ def finish(
     result: dict[str, Any] | None = None,
     error: str | None = None,
     result_version: int | None = None,
+    outcome: str | None = None,
 ) -> bool:
-    """Move the job to a terminal `status` if it is in `from_statuses`; True if it moved.
+    """Move the job to a terminal `status` if it is in `from_statuses`; True if it moved. The
+    outcome is `outcome`, or the result's `outcome` when there is one.
 
     Does not commit: the caller commits (possibly together with a new domain version)."""
     values: dict[str, Any] = {"status": status.value, "finished_at": utcnow()}
+    if outcome is None and result is not None and isinstance(result.get("outcome"), str):
+        outcome = result["outcome"]
+    if outcome is None and status is JobStatus.CANCELLED:
+        outcome = "cancelled"
+    if outcome is not None:
+        values["outcome"] = outcome
     if result is not None:
         values["result"] = result
     if error is not None:

@@ -69,6 +69,16 @@ class JobStatus(enum.StrEnum):
 TERMINAL = (JobStatus.SUCCEEDED.value, JobStatus.FAILED.value, JobStatus.CANCELLED.value)
 
 
+class JobOutcome(enum.StrEnum):
+    """What a finished job achieved (its status says only whether it reached the goal)."""
+
+    SOLVED_BY_PLANNING = "solved_by_planning"
+    LEARNED = "learned"
+    NOT_LEARNED = "not_learned"
+    REACHED_BY_SEARCH = "reached_by_search"
+    CANCELLED = "cancelled"
+
+
 class Domain(Base):
     """A named, linear history of knowledge bases for one scene, with a movable head."""
 
@@ -116,6 +126,7 @@ class Job(Base):
     __table_args__ = (
         Index("ix_jobs_status", "status"),
         Index("ix_jobs_domain_created", "domain", "created_at"),
+        Index("ix_jobs_outcome", "outcome"),
     )
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True)
@@ -123,6 +134,8 @@ class Job(Base):
     domain: Mapped[str] = mapped_column(String(100))
     scene: Mapped[str] = mapped_column(String(100))
     status: Mapped[str] = mapped_column(String(20), default=JobStatus.QUEUED.value)
+    #: a JobOutcome once finished (None before, and for a job that crashed)
+    outcome: Mapped[str | None] = mapped_column(String(30), nullable=True)
     request: Mapped[dict[str, Any]] = mapped_column(JSON)
     progress: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     result: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)

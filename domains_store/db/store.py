@@ -40,6 +40,10 @@ class VersionNotFound(LookupError):
     pass
 
 
+class HeadMoved(RuntimeError):
+    """The head is no longer the version a change was made (and verified) against."""
+
+
 class SceneMismatch(ValueError):
     """The domain exists for another scene."""
 
@@ -141,10 +145,12 @@ def commit_version(
     job_id: str | None = None,
     message: str = "",
     on_commit: Callable[[Session, CommitResult], None] | None = None,
+    rebase: bool = True,
 ) -> CommitResult:
     """Store `kb`, derived from version `base_number` (None: from nothing), as the new head.
 
-    If the head is no longer `base_number`, the change base -> kb is re-applied to the head.
+    If the head is no longer `base_number`, the change base -> kb is re-applied to the head
+    (with `rebase`), or HeadMoved is raised (without: the caller re-verifies a merge itself).
     If the result equals the head's content, nothing is stored. Raises RebaseConflict if the
     change cannot be re-applied, DomainNotFound for an unknown domain. `on_commit` runs in the
     same transaction just before it commits (the job row is updated atomically with the head)."""
@@ -152,7 +158,7 @@ def commit_version(
         with sessions() as session:
             try:
                 return _commit_once(
-                    session, domain_name, kb, base_number, job_id, message, on_commit
+                    session, domain_name, kb, base_number, job_id, message, on_commit, rebase
                 )
             except (StaleDataError, IntegrityError, OperationalError) as exc:
                 session.rollback()
@@ -171,6 +177,7 @@ def _commit_once(
     job_id: str | None,
     message: str,
     on_commit: Callable[[Session, CommitResult], None] | None,
+    allow_rebase: bool = True,
 ) -> CommitResult:
     domain = get_domain(session, domain_name)
     head = head_version(session, domain)
@@ -181,6 +188,8 @@ def _commit_once(
     if base_number:
         base_kb = load_kb(get_version(session, domain, base_number))
     if head is not None and (base_number or 0) != head.number:
+        if not allow_rebase:
+            raise HeadMoved(f"domain {domain_name!r} is at version {head.number} now")
         if base_kb is None:
             # Derived from nothing while a history exists: re-apply it as a change of the head.
             base_kb = head_kb
@@ -264,6 +273,7 @@ def restore_version(
 __all__ = [
     "CommitResult",
     "DomainNotFound",
+    "HeadMoved",
     "RebaseConflict",
     "SceneMismatch",
     "VersionNotFound",

@@ -360,17 +360,21 @@ def run_goal(
     should_stop: Callable[[], bool] | None = None,
     verifier: Verifier | None = None,
     protect: Sequence[GoalRecord] = (),
+    initial_state: int | None = None,
 ) -> GoalOutcome:
     """Reach `request.goal`: by planning with `kb` if that works, otherwise by exploring. An
     extension is kept only if it is verified (see the module docstring) against this goal and
     against every goal `kb` records plus `protect` (re-checked in their variants' worlds, which
     `verifier` opens; by default one is made for `kb`'s scene). The outcome's knowledge records
-    the goal when it was solved. The world ends in its initial state."""
+    the goal when it was solved. `initial_state` is the world's saved initial state (default:
+    the state it is in now). The world ends in its initial state."""
     t0 = time.perf_counter()
     sim0 = float(getattr(world, "sim_time_s", 0.0))
     own_planner = planner is None
     planner = planner or make_planner()
-    initial = world.save()
+    if initial_state is not None:
+        world.restore(initial_state)
+    initial = world.save() if initial_state is None else initial_state
     metrics: dict[str, float | int] = {}
     volatile = volatile_predicates(kb)
     own_verifier = verifier is None

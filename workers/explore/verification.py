@@ -157,7 +157,13 @@ class WorldPool:
     def register(
         self, variant: str, world: World, initial_state: int, scene_kb: KnowledgeBase | None
     ) -> None:
-        self.entries[variant] = WorldEntry(world, initial_state, scene_kb, owned=False)
+        """Use `world` (in `initial_state`) for `variant`; a world the pool opened itself for
+        it stays the pool's to close."""
+        have = self.entries.get(variant)
+        owned = have is not None and have.owned and have.world is world
+        if have is not None and have.world is world and scene_kb is None:
+            scene_kb = have.scene_kb
+        self.entries[variant] = WorldEntry(world, initial_state, scene_kb, owned)
 
     def get(self, variant: str) -> WorldEntry | None:
         """The variant's world, opened now if needed; None if it cannot be opened."""
@@ -261,9 +267,10 @@ class Verifier:
         self.executions = 0
         self.cached = 0
 
-    def check(self, kb: KnowledgeBase, record: GoalRecord) -> Check:
+    def check(self, kb: KnowledgeBase, record: GoalRecord, fresh: bool = False) -> Check:
         """Plan `record`'s goal with `kb` in its variant's world and execute the plan (unless
-        the same plan with the same actions was seen to succeed). A crash is a failed check."""
+        the same plan with the same actions was seen to succeed, and not `fresh`). A crash is a
+        failed check."""
         t0 = time.perf_counter()
         goal_text, variant = record.key
         try:
@@ -287,7 +294,7 @@ class Verifier:
             plan = tuple(tuple(s) for s in result.plan)
             known = self._verified.get(record.key)
             fingerprint = plan_fingerprint(work, plan)
-            if known is not None and known == (plan, fingerprint):
+            if not fresh and known is not None and known == (plan, fingerprint):
                 self.cached += 1
                 return Check(goal_text, variant, True, "cached", "", len(plan), _dt(t0))
             self.executions += 1

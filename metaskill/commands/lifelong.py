@@ -1,0 +1,125 @@
+"""`metaskill bench lifelong`: one knowledge base carried through a curriculum of goals."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from metaskill.cli_common import emit, fail, read_text, say
+
+
+def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    @bench_app.command("lifelong")
+    def bench_lifelong(
+        goals: Annotated[
+            Path | None,
+            typer.Option(
+                help="Curriculum file: a scenario id or goal literals [variant=NAME] [l_max=N] "
+                "per line (default: the scenario table in table order)."
+            ),
+        ] = None,
+        passes: Annotated[
+            int, typer.Option(help="Shuffled passes after the first.", min=0, max=20)
+        ] = 3,
+        method: Annotated[str, typer.Option(help="OA, ONA, OFL or OFLA.")] = "OFL",
+        budget: Annotated[float, typer.Option(help="Seconds per goal.", min=1.0)] = 300.0,
+        seed: Annotated[int, typer.Option(help="Seed of the first goal; later ones follow.")] = 0,
+        separate: Annotated[
+            bool,
+            typer.Option(
+                "--separate", help="Also explore each goal alone from the initial knowledge."
+            ),
+        ] = False,
+        out: Annotated[
+            Path | None,
+            typer.Option(help="Write rows.jsonl, report.json, table.md, figure.png here."),
+        ] = None,
+        as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+    ) -> None:
+        """Carry one knowledge base through a curriculum; report learning and retention."""
+        from workers.bench.lifelong import (
+            CurriculumError,
+            markdown_table,
+            read_curriculum,
+            run_lifelong,
+            table_curriculum,
+            write_outputs,
+        )
+        from workers.explore.config import PRESETS
+
+        if method.upper() not in PRESETS or method.upper() == "OD":
+            fail(f"unknown method {method!r}: use one of OA, ONA, OFL, OFLA")
+        scene, curriculum = table_curriculum()
+        if goals is not None:
+            from scenarios.catalog import get_scene
+            from scenarios.rearrangement import load_rearrangement
+            from workers.worlds import open_scene
+
+            text = read_text(goals, "curriculum")
+            world, kb = open_scene(scene)
+            world.close()
+            variants = sorted(load_rearrangement(get_scene(scene)).variants)
+            try:
+                curriculum = read_curriculum(text, kb, variants)
+            except CurriculumError as exc:
+                fail(f"{goals}: {exc}")
+        progress = _progress(len(curriculum) * (passes + 1), not as_json and sys.stderr.isatty())
+        on_row, on_event, bar = progress
+        try:
+            if bar is not None:
+                bar.start()
+            report = run_lifelong(
+                scene,
+                curriculum,
+                passes=passes,
+                method=method.upper(),
+                budget_s=budget,
+                seed=seed,
+                separate=separate,
+                on_row=on_row,
+                on_event=on_event,
+            )
+        finally:
+            if bar is not None:
+                bar.stop()
+        if out is not None:
+            write_outputs(report, out)
+        report.pop("final_kb", None)
+        if as_json:
+            emit(report)
+        else:
+            say(markdown_table(report))
+            if out is not None:
+                say(f"outputs in {out}")
+
+
+def _progress(total: int, enabled: bool) -> tuple[Any, Any, Any]:
+    """(on_row, on_event, bar): a live line of goals done, the current goal and its phase."""
+    if not enabled:
+        return None, None, None
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(
+        TextColumn("[bold]goals"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TextColumn("{task.fields[now]}"),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    )
+    task = bar.add_task("lifelong", total=total, now="")
+
+    def on_row(row: dict[str, Any]) -> None:
+        bar.update(task, advance=1, now=f"last: {row['label']} {row['status']}")
+
+    def on_event(event: dict[str, object]) -> None:
+        phase = event.get("phase")
+        if isinstance(phase, str):
+            bar.update(task, now=f"phase {phase}")
+
+    return on_row, on_event, bar

@@ -1,0 +1,388 @@
+"""Lifelong learning: one knowledge base carried through a curriculum of goals.
+
+Each goal starts from its scene's initial state (in its initial-state variant) with the
+knowledge learned so far. The first pass goes through the curriculum in its order; every further
+pass goes through it again in a shuffled order with other seeds, where a robot that forgets
+nothing solves every goal by planning alone. At the end every goal is re-checked with the final
+knowledge by planning and executing it (retention).
+
+A curriculum is the scenario table (its goals in table order) or a file with one goal per line:
+a scenario id (`c1`), or goal literals followed by optional `variant=NAME` and `l_max=N`
+(`# ...` comments and blank lines are skipped).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import random
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from domains_store.model import GoalRecord, KnowledgeBase, Literal
+from domains_store.pddl_parse import PDDLError, parse_literals
+
+log = logging.getLogger(__name__)
+
+
+class CurriculumError(ValueError):
+    """A curriculum that cannot run; the message names the line."""
+
+
+@dataclass(frozen=True)
+class CurriculumGoal:
+    """One goal of a curriculum."""
+
+    label: str
+    goal: tuple[Literal, ...]
+    variant: str = ""
+    l_max: int = 4
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return GoalRecord(self.goal, self.variant).key
+
+    @property
+    def text(self) -> str:
+        return " ".join(str(g) for g in self.goal)
+
+
+def table_curriculum() -> tuple[str, list[CurriculumGoal]]:
+    """(scene, goals): the scenario table's goals in table order."""
+    from scenarios.table import load_table
+
+    table = load_table()
+    goals = [
+        CurriculumGoal(sc.id, tuple(parse_literals(sc.goal)), sc.variant or "", sc.l_max)
+        for sc in table.scenarios
+    ]
+    return table.scene, goals
+
+
+def read_curriculum(text: str, kb: KnowledgeBase, variants: Sequence[str]) -> list[CurriculumGoal]:
+    """The goals of a curriculum file, each checked against the scene's knowledge `kb`
+    (predicates, objects, arity) and its `variants`. Raises CurriculumError naming the line."""
+    from scenarios.table import UnknownScenario, get_scenario
+
+    out: list[CurriculumGoal] = []
+    objects = dict(kb.all_objects())
+    for n, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        where = f"line {n}"
+        if not line.startswith("("):
+            try:
+                sc = get_scenario(line)
+            except UnknownScenario:
+                raise CurriculumError(f"{where}: unknown scenario {line!r}") from None
+            out.append(
+                CurriculumGoal(sc.id, tuple(parse_literals(sc.goal)), sc.variant or "", sc.l_max)
+            )
+            continue
+        depth, end = 0, -1
+        for i, ch in enumerate(line):
+            depth += ch == "("
+            depth -= ch == ")"
+            if depth == 0:
+                end = i
+                break
+        if end < 0:
+            raise CurriculumError(f"{where}: unbalanced parentheses")
+        # a goal is one literal or an (and ...) of literals, then options
+        goal_text, rest = line[: end + 1], line[end + 1 :].split()
+        try:
+            goal = tuple(parse_literals(goal_text))
+        except PDDLError as exc:
+            raise CurriculumError(f"{where}: {exc}") from None
+        if not goal:
+            raise CurriculumError(f"{where}: empty goal")
+        for lit in goal:
+            pred = lit.atom.predicate
+            if not kb.domain.has_predicate(pred):
+                raise CurriculumError(f"{where}: unknown predicate {pred!r}")
+            if kb.domain.predicate(pred).arity != len(lit.atom.args):
+                raise CurriculumError(f"{where}: {pred} takes {kb.domain.predicate(pred).arity}")
+            for a in lit.atom.args:
+                if a not in objects:
+                    raise CurriculumError(f"{where}: unknown object {a!r}")
+        opts: dict[str, str] = {}
+        for word in rest:
+            if "=" not in word:
+                raise CurriculumError(f"{where}: expected name=value, got {word!r}")
+            k, v = word.split("=", 1)
+            if k not in ("variant", "l_max"):
+                raise CurriculumError(f"{where}: unknown option {k!r} (variant, l_max)")
+            opts[k] = v
+        variant = opts.get("variant", "")
+        if variant and variant not in variants:
+            known = ", ".join(variants) or "none"
+            raise CurriculumError(f"{where}: unknown variant {variant!r} (known: {known})")
+        try:
+            l_max = int(opts.get("l_max", "4"))
+        except ValueError:
+            raise CurriculumError(f"{where}: l_max must be a number") from None
+        if not 1 <= l_max <= 12:
+            raise CurriculumError(f"{where}: l_max must be between 1 and 12")
+        out.append(CurriculumGoal(f"g{len(out) + 1}", goal, variant, l_max))
+    if not out:
+        raise CurriculumError("the curriculum has no goal")
+    return out
+
+
+def schedule(
+    goals: Sequence[CurriculumGoal], passes: int, seed: int
+) -> list[tuple[int, CurriculumGoal, int]]:
+    """(pass, goal, seed) for the first pass in order, then `passes` shuffled passes."""
+    out = [(0, g, seed + i) for i, g in enumerate(goals)]
+    for p in range(1, passes + 1):
+        rng = random.Random(seed * 7919 + p)
+        order = list(goals)
+        rng.shuffle(order)
+        out += [(p, g, seed + 1000 * p + i) for i, g in enumerate(order)]
+    return out
+
+
+def run_lifelong(
+    scene: str,
+    goals: Sequence[CurriculumGoal],
+    *,
+    passes: int = 3,
+    method: str = "OFL",
+    budget_s: float = 300.0,
+    seed: int = 0,
+    separate: bool = False,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+    on_event: Callable[[dict[str, object]], None] | None = None,
+) -> dict[str, Any]:
+    """Carry one knowledge base through `goals` (then `passes` shuffled passes) and re-check
+    every goal at the end; with `separate`, also explore each goal alone from the scene's
+    initial knowledge for comparison. Returns the report (see `metaskill bench lifelong`)."""
+    from workers.explore.api import GoalRequest, run_goal, volatile_predicates
+    from workers.explore.verification import Verifier, WorldPool
+    from workers.planning import make_planner
+    from workers.worlds import open_scene
+
+    def opener(variant: str) -> tuple[Any, KnowledgeBase]:
+        return open_scene(scene, variant or None, seed)
+
+    pool = WorldPool(opener)
+    planner = make_planner()
+    base = pool.get("")
+    assert base is not None and base.scene_kb is not None
+    kb = base.scene_kb
+    verifier = Verifier(pool, planner, volatile_predicates(kb))
+    rows: list[dict[str, Any]] = []
+    versions = 1
+    t_all = time.perf_counter()
+    try:
+        for index, (p, g, run_seed) in enumerate(schedule(goals, passes, seed)):
+            entry = pool.get(g.variant)
+            assert entry is not None
+            work = kb.on_scene_objects(entry.scene_kb) if entry.scene_kb is not None else kb
+            request = GoalRequest(
+                g.goal, method=method, budget_s=budget_s, seed=run_seed, l_max=g.l_max,
+                variant=g.variant,
+            )  # fmt: skip
+            t0 = time.perf_counter()
+            outcome = run_goal(
+                work,
+                entry.world,
+                request,
+                planner=planner,
+                on_event=on_event,
+                verifier=verifier,
+                initial_state=entry.initial_state,
+            )
+            if outcome.success:
+                kb = outcome.kb
+            if outcome.status == "learned":
+                versions += 1
+            row = {
+                "index": index,
+                "pass": p,
+                "label": g.label,
+                "goal": g.text,
+                "variant": g.variant,
+                "seed": run_seed,
+                "status": outcome.status,
+                "reached": bool(outcome.to_json()["reached"]),
+                "learned": outcome.status == "learned",
+                "solved_by_planning": outcome.status == "solved_by_planning",
+                "time_s": round(time.perf_counter() - t0, 3),
+                "explore_s": outcome.metrics.get("explore_time_s", 0.0),
+                "rechecks": len(outcome.checks),
+                "new_actions": outcome.new_actions,
+                "message": outcome.message,
+            }
+            rows.append(row)
+            if on_row is not None:
+                on_row(row)
+        retention = []
+        for g in _distinct(goals):
+            check = _fresh_check(verifier, kb, GoalRecord(g.goal, g.variant))
+            retention.append({"label": g.label, "goal": g.text, "variant": g.variant, **check})
+        separate_rows: list[dict[str, Any]] = []
+        if separate:
+            for i, g in enumerate(goals):
+                entry = pool.get(g.variant)
+                assert entry is not None and entry.scene_kb is not None
+                request = GoalRequest(
+                    g.goal, method=method, budget_s=budget_s, seed=seed + i, l_max=g.l_max,
+                    variant=g.variant,
+                )  # fmt: skip
+                t0 = time.perf_counter()
+                alone = run_goal(
+                    entry.scene_kb,
+                    entry.world,
+                    request,
+                    planner=planner,
+                    verifier=Verifier(pool, planner, verifier.volatile),
+                    initial_state=entry.initial_state,
+                )
+                separate_rows.append(
+                    {
+                        "label": g.label,
+                        "status": alone.status,
+                        "time_s": round(time.perf_counter() - t0, 3),
+                    }
+                )
+    finally:
+        pool.close()
+        planner.close()
+    first = [r for r in rows if r["pass"] == 0]
+    later = [r for r in rows if r["pass"] > 0]
+    report: dict[str, Any] = {
+        "goals": len(first),
+        "learned": sum(r["learned"] for r in first),
+        "reached": sum(r["reached"] for r in first),
+        "first_pass_explore_s": round(sum(r["time_s"] for r in first), 3),
+        "later_passes_solved_by_planning": sum(r["solved_by_planning"] for r in later),
+        "later_passes_total": len(later),
+        "retention": sum(1 for r in retention if r["ok"]),
+        "retention_total": len(retention),
+        "versions": versions,
+        "wall_s": round(time.perf_counter() - t_all, 3),
+        "rows": rows,
+        "retention_checks": retention,
+        "knowledge": {
+            "meta_actions": len(kb.domain.meta_actions),
+            "positions": len(kb.positions),
+            "goals": len(kb.goals),
+        },
+    }
+    if separate:
+        report["separate"] = separate_rows
+        report["separate_explore_s"] = round(sum(r["time_s"] for r in separate_rows), 3)
+        report["separate_solved"] = sum(r["status"] != "not_learned" for r in separate_rows)
+        if report["separate_explore_s"]:
+            report["first_pass_over_separate"] = round(
+                report["first_pass_explore_s"] / report["separate_explore_s"], 3
+            )
+    report["final_kb"] = kb
+    return report
+
+
+def _distinct(goals: Sequence[CurriculumGoal]) -> list[CurriculumGoal]:
+    seen: set[tuple[str, str]] = set()
+    out = []
+    for g in goals:
+        if g.key not in seen:
+            seen.add(g.key)
+            out.append(g)
+    return out
+
+
+def _fresh_check(verifier: Any, kb: KnowledgeBase, record: GoalRecord) -> dict[str, Any]:
+    """Plan and execute `record` with `kb` (never from the verifier's cache)."""
+    check = verifier.check(kb, record, fresh=True)
+    return {"ok": check.ok, "message": check.message, "plan_length": check.plan_length}
+
+
+def write_outputs(report: dict[str, Any], out: Path) -> None:
+    """`rows.jsonl`, `report.json`, `table.md` and `figure.png` (time per goal along the
+    curriculum) in `out`."""
+    from domains_store.serialize import dumps
+
+    out.mkdir(parents=True, exist_ok=True)
+    rows = report["rows"]
+    with (out / "rows.jsonl").open("w") as fh:
+        for r in rows:
+            fh.write(json.dumps(r) + "\n")
+    kb = report.get("final_kb")
+    if kb is not None:
+        (out / "knowledge.json").write_text(dumps(kb))
+    summary = {k: v for k, v in report.items() if k not in ("rows", "final_kb")}
+    (out / "report.json").write_text(json.dumps(summary, indent=2))
+    (out / "table.md").write_text(markdown_table(report))
+    figure(rows, out / "figure.png")
+
+
+def markdown_table(report: dict[str, Any]) -> str:
+    lines = [
+        "| # | pass | goal | variant | outcome | time (s) | re-checks |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in report["rows"]:
+        lines.append(
+            f"| {r['index']} | {r['pass']} | {r['label']} {r['goal']} | {r['variant'] or '-'} | "
+            f"{r['status']} | {r['time_s']:.1f} | {r['rechecks']} |"
+        )
+    later = report["later_passes_total"]
+    lines += [
+        "",
+        f"- first pass: {report['learned']} learned, {report['reached']} reached of "
+        f"{report['goals']} goals in {report['first_pass_explore_s']:.1f} s",
+        f"- later passes solved by planning: {report['later_passes_solved_by_planning']}/{later}",
+        f"- retention: {report['retention']}/{report['retention_total']}",
+        f"- versions: {report['versions']}",
+    ]
+    if "separate_explore_s" in report:
+        lines.append(
+            f"- the same goals explored separately: {report['separate_explore_s']:.1f} s "
+            f"({report['separate_solved']} solved); first pass / separate = "
+            f"{report.get('first_pass_over_separate', float('nan')):.2f}"
+        )
+    times = [r["time_s"] for r in report["rows"] if r["pass"] > 0]
+    if times:
+        lines.append(f"- later passes: median {statistics.median(times):.2f} s per goal")
+    return "\n".join(lines) + "\n"
+
+
+def figure(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    """Time per goal along the curriculum, coloured by outcome, passes separated."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = {
+        "learned": "#2a7ab0",
+        "solved_by_planning": "#3c9d5d",
+        "not_learned": "#c0392b",
+        "cancelled": "#999999",
+    }
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.35 * len(rows)), 3.6))
+    xs = [r["index"] for r in rows]
+    ax.bar(
+        xs,
+        [max(r["time_s"], 0.01) for r in rows],
+        color=[colours.get(r["status"], "#777777") for r in rows],
+    )
+    for p in sorted({r["pass"] for r in rows})[1:]:
+        first = min(r["index"] for r in rows if r["pass"] == p)
+        ax.axvline(first - 0.5, color="#444444", lw=0.8, ls="--")
+    ax.set_yscale("log")
+    ax.set_xticks(xs)
+    ax.set_xticklabels([r["label"] for r in rows], rotation=90, fontsize=7)
+    ax.set_ylabel("time per goal (s)")
+    ax.set_title("one knowledge base through the curriculum (dashed: next pass)")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colours.values()]
+    ax.legend(handles, list(colours), fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
