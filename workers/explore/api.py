@@ -26,11 +26,14 @@ from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
 from workers.explore.mcts import run_mcts
 from workers.explore.observation import observe_state
 from workers.explore.verification import (
+    Check,
+    Decision,
     VariantOpener,
     Verifier,
     WorldPool,
     goal_entities,
     plan_and_execute,
+    verify_extension,
 )
 from workers.planning.base import Planner, PlanningTask
 from workers.planning.registry import make_planner
@@ -412,20 +415,23 @@ def run_goal(
             verifier.pool.close()
         return outcome
 
+    def on_check(check: Check, role: str) -> None:
+        emit("verification", **check.to_json(), role=role)
+
     def verify(
-        candidate: KnowledgeBase, goal: tuple[Literal, ...]
-    ) -> list[dict[str, object]] | None:
-        """The checks of `candidate` (goal first, then every protected record), or None if one
-        fails."""
-        out: list[dict[str, object]] = []
-        target = GoalRecord(goal, request.variant)
-        for rec in (target, *protected):
-            check = verifier.check(candidate, rec)
-            out.append(check.to_json())
-            emit("verification", **check.to_json(), role="goal" if rec is target else "recheck")
-            if not check.ok:
-                return None
-        return out
+        base: KnowledgeBase, candidates: Sequence[KnowledgeBase], goal: tuple[Literal, ...]
+    ) -> Decision:
+        """Verify `candidates` against `goal` and the protected records (see
+        `verify_extension`); records that turn out already lost are protected no longer."""
+        decision = verify_extension(
+            verifier, base, candidates, GoalRecord(goal, request.variant), protected, on_check
+        )
+        for r in decision.dropped:
+            protected[:] = [p for p in protected if p.key != r.key]
+            emit("record_dropped", goal=str(r), reason="fails with the old knowledge too")
+        if decision.kb is not None:
+            checks_done[:] = [c.to_json() for c in decision.checks]
+        return decision
 
     def accept_for(
         goal: tuple[Literal, ...], base: KnowledgeBase
@@ -434,18 +440,19 @@ def run_goal(
             tries = [found.kb]
             if found.changed_actions:
                 tries.append(keep_both(base, found.kb, found.changed_actions))
-            for n, candidate in enumerate(tries):
-                got = verify(candidate, goal)
-                if got is not None:
-                    checks_done[:] = got
-                    if n:
-                        emit("repaired", kept_both=list(found.changed_actions))
-                        added = [a.name for a in candidate.domain.all_actions()]
-                        new = [a for a in added if not base.domain.has_action(a)]
-                        return replace(found, kb=candidate, new_actions=tuple(new))
-                    return replace(found, kb=candidate)
-            metrics["candidates_rejected"] = int(metrics.get("candidates_rejected", 0)) + 1
-            return None
+            decision = verify(base, tries, goal)
+            if decision.kb is None:
+                metrics["candidates_rejected"] = int(metrics.get("candidates_rejected", 0)) + 1
+                return None
+            if decision.repaired:
+                emit("repaired", kept_both=list(found.changed_actions))
+                new = [
+                    a.name
+                    for a in decision.kb.domain.all_actions()
+                    if not base.domain.has_action(a.name)
+                ]
+                return replace(found, kb=decision.kb, new_actions=tuple(new))
+            return replace(found, kb=decision.kb)
 
         return accept
 
@@ -538,13 +545,15 @@ def run_goal(
             if not ok:
                 continue
             if len(parts) > 1:
-                whole = verify(current, request.goal)
-                if whole is None:
+                whole = verify(kb, [current], request.goal)
+                if whole.kb is None:
                     reasons.append("what was learned for the parts does not reach the whole goal")
                     continue
-                checks_done[:] = whole
+                current = whole.kb
             metrics["time_to_success_s"] = round(time.perf_counter() - t_explore, 4)
             final = plan_and_execute(current, world, request.goal, planner, initial, volatile)
+            for r in protected:  # verified with it: recorded with it
+                current = current.with_goal(r)
             return finish(
                 GoalOutcome(
                     "learned",

@@ -349,3 +349,71 @@ class Verifier:
 
 def _dt(t0: float) -> float:
     return time.perf_counter() - t0
+
+
+@dataclass
+class Decision:
+    """Whether an extension is kept: the knowledge kept (None: rejected), the checks of it, the
+    records dropped because they failed with the knowledge it was built on too (they were
+    already lost, so the extension does not forget them), and whether the second candidate
+    (a repair) was the one kept."""
+
+    kb: KnowledgeBase | None
+    checks: list[Check] = field(default_factory=list)
+    dropped: list[GoalRecord] = field(default_factory=list)
+    repaired: bool = False
+
+
+def verify_extension(
+    verifier: Verifier,
+    base: KnowledgeBase,
+    candidates: Sequence[KnowledgeBase],
+    goal: GoalRecord,
+    protected: Sequence[GoalRecord],
+    on_check: Callable[[Check, str], None] | None = None,
+) -> Decision:
+    """The first of `candidates` (an extension of `base`, then its repairs) that reaches `goal`
+    by planning and still reaches every `protected` goal; a protected goal that `base` fails
+    as well (planned and executed, not a check that crashed) is dropped from the records
+    instead of blocking. `on_check(check, role)` sees
+    every check (`goal`, `recheck`, `base`)."""
+    dropped: dict[tuple[str, str], GoalRecord] = {}
+    last: list[Check] = []
+    for n, candidate in enumerate(candidates):
+        checks: list[Check] = []
+        first = verifier.check(candidate, goal)
+        checks.append(first)
+        if on_check is not None:
+            on_check(first, "goal")
+        ok = first.ok
+        for record in protected if ok else ():
+            if record.key in dropped:
+                continue
+            check = verifier.check(candidate, record)
+            checks.append(check)
+            if on_check is not None:
+                on_check(check, "recheck")
+            if check.ok:
+                continue
+            if check.how == "error":  # a check that could not run verifies nothing
+                ok = False
+                break
+            before = verifier.check(base, record)
+            if on_check is not None:
+                on_check(before, "base")
+            if before.ok or before.how == "error":
+                ok = False
+                break
+            log.warning("goal %s fails with the old knowledge too; its record is dropped", record)
+            dropped[record.key] = record
+        last = checks
+        if ok:
+            kept = candidate
+            if dropped:
+                from dataclasses import replace
+
+                kept = replace(
+                    candidate, goals=tuple(g for g in candidate.goals if g.key not in dropped)
+                )
+            return Decision(kept, checks, list(dropped.values()), repaired=n > 0)
+    return Decision(None, last, list(dropped.values()))

@@ -1,0 +1,187 @@
+"""Knowledge you can trust, on the physics-free pantry: verified extensions, records of solved
+goals that every later extension must keep solving, repairs, and phases that yield."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from domains_store import parse_literals
+from domains_store.model import GoalRecord, KnowledgeBase
+from workers.explore.api import GoalRequest, keep_both, run_goal
+from workers.explore.config import ExplorerConfig
+from workers.explore.verification import Verifier, WorldPool, verify_extension
+from workers.planning import make_planner
+from workers.worlds import open_scene
+
+
+def _goal(text: str) -> tuple:  # type: ignore[type-arg]
+    return tuple(parse_literals(text))
+
+
+@pytest.fixture(scope="module")
+def planner():  # type: ignore[no-untyped-def]
+    p = make_planner()
+    yield p
+    p.close()
+
+
+@pytest.fixture()
+def pantry():  # type: ignore[no-untyped-def]
+    world, kb = open_scene("pantry")
+    yield world, kb
+    world.close()
+
+
+def test_a_learned_goal_is_verified_recorded_and_rechecked(pantry, planner) -> None:  # type: ignore[no-untyped-def]
+    world, kb = pantry
+    first = run_goal(kb, world, GoalRequest(_goal("(inside container1 cube1)"), budget_s=30))
+    assert first.status == "learned", first.message
+    assert first.checks and first.checks[0]["ok"] and first.checks[0]["how"] == "executed"
+    assert [g.goal_text for g in first.kb.goals] == ["(inside container1 cube1)"]
+    events: list[dict[str, object]] = []
+    second = run_goal(
+        first.kb,
+        world,
+        GoalRequest(_goal("(inside container2 duck)"), budget_s=30),
+        on_event=events.append,
+    )
+    assert second.status == "learned", second.message
+    checked = [e["goal"] for e in events if e["event"] == "verification"]
+    assert "(inside container1 cube1)" in checked, "the earlier goal was re-checked"
+    assert {g.goal_text for g in second.kb.goals} == {
+        "(inside container1 cube1)",
+        "(inside container2 duck)",
+    }
+    # nothing forgotten: both are reached by planning alone now
+    for text in ("(inside container1 cube1)", "(inside container2 duck)"):
+        again = run_goal(second.kb, world, GoalRequest(_goal(text), budget_s=5))
+        assert again.status == "solved_by_planning", again.message
+
+
+def test_solved_by_planning_is_recorded_as_planned(pantry) -> None:  # type: ignore[no-untyped-def]
+    world, kb = pantry
+    out = run_goal(kb, world, GoalRequest(_goal("(holding cube1)"), budget_s=5))
+    assert out.status == "solved_by_planning"
+    assert out.kb.goals == (GoalRecord(_goal("(holding cube1)"), "", "planned"),)
+
+
+def test_an_extension_that_breaks_a_recorded_goal_is_not_kept(pantry, planner) -> None:  # type: ignore[no-untyped-def]
+    world, kb = pantry
+    learned = run_goal(kb, world, GoalRequest(_goal("(inside container1 cube1)"), budget_s=30))
+    base = learned.kb
+    record = base.goals[0]
+    # A candidate in which the learned put-in no longer puts anything in: it reaches a goal
+    # that needs no put-in, but forgets the recorded one.
+    meta = base.domain.meta_actions[0]
+    broken_action = replace(meta.action, effects=meta.action.effects[1:])
+    broken = replace(base, domain=base.domain.with_meta_action(replace(meta, action=broken_action)))
+    verifier = Verifier(WorldPool(), planner)
+    verifier.pool.register("", world, world.save(), None)
+    decision = verify_extension(
+        verifier, base, [broken], GoalRecord(_goal("(holding duck)")), [record]
+    )
+    assert decision.kb is None, "the recorded goal fails with the candidate"
+    assert [c.ok for c in decision.checks] == [True, False]
+    # repaired by keeping the old definition beside the new one, it is kept
+    repaired = keep_both(base, broken, [meta.name])
+    assert repaired.domain.meta_action(meta.name) == meta
+    assert repaired.domain.has_action(f"{meta.name}-v2")
+    decision = verify_extension(
+        verifier, base, [broken, repaired], GoalRecord(_goal("(holding duck)")), [record]
+    )
+    assert decision.kb is repaired and decision.repaired
+
+
+def test_a_record_the_old_knowledge_fails_too_is_dropped_not_blocking(pantry) -> None:  # type: ignore[no-untyped-def]
+    world, kb = pantry
+    impossible = GoalRecord(_goal("(and (holding cube2) (holding duck))"))
+    events: list[dict[str, object]] = []
+    out = run_goal(
+        kb,
+        world,
+        GoalRequest(_goal("(inside container1 cube1)"), budget_s=30),
+        protect=[impossible],
+        on_event=events.append,
+    )
+    assert out.status == "learned", out.message
+    assert impossible.key not in out.kb.goal_index
+    assert any(e["event"] == "record_dropped" for e in events)
+
+
+def test_no_verified_extension_means_not_learned_and_the_knowledge_unchanged(pantry) -> None:  # type: ignore[no-untyped-def]
+    world, kb = pantry
+    request = GoalRequest(_goal("(inside container1 cube1)"), budget_s=3)
+    # a verifier whose worlds cannot be opened verifies nothing: every candidate is rejected
+    verifier = Verifier(WorldPool(), make_planner())
+    out = run_goal(
+        kb,
+        world,
+        request,
+        verifier=verifier,
+        protect=[GoalRecord(_goal("(holding lid2)"), "elsewhere")],
+    )
+    assert out.status == "not_learned" and not out.success
+    assert out.reached, "the goal was reached in exploration, but nothing could be kept"
+    assert out.kb == kb
+    assert out.metrics.get("candidates_rejected", 0) >= 1
+    verifier.planner.close()
+
+
+def test_a_phase_that_finds_nothing_to_execute_yields_and_is_never_silent(pantry, planner) -> None:  # type: ignore[no-untyped-def]
+    import random
+
+    from workers.explore.config import LengthStrategy
+    from workers.explore.context import ExplorationContext
+    from workers.explore.explorer import Explorer
+    from workers.explore.observation import observe_state
+
+    world, kb = pantry
+    goal = _goal("(inside container1 cube1)")
+    # every skill deny-listed: no sample ever has anything to execute
+    cfg = ExplorerConfig(
+        denylist=tuple(a.name for a in kb.domain.actions),
+        unproductive_samples=30,
+        unproductive_share=1.0,
+        event_interval_s=0.0,
+    )
+    events: list[dict[str, object]] = []
+
+    def explorer() -> Explorer:
+        ctx = ExplorationContext(
+            kb, world, planner, goal, random.Random(0), world.save(), 30.0,
+            on_event=events.append, event_interval_s=0.0,
+        )  # fmt: skip
+        e = Explorer(ctx, cfg)
+        e.init = observe_state(world, kb, ())
+        return e
+
+    e = explorer()
+    found = e._sampling_loop("test", 30.0, (), 1, 1, LengthStrategy.FULL, kb, (), mode="c1")
+    assert found is None
+    log = e.phase_log[-1]
+    assert log["yielded"] == 1 and log["samples"] == 30 and not log.get("executed")
+    assert log["time_s"] < 30.0
+    ticks = [ev for ev in events if ev["event"] == "iteration" and ev["phase"] == "test"]
+    assert len(ticks) >= 29, "every sample reported (event_interval_s=0)"
+    assert any(ev["event"] == "phase_yielded" for ev in events)
+    # the last phase never yields: it spends its budget
+    events.clear()
+    e = explorer()
+    e._sampling_loop("last", 0.3, (), 1, 1, LengthStrategy.FULL, kb, (), mode="c1", may_yield=False)
+    assert "yielded" not in e.phase_log[-1] and e.phase_log[-1]["samples"] > 30
+
+
+def test_knowledge_base_on_other_scene_objects_keeps_learned_positions() -> None:
+    from domains_store.model import Domain, Position, TypeDef
+
+    domain = Domain("d", types=(TypeDef("position"), TypeDef("item")))
+    kb = KnowledgeBase(domain, (("cube", ("item", "item-cube-1")),)).with_position(
+        Position("pos-1-1", (0.0, 0.0, 0.0))
+    )
+    kb = kb.with_object_types("pos-1-1", ["position"])
+    scene = KnowledgeBase(domain, (("cube", ("item",)), ("duck", ("item",))))
+    moved = kb.on_scene_objects(scene)
+    assert moved.object_types["cube"] == ("item", "item-cube-1")
+    assert "duck" in moved.object_types and "pos-1-1" in moved.object_types
