@@ -125,9 +125,7 @@ def test_a_step_needing_what_an_earlier_one_undid_is_a_contradiction(kb: Knowled
 def test_the_meta_action_is_small_and_applicable_where_it_was_learned(kb: KnowledgeBase) -> None:
     steps, states = consistent_steps(kb, _sequence(), _start())
     goal = [pos("inside", "container1", "cube1")]
-    new_kb, name = create_meta_action(
-        kb, steps, goal, [], 1, states[0], volatile=("in-reach",)
-    )
+    new_kb, name = create_meta_action(kb, steps, goal, [], 1, states[0], volatile=("in-reach",))
     meta = new_kb.domain.meta_action(name)
     assert meta is not None and name == "place-inside-1"
     params = {p.name for p in meta.action.parameters}

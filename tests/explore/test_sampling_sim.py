@@ -11,7 +11,6 @@ import pytest
 from domains_store.model import Atom, pos
 from domains_store.serialize import loads
 from workers.explore.api import volatile_predicates
-from workers.explore.verification import plan_and_execute
 from workers.explore.completion import focus_objects, ground_preconditions
 from workers.explore.config import NAV_GRASP_DENYLIST, ExplorerConfig
 from workers.explore.context import ExplorationContext, Step
@@ -26,6 +25,7 @@ from workers.explore.sampling import (
     static_predicates,
     transfer_position,
 )
+from workers.explore.verification import plan_and_execute
 from workers.planning.base import PlanResult, PlanStatus
 from workers.planning.registry import make_planner
 from workers.sim.world import SimWorld

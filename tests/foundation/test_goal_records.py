@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from domains_store.db.diff import changes, rebase
+from domains_store.model import Action as Act
 from domains_store.model import (
     Domain,
     GoalRecord,
@@ -16,7 +17,6 @@ from domains_store.model import (
     TypeDef,
     pos,
 )
-from domains_store.model import Action as Act
 from domains_store.model import Param as P
 from domains_store.serialize import content_hash, kb_from_dict, kb_to_dict
 
