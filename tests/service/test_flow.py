@@ -80,13 +80,42 @@ def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Wo
     assert last["status"] == "succeeded" and last["result"]["outcome"] == "learned", last
     job = wait_job(client, job_id, 180)
     assert job["status"] == "succeeded", job
-    assert job["result"]["outcome"] == "learned" and job["result_version"] == 2
+    assert job["outcome"] == job["result"]["outcome"] == "learned" and job["result_version"] == 2
+    assert job["progress"]["status"] == "succeeded", "the last summary says how it ended"
+    checks = job["result"]["checks"]
+    assert checks and checks[0]["goal"] == HARD and checks[0]["ok"], checks
+    # the result event carries the new version, as the end event does
+    events = client.get(f"/jobs/{job_id}/events").text
+    results = [
+        json.loads(block.split("data: ", 1)[1])
+        for block in events.strip().split("\n\n")
+        if "event: result" in block
+    ]
+    assert results and results[-1]["version"] == 2, results
     v2 = client.get(f"/domains/{domain}/versions/2").json()
     assert v2["job_id"] == job["id"] and v2["parent"] == 1
     assert v2["changes"]["meta_actions"]["added"]
+    assert [g["goal"] for g in v2["kb"]["goals"]] == [[[True, "inside", "container1", "cube1"]]]
     again = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
     assert again["result"]["outcome"] == "solved_by_planning"
     assert versions(client, domain) == 2
+    found = client.get("/jobs", params={"domain": domain, "outcome": "learned"}).json()
+    assert [j["id"] for j in found["items"]] == [job_id]
+
+
+def test_a_goal_not_reached_fails_with_its_outcome(client: TestClient, workers: Workers) -> None:
+    domain = unique("fail")
+    # no plan and no exploration can hold two things at once
+    job_id = submit(client, domain=domain, goal="(and (holding cube1) (holding duck))", budget_s=2)
+    job = wait_job(client, job_id, 120)
+    assert job["status"] == "failed" and job["outcome"] == "not_learned", job
+    assert job["result"]["outcome"] == "not_learned" and not job["result"]["reached"]
+    assert job["error"], "a failed job says why"
+    failed = client.get("/jobs", params={"domain": domain, "status": "failed"}).json()
+    assert [j["id"] for j in failed["items"]] == [job_id]
+    by_outcome = client.get("/jobs", params={"domain": domain, "outcome": "not_learned"}).json()
+    assert [j["id"] for j in by_outcome["items"]] == [job_id]
+    assert versions(client, domain) == 1
 
 
 def test_demonstration_extends(client: TestClient, workers: Workers) -> None:
@@ -204,8 +233,9 @@ def test_scenario_on_the_simulated_scene(client: TestClient, workers: Workers) -
         "/goals", json={"scene": "rearrangement", "domain": domain, "goal": "(on cupboard ghost)"}
     )
     assert bad.status_code == 422 and "ghost" in bad.text
-    assert job["status"] == "succeeded", job
-    assert job["result"]["outcome"] in ("learned", "not_learned", "solved_by_planning")
+    # 10 s may or may not be enough to learn (a); the status says whether the goal was reached
+    assert job["outcome"] in ("learned", "not_learned", "solved_by_planning"), job
+    assert job["status"] == ("failed" if job["outcome"] == "not_learned" else "succeeded"), job
 
 
 def test_snapshot_of_the_simulated_scene_is_rendered_by_a_worker(
