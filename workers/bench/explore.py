@@ -118,13 +118,13 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
                     seed=seed,
                     demonstration=demo,
                     l_max=sc.l_max,
+                    variant=sc.variant or "",
                 ),
             )
         finally:
             world.close()
-        # The paper's prior is the knowledge after the prior scenario's exploration succeeded,
-        # whether or not re-planning with it then worked.
-        if outcome.status == "extended":
+        # The paper's prior: the knowledge after the prior scenario was learned (verified).
+        if outcome.status == "learned":
             tmp = path.with_suffix(".tmp")
             tmp.write_text(dumps(outcome.kb))
             tmp.replace(path)
@@ -148,9 +148,9 @@ def run_cell(
     world, kb = open_scene(sc.scene, sc.variant, cell.seed)
     try:
         if prior is not None:
-            kb = kb_from_dict(prior)
+            kb = kb_from_dict(prior).on_scene_objects(kb)
         elif sc.prior:
-            kb = loads(prior_path(Path(out), sc.prior).read_text())
+            kb = loads(prior_path(Path(out), sc.prior).read_text()).on_scene_objects(kb)
         demo = sc.demonstration if cell.method == "OD" else None
         request = GoalRequest(
             tuple(parse_literals(sc.goal)),
@@ -159,6 +159,7 @@ def run_cell(
             seed=cell.seed,
             demonstration=demo,
             l_max=sc.l_max,
+            variant=sc.variant or "",
         )
         outcome = run_goal(kb, world, request)
     finally:
@@ -169,7 +170,10 @@ def run_cell(
         "scenario": cell.scenario,
         "seed": cell.seed,
         "budget_s": budget_s,
+        # ours succeed when they learn (the paper's definition); MCTS when it reaches the goal
         "success": outcome.success,
+        "reached": bool(outcome.to_json()["reached"]),
+        "learned": outcome.status == "learned",
         "status": outcome.status,
         "time_to_success_s": m.get("time_to_success_s") if outcome.success else None,
         "wall_s": round(time.perf_counter() - t0, 4),

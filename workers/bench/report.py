@@ -26,9 +26,23 @@ def sim_share(row: Row) -> float:
     return part / total if total > 0 else 0.0
 
 
+def reached(row: Row) -> bool:
+    """The run reached the goal in simulation (older rows: their success)."""
+    return bool(row.get("reached", row["success"]))
+
+
+def learned(row: Row) -> bool:
+    """The run's extension was verified: the paper's success (older rows: `extended` and
+    re-planned)."""
+    if "learned" in row:
+        return bool(row["learned"])
+    return row.get("status") == "extended" and bool(row.get("solved_by_planning_after"))
+
+
 def summarize(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[str]) -> list[Row]:
-    """One summary per (scenario, method): successes, runs, time-to-success quartiles,
-    mean simulation share."""
+    """One summary per (scenario, method): successes (learned for our methods, reached for the
+    MCTS baseline, which never learns), how many reached and learned, runs, time-to-success
+    quartiles, mean simulation share."""
     out: list[Row] = []
     for sc in scenarios:
         for m in methods:
@@ -43,6 +57,8 @@ def summarize(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[s
                     "method": m,
                     "runs": len(cell),
                     "successes": sum(1 for r in cell if r["success"]),
+                    "reached": sum(1 for r in cell if reached(r)),
+                    "learned": sum(1 for r in cell if learned(r)),
                     "q1": q[0],
                     "median": q[1],
                     "q3": q[2],
@@ -61,9 +77,9 @@ def summarize(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[s
 def markdown_table(summary: Sequence[Row]) -> str:
     """The summary as a Markdown table."""
     lines = [
-        "| scenario | method | successes | median time-to-success (s) | quartiles (s) "
-        "| simulation share | planner share |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| scenario | method | successes | reached | learned | median time-to-success (s) "
+        "| quartiles (s) | simulation share | planner share |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for s in summary:
         if s["successes"]:
@@ -71,7 +87,8 @@ def markdown_table(summary: Sequence[Row]) -> str:
         else:
             med, quart = "–", "–"
         lines.append(
-            f"| {s['scenario']} | {s['method']} | {s['successes']}/{s['runs']} | {med} | {quart} "
+            f"| {s['scenario']} | {s['method']} | {s['successes']}/{s['runs']} "
+            f"| {s['reached']} | {s['learned']} | {med} | {quart} "
             f"| {100 * s['sim_share']:.0f} % | {100 * s['planner_share']:.0f} % |"
         )
     return "\n".join(lines) + "\n"
