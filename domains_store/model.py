@@ -617,6 +617,19 @@ class KnowledgeBase:
         objects += [(o, ts) for o, ts in self.objects if o in self.position_index and o not in have]
         return replace(self, objects=tuple(objects))
 
+    def with_learned(self, other: KnowledgeBase) -> KnowledgeBase:
+        """`other`'s domain, positions and goal records over the objects of both: what was
+        learned acting on one variant's objects (`other`), kept for every object this KB knows
+        (types only grow)."""
+        types = {o: list(ts) for o, ts in self.objects}
+        order = [o for o, _ in self.objects]
+        for o, ts in other.objects:
+            if o not in types:
+                types[o] = []
+                order.append(o)
+            types[o].extend(t for t in ts if t not in types[o])
+        return replace(other, objects=tuple((o, tuple(types[o])) for o in order))
+
     @functools.cached_property
     def goal_index(self) -> dict[tuple[str, str], GoalRecord]:
         return {g.key: g for g in self.goals}

@@ -273,9 +273,8 @@ def _run(
         with ctx.sessions() as s:
             s.execute(update(Job).where(Job.id == job_id).values(base_version=base))
             s.commit()
-        work = kb.on_scene_objects(scene_kb) if variant else kb
         try:
-            goal = parse_goal(str(request["goal"]), work)
+            goal = parse_goal(str(request["goal"]), kb.on_scene_objects(scene_kb))
         except Invalid as exc:
             raise JobError(str(exc)) from None
         if stop.is_set():
@@ -300,7 +299,7 @@ def _run(
         pool.register(variant, world, initial, scene_kb)
         progress({"type": "phase", "phase": "planning"})
         outcome = explore_api.run_goal(
-            work,
+            kb,
             world,
             goal_request,
             planner=planner,
@@ -309,6 +308,7 @@ def _run(
             verifier=verifier,
             protect=_planned_goals(ctx, domain_name, base),
             initial_state=initial,
+            scene_kb=scene_kb,
         )
         return _finish_outcome(ctx, job_id, kind, request, kb, base, outcome, verifier, progress)
     finally:

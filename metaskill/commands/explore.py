@@ -124,13 +124,15 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 fail(str(exc.args[0]))
         else:
             fail(f"unknown world {world!r}: use 'scene' or 'pddl'")
+        scene_kb: KnowledgeBase | None = None
         if prior is not None:
             try:
                 learned = loads(read_text(prior, "knowledge base"))
             except (ValueError, KeyError) as exc:
                 fail(f"{prior}: not a knowledge base ({exc})")
             # the prior's knowledge, acting on the objects of this scene (variant)
-            kb = learned.on_scene_objects(kb) if world == "scene" else learned
+            scene_kb = kb if world == "scene" else None
+            kb = learned
         if goal is None:
             fail("give --goal or --scenario")
         try:
@@ -168,7 +170,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         try:
             if bar is not None:
                 bar.start()
-            outcome = run_goal(kb, w, request, on_event=on_event)
+            outcome = run_goal(kb, w, request, on_event=on_event, scene_kb=scene_kb)
         finally:
             if bar is not None:
                 bar.stop()

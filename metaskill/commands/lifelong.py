@@ -21,6 +21,10 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 "per line (default: the scenario table in table order)."
             ),
         ] = None,
+        scene: Annotated[
+            str | None,
+            typer.Option(help="Scene of the curriculum file (default: the scenario table's)."),
+        ] = None,
         passes: Annotated[
             int, typer.Option(help="Shuffled passes after the first.", min=0, max=20)
         ] = 3,
@@ -40,6 +44,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
     ) -> None:
         """Carry one knowledge base through a curriculum; report learning and retention."""
+        from domains_store.model import KnowledgeBase
         from workers.bench.lifelong import (
             CurriculumError,
             markdown_table,
@@ -52,18 +57,28 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
 
         if method.upper() not in PRESETS or method.upper() == "OD":
             fail(f"unknown method {method!r}: use one of OA, ONA, OFL, OFLA")
-        scene, curriculum = table_curriculum()
+        table_scene, curriculum = table_curriculum()
+        if scene is not None and goals is None:
+            fail("--scene needs --goals (the scenario table is for its own scene)")
+        scene = scene or table_scene
         if goals is not None:
-            from scenarios.catalog import get_scene
-            from scenarios.rearrangement import load_rearrangement
+            from scenarios.catalog import UnknownScene
+            from workers.bench.lifelong import scene_variants
             from workers.worlds import open_scene
 
             text = read_text(goals, "curriculum")
-            world, kb = open_scene(scene)
-            world.close()
-            variants = sorted(load_rearrangement(get_scene(scene)).variants)
+            name = scene
+
+            def kb_for(variant: str) -> KnowledgeBase:
+                world, kb = open_scene(name, variant or None)
+                world.close()
+                return kb
+
             try:
-                curriculum = read_curriculum(text, kb, variants)
+                variants = scene_variants(scene)
+                curriculum = read_curriculum(text, kb_for, variants)
+            except UnknownScene as exc:
+                fail(str(exc.args[0]))
             except CurriculumError as exc:
                 fail(f"{goals}: {exc}")
         progress = _progress(len(curriculum) * (passes + 1), not as_json and sys.stderr.isatty())

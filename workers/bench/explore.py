@@ -147,10 +147,11 @@ def run_cell(
     t0 = time.perf_counter()
     world, kb = open_scene(sc.scene, sc.variant, cell.seed)
     try:
+        scene_kb = kb
         if prior is not None:
-            kb = kb_from_dict(prior).on_scene_objects(kb)
+            kb = kb_from_dict(prior)
         elif sc.prior:
-            kb = loads(prior_path(Path(out), sc.prior).read_text()).on_scene_objects(kb)
+            kb = loads(prior_path(Path(out), sc.prior).read_text())
         demo = sc.demonstration if cell.method == "OD" else None
         request = GoalRequest(
             tuple(parse_literals(sc.goal)),
@@ -161,7 +162,7 @@ def run_cell(
             l_max=sc.l_max,
             variant=sc.variant or "",
         )
-        outcome = run_goal(kb, world, request)
+        outcome = run_goal(kb, world, request, scene_kb=scene_kb)
     finally:
         world.close()
     m = outcome.metrics

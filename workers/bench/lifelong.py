@@ -63,13 +63,30 @@ def table_curriculum() -> tuple[str, list[CurriculumGoal]]:
     return table.scene, goals
 
 
-def read_curriculum(text: str, kb: KnowledgeBase, variants: Sequence[str]) -> list[CurriculumGoal]:
-    """The goals of a curriculum file, each checked against the scene's knowledge `kb`
-    (predicates, objects, arity) and its `variants`. Raises CurriculumError naming the line."""
+def scene_variants(scene_name: str) -> list[str]:
+    """The initial-state variants of a scene: a simulated scene's declared ones, a physics-free
+    scene's extra problem files."""
+    from scenarios.catalog import get_scene
+
+    scene = get_scene(scene_name)
+    if scene.kind == "pybullet":
+        from scenarios.rearrangement import load_rearrangement
+
+        return sorted(load_rearrangement(scene).variants)
+    reserved = {scene.truth, scene.problem, scene.initial_domain}
+    return sorted(p.stem for p in scene.folder.glob("*.pddl") if p.name not in reserved)
+
+
+def read_curriculum(
+    text: str, kb_for: Callable[[str], KnowledgeBase], variants: Sequence[str]
+) -> list[CurriculumGoal]:
+    """The goals of a curriculum file, each checked against the robot's initial knowledge of
+    its variant (`kb_for(variant)`: predicates, objects, arity) and the scene's `variants`.
+    Raises CurriculumError naming the line."""
     from scenarios.table import UnknownScenario, get_scenario
 
     out: list[CurriculumGoal] = []
-    objects = dict(kb.all_objects())
+    known: dict[str, KnowledgeBase] = {}
     for n, raw in enumerate(text.splitlines(), 1):
         line = raw.split("#", 1)[0].strip()
         if not line:
@@ -101,15 +118,6 @@ def read_curriculum(text: str, kb: KnowledgeBase, variants: Sequence[str]) -> li
             raise CurriculumError(f"{where}: {exc}") from None
         if not goal:
             raise CurriculumError(f"{where}: empty goal")
-        for lit in goal:
-            pred = lit.atom.predicate
-            if not kb.domain.has_predicate(pred):
-                raise CurriculumError(f"{where}: unknown predicate {pred!r}")
-            if kb.domain.predicate(pred).arity != len(lit.atom.args):
-                raise CurriculumError(f"{where}: {pred} takes {kb.domain.predicate(pred).arity}")
-            for a in lit.atom.args:
-                if a not in objects:
-                    raise CurriculumError(f"{where}: unknown object {a!r}")
         opts: dict[str, str] = {}
         for word in rest:
             if "=" not in word:
@@ -120,8 +128,21 @@ def read_curriculum(text: str, kb: KnowledgeBase, variants: Sequence[str]) -> li
             opts[k] = v
         variant = opts.get("variant", "")
         if variant and variant not in variants:
-            known = ", ".join(variants) or "none"
-            raise CurriculumError(f"{where}: unknown variant {variant!r} (known: {known})")
+            names = ", ".join(variants) or "none"
+            raise CurriculumError(f"{where}: unknown variant {variant!r} (known: {names})")
+        if variant not in known:
+            known[variant] = kb_for(variant)
+        kb = known[variant]
+        objects = dict(kb.all_objects())
+        for lit in goal:
+            pred = lit.atom.predicate
+            if not kb.domain.has_predicate(pred):
+                raise CurriculumError(f"{where}: unknown predicate {pred!r}")
+            if kb.domain.predicate(pred).arity != len(lit.atom.args):
+                raise CurriculumError(f"{where}: {pred} takes {kb.domain.predicate(pred).arity}")
+            for a in lit.atom.args:
+                if a not in objects:
+                    raise CurriculumError(f"{where}: unknown object {a!r}")
         try:
             l_max = int(opts.get("l_max", "4"))
         except ValueError:
@@ -183,20 +204,20 @@ def run_lifelong(
         for index, (p, g, run_seed) in enumerate(schedule(goals, passes, seed)):
             entry = pool.get(g.variant)
             assert entry is not None
-            work = kb.on_scene_objects(entry.scene_kb) if entry.scene_kb is not None else kb
             request = GoalRequest(
                 g.goal, method=method, budget_s=budget_s, seed=run_seed, l_max=g.l_max,
                 variant=g.variant,
             )  # fmt: skip
             t0 = time.perf_counter()
             outcome = run_goal(
-                work,
+                kb,
                 entry.world,
                 request,
                 planner=planner,
                 on_event=on_event,
                 verifier=verifier,
                 initial_state=entry.initial_state,
+                scene_kb=entry.scene_kb,
             )
             if outcome.success:
                 kb = outcome.kb

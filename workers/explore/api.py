@@ -364,13 +364,21 @@ def run_goal(
     verifier: Verifier | None = None,
     protect: Sequence[GoalRecord] = (),
     initial_state: int | None = None,
+    scene_kb: KnowledgeBase | None = None,
 ) -> GoalOutcome:
     """Reach `request.goal`: by planning with `kb` if that works, otherwise by exploring. An
     extension is kept only if it is verified (see the module docstring) against this goal and
     against every goal `kb` records plus `protect` (re-checked in their variants' worlds, which
     `verifier` opens; by default one is made for `kb`'s scene). The outcome's knowledge records
-    the goal when it was solved. `initial_state` is the world's saved initial state (default:
-    the state it is in now). The world ends in its initial state."""
+    the goal when it was solved.
+
+    `scene_kb` is the robot's initial knowledge of the world's variant: `kb` then acts on its
+    objects, and what is learned is kept for all of `kb`'s objects. `initial_state` is the
+    world's saved initial state (default: the state it is in now). The world ends in its
+    initial state."""
+    knowledge = kb
+    if scene_kb is not None:
+        kb = knowledge.on_scene_objects(scene_kb)
     t0 = time.perf_counter()
     sim0 = float(getattr(world, "sim_time_s", 0.0))
     own_planner = planner is None
@@ -383,7 +391,7 @@ def run_goal(
     own_verifier = verifier is None
     if verifier is None:
         verifier = Verifier(WorldPool(scene_opener(kb, request.seed)), planner, volatile)
-    verifier.pool.register(request.variant, world, initial, None)
+    verifier.pool.register(request.variant, world, initial, scene_kb)
     record = GoalRecord(request.goal, request.variant)
     protected = list(kb.goals)
     for r in protect:
@@ -440,19 +448,21 @@ def run_goal(
             tries = [found.kb]
             if found.changed_actions:
                 tries.append(keep_both(base, found.kb, found.changed_actions))
-            decision = verify(base, tries, goal)
+            # verified as it will be kept: for every object the knowledge knows
+            decision = verify(
+                knowledge.with_learned(base), [knowledge.with_learned(t) for t in tries], goal
+            )
             if decision.kb is None:
                 metrics["candidates_rejected"] = int(metrics.get("candidates_rejected", 0)) + 1
                 return None
+            kept = replace(tries[1 if decision.repaired else 0], goals=decision.kb.goals)
             if decision.repaired:
                 emit("repaired", kept_both=list(found.changed_actions))
                 new = [
-                    a.name
-                    for a in decision.kb.domain.all_actions()
-                    if not base.domain.has_action(a.name)
+                    a.name for a in kept.domain.all_actions() if not base.domain.has_action(a.name)
                 ]
-                return replace(found, kb=decision.kb, new_actions=tuple(new))
-            return replace(found, kb=decision.kb)
+                return replace(found, kb=kept, new_actions=tuple(new))
+            return replace(found, kb=kept)
 
         return accept
 
@@ -466,7 +476,7 @@ def run_goal(
             return finish(
                 GoalOutcome(
                     "solved_by_planning",
-                    kb.with_goal(GoalRecord(request.goal, request.variant, "planned")),
+                    knowledge.with_goal(GoalRecord(request.goal, request.variant, "planned")),
                     list(first.steps),
                     message="reached by planning",
                     reached=True,
@@ -476,9 +486,11 @@ def run_goal(
         metrics["case"] = 1 if case == "C1" else 2
         emit("exploring", case=case, reason=first.message)
         if request.method.upper() == "MCTS":
-            return finish(
-                _search_mcts(kb, world, request, initial, case, metrics, on_event, should_stop)
+            searched = _search_mcts(
+                kb, world, request, initial, case, metrics, on_event, should_stop
             )
+            searched.kb = knowledge
+            return finish(searched)
         cfg = _config(request, world, kb)
         t_explore = time.perf_counter()
         # Several goal literals: explore for each one no plan reaches, one at a time, so
@@ -545,19 +557,20 @@ def run_goal(
             if not ok:
                 continue
             if len(parts) > 1:
-                whole = verify(kb, [current], request.goal)
+                whole = verify(knowledge, [knowledge.with_learned(current)], request.goal)
                 if whole.kb is None:
                     reasons.append("what was learned for the parts does not reach the whole goal")
                     continue
-                current = whole.kb
+                current = replace(current, goals=whole.kb.goals)
             metrics["time_to_success_s"] = round(time.perf_counter() - t_explore, 4)
             final = plan_and_execute(current, world, request.goal, planner, initial, volatile)
+            learned = knowledge.with_learned(current)
             for r in protected:  # verified with it: recorded with it
-                current = current.with_goal(r)
+                learned = learned.with_goal(r)
             return finish(
                 GoalOutcome(
                     "learned",
-                    current.with_goal(record),
+                    learned.with_goal(record),
                     list(final.steps),
                     new_actions,
                     changed,
@@ -572,10 +585,10 @@ def run_goal(
         return finish(
             GoalOutcome(
                 "not_learned",
-                kb,
+                knowledge,
                 message=f"case {case}: " + "; ".join(reasons or ["no time left"]),
                 reached=reached,
             )
         )
     except Cancelled:
-        return finish(GoalOutcome("cancelled", kb, message="cancelled"))
+        return finish(GoalOutcome("cancelled", knowledge, message="cancelled"))

@@ -211,6 +211,7 @@ class ExplorationContext:
         objects (and the domain's constants): a plan over fewer objects is valid over all of
         them and far cheaper to ground and search; if there is none, with every object."""
         self.counters["planner_calls"] += 1
+        self.tick(planner_calls=self.counters["planner_calls"])
         with self.clock.timed("planner"):
             task = PlanningTask.from_kb(kb, init, goal)
             if focus is not None:
@@ -275,6 +276,7 @@ class ExplorationContext:
                 return SequenceRun(resume_at, None, goal_at)
         for i in range(resume_at, len(steps)):
             self.check_stop()
+            self.tick(executed_steps=self.counters["executed_steps"])
             step = steps[i]
             self.counters["executed_steps"] += 1
             with self.clock.timed("execution"):

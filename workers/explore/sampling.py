@@ -27,6 +27,9 @@ from workers.world import ContinuousParam
 
 POSITION_TYPE = "position"
 _MAX_BINDINGS = 20000
+#: partial bindings `candidate_bindings` tries at most (a relaxed learned action with many
+#: parameters over many objects must not stall sampling: enumeration is bounded)
+MAX_BINDING_NODES = 200_000
 
 
 def is_position_type(domain: Domain, type_name: str) -> bool:
@@ -257,8 +260,10 @@ def candidate_bindings(
     state: frozenset[Atom],
     skip: Sequence[str] = (),
     now: frozenset[Atom] | None = None,
+    max_nodes: int = MAX_BINDING_NODES,
 ) -> Iterator[dict[str, str]]:
-    """Bindings of `action`'s parameters: `fixed` ones as given, the others over relevant
+    """Bindings of `action`'s parameters (at most `max_nodes` partial ones are tried): `fixed`
+    ones as given, the others over relevant
     objects of the right type (all objects of that type if none is relevant), keeping only
     bindings whose static and equality preconditions hold in `state`. Parameters in `skip`
     are left out (and so are the preconditions that mention them). Given the atoms that hold
@@ -302,8 +307,12 @@ def candidate_bindings(
     distinct = kb.domain.meta_action(action.name) is not None
     constants = {c for c, _ in kb.domain.constants}
     binding: dict[str, str] = {}
+    visited = [0]
 
     def rec(i: int) -> Iterator[dict[str, str]]:
+        visited[0] += 1
+        if visited[0] > max_nodes:
+            return
         if i == len(params):
             if distinct:
                 values = [v for v in binding.values() if v not in constants]
