@@ -36,12 +36,9 @@ EVENT_TYPES: tuple[EventType, ...] = (
         "worker",
         "A step of the job began.",
         (
-            ("phase", "opening | planning | executing | plan_failed | no_plan | exploring"),
+            ("phase", "opening | planning | rechecking"),
             ("scene", "with opening"),
-            ("plan_length", "with executing"),
-            ("execution", "with plan_failed: the execution report, naming the failed step"),
-            ("planner", "with no_plan: the planner's status"),
-            ("method", "with exploring: OA, ONA, OFL, OFLA, OD or MCTS"),
+            ("head", "with rechecking: the head version a learned extension is re-checked on"),
         ),
     ),
     EventType(
@@ -130,6 +127,46 @@ EVENT_TYPES: tuple[EventType, ...] = (
         ),
     ),
     EventType(
+        "phase_yielded",
+        "exploration",
+        "A phase found nothing to execute for a while and gave its time to the next.",
+        (("phase", "the phase"), ("samples", "samples drawn in it")),
+    ),
+    EventType(
+        "extension_rejected",
+        "exploration",
+        "A sequence reached the goal but what it would teach was rejected.",
+        (("phase", "the phase"), ("reason", "why")),
+    ),
+    EventType(
+        "verification",
+        "exploration, worker",
+        "One check of a candidate extension: plan with it from the initial state, execute, "
+        "see the goal hold (for the goal and for every goal recorded before).",
+        (
+            ("goal", "the goal checked"),
+            ("variant", "the initial-state variant"),
+            ("ok", "true if it held"),
+            ("how", "how it was reached (e.g. by planning)"),
+            ("message", "in words"),
+            ("plan_length", "steps of the plan"),
+            ("time_s", "seconds"),
+            ("role", "what the check was for (the new goal, a recorded one, a rebase)"),
+        ),
+    ),
+    EventType(
+        "record_dropped",
+        "exploration",
+        "A recorded goal the old knowledge fails too is no longer required.",
+        (("goal", "the goal"), ("reason", "why")),
+    ),
+    EventType(
+        "repaired",
+        "exploration",
+        "A candidate that broke a recorded goal was repaired by keeping both actions.",
+        (("kept_both", "the actions kept in both forms"),),
+    ),
+    EventType(
         "extended",
         "exploration",
         "The knowledge was extended for (part of) the goal.",
@@ -156,14 +193,18 @@ EVENT_TYPES: tuple[EventType, ...] = (
         "finished",
         "exploration",
         "Reaching the goal ended, with its outcome (before the job stores it).",
-        (("status", "the outcome"), ("new_actions", "learned actions")),
+        (
+            ("status", "the outcome"),
+            ("new_actions", "learned actions"),
+            ("reached", "true if the goal was reached"),
+        ),
     ),
     EventType(
         "result",
         "worker",
         "The job's outcome, as GET /jobs/{id} shows it in `result`.",
         (
-            ("outcome", "e.g. solved_by_planning, or what exploration achieved"),
+            ("outcome", "solved_by_planning, learned, not_learned, reached_by_search, cancelled"),
             ("message", "in words"),
             ("version", "the version planned with, or the new version"),
             ("plan", "the plan, as lists of words"),

@@ -18,7 +18,7 @@ from sqlalchemy.orm import Session
 from app.deps import Authorized, ServicesDep, SessionDep
 from app.errors import DATABASE, TOKEN, errors
 from app.events import markdown as event_table
-from app.schemas import JobOut, JobPage, JobStatusName
+from app.schemas import JobOut, JobOutcomeName, JobPage, JobStatusName
 from app.state import Services
 from domains_store.db.lifecycle import end_event, events_key, finish
 from domains_store.db.models import TERMINAL, Job, JobStatus, utcnow
@@ -38,6 +38,7 @@ def to_out(job: Job) -> JobOut:
         domain=job.domain,
         scene=job.scene,
         status=job.status,  # type: ignore[arg-type]
+        outcome=job.outcome,  # type: ignore[arg-type]
         request=job.request,
         progress=job.progress or {},
         result=job.result,
@@ -67,15 +68,18 @@ def _get(session: Session, job_id: str) -> Job:
 def list_jobs(
     session: SessionDep,
     status: JobStatusName | None = None,
+    outcome: JobOutcomeName | None = None,
     domain: Annotated[str | None, Query(pattern=r"^[a-z][a-z0-9_\-]{0,99}$")] = None,
     kind: Annotated[str | None, Query(pattern=r"^(goal|demonstration)$")] = None,
     offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
 ) -> JobPage:
-    """Jobs, newest first, filtered by status, domain and kind."""
+    """Jobs, newest first, filtered by status, outcome, domain and kind."""
     q = select(Job)
     if status is not None:
         q = q.where(Job.status == status)
+    if outcome is not None:
+        q = q.where(Job.outcome == outcome)
     if domain is not None:
         q = q.where(Job.domain == domain)
     if kind is not None:
@@ -91,8 +95,8 @@ def list_jobs(
     responses=errors({404: _NO_JOB, 422: _BAD_ID, **DATABASE}),
 )
 def get_job(job_id: JobId, session: SessionDep) -> JobOut:
-    """Status, progress (the latest events' fields) and, when finished, the result: its
-    `outcome` and `message`, the plan, the version planned with or written, and metrics."""
+    """Status, progress and (when finished) the outcome and result: solved by planning, learned
+    (a verified extension stored as version N), not learned, with the checks and metrics."""
     return to_out(_get(session, job_id))
 
 

@@ -119,11 +119,15 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 fail(str(exc.args[0]))
         else:
             fail(f"unknown world {world!r}: use 'scene' or 'pddl'")
+        scene_kb: KnowledgeBase | None = None
         if prior is not None:
             try:
-                kb = loads(read_text(prior, "knowledge base"))
+                learned = loads(read_text(prior, "knowledge base"))
             except (ValueError, KeyError) as exc:
                 fail(f"{prior}: not a knowledge base ({exc})")
+            # the prior's knowledge, acting on the objects of this scene (variant)
+            scene_kb = kb if world == "scene" else None
+            kb = learned
         if goal is None:
             fail("give --goal or --scenario")
         try:
@@ -145,11 +149,14 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             seed=seed,
             demonstration=demonstration,
             l_max=lmax or 4,
+            variant=variant or "",
         )
         line = ProgressLine(wanted(as_json), "planning", total=budget, unit="s", it=0)
         try:
             with line:
-                outcome = run_goal(kb, w, request, on_event=explore_progress(line, budget))
+                outcome = run_goal(
+                    kb, w, request, on_event=explore_progress(line, budget), scene_kb=scene_kb
+                )
         finally:
             w.close()
         if out is not None:
@@ -172,6 +179,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 "new_actions": outcome.new_actions,
                 "changed_actions": outcome.changed_actions,
                 "solved_by_planning_after": outcome.solved_by_planning_after,
+                "reached": outcome.to_json()["reached"],
+                "learned": outcome.status == "learned",
+                "checks": outcome.checks,
                 "counters": outcome.metrics,
                 "plan": [list(s) for s in outcome.plan],
                 "new_actions_pddl": new_pddl,

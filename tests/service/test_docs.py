@@ -64,14 +64,14 @@ def _emitted_event_types() -> set[str]:
     for folder in ("app", "workers", "domains_store"):
         for path in (REPO / folder).rglob("*.py"):
             text = path.read_text()
-            found.update(re.findall(r"\bemit\(\s*\"([a-z_]+)\"", text))
+            found.update(re.findall(r"emit\(\s*\"([a-z_]+)\"", text))  # emit, ctx.emit, _emit
             found.update(re.findall(r"\{\"type\": \"([a-z_]+)\"", text))
     return found - json_schema_types
 
 
 def test_every_event_type_is_documented(client: TestClient) -> None:
     sent = _emitted_event_types()
-    assert {"status", "phase", "iteration", "result", "end", "extended"} <= sent
+    assert {"status", "phase", "iteration", "result", "end", "extended", "mcts"} <= sent
     assert sent <= event_names(), sorted(sent - event_names())
     doc = _operations(client)[("GET", "/jobs/{job_id}/events")]["responses"]["200"]
     for name in event_names():

@@ -43,7 +43,7 @@ def test_scenarios_list_the_simulated_scene_from_its_data(client: TestClient) ->
     assert sim["constants"]["robot1"] == "robot" and "origin" in sim["positions"]
     assert {"name": "item-loose", "parent": "item-graspable"} in sim["types"]
     assert {v["name"] for v in sim["variants"]} == {"d-cube", "d-duck"}
-    assert scenes["pantry"]["variants"] == [{"name": "large", "description": ""}]
+    assert {v["name"] for v in scenes["pantry"]["variants"]} == {"large", "open"}
 
 
 @pytest.fixture(scope="module")
