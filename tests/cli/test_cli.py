@@ -134,14 +134,14 @@ def test_explore_is_quiet_off_a_terminal_human_and_json(
 ) -> None:
     human = _run([*_explore_args(damaged_survey), "--plan-out", str(tmp_path / "plan.txt")])
     assert human.returncode == 0, human.stderr
-    assert human.stdout.startswith("extended: case C1") and "plan:" in human.stdout
+    assert human.stdout.startswith("learned: case C1") and "plan:" in human.stdout
     assert "(:action report-reported-1" in human.stdout
     assert human.stderr == ""  # no progress drawn into a pipe
     assert "(report-reported-1 " in (tmp_path / "plan.txt").read_text()
     machine = _run([*_explore_args(damaged_survey), "--json"])
     assert machine.returncode == 0 and machine.stderr == ""
     data = json.loads(machine.stdout)
-    assert data["status"] == "extended" and data["new_actions"] == ["report-reported-1"]
+    assert data["status"] == "learned" and data["new_actions"] == ["report-reported-1"]
 
 
 def _on_a_terminal(args: list[str]) -> tuple[int, str, bytes]:
@@ -178,11 +178,11 @@ def test_explore_draws_a_progress_line_on_a_terminal_but_not_with_json(
     damaged_survey: Path,
 ) -> None:
     code, out, terminal = _on_a_terminal(_explore_args(damaged_survey))
-    assert code == 0 and out.startswith("extended")
+    assert code == 0 and out.startswith("learned")
     assert re.search(rb"(planning|exploring|radius)", terminal), terminal
     assert b"/30 s" in terminal  # elapsed of the budget
     code, out, terminal = _on_a_terminal([*_explore_args(damaged_survey), "--json"])
-    assert code == 0 and json.loads(out)["status"] == "extended"
+    assert code == 0 and json.loads(out)["status"] == "learned"
     assert terminal.strip() == b"", terminal
 
 

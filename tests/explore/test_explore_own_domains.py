@@ -77,7 +77,7 @@ def test_damaged_survey_is_repaired_with_a_typed_meta_action(planner, instance: 
     out = run_goal(
         kb, world, GoalRequest(goal, budget_s=60, seed=instance, l_max=2), planner=planner
     )
-    assert out.status == "extended" and out.solved_by_planning_after, out.message
+    assert out.status == "learned" and out.solved_by_planning_after, out.message
     (name,) = out.new_actions
     assert name == "report-reported-1"
     meta = out.kb.domain.meta_action(name)
@@ -100,7 +100,7 @@ def test_generalization_reuses_the_learned_action_on_an_untyped_domain(planner) 
         GoalRequest(tuple(parse_literals("(bag-in bag1 west)")), budget_s=30, l_max=2),
         planner=planner,
     )
-    assert first.status == "extended"
+    assert first.status == "learned"
     learned = first.new_actions[0]
     second = run_goal(
         first.kb,
@@ -108,7 +108,7 @@ def test_generalization_reuses_the_learned_action_on_an_untyped_domain(planner) 
         GoalRequest(tuple(parse_literals("(bag-in bag2 west)")), budget_s=30, l_max=2),
         planner=planner,
     )
-    assert second.status == "extended" and second.solved_by_planning_after
+    assert second.status == "learned" and second.solved_by_planning_after
     assert second.new_actions == [] and second.changed_actions == [learned]
     assert "generalize" in second.message
     bag_type = next(p.type for p in first.kb.domain.action(learned).parameters if p.name == "?bag1")
@@ -120,7 +120,7 @@ def test_multi_atom_goal_with_negative_preconditions(planner) -> None:  # type: 
         "towers", 1, "stack", "over", "(over d c) (over c b) (over b a)"
     )
     out = run_goal(kb, world, GoalRequest(goal, budget_s=60, l_max=2), planner=planner)
-    assert out.status == "extended" and out.solved_by_planning_after, out.message
+    assert out.status == "learned" and out.solved_by_planning_after, out.message
     assert out.new_actions == ["stack-over-1"]
 
 
@@ -138,7 +138,7 @@ def test_demonstration_narrows_the_search(planner) -> None:  # type: ignore[no-u
     plain = run_goal(
         kb, world, GoalRequest(goal, method="OFL", budget_s=60, seed=0, l_max=2), planner=planner
     )
-    assert out.status == "extended" and "demonstration" in out.message
+    assert out.status == "learned" and "demonstration" in out.message
     assert next(e["phase"] for e in events if e["event"] == "phase_started") == "demonstration"
     assert out.metrics["iterations"] <= plain.metrics["iterations"]
     with pytest.raises(ValueError, match="unknown skill"):
@@ -155,7 +155,7 @@ def test_case_c2_adds_the_missing_precondition(planner) -> None:  # type: ignore
     world = SymbolicWorld(truth, problem)
     kb = replace(kb0, domain=remove_precondition(truth, "dig", "bin-empty"))
     out = run_goal(kb, world, GoalRequest(goal, budget_s=60, seed=0, l_max=2), planner=planner)
-    assert out.status == "extended", out.message
+    assert out.status == "learned", out.message
     assert "C2" in out.message and "prepend" in out.message
     assert "dig" in out.changed_actions
     assert pos("bin-empty", "?b") in out.kb.domain.action("dig").preconditions
@@ -167,7 +167,7 @@ def test_open_loop_cannot_plan_with_an_unmodelled_effect(planner) -> None:  # ty
     world, kb, goal, _, _ = _survey(1)
     cfg = replace(preset("OFL", l_max=2, budget_s=60, physics_free=True), closed_loop=False)
     out = run_goal(kb, world, GoalRequest(goal, budget_s=60, config=cfg), planner=planner)
-    assert out.status == "extended" and out.solved_by_planning_after
+    assert out.status == "learned" and out.solved_by_planning_after
     # The van leaves box1 at port2, which the damaged unload does not predict; the plane's
     # fill needs it there: only the closed loop, which observes it, can plan that fill.
     world2, kb2, goal2, _, _ = damaged(
@@ -197,4 +197,4 @@ print(json.dumps({{"status": out.status, "sequence": out.sequence, "iterations":
 def test_same_seed_same_result_in_fresh_processes() -> None:
     outs = last_json_line_per_hashseed(SCRIPT.format(repo=REPO), ("1", "12345"), timeout=300)
     assert outs[0] == outs[1]
-    assert outs[0]["status"] == "extended"
+    assert outs[0]["status"] == "learned"
