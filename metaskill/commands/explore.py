@@ -232,6 +232,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 "--queue", help="Run as RQ jobs for `metaskill worker` processes (REDIS_URL)."
             ),
         ] = False,
+        priors: Annotated[
+            str | None,
+            typer.Option(
+                help="Override the table's priors, e.g. 'b=c1,c2=none' (use another --out)."
+            ),
+        ] = None,
     ) -> None:
         """Run the paper's evaluation grid (resumable): results.jsonl, table.md, figure.png."""
         from workers.bench.explore import grid, run_grid, write_report
@@ -248,6 +254,22 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 scenario_run(sc)
         except KeyError as exc:
             fail(str(exc.args[0]))
+        prior_map: dict[str, str | None] = {}
+        for item in (priors or "").split(","):
+            if not item.strip():
+                continue
+            if "=" not in item:
+                fail(f"--priors: expected SCENARIO=PRIOR, got {item!r}")
+            sc_id, prior_id = (x.strip().lower() for x in item.split("=", 1))
+            try:
+                scenario_run(sc_id)
+                if prior_id != "none":
+                    scenario_run(prior_id)
+            except KeyError as exc:
+                fail(f"--priors: {exc.args[0]}")
+            prior_map[sc_id] = None if prior_id == "none" else prior_id
+        if queue and prior_map:
+            fail("--priors works with local runs only")
         cells = grid(method_list, scenario_list, runs, seed0)
         from rich.console import Console
         from rich.progress import Progress
@@ -283,7 +305,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                     cells, budget, out, make_queue(settings, Redis.from_url(url)), on_row=on_row
                 )
             else:
-                run_grid(cells, budget, out, jobs=jobs, on_row=on_row)
+                run_grid(cells, budget, out, jobs=jobs, on_row=on_row, priors=prior_map or None)
         write_report(out, method_list, scenario_list, budget)
         say((out / "table.md").read_text())
         say(f"results: {out / 'results.jsonl'}  figure: {out / 'figure.png'}")

@@ -133,11 +133,23 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
     raise RuntimeError(f"could not make the prior knowledge of scenario {scenario_id}")
 
 
+def prior_of(scenario_id: str, priors: dict[str, str | None] | None = None) -> str | None:
+    """The scenario whose knowledge `scenario_id` starts from: `priors` overrides the table
+    (None there: no prior)."""
+    if priors is not None and scenario_id in priors:
+        return priors[scenario_id]
+    return _scenario(scenario_id).prior
+
+
 def run_cell(
-    cell: Cell, budget_s: float, out: str, prior: dict[str, Any] | None = None
+    cell: Cell,
+    budget_s: float,
+    out: str,
+    prior: dict[str, Any] | None = None,
+    priors: dict[str, str | None] | None = None,
 ) -> dict[str, Any]:
     """Run one cell from a fresh scene and its prior knowledge (`prior`, or the stored file
-    under `out`); returns its result row."""
+    under `out` of the scenario `prior_of` names); returns its result row."""
     from domains_store.pddl_parse import parse_literals
     from domains_store.serialize import kb_from_dict, loads
     from workers.explore.api import GoalRequest, run_goal
@@ -148,10 +160,11 @@ def run_cell(
     world, kb = open_scene(sc.scene, sc.variant, cell.seed)
     try:
         scene_kb = kb
+        prior_name = prior_of(cell.scenario, priors)
         if prior is not None:
             kb = kb_from_dict(prior)
-        elif sc.prior:
-            kb = loads(prior_path(Path(out), sc.prior).read_text())
+        elif prior_name:
+            kb = loads(prior_path(Path(out), prior_name).read_text())
         demo = sc.demonstration if cell.method == "OD" else None
         request = GoalRequest(
             tuple(parse_literals(sc.goal)),
@@ -170,6 +183,7 @@ def run_cell(
         "method": cell.method,
         "scenario": cell.scenario,
         "seed": cell.seed,
+        "prior": prior_name,
         "budget_s": budget_s,
         # ours succeed when they learn (the paper's definition); MCTS when it reaches the goal
         "success": outcome.success,
@@ -189,8 +203,11 @@ def run_cell(
     }
 
 
-def _run_cell_args(args: tuple[Cell, float, str]) -> dict[str, Any]:
-    return run_cell(*args)
+def _run_cell_args(
+    args: tuple[Cell, float, str, dict[str, str | None] | None],
+) -> dict[str, Any]:
+    cell, budget_s, out, priors = args
+    return run_cell(cell, budget_s, out, priors=priors)
 
 
 def run_cell_job(
@@ -282,14 +299,16 @@ def run_grid(
     out: Path,
     jobs: int = 1,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    priors: dict[str, str | None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run the cells not yet in `<out>/results.jsonl`, `jobs` at a time in separate processes
-    (each builds its own scene), appending each row as it finishes. Returns all rows."""
+    (each builds its own scene), appending each row as it finishes; `priors` overrides the
+    table's prior of a scenario. Returns all rows."""
     out.mkdir(parents=True, exist_ok=True)
     results = out / "results.jsonl"
     todo = _todo(cells, results)
     for sc in sorted({c.scenario for c in todo}):
-        prior = _scenario(sc).prior
+        prior = prior_of(sc, priors)
         if prior:
             make_prior(out, prior, max(budget_s, 300.0))
     with results.open("a") as fh:
@@ -302,11 +321,11 @@ def run_grid(
 
         if jobs <= 1:
             for c in todo:
-                record(run_cell(c, budget_s, str(out)))
+                record(run_cell(c, budget_s, str(out), priors=priors))
         else:
             ctx = mp.get_context("spawn")  # PyBullet and the planner want clean processes
             with ctx.Pool(jobs, maxtasksperchild=1) as pool:
-                args = [(c, budget_s, str(out)) for c in todo]
+                args = [(c, budget_s, str(out), priors) for c in todo]
                 for row in pool.imap_unordered(_run_cell_args, args):
                     record(row)
                 pool.close()  # let the last workers exit on their own, not terminated mid-send
