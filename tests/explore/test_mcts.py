@@ -241,9 +241,10 @@ def test_run_goal_with_mcts_never_extends_the_kb() -> None:
     data = out.to_json()
     assert data["success"] is True and data["status"] == "reached_by_search"
     assert set(data) == {
-        "status", "success", "plan", "new_actions", "changed_actions",
-        "solved_by_planning_after", "metrics", "message", "sequence",
+        "status", "success", "reached", "learned", "plan", "new_actions", "changed_actions",
+        "solved_by_planning_after", "checks", "metrics", "message", "sequence",
     }  # fmt: skip
+    assert data["reached"] is True and data["learned"] is False
 
 
 def test_run_goal_with_mcts_plans_first_and_reports_exhaustion() -> None:
