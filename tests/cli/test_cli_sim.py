@@ -105,17 +105,32 @@ def test_execute_runs_a_learned_plan_with_its_knowledge(tmp_path: Path) -> None:
     assert missing.exit_code == 2 and "9" in missing.stderr
 
 
-def test_export_of_learned_knowledge_plans_with_the_learned_actions(tmp_path: Path) -> None:
+def test_learn_then_execute_and_export_the_learned_plan(tmp_path: Path) -> None:
+    """The README's tour: learn (c1) with its demonstration, run the learned plan with the
+    learned knowledge, and export the knowledge for Fast Downward's own driver."""
+    kb, plan = tmp_path / "c1.json", tmp_path / "c1.plan"
+    res = CliRunner().invoke(
+        app,
+        ["explore", "--scenario", "c1", "--method", "OD", "--budget", "120",
+         "--out", str(kb), "--plan-out", str(plan)],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert res.stdout.startswith("learned")
+    run = CliRunner().invoke(
+        app, ["execute", "--scenario", "c1", "--kb", str(kb), "--plan", str(plan), "--json"]
+    )
+    assert run.exit_code == 0, run.output
+    assert json.loads(run.stdout)["goal_reached"] is True
     out = tmp_path / "pddl"
     res = CliRunner().invoke(
-        app, ["export", "--kb", str(KB_C1), "--scenario", "c1", "--out", str(out)]
+        app, ["export", "--kb", str(kb), "--scenario", "c1", "--out", str(out)]
     )
     assert res.exit_code == 0, res.output
     assert "plan with: " in res.stdout
     problem = (out / "problem.pddl").read_text()
-    assert "pos-1-2" in problem and "without in-reach" in problem
-    plan = _fast_downward(out / "domain.pddl", out / "problem.pddl", tmp_path)
-    assert plan[-1][0] == "place-inside-1", plan
+    assert "without in-reach" in problem
+    steps = _fast_downward(out / "domain.pddl", out / "problem.pddl", tmp_path)
+    assert steps[-1][0].startswith("place-inside-"), steps
 
 
 def test_bench_explore_progress_on_a_terminal_and_json(tmp_path: Path) -> None:

@@ -76,9 +76,18 @@ def compile_task(task: PlanningTask) -> tuple[Domain, Problem]:
                 for anc in h.ancestors(t) if h.known(t) else (t,):
                     if anc != ROOT_TYPE:
                         init.add(Atom(_type_pred(anc), (o,)))
+        # Constants stay the domain's (actions may name them), untyped like everything else.
+        consts = {c for c, _ in domain.constants}
         new_domain = Domain(
-            domain.name, (), tuple(preds) + tuple(extra_preds), tuple(actions), (), (), ()
+            domain.name,
+            (),
+            tuple(preds) + tuple(extra_preds),
+            tuple(actions),
+            (),
+            tuple((c, ROOT_TYPE) for c, _ in domain.constants),
+            (),
         )
+        objects = tuple((o, ts) for o, ts in objects if o not in consts)
     else:
         objects = tuple((o, ts) for o, ts in task.objects)
         new_domain = Domain(
