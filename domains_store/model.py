@@ -159,12 +159,37 @@ class Predicate:
         return f"({self.name}{' ' + inner if inner else ''})"
 
 
+@dataclass(frozen=True, order=True)
+class Cost:
+    """What an action adds to `total-cost`: a constant, or the value the problem gives a
+    static function of the action's terms (`(increase (total-cost) (road-length ?a ?b))`)."""
+
+    constant: int = 0
+    function: str = ""
+    args: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.function:
+            check_name(self.function, "function name")
+        elif self.args:
+            raise ValueError("a constant cost takes no arguments")
+        if self.constant < 0:
+            raise ValueError(f"negative action cost {self.constant}")
+
+    def __str__(self) -> str:
+        if self.function:
+            return "(" + " ".join((self.function, *self.args)) + ")"
+        return str(self.constant)
+
+
 @dataclass(frozen=True)
 class Action:
     """A STRIPS action schema with typed parameters, literal preconditions and effects.
 
     `unchecked_effects` are effects that execution does not verify in the world (the
     navigation actions' deletions of where the robot was, which the world cannot observe).
+    `cost` is what the action adds to `total-cost` (None: no cost effect, which counts 0
+    under a cost metric and 1 without one, as in Fast Downward).
     """
 
     def __hash__(self) -> int:
@@ -178,6 +203,7 @@ class Action:
     preconditions: tuple[Literal, ...] = ()
     effects: tuple[Literal, ...] = ()
     unchecked_effects: tuple[Literal, ...] = ()
+    cost: Cost | None = None
 
     def __post_init__(self) -> None:
         check_name(self.name, "action name")
@@ -189,6 +215,9 @@ class Action:
             for term in lit.atom.args:
                 if is_variable(term) and term not in known:
                     raise ValueError(f"action {self.name}: {lit} uses undeclared {term}")
+        for term in self.cost.args if self.cost else ():
+            if is_variable(term) and term not in known:
+                raise ValueError(f"action {self.name}: cost {self.cost} uses undeclared {term}")
 
     @property
     def add_effects(self) -> tuple[Atom, ...]:
@@ -339,7 +368,12 @@ class Position:
 
 @dataclass(frozen=True)
 class Domain:
-    """A PDDL domain: types, constants, predicates, basic actions and meta-actions."""
+    """A PDDL domain: types, constants, predicates, basic actions and meta-actions.
+
+    `functions` are the numeric functions declared for action costs (`total-cost` and the
+    static ones costs refer to); `unions` name the `(either a b)` types parameters use, each
+    as (synthetic type name, member types).
+    """
 
     def __hash__(self) -> int:
         return _cached_hash(self)
@@ -354,6 +388,8 @@ class Domain:
     meta_actions: tuple[MetaAction, ...] = ()
     constants: tuple[tuple[str, str], ...] = ()
     requirements: tuple[str, ...] = ()
+    functions: tuple[Predicate, ...] = ()
+    unions: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
     def __post_init__(self) -> None:
         check_name(self.name, "domain name")
@@ -398,7 +434,12 @@ class Domain:
 
     @functools.cached_property
     def hierarchy(self) -> TypeHierarchy:
-        return TypeHierarchy.of(self.types)
+        return TypeHierarchy.of(self.types, self.unions)
+
+    @property
+    def has_costs(self) -> bool:
+        """True if some action has a cost effect."""
+        return any(a.cost is not None for a in self.all_actions())
 
     def with_meta_action(self, meta: MetaAction) -> Domain:
         """This domain plus `meta` (replacing a meta-action of the same name)."""
@@ -414,17 +455,25 @@ class Domain:
 
 @dataclass(frozen=True)
 class TypeHierarchy:
-    """Parent links of a set of types; every chain ends at `object`."""
+    """Parent links of a set of types; every chain ends at `object`. A union type (PDDL's
+    `(either a b)`) has no parent: its members and their subtypes are its subtypes."""
 
     parents: tuple[tuple[str, str], ...]
+    unions: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
     @staticmethod
-    def of(types: Iterable[TypeDef]) -> TypeHierarchy:
-        return TypeHierarchy(tuple(sorted((t.name, t.parent) for t in types)))
+    def of(
+        types: Iterable[TypeDef], unions: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    ) -> TypeHierarchy:
+        return TypeHierarchy(tuple(sorted((t.name, t.parent) for t in types)), unions)
 
     @functools.cached_property
     def _parent(self) -> dict[str, str]:
         return dict(self.parents)
+
+    @functools.cached_property
+    def _union(self) -> dict[str, tuple[str, ...]]:
+        return dict(self.unions)
 
     def ancestors(self, name: str) -> tuple[str, ...]:
         """`name` followed by its ancestors up to `object`; raises on a cycle."""
@@ -440,11 +489,24 @@ class TypeHierarchy:
         return tuple(chain)
 
     def is_subtype(self, name: str, of: str) -> bool:
-        """True if `name` equals `of` or descends from it."""
+        """True if `name` equals `of` or descends from it (or, for a union `of`, from one of
+        its members; a union `name` must be within `of` with every member)."""
+        if name == of:
+            return True
+        members = self._union.get(name)
+        if members is not None:
+            return all(self.is_subtype(m, of) for m in members)
+        members = self._union.get(of)
+        if members is not None:
+            return any(self.is_subtype(name, m) for m in members)
         return of in self.ancestors(name)
 
     def known(self, name: str) -> bool:
-        return name == ROOT_TYPE or name in self._parent
+        return name == ROOT_TYPE or name in self._parent or name in self._union
+
+    def members(self, name: str) -> tuple[str, ...]:
+        """The member types of a union type; `(name,)` for any other type."""
+        return self._union.get(name, (name,))
 
     def children(self, name: str) -> tuple[str, ...]:
         return tuple(sorted(c for c, p in self.parents if p == name))
@@ -452,13 +514,19 @@ class TypeHierarchy:
 
 @dataclass(frozen=True)
 class Problem:
-    """A PDDL problem: objects (each with one or more types), initial atoms and a goal."""
+    """A PDDL problem: objects (each with one or more types), initial atoms and a goal.
+
+    `function_values` are the initial values of numeric functions (`(= (road-length a b) 3)`)
+    and `minimize_cost` is `(:metric minimize (total-cost))`.
+    """
 
     name: str
     domain_name: str
     objects: tuple[tuple[str, tuple[str, ...]], ...] = ()
     init: frozenset[Atom] = frozenset()
     goal: tuple[Literal, ...] = ()
+    function_values: tuple[tuple[Atom, int], ...] = ()
+    minimize_cost: bool = False
 
     def __post_init__(self) -> None:
         check_name(self.name, "problem name")

@@ -1,9 +1,13 @@
-"""PDDL reader: STRIPS domains and problems with `:typing`, `:negative-preconditions`, `:equality`.
+"""PDDL reader: the classical fragment real domains use.
 
-Anything outside that fragment is rejected with a `PDDLError` that names the construct and the
-line it is on, rather than being silently misread. Names are lower-cased (PDDL is
-case-insensitive). An object declared twice with different types carries both types, which is
-how multi-typed objects are written.
+STRIPS with `:typing` (including `either` types of parameters), `:negative-preconditions`,
+`:equality`, `:constants`, and `:action-costs` (`(increase (total-cost) c)` with a constant or a
+static function of the action's terms, and `(:metric minimize (total-cost))`). Anything outside
+that fragment (conditional or universal effects, quantified or disjunctive conditions, derived
+predicates, numeric fluents beyond total-cost, durative actions) is rejected with a `PDDLError`
+that names the construct and the line it is on, rather than being silently misread. Names are
+lower-cased (PDDL is case-insensitive). An object declared twice with different types carries
+both types, which is how multi-typed objects are written.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from domains_store.model import (
     ROOT_TYPE,
     Action,
     Atom,
+    Cost,
     Domain,
     Literal,
     Param,
@@ -23,7 +28,29 @@ from domains_store.model import (
 )
 from domains_store.names import InvalidName
 
-SUPPORTED_REQUIREMENTS = (":strips", ":typing", ":negative-preconditions", ":equality")
+SUPPORTED_REQUIREMENTS = (
+    ":strips",
+    ":typing",
+    ":negative-preconditions",
+    ":equality",
+    ":action-costs",
+)
+# Requirements that may be declared as long as what they allow is not used (a domain that says
+# :adl but is written in STRIPS is fine); a construct outside the fragment is rejected where it
+# appears.
+_DECLARABLE_REQUIREMENTS = (
+    ":adl",
+    ":disjunctive-preconditions",
+    ":existential-preconditions",
+    ":universal-preconditions",
+    ":quantified-preconditions",
+    ":conditional-effects",
+    ":derived-predicates",
+    ":numeric-fluents",
+    ":fluents",
+    ":object-fluents",
+)
+TOTAL_COST = "total-cost"
 
 
 class PDDLError(ValueError):
@@ -124,8 +151,39 @@ def _lst(node: _Node, what: str) -> _List:
     return node
 
 
-def _typed_list(items: list[_Node], variables: bool, line: int) -> list[tuple[str, str, int]]:
-    """Parse `a b - t c` into (name, type, line) triples (untyped names get `object`)."""
+def _union_type(node: _List, unions: dict[str, tuple[str, ...]] | None, where: str) -> str:
+    """The synthetic type name of `(either a b ...)`, recorded in `unions`."""
+    head = node.items[0].text if node.items and isinstance(node.items[0], _Tok) else "?"
+    if head != "either":
+        raise PDDLError("expected a type name after '-'", node.line)
+    if unions is None:
+        raise PDDLError(f"'either' types are supported for parameters only, not {where}", node.line)
+    members: list[str] = []
+    for m in node.items[1:]:
+        name = _checked(_name(m, "a type name in 'either'"), node.line, "type name")
+        if name not in members:
+            members.append(name)
+    if not members:
+        raise PDDLError("'either' without types", node.line)
+    if len(members) == 1:
+        return members[0]
+    members.sort()
+    union = _checked("either--" + "--".join(members), node.line, "either type")
+    unions[union] = tuple(members)
+    return union
+
+
+def _typed_list(
+    items: list[_Node],
+    variables: bool,
+    line: int,
+    unions: dict[str, tuple[str, ...]] | None = None,
+    where: str = "here",
+) -> list[tuple[str, str, int]]:
+    """Parse `a b - t c` into (name, type, line) triples (untyped names get `object`).
+
+    `- t` with no names before it declares nothing (Fast Downward accepts it too). An
+    `(either ...)` type is allowed only when `unions` is given; it collects them."""
     out: list[tuple[str, str, int]] = []
     pending: list[_Tok] = []
     i = 0
@@ -137,16 +195,8 @@ def _typed_list(items: list[_Node], variables: bool, line: int) -> list[tuple[st
             if i + 1 >= len(items):
                 raise PDDLError("'-' without a type", node.line)
             t = items[i + 1]
-            if isinstance(t, _List):
-                head = t.items[0].text if t.items and isinstance(t.items[0], _Tok) else "?"
-                if head == "either":
-                    raise PDDLError(
-                        "'either' types are not supported (requirement :typing only)", t.line
-                    )
-                raise PDDLError("expected a type name after '-'", t.line)
-            if not pending:
-                raise PDDLError("'-' with no names before it", node.line)
-            out.extend((p.text, t.text, p.line) for p in pending)
+            tname = _union_type(t, unions, where) if isinstance(t, _List) else t.text
+            out.extend((p.text, tname, p.line) for p in pending)
             pending = []
             i += 2
             continue
@@ -172,16 +222,28 @@ def _atom(node: _List) -> Atom:
         raise PDDLError(str(exc), node.line) from exc
 
 
+#: Heads of formulas outside the fragment, and what they are.
 _UNSUPPORTED_CONNECTIVES = {
-    "or": ":disjunctive-preconditions",
-    "imply": ":disjunctive-preconditions",
-    "exists": ":existential-preconditions",
-    "forall": ":universal-preconditions",
-    "when": ":conditional-effects",
-    "increase": ":action-costs",
-    "decrease": ":action-costs",
-    "assign": ":numeric-fluents",
+    "or": "disjunctive conditions (:disjunctive-preconditions)",
+    "imply": "disjunctive conditions (:disjunctive-preconditions)",
+    "exists": "existential conditions (:existential-preconditions)",
+    "forall": "universal conditions and effects (:universal-preconditions)",
+    "when": "conditional effects (:conditional-effects)",
+    "increase": "numeric fluents beyond total-cost (:numeric-fluents)",
+    "decrease": "numeric fluents (:numeric-fluents)",
+    "assign": "numeric fluents (:numeric-fluents)",
+    "scale-up": "numeric fluents (:numeric-fluents)",
+    "scale-down": "numeric fluents (:numeric-fluents)",
+    "<": "numeric conditions (:numeric-fluents)",
+    ">": "numeric conditions (:numeric-fluents)",
+    "<=": "numeric conditions (:numeric-fluents)",
+    ">=": "numeric conditions (:numeric-fluents)",
+    "preference": "preferences (:preferences)",
 }
+
+
+def _unsupported(head: str, line: int) -> PDDLError:
+    return PDDLError(f"'{head}': {_UNSUPPORTED_CONNECTIVES[head]} is not supported", line)
 
 
 def _literals(node: _Node, what: str, allow_equality: bool = True) -> list[Literal]:
@@ -196,8 +258,11 @@ def _literals(node: _Node, what: str, allow_equality: bool = True) -> list[Liter
             out.extend(_literals(item, what, allow_equality))
         return out
     if isinstance(head, _Tok) and head.text in _UNSUPPORTED_CONNECTIVES:
-        req = _UNSUPPORTED_CONNECTIVES[head.text]
-        raise PDDLError(f"'{head.text}' needs requirement {req}, which is not supported", n.line)
+        raise _unsupported(head.text, n.line)
+    if isinstance(head, _Tok) and head.text == "=" and any(isinstance(a, _List) for a in n.items):
+        raise PDDLError(
+            "'=' on numeric terms: numeric conditions (:numeric-fluents) are not supported", n.line
+        )
     if isinstance(head, _Tok) and head.text == "not":
         if len(n.items) != 2:
             raise PDDLError("'not' takes exactly one atom", n.line)
@@ -218,22 +283,120 @@ def _literals(node: _Node, what: str, allow_equality: bool = True) -> list[Liter
 
 def _check_connective(atom: Atom, line: int, allow_equality: bool) -> None:
     if atom.predicate in _UNSUPPORTED_CONNECTIVES:
-        req = _UNSUPPORTED_CONNECTIVES[atom.predicate]
-        raise PDDLError(f"'{atom.predicate}' needs requirement {req}, which is not supported", line)
+        raise _unsupported(atom.predicate, line)
     if atom.predicate == "=" and not allow_equality:
         raise PDDLError("equality is not allowed here", line)
+
+
+def _effects(node: _Node) -> tuple[list[Literal], Cost | None]:
+    """Parse an action's effect: literals and at most one `(increase (total-cost) c)`."""
+    n = _lst(node, "an effect")
+    items = n.items
+    if items and isinstance(items[0], _Tok) and items[0].text == "and":
+        parts = items[1:]
+    else:
+        parts = [n] if items else []
+    literals: list[Literal] = []
+    cost: Cost | None = None
+    for part in parts:
+        p = _lst(part, "an effect")
+        head = p.items[0] if p.items else None
+        if isinstance(head, _Tok) and head.text == "increase":
+            if cost is not None:
+                raise PDDLError("a second total-cost effect in one action", p.line)
+            cost = _cost_effect(p)
+        elif isinstance(head, _Tok) and head.text == "and":
+            sub, sub_cost = _effects(p)
+            literals.extend(sub)
+            if sub_cost is not None:
+                if cost is not None:
+                    raise PDDLError("a second total-cost effect in one action", p.line)
+                cost = sub_cost
+        else:
+            literals.extend(_literals(p, "an effect", allow_equality=False))
+    return literals, cost
+
+
+def _cost_effect(node: _List) -> Cost:
+    """`(increase (total-cost) N)` or `(increase (total-cost) (f t ...))`."""
+    if len(node.items) != 3:
+        raise PDDLError("'increase' takes a function and a value", node.line)
+    target = node.items[1]
+    if not (
+        isinstance(target, _List)
+        and len(target.items) == 1
+        and isinstance(target.items[0], _Tok)
+        and target.items[0].text == TOTAL_COST
+    ):
+        raise _unsupported("increase", node.line)
+    value = node.items[2]
+    if isinstance(value, _Tok):
+        return Cost(constant=_cost_number(value.text, value.line))
+    if not value.items or not all(isinstance(x, _Tok) for x in value.items):
+        raise PDDLError(
+            "a cost must be a number or a function of the action's terms "
+            "(arithmetic is numeric fluents, which are not supported)",
+            value.line,
+        )
+    fname = _checked(_word(value.items[0], "a function name"), value.line, "function name")
+    if fname in _UNSUPPORTED_CONNECTIVES or fname in ("+", "-", "*", "/"):
+        raise PDDLError(
+            f"'{fname}' in a cost: numeric fluents (:numeric-fluents) are not supported", value.line
+        )
+    args = tuple(_word(a, "a term") for a in value.items[1:])
+    try:
+        return Cost(function=fname, args=args)
+    except ValueError as exc:
+        raise PDDLError(str(exc), value.line) from exc
+
+
+def _cost_number(text: str, line: int) -> int:
+    """A non-negative integer cost (Fast Downward's restriction too)."""
+    try:
+        number = float(text)
+    except ValueError:
+        raise PDDLError(f"expected a number, found {text!r}", line) from None
+    if number < 0 or number != int(number):
+        raise PDDLError(f"action costs must be non-negative integers, found {text}", line)
+    return int(number)
+
+
+def _functions(sec: _List) -> list[Predicate]:
+    """`(:functions (total-cost) - number (f ?x - t) - number ...)`."""
+    out: list[Predicate] = []
+    items = sec.items[1:]
+    i = 0
+    while i < len(items):
+        node = items[i]
+        if isinstance(node, _Tok):
+            if node.text == "-" and i + 1 < len(items):
+                kind = items[i + 1]
+                if not isinstance(kind, _Tok) or kind.text != "number":
+                    raise PDDLError(
+                        "only numeric functions are supported (object fluents are not)", node.line
+                    )
+                i += 2
+                continue
+            raise PDDLError(f"unexpected {node.text!r} in :functions", node.line)
+        if not node.items:
+            raise PDDLError("empty function declaration", node.line)
+        fname = _checked(_name(node.items[0], "a function name"), node.line, "function name")
+        out.append(Predicate(fname, _params(node.items[1:], node.line)))
+        i += 1
+    return out
 
 
 def _requirements(node: _List) -> tuple[str, ...]:
     reqs = []
     for item in node.items[1:]:
         r = _word(item, "a requirement")
-        if r not in SUPPORTED_REQUIREMENTS:
+        if r not in SUPPORTED_REQUIREMENTS and r not in _DECLARABLE_REQUIREMENTS:
             raise PDDLError(
                 f"requirement {r} is not supported (supported: {' '.join(SUPPORTED_REQUIREMENTS)})",
                 item.line,
             )
-        reqs.append(r)
+        if r in SUPPORTED_REQUIREMENTS:
+            reqs.append(r)
     return tuple(reqs)
 
 
@@ -263,7 +426,10 @@ def parse_domain(text: str) -> Domain:
     types: dict[str, TypeDef] = {}
     constants: list[tuple[str, str]] = []
     predicates: list[Predicate] = []
+    functions: list[Predicate] = []
     actions: list[Action] = []
+    unions: dict[str, tuple[str, ...]] = {}
+    lines: dict[str, int] = {}
     for section in root.items[2:]:
         sec = _lst(section, "a domain section")
         if not sec.items:
@@ -272,7 +438,9 @@ def parse_domain(text: str) -> Domain:
         if key == ":requirements":
             requirements = _requirements(sec)
         elif key == ":types":
-            for tname, parent, line in _typed_list(sec.items[1:], variables=False, line=sec.line):
+            for tname, parent, line in _typed_list(
+                sec.items[1:], variables=False, line=sec.line, where="in :types"
+            ):
                 if tname == ROOT_TYPE:
                     continue
                 try:
@@ -280,7 +448,9 @@ def parse_domain(text: str) -> Domain:
                 except InvalidName as exc:
                     raise PDDLError(str(exc), line) from exc
         elif key == ":constants":
-            for cname, ctype, line in _typed_list(sec.items[1:], variables=False, line=sec.line):
+            for cname, ctype, line in _typed_list(
+                sec.items[1:], variables=False, line=sec.line, where="constants"
+            ):
                 constants.append((_checked(cname, line, "constant name"), ctype))
         elif key == ":predicates":
             for p in sec.items[1:]:
@@ -290,10 +460,24 @@ def parse_domain(text: str) -> Domain:
                 pname = _checked(
                     _name(plist.items[0], "a predicate name"), plist.line, "predicate name"
                 )
-                params = _params(plist.items[1:], plist.line)
+                params = _params(plist.items[1:], plist.line, unions)
                 predicates.append(Predicate(pname, params))
+                lines[pname] = plist.line
+        elif key == ":functions":
+            functions.extend(_functions(sec))
         elif key == ":action":
-            actions.append(_action(sec))
+            action = _action(sec, unions)
+            actions.append(action)
+            lines[action.name] = sec.line
+        elif key == ":derived":
+            raise PDDLError(
+                "':derived': derived predicates (:derived-predicates) are not supported", sec.line
+            )
+        elif key == ":durative-action":
+            raise PDDLError(
+                "':durative-action': durative actions (:durative-actions) are not supported",
+                sec.line,
+            )
         else:
             raise PDDLError(f"section {key} is not supported", sec.line)
     # Parents mentioned only as parents (e.g. logistics' `place`) are types too.
@@ -307,14 +491,20 @@ def parse_domain(text: str) -> Domain:
         actions=tuple(actions),
         constants=tuple(constants),
         requirements=requirements,
+        functions=tuple(functions),
+        unions=tuple(sorted(unions.items())),
     )
-    _validate_domain(domain, root.line)
+    _validate_domain(domain, root.line, lines)
     return domain
 
 
-def _params(items: list[_Node], line: int) -> tuple[Param, ...]:
+def _params(
+    items: list[_Node], line: int, unions: dict[str, tuple[str, ...]] | None = None
+) -> tuple[Param, ...]:
     out = []
-    for vname, vtype, vline in _typed_list(items, variables=True, line=line):
+    for vname, vtype, vline in _typed_list(
+        items, variables=True, line=line, unions=unions, where="here"
+    ):
         try:
             out.append(Param(vname, vtype))
         except InvalidName as exc:
@@ -322,55 +512,90 @@ def _params(items: list[_Node], line: int) -> tuple[Param, ...]:
     return tuple(out)
 
 
-def _action(sec: _List) -> Action:
+def _action(sec: _List, unions: dict[str, tuple[str, ...]]) -> Action:
     if len(sec.items) < 2:
         raise PDDLError("action without a name", sec.line)
     aname = _checked(_name(sec.items[1], "an action name"), sec.items[1].line, "action name")
     params: tuple[Param, ...] = ()
     pre: list[Literal] = []
     eff: list[Literal] = []
+    cost: Cost | None = None
     rest = sec.items[2:]
     if len(rest) % 2:
         raise PDDLError(f"action {aname}: keyword without a value", sec.line)
     for k, v in zip(rest[0::2], rest[1::2], strict=True):
         key = _word(k, "an action keyword")
         if key == ":parameters":
-            params = _params(_lst(v, "a parameter list").items, k.line)
+            params = _params(_lst(v, "a parameter list").items, k.line, unions)
         elif key == ":precondition":
             pre = _literals(v, "a precondition")
         elif key == ":effect":
-            eff = _literals(v, "an effect", allow_equality=False)
+            eff, cost = _effects(v)
         else:
             raise PDDLError(f"action {aname}: keyword {key} is not supported", k.line)
     try:
-        return Action(aname, params, tuple(pre), tuple(eff))
+        return Action(aname, params, tuple(pre), tuple(eff), cost=cost)
     except ValueError as exc:
         raise PDDLError(str(exc), sec.line) from exc
 
 
-def _validate_domain(domain: Domain, line: int) -> None:
+def _validate_domain(domain: Domain, line: int, lines: dict[str, int]) -> None:
     h = domain.hierarchy
     preds = {p.name: p for p in domain.predicates}
+    funcs = {f.name: f for f in domain.functions}
+    consts = {c for c, _ in domain.constants}
+    for _, members in domain.unions:
+        for m in members:
+            if not h.known(m) or m in dict(domain.unions):
+                raise PDDLError(f"unknown type {m} in (either ...)", line)
+    for c, t in domain.constants:
+        if not h.known(t):
+            raise PDDLError(f"constant {c}: unknown type {t}", line)
     for p in domain.predicates:
         for prm in p.params:
             if not h.known(prm.type):
-                raise PDDLError(f"predicate {p.name}: unknown type {prm.type}", line)
+                raise PDDLError(f"predicate {p.name}: unknown type {prm.type}", lines.get(p.name))
     for a in domain.actions:
+        where = lines.get(a.name, line)
         for prm in a.parameters:
             if not h.known(prm.type):
-                raise PDDLError(f"action {a.name}: unknown type {prm.type}", line)
+                raise PDDLError(f"action {a.name}: unknown type {prm.type}", where)
         for lit in (*a.preconditions, *a.effects):
             if lit.atom.predicate == "=":
                 continue
             decl = preds.get(lit.atom.predicate)
             if decl is None:
-                raise PDDLError(f"action {a.name}: unknown predicate {lit.atom.predicate}", line)
+                if lit.atom.predicate in funcs:
+                    raise PDDLError(
+                        f"action {a.name}: function {lit.atom.predicate} used as a condition: "
+                        "numeric fluents (:numeric-fluents) are not supported",
+                        where,
+                    )
+                raise PDDLError(f"action {a.name}: unknown predicate {lit.atom.predicate}", where)
             if decl.arity != len(lit.atom.args):
                 raise PDDLError(
                     f"action {a.name}: {lit} has {len(lit.atom.args)} arguments, "
                     f"{decl.name} takes {decl.arity}",
-                    line,
+                    where,
                 )
+            _check_constants(a.name, lit.atom.args, consts, where)
+        if a.cost is not None and a.cost.function:
+            decl = funcs.get(a.cost.function)
+            if decl is None:
+                raise PDDLError(f"action {a.name}: undeclared function {a.cost.function}", where)
+            if decl.arity != len(a.cost.args):
+                raise PDDLError(
+                    f"action {a.name}: cost {a.cost} has {len(a.cost.args)} arguments, "
+                    f"{decl.name} takes {decl.arity}",
+                    where,
+                )
+            _check_constants(a.name, a.cost.args, consts, where)
+
+
+def _check_constants(action: str, args: tuple[str, ...], consts: set[str], line: int) -> None:
+    for arg in args:
+        if not arg.startswith("?") and arg not in consts:
+            raise PDDLError(f"action {action}: {arg} is neither a parameter nor a constant", line)
 
 
 def parse_problem(text: str, domain: Domain | None = None) -> Problem:
@@ -380,6 +605,8 @@ def parse_problem(text: str, domain: Domain | None = None) -> Problem:
     domain_name = ""
     objects: dict[str, list[str]] = {}
     init: set[Atom] = set()
+    values: dict[Atom, int] = {}
+    minimize_cost = False
     goal: list[Literal] = []
     for section in root.items[2:]:
         sec = _lst(section, "a problem section")
@@ -393,7 +620,9 @@ def parse_problem(text: str, domain: Domain | None = None) -> Problem:
         elif key == ":requirements":
             _requirements(sec)
         elif key == ":objects":
-            for oname, otype, line in _typed_list(sec.items[1:], variables=False, line=sec.line):
+            for oname, otype, line in _typed_list(
+                sec.items[1:], variables=False, line=sec.line, where="objects"
+            ):
                 _checked(oname, line, "object name")
                 _checked(otype, line, "type name")
                 types = objects.setdefault(oname, [])
@@ -407,7 +636,10 @@ def parse_problem(text: str, domain: Domain | None = None) -> Problem:
                     and isinstance(lit_node.items[0], _Tok)
                     and lit_node.items[0].text == "="
                 ):
-                    raise PDDLError("numeric initial values need :numeric-fluents", lit_node.line)
+                    fn, value = _function_value(lit_node)
+                    if fn.predicate != TOTAL_COST:
+                        values[fn] = value
+                    continue
                 atom = _atom(lit_node)
                 if not atom.is_ground:
                     raise PDDLError(f"initial atom {atom} has a variable", lit_node.line)
@@ -417,7 +649,7 @@ def parse_problem(text: str, domain: Domain | None = None) -> Problem:
                 raise PDDLError("expected (:goal formula)", sec.line)
             goal = _literals(sec.items[1], "a goal")
         elif key == ":metric":
-            raise PDDLError(":metric needs :action-costs, which is not supported", sec.line)
+            minimize_cost = _metric(sec)
         else:
             raise PDDLError(f"section {key} is not supported", sec.line)
     if not domain_name:
@@ -426,10 +658,49 @@ def parse_problem(text: str, domain: Domain | None = None) -> Problem:
     objs = tuple(
         (o, tuple(t for t in ts if t != ROOT_TYPE) or (ROOT_TYPE,)) for o, ts in objects.items()
     )
-    problem = Problem(name, domain_name, objs, frozenset(init), tuple(goal))
+    problem = Problem(
+        name,
+        domain_name,
+        objs,
+        frozenset(init),
+        tuple(goal),
+        tuple(sorted(values.items())),
+        minimize_cost,
+    )
     if domain is not None:
         check_problem(problem, domain)
     return problem
+
+
+def _function_value(node: _List) -> tuple[Atom, int]:
+    """`(= (f a b) 3)` in `:init`: a static function's value (costs only)."""
+    if len(node.items) != 3 or not isinstance(node.items[1], _List):
+        raise PDDLError("expected (= (function args) value)", node.line)
+    fn = _atom(node.items[1])
+    if not fn.is_ground:
+        raise PDDLError(f"initial value of {fn} has a variable", node.line)
+    value = node.items[2]
+    if not isinstance(value, _Tok):
+        raise PDDLError("an initial function value must be a number", node.line)
+    return fn, _cost_number(value.text, value.line)
+
+
+def _metric(sec: _List) -> bool:
+    """`(:metric minimize (total-cost))`; any other metric is rejected."""
+    if (
+        len(sec.items) == 3
+        and isinstance(sec.items[1], _Tok)
+        and sec.items[1].text == "minimize"
+        and isinstance(sec.items[2], _List)
+        and len(sec.items[2].items) == 1
+        and isinstance(sec.items[2].items[0], _Tok)
+        and sec.items[2].items[0].text == TOTAL_COST
+    ):
+        return True
+    raise PDDLError(
+        "only (:metric minimize (total-cost)) is supported (other metrics need numeric fluents)",
+        sec.line,
+    )
 
 
 def check_problem(problem: Problem, domain: Domain) -> None:
@@ -460,6 +731,16 @@ def check_problem(problem: Problem, domain: Domain) -> None:
                     raise PDDLError(f"{what} {atom}: variables are not allowed")
                 if a not in known:
                     raise PDDLError(f"{what} {atom}: unknown object {a}")
+    funcs = {f.name: f for f in domain.functions}
+    for fn, _ in problem.function_values:
+        fdecl = funcs.get(fn.predicate)
+        if fdecl is None:
+            raise PDDLError(f"initial value of {fn}: unknown function {fn.predicate}")
+        if fdecl.arity != len(fn.args):
+            raise PDDLError(f"initial value of {fn}: {fdecl.name} takes {fdecl.arity} arguments")
+        for a in fn.args:
+            if a not in known:
+                raise PDDLError(f"initial value of {fn}: unknown object {a}")
 
 
 def parse_literals(text: str) -> list[Literal]:

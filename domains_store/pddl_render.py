@@ -16,25 +16,22 @@ from domains_store.model import (
     KnowledgeBase,
     Literal,
     MetaAction,
+    Param,
     Problem,
 )
 
 
 def _conj(literals: Iterable[Literal], indent: str) -> str:
-    lits = [str(lit) for lit in literals]
-    if not lits:
-        return "()"
-    if len(lits) == 1:
-        return lits[0]
-    sep = "\n" + indent + "     "
-    return "(and " + sep.join(lits) + ")"
+    return _conj_text([str(lit) for lit in literals], indent)
 
 
 def _requirements(domain: Domain) -> tuple[str, ...]:
     """The requirements the domain actually uses (plus any it declares)."""
     reqs = {":strips"}
-    if domain.types:
+    if domain.types or domain.unions:
         reqs.add(":typing")
+    if domain.has_costs or domain.functions:
+        reqs.add(":action-costs")
     for a in domain.all_actions():
         for lit in a.preconditions:
             if lit.atom.predicate == "=":
@@ -42,23 +39,46 @@ def _requirements(domain: Domain) -> tuple[str, ...]:
             elif not lit.positive:
                 reqs.add(":negative-preconditions")
     reqs.update(domain.requirements)
-    order = (":strips", ":typing", ":negative-preconditions", ":equality")
+    order = (":strips", ":typing", ":negative-preconditions", ":equality", ":action-costs")
     return tuple(r for r in order if r in reqs)
 
 
-def render_action(action: Action, meta: MetaAction | None = None) -> str:
+def _params(params: Iterable[Param], unions: dict[str, tuple[str, ...]]) -> str:
+    out = []
+    for p in params:
+        members = unions.get(p.type)
+        out.append(f"{p.name} - (either {' '.join(members)})" if members else str(p))
+    return " ".join(out)
+
+
+def render_action(
+    action: Action,
+    meta: MetaAction | None = None,
+    unions: dict[str, tuple[str, ...]] | None = None,
+) -> str:
     """One `(:action ...)` block; a meta-action gets a comment with its steps first."""
     lines = []
     if meta is not None:
         lines.append(f"  ; meta-action: {' -> '.join(s.action for s in meta.steps)}")
         if meta.description:
             lines.append(f"  ; {meta.description}")
-    params = " ".join(str(p) for p in action.parameters)
+    params = _params(action.parameters, unions or {})
     lines.append(f"  (:action {action.name}")
     lines.append(f"    :parameters ({params})")
     lines.append(f"    :precondition {_conj(action.preconditions, '    ')}")
-    lines.append(f"    :effect {_conj(action.effects, '    ')})")
+    effects = [str(lit) for lit in action.effects]
+    if action.cost is not None:
+        effects.append(f"(increase (total-cost) {action.cost})")
+    lines.append(f"    :effect {_conj_text(effects, '    ')})")
     return "\n".join(lines)
+
+
+def _conj_text(parts: list[str], indent: str) -> str:
+    if not parts:
+        return "()"
+    if len(parts) == 1:
+        return parts[0]
+    return "(and " + ("\n" + indent + "     ").join(parts) + ")"
 
 
 def render_domain(domain: Domain, include_meta: bool = True) -> str:
@@ -75,15 +95,23 @@ def render_domain(domain: Domain, include_meta: bool = True) -> str:
         out.append(
             "  (:constants\n" + "\n".join(f"    {c} - {t}" for c, t in domain.constants) + ")"
         )
+    unions = dict(domain.unions)
     out.append("  (:predicates")
     for p in domain.predicates:
-        out.append(f"    {p}")
+        inner = _params(p.params, unions)
+        out.append(f"    ({p.name}{' ' + inner if inner else ''})")
     out[-1] += ")"
+    if domain.functions:
+        out.append("  (:functions")
+        for f in domain.functions:
+            inner = _params(f.params, unions)
+            out.append(f"    ({f.name}{' ' + inner if inner else ''}) - number")
+        out[-1] += ")"
     for a in domain.actions:
-        out.append(render_action(a))
+        out.append(render_action(a, unions=unions))
     if include_meta:
         for m in domain.meta_actions:
-            out.append(render_action(m.action, m))
+            out.append(render_action(m.action, m, unions))
     out.append(")")
     return "\n".join(out) + "\n"
 
@@ -96,9 +124,14 @@ def render_problem(problem: Problem) -> str:
         for t in types:
             obj_lines.append(f"    {obj} - {t}" if t != ROOT_TYPE else f"    {obj}")
     out.append("  (:objects\n" + "\n".join(obj_lines) + ")" if obj_lines else "  (:objects)")
-    init = sorted(problem.init)
+    init = [str(a) for a in sorted(problem.init)]
+    init += [f"(= {fn} {value})" for fn, value in problem.function_values]
+    if problem.minimize_cost:
+        init.append("(= (total-cost) 0)")
     out.append("  (:init\n" + "\n".join(f"    {a}" for a in init) + ")" if init else "  (:init)")
     out.append(f"  (:goal {_conj(problem.goal, '  ')})")
+    if problem.minimize_cost:
+        out.append("  (:metric minimize (total-cost))")
     out.append(")")
     return "\n".join(out) + "\n"
 

@@ -15,6 +15,7 @@ from typing import Any
 from domains_store.model import (
     Action,
     Atom,
+    Cost,
     Domain,
     HiddenValue,
     KnowledgeBase,
@@ -60,7 +61,16 @@ def action_to_dict(a: Action) -> JSON:
     }
     if a.unchecked_effects:
         d["unchecked_effects"] = [_lit(x) for x in a.unchecked_effects]
+    if a.cost is not None:  # only when present, so cost-free domains keep their hashes
+        d["cost"] = [a.cost.constant, a.cost.function, *a.cost.args]
     return d
+
+
+def _uncost(data: list[Any] | None) -> Cost | None:
+    if data is None:
+        return None
+    constant, function, *args = data
+    return Cost(int(constant), str(function), tuple(str(a) for a in args))
 
 
 def action_from_dict(d: JSON) -> Action:
@@ -70,6 +80,7 @@ def action_from_dict(d: JSON) -> Action:
         preconditions=tuple(_unlit(x) for x in d.get("preconditions", [])),
         effects=tuple(_unlit(x) for x in d.get("effects", [])),
         unchecked_effects=tuple(_unlit(x) for x in d.get("unchecked_effects", [])),
+        cost=_uncost(d.get("cost")),
     )
 
 
@@ -123,6 +134,7 @@ def meta_from_dict(d: JSON) -> MetaAction:
 
 
 def domain_to_dict(dom: Domain) -> JSON:
+    fs = dom.functions
     return {
         "name": dom.name,
         "requirements": list(dom.requirements),
@@ -131,6 +143,13 @@ def domain_to_dict(dom: Domain) -> JSON:
         "predicates": [{"name": p.name, "parameters": _params(p.params)} for p in dom.predicates],
         "actions": [action_to_dict(a) for a in dom.actions],
         "meta_actions": [meta_to_dict(m) for m in dom.meta_actions],
+        # Only when present, so domains without them keep their content hashes.
+        **(
+            {"functions": [{"name": f.name, "parameters": _params(f.params)} for f in fs]}
+            if dom.functions
+            else {}
+        ),
+        **({"unions": [[u, list(ms)] for u, ms in dom.unions]} if dom.unions else {}),
     }
 
 
@@ -146,6 +165,10 @@ def domain_from_dict(d: JSON) -> Domain:
         ),
         actions=tuple(action_from_dict(a) for a in d.get("actions", [])),
         meta_actions=tuple(meta_from_dict(m) for m in d.get("meta_actions", [])),
+        functions=tuple(
+            Predicate(f["name"], _unparams(f.get("parameters", []))) for f in d.get("functions", [])
+        ),
+        unions=tuple((str(u), tuple(str(m) for m in ms)) for u, ms in d.get("unions", [])),
     )
 
 
@@ -219,6 +242,12 @@ def _canonical(d: JSON) -> JSON:
             "predicates": sorted(dom["predicates"], key=lambda p: p["name"]),
             "actions": sorted((canon_action(a) for a in dom["actions"]), key=lambda a: a["name"]),
             "meta_actions": sorted(metas, key=lambda m: m["action"]["name"]),
+            **(
+                {"functions": sorted(dom["functions"], key=lambda f: f["name"])}
+                if dom.get("functions")
+                else {}
+            ),
+            **({"unions": sorted(dom["unions"])} if dom.get("unions") else {}),
         },
         "objects": sorted([o, sorted(ts)] for o, ts in d["objects"]),
         "positions": sorted(d["positions"]),

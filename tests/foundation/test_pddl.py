@@ -53,14 +53,19 @@ DOMAIN_OK = """(define (domain d)
 @pytest.mark.parametrize(
     ("text", "line", "needle"),
     [
-        ("(define (domain d)\n (:requirements :strips :adl))", 2, ":adl"),
+        ("(define (domain d)\n (:requirements :strips :durative-actions))", 2, ":durative"),
         (
             "(define (domain d)\n\n (:predicates (p))\n (:action a :parameters ()\n"
             "  :precondition (or (p) (p)) :effect (p)))",
             5,
             "disjunctive",
         ),
-        ("(define (domain d)\n (:predicates (p))\n (:functions (f)))", 3, ":functions"),
+        (
+            "(define (domain d)\n (:predicates (p))\n (:functions (f))\n (:action a\n"
+            "  :precondition (> (f) 1) :effect (p)))",
+            5,
+            "numeric conditions",
+        ),
         ("(define (domain d)\n (:predicates (p)\n", 2, "unclosed"),
         (
             "(define (domain d)\n (:predicates (p))\n (:action a :parameters ()\n"

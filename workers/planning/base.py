@@ -6,7 +6,7 @@ import enum
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from domains_store.model import Atom, Domain, KnowledgeBase, Literal
+from domains_store.model import Atom, Domain, KnowledgeBase, Literal, Problem
 
 
 class PlanStatus(enum.StrEnum):
@@ -20,13 +20,25 @@ class PlanStatus(enum.StrEnum):
 class PlanningTask:
     """A planning problem over a domain: typed objects, a closed-world initial state, a goal.
 
-    Objects may carry several types; planners compile that away themselves.
+    Objects may carry several types; planners compile that away themselves. The domain's
+    constants are always among `objects` (they are added, first, when missing), so no entry
+    point can forget them. `function_values` give the static functions action costs refer
+    to; with `minimize_cost` plans should be cheap in `total-cost`, otherwise short.
     """
 
     domain: Domain
     objects: tuple[tuple[str, tuple[str, ...]], ...]
     init: frozenset[Atom]
     goal: tuple[Literal, ...]
+    function_values: tuple[tuple[Atom, int], ...] = ()
+    minimize_cost: bool = False
+
+    def __post_init__(self) -> None:
+        if self.domain.constants:
+            have = {o for o, _ in self.objects}
+            missing = tuple((c, (t,)) for c, t in self.domain.constants if c not in have)
+            if missing:
+                object.__setattr__(self, "objects", missing + tuple(self.objects))
 
     @staticmethod
     def from_kb(
@@ -34,6 +46,23 @@ class PlanningTask:
     ) -> PlanningTask:
         """The task of reaching `goal` from `init` with the KB's domain and objects."""
         return PlanningTask(kb.domain, tuple(kb.all_objects()), frozenset(init), tuple(goal))
+
+    @staticmethod
+    def from_problem(domain: Domain, problem: Problem) -> PlanningTask:
+        """The task a PDDL problem states (objects, initial state, goal, costs, metric)."""
+        return PlanningTask(
+            domain,
+            problem.objects,
+            problem.init,
+            problem.goal,
+            problem.function_values,
+            problem.minimize_cost,
+        )
+
+    @property
+    def uses_costs(self) -> bool:
+        """True if action costs count (a cost metric over a domain with cost effects)."""
+        return self.minimize_cost and self.domain.has_costs
 
     def goal_holds(self) -> bool:
         """True if the goal already holds in the initial state."""

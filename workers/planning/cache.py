@@ -46,7 +46,14 @@ class CachingPlanner:
         self.misses = 0
 
     def key(self, task: PlanningTask) -> tuple[object, ...]:
-        return (self._hashes.get(task.domain), task.objects, task.init, task.goal)
+        return (
+            self._hashes.get(task.domain),
+            task.objects,
+            task.init,
+            task.goal,
+            task.function_values,
+            task.minimize_cost,
+        )
 
     def solve(self, task: PlanningTask, timeout_s: float = 10.0) -> PlanResult:
         t0 = time.perf_counter()
