@@ -1,8 +1,9 @@
 """SAS+ encoding of a ground task for Fast Downward's search binary.
 
 Each fluent atom is a binary variable (value 0: true, 1: false). The variable and operator
-sections depend only on the grounding, so they are rendered once and reused; a call adds only
-the initial state and the goal.
+sections depend only on the grounding (and on whether costs count), so they are rendered once
+and reused; a call adds only the initial state and the goal. Without a cost metric the file
+says so and Fast Downward counts every operator as 1.
 """
 
 from __future__ import annotations
@@ -27,9 +28,13 @@ def _atom_text(atom: object) -> str:
 
 
 @functools.lru_cache(maxsize=64)
-def sas_template(task: GroundTask) -> SASTemplate:
-    """Render the variables and operators of `task` (memoised per ground task)."""
-    parts = ["begin_version\n3\nend_version\nbegin_metric\n0\nend_metric\n", f"{len(task.atoms)}\n"]
+def sas_template(task: GroundTask, use_costs: bool = False) -> SASTemplate:
+    """Render the variables and operators of `task` (memoised per ground task); with
+    `use_costs` the operators carry their costs and the metric is total cost."""
+    parts = [
+        f"begin_version\n3\nend_version\nbegin_metric\n{int(use_costs)}\nend_metric\n",
+        f"{len(task.atoms)}\n",
+    ]
     for i, atom in enumerate(task.atoms):
         name = _atom_text(atom)
         parts.append(
@@ -61,7 +66,7 @@ def sas_template(task: GroundTask) -> SASTemplate:
             + "".join(f"{v} {val}\n" for v, val in prevail)
             + f"{len(eff_lines)}\n"
             + "".join(f"{e}\n" for e in eff_lines)
-            + "1\nend_operator\n"
+            + f"{op.cost if use_costs else 1}\nend_operator\n"
         )
     return SASTemplate(head, f"{len(ops)}\n" + "".join(ops) + "0\n")  # 0: no axioms
 
