@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from metaskill.cli_common import emit, fail, load_domain, load_problem, read_plan, say
+from metaskill.cli_common import emit, fail, load_domain, load_problem, log, read_plan, say
 
 app = typer.Typer(
     help="A mobile manipulator that extends its own symbolic skill set.",
@@ -39,33 +39,17 @@ def plan(
     planner: Annotated[str, typer.Option(help="Planner name (see `metaskill planners`).")] = (
         "fast-downward"
     ),
-    timeout: Annotated[float, typer.Option(help="Seconds before giving up.", min=0.01)] = 60.0,
+    timeout: Annotated[
+        float, typer.Option(help="Seconds for reading, grounding and search.", min=0.01)
+    ] = 60.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Plan for a PDDL domain and problem and print the plan."""
-    from workers.planning import PlanningTask, make_planner
+    from metaskill.plan_command import run_plan
 
-    dom = load_domain(domain)
-    prob = load_problem(problem, dom)
-    try:
-        p = make_planner(planner, cache=False)
-    except KeyError as exc:
-        fail(str(exc.args[0]))
-    try:
-        result = p.solve(PlanningTask(dom, prob.objects, prob.init, prob.goal), timeout)
-    finally:
-        p.close()
-    if as_json:
-        emit(result.to_json())
-    else:
-        if result.solved:
-            for step in result.plan:
-                say("(" + " ".join(step) + ")")
-            say(f"; {len(result.plan)} steps, {result.time_s:.3f} s")
-        else:
-            say(f"; {result.status.value}: {result.message}".rstrip(": "))
-    if not result.solved:
-        raise typer.Exit(1)
+    code = run_plan(domain, problem, planner, timeout, as_json)
+    if code:
+        raise typer.Exit(code)
 
 
 @app.command()
@@ -128,9 +112,23 @@ def bench_planner(
     ipc_dir: Annotated[
         Path | None, typer.Option(help="Folder with the IPC domains (default: ../shared/data/ipc).")
     ] = None,
+    suite: Annotated[
+        Path | None,
+        typer.Option(
+            help="Instead: run every domain/problem pair in this folder through `metaskill plan` "
+            "and Fast Downward's driver, validate both plans, print a table."
+        ),
+    ] = None,
+    timeout: Annotated[
+        float, typer.Option(help="Seconds per task and planner (with --suite).", min=1.0)
+    ] = 120.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
-    """Planner latency on a sequence-completion-like workload (rovers and logistics)."""
+    """Planner latency on a sequence-completion-like workload (rovers and logistics), or with
+    --suite, every task of a folder against Fast Downward's driver."""
+    if suite is not None:
+        _bench_planner_suite(suite, timeout, as_json)
+        return
     from workers.bench.planner import find_ipc_dir, run_planner_benchmark
 
     root = ipc_dir or find_ipc_dir()
@@ -142,6 +140,45 @@ def bench_planner(
     else:
         for k, v in report.items():
             say(f"{k:24s} {v}")
+
+
+def _bench_planner_suite(folder: Path, timeout: float, as_json: bool) -> None:
+    from workers.bench.planner_suite import TaskRow, find_tasks, run_suite
+
+    if not folder.is_dir():
+        fail(f"suite folder {folder} not found")
+    if not find_tasks(folder):
+        fail(f"no domain/problem pairs in {folder}")
+
+    def cell(o: object) -> str:
+        from workers.bench.planner_suite import RunOutcome
+
+        assert isinstance(o, RunOutcome)
+        valid = {True: "valid", False: "INVALID", None: "-"}[o.valid]
+        size = f"{o.length}/{o.cost}" if o.status == "solved" else "-"
+        return f"{o.status:10s} {valid:7s} {size:>9s} {o.time_s:8.3f}"
+
+    def progress(row: TaskRow, n: int, total: int) -> None:
+        if not as_json:
+            say(
+                f"{n:3d}/{total} {row.task:40s} {cell(row.ours)} | {cell(row.driver)} | "
+                f"{row.ratio:6.2f}"
+            )
+        else:
+            log.info("%d/%d %s", n, total, row.task)
+
+    if not as_json:
+        say(
+            f"{'':8s}{'task':40s} {'ours: status':10s} {'valid':7s} {'len/cost':>9s} "
+            f"{'time s':>8s} | driver (lama-first) ... | ratio"
+        )
+    report = run_suite(folder, timeout, progress)
+    if as_json:
+        emit(report.to_json())
+    else:
+        say("summary:")
+        for k, v in report.summary().items():
+            say(f"  {k:28s} {v}")
 
 
 def _register_command_modules() -> None:
@@ -157,7 +194,7 @@ _register_command_modules()
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """The full CLI (the console script enters through `metaskill.entry`)."""
     app()
 
 

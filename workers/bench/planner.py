@@ -39,15 +39,19 @@ def find_ipc_dir() -> Path | None:
 def _walk(
     gt: GroundTask, state: frozenset[Atom], steps: int, rng: random.Random
 ) -> frozenset[Atom]:
-    """Apply up to `steps` random applicable operators."""
+    """Apply up to `steps` random applicable operators (drawn in name order, so the walk
+    does not depend on the order grounding lists them in)."""
     atoms = gt.atoms
     for _ in range(steps):
         true = {gt.index[a] for a in state if a in gt.index}
-        ops = [
-            op
-            for op in gt.operators
-            if all(i in true for i in op.pre_pos) and not any(i in true for i in op.pre_neg)
-        ]
+        ops = sorted(
+            (
+                op
+                for op in gt.operators
+                if all(i in true for i in op.pre_pos) and not any(i in true for i in op.pre_neg)
+            ),
+            key=lambda op: (op.name, op.args),
+        )
         if not ops:
             break
         op = rng.choice(ops)
@@ -64,8 +68,8 @@ def make_workload(
     tasks: list[PlanningTask] = []
     while len(tasks) < calls:
         domain, problem = rng.choice(instances)
-        static, _ = split_static(domain, problem.init)
-        gt = ground(domain, problem.objects, static)
+        static, fluent = split_static(domain, problem.init)
+        gt = ground(domain, problem.objects, static, fluent)
         start = _walk(gt, problem.init, rng.randint(0, 4), rng)
         end = _walk(gt, start, rng.randint(1, 6), rng)
         new = sorted(end - start)
@@ -96,16 +100,18 @@ def run_planner_benchmark(
     tasks = make_workload(instances, calls, seed)
     # Ground once per instance before timing, as a worker does once per exploration.
     for dom, prob in instances:
-        ground(dom, prob.objects, split_static(dom, prob.init)[0])
+        ground(dom, prob.objects, *split_static(dom, prob.init))
 
     fd = FastDownwardPlanner()
     uncached: list[float] = []
     solved = 0
+    steps = 0
     for task in tasks:
         t0 = time.perf_counter()
         res = fd.solve(task, timeout_s=30)
         uncached.append(time.perf_counter() - t0)
         solved += res.solved
+        steps += len(res.plan)
     cached_planner = CachingPlanner(FastDownwardPlanner())
     cached: list[float] = []
     hit_times: list[float] = []
@@ -133,6 +139,7 @@ def run_planner_benchmark(
     return {
         "calls": len(tasks),
         "solved": solved,
+        "plan_steps": steps,
         "uncached_median_ms": round(um, 3),
         "uncached_p90_ms": round(up90, 3),
         "cached_median_ms": round(cm, 3),
