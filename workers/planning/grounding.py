@@ -20,8 +20,10 @@ import functools
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from operator import itemgetter
+from typing import NamedTuple
 
 from domains_store.model import ROOT_TYPE, Action, Atom, Domain, Literal, MetaAction
 
@@ -35,11 +37,11 @@ class GroundingTimeout(TimeoutError):
     """Grounding did not finish before its deadline."""
 
 
-@dataclass(frozen=True)
-class GroundOperator:
+class GroundOperator(NamedTuple):
     """A ground action over fluent atoms, given as indices into `GroundTask.atoms`.
 
-    `cost` is what the action adds to total-cost (0 for an action without a cost effect)."""
+    `cost` is what the action adds to total-cost (0 for an action without a cost effect).
+    (A named tuple rather than a dataclass: grounding builds hundreds of thousands.)"""
 
     name: str
     args: tuple[str, ...]
@@ -115,6 +117,21 @@ def _objects_by_type(
     for union, members in domain.unions:
         by_type[union] = set().union(*(by_type.get(m, set()) for m in members))
     return {t: frozenset(objs) for t, objs in by_type.items()}
+
+
+_Inst = Callable[[tuple[str, ...]], tuple[str, ...]]
+
+
+def _instantiator(ts: _Terms) -> _Inst:
+    """A fast function from a binding to the arguments `ts` stands for."""
+    if not ts:
+        return lambda b: ()
+    if all(isinstance(t, int) for t in ts):
+        if len(ts) == 1:
+            i = ts[0]
+            return lambda b: (b[i],)  # type: ignore[index]
+        return itemgetter(*ts)
+    return lambda b: tuple(b[t] if isinstance(t, int) else t for t in ts)
 
 
 @dataclass(frozen=True)
@@ -225,6 +242,10 @@ class _Schema:
         self.delete = [
             (lit.atom.predicate, terms(lit)) for lit in action.effects if not lit.positive
         ]
+        self.add_i = [(p, _instantiator(ts)) for p, ts in self.add]
+        self.delete_i = [(p, _instantiator(ts)) for p, ts in self.delete]
+        self.pre_pos_i = [(p, _instantiator(ts)) for p, ts in self.pre_pos]
+        self.pre_neg_i = [(p, _instantiator(ts)) for p, ts in self.pre_neg]
         self.types: list[frozenset[str] | None] = [
             None if p.type == ROOT_TYPE else by_type.get(p.type, frozenset()) for p in params
         ]
@@ -418,8 +439,8 @@ class _Grounder:
             return
         seen.add(binding)
         self.instances.append((schema, binding))
-        for pred, ts in schema.add:
-            fact = (pred, tuple(binding[t] if isinstance(t, int) else t for t in ts))
+        for pred, make in schema.add_i:
+            fact = (pred, make(binding))
             if fact not in self.reached:
                 self.reached.add(fact)
                 self.queue.append(fact)
@@ -484,24 +505,21 @@ class _Grounder:
                 i = atoms[fact] = len(atoms)
             return i
 
-        def inst(ts: _Terms, binding: tuple[str, ...]) -> tuple[str, ...]:
-            return tuple(binding[t] if isinstance(t, int) else t for t in ts)
-
         ops: list[GroundOperator] = []
         order = {id(s): i for i, s in enumerate(self.schemas)}
         # In action then argument order, as Fast Downward's tie-breaking sees them: plans do
         # not depend on the order the fixpoint found the operators in.
         self.instances.sort(key=lambda sb: (order[id(sb[0])], sb[1]))
         for schema, binding in self.instances:
-            pre_pos = {idx((p, inst(ts, binding))) for p, ts in schema.pre_pos}
+            pre_pos = {idx((p, make(binding))) for p, make in schema.pre_pos_i}
             # A negative precondition on an atom that can never be true always holds.
-            neg_facts = [(p, inst(ts, binding)) for p, ts in schema.pre_neg]
+            neg_facts = [(p, make(binding)) for p, make in schema.pre_neg_i]
             pre_neg = {idx(f) for f in neg_facts if f in reached}
             if pre_pos & pre_neg:
                 continue
-            add = {idx((p, inst(ts, binding))) for p, ts in schema.add}
+            add = {idx((p, make(binding))) for p, make in schema.add_i}
             # Deletes first, then adds: an atom both deleted and added ends up true.
-            del_facts = [(p, inst(ts, binding)) for p, ts in schema.delete]
+            del_facts = [(p, make(binding)) for p, make in schema.delete_i]
             delete = {idx(f) for f in del_facts if f in reached} - add
             ops.append(
                 GroundOperator(
@@ -511,7 +529,7 @@ class _Grounder:
                     tuple(sorted(pre_neg)),
                     tuple(sorted(add)),
                     tuple(sorted(delete)),
-                    self._cost(schema, binding),
+                    self._cost(schema, binding) if schema.cost[0] or schema.cost[1] else 0,
                 )
             )
         atom_list = tuple(Atom.trusted(p, a) for p, a in atoms)
