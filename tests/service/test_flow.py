@@ -208,6 +208,26 @@ def test_scenario_on_the_simulated_scene(client: TestClient, workers: Workers) -
     assert job["result"]["outcome"] in ("extended", "budget_exhausted", "solved_by_planning")
 
 
+def test_goal_over_domain_constants_is_planned_by_a_worker(
+    client: TestClient, workers: Workers
+) -> None:
+    """The rearrangement domain declares its robot and grasps as constants; the scene's
+    objects do not list them, and the worker's plan uses them."""
+    if not any(p.poll() is None for p in workers.procs):
+        workers.start()
+    domain = unique("const")
+    r = client.post(
+        "/goals",
+        json={"scene": "rearrangement", "domain": domain, "goal": "(in-hand cube1 robot1)"},
+    )
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["job_id"], 120)
+    assert job["status"] == "succeeded", job
+    res = job["result"]
+    assert res["outcome"] == "solved_by_planning", res
+    assert res["plan"][-1][0] == "grasp" and "robot1" in res["plan"][-1], res["plan"]
+
+
 def test_snapshot_of_the_simulated_scene_is_rendered_by_a_worker(
     client: TestClient, workers: Workers
 ) -> None:

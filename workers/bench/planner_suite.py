@@ -73,6 +73,7 @@ class SuiteReport:
         both = [r for r in rows if r.driver.status == "solved"]
         ratios = [r.ratio for r in both if r.ours.status == "solved"]
         over2 = sum(1 for r in both if r.ours.status != "solved" or r.ratio > 2.0)
+        pairs = [r for r in both if r.ours.valid and r.driver.valid]
         return {
             "tasks": len(rows),
             "driver_solved": len(both),
@@ -88,8 +89,11 @@ class SuiteReport:
             "ratio_median": _median(ratios),
             "ratio_max": round(max(ratios), 3) if ratios else float("nan"),
             "tasks_over_2x": over2,
-            "ours_total_length": sum(r.ours.length for r in both if r.ours.valid),
-            "driver_total_length": sum(r.driver.length for r in both if r.ours.valid),
+            # Over the tasks both planners solved with valid plans.
+            "ours_total_length": sum(r.ours.length for r in pairs),
+            "driver_total_length": sum(r.driver.length for r in pairs),
+            "ours_total_cost": sum(r.ours.cost for r in pairs),
+            "driver_total_cost": sum(r.driver.cost for r in pairs),
         }
 
     def to_json(self) -> dict[str, object]:
@@ -162,8 +166,8 @@ def _timed(cmd: list[str], timeout_s: float, cwd: str) -> tuple[int | None, str,
 
 def run_ours(task: SuiteTask, timeout_s: float, work: str) -> RunOutcome:
     """`metaskill plan --json` as its own process (the console script's entry point)."""
-    cmd = [sys.executable, "-m", "metaskill.entry", "plan", "--domain", str(task.domain)]
-    cmd += ["--problem", str(task.problem), "--json", "--timeout", str(timeout_s)]
+    cmd = [sys.executable, "-m", "metaskill.entry", "plan", "--domain", str(task.domain.resolve())]
+    cmd += ["--problem", str(task.problem.resolve()), "--json", "--timeout", str(timeout_s)]
     code, out, wall = _timed(cmd, timeout_s + 5.0, work)
     if code is None:
         return RunOutcome("timeout", wall, message="killed")

@@ -2,7 +2,8 @@
 
 Fast Downward's translator wants one type per object. When any object carries several types,
 types become unary predicates (`is--T`), every typed parameter becomes an untyped one with an
-`is--T` precondition, and every object gets `is--T` for each of its types and their ancestors.
+`is--T` precondition, and every object gets `is--T` for each of its types and their ancestors
+(and for each `either` type that contains one of them).
 A meta-action restricted to recorded parameterizations gets a static `allowed--NAME` predicate
 over those parameters. Names with `--` cannot clash with ours, which never contain it.
 """
@@ -32,7 +33,12 @@ def _type_pred(t: str) -> str:
 def compile_task(task: PlanningTask) -> tuple[Domain, Problem]:
     """An equivalent (domain, problem) pair with single-typed objects and no parameterizations."""
     domain = task.domain
-    multi = any(len(types) > 1 for _, types in task.objects)
+    unions = {u for u, _ in domain.unions}
+    # Fast Downward takes `either` only in predicate declarations: union-typed parameters are
+    # compiled away like multi-typing.
+    multi = any(len(types) > 1 for _, types in task.objects) or any(
+        p.type in unions for a in domain.all_actions() for p in a.parameters
+    )
     init = set(task.init)
     extra_preds: list[Predicate] = []
     actions: list[Action] = []
@@ -71,13 +77,26 @@ def compile_task(task: PlanningTask) -> tuple[Domain, Problem]:
         objects: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
             (o, (ROOT_TYPE,)) for o, _ in task.objects
         )
+        preds += [Predicate(_type_pred(u), (Param("?x"),)) for u, _ in domain.unions]
         for o, ts in task.objects:
             for t in ts:
                 for anc in h.ancestors(t) if h.known(t) else (t,):
                     if anc != ROOT_TYPE:
                         init.add(Atom(_type_pred(anc), (o,)))
+            for u, _ in domain.unions:
+                if any(h.known(t) and h.is_subtype(t, u) for t in ts):
+                    init.add(Atom(_type_pred(u), (o,)))
         new_domain = Domain(
-            domain.name, (), tuple(preds) + tuple(extra_preds), tuple(actions), (), (), ()
+            domain.name,
+            (),
+            tuple(preds) + tuple(extra_preds),
+            tuple(actions),
+            (),
+            (),
+            (),
+            functions=tuple(
+                Predicate(f.name, tuple(Param(x.name) for x in f.params)) for f in domain.functions
+            ),
         )
     else:
         objects = tuple((o, ts) for o, ts in task.objects)
@@ -89,11 +108,21 @@ def compile_task(task: PlanningTask) -> tuple[Domain, Problem]:
             (),
             domain.constants,
             (),
+            functions=domain.functions,
+            unions=domain.unions,
         )
         # Constants are declared by the domain; don't declare them again as objects.
         consts = {c for c, _ in domain.constants}
         objects = tuple((o, ts) for o, ts in objects if o not in consts)
-    problem = Problem("task", domain.name, objects, frozenset(init), task.goal)
+    problem = Problem(
+        "task",
+        domain.name,
+        objects,
+        frozenset(init),
+        task.goal,
+        task.function_values,
+        task.minimize_cost,
+    )
     return new_domain, problem
 
 

@@ -592,3 +592,9 @@ def ground(
         while len(_CACHE) > _CACHE_SIZE:
             _CACHE.popitem(last=False)
     return task
+
+
+def clear_cache() -> None:
+    """Forget every memoised grounding (for measurements that must ground afresh)."""
+    with _LOCK:
+        _CACHE.clear()

@@ -22,9 +22,25 @@ def _fd_driver() -> Planner:
     return FastDownwardDriverPlanner()
 
 
+def _single(config: str) -> Callable[[], Planner]:
+    """One Fast Downward configuration alone (no in-process search, no fallback)."""
+
+    def make() -> Planner:
+        from workers.planning.fast_downward import FastDownwardPlanner
+
+        planner = FastDownwardPlanner(configs=(config,))
+        planner.name = f"fd-{config}"
+        return planner
+
+    return make
+
+
 _PLANNERS: dict[str, Callable[[], Planner]] = {
     "fast-downward": _fast_downward,
     "fd-driver": _fd_driver,
+    "fd-eager-ff": _single("eager-ff"),
+    "fd-lama-first": _single("lama-first"),
+    "fd-lama-costs": _single("lama-costs"),
 }
 
 

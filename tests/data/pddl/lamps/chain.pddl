@@ -1,0 +1,5 @@
+(define (problem lamps-chain)
+  (:domain lamps)
+  (:objects lamp1 lamp2 lamp3)
+  (:init (wired mains lamp1) (wired lamp1 lamp2) (wired lamp2 lamp3) (wired lamp3 lamp3))
+  (:goal (powered lamp3)))
