@@ -124,11 +124,15 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 fail(str(exc.args[0]))
         else:
             fail(f"unknown world {world!r}: use 'scene' or 'pddl'")
+        scene_kb: KnowledgeBase | None = None
         if prior is not None:
             try:
-                kb = loads(read_text(prior, "knowledge base"))
+                learned = loads(read_text(prior, "knowledge base"))
             except (ValueError, KeyError) as exc:
                 fail(f"{prior}: not a knowledge base ({exc})")
+            # the prior's knowledge, acting on the objects of this scene (variant)
+            scene_kb = kb if world == "scene" else None
+            kb = learned
         if goal is None:
             fail("give --goal or --scenario")
         try:
@@ -160,12 +164,13 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             seed=seed,
             demonstration=demonstration,
             l_max=lmax or 4,
+            variant=variant or "",
         )
         on_event, bar = _progress(budget, sys.stderr.isatty())
         try:
             if bar is not None:
                 bar.start()
-            outcome = run_goal(kb, w, request, on_event=on_event)
+            outcome = run_goal(kb, w, request, on_event=on_event, scene_kb=scene_kb)
         finally:
             if bar is not None:
                 bar.stop()
@@ -188,6 +193,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 "new_actions": outcome.new_actions,
                 "changed_actions": outcome.changed_actions,
                 "solved_by_planning_after": outcome.solved_by_planning_after,
+                "reached": outcome.to_json()["reached"],
+                "learned": outcome.status == "learned",
+                "checks": outcome.checks,
                 "counters": outcome.metrics,
                 "plan": [list(s) for s in outcome.plan],
                 "new_actions_pddl": new_pddl,
@@ -224,6 +232,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 "--queue", help="Run as RQ jobs for `metaskill worker` processes (REDIS_URL)."
             ),
         ] = False,
+        priors: Annotated[
+            str | None,
+            typer.Option(
+                help="Override the table's priors, e.g. 'b=c1,c2=none' (use another --out)."
+            ),
+        ] = None,
     ) -> None:
         """Run the paper's evaluation grid (resumable): results.jsonl, table.md, figure.png."""
         from workers.bench.explore import grid, run_grid, write_report
@@ -240,6 +254,22 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 scenario_run(sc)
         except KeyError as exc:
             fail(str(exc.args[0]))
+        prior_map: dict[str, str | None] = {}
+        for item in (priors or "").split(","):
+            if not item.strip():
+                continue
+            if "=" not in item:
+                fail(f"--priors: expected SCENARIO=PRIOR, got {item!r}")
+            sc_id, prior_id = (x.strip().lower() for x in item.split("=", 1))
+            try:
+                scenario_run(sc_id)
+                if prior_id != "none":
+                    scenario_run(prior_id)
+            except KeyError as exc:
+                fail(f"--priors: {exc.args[0]}")
+            prior_map[sc_id] = None if prior_id == "none" else prior_id
+        if queue and prior_map:
+            fail("--priors works with local runs only")
         cells = grid(method_list, scenario_list, runs, seed0)
         from rich.console import Console
         from rich.progress import Progress
@@ -275,7 +305,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                     cells, budget, out, make_queue(settings, Redis.from_url(url)), on_row=on_row
                 )
             else:
-                run_grid(cells, budget, out, jobs=jobs, on_row=on_row)
+                run_grid(cells, budget, out, jobs=jobs, on_row=on_row, priors=prior_map or None)
         write_report(out, method_list, scenario_list, budget)
         say((out / "table.md").read_text())
         say(f"results: {out / 'results.jsonl'}  figure: {out / 'figure.png'}")
