@@ -68,15 +68,16 @@ def make_workload(
     tasks: list[PlanningTask] = []
     while len(tasks) < calls:
         domain, problem = rng.choice(instances)
+        objects = PlanningTask.from_problem(domain, problem).objects  # with the constants
         static, fluent = split_static(domain, problem.init)
-        gt = ground(domain, problem.objects, static, fluent)
+        gt = ground(domain, objects, static, fluent)
         start = _walk(gt, problem.init, rng.randint(0, 4), rng)
         end = _walk(gt, start, rng.randint(1, 6), rng)
         new = sorted(end - start)
         if not new:
             continue
         goal = tuple(Literal(a) for a in rng.sample(new, min(len(new), rng.randint(1, 3))))
-        tasks.append(PlanningTask(domain, problem.objects, start, goal))
+        tasks.append(PlanningTask(domain, objects, start, goal))
     return tasks
 
 
@@ -100,7 +101,7 @@ def run_planner_benchmark(
     tasks = make_workload(instances, calls, seed)
     # Ground once per instance before timing, as a worker does once per exploration.
     for dom, prob in instances:
-        ground(dom, prob.objects, *split_static(dom, prob.init))
+        ground(dom, PlanningTask.from_problem(dom, prob).objects, *split_static(dom, prob.init))
 
     fd = FastDownwardPlanner()
     uncached: list[float] = []

@@ -564,7 +564,7 @@ def ground(
     domain: Domain,
     objects: tuple[tuple[str, tuple[str, ...]], ...],
     static: frozenset[Atom],
-    fluent: frozenset[Atom] = frozenset(),
+    fluent: frozenset[Atom],
     function_values: tuple[tuple[Atom, int], ...] = (),
     deadline: float | None = None,
 ) -> GroundTask:
@@ -573,7 +573,8 @@ def ground(
     reused; otherwise the task is grounded again from both atom sets, so it still covers the
     earlier calls).
 
-    Raises GroundingTimeout past `deadline` (a `time.perf_counter()` value)."""
+    `fluent` is required: grounding from no fluent atoms reaches almost nothing. Raises
+    GroundingTimeout past `deadline` (a `time.perf_counter()` value)."""
     key = (domain, objects, static, function_values)
     with _LOCK:
         hit = _CACHE.get(key)
