@@ -207,3 +207,32 @@ def test_validator_names_the_failing_step() -> None:
     typed = (("drive", "parcel1", "west", "east"),)
     assert "parcel1 is not a van" in validate_plan(domain, problem, typed).message
     assert "unknown action" in validate_plan(domain, problem, (("fly", "van1"),)).message
+
+
+@pytest.mark.parametrize(("folder", "problem"), [("courier", "hub"), ("lamps", "chain")])
+def test_grounding_keeps_every_operator_the_translator_keeps(
+    folder: str, problem: str, tmp_path: Path
+) -> None:
+    """Fast Downward's translator (run as its own process) prunes at least as much as we do:
+    an operator it keeps and we dropped would be a reachable one lost."""
+    import subprocess
+    import sys
+
+    from workers.planning.fast_downward import fast_downward_root
+
+    domain, prob = _load(folder, problem)
+    task = PlanningTask.from_problem(domain, prob)
+    static, fluent = split_static(domain, task.init)
+    gt = ground(domain, task.objects, static, fluent, task.function_values)
+    ours = {" ".join((op.name, *op.args)) for op in gt.operators}
+    driver = fast_downward_root() / "fast-downward.py"
+    files = [str(DATA / folder / "domain.pddl"), str(DATA / folder / f"{problem}.pddl")]
+    subprocess.run(
+        [sys.executable, str(driver), "--translate", *files],
+        cwd=tmp_path,
+        capture_output=True,
+        check=True,
+    )
+    lines = (tmp_path / "output.sas").read_text().splitlines()
+    theirs = {lines[i + 1].strip() for i, line in enumerate(lines) if line == "begin_operator"}
+    assert theirs and theirs <= ours
