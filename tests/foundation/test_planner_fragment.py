@@ -236,3 +236,31 @@ def test_grounding_keeps_every_operator_the_translator_keeps(
     lines = (tmp_path / "output.sas").read_text().splitlines()
     theirs = {lines[i + 1].strip() for i, line in enumerate(lines) if line == "begin_operator"}
     assert theirs and theirs <= ours
+
+
+ONE_WAY = """(define (domain one-way)
+  (:requirements :strips)
+  (:predicates (have ?k) (done ?k))
+  (:action use :parameters (?k) :precondition (have ?k)
+    :effect (and (not (have ?k)) (done ?k))))"""
+
+
+def test_an_incomplete_search_giving_up_is_not_a_proof_of_unsolvability() -> None:
+    # Relaxed-reachable, really unsolvable: using the key uses it up.
+    domain = parse_domain(ONE_WAY)
+    task = PlanningTask(
+        domain,
+        (("k", ("object",)),),
+        frozenset({Atom("have", ("k",))}),
+        (pos("done", "k"), pos("have", "k")),
+    )
+    alone = FastDownwardPlanner(configs=("ehc(ff())",))  # enforced hill-climbing: incomplete
+    then_complete = FastDownwardPlanner(configs=("ehc(ff())", "eager-ff"))
+    try:
+        gave_up = alone.solve(task, 30)
+        proved = then_complete.solve(task, 30)
+    finally:
+        alone.close()
+        then_complete.close()
+    assert gave_up.status is PlanStatus.ERROR and "no proof" in gave_up.message
+    assert proved.status is PlanStatus.UNSOLVABLE

@@ -196,7 +196,7 @@ def run_driver(task: SuiteTask, timeout_s: float, work: str) -> RunOutcome:
             if line and not line.startswith(";"):
                 steps.append(tuple(line.strip("()").split()))
         return RunOutcome("solved", wall, tuple(steps))
-    if code in (10, 11, 12):
+    if code in (10, 11):  # proved unsolvable (12, an incomplete search giving up, is not)
         return RunOutcome("unsolvable", wall)
     return RunOutcome("error", wall, message=f"exit {code}: {out.strip()[-300:]}")
 

@@ -52,9 +52,12 @@ SEARCH = EAGER_FF
 LARGE_TASK_OPERATORS = 2_000
 # The share of the remaining time the first configuration of the portfolio gets.
 FIRST_SHARE = 0.5
-# Exit codes of Fast Downward's search (driver/returncodes.py): proved unsolvable, or the
-# complete search space was exhausted without a plan.
-_UNSOLVABLE_CODES = {10, 11, 12}
+# Exit codes of Fast Downward (driver/returncodes.py): proved unsolvable by the translator or
+# by a complete search. 12 is an incomplete search that ended without a plan: no proof, so it
+# is never reported as unsolvable (the portfolio tries its next configuration).
+_UNSOLVABLE_CODES = {10, 11}
+_INCOMPLETE_CODE = 12
+_GAVE_UP = "the search gave up without a plan (it is incomplete): no proof of unsolvability"
 
 
 class PlannerNotInstalled(RuntimeError):
@@ -222,7 +225,7 @@ class FastDownwardPlanner:
                 break
             share = remaining if k == len(configs) - 1 else remaining * FIRST_SHARE
             result = self._search(config, text, share, stats)
-            if result.status is not PlanStatus.TIMEOUT:
+            if result.status is not PlanStatus.TIMEOUT and result.message != _GAVE_UP:
                 break
         elapsed = time.perf_counter() - t0
         if result is None or result.status is PlanStatus.TIMEOUT:
@@ -285,6 +288,8 @@ class FastDownwardPlanner:
             return PlanResult(
                 PlanStatus.UNSOLVABLE, (), elapsed, "search space exhausted", stats=stats
             )
+        if code == _INCOMPLETE_CODE:
+            return PlanResult(PlanStatus.ERROR, (), elapsed, _GAVE_UP, stats=stats)
         return PlanResult(
             PlanStatus.ERROR,
             (),
@@ -340,6 +345,8 @@ class FastDownwardDriverPlanner:
                 return PlanResult(PlanStatus.SOLVED, _read_plan(plan_path), elapsed)
             if code in _UNSOLVABLE_CODES:
                 return PlanResult(PlanStatus.UNSOLVABLE, (), elapsed, "proved unsolvable")
+            if code == _INCOMPLETE_CODE:
+                return PlanResult(PlanStatus.ERROR, (), elapsed, _GAVE_UP)
             return PlanResult(
                 PlanStatus.ERROR, (), elapsed, f"Fast Downward exited with {code}:\n{_tail(out)}"
             )
