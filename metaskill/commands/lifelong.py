@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -82,7 +83,20 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             except CurriculumError as exc:
                 fail(f"{goals}: {exc}")
         progress = _progress(len(curriculum) * (passes + 1), not as_json and sys.stderr.isatty())
-        on_row, on_event, bar = progress
+        show_row, on_event, bar = progress
+        live = None
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            live = (out / "rows.jsonl").open("w")
+
+        def on_row(row: dict[str, Any]) -> None:
+            # each goal's row as soon as it is done, so a long run can be followed
+            if live is not None:
+                live.write(json.dumps(row) + "\n")
+                live.flush()
+            if show_row is not None:
+                show_row(row)
+
         try:
             if bar is not None:
                 bar.start()
@@ -100,6 +114,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         finally:
             if bar is not None:
                 bar.stop()
+            if live is not None:
+                live.close()
         if out is not None:
             write_outputs(report, out)
         report.pop("final_kb", None)

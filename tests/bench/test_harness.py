@@ -90,3 +90,19 @@ def test_summary_and_ratios() -> None:
     assert ratio["method"] == "OFL"
     assert ratio["success_ratio"] == pytest.approx(1.0 / 0.5)
     assert ratio["time_ratio"] == pytest.approx(2.0 / 10.0)
+
+
+def test_rows_say_reached_and_learned_and_priors_can_be_overridden(tmp_path: Path) -> None:
+    from workers.bench.explore import prior_of
+    from workers.bench.report import learned, markdown_table, reached
+
+    assert prior_of("c2") == "c1" and prior_of("b") is None
+    assert prior_of("b", {"b": "c1"}) == "c1" and prior_of("c2", {"c2": None}) is None
+    rows = run_grid(grid(["OFL"], ["a"], runs=1), budget_s=2.0, out=tmp_path, jobs=1)
+    (row,) = rows
+    assert {"reached", "learned", "prior"} <= set(row) and row["prior"] is None
+    assert row["success"] == row["learned"], "ours succeed only by learning"
+    old = {"success": True, "status": "extended", "solved_by_planning_after": False}
+    assert reached(old) and not learned(old), "an old row that did not re-plan is not learned"
+    table = markdown_table(summarize(rows, ["OFL"], ["a"]))
+    assert "| reached | learned |" in table
