@@ -135,10 +135,19 @@ def test_demonstration_extends(client: TestClient, workers: Workers) -> None:
     assert again["result"]["outcome"] == "solved_by_planning"
 
 
+def _idle_workers(client: TestClient) -> int:
+    from rq import Worker
+
+    queue = client.app.state.services.queue  # type: ignore[attr-defined]
+    return sum(1 for w in Worker.all(queue=queue) if w.get_state() == "idle")
+
+
 def test_two_jobs_from_the_same_head_both_land(client: TestClient, workers: Workers) -> None:
     extra = workers.start()  # two idle workers, so both jobs start from version 1 at once
     try:
-        wait_for(lambda: client.get("/health").json()["workers"] >= 2, 30, what="2 workers")
+        # two *idle* workers: a worker still busy with an earlier test's job, or one not yet
+        # listening, would run both jobs one after the other (the second from version 2)
+        wait_for(lambda: _idle_workers(client) >= 2, 60, what="2 idle workers")
         domain = new_domain(client.app.state.services, "two")
         a = submit(client, domain=domain, goal=HARD, budget_s=120)
         b = submit(client, domain=domain, goal="(inside container2 cube2)", budget_s=120)
