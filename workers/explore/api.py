@@ -23,6 +23,7 @@ from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, 
 from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
 from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
+from workers.explore.guards import Use, guard_actions, uses
 from workers.explore.mcts import run_mcts
 from workers.explore.observation import observe_state
 from workers.explore.verification import (
@@ -441,6 +442,31 @@ def run_goal(
             checks_done[:] = [c.to_json() for c in decision.checks]
         return decision
 
+    def guard_failed(base: KnowledgeBase, candidate: KnowledgeBase) -> KnowledgeBase | None:
+        """`candidate` with the learned actions of the failed plan guarded (see
+        `guards.guard_actions`), their verified uses taken from the recorded goals' plans."""
+        if first.failed_at is None:
+            return None
+        names = {s[0] for s in first.steps[first.failed_at :] if base.domain.meta_action(s[0])}
+        if not names:
+            return None
+        merged = knowledge.with_learned(base)
+        verified: dict[str, list[Use]] = {}
+        for r in protected:
+            got = verifier.plan(merged, r)
+            if got is None:
+                continue
+            plan, init = got
+            for n in names:
+                verified.setdefault(n, []).extend(uses(merged, plan, init, n))
+        out = guard_actions(
+            candidate, base, first.steps, first.init, first.failed_at, verified, volatile
+        )
+        if out is None:
+            return None
+        emit("guarded", actions=out[1])
+        return out[0]
+
     def accept_for(
         goal: tuple[Literal, ...], base: KnowledgeBase
     ) -> Callable[[ExplorationResult], ExplorationResult | None]:
@@ -448,6 +474,11 @@ def run_goal(
             tries = [found.kb]
             if found.changed_actions:
                 tries.append(keep_both(base, found.kb, found.changed_actions))
+            for alt in found.alternatives:
+                tries.append(alt)
+                guarded = guard_failed(base, alt)
+                if guarded is not None:
+                    tries.append(guarded)
             # verified as it will be kept: for every object the knowledge knows
             decision = verify(
                 knowledge.with_learned(base), [knowledge.with_learned(t) for t in tries], goal
@@ -455,13 +486,20 @@ def run_goal(
             if decision.kb is None:
                 metrics["candidates_rejected"] = int(metrics.get("candidates_rejected", 0)) + 1
                 return None
-            kept = replace(tries[1 if decision.repaired else 0], goals=decision.kb.goals)
-            if decision.repaired:
-                emit("repaired", kept_both=list(found.changed_actions))
+            kept = replace(tries[decision.index], goals=decision.kb.goals)
+            if decision.index:
+                emit("repaired", candidate=decision.index, changed=list(found.changed_actions))
                 new = [
                     a.name for a in kept.domain.all_actions() if not base.domain.has_action(a.name)
                 ]
-                return replace(found, kb=kept, new_actions=tuple(new))
+                changed = [
+                    a.name
+                    for a in kept.domain.all_actions()
+                    if base.domain.has_action(a.name) and base.domain.action(a.name) != a
+                ]
+                return replace(
+                    found, kb=kept, new_actions=tuple(new), changed_actions=tuple(changed)
+                )
             return replace(found, kb=kept)
 
         return accept

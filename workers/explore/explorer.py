@@ -76,6 +76,9 @@ class ExplorationResult:
     iterations: int = 0
     time_s: float = 0.0
     phases: list[dict[str, object]] = field(default_factory=list)
+    #: other ways to keep what was found (case C2: new meta-actions for the whole sequence,
+    #: where adapting the failed plan's actions is not enough)
+    alternatives: tuple[KnowledgeBase, ...] = ()
 
     @property
     def reached(self) -> bool:
@@ -600,6 +603,20 @@ class Explorer:
                         counters["samples"],
                     )
                     break
+            if (
+                may_yield
+                and mode in ("generalize", "c2")
+                and not counters["goal_reached"]
+                and counters["executed"] >= cfg.futile_runs
+            ):
+                counters["yielded"] += 1
+                ctx.emit("phase_yielded", phase=phase, executed=counters["executed"])
+                log.info(
+                    "phase %s: %d runs, none reached the goal; leaving it",
+                    phase,
+                    counters["executed"],
+                )
+                break
             length = self._choose_length(
                 strategy, lengths, exhausted, n, ctx.clock.elapsed() - t_start, budget
             )
@@ -753,8 +770,22 @@ class Explorer:
                         create_final=(mode == "c1"),
                         volatile=ctx.volatile_predicates,
                     )
+                alternatives: tuple[KnowledgeBase, ...] = ()
                 if mode == "c2":
                     ext = self._adapt_failing_action(kb, ext, completion)
+                    try:
+                        whole = extend_knowledge(
+                            ctx,
+                            ctx.kb,
+                            completion,
+                            candidates,
+                            ctx.goal,
+                            create_final=True,
+                            volatile=ctx.volatile_predicates,
+                        )
+                        alternatives = (whole.kb,)
+                    except (ExtensionRejected, PositionConflict) as exc:
+                        log.info("no alternative extension: %s", exc)
             except (ExtensionRejected, PositionConflict) as exc:
                 ctx.counters["extensions_rejected"] += 1
                 ctx.emit("extension_rejected", phase=phase, reason=str(exc))
@@ -770,6 +801,7 @@ class Explorer:
             self.iterations,
             ctx.clock.elapsed(),
             self.phase_log,
+            alternatives,
         )
         if self.accept is None:
             return found

@@ -304,8 +304,9 @@ def extend_knowledge(
     start = start_state
     if n_pre == 0 and -1 in {c.index for c in candidates}:
         start = frozenset(_after(start, renamed([c.literal for c in candidates if c.index < 0])))
-    fixed = {a for g in goal for a in g.atom.args}
-    steps, states = consistent_steps(kb, steps, start, observed, fixed)
+    # Only where the robot sets off from is rebound, so even a goal entity may be replaced
+    # there (the robot was observed near container2, but the model has it at the lid).
+    steps, states = consistent_steps(kb, steps, start, observed)
     main = steps[n_pre:]
     main_observed = {i - n_pre: v for i, v in observed.items() if i >= n_pre}
     side = assign_candidates(candidates, completion.keys)

@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from domains_store.model import GoalRecord, KnowledgeBase, Literal, Position
+from domains_store.model import Atom, GoalRecord, KnowledgeBase, Literal, Position
 from workers.execution import execute_step
 from workers.explore.observation import observe_state
 from workers.planning.base import Planner, PlanningTask
@@ -38,6 +38,10 @@ class PlanRun:
     steps: tuple[tuple[str, ...], ...] = ()
     message: str = ""
     replans: int = 0
+    #: the index in `steps` of the step that failed (None: none did)
+    failed_at: int | None = None
+    #: the robot's view of the initial state the plan was made from
+    init: frozenset[Atom] = frozenset()
 
     @property
     def reached(self) -> bool:
@@ -89,7 +93,7 @@ def plan_and_execute(
     init = observe_state(world, kb, objects, volatile)
     result = planner.solve(PlanningTask.from_kb(kb, init, goal), timeout_s)
     if not result.solved:
-        return PlanRun("no_plan", message=result.message or result.status.value)
+        return PlanRun("no_plan", message=result.message or result.status.value, init=init)
     first = tuple(tuple(s) for s in result.plan)
     world.restore(initial_state)
     done: list[tuple[str, ...]] = []
@@ -111,9 +115,11 @@ def plan_and_execute(
                 return PlanRun(
                     "failed_execution",
                     first,
-                    tuple(done),
+                    tuple(done + todo),
                     f"no plan from step {len(done)}: {stale[0]} is false",
                     replans,
+                    len(done),
+                    init,
                 )
             todo = [tuple(s) for s in again.plan]
             continue
@@ -125,13 +131,21 @@ def plan_and_execute(
                 tuple(done + todo),
                 f"step {len(done)} {' '.join(step)} failed: {rep.reason}",
                 replans,
+                len(done),
+                init,
             )
         done.append(step)
         todo.pop(0)
     if goal_holds(world, goal):
-        return PlanRun("reached", first, tuple(done), "", replans)
+        return PlanRun("reached", first, tuple(done), "", replans, None, init)
     return PlanRun(
-        "failed_execution", first, tuple(done), "plan executed but the goal does not hold", replans
+        "failed_execution",
+        first,
+        tuple(done),
+        "plan executed but the goal does not hold",
+        replans,
+        len(done),
+        init,
     )
 
 
@@ -327,6 +341,28 @@ class Verifier:
             _dt(t0),
         )
 
+    def plan(
+        self, kb: KnowledgeBase, record: GoalRecord
+    ) -> tuple[tuple[tuple[str, ...], ...], frozenset[Atom]] | None:
+        """(plan, the observed initial state it starts from) for `record` with `kb` in its
+        variant's world, or None if there is none (no execution)."""
+        try:
+            entry = self.pool.get(record.variant)
+        except Exception as exc:
+            log.warning("cannot open variant %r: %s", record.variant, exc)
+            return None
+        if entry is None:
+            return None
+        work = kb.on_scene_objects(entry.scene_kb) if entry.scene_kb is not None else kb
+        entry.world.restore(entry.initial_state)
+        init = observe_state(
+            entry.world, work, _relevant(entry.world, work, record.goal, 1.0), self.volatile
+        )
+        result = self.planner.solve(PlanningTask.from_kb(work, init, record.goal), self.timeout_s)
+        if not result.solved:
+            return None
+        return tuple(tuple(s) for s in result.plan), init
+
     def check_all(
         self,
         kb: KnowledgeBase,
@@ -362,6 +398,8 @@ class Decision:
     checks: list[Check] = field(default_factory=list)
     dropped: list[GoalRecord] = field(default_factory=list)
     repaired: bool = False
+    #: which of the candidates was kept
+    index: int = 0
 
 
 def verify_extension(
@@ -415,5 +453,5 @@ def verify_extension(
                 kept = replace(
                     candidate, goals=tuple(g for g in candidate.goals if g.key not in dropped)
                 )
-            return Decision(kept, checks, list(dropped.values()), repaired=n > 0)
+            return Decision(kept, checks, list(dropped.values()), repaired=n > 0, index=n)
     return Decision(None, last, list(dropped.values()))

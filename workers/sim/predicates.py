@@ -37,6 +37,7 @@ class Groundings:
             "inside": self._inside,
             "on": self._on,
             "open": self._open,
+            "clear": self._clear,
             "has-grasp": self._has_grasp,
         }
 
@@ -145,6 +146,11 @@ class Groundings:
             return False
         x, y, _ = core.pose(core.entity(supported))[0]
         return a0[0] <= x <= a1[0] and a0[1] <= y <= a1[1]
+
+    def _clear(self, obj: str) -> bool:
+        """Nothing rests on the item (no entity is `on` it)."""
+        self.core.entity(obj)  # unknown names raise
+        return not any(self._on(obj, other) for other in self.core.entities if other != obj)
 
     def _open(self, obj: str) -> bool:
         """A part whose joint is pulled out beyond `open_threshold`; never for other items."""

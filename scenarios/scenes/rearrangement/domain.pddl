@@ -5,6 +5,9 @@
 ; releases it; direction and distance are continuous parameters the planner never sees.
 ; Loose objects (item-loose) are carried and set down by `place`; parts of furniture
 ; (item-part: the drawers) are graspable but move only along their joint, by `move`.
+; `clear`: nothing rests on the item; a grasp needs it (a lid lying on the cube in a covered
+; container keeps the hand away), so a goal under a lid is a planning problem, not a surprise
+; in execution.
 (define (domain rearrangement)
   (:requirements :strips :typing :negative-preconditions)
   (:types
@@ -24,11 +27,13 @@
     (inside ?container - item ?contained - item)
     (on ?supporting - item ?supported - item)
     (open ?obj - item)
+    (clear ?obj - item)
     (has-grasp ?obj - navgoal ?gid - grasp_id)
     (grasped-with ?obj - item ?gid - grasp_id ?rob - robot))
   (:action grasp
     :parameters (?obj - item-graspable ?gid - grasp_id ?rob - robot)
-    :precondition (and (in-reach ?obj ?rob) (empty-hand ?rob) (has-grasp ?obj ?gid))
+    :precondition (and (in-reach ?obj ?rob) (empty-hand ?rob) (has-grasp ?obj ?gid)
+                       (clear ?obj))
     :effect (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob)))
   (:action nav-in-reach
     :parameters (?current_pos - navgoal ?goal_pos - navgoal ?gid - grasp_id ?rob - robot)

@@ -6,7 +6,7 @@ kind: pybullet
 description: >-
   Table with cube1, lego, duck, can and tall_box; two open containers covered by loose lids with
   handles; a shelf; a cupboard with two working drawers. A box base with a Panda arm at the origin.
-discovery_predicates: ["on", "inside", "open"]
+discovery_predicates: ["on", "inside", "open", "clear"]
 # navigating adds in-reach of the target but cannot delete it of everything else: planned
 # from an observed state, a fill would place at a position it walked away from
 volatile_predicates: ["in-reach"]
