@@ -19,7 +19,6 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import replace
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal
-from workers.explore.sampling import static_predicates
 
 log = logging.getLogger(__name__)
 
@@ -91,10 +90,10 @@ def guard_literal(
 
 
 def guard_predicates(kb: KnowledgeBase, volatile: Iterable[str]) -> list[str]:
-    """The predicates a guard may use: those some action changes, but not volatile ones."""
-    static = static_predicates(kb.domain)
+    """The predicates a guard may use: all but the volatile ones (a fact no action changes
+    can tell situations apart as well as any)."""
     skip = set(volatile)
-    return [p.name for p in kb.domain.predicates if p.name not in static and p.name not in skip]
+    return [p.name for p in kb.domain.predicates if p.name not in skip]
 
 
 def guard_actions(
