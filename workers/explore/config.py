@@ -66,7 +66,7 @@ class ExplorerConfig:
     unproductive_share: float = 0.2
     #: a phase that reuses knowledge (generalization, case C2's prepend) whose executed samples
     #: reached the goal none of this many times yields: the prior does not fit here
-    futile_runs: int = 150
+    futile_runs: int = 40
     #: long work sends a progress event at least this often (seconds)
     event_interval_s: float = 2.0
     refine: bool = True
