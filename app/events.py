@@ -163,8 +163,19 @@ EVENT_TYPES: tuple[EventType, ...] = (
     EventType(
         "repaired",
         "exploration",
-        "A candidate that broke a recorded goal was repaired by keeping both actions.",
-        (("kept_both", "the actions kept in both forms"),),
+        "What exploration found was kept in another form than the first candidate: the old "
+        "actions beside their changed forms, or new meta-actions for the whole sequence.",
+        (
+            ("candidate", "which candidate was kept (1, 2, ...; 0 is the first)"),
+            ("changed", "the existing actions the first candidate changed"),
+        ),
+    ),
+    EventType(
+        "guarded",
+        "exploration",
+        "Learned actions of the plan that failed (case C2) got a precondition that held where "
+        "they were verified and not in this situation.",
+        (("actions", "the actions guarded"),),
     ),
     EventType(
         "extended",
