@@ -244,7 +244,7 @@ def test_run_goal_with_mcts_never_extends_the_kb() -> None:
     assert data["success"] is True and data["status"] == "reached_by_search"
     assert set(data) == {
         "status", "success", "reached", "learned", "plan", "new_actions", "changed_actions",
-        "solved_by_planning_after", "checks", "metrics", "message", "sequence",
+        "solved_by_planning_after", "checks", "phases", "metrics", "message", "sequence",
     }  # fmt: skip
     assert data["reached"] is True and data["learned"] is False
 

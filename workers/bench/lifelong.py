@@ -237,6 +237,10 @@ def run_lifelong(
                 "time_s": round(time.perf_counter() - t0, 3),
                 "explore_s": outcome.metrics.get("explore_time_s", 0.0),
                 "rechecks": len(outcome.checks),
+                "phases": [
+                    f"{ph['phase']} {float(ph.get('time_s', 0)):.1f}s"  # type: ignore[arg-type]
+                    for ph in outcome.phases
+                ],
                 "new_actions": outcome.new_actions,
                 "message": outcome.message,
             }

@@ -135,6 +135,8 @@ class GoalOutcome:
     reached: bool = False
     #: the checks of the kept knowledge: this goal and every goal recorded before
     checks: list[dict[str, object]] = field(default_factory=list)
+    #: per exploration phase: its time, iterations, runs executed, goal reached, yielded
+    phases: list[dict[str, object]] = field(default_factory=list)
 
     @property
     def success(self) -> bool:
@@ -156,6 +158,7 @@ class GoalOutcome:
             "changed_actions": self.changed_actions,
             "solved_by_planning_after": self.solved_by_planning_after,
             "checks": self.checks,
+            "phases": self.phases,
             "metrics": self.metrics,
             "message": self.message,
             "sequence": self.sequence,
@@ -242,8 +245,10 @@ def _explore(
     on_event: Callable[[dict[str, object]], None] | None,
     should_stop: Callable[[], bool] | None,
     accept: Callable[[ExplorationResult], ExplorationResult | None],
+    phases: list[dict[str, object]],
 ) -> ExplorationResult:
-    """One exploration for `goal`; its counters are added to `metrics`."""
+    """One exploration for `goal`; its counters are added to `metrics`, a summary of each of
+    its phases to `phases`."""
     ctx = ExplorationContext(
         kb,
         world,
@@ -281,6 +286,8 @@ def _explore(
         }
         for k, v in add.items():
             metrics[k] = round(metrics.get(k, 0) + v, 4)
+        keep = ("phase", "time_s", "iterations", "success", "executed", "goal_reached", "yielded")
+        phases.extend({k: p[k] for k in keep if k in p} for p in explorer.phase_log)
         ctx.exec_cache.clear()
 
 
@@ -400,12 +407,14 @@ def run_goal(
             protected.append(r)
     protected = [r for r in protected if r.key != record.key]
     checks_done: list[dict[str, object]] = []
+    phases: list[dict[str, object]] = []
 
     def emit(kind: str, **data: object) -> None:
         if on_event is not None:
             on_event({"event": kind, "t": round(time.perf_counter() - t0, 3), **data})
 
     def finish(outcome: GoalOutcome) -> GoalOutcome:
+        outcome.phases = phases
         world.restore(initial)
         outcome.metrics.update(metrics)
         outcome.metrics["time_s"] = round(time.perf_counter() - t0, 4)
@@ -572,6 +581,7 @@ def run_goal(
                     on_event,
                     should_stop,
                     accept_for(sub, current),
+                    phases,
                 )
                 reached = reached or result.reached
                 if not result.success:
