@@ -407,14 +407,14 @@ def run_goal(
             protected.append(r)
     protected = [r for r in protected if r.key != record.key]
     checks_done: list[dict[str, object]] = []
-    phases: list[dict[str, object]] = []
+    phase_log: list[dict[str, object]] = []
 
     def emit(kind: str, **data: object) -> None:
         if on_event is not None:
             on_event({"event": kind, "t": round(time.perf_counter() - t0, 3), **data})
 
     def finish(outcome: GoalOutcome) -> GoalOutcome:
-        outcome.phases = phases
+        outcome.phases = phase_log
         world.restore(initial)
         outcome.metrics.update(metrics)
         outcome.metrics["time_s"] = round(time.perf_counter() - t0, 4)
@@ -581,7 +581,7 @@ def run_goal(
                     on_event,
                     should_stop,
                     accept_for(sub, current),
-                    phases,
+                    phase_log,
                 )
                 reached = reached or result.reached
                 if not result.success:
