@@ -21,9 +21,10 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.hotroute import HotPaths
 from app.reconcile import Reconciler
-from app.routes import domains, goals, health, jobs, scenarios
+from app.routes import domains, goals, health, jobs, scenarios, snapshots
 from app.settings import Settings
 from app.state import Services
+from app.ui import pages as ui_pages
 
 log = logging.getLogger(__name__)
 
@@ -157,8 +158,9 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         lifespan=lifespan,
     )
     app.state.services = services
-    for module in (goals, jobs, domains, scenarios, health):
+    for module in (goals, jobs, snapshots, domains, scenarios, health):
         app.include_router(module.router)
+    ui_pages.install(app)  # the web UI under /ui/ (and `/` sends a browser there)
 
     allowed: list[tuple[re.Pattern[str], str]] = []
 

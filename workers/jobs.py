@@ -43,6 +43,7 @@ from domains_store.db.store import (
 )
 from domains_store.model import GoalRecord, KnowledgeBase
 from domains_store.pddl_parse import PDDLError, parse_literals
+from workers import snapshots
 from workers.explore.config import DEFAULT_BUDGET_S
 
 log = logging.getLogger(__name__)
@@ -296,6 +297,7 @@ def _run(
         )
         verifier = Verifier(pool, planner, explore_api.volatile_predicates(kb))
         initial = world.save()
+        snapshots.job_before(ctx.settings.data_dir, job_id, world)
         pool.register(variant, world, initial, scene_kb)
         progress({"type": "phase", "phase": "planning"})
         outcome = explore_api.run_goal(
@@ -310,7 +312,11 @@ def _run(
             initial_state=initial,
             scene_kb=scene_kb,
         )
-        return _finish_outcome(ctx, job_id, kind, request, kb, base, outcome, verifier, progress)
+        status = _finish_outcome(ctx, job_id, kind, request, kb, base, outcome, verifier, progress)
+        snapshots.job_after(
+            ctx.settings.data_dir, job_id, world, outcome.kb, outcome.plan, outcome.success, initial
+        )
+        return status
     finally:
         pool.close()
         planner.close()
@@ -501,20 +507,18 @@ def on_rq_stopped(rq_job: Any, connection: Any) -> None:
 
 
 def render_snapshot(scene: str, path: str) -> dict[str, Any]:
-    """RQ job: render a picture of `scene` in its initial state to `path` (PNG), for
-    GET /scenes/{name}/snapshot.png. Worlds without a camera (physics-free) render nothing."""
+    """RQ job: render a picture of `scene` in its initial state to `path` (PNG, with its label
+    file), for GET /scenes/{name}/snapshot.png. Worlds without a camera (physics-free) render
+    nothing."""
     from workers.worlds import open_scene
 
     world, _kb = open_scene(scene)
     try:
-        snap = getattr(world, "snapshot_png", None)
-        if snap is None:
+        if not snapshots.has_camera(world):
             return {"scene": scene, "rendered": False}
         target = Path(path)
         target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = target.with_suffix(f".{os.getpid()}.tmp")
-        snap(tmp)
-        tmp.replace(target)  # atomic: the API never serves half a file
+        snapshots.render(world, target)  # atomic: the API never serves half a file
         return {"scene": scene, "rendered": True}
     finally:
         world.close()

@@ -6,7 +6,7 @@ import pathlib
 from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Path
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, JSONResponse, Response
 
 from app.deps import ServicesDep
 from app.errors import errors
@@ -21,6 +21,7 @@ from app.schemas import (
     TypeOut,
     VariantOut,
 )
+from app.snapshots import scene_picture
 from app.state import RENDER_SNAPSHOT, Services
 from domains_store.model import Param
 from scenarios.catalog import SceneInfo
@@ -31,7 +32,7 @@ router = APIRouter(tags=["scenarios"])
 
 
 def _rendered(services: Services, scene: SceneInfo) -> pathlib.Path:
-    return (services.settings.data_dir / "snapshots" / f"{scene.name}.png").resolve()
+    return scene_picture(services.settings.data_dir, scene.name)
 
 
 def _snapshot(services: Services, scene: SceneInfo) -> str | None:
@@ -39,6 +40,16 @@ def _snapshot(services: Services, scene: SceneInfo) -> str | None:
         if cand.is_file():
             return str(cand)
     return None
+
+
+def request_render(services: Services, scene: SceneInfo) -> None:
+    """Ask a worker to render the scene's picture and its labels (the API never opens the
+    simulator); one request per two minutes at most queues it."""
+    key = f"{services.settings.redis_prefix}:snapshot:{scene.name}"
+    if services.redis.set(key, "1", nx=True, ex=120):
+        services.queue.enqueue_call(
+            RENDER_SNAPSHOT, args=(scene.name, str(_rendered(services, scene))), timeout=120
+        )
 
 
 def _params(params: tuple[Param, ...]) -> list[ParamOut]:
@@ -113,6 +124,9 @@ def get_scenarios(services: ServicesDep) -> CatalogOut:
     return CatalogOut(scenes=out, scenarios=rows)
 
 
+RENDERING_S = 2  # Retry-After while a worker renders a picture
+
+
 @router.get(
     "/scenes/{name}/snapshot.png",
     response_class=FileResponse,
@@ -120,8 +134,9 @@ def get_scenarios(services: ServicesDep) -> CatalogOut:
         200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}}},
         **errors(
             {
-                404: "No scene of that name, a physics-free scene (no picture), or none "
-                "rendered yet: a worker is asked to render it; retry in a few seconds.",
+                202: "None rendered yet: a worker is asked to render it; retry after the "
+                "`Retry-After` seconds (the body says so too).",
+                404: "No scene of that name, or a physics-free scene (no picture).",
                 422: "Not a scene name.",
                 503: "Redis is unavailable (the render could not be asked for).",
             }
@@ -130,8 +145,9 @@ def get_scenarios(services: ServicesDep) -> CatalogOut:
 )
 def get_snapshot(
     name: Annotated[str, Path(pattern=r"^[a-z][a-z0-9_\-]{0,99}$")], services: ServicesDep
-) -> FileResponse:
-    """A picture of the scene (simulated scenes; rendered by a worker or shipped with it)."""
+) -> Response:
+    """A picture of the scene (simulated scenes; rendered by a worker or shipped with it). The
+    first request asks a worker to render it and gets 202 with `Retry-After`."""
     try:
         scene = get_scene(name)
     except UnknownScene as exc:
@@ -141,10 +157,9 @@ def get_snapshot(
         return FileResponse(path, media_type="image/png")
     if scene.kind != "pybullet":
         raise HTTPException(404, f"scene {name!r} is physics-free and has no snapshot")
-    # A worker renders it (the API never opens the simulator); one request queues it.
-    key = f"{services.settings.redis_prefix}:snapshot:{scene.name}"
-    if services.redis.set(key, "1", nx=True, ex=120):
-        services.queue.enqueue_call(
-            RENDER_SNAPSHOT, args=(scene.name, str(_rendered(services, scene))), timeout=120
-        )
-    raise HTTPException(404, f"no snapshot of {name!r} yet; a worker is rendering it, retry soon")
+    request_render(services, scene)
+    return JSONResponse(
+        {"detail": f"rendering: a worker is drawing {name!r}; retry in {RENDERING_S} s"},
+        status_code=202,
+        headers={"Retry-After": str(RENDERING_S)},
+    )

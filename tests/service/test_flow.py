@@ -284,8 +284,9 @@ def test_snapshot_of_the_simulated_scene_is_rendered_by_a_worker(
     if not any(p.poll() is None for p in workers.procs):
         workers.start()
     first = client.get("/scenes/rearrangement/snapshot.png")
-    if first.status_code == 404:
-        assert "rendering" in first.text
+    if first.status_code != 200:  # not rendered yet: asked for, and says when to come back
+        assert first.status_code == 202 and "rendering" in first.text, first.text
+        assert first.headers["retry-after"] == "2"
 
     def ready() -> bytes | None:
         r = client.get("/scenes/rearrangement/snapshot.png")

@@ -268,16 +268,38 @@ class SimWorld:
         """Simulated seconds since the world was created (after its initial settling)."""
         return self.core.sim_time_s
 
-    def snapshot_png(self, path: str | Path, width: int = 800, height: int = 600) -> None:
-        """Render the current state from the fixed camera (TinyRenderer) to a PNG file."""
+    def camera(self, width: int, height: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The snapshot camera's view and projection matrices (4x4, column-major, OpenGL)."""
         b = self._b
         view = b.computeViewMatrix(CAMERA[0], CAMERA[1], (0, 0, 1))
         proj = b.computeProjectionMatrixFOV(50, width / height, 0.05, 30)
+        return tuple(view), tuple(proj)
+
+    def camera_image(self, width: int = 800, height: int = 600) -> np.ndarray:
+        """The current state from the fixed camera (TinyRenderer): RGB, `height` rows."""
+        b = self._b
+        view, proj = self.camera(width, height)
         img = b.getCameraImage(
             width, height, view, proj, renderer=b.ER_TINY_RENDERER, physicsClientId=self.core.client
         )
         rgba = np.reshape(np.asarray(img[2], dtype=np.uint8), (height, width, 4))
-        write_png(path, width, height, rgba[:, :, :3].tobytes())
+        return rgba[:, :, :3]
+
+    def snapshot_png(self, path: str | Path, width: int = 800, height: int = 600) -> None:
+        """Render the current state from the fixed camera to a PNG file."""
+        write_png(path, width, height, self.camera_image(width, height).tobytes())
+
+    def label_anchors(self) -> list[tuple[str, str, tuple[float, float, float]]]:
+        """(name, kind, point) of what a picture names: the top centre of each object's box
+        (kind `object`), the robot above its base, and the named positions (`position`)."""
+        out: list[tuple[str, str, tuple[float, float, float]]] = []
+        for name, e in self.core.entities.items():
+            lo, hi = self.core.aabb(e)
+            out.append((name, "object", ((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2])))
+        lo, hi = self._b.getAABB(self.core.robot.base_body, -1, physicsClientId=self.core.client)
+        out.append((ROBOT, "object", ((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2])))
+        out += [(name, "position", xyz) for name, xyz in self.positions.items()]
+        return out
 
     def __enter__(self) -> SimWorld:
         return self

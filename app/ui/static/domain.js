@@ -1,0 +1,23 @@
+// The domain page: restore a version (after a confirmation), then show the grown timeline.
+"use strict";
+
+document.addEventListener("DOMContentLoaded", () => {
+  const state = document.getElementById("restore-state");
+  document.querySelectorAll("button.restore").forEach((button) => {
+    button.addEventListener("click", async () => {
+      const { domain, version } = button.dataset;
+      if (!window.confirm(`Make version ${version} of ${domain} the head again? This adds a new version equal to v${version}; nothing is deleted.`)) return;
+      button.disabled = true;
+      state.textContent = `restoring v${version}…`;
+      const r = await MS.api("POST", `/domains/${encodeURIComponent(domain)}/restore`, { version: Number(version) });
+      if (r.ok) {
+        state.textContent = r.data.created ? `v${r.data.head} is the head now (equal to v${version})` : `v${version} is the head already`;
+        window.location.assign(`/ui/domains/${encodeURIComponent(domain)}?restored=${r.data.head}`);
+        return;
+      }
+      if (r.status === 401) MS.needToken();
+      state.textContent = "restore failed: " + (typeof r.data === "object" ? JSON.stringify(r.data.detail) : r.data);
+      button.disabled = false;
+    });
+  });
+});

@@ -1,0 +1,237 @@
+// metaskill web UI: what every page shares. Tokens live in this tab's session storage; every
+// request the pages make goes through `MS.api` (or `MS.stream`), which sends them.
+"use strict";
+
+const MS = (() => {
+  const WRITE = "metaskill.token";
+  const READ = "metaskill.readToken";
+
+  function stored(key) {
+    try { return sessionStorage.getItem(key) || ""; } catch (e) { return ""; }
+  }
+
+  function keep(key, value) {
+    try {
+      if (value) sessionStorage.setItem(key, value); else sessionStorage.removeItem(key);
+    } catch (e) { /* storage refused: the token lasts as long as the page */ }
+  }
+
+  // The Authorization header for a request: the read token (else the write token) for
+  // reads, the write token for changes.
+  function authHeaders(method) {
+    const reading = method === "GET" || method === "HEAD";
+    const token = reading ? (stored(READ) || stored(WRITE)) : stored(WRITE);
+    return token ? { Authorization: "Bearer " + token } : {};
+  }
+
+  // fetch with the tokens; resolves to {status, ok, data} (data: parsed JSON, or text).
+  async function api(method, url, body) {
+    const headers = { Accept: "application/json", ...authHeaders(method) };
+    const init = { method, headers };
+    if (body !== undefined) {
+      headers["Content-Type"] = "application/json";
+      init.body = JSON.stringify(body);
+    }
+    let response;
+    try {
+      response = await fetch(url, init);
+    } catch (e) {
+      return { status: 0, ok: false, data: { detail: "the service does not answer (" + e.message + ")" } };
+    }
+    const type = response.headers.get("content-type") || "";
+    const data = type.includes("json") ? await response.json() : await response.text();
+    return { status: response.status, ok: response.ok, data, headers: response.headers };
+  }
+
+  // Server-Sent Events over fetch (so that the tokens can be sent, which EventSource cannot):
+  // calls onEvent(id, type, data) per event; reconnects with Last-Event-ID until the stream
+  // sends `end` or `stop()` is called. onState(text) hears about the connection.
+  function stream(url, onEvent, onState) {
+    let lastId = null;
+    let stopped = false;
+    let controller = null;
+    let retryMs = 2000;
+
+    function dispatch(block) {
+      let id = null, type = "message", data = "";
+      for (const line of block.split("\n")) {
+        if (line.startsWith(":")) continue;
+        const colon = line.indexOf(":");
+        const field = colon < 0 ? line : line.slice(0, colon);
+        const value = colon < 0 ? "" : line.slice(colon + 1).replace(/^ /, "");
+        if (field === "id") id = value;
+        else if (field === "event") type = value;
+        else if (field === "data") data += (data ? "\n" : "") + value;
+        else if (field === "retry" && /^\d+$/.test(value)) retryMs = Number(value);
+      }
+      if (!data) return false;
+      if (id !== null) lastId = id;
+      let parsed;
+      try { parsed = JSON.parse(data); } catch (e) { parsed = { text: data }; }
+      onEvent(id === null ? null : Number(id), type, parsed);
+      return type === "end";
+    }
+
+    async function connect() {
+      while (!stopped) {
+        controller = new AbortController();
+        const headers = { Accept: "text/event-stream", ...authHeaders("GET") };
+        if (lastId !== null) headers["Last-Event-ID"] = String(lastId);
+        try {
+          const response = await fetch(url, { headers, signal: controller.signal, cache: "no-store" });
+          if (!response.ok) {
+            onState("the event stream answered " + response.status + (response.status === 401 ? ": set a token" : ""));
+            if (response.status === 404 || response.status === 401 || response.status === 422) return;
+          } else {
+            onState("live");
+            const reader = response.body.getReader();
+            const decoder = new TextDecoder();
+            let buffer = "";
+            for (;;) {
+              const { value, done } = await reader.read();
+              if (done) break;
+              buffer += decoder.decode(value, { stream: true }).replace(/\r\n?/g, "\n");
+              let cut;
+              while ((cut = buffer.indexOf("\n\n")) >= 0) {
+                const block = buffer.slice(0, cut);
+                buffer = buffer.slice(cut + 2);
+                if (dispatch(block)) { stopped = true; onState("finished"); return; }
+              }
+            }
+          }
+        } catch (e) {
+          if (stopped) return;
+          onState("connection lost; reconnecting…");
+        }
+        if (!stopped) await new Promise((r) => setTimeout(r, retryMs));
+      }
+    }
+
+    connect();
+    return { stop() { stopped = true; if (controller) controller.abort(); } };
+  }
+
+  // The API's error detail as {field: message}: FastAPI's list of field errors (loc), or
+  // our "field: message" strings (field may be e.g. parameters[1]).
+  function fieldErrors(detail) {
+    const out = {};
+    if (Array.isArray(detail)) {
+      for (const e of detail) {
+        const loc = (e.loc || []).filter((p) => p !== "body");
+        let field = loc.length ? String(loc[0]) : "_form";
+        if (loc.length > 1 && typeof loc[1] === "number") field += "[" + loc[1] + "]";
+        out[field] = (out[field] ? out[field] + "; " : "") + e.msg;
+      }
+      return out;
+    }
+    const text = String(detail || "");
+    const m = /^([a-z_]+(?:\[\d+\])?): (.*)$/s.exec(text);
+    if (m) out[m[1]] = m[2]; else out._form = text;
+    return out;
+  }
+
+  // Show errors next to the elements marked data-error-for (field[i] falls back to field).
+  function showErrors(root, errors) {
+    root.querySelectorAll("[data-error-for]").forEach((el) => { el.textContent = ""; });
+    root.querySelectorAll(".has-error").forEach((el) => el.classList.remove("has-error"));
+    for (const [field, message] of Object.entries(errors)) {
+      const base = field.replace(/\[\d+\]$/, "");
+      const target = root.querySelector(`[data-error-for="${CSS.escape(field)}"]`)
+        || root.querySelector(`[data-error-for="${CSS.escape(base)}"]`)
+        || root.querySelector('[data-error-for="_form"]');
+      if (target) {
+        target.textContent = (target.textContent ? target.textContent + "; " : "") + (field === base ? message : field + ": " + message);
+        const holder = target.closest("label, fieldset, .skill, .literal");
+        if (holder) holder.classList.add("has-error");
+      }
+    }
+  }
+
+  function el(tag, attrs, ...children) {
+    const node = document.createElement(tag);
+    for (const [k, v] of Object.entries(attrs || {})) {
+      if (v === null || v === undefined || v === false) continue;
+      if (k === "text") node.textContent = v;
+      else if (k === "class") node.className = v;
+      else node.setAttribute(k, v === true ? "" : v);
+    }
+    for (const c of children) if (c !== null && c !== undefined) node.append(c);
+    return node;
+  }
+
+  function setupAccess() {
+    const box = document.getElementById("access");
+    if (!box) return;
+    const form = document.getElementById("access-form");
+    const write = document.getElementById("token-input");
+    const read = document.getElementById("read-token-input");
+    const state = document.getElementById("token-state");
+    function show() {
+      const has = Boolean(stored(WRITE) || stored(READ));
+      box.dataset.state = has ? "set" : "unset";
+      state.textContent = has ? "kept for this tab" : "none kept";
+      write.value = stored(WRITE);
+      read.value = stored(READ);
+    }
+    form.addEventListener("submit", (e) => {
+      e.preventDefault();
+      keep(WRITE, write.value.trim());
+      keep(READ, read.value.trim());
+      show();
+      box.open = false;
+    });
+    document.getElementById("token-forget").addEventListener("click", () => {
+      keep(WRITE, ""); keep(READ, ""); show();
+    });
+    show();
+  }
+
+  // A 401 from a change: open the token box and say so.
+  function needToken() {
+    const box = document.getElementById("access");
+    if (box) box.open = true;
+    const state = document.getElementById("token-state");
+    if (state) state.textContent = "the server needs a (valid) token";
+  }
+
+  // Names on a picture that would overlap are lifted (with a leader line to their place),
+  // the lowest first.
+  function declutter(root) {
+    (root || document).querySelectorAll(".pic-frame").forEach((frame) => {
+      const labels = Array.from(frame.querySelectorAll(".label"));
+      labels.forEach((l) => { l.querySelector("b").style.bottom = ""; l.querySelector("u").style.height = ""; });
+      const anchors = labels.map((l) => ({ label: l, y: l.getBoundingClientRect().top }));
+      anchors.sort((a, b) => b.y - a.y);
+      const placed = [];
+      for (const { label } of anchors) {
+        const text = label.querySelector("b");
+        const base = 6;
+        let lift = 0;
+        for (let tries = 0; tries < 30; tries += 1) {
+          text.style.bottom = base + lift + "px";
+          const r = text.getBoundingClientRect();
+          const hit = placed.find((p) => r.left < p.right && r.right > p.left && r.top < p.bottom + 1 && r.bottom > p.top - 1);
+          if (!hit) break;
+          lift += Math.max(2, r.bottom - hit.top + 2);
+        }
+        label.querySelector("u").style.height = base + lift + "px";
+        placed.push(text.getBoundingClientRect());
+      }
+    });
+  }
+
+  function whenPicturesLoad(root) {
+    (root || document).querySelectorAll(".pic-frame img").forEach((img) => {
+      if (img.complete) declutter(img.parentElement.parentElement);
+      else img.addEventListener("load", () => declutter(img.parentElement.parentElement));
+    });
+  }
+
+  let resizeTimer = null;
+  window.addEventListener("resize", () => {
+    clearTimeout(resizeTimer);
+    resizeTimer = setTimeout(() => declutter(document), 150);
+  });
+  document.addEventListener("DOMContentLoaded", () => { setupAccess(); whenPicturesLoad(document); });
+  return { api, stream, fieldErrors, showErrors, el, needToken, authHeaders, whenPicturesLoad };
+})();

@@ -1,0 +1,160 @@
+"""What the pages show, read from the database: domains, the version timeline (one page of
+it), jobs. Small frozen records the templates render; no HTML here."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from domains_store.db.models import TERMINAL, Demonstration, Domain, DomainVersion, Job
+from domains_store.db.store import count_versions, list_versions
+
+#: versions per timeline page (a domain may have thousands)
+PER_PAGE = 50
+#: jobs in the recent lists
+RECENT_JOBS = 20
+
+
+@dataclass(frozen=True)
+class DomainRow:
+    name: str
+    scene: str
+    head: int
+    versions: int
+    updated_at: datetime
+
+
+@dataclass(frozen=True)
+class JobRow:
+    """A job in a list: what was asked, and how it stands."""
+
+    id: str
+    kind: str
+    domain: str
+    scene: str
+    status: str
+    outcome: str | None
+    goal: str
+    method: str
+    created_at: datetime
+    finished_at: datetime | None
+    result_version: int | None
+
+    @property
+    def finished(self) -> bool:
+        return self.status in TERMINAL
+
+
+@dataclass(frozen=True)
+class VersionRow:
+    """One version on the timeline; `marks` are head, initial, restored, rebased."""
+
+    number: int
+    parent: int | None
+    message: str
+    job_id: str | None
+    created_at: datetime
+    marks: tuple[str, ...]
+
+    @property
+    def is_head(self) -> bool:
+        return "head" in self.marks
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """Page `page` (1 = newest) of a domain's versions."""
+
+    rows: tuple[VersionRow, ...]
+    page: int
+    pages: int
+    total: int
+
+
+def domain_rows(session: Session, limit: int = 200) -> list[DomainRow]:
+    """Every domain (by name, at most `limit`) with its version count."""
+    counts = (
+        select(DomainVersion.domain_id, func.count().label("n"))
+        .group_by(DomainVersion.domain_id)
+        .subquery()
+    )
+    rows = session.execute(
+        select(Domain, func.coalesce(counts.c.n, 0))
+        .outerjoin(counts, counts.c.domain_id == Domain.id)
+        .order_by(Domain.name)
+        .limit(limit)
+    ).all()
+    return [DomainRow(d.name, d.scene, d.head_number, int(n), d.updated_at) for d, n in rows]
+
+
+def job_row(job: Job) -> JobRow:
+    request = job.request or {}
+    return JobRow(
+        id=job.id,
+        kind=job.kind,
+        domain=job.domain,
+        scene=job.scene,
+        status=job.status,
+        outcome=job.outcome,
+        goal=str(request.get("goal", "")),
+        method=str(request.get("method", "")),
+        created_at=job.created_at,
+        finished_at=job.finished_at,
+        result_version=job.result_version,
+    )
+
+
+def recent_jobs(
+    session: Session, domain: str | None = None, limit: int = RECENT_JOBS
+) -> list[JobRow]:
+    """The newest jobs (of `domain`, if given)."""
+    q = select(Job)
+    if domain is not None:
+        q = q.where(Job.domain == domain)
+    return [job_row(j) for j in session.scalars(q.order_by(Job.created_at.desc()).limit(limit))]
+
+
+def _marks(number: int, parent: int | None, message: str, head: int) -> tuple[str, ...]:
+    out = []
+    if number == head:
+        out.append("head")
+    if parent is None:
+        out.append("initial")
+    if message.startswith("restored version"):
+        out.append("restored")
+    if message.endswith("(rebased)"):
+        out.append("rebased")
+    return tuple(out)
+
+
+def timeline(session: Session, domain: Domain, page: int) -> Timeline:
+    """Page `page` of the versions, newest first (a page number out of range is clamped)."""
+    total = count_versions(session, domain)
+    pages = max(1, math.ceil(total / PER_PAGE))
+    page = min(max(1, page), pages)
+    rows = list_versions(
+        session, domain, offset=(page - 1) * PER_PAGE, limit=PER_PAGE, newest_first=True
+    )
+    return Timeline(
+        tuple(
+            VersionRow(n, p, m, j, c, _marks(n, p, m, domain.head_number))
+            for n, p, _h, j, m, c in rows
+        ),
+        page,
+        pages,
+        total,
+    )
+
+
+def demonstration(session: Session, job_id: str) -> list[tuple[str, dict[str, Any]]]:
+    """A demonstration job's key skills with their (partial) parameters."""
+    demo = session.scalar(select(Demonstration).where(Demonstration.job_id == job_id))
+    if demo is None:
+        return []
+    params = list(demo.parameters) or [{} for _ in demo.skills]
+    return [(str(s), dict(p)) for s, p in zip(demo.skills, params, strict=False)]
