@@ -63,8 +63,15 @@ class Label:
     kind: str = "object"
     xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def inside(self, width: int, height: int) -> bool:
-        return 0 <= self.u <= width and 0 <= self.v <= height
+    def on(self, width: int, height: int, margin: float = 0.05) -> Label | None:
+        """This label on a `width` x `height` picture: moved to the edge if its place is just
+        outside (within `margin` of the size, e.g. the top of a shelf cut by the frame), None
+        if it is further out."""
+        mu, mv = margin * width, margin * height
+        if not (-mu <= self.u <= width + mu and -mv <= self.v <= height + mv):
+            return None
+        u, v = min(max(self.u, 0.0), float(width)), min(max(self.v, 0.0), float(height))
+        return Label(self.name, u, v, self.kind, self.xyz)
 
 
 @dataclass(frozen=True)

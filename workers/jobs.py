@@ -312,11 +312,11 @@ def _run(
             initial_state=initial,
             scene_kb=scene_kb,
         )
-        status = _finish_outcome(ctx, job_id, kind, request, kb, base, outcome, verifier, progress)
+        # before the outcome is stored: a finished job has its pictures
         snapshots.job_after(
             ctx.settings.data_dir, job_id, world, outcome.kb, outcome.plan, outcome.success, initial
         )
-        return status
+        return _finish_outcome(ctx, job_id, kind, request, kb, base, outcome, verifier, progress)
     finally:
         pool.close()
         planner.close()

@@ -111,6 +111,7 @@ def domain_page(
         cards=cards.cards(kb) if kb else [],
         goals=cards.goals(kb) if kb else [],
         positions=kb.positions if kb else (),
+        max_positions=views.MAX_POSITIONS,
         jobs=views.recent_jobs(session, d.name, 10),
     )
 

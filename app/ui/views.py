@@ -18,6 +18,8 @@ from domains_store.db.store import count_versions, list_versions
 PER_PAGE = 50
 #: jobs in the recent lists
 RECENT_JOBS = 20
+#: learned positions listed on a domain page (a long history may hold thousands)
+MAX_POSITIONS = 100
 
 
 @dataclass(frozen=True)

@@ -4,4 +4,12 @@ Modules import their heavy dependencies inside the commands, so `metaskill --hel
 """
 
 #: Modules under `metaskill.commands` whose `register` the CLI calls, in order.
-COMMAND_MODULES: tuple[str, ...] = ("explore", "sim", "export", "scenes", "service", "lifelong")
+COMMAND_MODULES: tuple[str, ...] = (
+    "explore",
+    "sim",
+    "export",
+    "scenes",
+    "service",
+    "lifelong",
+    "bench_ui",
+)

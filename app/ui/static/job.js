@@ -98,9 +98,11 @@
       if (!ticker && !ended) ticker = setInterval(tick, 1000);
     } else if (type === "phase" || type === "phase_started") {
       $("phase").textContent = ev.phase;
-    } else if (type === "iteration") {
+    } else if (type === "iteration" || type === "goal_reached" || type === "mcts") {
       if (ev.n !== undefined) $("iterations").textContent = String(ev.n);
       if (ev.phase) $("phase").textContent = ev.phase;
+    } else if (type === "phase_finished" && ev.iterations !== undefined) {
+      $("iterations").textContent = String(ev.iterations);
     } else if (type === "result") {
       setOutcome(ev.outcome);
     } else if (type === "end") {

@@ -199,7 +199,15 @@ const MS = (() => {
   function declutter(root) {
     (root || document).querySelectorAll(".pic-frame").forEach((frame) => {
       const labels = Array.from(frame.querySelectorAll(".label"));
-      labels.forEach((l) => { l.querySelector("b").style.bottom = ""; l.querySelector("u").style.height = ""; });
+      const box = frame.getBoundingClientRect();
+      labels.forEach((l) => {
+        const text = l.querySelector("b");
+        text.style.bottom = ""; text.style.transform = "";
+        l.querySelector("u").style.height = "";
+        const r = text.getBoundingClientRect(); // a name at the edge stays inside the picture
+        const dx = r.left < box.left ? box.left - r.left : r.right > box.right ? box.right - r.right : 0;
+        if (dx) text.style.transform = `translateX(calc(-50% + ${dx}px))`;
+      });
       const anchors = labels.map((l) => ({ label: l, y: l.getBoundingClientRect().top }));
       anchors.sort((a, b) => b.y - a.y);
       const placed = [];
