@@ -106,6 +106,18 @@ def test_demonstration_learned_live_then_diff_and_restore(
     assert page.locator("#access").get_attribute("open") is not None
     page.fill("#token-input", TOKEN)
     page.click('#access-form button[type="submit"]')
+    # the API's 422s appear next to the field they name: a schema error, then a goal the
+    # scene cannot mean (the robot is no container)
+    page.fill("#f-seed", "-1")
+    page.click("#submit-button")
+    page.wait_for_selector('[data-error-for="seed"]:has-text("greater than or equal to 0")')
+    page.fill("#f-seed", "0")
+    page.fill("#f-goal", "(inside robot1 cube1)")
+    page.click("#submit-button")
+    page.wait_for_selector('[data-error-for="goal"]:has-text("object \'robot1\' is a robot")')
+    assert page.locator('[data-error-for="seed"]').inner_text() == ""
+    page.select_option("#f-scenario", "c1")  # the scenario's goal again
+    assert page.input_value("#f-goal") == "(inside container1 cube1)"
     page.click("#submit-button")
     page.wait_for_url(re.compile(r"/ui/jobs/[0-9a-f-]+$"))
     job_id = page.url.rsplit("/", 1)[1]
