@@ -4,8 +4,9 @@ A server (`metaskill serve --workers 0`) runs in its own process over the config
 and Redis (or SQLite and an embedded Redis in a temporary folder); a domain with `versions`
 versions (the pantry knowledge with one more learned position each, as `bench api` stores it)
 and `jobs` jobs on it are stored first. Each page is then fetched `requests` times one after
-the other over a keep-alive connection (after a few unmeasured fetches), and the time to the
-whole page is reported as median, p90 and maximum in milliseconds. The run's rows are deleted
+the other over a keep-alive connection (after a few unmeasured fetches, the first of which is
+reported too: caches cold), and the time to the whole page is reported as median, p90 and
+maximum in milliseconds. The run's rows are deleted
 at the end.
 """
 
@@ -94,8 +95,12 @@ def _cleanup(database_url: str, domain: str) -> None:
 
 
 def _time_page(client: Any, path: str, requests: int, warmup: int = 3) -> dict[str, Any]:
-    for _ in range(warmup):
+    first = 0.0
+    for i in range(warmup):
+        t = time.perf_counter()
         r = client.get(path)
+        if i == 0:
+            first = (time.perf_counter() - t) * 1000
         if r.status_code != 200:
             raise RuntimeError(f"{path}: {r.status_code} {r.text[:200]}")
     times = []
@@ -108,6 +113,7 @@ def _time_page(client: Any, path: str, requests: int, warmup: int = 3) -> dict[s
     times.sort()
     return {
         "page": path,
+        "first_ms": round(first, 1),
         "p50_ms": round(statistics.median(times), 1),
         "p90_ms": round(times[min(len(times) - 1, int(0.9 * len(times)))], 1),
         "max_ms": round(times[-1], 1),
@@ -207,7 +213,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             emit(report)
             return
         say(f"{versions} versions, {jobs} jobs, {report['database']}, load {report['load']:.1f}")
-        say("| page | median ms | p90 ms | max ms | KiB |")
-        say("| --- | --- | --- | --- | --- |")
+        say("| page | first ms | median ms | p90 ms | max ms | KiB |")
+        say("| --- | --- | --- | --- | --- | --- |")
         for r in report["pages"]:
-            say(f"| `{r['page']}` | {r['p50_ms']} | {r['p90_ms']} | {r['max_ms']} | {r['kb']} |")
+            times = f"{r['first_ms']} | {r['p50_ms']} | {r['p90_ms']} | {r['max_ms']}"
+            say(f"| `{r['page']}` | {times} | {r['kb']} |")
