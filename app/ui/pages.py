@@ -85,6 +85,7 @@ def index(request: Request, session: SessionDep) -> HTMLResponse:
         "index.html",
         title="metaskill",
         domains=views.domain_rows(session),
+        domain_total=views.count_domains(session),
         jobs=views.recent_jobs(session),
         scenes=list_scenes(),
     )

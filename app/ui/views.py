@@ -78,8 +78,16 @@ class Timeline:
     total: int
 
 
-def domain_rows(session: Session, limit: int = 200) -> list[DomainRow]:
-    """Every domain (by name, at most `limit`) with its version count."""
+#: domains listed on the index page (by name)
+MAX_DOMAINS = 200
+
+
+def count_domains(session: Session) -> int:
+    return int(session.scalar(select(func.count()).select_from(Domain)) or 0)
+
+
+def domain_rows(session: Session, limit: int = MAX_DOMAINS) -> list[DomainRow]:
+    """The domains by name (at most `limit`), each with its version count."""
     counts = (
         select(DomainVersion.domain_id, func.count().label("n"))
         .group_by(DomainVersion.domain_id)
