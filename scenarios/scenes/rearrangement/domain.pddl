@@ -7,7 +7,8 @@
 ; (item-part: the drawers) are graspable but move only along their joint, by `move`.
 ; `clear`: nothing rests on the item; a grasp needs it (a lid lying on the cube in a covered
 ; container keeps the hand away), so a goal under a lid is a planning problem, not a surprise
-; in execution.
+; in execution. What `place` set down is clear (so `clear` is a fluent the robot can change,
+; and what lifting a lid uncovers is learned as a side effect).
 (define (domain rearrangement)
   (:requirements :strips :typing :negative-preconditions)
   (:types
@@ -50,7 +51,7 @@
     :precondition (and (in-reach ?pos ?rob) (not (empty-hand ?rob)) (in-hand ?obj ?rob)
                        (grasped-with ?obj ?gid ?rob))
     :effect (and (empty-hand ?rob) (not (in-hand ?obj ?rob))
-                 (not (grasped-with ?obj ?gid ?rob))))
+                 (not (grasped-with ?obj ?gid ?rob)) (clear ?obj)))
   (:action move
     :parameters (?obj - item-part ?gid - grasp_id ?rob - robot)
     :precondition (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob))
