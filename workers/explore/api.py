@@ -408,6 +408,7 @@ def run_goal(
     protected = [r for r in protected if r.key != record.key]
     checks_done: list[dict[str, object]] = []
     phase_log: list[dict[str, object]] = []
+    rejections: list[str] = []  # why the first candidates found were not kept
 
     def emit(kind: str, **data: object) -> None:
         if on_event is not None:
@@ -494,6 +495,9 @@ def run_goal(
             )
             if decision.kb is None:
                 metrics["candidates_rejected"] = int(metrics.get("candidates_rejected", 0)) + 1
+                failed = [c for c in decision.checks if not c.ok]
+                if failed and len(rejections) < 5:
+                    rejections.append(f"{failed[0].goal}: {failed[0].message}")
                 return None
             kept = replace(tries[decision.index], goals=decision.kb.goals)
             if decision.index:
@@ -630,11 +634,14 @@ def run_goal(
                     checks=list(checks_done),
                 )
             )
+        why = "; ".join(reasons or ["no time left"])
+        if rejections:
+            why += f"; {len(rejections)} found but not verified, first: {rejections[0]}"
         return finish(
             GoalOutcome(
                 "not_learned",
                 knowledge,
-                message=f"case {case}: " + "; ".join(reasons or ["no time left"]),
+                message=f"case {case}: {why}",
                 reached=reached,
             )
         )
