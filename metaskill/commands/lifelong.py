@@ -97,6 +97,14 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             if show_row is not None:
                 show_row(row)
 
+        def on_knowledge(index: int, kb: KnowledgeBase) -> None:
+            # what each goal started from, to replay it alone (metaskill explore --prior)
+            if out is not None:
+                from domains_store.serialize import dumps
+
+                (out / "knowledge").mkdir(exist_ok=True)
+                (out / "knowledge" / f"before-{index:03d}.json").write_text(dumps(kb))
+
         try:
             if bar is not None:
                 bar.start()
@@ -110,6 +118,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 separate=separate,
                 on_row=on_row,
                 on_event=on_event,
+                on_knowledge=on_knowledge,
             )
         finally:
             if bar is not None:

@@ -111,6 +111,11 @@ def test_cli_json_and_outputs(tmp_path: Path) -> None:
     assert report["retention"] == report["retention_total"] == 2
     for name in ("rows.jsonl", "report.json", "table.md", "figure.png", "knowledge.json"):
         assert (out / name).is_file(), name
+    # what each goal started from, to replay it
+    assert sorted(p.name for p in (out / "knowledge").iterdir())[:2] == [
+        "before-000.json",
+        "before-001.json",
+    ]
     assert "retention: 2/2" in (out / "table.md").read_text()
     bad = tmp_path / "bad.txt"
     bad.write_text("(holding cube2)\n(inside container1 nothing)\n")

@@ -179,10 +179,12 @@ def run_lifelong(
     separate: bool = False,
     on_row: Callable[[dict[str, Any]], None] | None = None,
     on_event: Callable[[dict[str, object]], None] | None = None,
+    on_knowledge: Callable[[int, KnowledgeBase], None] | None = None,
 ) -> dict[str, Any]:
     """Carry one knowledge base through `goals` (then `passes` shuffled passes) and re-check
     every goal at the end; with `separate`, also explore each goal alone from the scene's
-    initial knowledge for comparison. Returns the report (see `metaskill bench lifelong`)."""
+    initial knowledge for comparison; `on_knowledge(index, kb)` sees the knowledge each goal
+    starts from (to replay one). Returns the report (see `metaskill bench lifelong`)."""
     from workers.explore.api import GoalRequest, run_goal, volatile_predicates
     from workers.explore.verification import Verifier, WorldPool
     from workers.planning import make_planner
@@ -204,6 +206,8 @@ def run_lifelong(
         for index, (p, g, run_seed) in enumerate(schedule(goals, passes, seed)):
             entry = pool.get(g.variant)
             assert entry is not None
+            if on_knowledge is not None:
+                on_knowledge(index, kb)
             request = GoalRequest(
                 g.goal, method=method, budget_s=budget_s, seed=run_seed, l_max=g.l_max,
                 variant=g.variant,
