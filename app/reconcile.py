@@ -6,28 +6,46 @@
   version behind.
 - A running job asked to cancel that has not stopped after `cancel_grace_s` is killed through
   RQ's stop command and marked cancelled.
-- A queued job whose RQ job vanished from Redis (e.g. Redis restarted) is enqueued again.
+- The database is the truth for queued jobs: every job it says is queued and that is not
+  waiting in the RQ queue (its RQ job vanished with a Redis restart, or RQ filed it as failed
+  or finished without it having run, e.g. its claim failed while the database was down) is
+  enqueued again under a new RQ id, oldest first, ahead of the jobs waiting, all of them
+  (page by page, in creation order, so no backlog is starved). A stray copy that runs anyway
+  finds the job claimed and skips it: one run per job.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
-from datetime import timedelta
+import uuid
+from datetime import datetime, timedelta
+from typing import Any
 
 from rq.command import send_stop_job_command
 from rq.job import Job as RQJob
 from rq.serializers import JSONSerializer
-from sqlalchemy import select, update
+from rq.utils import utcparse
+from sqlalchemy import select, tuple_, update
 
-from app.state import Services, enqueue_job
+from app.state import JobSpec, Services, enqueue_job, enqueue_jobs
 from domains_store.db.engine import aware
 from domains_store.db.lifecycle import end_event, finish
 from domains_store.db.models import Job, JobStatus, utcnow
 
 log = logging.getLogger(__name__)
 
-QUEUED_CHECK_AFTER_S = 30.0
+#: a queued job younger than this may be between its commit and its enqueue: not checked yet
+QUEUED_CHECK_AFTER_S = 15.0
+#: queued jobs read per query (keyset pages: every queued job is looked at in every pass)
+QUEUED_PAGE = 500
+#: an RQ job "started" this long ago whose SQL row is still queued never got claimed
+STARTED_GRACE_S = 30.0
+
+
+def requeue_id(job_id: str) -> str:
+    """A fresh RQ id for job `job_id` (the job id is its first 36 characters)."""
+    return f"{job_id}-r{uuid.uuid4().hex[:8]}"
 
 
 def reconcile_once(services: Services) -> dict[str, int]:
@@ -79,17 +97,91 @@ def reconcile_once(services: Services) -> dict[str, int]:
                 services.publish(job.id, end_event(JobStatus.FAILED, None, error))
                 log.warning("job %s: %s", job.id, error)
                 counts["lost_failed"] += 1
-        old = now - timedelta(seconds=QUEUED_CHECK_AFTER_S)
-        queued = session.scalars(
-            select(Job).where(Job.status == JobStatus.QUEUED.value, Job.created_at < old).limit(100)
-        ).all()
-        for job in queued:
-            rq_id = job.rq_id or job.id
-            if RQJob.exists(rq_id, services.redis):
-                continue
-            enqueue_job(services.queue, job.id, rq_id, job.timeout_s)
-            counts["reenqueued"] += 1
+    counts["reenqueued"] = requeue_stray(services, now)
     return counts
+
+
+def _waiting(services: Services) -> set[str]:
+    """Ids of the jobs with an RQ copy waiting in the queue (whatever its RQ id)."""
+    return {_text(raw)[:36] for raw in services.redis.lrange(services.queue.key, 0, -1)}
+
+
+def _text(value: bytes | str) -> str:
+    return value.decode() if isinstance(value, bytes) else value
+
+
+def _in_hand(status: bytes | None, started: bytes | None, now: datetime) -> bool:
+    """An RQ job a worker took recently (it may be claiming the job right now)."""
+    if status != b"started" or not started:
+        return False
+    try:
+        since = utcparse(started.decode())
+    except ValueError:
+        return False
+    return (now - aware(since)).total_seconds() < STARTED_GRACE_S  # type: ignore[operator]
+
+
+def requeue_stray(services: Services, now: datetime) -> int:
+    """Enqueue again every queued job (older than `QUEUED_CHECK_AFTER_S`) with no RQ copy
+    waiting or in a worker's hands; returns how many."""
+    waiting = _waiting(services)
+    old = now - timedelta(seconds=QUEUED_CHECK_AFTER_S)
+    specs: list[JobSpec] = []
+    after: tuple[datetime, str] | None = None
+    while True:
+        query = (
+            select(Job.id, Job.rq_id, Job.timeout_s, Job.created_at)
+            .where(
+                Job.status == JobStatus.QUEUED.value,
+                Job.created_at < old,
+                Job.cancel_requested.is_(False),
+            )
+            .order_by(Job.created_at, Job.id)
+            .limit(QUEUED_PAGE)
+        )
+        if after is not None:
+            query = query.where(tuple_(Job.created_at, Job.id) > tuple_(*after))
+        with services.sessions() as session:
+            rows = session.execute(query).all()
+        if not rows:
+            break
+        after = (rows[-1].created_at, rows[-1].id)
+        candidates = [r for r in rows if r.id not in waiting]
+        if candidates:
+            pipe = services.redis.pipeline(transaction=False)
+            for r in candidates:
+                pipe.hmget(RQJob.key_for(r.rq_id or r.id), "status", "started_at")
+            states = pipe.execute()
+            stray = [
+                r
+                for r, (status, started) in zip(candidates, states, strict=True)
+                if not _in_hand(status, started, now)
+            ]
+            specs.extend(_new_ids(services, stray))
+        if len(rows) < QUEUED_PAGE:
+            break
+    if specs:  # one push for all pages: the oldest job ends up first
+        enqueue_jobs(services.queue, specs, template=services.job_template, front=True)
+        log.warning("re-enqueued %d queued jobs that were not on the queue", len(specs))
+    return len(specs)
+
+
+def _new_ids(services: Services, rows: list[Any]) -> list[JobSpec]:
+    """Give each job of `rows` that is still queued under the same RQ id a new one."""
+    specs: list[JobSpec] = []
+    with services.sessions() as session:
+        for r in rows:
+            rq_id = requeue_id(r.id)
+            res = session.execute(
+                update(Job)
+                .where(Job.id == r.id, Job.status == JobStatus.QUEUED.value)
+                .where(Job.rq_id.is_(None) if r.rq_id is None else Job.rq_id == r.rq_id)
+                .values(rq_id=rq_id)
+            )
+            if getattr(res, "rowcount", 0):
+                specs.append(JobSpec(r.id, rq_id, r.timeout_s))
+        session.commit()
+    return specs
 
 
 class Reconciler:

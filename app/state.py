@@ -164,18 +164,27 @@ def enqueue_jobs(
     jobs: Sequence[JobSpec],
     event: tuple[str, dict[str, Any]] | None = None,
     template: JobTemplate | None = None,
+    *,
+    front: bool = False,
 ) -> None:
     """Put each job on the queue under its RQ id (JSON arguments only), and append `event`
     (prefix, event) to its event list, all in one Redis round trip. With `template` (for
-    `queue`), the RQ job hashes are written from it (see `JobTemplate`), else by RQ."""
+    `queue`), the RQ job hashes are written from it (see `JobTemplate`), else by RQ. With
+    `front`, the jobs go ahead of those waiting, the first of `jobs` first."""
     pipe = queue.connection.pipeline(transaction=False)
     if template is None:
         options = _job_options()
         data = [
             Queue.prepare_data(
-                RUN_JOB, args=(j.job_id,), job_id=j.rq_id, timeout=int(j.timeout_s) + 1, **options
+                RUN_JOB,
+                args=(j.job_id,),
+                job_id=j.rq_id,
+                timeout=int(j.timeout_s) + 1,
+                at_front=front,
+                **options,
             )
-            for j in jobs
+            # each job pushed to the front goes ahead of the one before it
+            for j in (reversed(jobs) if front else jobs)
         ]
         queue.enqueue_many(data, pipeline=pipe)
     else:
@@ -186,7 +195,10 @@ def enqueue_jobs(
         for j in jobs:
             mapping = template.mapping(j.job_id, int(j.timeout_s) + 1, at)
             pipe.hset(queue.job_class.key_for(j.rq_id), mapping=mapping)
-        pipe.rpush(queue.key, *[j.rq_id for j in jobs])
+        if front:
+            pipe.lpush(queue.key, *[j.rq_id for j in reversed(jobs)])
+        else:
+            pipe.rpush(queue.key, *[j.rq_id for j in jobs])
     if event is not None:
         prefix, payload = event
         for j in jobs:

@@ -19,6 +19,8 @@ import logging
 import os
 import socket
 import threading
+import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +28,7 @@ from typing import Any
 from redis import Redis
 from rq.timeouts import JobTimeoutException
 from sqlalchemy import select, update
+from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.settings import Settings
@@ -128,9 +131,15 @@ class Heartbeat(threading.Thread):
                 log.warning("heartbeat of %s: %s", self.job_id, exc)
 
 
-def _claim(ctx: Context, job_id: str) -> bool:
-    """queued -> running, unless cancelled meanwhile; False if someone else has it."""
+#: pauses between the tries of a claim that failed because the database did not answer
+CLAIM_RETRY_S = (0.5, 1.0, 2.0)
+
+
+def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool:
+    """queued -> running, unless cancelled meanwhile; False if someone else has it. The row
+    then names this RQ copy (`rq_id`), whichever of the job's copies it is."""
     now = utcnow()
+    values: dict[str, Any] = {} if rq_id is None else {"rq_id": rq_id}
     with ctx.sessions() as s:
         res = s.execute(
             update(Job)
@@ -145,16 +154,45 @@ def _claim(ctx: Context, job_id: str) -> bool:
                 heartbeat_at=now,
                 attempts=Job.attempts + 1,
                 worker=f"{socket.gethostname()}:{os.getpid()}",
+                **values,
             )
         )
         s.commit()
         return bool(getattr(res, "rowcount", 0))
 
 
+def _claim_or_hand_back(ctx: Context, job_id: str) -> bool | None:
+    """`_claim`, tried again while the database does not answer; if it still does not, the
+    job goes back to the front of the queue under a new RQ id (None): a database outage
+    delays jobs, it does not fail them. (The job's row stays queued; if this enqueue fails
+    too, the reconciler enqueues it once the database is back.)"""
+    from rq import get_current_job
+
+    rq_job = get_current_job()
+    rq_id = rq_job.id if rq_job is not None else None
+    for pause in (*CLAIM_RETRY_S, None):
+        try:
+            return _claim(ctx, job_id, rq_id)
+        except DBAPIError as exc:
+            if pause is None:
+                log.warning("job %s: cannot claim it (%s); handing it back", job_id, exc.orig)
+                break
+            time.sleep(pause)
+    from app.state import JobSpec, enqueue_jobs, make_queue
+
+    timeout = float(getattr(rq_job, "timeout", None) or ctx.settings.max_budget_s)
+    spec = JobSpec(job_id, f"{job_id}-h{uuid.uuid4().hex[:8]}", max(timeout - 1, 1))
+    enqueue_jobs(make_queue(ctx.settings, ctx.redis), [spec], front=True)
+    return None
+
+
 def run_job(job_id: str) -> dict[str, Any]:
     """The RQ entry point: run job `job_id` and store its outcome in SQL."""
     ctx = context()
-    if not _claim(ctx, job_id):
+    claimed = _claim_or_hand_back(ctx, job_id)
+    if claimed is None:
+        return {"job_id": job_id, "handed_back": True}
+    if not claimed:
         log.info("job %s is not queued any more; skipping", job_id)
         return {"job_id": job_id, "skipped": True}
     progress = Progress(ctx, job_id)

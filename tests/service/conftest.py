@@ -30,12 +30,13 @@ from metaskill.commands.service import EmbeddedRedis
 REPO = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="session")
-def database_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+@contextlib.contextmanager
+def fresh_database(folder: Path) -> Iterator[str]:
+    """A new, migrated database: on the server of DATABASE_URL when set, else SQLite in
+    `folder`; dropped afterwards."""
     base = os.environ.get("DATABASE_URL")
     if not base:
-        path = tmp_path_factory.mktemp("db") / "metaskill.sqlite"
-        url = f"sqlite:///{path}"
+        url = f"sqlite:///{folder / 'metaskill.sqlite'}"
         upgrade(url)
         yield url
         return
@@ -49,6 +50,12 @@ def database_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     with admin.connect() as conn:
         conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
     admin.dispose()
+
+
+@pytest.fixture(scope="session")
+def database_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    with fresh_database(tmp_path_factory.mktemp("db")) as url:
+        yield url
 
 
 @pytest.fixture(scope="session")
