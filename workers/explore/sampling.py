@@ -94,8 +94,14 @@ _Box = tuple[tuple[float, float, float], tuple[float, float, float]]
 def relevant_objects(
     ctx: ExplorationContext, kb: KnowledgeBase, entities: Sequence[str], radius: float
 ) -> tuple[str, ...]:
-    """The goal entities plus the known objects within `radius` of them, sorted."""
+    """The goal entities plus the known objects within `radius` of them in the initial state,
+    sorted. The world is left in the initial state.
+
+    Measured from the initial state, not the current one: after a phase the world is where
+    its last run left it (a cube moved next to another container), and a later phase would
+    search around the wrong objects."""
     known = set(kb.object_types) | {c for c, _ in kb.domain.constants}
+    ctx.world.restore(ctx.initial_state)
     near = set(ctx.world.objects_near(list(entities), radius))
     out = (set(entities) | near) & known
     return tuple(sorted(out))
