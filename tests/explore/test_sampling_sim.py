@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from domains_store.model import Atom, pos
+from domains_store.model import Atom, Position, pos
 from domains_store.serialize import loads
 from workers.explore.api import volatile_predicates
 from workers.explore.completion import focus_objects, ground_preconditions
@@ -21,6 +21,7 @@ from workers.explore.sampling import (
     candidate_bindings,
     has_bindings,
     redraw_position,
+    relevant_objects,
     sample_position,
     static_predicates,
     transfer_position,
@@ -243,4 +244,27 @@ def test_a_plan_trusting_a_stale_in_reach_is_planned_again_before_that_step(scen
     run = plan_and_execute(kb, world, goal, FirstPlanBad(), start, volatile, max_replans=0)  # type: ignore[arg-type]
     outcome, msg = run.outcome, run.message
     assert outcome == "failed_execution" and "out of reach" in msg
+    world.restore(start)
+
+
+def test_relevant_objects_are_those_near_the_goal_in_the_initial_state(scene) -> None:  # type: ignore[no-untyped-def]
+    world, kb, _ = scene
+    start = world.save()
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, 10.0)
+    goal = ["container2", "cube1"]
+    before = relevant_objects(ctx, kb, goal, 0.1)
+    assert "lid1" not in before
+    # a phase's last run leaves the cube on container1's lid
+    lo, hi = world.bounding_box("container1")
+    world.add_position(Position("p-test", ((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] + 0.06)))
+    for skill, args in [
+        ("nav-in-reach", ["origin", "cube1", "grasp0", "robot1"]),
+        ("grasp", ["cube1", "grasp0", "robot1"]),
+        ("nav-in-reach", ["cube1", "p-test", "grasp0", "robot1"]),
+        ("place", ["cube1", "p-test", "grasp0", "robot1"]),
+    ]:
+        assert world.execute(skill, args).success, skill
+    assert "lid1" in world.objects_near(goal, 0.1), "the cube is next to container1 now"
+    assert relevant_objects(ctx, kb, goal, 0.1) == before
+    world.remove_position("p-test")
     world.restore(start)
