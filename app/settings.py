@@ -43,6 +43,11 @@ class Settings(BaseSettings):
     max_attempts: int = Field(default=1, ge=1, le=5, validation_alias="METASKILL_MAX_ATTEMPTS")
     #: after a cancel, a job that has not stopped by itself is killed after this long
     cancel_grace_s: float = Field(default=5.0, ge=0, validation_alias="METASKILL_CANCEL_GRACE_S")
+    #: on SIGTERM a worker lets its running job finish for this long, then stops its work
+    #: horse (the job is re-queued while it has attempts left, else failed)
+    shutdown_grace_s: float = Field(
+        default=5.0, ge=0, validation_alias="METASKILL_SHUTDOWN_GRACE_S"
+    )
     max_budget_s: float = Field(default=3600.0, gt=0, validation_alias="METASKILL_MAX_BUDGET_S")
     max_body_bytes: int = Field(default=65536, gt=0, validation_alias="METASKILL_MAX_BODY_BYTES")
     planner: str = Field(default="fast-downward", validation_alias="METASKILL_PLANNER")

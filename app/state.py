@@ -212,9 +212,11 @@ def enqueue_job(
     rq_id: str,
     timeout_s: float,
     event: tuple[str, dict[str, Any]] | None = None,
+    *,
+    front: bool = False,
 ) -> None:
     """`enqueue_jobs` of one job."""
-    enqueue_jobs(queue, [JobSpec(job_id, rq_id, timeout_s)], event)
+    enqueue_jobs(queue, [JobSpec(job_id, rq_id, timeout_s)], event, front=front)
 
 
 class LRU:

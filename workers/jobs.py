@@ -64,6 +64,9 @@ class Context:
 
 _CONTEXT: Context | None = None
 
+#: set in a worker process once it stops its work horse for a shutdown
+SHUTTING_DOWN = threading.Event()
+
 
 def context() -> Context:
     global _CONTEXT
@@ -114,6 +117,10 @@ class Heartbeat(threading.Thread):
 
     def run(self) -> None:
         while not self.done.wait(self.ctx.settings.heartbeat_s):
+            if server_gone():
+                # `serve` is gone (killed) and so is our worker: nobody is left to stop us.
+                interrupted(self.ctx, self.job_id, "interrupted: the server stopped")
+                os._exit(1)
             try:
                 with self.ctx.sessions() as s:
                     with self.progress.lock:
@@ -133,6 +140,86 @@ class Heartbeat(threading.Thread):
 
 #: pauses between the tries of a claim that failed because the database did not answer
 CLAIM_RETRY_S = (0.5, 1.0, 2.0)
+
+
+def server_gone() -> bool:
+    """True if this process was started under `metaskill serve` (METASKILL_PARENT_PID) and
+    that process is gone."""
+    parent = os.environ.get("METASKILL_PARENT_PID", "")
+    if not parent.isdigit():
+        return False
+    try:
+        os.kill(int(parent), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    return False
+
+
+def interrupted(ctx: Context, job_id: str, reason: str) -> str:
+    """A running job whose run was cut short (its work horse killed, a shutdown) is re-queued
+    while it has attempts left (METASKILL_MAX_ATTEMPTS), else failed with `reason`. Returns
+    "requeued", "failed", or "" if the job was not running (finished or moved meanwhile)."""
+    from redis.exceptions import RedisError
+
+    from app.state import enqueue_job, make_queue
+
+    with ctx.sessions() as s:
+        job = s.get(Job, job_id)
+        if job is None or job.status != JobStatus.RUNNING.value:
+            return ""
+        attempts, limit = job.attempts, ctx.settings.max_attempts
+        if attempts < limit and not job.cancel_requested:
+            rq_id = f"{job_id}-a{attempts + 1}"
+            res = s.execute(
+                update(Job)
+                .where(
+                    Job.id == job_id,
+                    Job.status == JobStatus.RUNNING.value,
+                    Job.attempts == attempts,
+                )
+                .values(status=JobStatus.QUEUED.value, rq_id=rq_id, worker=None)
+            )
+            s.commit()
+            if not getattr(res, "rowcount", 0):
+                return ""
+            log.warning("job %s: %s; re-queued as %s", job_id, reason, rq_id)
+            try:
+                enqueue_job(make_queue(ctx.settings, ctx.redis), job_id, rq_id, job.timeout_s)
+            except RedisError as exc:  # it stays queued in SQL: the reconciler enqueues it
+                log.warning("job %s: could not enqueue it again: %s", job_id, exc)
+            publish_event(
+                ctx.redis,
+                ctx.settings.redis_prefix,
+                job_id,
+                {"type": "status", "status": "requeued"},
+            )
+            return "requeued"
+        error = f"{reason} (attempt {attempts} of {limit})"
+        if not finish(s, job_id, JobStatus.FAILED, error=error):
+            return ""
+        s.commit()
+    log.warning("job %s: %s", job_id, error)
+    publish_event(
+        ctx.redis, ctx.settings.redis_prefix, job_id, end_event(JobStatus.FAILED, None, error)
+    )
+    return "failed"
+
+
+def on_horse_killed(rq_job: Any, retpid: Any, ret_val: Any, rusage: Any) -> None:
+    """RQ's work-horse-killed handler (in the worker process): the job is interrupted, not
+    left running until the reconciler notices its silence."""
+    job_id = _our_id(rq_job)
+    if job_id is None:
+        return
+    if SHUTTING_DOWN.is_set():
+        reason = "interrupted by a worker shutdown"
+    elif isinstance(ret_val, int) and os.WIFSIGNALED(ret_val):
+        reason = f"the work horse was killed (signal {os.WTERMSIG(ret_val)})"
+    else:
+        reason = f"the work horse ended unexpectedly (status {ret_val})"
+    interrupted(context(), job_id, reason)
 
 
 def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool:
@@ -463,6 +550,8 @@ def _commit_verified(
                 "changes": commit.changes.get("summary", []),
             }
             out.pop("conflict", None)
+            if server_gone():  # nothing is written once `serve` has stopped
+                raise JobError("the server stopped; the extension is not stored")
             if not commit.created:
                 out["message"] = (
                     f"{result['message']}; the head (version {commit.number}) already had it"

@@ -88,6 +88,7 @@ class WorkerPool:
         self.env = env
         self.procs: list[subprocess.Popen[bytes]] = []
         self._stop = threading.Event()
+        self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._supervise, name="worker-pool", daemon=True)
 
     def _spawn(self) -> subprocess.Popen[bytes]:
@@ -103,25 +104,46 @@ class WorkerPool:
 
     def _supervise(self) -> None:
         while not self._stop.wait(1.0):
-            for i, p in enumerate(self.procs):
-                if p.poll() is not None and not self._stop.is_set():
-                    log.warning("worker %d exited with %s; restarting", p.pid, p.returncode)
-                    self.procs[i] = self._spawn()
+            with self._lock:
+                for i, p in enumerate(self.procs):
+                    if p.poll() is not None and not self._stop.is_set():
+                        log.warning("worker %d exited with %s; restarting", p.pid, p.returncode)
+                        self.procs[i] = self._spawn()
 
-    def stop(self) -> None:
+    def stop(self, grace_s: float) -> None:
+        """SIGTERM every worker (each lets its job finish for `grace_s`, then stops its work
+        horse and marks the job); whatever is left `grace_s` + 5 s later is killed, work
+        horses and their children too. Nothing started here outlives this call."""
+        import psutil
+
         self._stop.set()
-        for p in self.procs:
+        with self._lock:
+            procs = list(self.procs)
+        tree: list[psutil.Process] = []
+        for p in procs:
+            with contextlib.suppress(psutil.Error):
+                tree += psutil.Process(p.pid).children(recursive=True)
             if p.poll() is None:
                 p.terminate()
-        for p in self.procs:
+        deadline = time.monotonic() + grace_s + 5.0
+        for p in procs:
             try:
-                p.wait(10)
+                p.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
+                log.warning("worker %d did not stop in time; killing it", p.pid)
+                with contextlib.suppress(psutil.Error):
+                    tree += psutil.Process(p.pid).children(recursive=True)
                 p.kill()
+                p.wait(5)
+        for child in tree:  # e.g. a work horse whose worker was killed before
+            with contextlib.suppress(psutil.Error):
+                child.kill()
+        psutil.wait_procs(tree, timeout=5)
 
 
-def _watch_parent() -> None:
-    """A worker started by `serve` stops when `serve` is gone (even if it was SIGKILLed)."""
+def _watch_parent(on_gone: Any) -> None:
+    """A worker started by `serve` stops (`on_gone()`) when `serve` is gone (even if it was
+    SIGKILLed)."""
     parent = os.environ.get("METASKILL_PARENT_PID")
     if not parent or not parent.isdigit():
         return
@@ -129,11 +151,12 @@ def _watch_parent() -> None:
 
     def watch() -> None:
         while True:
-            time.sleep(1.0)
+            time.sleep(0.5)
             try:
                 os.kill(pid, 0)
             except ProcessLookupError:
-                os.kill(os.getpid(), signal.SIGTERM)
+                log.warning("serve (%d) is gone; stopping", pid)
+                on_gone()
                 return
             except PermissionError:
                 return
@@ -217,10 +240,11 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 workers=api_workers,
                 log_level="warning",
                 access_log=False,
+                timeout_graceful_shutdown=3,  # open event streams do not hold the shutdown
             )
         finally:
             if pool is not None:
-                pool.stop()
+                pool.stop(settings.shutdown_grace_s)
             if embedded is not None:
                 embedded.stop()
 
@@ -229,9 +253,11 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         burst: Annotated[bool, typer.Option(help="Exit when the queue is empty.")] = False,
         name: Annotated[str | None, typer.Option(help="Worker name.")] = None,
     ) -> None:
-        """Run one RQ worker on the queue named by DATABASE_URL/REDIS_URL/METASKILL_*."""
+        """Run one RQ worker on the queue named by DATABASE_URL/REDIS_URL/METASKILL_*.
+
+        SIGTERM: warm shutdown (the running job gets METASKILL_SHUTDOWN_GRACE_S to finish,
+        then it is re-queued or failed); a second SIGTERM stops it at once."""
         from redis import Redis
-        from rq import Worker
         from rq.serializers import JSONSerializer
 
         import workers.jobs
@@ -239,13 +265,20 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         import workers.worlds  # noqa: F401
         from app.settings import Settings
         from app.state import make_queue
+        from workers.rqworker import GracefulWorker
 
         settings = Settings()
         redis = Redis.from_url(settings.resolved_redis_url())
         queue = make_queue(settings, redis)
-        w = Worker([queue], connection=redis, serializer=JSONSerializer, name=name)
+        w = GracefulWorker(
+            [queue],
+            connection=redis,
+            serializer=JSONSerializer,
+            name=name,
+            grace_s=settings.shutdown_grace_s,
+        )
         logging.getLogger().setLevel(logging.INFO)
-        _watch_parent()
+        _watch_parent(w.stop_now)
         w.work(burst=burst, logging_level="WARNING", with_scheduler=False)
 
     @bench_app.command("api")
