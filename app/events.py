@@ -178,6 +178,14 @@ EVENT_TYPES: tuple[EventType, ...] = (
         (("actions", "the actions guarded"),),
     ),
     EventType(
+        "confined",
+        "exploration",
+        "New actions of a candidate broke a recorded goal: each was guarded (a precondition "
+        "that held where the new goal uses it, not where it broke the old one) or, if the new "
+        "goal does not use it, left out; the candidate is checked again.",
+        (("actions", "what was done to each action"), ("goal", "the recorded goal it broke")),
+    ),
+    EventType(
         "extended",
         "exploration",
         "The knowledge was extended for (part of) the goal.",

@@ -18,7 +18,13 @@ from domains_store.model import (
     neg,
     pos,
 )
-from workers.explore.guards import candidate_literals, guard_actions, guard_literal, uses
+from workers.explore.guards import (
+    candidate_literals,
+    confine_new_actions,
+    guard_actions,
+    guard_literal,
+    uses,
+)
 
 
 def _kb() -> KnowledgeBase:
@@ -84,3 +90,25 @@ def test_guard_actions_adds_the_precondition_to_the_learned_action_only() -> Non
     assert guarded.domain.action("put") == kb.domain.action("put"), "basic actions untouched"
     # from the failing step on only: a plan that failed after stow-1 does not guard it
     assert guard_actions(kb, kb, failed_plan, bad_init, 2, verified) is None
+
+
+def test_a_new_action_that_broke_a_recorded_goal_is_guarded_or_left_out() -> None:
+    kb = _kb()
+    base = replace(kb, domain=replace(kb.domain, meta_actions=()))  # before stow-1 was learned
+    learned_for = ([("pick", "box"), ("stow-1", "box", "s1")], frozenset({Atom("level", ("s1",))}))
+    # the recorded goal's plan now takes stow-1 too, where it does not work (a wet box)
+    broke = ([("pick", "box"), ("stow-1", "box", "s1")], frozenset({Atom("wet", ("box",))}))
+    got = confine_new_actions(kb, base, [learned_for], broke)
+    assert got is not None
+    guarded, done = got
+    assert done == ["guarded stow-1 with (level ?s)"]
+    assert pos("level", "?s") in guarded.domain.action("stow-1").preconditions
+    # an action the old knowledge had, unchanged, is not the new knowledge's to confine
+    assert confine_new_actions(kb, kb, [learned_for], broke) is None
+    # nothing tells the two situations apart: no guard
+    assert confine_new_actions(kb, base, [broke], broke) is None
+    # the new goal's plan does not use it: it is left out
+    other = ([("pick", "box")], frozenset({Atom("level", ("s1",))}))
+    got = confine_new_actions(kb, base, [other], broke)
+    assert got is not None and got[1] == ["dropped stow-1"]
+    assert got[0].domain.meta_action("stow-1") is None and got[0].domain.has_action("put")

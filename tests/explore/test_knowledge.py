@@ -92,6 +92,30 @@ def test_an_extension_that_breaks_a_recorded_goal_is_not_kept(pantry, planner) -
         verifier, base, [broken, repaired], GoalRecord(_goal("(holding duck)")), [record]
     )
     assert decision.kb is repaired and decision.repaired
+    # a repair hook gets the broken candidate and the goal it broke; its repair is kept
+    seen: list[tuple[KnowledgeBase, GoalRecord]] = []
+
+    def repair(candidate: KnowledgeBase, goal: GoalRecord) -> KnowledgeBase | None:
+        seen.append((candidate, goal))
+        return repaired
+
+    decision = verify_extension(
+        verifier, base, [broken], GoalRecord(_goal("(holding duck)")), [record], repair=repair
+    )
+    assert seen == [(broken, record)]
+    assert decision.kb is repaired and decision.repaired and decision.index == 0
+    # a repair that does not help is tried at most max_repairs times
+    seen.clear()
+    decision = verify_extension(
+        verifier,
+        base,
+        [broken],
+        GoalRecord(_goal("(holding duck)")),
+        [record],
+        repair=lambda c, g: seen.append((c, g)) or broken,  # type: ignore[func-returns-value]
+        max_repairs=2,
+    )
+    assert decision.kb is None and len(seen) == 2
 
 
 def test_a_record_the_old_knowledge_fails_too_is_dropped_not_blocking(pantry) -> None:  # type: ignore[no-untyped-def]

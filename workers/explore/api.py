@@ -23,7 +23,7 @@ from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, 
 from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
 from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
-from workers.explore.guards import Use, guard_actions, uses
+from workers.explore.guards import Use, confine_new_actions, guard_actions, uses
 from workers.explore.mcts import run_mcts
 from workers.explore.observation import observe_state
 from workers.explore.verification import (
@@ -442,8 +442,22 @@ def run_goal(
     ) -> Decision:
         """Verify `candidates` against `goal` and the protected records (see
         `verify_extension`); records that turn out already lost are protected no longer."""
+        record = GoalRecord(goal, request.variant)
+
+        def repair(candidate: KnowledgeBase, broken: GoalRecord) -> KnowledgeBase | None:
+            """`candidate` with its new actions kept from the plan of `broken`, which they broke."""
+            mine = verifier.plan(candidate, record)
+            theirs = verifier.plan(candidate, broken)
+            if mine is None or theirs is None:
+                return None
+            out = confine_new_actions(candidate, base, [mine], theirs, volatile)
+            if out is None:
+                return None
+            emit("confined", actions=out[1], goal=str(broken))
+            return out[0]
+
         decision = verify_extension(
-            verifier, base, candidates, GoalRecord(goal, request.variant), protected, on_check
+            verifier, base, candidates, record, protected, on_check, repair=repair
         )
         for r in decision.dropped:
             protected[:] = [p for p in protected if p.key != r.key]
@@ -499,8 +513,11 @@ def run_goal(
                 if failed and len(rejections) < 5:
                     rejections.append(f"{failed[0].goal}: {failed[0].message}")
                 return None
-            kept = replace(tries[decision.index], goals=decision.kb.goals)
-            if decision.index:
+            # the domain as verified: a repair may have guarded what was tried
+            kept = replace(
+                tries[decision.index], domain=decision.kb.domain, goals=decision.kb.goals
+            )
+            if decision.repaired:
                 emit("repaired", candidate=decision.index, changed=list(found.changed_actions))
                 new = [
                     a.name for a in kept.domain.all_actions() if not base.domain.has_action(a.name)

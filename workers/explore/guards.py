@@ -132,3 +132,61 @@ def guard_actions(
         guarded.append(name)
         log.info("guarded %s with %s", name, lit)
     return (out, guarded) if guarded else None
+
+
+#: (plan, the model's initial state it was made from)
+PlannedGoal = tuple[Sequence[tuple[str, ...]], frozenset[Atom]]
+
+
+def confine_new_actions(
+    candidate: KnowledgeBase,
+    base: KnowledgeBase,
+    verified: Sequence[PlannedGoal],
+    broken: PlannedGoal,
+    volatile: Iterable[str] = (),
+) -> tuple[KnowledgeBase, list[str]] | None:
+    """`candidate` with each action it learned (absent from or changed since `base`) that the
+    plan of a goal it broke (`broken`) uses kept from that plan: guarded by a literal that holds
+    before each of the action's uses in the `verified` plans (the new goal's) and not before
+    its use in the broken one, or, if no verified plan uses it, left out (the new goal does not
+    need it). The planner then plans the broken goal as before, with what `base` knew. Returns
+    the knowledge and what was done (`guarded <name> with <literal>`, `dropped <name>`); None
+    if nothing could be done.
+
+    Learned from one situation, a new action can apply by the model where it does not work:
+    one learned with both containers open applies by the model where a lid still covers one."""
+    plan, init = broken
+    new = [
+        name
+        for name in dict.fromkeys(s[0] for s in plan)
+        if candidate.domain.meta_action(name) is not None
+        and (
+            not base.domain.has_action(name)
+            or base.domain.action(name) != candidate.domain.action(name)
+        )
+    ]
+    predicates = guard_predicates(candidate, volatile)
+    out = candidate
+    done: list[str] = []
+    for name in new:
+        action = candidate.domain.action(name)
+        good = [u for p, i in verified for u in uses(candidate, p, i, name)]
+        meta = out.domain.meta_action(name)
+        assert meta is not None
+        if not good:
+            if base.domain.has_action(name):
+                continue  # a changed old action: keep_both's to repair
+            kept = tuple(m for m in out.domain.meta_actions if m.name != name)
+            out = replace(out, domain=replace(out.domain, meta_actions=kept))
+            done.append(f"dropped {name}")
+            continue
+        bad = uses(candidate, plan, init, name)
+        lit = guard_literal(candidate, action, good, bad, predicates)
+        if lit is None:
+            continue
+        new_action = replace(meta.action, preconditions=(*meta.action.preconditions, lit))
+        out = replace(out, domain=out.domain.with_meta_action(replace(meta, action=new_action)))
+        done.append(f"guarded {name} with {lit}")
+    if done:
+        log.info("confined new actions: %s", "; ".join(done))
+    return (out, done) if done else None

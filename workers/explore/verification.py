@@ -409,15 +409,24 @@ def verify_extension(
     goal: GoalRecord,
     protected: Sequence[GoalRecord],
     on_check: Callable[[Check, str], None] | None = None,
+    repair: Callable[[KnowledgeBase, GoalRecord], KnowledgeBase | None] | None = None,
+    max_repairs: int = 3,
 ) -> Decision:
     """The first of `candidates` (an extension of `base`, then its repairs) that reaches `goal`
     by planning and still reaches every `protected` goal; a protected goal that `base` fails
     as well (planned and executed, not a check that crashed) is dropped from the records
-    instead of blocking. `on_check(check, role)` sees
-    every check (`goal`, `recheck`, `base`)."""
+    instead of blocking. `on_check(check, role)` sees every check (`goal`, `recheck`, `base`).
+
+    A candidate that breaks a protected goal `base` reaches is given to `repair` (if any),
+    which may return a changed candidate (its new actions guarded, say); that one is checked
+    in its place, up to `max_repairs` times. The decision's `index` is the candidate's place
+    in `candidates`, `kb` what was kept (the repair, if one was)."""
     dropped: dict[tuple[str, str], GoalRecord] = {}
     last: list[Check] = []
-    for n, candidate in enumerate(candidates):
+    attempts = [(n, c, 0) for n, c in enumerate(candidates)]
+    while attempts:
+        n, candidate, repairs = attempts.pop(0)
+        broken: GoalRecord | None = None
         checks: list[Check] = []
         first = verifier.check(candidate, goal)
         checks.append(first)
@@ -441,6 +450,7 @@ def verify_extension(
                 on_check(before, "base")
             if before.ok or before.how == "error":
                 ok = False
+                broken = record if before.ok else None
                 break
             log.warning("goal %s fails with the old knowledge too; its record is dropped", record)
             dropped[record.key] = record
@@ -453,5 +463,11 @@ def verify_extension(
                 kept = replace(
                     candidate, goals=tuple(g for g in candidate.goals if g.key not in dropped)
                 )
-            return Decision(kept, checks, list(dropped.values()), repaired=n > 0, index=n)
+            return Decision(
+                kept, checks, list(dropped.values()), repaired=n > 0 or repairs > 0, index=n
+            )
+        if broken is not None and repair is not None and repairs < max_repairs:
+            fixed = repair(candidate, broken)
+            if fixed is not None:
+                attempts.insert(0, (n, fixed, repairs + 1))
     return Decision(None, last, list(dropped.values()))
