@@ -295,4 +295,7 @@ class HealthOut(BaseModel):
     database: str
     redis: str
     queue: str
+    #: workers whose last heartbeat is at most 15 s old
     workers: int
+    #: why the status is "degraded" (empty when "ok")
+    reasons: list[str] = []

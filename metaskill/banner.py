@@ -67,7 +67,8 @@ def local_url(host: str, port: int) -> str:
 
 def announce_ready(base_url: str, timeout_s: float = 120.0) -> threading.Thread:
     """Print "ready" from a background thread once `GET /health` answers (with what it says
-    if the service is degraded), or say that it did not within `timeout_s`."""
+    if the service cannot accept jobs), or say that it did not within `timeout_s`. No worker
+    alive yet is not worth a note: the workers are starting (or run elsewhere)."""
 
     def wait() -> None:
         import httpx
@@ -84,7 +85,7 @@ def announce_ready(base_url: str, timeout_s: float = 120.0) -> threading.Thread:
                 status = r.json().get("status", "?")
             except ValueError:
                 status = f"HTTP {r.status_code}"
-            note = "" if status == "ok" else f" (health: {status}; see {base_url}/health)"
+            note = "" if r.status_code == 200 else f" (health: {status}; see {base_url}/health)"
             _write("ready" + note)
             return
         _write(f"not answering on {base_url} after {timeout_s:.0f} s")

@@ -14,6 +14,7 @@ import logging
 import os
 import signal
 import threading
+import time
 from datetime import timedelta
 from types import FrameType
 from typing import Any
@@ -21,6 +22,7 @@ from typing import Any
 from rq import Worker
 from rq.utils import now
 
+from domains_store.db.lifecycle import WORKER_ALIVE_S
 from workers import jobs
 
 log = logging.getLogger(__name__)
@@ -29,10 +31,17 @@ log = logging.getLogger(__name__)
 class GracefulWorker(Worker):
     """An RQ `Worker` whose warm shutdown waits at most `grace_s` for the running job."""
 
-    def __init__(self, *args: Any, grace_s: float = 5.0, **kwargs: Any) -> None:
+    def __init__(
+        self, *args: Any, grace_s: float = 5.0, alive_key: str | None = None, **kwargs: Any
+    ) -> None:
         kwargs.setdefault("work_horse_killed_handler", jobs.on_horse_killed)
+        # Heartbeats every 5 s, idle (RQ's dequeue timeout is worker_ttl - 15) or busy, so
+        # that `alive_key` tells the truth within WORKER_ALIVE_S.
+        kwargs.setdefault("worker_ttl", 20)
+        kwargs.setdefault("job_monitoring_interval", 5)
         super().__init__(*args, **kwargs)
         self.grace_s = grace_s
+        self.alive_key = alive_key
         self._timer: threading.Timer | None = None
         self._job: Any = None
         #: set while no job is in hand (none running, or the last one marked)
@@ -47,6 +56,19 @@ class GracefulWorker(Worker):
         finally:
             self._job = None
             self._between_jobs.set()
+
+    def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
+        """RQ's heartbeat, and this worker's entry in `alive_key` (see /health)."""
+        super().heartbeat(timeout, pipeline)
+        if self.alive_key:
+            conn = pipeline if pipeline is not None else self.connection
+            conn.zadd(self.alive_key, {self.name: time.time() + WORKER_ALIVE_S})
+
+    def register_death(self) -> None:
+        with contextlib.suppress(Exception):  # Redis may be gone; the entry then expires
+            if self.alive_key:
+                self.connection.zrem(self.alive_key, self.name)
+        super().register_death()
 
     def request_stop(self, signum: int, frame: FrameType | None) -> None:
         """Warm shutdown: no new job; the running one gets `grace_s` to finish."""

@@ -38,6 +38,16 @@ def events_key(prefix: str, job_id: str) -> str:
     return f"{prefix}:events:{job_id}"
 
 
+#: a worker that has not sent a heartbeat for this long is not counted as alive
+WORKER_ALIVE_S = 15.0
+
+
+def workers_alive_key(prefix: str) -> str:
+    """A sorted set: worker name -> time (epoch s) until which its last heartbeat counts. Each
+    heartbeat re-adds the worker, so the set is whole again seconds after Redis lost it."""
+    return f"{prefix}:workers:alive"
+
+
 def publish_event(sink: EventSink | None, prefix: str, job_id: str, event: dict[str, Any]) -> None:
     """Append `event` (JSON-able, with a "type") to the job's event list; never raises."""
     if sink is None:

@@ -265,6 +265,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         import workers.worlds  # noqa: F401
         from app.settings import Settings
         from app.state import make_queue
+        from domains_store.db.lifecycle import workers_alive_key
         from workers.rqworker import GracefulWorker
 
         settings = Settings()
@@ -276,6 +277,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             serializer=JSONSerializer,
             name=name,
             grace_s=settings.shutdown_grace_s,
+            alive_key=workers_alive_key(settings.redis_prefix),
         )
         logging.getLogger().setLevel(logging.INFO)
         _watch_parent(w.stop_now)

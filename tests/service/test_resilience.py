@@ -61,7 +61,8 @@ def test_redis_down_is_503(settings: Settings) -> None:
     with TestClient(create_app(dead, reconciler=False)) as c:
         h = c.get("/health")
         assert h.status_code == 503 and h.json()["redis"].startswith("error")
-        assert h.json()["database"] == "ok"
+        assert h.json()["database"] == "ok" and h.json()["status"] == "degraded"
+        assert any("Redis" in reason for reason in h.json()["reasons"]), h.json()
         r = c.post("/goals", json={"scene": "pantry", "goal": "(holding cube1)"})
         assert r.status_code == 503 and "Redis" in r.text
         assert c.get("/domains").status_code == 200  # reads do not need Redis
@@ -71,7 +72,9 @@ def test_database_down_is_503(settings: Settings, tmp_path) -> None:  # type: ig
     missing = tmp_path / "no" / "such" / "dir" / "db.sqlite"
     dead = settings.model_copy(update={"database_url": f"sqlite:///{missing}"})
     with TestClient(create_app(dead, reconciler=False)) as c:
-        assert c.get("/health").status_code == 503
+        h = c.get("/health")
+        assert h.status_code == 503 and h.json()["status"] == "degraded"
+        assert any("database" in reason for reason in h.json()["reasons"]), h.json()
         assert c.get("/domains").status_code == 503
         assert (
             c.post("/goals", json={"scene": "pantry", "goal": "(holding cube1)"}).status_code == 503
