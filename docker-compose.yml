@@ -1,11 +1,16 @@
 # The multi-machine deployment: API, scalable workers, Redis and PostgreSQL.
 #   docker compose up -d --build
 #   docker compose up -d --scale worker=4
-# Set METASKILL_API_TOKEN in the environment (or an .env file) to require a bearer token.
+# Set METASKILL_API_TOKEN in the environment (or an .env file): the API refuses to start without
+# it (it listens on 0.0.0.0) unless METASKILL_ALLOW_ANONYMOUS=1 is set on purpose.
+# METASKILL_READ_TOKEN protects reads (jobs, domains, pictures, the web UI) too.
 x-metaskill-env: &metaskill-env
   DATABASE_URL: postgresql+psycopg://metaskill:metaskill@postgres:5432/metaskill
   REDIS_URL: redis://redis:6379/0
   METASKILL_API_TOKEN: ${METASKILL_API_TOKEN:-}
+  METASKILL_READ_TOKEN: ${METASKILL_READ_TOKEN:-}
+  METASKILL_ALLOW_ANONYMOUS: ${METASKILL_ALLOW_ANONYMOUS:-0}
+  METASKILL_SHUTDOWN_GRACE_S: ${METASKILL_SHUTDOWN_GRACE_S:-30}
   METASKILL_DATA_DIR: /home/metaskill/data
 
 services:
@@ -39,7 +44,8 @@ services:
   api:
     build: .
     image: metaskill:latest
-    # Runs the migrations, then serves; the workers are the `worker` service.
+    # Runs the migrations, then serves (or refuses to, without a token: see the top); the
+    # workers are the `worker` service.
     command: ["metaskill", "serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "0",
               "--api-workers", "2"]
     environment: *metaskill-env
@@ -73,9 +79,10 @@ services:
     deploy:
       replicas: 2
     healthcheck:
-      # A worker registers itself in Redis; healthy while its queue's worker set is non-empty.
+      # A worker re-adds itself to the alive set at every heartbeat (every 5 s): healthy while
+      # some worker's last heartbeat is at most 15 s old (what /health counts).
       test: ["CMD", "python", "-c",
-             "import os, redis, rq; c = redis.Redis.from_url(os.environ['REDIS_URL']); assert rq.Worker.count(connection=c) > 0"]
+             "import os, time, redis; c = redis.Redis.from_url(os.environ['REDIS_URL']); assert c.zcount('metaskill:workers:alive', time.time(), '+inf') > 0"]
       interval: 15s
       timeout: 5s
       retries: 5

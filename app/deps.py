@@ -41,13 +41,17 @@ def _check_bearer(services: Services, authorization: str | None) -> None:
     expected = services.settings.token()
     if expected is None:
         return
+    _check(authorization, [expected])
+
+
+def _check(authorization: str | None, accepted: list[str]) -> None:
+    """401 unless `authorization` is `Bearer <one of accepted>`."""
     scheme, _, given = (authorization or "").partition(" ")
     given = given.strip()
-    if (
-        not given
-        or scheme.lower() != "bearer"
-        or not hmac.compare_digest(given.encode(), expected.encode())
-    ):
+    ok = False
+    for token in accepted:  # every one compared: the time says nothing about which matched
+        ok |= hmac.compare_digest(given.encode(), token.encode())
+    if not given or scheme.lower() != "bearer" or not ok:
         raise HTTPException(
             status_code=401,
             detail="missing or wrong bearer token",
@@ -65,6 +69,26 @@ async def require_token(
 
 
 Authorized = Depends(require_token)
+
+_read_bearer = HTTPBearer(
+    auto_error=False,
+    scheme_name="ReadBearer",
+    description="METASKILL_READ_TOKEN (or METASKILL_API_TOKEN), when a read token is set.",
+)
+
+
+async def require_read(
+    request: Request,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_read_bearer)],
+) -> None:
+    """Reads need `Authorization: Bearer <read or API token>` when a read token is set."""
+    accepted = request.app.state.services.settings.read_tokens()
+    if accepted:
+        header = f"{credentials.scheme} {credentials.credentials}" if credentials else None
+        _check(header, accepted)
+
+
+ReadAuthorized = Depends(require_read)
 
 
 async def require_token_fast(request: Request) -> None:

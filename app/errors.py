@@ -28,6 +28,11 @@ BODY = {
 }
 #: what a mutating route gets without the token (when one is configured)
 TOKEN = {401: _WORDS[401]}
+#: what a read gets without a token when METASKILL_READ_TOKEN is set
+READ_TOKEN = {
+    401: "Missing or wrong bearer token (only when METASKILL_READ_TOKEN is set: reads then "
+    "need it or the API token)."
+}
 #: a route that reads or writes the database
 DATABASE = {503: "The database is unavailable."}
 

@@ -19,6 +19,8 @@ from redis.exceptions import RedisError
 from sqlalchemy.exc import IntegrityError, InterfaceError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from app.deps import ReadAuthorized
+from app.errors import READ_TOKEN, errors
 from app.hotroute import HotPaths
 from app.reconcile import Reconciler
 from app.routes import domains, goals, health, jobs, scenarios, snapshots
@@ -27,6 +29,8 @@ from app.state import Services
 from app.ui import pages as ui_pages
 
 log = logging.getLogger(__name__)
+
+READ_ERRORS = errors(READ_TOKEN)
 
 Scope = MutableMapping[str, Any]
 Message = MutableMapping[str, Any]
@@ -111,7 +115,8 @@ what it learns becomes the domain's next version (`GET /domains/{name}/versions`
 A goal without `domain` goes to the scene's default domain (named like the scene, made on
 first use); any other domain is made with `POST /domains`. Errors are `{"detail": ...}`
 naming the culprit; each route lists those it returns. With METASKILL_API_TOKEN set, the
-routes that change something need `Authorization: Bearer <token>`."""
+routes that change something need `Authorization: Bearer <token>`; with METASKILL_READ_TOKEN
+set, the routes that read jobs, domains or pictures need it (or the API token) too."""
 
 
 def _allowed_methods(openapi: dict[str, Any]) -> list[tuple[re.Pattern[str], str]]:
@@ -158,9 +163,15 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         lifespan=lifespan,
     )
     app.state.services = services
-    for module in (goals, jobs, snapshots, domains, scenarios, health):
+    for module in (goals, scenarios, health):
         app.include_router(module.router)
-    ui_pages.install(app)  # the web UI under /ui/ (and `/` sends a browser there)
+    # Reads are closed when a read token is set (and the schema then says so; open, it does not)
+    closed = [ReadAuthorized] if settings.read_tokens() else []
+    for module in (jobs, snapshots, domains):
+        app.include_router(
+            module.router, dependencies=closed, responses=READ_ERRORS if closed else None
+        )
+    ui_pages.install(app, closed)  # the web UI under /ui/ (and `/` sends a browser there)
 
     allowed: list[tuple[re.Pattern[str], str]] = []
 

@@ -22,6 +22,13 @@ class Settings(BaseSettings):
     api_token: SecretStr | None = Field(
         default=None, validation_alias=AliasChoices("METASKILL_API_TOKEN")
     )
+    #: with it set, reads (jobs, domains, pictures, the web UI) need it (or the API token)
+    read_token: SecretStr | None = Field(
+        default=None, validation_alias=AliasChoices("METASKILL_READ_TOKEN")
+    )
+    #: `serve` on a non-loopback address without an API token refuses to start unless this is
+    #: set on purpose
+    allow_anonymous: bool = Field(default=False, validation_alias="METASKILL_ALLOW_ANONYMOUS")
     data_dir: Path = Field(
         default=Path("data"), validation_alias=AliasChoices("METASKILL_DATA_DIR")
     )
@@ -71,3 +78,12 @@ class Settings(BaseSettings):
         """The API token, or None when unset or empty (then no route needs one)."""
         value = self.api_token.get_secret_value() if self.api_token else ""
         return value or None
+
+    def read_tokens(self) -> list[str]:
+        """The tokens a read needs one of (the read token and the API token), or [] when
+        reads are open (no read token)."""
+        read = self.read_token.get_secret_value() if self.read_token else ""
+        if not read:
+            return []
+        api = self.token()
+        return [read] if api is None else [read, api]

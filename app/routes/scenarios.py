@@ -8,8 +8,8 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException, Path
 from fastapi.responses import FileResponse, JSONResponse, Response
 
-from app.deps import ServicesDep
-from app.errors import errors
+from app.deps import ReadAuthorized, ServicesDep
+from app.errors import READ_TOKEN, errors
 from app.scenes import UnknownScene, get_scene, initial_kb, list_scenes, scene_variants
 from app.schemas import (
     CatalogOut,
@@ -139,9 +139,12 @@ RENDERING_S = 2  # Retry-After while a worker renders a picture
                 404: "No scene of that name, or a physics-free scene (no picture).",
                 422: "Not a scene name.",
                 503: "Redis is unavailable (the render could not be asked for).",
+                **READ_TOKEN,
             }
         ),
     },
+    dependencies=[ReadAuthorized],  # with reads closed, only an authorised caller renders
+    openapi_extra={"security": [{"ReadBearer": []}, {}]},  # the token is needed only if set
 )
 def get_snapshot(
     name: Annotated[str, Path(pattern=r"^[a-z][a-z0-9_\-]{0,99}$")], services: ServicesDep

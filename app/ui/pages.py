@@ -36,9 +36,10 @@ _NAME = r"^[a-z][a-z0-9_\-]{0,99}$"
 _JOB = r"^[0-9a-f\-]{1,36}$"
 
 
-def install(app: FastAPI) -> None:
-    """The pages, their static files at /ui/static, and `/` sending a browser to /ui/."""
-    app.include_router(router)
+def install(app: FastAPI, dependencies: list[Any] | None = None) -> None:
+    """The pages (each with `dependencies`, e.g. the read-token check), their static files at
+    /ui/static, and `/` sending a browser to /ui/."""
+    app.include_router(router, dependencies=dependencies)
     app.mount("/ui/static", StaticFiles(directory=HERE / "static"), name="ui-static")
 
     @app.get("/", include_in_schema=False)

@@ -164,6 +164,24 @@ def _watch_parent(on_gone: Any) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+
+
+def anonymous_refusal(settings: Any, host: str) -> str | None:
+    """Why `serve` must not start: listening beyond this machine with no API token, unless
+    METASKILL_ALLOW_ANONYMOUS=1 says so on purpose (None: it may start)."""
+    if host in LOOPBACK or host.startswith("127.") or settings.token() is not None:
+        return None
+    if settings.allow_anonymous:
+        return None
+    return (
+        f"refusing to serve on {host} without METASKILL_API_TOKEN: anyone who can reach it "
+        "could submit jobs and change domains. Set METASKILL_API_TOKEN (and "
+        "METASKILL_READ_TOKEN to protect reads too), or METASKILL_ALLOW_ANONYMOUS=1 to run "
+        "without one on purpose."
+    )
+
+
 def _service_env(settings: Any) -> dict[str, str]:
     env = dict(os.environ)
     env["DATABASE_URL"] = settings.resolved_database_url()
@@ -192,6 +210,11 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         from domains_store.db import upgrade
 
         settings = Settings()
+        refusal = anonymous_refusal(settings, host)
+        if refusal is not None:
+            from metaskill.cli_common import fail
+
+            fail(refusal)
         if data_dir is not None:
             settings = settings.model_copy(update={"data_dir": data_dir})
         settings.data_dir.mkdir(parents=True, exist_ok=True)

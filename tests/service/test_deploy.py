@@ -31,6 +31,12 @@ def test_services_health_checks_and_volumes() -> None:
     assert env["DATABASE_URL"].startswith("postgresql+psycopg://")
     assert env["REDIS_URL"].startswith("redis://redis:")
     assert services["worker"]["environment"] == env
+    # no token, no API: `serve --host 0.0.0.0` refuses unless anonymous is asked for on purpose
+    assert env["METASKILL_API_TOKEN"] == "${METASKILL_API_TOKEN:-}"
+    assert env["METASKILL_ALLOW_ANONYMOUS"] == "${METASKILL_ALLOW_ANONYMOUS:-0}"
+    assert "METASKILL_READ_TOKEN" in env
+    command = services["api"]["command"]
+    assert command[command.index("--host") + 1] == "0.0.0.0"
     assert services["worker"]["depends_on"]["api"]["condition"] == "service_healthy"
 
 
