@@ -55,6 +55,16 @@ class Settings(BaseSettings):
     shutdown_grace_s: float = Field(
         default=5.0, ge=0, validation_alias="METASKILL_SHUTDOWN_GRACE_S"
     )
+    #: admission: beyond this many queued jobs, POST /goals and /demonstrations answer 429
+    max_queued_jobs: int = Field(default=10000, ge=1, validation_alias="METASKILL_MAX_QUEUED_JOBS")
+    #: jobs of one domain running at once; a worker that takes one more puts it back
+    max_running_per_domain: int = Field(
+        default=4, ge=1, validation_alias="METASKILL_MAX_RUNNING_PER_DOMAIN"
+    )
+    #: domains the service holds at most (POST /domains, and a scene's default domain)
+    max_domains: int = Field(default=1000, ge=1, validation_alias="METASKILL_MAX_DOMAINS")
+    #: resident memory (MB) of a job's work horse and its children; above it the job fails
+    job_memory_mb: int = Field(default=2048, ge=16, validation_alias="METASKILL_JOB_MEMORY_MB")
     max_budget_s: float = Field(default=3600.0, gt=0, validation_alias="METASKILL_MAX_BUDGET_S")
     max_body_bytes: int = Field(default=65536, gt=0, validation_alias="METASKILL_MAX_BODY_BYTES")
     planner: str = Field(default="fast-downward", validation_alias="METASKILL_PLANNER")

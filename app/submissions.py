@@ -16,7 +16,7 @@ from typing import Any, cast
 
 from fastapi import HTTPException
 from redis.exceptions import RedisError
-from sqlalchemy import Connection, Table, bindparam, insert, select, update
+from sqlalchemy import Connection, Table, bindparam, func, insert, select, update
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
 from app.scenes import SceneInfo, initial_kb, with_scene_objects
@@ -60,6 +60,27 @@ def db_unavailable() -> HTTPException:
     return HTTPException(503, "the database is unavailable; the job was not recorded")
 
 
+#: Retry-After (s) of a 429 when the queue is full
+QUEUE_FULL_RETRY_S = 10
+
+
+def queue_full(queued: int, limit: int) -> HTTPException:
+    return HTTPException(
+        429,
+        f"the queue is full: {queued} jobs are waiting (METASKILL_MAX_QUEUED_JOBS={limit}); "
+        f"retry in {QUEUE_FULL_RETRY_S} s",
+        headers={"Retry-After": str(QUEUE_FULL_RETRY_S)},
+    )
+
+
+def domains_full(limit: int) -> HTTPException:
+    return HTTPException(
+        403,
+        f"the service holds its maximum of {limit} domains (METASKILL_MAX_DOMAINS); "
+        "use an existing domain",
+    )
+
+
 def queue_unavailable() -> HTTPException:
     return HTTPException(503, "the job queue (Redis) is unavailable; the job was not queued")
 
@@ -90,6 +111,11 @@ def create_domain(services: Services, name: str, scene: SceneInfo) -> None:
     """A domain for `scene` (kept if it exists for that scene; 409 if for another), with the
     scene's initial knowledge as version 1 unless it has a version already."""
     with services.sessions() as session:
+        exists = session.scalar(select(Domain.id).where(Domain.name == name)) is not None
+        if not exists:
+            limit = services.settings.max_domains
+            if (session.scalar(select(func.count()).select_from(Domain)) or 0) >= limit:
+                raise domains_full(limit)
         try:
             domain = ensure_domain(session, name, scene.name)
         except SceneMismatch as exc:
@@ -264,12 +290,35 @@ def _create(
             results[i] = exc
             continue
         accepted.append((i, job, demo))
+    if accepted:
+        accepted = _admit(services, conn, accepted, results)
     if services.sqlite:
         conn.commit()  # end the read transaction: SQLite cannot upgrade it safely
     if accepted:
         stored = _store(services, conn, accepted, results)
         _enqueue(services, conn, [accepted[k] for k in stored], results)
     return [r if r is not None else RuntimeError("no result") for r in results]
+
+
+_COUNT_QUEUED = (
+    select(func.count()).select_from(_JOBS).where(_JOBS.c.status == JobStatus.QUEUED.value)
+)
+
+
+def _admit(
+    services: Services,
+    conn: Connection,
+    accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]],
+    results: list[str | BaseException | None],
+) -> list[tuple[int, dict[str, Any], dict[str, Any] | None]]:
+    """The accepted jobs the queue has room for (METASKILL_MAX_QUEUED_JOBS); the others get
+    a 429 with Retry-After. One count per batch."""
+    limit = services.settings.max_queued_jobs
+    queued = int(conn.scalar(_COUNT_QUEUED) or 0)
+    room = max(0, limit - queued)
+    for i, _, _ in accepted[room:]:
+        results[i] = queue_full(queued, limit)
+    return accepted[:room]
 
 
 def _store(

@@ -15,6 +15,7 @@ into `should_stop()`.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import socket
@@ -27,7 +28,7 @@ from typing import Any
 
 from redis import Redis
 from rq.timeouts import JobTimeoutException
-from sqlalchemy import select, update
+from sqlalchemy import func, select, update
 from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -36,7 +37,14 @@ from app.validation import Invalid, parse_goal
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.diff import RebaseConflict
 from domains_store.db.lifecycle import MAX_EVENTS, end_event, finish, publish_event
-from domains_store.db.models import Demonstration, Job, JobOutcome, JobStatus, utcnow
+from domains_store.db.models import (
+    Demonstration,
+    Domain,
+    Job,
+    JobOutcome,
+    JobStatus,
+    utcnow,
+)
 from domains_store.db.store import (
     CommitResult,
     commit_version,
@@ -142,6 +150,51 @@ class Heartbeat(threading.Thread):
 CLAIM_RETRY_S = (0.5, 1.0, 2.0)
 
 
+class MemoryWatch(threading.Thread):
+    """Fails the job when the work horse and its children hold more resident memory than
+    METASKILL_JOB_MEMORY_MB, then ends the horse: a clear error instead of the machine's OOM
+    killer (polled every `interval_s`; a spike between two looks is not seen)."""
+
+    def __init__(
+        self, ctx: Context, job_id: str, done: threading.Event, interval_s: float = 0.25
+    ) -> None:
+        super().__init__(name=f"memory-{job_id[:8]}", daemon=True)
+        self.ctx, self.job_id, self.done, self.interval_s = ctx, job_id, done, interval_s
+
+    def run(self) -> None:
+        import psutil
+
+        me = psutil.Process()
+        limit_mb = self.ctx.settings.job_memory_mb
+        while not self.done.wait(self.interval_s):
+            try:
+                procs = [me, *me.children(recursive=True)]
+                used = 0
+                for p in procs:
+                    with contextlib.suppress(psutil.Error):
+                        used += p.memory_info().rss
+            except psutil.Error:
+                continue
+            used_mb = used / 2**20
+            if used_mb <= limit_mb:
+                continue
+            error = (
+                f"memory limit: the job used {used_mb:.0f} MB, above "
+                f"METASKILL_JOB_MEMORY_MB={limit_mb}"
+            )
+            log.error("job %s: %s", self.job_id, error)
+            with self.ctx.sessions() as s:
+                moved = finish(s, self.job_id, JobStatus.FAILED, error=error)
+                s.commit()
+            if moved:
+                end = end_event(JobStatus.FAILED, None, error)
+                publish_event(self.ctx.redis, self.ctx.settings.redis_prefix, self.job_id, end)
+            for p in procs[1:]:
+                with contextlib.suppress(psutil.Error):
+                    p.kill()
+            os._exit(1)
+
+
 def server_gone() -> bool:
     """True if this process was started under `metaskill serve` (METASKILL_PARENT_PID) and
     that process is gone."""
@@ -222,12 +275,31 @@ def on_horse_killed(rq_job: Any, retpid: Any, ret_val: Any, rusage: Any) -> None
     interrupted(context(), job_id, reason)
 
 
-def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool:
-    """queued -> running, unless cancelled meanwhile; False if someone else has it. The row
-    then names this RQ copy (`rq_id`), whichever of the job's copies it is."""
+#: a job whose domain has its maximum of jobs running goes back to the queue after this pause
+DOMAIN_BUSY_PAUSE_S = 0.5
+
+
+def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool | str:
+    """queued -> running, unless cancelled meanwhile; False if someone else has it, "busy"
+    if its domain has METASKILL_MAX_RUNNING_PER_DOMAIN jobs running. The row then names this
+    RQ copy (`rq_id`), whichever of the job's copies it is."""
     now = utcnow()
     values: dict[str, Any] = {} if rq_id is None else {"rq_id": rq_id}
     with ctx.sessions() as s:
+        domain = s.scalar(select(Job.domain).where(Job.id == job_id))
+        if domain is None:
+            return False
+        # The domain's row is locked (PostgreSQL) so that claims of its jobs count one at a
+        # time; SQLite has one writer anyway.
+        s.execute(select(Domain.id).where(Domain.name == domain).with_for_update())
+        running = s.scalar(
+            select(func.count())
+            .select_from(Job)
+            .where(Job.domain == domain, Job.status == JobStatus.RUNNING.value)
+        )
+        if (running or 0) >= ctx.settings.max_running_per_domain:
+            s.rollback()
+            return "busy"
         res = s.execute(
             update(Job)
             .where(
@@ -248,28 +320,41 @@ def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool:
         return bool(getattr(res, "rowcount", 0))
 
 
+def _requeue_copy(ctx: Context, job_id: str, rq_job: Any, tag: str, front: bool) -> None:
+    """Put a new RQ copy of job `job_id` (its row stays queued) on the queue."""
+    from app.state import JobSpec, enqueue_jobs, make_queue
+
+    timeout = float(getattr(rq_job, "timeout", None) or ctx.settings.max_budget_s)
+    spec = JobSpec(job_id, f"{job_id}-{tag}{uuid.uuid4().hex[:8]}", max(timeout - 1, 1))
+    enqueue_jobs(make_queue(ctx.settings, ctx.redis), [spec], front=front)
+
+
 def _claim_or_hand_back(ctx: Context, job_id: str) -> bool | None:
     """`_claim`, tried again while the database does not answer; if it still does not, the
     job goes back to the front of the queue under a new RQ id (None): a database outage
     delays jobs, it does not fail them. (The job's row stays queued; if this enqueue fails
-    too, the reconciler enqueues it once the database is back.)"""
+    too, the reconciler enqueues it once the database is back.) A job whose domain is busy
+    goes to the back of the queue (None), so that other domains' jobs run meanwhile."""
     from rq import get_current_job
 
     rq_job = get_current_job()
     rq_id = rq_job.id if rq_job is not None else None
     for pause in (*CLAIM_RETRY_S, None):
         try:
-            return _claim(ctx, job_id, rq_id)
+            claimed = _claim(ctx, job_id, rq_id)
         except DBAPIError as exc:
             if pause is None:
                 log.warning("job %s: cannot claim it (%s); handing it back", job_id, exc.orig)
                 break
             time.sleep(pause)
-    from app.state import JobSpec, enqueue_jobs, make_queue
-
-    timeout = float(getattr(rq_job, "timeout", None) or ctx.settings.max_budget_s)
-    spec = JobSpec(job_id, f"{job_id}-h{uuid.uuid4().hex[:8]}", max(timeout - 1, 1))
-    enqueue_jobs(make_queue(ctx.settings, ctx.redis), [spec], front=True)
+            continue
+        if claimed != "busy":
+            return bool(claimed)
+        log.info("job %s: its domain has its maximum of jobs running; later", job_id)
+        time.sleep(DOMAIN_BUSY_PAUSE_S)
+        _requeue_copy(ctx, job_id, rq_job, "d", front=False)
+        return None
+    _requeue_copy(ctx, job_id, rq_job, "h", front=True)
     return None
 
 
@@ -287,6 +372,7 @@ def run_job(job_id: str) -> dict[str, Any]:
     stop = threading.Event()
     beat = Heartbeat(ctx, job_id, progress, stop)
     beat.start()
+    MemoryWatch(ctx, job_id, beat.done).start()
     try:
         status, result, error = _run(ctx, job_id, progress, stop)
     except JobError as exc:

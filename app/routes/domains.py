@@ -103,6 +103,7 @@ def list_domains(
         {
             **BODY,
             **TOKEN,
+            403: "The service holds its maximum of domains (METASKILL_MAX_DOMAINS).",
             409: "A domain of that name exists already.",
             422: "A schema violation (field errors), or an unknown scene.",
             **DATABASE,

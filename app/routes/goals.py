@@ -35,6 +35,10 @@ TASK_ERRORS = errors(
         "unknown predicate or object, or one of the wrong type or arity; a demonstration "
         "naming an unknown skill or parameter, or an object of the wrong type; a budget above "
         "METASKILL_MAX_BUDGET_S.",
+        403: "The body names no `domain` and the scene's default domain does not exist yet, "
+        "but the service holds its maximum of domains (METASKILL_MAX_DOMAINS).",
+        429: "The queue is full (METASKILL_MAX_QUEUED_JOBS jobs wait): retry after the "
+        "`Retry-After` seconds.",
         503: "The database or Redis is unavailable: the job was not recorded (or, if Redis "
         "refused it, it is recorded as failed).",
     }
