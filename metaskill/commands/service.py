@@ -283,6 +283,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         from redis import Redis
         from rq.serializers import JSONSerializer
 
+        # what every job imports, loaded once here: each work horse is a fork of this process
+        import workers.explore.api
+        import workers.explore.verification
         import workers.jobs
         import workers.planning
         import workers.worlds  # noqa: F401
