@@ -90,6 +90,11 @@ class JobError(RuntimeError):
     """The job cannot run as asked; the message is shown to the user."""
 
 
+class ServerGone(RuntimeError):
+    """`serve` stopped while the job ran: it is interrupted (re-queued or failed), not failed
+    for what it asked."""
+
+
 class Progress:
     """Publishes events and keeps the latest summary for the heartbeat to store."""
 
@@ -339,6 +344,9 @@ def _claim_or_hand_back(ctx: Context, job_id: str) -> bool | None:
 
     rq_job = get_current_job()
     rq_id = rq_job.id if rq_job is not None else None
+    if server_gone():  # this worker is stopping: the job is not started, not an attempt used
+        _requeue_copy(ctx, job_id, rq_job, "s", front=True)
+        return None
     for pause in (*CLAIM_RETRY_S, None):
         try:
             claimed = _claim(ctx, job_id, rq_id)
@@ -377,6 +385,10 @@ def run_job(job_id: str) -> dict[str, Any]:
         status, result, error = _run(ctx, job_id, progress, stop)
     except JobError as exc:
         status, result, error = JobStatus.FAILED, None, str(exc)
+    except ServerGone:
+        beat.done.set()
+        outcome = interrupted(ctx, job_id, "interrupted: the server stopped")
+        return {"job_id": job_id, "interrupted": outcome}
     except JobTimeoutException as exc:
         # RQ's hard limit (budget + margin): record it, then let RQ see the timeout too.
         beat.done.set()
@@ -408,6 +420,7 @@ def run_job(job_id: str) -> dict[str, Any]:
             s.execute(update(Job).where(Job.id == job_id).values(progress=latest))
             s.commit()
     progress(end_event(final, final_result, final_error))
+    log.info("job %s ran to its end: %s", job_id, final.value)  # one line per completed run
     return {"job_id": job_id, "status": final.value}
 
 
@@ -637,7 +650,7 @@ def _commit_verified(
             }
             out.pop("conflict", None)
             if server_gone():  # nothing is written once `serve` has stopped
-                raise JobError("the server stopped; the extension is not stored")
+                raise ServerGone("the server stopped; the extension is not stored")
             if not commit.created:
                 out["message"] = (
                     f"{result['message']}; the head (version {commit.number}) already had it"

@@ -306,8 +306,77 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             alive_key=workers_alive_key(settings.redis_prefix),
         )
         logging.getLogger().setLevel(logging.INFO)
+        # our job lines (one per run that reached its end, warnings) on stderr; RQ logs its own
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        ours = logging.getLogger("workers")
+        ours.addHandler(handler)
+        ours.propagate = False
         _watch_parent(w.stop_now)
         w.work(burst=burst, logging_level="WARNING", with_scheduler=False)
+
+    @bench_app.command("faults")
+    def bench_faults(
+        clients: Annotated[int, typer.Option(help="Concurrent clients.", min=1)] = 50,
+        fault: Annotated[
+            list[str] | None,
+            typer.Option(help="Only this fault (repeatable); default: all, in order."),
+        ] = None,
+        outage_s: Annotated[
+            float, typer.Option(help="Seconds PostgreSQL stays stopped.", min=0)
+        ] = 30.0,
+        warmup_s: Annotated[float, typer.Option(help="Load before each fault (s).", min=0)] = 8.0,
+        after_s: Annotated[
+            float, typer.Option(help="Load after each fault is over (s).", min=0)
+        ] = 10.0,
+        drain_s: Annotated[
+            float, typer.Option(help="At most this long for a phase's jobs to end (s).", min=1)
+        ] = 120.0,
+        sqlite: Annotated[
+            bool, typer.Option(help="SQLite even when PostgreSQL binaries exist.")
+        ] = False,
+        as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    ) -> None:
+        """Inject one fault at a time into serve (own PostgreSQL or SQLite, own Redis) under
+        load: jobs accepted, lost, duplicated, stuck, recovery seconds, versions written after
+        serve stopped, processes left."""
+        from metaskill.cli_common import emit, fail, say
+        from metaskill.commands.bench_faults import FAULTS, run_fault_benchmark
+
+        chosen = tuple(fault) if fault else FAULTS
+        if not set(chosen) <= set(FAULTS):
+            fail(f"--fault: choose from {', '.join(FAULTS)}")
+        report = run_fault_benchmark(
+            clients=clients,
+            faults=chosen,
+            warmup_s=warmup_s,
+            outage_s=outage_s,
+            after_s=after_s,
+            drain_s=drain_s,
+            sqlite=sqlite,
+            on_fault=None if as_json else lambda f: say(f"... {f}"),
+        )
+        if as_json:
+            emit(report)
+            return
+        say(f"database: {report['database']}, {clients} clients, {report['workers']} workers")
+        cols = ("accepted", "lost", "duplicated", "stuck", "recovery_s")
+        extra = ("versions_after_stop", "processes_left")
+        say(
+            f"{'fault':15s}"
+            + "".join(f"{c:>12s}" for c in cols)
+            + "".join(f"{c:>21s}" for c in extra)
+        )
+
+        def cell(v: Any, width: int) -> str:
+            return f"{'-' if v is None else v!s:>{width}s}"
+
+        for row in [*report["faults"], {"fault": "summary", **report["summary"]}]:
+            rec = row.get("recovery_s", row.get("max_recovery_s"))
+            values = [*(row.get(c) for c in cols[:-1]), rec]
+            line = f"{row['fault']:15s}" + "".join(cell(v, 12) for v in values)
+            line += "".join(cell(row.get(c), 21) for c in extra)
+            say(line + (f"  ({row['note']})" if row.get("note") else ""))
 
     @bench_app.command("api")
     def bench_api(
