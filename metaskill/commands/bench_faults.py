@@ -51,6 +51,8 @@ FAULTS = (
     "redis-restart",
     "postgres-stop",
 )
+#: a control run: no fault, recovery_s is then the time to work off the backlog alone
+BASELINE = "baseline"
 TERMINAL = ("succeeded", "failed", "cancelled")
 #: processes of serve's tree still alive this long after it stopped are "left"
 LEFT_AFTER_S = 10.0
@@ -441,6 +443,8 @@ def _stop_serve(bench: Bench, sig: int) -> Injected:
 
 def inject(bench: Bench, fault: str, outage_s: float) -> Injected:
     """Cause `fault`; return once it is over (the backend is back, serve restarted)."""
+    if fault == BASELINE:
+        return Injected(time.monotonic())
     if fault in ("horse-kill", "worker-kill"):
         found = _wait_for(lambda: bench.serve.workers_and_horses()[1], 20)
         workers, horses = bench.serve.workers_and_horses()
@@ -555,9 +559,10 @@ def run_fault_benchmark(
     on_fault: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Run the faults one after the other; {"faults": [...], "summary": {...}, ...}."""
-    unknown = set(faults) - set(FAULTS)
+    unknown = set(faults) - {*FAULTS, BASELINE}
     if unknown:
-        raise ValueError(f"unknown faults {sorted(unknown)}; choose from {', '.join(FAULTS)}")
+        choices = ", ".join((*FAULTS, BASELINE))
+        raise ValueError(f"unknown faults {sorted(unknown)}; choose from {choices}")
     bench = Bench(clients, workers, sqlite)
     results = []
     try:

@@ -320,7 +320,10 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         clients: Annotated[int, typer.Option(help="Concurrent clients.", min=1)] = 50,
         fault: Annotated[
             list[str] | None,
-            typer.Option(help="Only this fault (repeatable); default: all, in order."),
+            typer.Option(
+                help="Only this fault (repeatable; `baseline`: none, for comparison); "
+                "default: all six, in order."
+            ),
         ] = None,
         outage_s: Annotated[
             float, typer.Option(help="Seconds PostgreSQL stays stopped.", min=0)
@@ -341,11 +344,11 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         load: jobs accepted, lost, duplicated, stuck, recovery seconds, versions written after
         serve stopped, processes left."""
         from metaskill.cli_common import emit, fail, say
-        from metaskill.commands.bench_faults import FAULTS, run_fault_benchmark
+        from metaskill.commands.bench_faults import BASELINE, FAULTS, run_fault_benchmark
 
         chosen = tuple(fault) if fault else FAULTS
-        if not set(chosen) <= set(FAULTS):
-            fail(f"--fault: choose from {', '.join(FAULTS)}")
+        if not set(chosen) <= {*FAULTS, BASELINE}:
+            fail(f"--fault: choose from {', '.join((*FAULTS, BASELINE))}")
         report = run_fault_benchmark(
             clients=clients,
             faults=chosen,
