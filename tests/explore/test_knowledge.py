@@ -209,3 +209,37 @@ def test_knowledge_base_on_other_scene_objects_keeps_learned_positions() -> None
     moved = kb.on_scene_objects(scene)
     assert moved.object_types["cube"] == ("item", "item-cube-1")
     assert "duck" in moved.object_types and "pos-1-1" in moved.object_types
+
+
+def test_the_whole_sequence_as_one_meta_action_is_the_c1_alternative(pantry) -> None:  # type: ignore[no-untyped-def]
+    import random
+
+    from domains_store.model import Atom, Literal
+    from workers.explore.completion import Completion
+    from workers.explore.context import ExplorationContext, Step
+    from workers.explore.discovery import Candidate
+    from workers.explore.extension import extend_knowledge
+
+    world, kb = pantry
+    goal = _goal("(inside container1 cube1)")
+    ctx = ExplorationContext(kb, world, make_planner(), goal, random.Random(0), world.save(), 10.0)
+    ctx.observe_objects = tuple(o for o, _ in kb.objects)
+    main = (
+        Step("open-lid", ("lid1", "container1")),
+        Step("place", ("lid1",)),
+        Step("grasp", ("cube1",)),
+        Step("put-in", ("cube1", "container1")),
+    )
+    completion = Completion((), main, (0, 3))
+    # a side effect of the first key action splits the chained extension in two
+    side = [Candidate(0, Literal(Atom("closed", ("container1",)), False))]
+    chained = extend_knowledge(ctx, kb, completion, side, goal, create_final=True)
+    assert len(chained.new_actions) == 2
+    whole = extend_knowledge(ctx, kb, completion, side, goal, create_final=True, whole=True)
+    assert len(whole.new_actions) == 1
+    meta = whole.kb.domain.meta_action(whole.new_actions[0])
+    assert meta is not None
+    assert [s.action for s in meta.steps] == ["open-lid", "place", "grasp", "put-in"]
+    pre = {str(p) for p in meta.action.preconditions}
+    assert pre == {"(hand-empty)", "(covering ?lid1 ?container1)", "(on-shelf ?cube1)"}
+    assert "(inside ?container1 ?cube1)" in {str(e) for e in meta.action.effects}

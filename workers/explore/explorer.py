@@ -771,6 +771,25 @@ class Explorer:
                         volatile=ctx.volatile_predicates,
                     )
                 alternatives: tuple[KnowledgeBase, ...] = ()
+                if mode == "c1" and len(completion.keys) > 1:
+                    # If the chained meta-actions do not verify (the planner combines a part
+                    # with other knowledge where the part's model is too weak), the whole
+                    # sequence as one meta-action is tried.
+                    try:
+                        whole = extend_knowledge(
+                            ctx,
+                            ctx.kb,
+                            completion,
+                            candidates,
+                            ctx.goal,
+                            create_final=True,
+                            volatile=ctx.volatile_predicates,
+                            whole=True,
+                        )
+                        if whole.kb != ext.kb:
+                            alternatives = (whole.kb,)
+                    except (ExtensionRejected, PositionConflict) as exc:
+                        log.info("no whole-sequence alternative: %s", exc)
                 if mode == "c2":
                     ext = self._adapt_failing_action(kb, ext, completion)
                     try:

@@ -273,10 +273,14 @@ def extend_knowledge(
     goal: Sequence[Literal],
     create_final: bool,
     volatile: Sequence[str] = (),
+    whole: bool = False,
 ) -> Extension:
     """ExtendSymbolicDescription: new meta-actions for key actions with side effects and,
     if `create_final` (case C1), for the last key action with the goal as effect; otherwise
     the last key action's existing action is generalized with the chained side effects.
+    With `whole` (and `create_final`), one meta-action from the first key action to the last
+    instead: less general, but the planner cannot recombine its parts with other knowledge
+    where the model of a part is too weak.
 
     The sequence is made consistent with the model from the initial state as the robot sees it
     (without volatile atoms) before it is lifted. Raises ExtensionRejected if a new action
@@ -323,7 +327,7 @@ def extend_knowledge(
 
     for j, k in enumerate(completion.keys):
         if j < last:
-            if side[j]:
+            if side[j] and not whole:
                 sub, sub_obs, learned_in = part(completion.keys[first], k)
                 kb, name = create_meta_action(
                     kb, sub, renamed(side[j]), prev_side, number, learned_in, sub_obs, volatile
