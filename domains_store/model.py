@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 from domains_store.names import check_name, check_variable, is_variable
 
@@ -218,14 +218,6 @@ class Action:
         for term in self.cost.args if self.cost else ():
             if is_variable(term) and term not in known:
                 raise ValueError(f"action {self.name}: cost {self.cost} uses undeclared {term}")
-
-    @property
-    def add_effects(self) -> tuple[Atom, ...]:
-        return tuple(lit.atom for lit in self.effects if lit.positive)
-
-    @property
-    def del_effects(self) -> tuple[Atom, ...]:
-        return tuple(lit.atom for lit in self.effects if not lit.positive)
 
     def binding(self, args: Iterable[str]) -> dict[str, str]:
         """Map parameter names to `args`; raise ValueError on a wrong count."""
@@ -710,19 +702,3 @@ class KnowledgeBase:
             return self
         kept = tuple(g for g in self.goals if g.key != record.key)
         return replace(self, goals=(*kept, record))
-
-
-@dataclass(frozen=True)
-class Plan:
-    """A sequence of ground steps `(action, arg, ...)`."""
-
-    steps: tuple[tuple[str, ...], ...] = field(default=())
-
-    def __len__(self) -> int:
-        return len(self.steps)
-
-    def __iter__(self) -> Iterator[tuple[str, ...]]:
-        return iter(self.steps)
-
-    def __str__(self) -> str:
-        return "\n".join("(" + " ".join(s) + ")" for s in self.steps)

@@ -186,11 +186,6 @@ class ExplorationContext:
         self.temp_positions[p.name] = p
         return p
 
-    def working_kb(self, positions: Sequence[str] = ()) -> KnowledgeBase:
-        """The KB plus the temporary positions named in `positions` (as objects of type
-        `position`), which is what planner and executor see for one sample."""
-        return self.with_positions(self.kb, positions)
-
     def with_positions(self, kb: KnowledgeBase, positions: Sequence[str]) -> KnowledgeBase:
         """`kb` plus the temporary positions named in `positions`."""
         for name in sorted(set(positions)):
