@@ -226,7 +226,9 @@ def test_killed_work_horse_fails_its_job_at_once(own_env: dict[str, str]) -> Non
     workers.start()
     try:
         _running(client, job_id)
-        pid = client.get(f"/jobs/{job_id}").json()["progress"]["pid"]
+        pid = wait_for(  # the heartbeat stores it with the progress
+            lambda: client.get(f"/jobs/{job_id}").json()["progress"].get("pid"), 10, 0.1, "pid"
+        )
         t0 = time.monotonic()
         os.kill(pid, signal.SIGKILL)
         wait_for(
