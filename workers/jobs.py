@@ -30,7 +30,7 @@ from redis import Redis
 from rq.timeouts import JobTimeoutException
 from sqlalchemy import func, select, update
 from sqlalchemy.exc import DBAPIError
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import Session, aliased, sessionmaker
 
 from app.settings import Settings
 from app.validation import Invalid, parse_goal
@@ -295,22 +295,24 @@ def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool | str:
         if domain is None:
             return False
         # The domain's row is locked (PostgreSQL) so that claims of its jobs count one at a
-        # time; SQLite has one writer anyway.
+        # time. The count is part of the UPDATE itself: on SQLite, where FOR UPDATE means
+        # nothing, two claims could each read "none running" before either wrote, but one
+        # statement is atomic.
         s.execute(select(Domain.id).where(Domain.name == domain).with_for_update())
-        running = s.scalar(
+        other = aliased(Job)
+        running = (
             select(func.count())
-            .select_from(Job)
-            .where(Job.domain == domain, Job.status == JobStatus.RUNNING.value)
+            .select_from(other)
+            .where(other.domain == domain, other.status == JobStatus.RUNNING.value)
+            .scalar_subquery()
         )
-        if (running or 0) >= ctx.settings.max_running_per_domain:
-            s.rollback()
-            return "busy"
         res = s.execute(
             update(Job)
             .where(
                 Job.id == job_id,
                 Job.status == JobStatus.QUEUED.value,
                 Job.cancel_requested.is_(False),
+                running < ctx.settings.max_running_per_domain,
             )
             .values(
                 status=JobStatus.RUNNING.value,
@@ -321,8 +323,14 @@ def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool | str:
                 **values,
             )
         )
-        s.commit()
-        return bool(getattr(res, "rowcount", 0))
+        if getattr(res, "rowcount", 0):
+            s.commit()
+            return True
+        s.rollback()
+        row = s.execute(select(Job.status, Job.cancel_requested).where(Job.id == job_id)).first()
+        if row is not None and row[0] == JobStatus.QUEUED.value and not row[1]:
+            return "busy"  # still queued: only the domain's limit kept it
+        return False
 
 
 def _requeue_copy(ctx: Context, job_id: str, rq_job: Any, tag: str, front: bool) -> None:
