@@ -29,7 +29,7 @@ from domains_store.model import (
 from workers.explore.completion import Completion, complete_and_run
 from workers.explore.config import ExplorerConfig, LengthStrategy
 from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun, Step
-from workers.explore.discovery import discover_preconditions
+from workers.explore.discovery import Candidate, discover_preconditions
 from workers.explore.extension import (
     Extension,
     ExtensionRejected,
@@ -775,36 +775,13 @@ class Explorer:
                     # If the chained meta-actions do not verify (the planner combines a part
                     # with other knowledge where the part's model is too weak), the whole
                     # sequence as one meta-action is tried.
-                    try:
-                        whole = extend_knowledge(
-                            ctx,
-                            ctx.kb,
-                            completion,
-                            candidates,
-                            ctx.goal,
-                            create_final=True,
-                            volatile=ctx.volatile_predicates,
-                            whole=True,
-                        )
-                        if whole.kb != ext.kb:
-                            alternatives = (whole.kb,)
-                    except (ExtensionRejected, PositionConflict) as exc:
-                        log.info("no whole-sequence alternative: %s", exc)
+                    whole = _final_extension(ctx, completion, candidates, whole=True)
+                    if whole is not None and whole != ext.kb:
+                        alternatives = (whole,)
                 if mode == "c2":
                     ext = self._adapt_failing_action(kb, ext, completion)
-                    try:
-                        whole = extend_knowledge(
-                            ctx,
-                            ctx.kb,
-                            completion,
-                            candidates,
-                            ctx.goal,
-                            create_final=True,
-                            volatile=ctx.volatile_predicates,
-                        )
-                        alternatives = (whole.kb,)
-                    except (ExtensionRejected, PositionConflict) as exc:
-                        log.info("no alternative extension: %s", exc)
+                    new = _final_extension(ctx, completion, candidates, whole=False)
+                    alternatives = (new,) if new is not None else ()
             except (ExtensionRejected, PositionConflict) as exc:
                 ctx.counters["extensions_rejected"] += 1
                 ctx.emit("extension_rejected", phase=phase, reason=str(exc))
@@ -874,6 +851,30 @@ class Explorer:
             (bad.action,) if bad.action not in ext.changed_actions else ()
         )
         return Extension(new_kb, ext.new_actions, changed)
+
+
+def _final_extension(
+    ctx: ExplorationContext,
+    completion: Completion,
+    candidates: Sequence[Candidate],
+    whole: bool,
+) -> KnowledgeBase | None:
+    """The knowledge extended with new meta-actions ending in the goal (`whole`: one for the
+    whole sequence), as an alternative candidate; None if the extension is rejected."""
+    try:
+        return extend_knowledge(
+            ctx,
+            ctx.kb,
+            completion,
+            candidates,
+            ctx.goal,
+            create_final=True,
+            volatile=ctx.volatile_predicates,
+            whole=whole,
+        ).kb
+    except (ExtensionRejected, PositionConflict) as exc:
+        log.info("no alternative extension (whole=%s): %s", whole, exc)
+        return None
 
 
 def _generalize(ctx: ExplorationContext, kb: KnowledgeBase, completion: Completion) -> Extension:

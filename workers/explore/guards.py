@@ -96,6 +96,14 @@ def guard_predicates(kb: KnowledgeBase, volatile: Iterable[str]) -> list[str]:
     return [p.name for p in kb.domain.predicates if p.name not in skip]
 
 
+def with_guard(kb: KnowledgeBase, name: str, lit: Literal) -> KnowledgeBase:
+    """`kb` with `lit` added to the preconditions of its meta-action `name`."""
+    meta = kb.domain.meta_action(name)
+    assert meta is not None
+    action = replace(meta.action, preconditions=(*meta.action.preconditions, lit))
+    return replace(kb, domain=kb.domain.with_meta_action(replace(meta, action=action)))
+
+
 def guard_actions(
     candidate: KnowledgeBase,
     base: KnowledgeBase,
@@ -125,10 +133,7 @@ def guard_actions(
         lit = guard_literal(base, action, verified.get(name, ()), bad, predicates)
         if lit is None:
             continue
-        meta = out.domain.meta_action(name)
-        assert meta is not None
-        new_action = replace(meta.action, preconditions=(*meta.action.preconditions, lit))
-        out = replace(out, domain=out.domain.with_meta_action(replace(meta, action=new_action)))
+        out = with_guard(out, name, lit)
         guarded.append(name)
         log.info("guarded %s with %s", name, lit)
     return (out, guarded) if guarded else None
@@ -171,8 +176,6 @@ def confine_new_actions(
     for name in new:
         action = candidate.domain.action(name)
         good = [u for p, i in verified for u in uses(candidate, p, i, name)]
-        meta = out.domain.meta_action(name)
-        assert meta is not None
         if not good:
             if base.domain.has_action(name):
                 continue  # a changed old action: keep_both's to repair
@@ -184,8 +187,7 @@ def confine_new_actions(
         lit = guard_literal(candidate, action, good, bad, predicates)
         if lit is None:
             continue
-        new_action = replace(meta.action, preconditions=(*meta.action.preconditions, lit))
-        out = replace(out, domain=out.domain.with_meta_action(replace(meta, action=new_action)))
+        out = with_guard(out, name, lit)
         done.append(f"guarded {name} with {lit}")
     if done:
         log.info("confined new actions: %s", "; ".join(done))
