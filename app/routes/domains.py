@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException, Path, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import PlainTextResponse, Response
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.deps import Authorized, ServicesDep, SessionDep
@@ -31,7 +31,9 @@ from domains_store.db.models import Domain, DomainVersion
 from domains_store.db.store import (
     DomainNotFound,
     VersionNotFound,
+    count_domains,
     count_versions,
+    domains_with_counts,
     get_domain,
     get_version,
     list_versions,
@@ -73,24 +75,12 @@ def list_domains(
     offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
 ) -> DomainPage:
-    total = session.scalar(select(func.count()).select_from(Domain)) or 0
-    counts = (
-        select(DomainVersion.domain_id, func.count().label("n"))
-        .group_by(DomainVersion.domain_id)
-        .subquery()
-    )
-    rows = session.execute(
-        select(Domain, func.coalesce(counts.c.n, 0))
-        .outerjoin(counts, counts.c.domain_id == Domain.id)
-        .order_by(Domain.name)
-        .offset(offset)
-        .limit(limit)
-    ).all()
+    total = count_domains(session)
     items = [
         DomainOut(
             name=d.name, scene=d.scene, head=d.head_number, versions=n, updated_at=d.updated_at
         )
-        for d, n in rows
+        for d, n in domains_with_counts(session, offset, limit)
     ]
     return DomainPage(items=items, total=total, offset=offset, limit=limit)
 

@@ -22,7 +22,7 @@ from app.snapshots import WHICH, job_picture, job_picture_missing, read_labels, 
 from app.state import Services
 from app.ui import bench, cards, catalog, diffview, views
 from domains_store.db.models import TERMINAL, Domain, Job
-from domains_store.db.store import DomainNotFound, get_domain
+from domains_store.db.store import DomainNotFound, count_domains, get_domain
 from domains_store.model import KnowledgeBase
 
 HERE = Path(__file__).resolve().parent
@@ -86,7 +86,7 @@ def index(request: Request, session: SessionDep) -> HTMLResponse:
         "index.html",
         title="metaskill",
         domains=views.domain_rows(session),
-        domain_total=views.count_domains(session),
+        domain_total=count_domains(session),
         jobs=views.recent_jobs(session),
         scenes=list_scenes(),
     )

@@ -8,11 +8,11 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from domains_store.db.models import TERMINAL, Demonstration, Domain, DomainVersion, Job
-from domains_store.db.store import count_versions, list_versions
+from domains_store.db.models import TERMINAL, Demonstration, Domain, Job
+from domains_store.db.store import count_versions, domains_with_counts, list_versions
 
 #: versions per timeline page (a domain may have thousands)
 PER_PAGE = 50
@@ -82,24 +82,12 @@ class Timeline:
 MAX_DOMAINS = 200
 
 
-def count_domains(session: Session) -> int:
-    return int(session.scalar(select(func.count()).select_from(Domain)) or 0)
-
-
 def domain_rows(session: Session, limit: int = MAX_DOMAINS) -> list[DomainRow]:
     """The domains by name (at most `limit`), each with its version count."""
-    counts = (
-        select(DomainVersion.domain_id, func.count().label("n"))
-        .group_by(DomainVersion.domain_id)
-        .subquery()
-    )
-    rows = session.execute(
-        select(Domain, func.coalesce(counts.c.n, 0))
-        .outerjoin(counts, counts.c.domain_id == Domain.id)
-        .order_by(Domain.name)
-        .limit(limit)
-    ).all()
-    return [DomainRow(d.name, d.scene, d.head_number, int(n), d.updated_at) for d, n in rows]
+    return [
+        DomainRow(d.name, d.scene, d.head_number, n, d.updated_at)
+        for d, n in domains_with_counts(session, 0, limit)
+    ]
 
 
 def job_row(job: Job) -> JobRow:

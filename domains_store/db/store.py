@@ -83,6 +83,29 @@ def ensure_domain(session: Session, name: str, scene: str) -> Domain:
     return d
 
 
+def count_domains(session: Session) -> int:
+    return int(session.scalar(select(func.count()).select_from(Domain)) or 0)
+
+
+def domains_with_counts(
+    session: Session, offset: int = 0, limit: int = 50
+) -> list[tuple[Domain, int]]:
+    """The domains by name, `limit` from `offset` on, each with its number of versions."""
+    counts = (
+        select(DomainVersion.domain_id, func.count().label("n"))
+        .group_by(DomainVersion.domain_id)
+        .subquery()
+    )
+    rows = session.execute(
+        select(Domain, func.coalesce(counts.c.n, 0))
+        .outerjoin(counts, counts.c.domain_id == Domain.id)
+        .order_by(Domain.name)
+        .offset(offset)
+        .limit(limit)
+    ).all()
+    return [(d, int(n)) for d, n in rows]
+
+
 def get_version(session: Session, domain: Domain, number: int) -> DomainVersion:
     v = session.scalar(
         select(DomainVersion).where(
