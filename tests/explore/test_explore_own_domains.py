@@ -21,14 +21,16 @@ from tests.explore.helpers import (
 )
 from workers.explore.api import Demonstration, GoalRequest, run_goal
 from workers.explore.completion import (
+    Scope,
     apply_step,
     complete_and_run,
     complete_sequence,
     ground_preconditions,
 )
-from workers.explore.config import preset
-from workers.explore.context import ExplorationContext, Step
+from workers.explore.config import ExplorerConfig, preset
+from workers.explore.context import ExplorationContext
 from workers.explore.observation import observe_state
+from workers.explore.step import Step
 from workers.planning import make_planner
 from workers.symbolic.world import SymbolicWorld
 
@@ -50,7 +52,8 @@ def _survey(instance: int = 1):  # type: ignore[no-untyped-def]
 
 
 def _ctx(world, kb, goal, planner, seed: int = 0) -> ExplorationContext:  # type: ignore[no-untyped-def]
-    return ExplorationContext(kb, world, planner, goal, random.Random(seed), world.save(), 60.0)
+    cfg = ExplorerConfig(budget_s=60.0)
+    return ExplorationContext(kb, world, planner, goal, random.Random(seed), world.save(), cfg)
 
 
 def test_completion_fills_the_key_actions_preconditions(planner) -> None:  # type: ignore[no-untyped-def]
@@ -58,17 +61,20 @@ def test_completion_fills_the_key_actions_preconditions(planner) -> None:  # typ
     ctx = _ctx(world, kb, goal, planner)
     init = observe_state(world, kb, ())
     key = Step("report", ("probe1", "s2", "s1"))
-    comp = complete_sequence(ctx, kb, [key], init, ())
+    comp = complete_sequence(ctx, kb, [key], Scope(init, ()))
     assert comp is not None and comp.main == (key,) and comp.keys == (0,)
     assert [s.action for s in comp.pre].count("dig") == 1
     state = init
     for s in comp.pre:
         state = apply_step(kb, state, s)
     assert all(lit.holds_in(state) for lit in ground_preconditions(kb, key))
-    got = complete_and_run(ctx, kb, [key], init, ())
+    got = complete_and_run(ctx, kb, [key], Scope(init, ()))
     assert got is not None and got[1].reached
     # No soil at s3: no plan gives the probe a sample of it.
-    assert complete_sequence(ctx, kb, [Step("report", ("probe1", "s3", "s1"))], init, ()) is None
+    assert (
+        complete_sequence(ctx, kb, [Step("report", ("probe1", "s3", "s1"))], Scope(init, ()))
+        is None
+    )
 
 
 @pytest.mark.parametrize("instance", [1, 2, 3])
@@ -176,8 +182,8 @@ def test_open_loop_cannot_plan_with_an_unmodelled_effect(planner) -> None:  # ty
     ctx = _ctx(world2, kb2, goal2, planner)
     init = observe_state(world2, kb2, ())
     keys = [Step("unload", ("box1", "van2", "port2")), Step("unload", ("box1", "jet", "field1"))]
-    assert complete_sequence(ctx, kb2, keys, init, ()) is None
-    got = complete_and_run(ctx, kb2, keys, init, ())
+    assert complete_sequence(ctx, kb2, keys, Scope(init, ())) is None
+    got = complete_and_run(ctx, kb2, keys, Scope(init, ()))
     assert got is not None and got[1].reached
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import random
 from collections import Counter
+from dataclasses import replace
 
 import pytest
 
@@ -13,12 +14,13 @@ from domains_store.model import neg, pos
 from tests.conftest import needs_ipc
 from tests.explore.helpers import damaged, last_json_line_per_hashseed
 from workers.explore.api import Demonstration, GoalRequest, run_goal
-from workers.explore.completion import complete_and_run, complete_sequence
+from workers.explore.completion import Reached, Scope, complete_and_run, complete_sequence
 from workers.explore.config import ExplorerConfig
-from workers.explore.context import ExplorationContext, Step
+from workers.explore.context import ExplorationContext
 from workers.explore.discovery import Candidate, filter_candidates
 from workers.explore.explorer import Explorer
 from workers.explore.observation import observe_state
+from workers.explore.step import Step
 from workers.planning import make_planner
 
 ROVERS = "rovers-strips-automatic"
@@ -44,7 +46,15 @@ def _rover(instance: int = 1):
 
 def _ctx(world, kb, goal, planner, seed: int = 0) -> ExplorationContext:
     sid = world.save()
-    return ExplorationContext(kb, world, planner, goal, random.Random(seed), sid, 60.0)
+    cfg = ExplorerConfig(budget_s=60.0)
+    return ExplorationContext(kb, world, planner, goal, random.Random(seed), sid, cfg)
+
+
+def _explorer(ctx: ExplorationContext, init, **config) -> Explorer:  # type: ignore[no-untyped-def]
+    """An explorer on `ctx`'s resources with `config`, started from the observed `init`."""
+    explorer = Explorer(replace(ctx, config=ExplorerConfig(**config)))
+    explorer.init = init
+    return explorer
 
 
 def test_completion_fills_the_key_actions_preconditions(planner) -> None:
@@ -54,7 +64,7 @@ def test_completion_fills_the_key_actions_preconditions(planner) -> None:
     key = Step(
         "communicate_soil_data", ("rover0", "general", "waypoint2", "waypoint2", "waypoint0")
     )
-    comp = complete_sequence(ctx, kb, [key], init, ())
+    comp = complete_sequence(ctx, kb, [key], Scope(init, ()))
     assert comp is not None
     assert comp.main == (key,) and comp.keys == (0,)
     actions = [s.action for s in comp.pre]
@@ -67,7 +77,7 @@ def test_completion_fills_the_key_actions_preconditions(planner) -> None:
         state = apply_step(kb, state, s)
     assert all(lit.holds_in(state) for lit in ground_preconditions(kb, key))
     # Executed, the completed sequence reaches the goal the damaged model cannot plan for.
-    got = complete_and_run(ctx, kb, [key], init, ())
+    got = complete_and_run(ctx, kb, [key], Scope(init, ()))
     assert got is not None and got[1].reached
 
 
@@ -79,7 +89,7 @@ def test_completion_fails_when_preconditions_cannot_be_planned(planner) -> None:
     key = Step(
         "communicate_soil_data", ("rover0", "general", "waypoint1", "waypoint2", "waypoint0")
     )
-    assert complete_sequence(ctx, kb, [key], init, ()) is None
+    assert complete_sequence(ctx, kb, [key], Scope(init, ())) is None
 
 
 def test_discovery_filters() -> None:
@@ -251,54 +261,53 @@ def test_open_loop_completion_is_the_papers_algorithm_2(planner) -> None:
         Step("unload-truck", ("obj23", "tru2", "apt2")),
         Step("unload-truck", ("obj23", "tru1", "pos1")),
     ]
-    assert complete_sequence(ctx, kb2, keys, init, ()) is None
-    got = complete_and_run(ctx, kb2, keys, init, ())
+    assert complete_sequence(ctx, kb2, keys, Scope(init, ())) is None
+    got = complete_and_run(ctx, kb2, keys, Scope(init, ()))
     assert got is not None and got[1].reached
 
 
 def _gripper_pick_and_move(planner):  # type: ignore[no-untyped-def]
-    """Gripper with a damaged drop, after running the key actions pick ball1, move to roomb:
-    (ctx, kb, init, keys)."""
+    """Gripper with a damaged drop, after running the key actions pick ball1, move to roomb,
+    every object observed: (ctx, kb, init, keys, the key boundaries reached, observed)."""
     world, kb, goal, _, _ = damaged("gripper-round-1-strips", 1, "drop", "at", "(at ball1 roomb)")
     ctx = _ctx(world, kb, goal, planner)
-    ctx.observe_objects = tuple(sorted(o for o, _ in kb.all_objects()))
+    observed = tuple(sorted(o for o, _ in kb.all_objects()))
     init = observe_state(world, kb, ())
     keys = [Step("pick", ("ball1", "rooma", "left")), Step("move", ("rooma", "roomb"))]
-    assert complete_and_run(ctx, kb, keys, init, ()) is not None
-    return ctx, kb, init, keys
+    reached: list[Reached] = []
+    assert complete_and_run(ctx, kb, keys, Scope(init, (), observed), reached=reached) is not None
+    return ctx, kb, init, keys, reached, observed
 
 
 def test_a_sample_may_start_with_the_keys_that_reached_a_new_state(planner) -> None:
-    ctx, kb, init, keys = _gripper_pick_and_move(planner)
+    ctx, kb, init, keys, reached, observed = _gripper_pick_and_move(planner)
     pick = keys[0]
     # closed loop observed the state after the first key action before planning the second,
     # and the state the whole sequence reached
-    assert [k for k, _ in ctx.reached_prefixes] == [(pick,), tuple(keys)]
-    explorer = Explorer(ctx, ExplorerConfig(prefix_reuse=1.0, l_max=2))
-    explorer.init = init
+    assert [k for k, _ in reached] == [(pick,), tuple(keys)]
+    explorer = _explorer(ctx, init, prefix_reuse=1.0, l_max=2)
     store: dict[frozenset[Atom], tuple[Step, ...]] = {}
-    explorer._note_prefixes(store, explorer._signature(init))
-    assert list(store.values()) == [(pick,), tuple(keys)] and not ctx.reached_prefixes
+    start = explorer._signature(init, observed)
+    explorer._note_prefixes(store, start, reached, observed)
+    assert list(store.values()) == [(pick,), tuple(keys)] and not reached
     # the start itself is no prefix worth keeping
-    ctx.reached_prefixes.append(((), init))
-    explorer._note_prefixes(store, explorer._signature(init))
+    reached.append(((), init))
+    explorer._note_prefixes(store, start, reached, observed)
     assert len(store) == 2
     relevant = tuple(sorted(o for o, _ in kb.all_objects()))
     steps = explorer._sample_keys(kb, 2, (), relevant, None, 0.0, store)
     # without given key actions the two drawn ones follow the prefix
     assert steps is not None and len(steps) in (3, 4) and steps[0] == pick
-    never = Explorer(ctx, ExplorerConfig(prefix_reuse=0.0, l_max=2))
-    never.init = init
+    never = _explorer(ctx, init, prefix_reuse=0.0, l_max=2)
     firsts = {never._sample_keys(kb, 2, (), relevant, None, 0.0, store)[0] for _ in range(20)}  # type: ignore[index]
     assert len(firsts) > 1, "without reuse every key action is drawn"
 
 
 def test_a_prefix_that_led_nowhere_is_drawn_less_often(planner) -> None:
-    ctx, kb, init, _ = _gripper_pick_and_move(planner)
-    explorer = Explorer(ctx, ExplorerConfig(prefix_reuse=1.0, l_max=2))
-    explorer.init = init
+    ctx, kb, init, _, reached, observed = _gripper_pick_and_move(planner)
+    explorer = _explorer(ctx, init, prefix_reuse=1.0, l_max=2)
     store: dict[frozenset[Atom], tuple[Step, ...]] = {}
-    explorer._note_prefixes(store, explorer._signature(init))
+    explorer._note_prefixes(store, explorer._signature(init, observed), reached, observed)
     (picked, moved) = list(store)
     relevant = tuple(sorted(o for o, _ in kb.all_objects()))
 

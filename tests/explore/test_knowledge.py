@@ -174,10 +174,10 @@ def test_a_phase_that_finds_nothing_to_execute_yields_and_is_never_silent(pantry
 
     def explorer() -> Explorer:
         ctx = ExplorationContext(
-            kb, world, planner, goal, random.Random(0), world.save(), 30.0,
-            on_event=events.append, event_interval_s=0.0,
+            kb, world, planner, goal, random.Random(0), world.save(), replace(cfg, budget_s=30.0),
+            on_event=events.append,
         )  # fmt: skip
-        e = Explorer(ctx, cfg)
+        e = Explorer(ctx)
         e.init = observe_state(world, kb, ())
         return e
 
@@ -216,14 +216,16 @@ def test_the_whole_sequence_as_one_meta_action_is_the_c1_alternative(pantry) -> 
 
     from domains_store.model import Atom, Literal
     from workers.explore.completion import Completion
-    from workers.explore.context import ExplorationContext, Step
+    from workers.explore.context import ExplorationContext
     from workers.explore.discovery import Candidate
     from workers.explore.extension import extend_knowledge
+    from workers.explore.step import Step
 
     world, kb = pantry
     goal = _goal("(inside container1 cube1)")
-    ctx = ExplorationContext(kb, world, make_planner(), goal, random.Random(0), world.save(), 10.0)
-    ctx.observe_objects = tuple(o for o, _ in kb.objects)
+    cfg = ExplorerConfig(budget_s=10.0)
+    ctx = ExplorationContext(kb, world, make_planner(), goal, random.Random(0), world.save(), cfg)
+    observed = tuple(o for o, _ in kb.objects)
     main = (
         Step("open-lid", ("lid1", "container1")),
         Step("place", ("lid1",)),
@@ -233,9 +235,9 @@ def test_the_whole_sequence_as_one_meta_action_is_the_c1_alternative(pantry) -> 
     completion = Completion((), main, (0, 3))
     # a side effect of the first key action splits the chained extension in two
     side = [Candidate(0, Literal(Atom("closed", ("container1",)), False))]
-    chained = extend_knowledge(ctx, kb, completion, side, goal, create_final=True)
+    chained = extend_knowledge(ctx, kb, completion, side, observed, create_final=True)
     assert len(chained.new_actions) == 2
-    whole = extend_knowledge(ctx, kb, completion, side, goal, create_final=True, whole=True)
+    whole = extend_knowledge(ctx, kb, completion, side, observed, create_final=True, whole=True)
     assert len(whole.new_actions) == 1
     meta = whole.kb.domain.meta_action(whole.new_actions[0])
     assert meta is not None

@@ -13,7 +13,6 @@ import pytest
 
 from domains_store import parse_domain
 from domains_store.model import Atom, KnowledgeBase, Literal, Position, neg, pos
-from workers.explore.context import Step
 from workers.explore.extension import ExtensionRejected, create_meta_action
 from workers.explore.lifting import (
     Contradiction,
@@ -24,6 +23,7 @@ from workers.explore.lifting import (
     source_parameters,
     touches,
 )
+from workers.explore.step import Step
 
 DOMAIN = Path(__file__).resolve().parents[2] / "scenarios/scenes/rearrangement/domain.pddl"
 

@@ -13,7 +13,7 @@ from domains_store.serialize import loads
 from workers.explore.api import volatile_predicates
 from workers.explore.completion import focus_objects, ground_preconditions
 from workers.explore.config import NAV_GRASP_DENYLIST, ExplorerConfig
-from workers.explore.context import ExplorationContext, Step
+from workers.explore.context import ExplorationContext
 from workers.explore.explorer import Explorer, relax_types, repair_key
 from workers.explore.observation import observe_state
 from workers.explore.sampling import (
@@ -26,6 +26,7 @@ from workers.explore.sampling import (
     static_predicates,
     transfer_position,
 )
+from workers.explore.step import Step
 from workers.explore.verification import plan_and_execute
 from workers.planning.base import PlanResult, PlanStatus
 from workers.planning.registry import make_planner
@@ -35,6 +36,7 @@ from workers.worlds import open_scene
 pytestmark = pytest.mark.sim
 
 PRIOR_C1 = Path(__file__).resolve().parents[1] / "data" / "kb_after_c1.json"
+_CONFIG = ExplorerConfig(budget_s=10.0)
 
 
 @pytest.fixture(scope="module")
@@ -104,17 +106,17 @@ def test_a_learned_actions_parameters_take_distinct_objects(scene) -> None:  # t
 def test_a_position_is_drawn_again_in_its_entitys_box_as_it_is_now(scene) -> None:  # type: ignore[no-untyped-def]
     world, kb, _ = scene
     start = world.save()
-    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(3), start, 10.0)
-    pos = sample_position(ctx, ["drawer1"], 0.1)
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(3), start, _CONFIG)
+    pos = sample_position(ctx.sampler, ["drawer1"], 0.1)
     assert pos is not None
-    assert redraw_position(ctx, pos.name) is None, "the drawer has not moved"
+    assert redraw_position(ctx.sampler, pos.name) is None, "the drawer has not moved"
     world.execute("nav-in-reach", ["origin", "drawer1", "grasp0", "robot1"])
     world.execute("grasp", ["drawer1", "grasp0", "robot1"])
     res = world.execute(
         "move", ["drawer1", "grasp0", "robot1"], {"?direction": (0.0, -1.0, 0.0), "?distance": 0.25}
     )
     assert res.success, res.reason
-    again = redraw_position(ctx, pos.name)
+    again = redraw_position(ctx.sampler, pos.name)
     assert again is not None and again.name != pos.name
     dy = again.xyz[1] - pos.xyz[1]
     assert dy == pytest.approx(-0.25, abs=0.03), "the box moved out with the drawer"
@@ -137,29 +139,29 @@ def test_observation_can_leave_out_volatile_predicates(scene) -> None:  # type: 
 def test_a_learned_position_moves_with_the_object_that_takes_its_part(scene) -> None:  # type: ignore[no-untyped-def]
     world, kb, _ = scene
     start = world.save()
-    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, 10.0)
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, _CONFIG)
     (lo1, hi1), (lo2, hi2) = world.bounding_box("container1"), world.bounding_box("container2")
     above_c1 = (3.63, -0.2707, hi1[2] + 0.06)  # where (c1) put the cube: above container1
     recorded = {"?container1": "container1", "?cube1": "cube1", "?table": "table"}
     moved = transfer_position(
-        ctx, above_c1, recorded, {"?container1": "container2", "?cube1": "duck"}
+        ctx.sampler, above_c1, recorded, {"?container1": "container2", "?cube1": "duck"}
     )
-    assert moved is not None and moved.name in ctx.temp_positions
+    assert moved is not None and moved.name in ctx.positions
     # the same place relative to container2 (same size, 0.5 m further along y)
     assert moved.xyz[0] == pytest.approx(above_c1[0], abs=1e-3)
     assert moved.xyz[1] == pytest.approx(above_c1[1] + (lo2[1] - lo1[1]), abs=1e-3)
     assert moved.xyz[2] == pytest.approx(hi2[2] + 0.06, abs=1e-3)
     # the container keeps its part (only the cube changes): the position stands
-    assert transfer_position(ctx, above_c1, recorded, {"?cube1": "duck"}) is None
+    assert transfer_position(ctx.sampler, above_c1, recorded, {"?cube1": "duck"}) is None
     # a point on the table away from the containers is anchored to the table, which stays
     on_table = (3.0, 0.0, 0.64)
-    assert transfer_position(ctx, on_table, recorded, {"?container1": "container2"}) is None
+    assert transfer_position(ctx.sampler, on_table, recorded, {"?container1": "container2"}) is None
 
 
 def test_a_fill_is_planned_over_the_focus_objects_first(scene) -> None:  # type: ignore[no-untyped-def]
     world, kb, init = scene
     start = world.save()
-    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, 10.0)
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, _CONFIG)
     key = Step("grasp", ("cube1", "grasp0", "robot1"))
     goal = tuple(ground_preconditions(kb, key))
     focus = focus_objects(kb, init, key, goal, ["cube1", "table"])
@@ -201,8 +203,9 @@ def test_a_learned_step_that_keeps_failing_is_repaired_with_a_fresh_position() -
 def test_learned_actions_are_drawn_as_key_actions_only_when_asked(scene) -> None:  # type: ignore[no-untyped-def]
     world, _, init = scene
     prior = loads(PRIOR_C1.read_text())
-    ctx = ExplorationContext(prior, world, make_planner(), (), random.Random(0), world.save(), 10.0)
-    explorer = Explorer(ctx, ExplorerConfig(denylist=NAV_GRASP_DENYLIST))
+    cfg = ExplorerConfig(budget_s=10.0, denylist=NAV_GRASP_DENYLIST)
+    ctx = ExplorationContext(prior, world, make_planner(), (), random.Random(0), world.save(), cfg)
+    explorer = Explorer(ctx)
     explorer.init = init
     relevant = ("container1", "cube1", "lid1", "table")
     basic = explorer._allowed_actions(prior, relevant)
@@ -250,9 +253,8 @@ def test_a_plan_trusting_a_stale_in_reach_is_planned_again_before_that_step(scen
 def test_relevant_objects_are_those_near_the_goal_in_the_initial_state(scene) -> None:  # type: ignore[no-untyped-def]
     world, kb, _ = scene
     start = world.save()
-    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, 10.0)
     goal = ["container2", "cube1"]
-    before = relevant_objects(ctx, kb, goal, 0.1)
+    before = relevant_objects(world, start, kb, goal, 0.1)
     assert "lid1" not in before
     # a phase's last run leaves the cube on container1's lid
     lo, hi = world.bounding_box("container1")
@@ -265,6 +267,6 @@ def test_relevant_objects_are_those_near_the_goal_in_the_initial_state(scene) ->
     ]:
         assert world.execute(skill, args).success, skill
     assert "lid1" in world.objects_near(goal, 0.1), "the cube is next to container1 now"
-    assert relevant_objects(ctx, kb, goal, 0.1) == before
+    assert relevant_objects(world, start, kb, goal, 0.1) == before
     world.remove_position("p-test")
     world.restore(start)

@@ -250,30 +250,17 @@ def _explore(
     """One exploration for `goal`; its counters are added to `metrics`, a summary of each of
     its phases to `phases`."""
     ctx = ExplorationContext(
-        kb,
-        world,
-        planner,
-        goal,
-        random.Random(request.seed),
-        initial,
-        cfg.budget_s,
-        cfg.planner_timeout_s,
-        on_event,
-        should_stop,
-        closed_loop=cfg.closed_loop,
-        volatile_predicates=cfg.volatile_predicates,
-        event_interval_s=cfg.event_interval_s,
+        kb, world, planner, goal, random.Random(request.seed), initial, cfg, on_event, should_stop
     )
     demo = (
         request.demonstration.key_actions()
         if request.demonstration is not None and cfg.use_demonstration
         else ()
     )
-    explorer = Explorer(ctx, cfg, demonstration=demo, failed_plan=failed_plan, accept=accept)
+    explorer = Explorer(ctx, demonstration=demo, failed_plan=failed_plan, accept=accept)
     try:
         return explorer.run()
     finally:
-        assert ctx.exec_cache is not None
         add = {
             "iterations": explorer.iterations,
             "planner_calls": ctx.counters["planner_calls"],

@@ -3,19 +3,36 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from domains_store.model import Atom, KnowledgeBase, Literal
-from workers.explore.context import ExplorationContext, SequenceRun, Step
+from workers.explore.context import ExplorationContext, SequenceRun
 from workers.explore.observation import observe_positions, observe_state
 from workers.explore.sampling import (
+    Sampler,
     continuous_specs,
     is_position_type,
     redraw_position,
     sample_continuous,
     sample_position,
 )
+from workers.explore.step import Step
 from workers.planning.grounding import fluent_predicates
+
+#: key actions executed so far, and the state observed after them: a key boundary that
+#: closed-loop completion reached
+Reached = tuple[tuple[Step, ...], frozenset[Atom]]
+
+
+@dataclass(frozen=True)
+class Scope:
+    """What completion works from in one phase: the start state as the robot observed it, the
+    relevant objects (plans are first made over them, fresh positions drawn in their boxes)
+    and the objects closed-loop completion observes after each key action."""
+
+    init: frozenset[Atom]
+    relevant: tuple[str, ...]
+    observed: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -60,7 +77,7 @@ def ground_preconditions(kb: KnowledgeBase, step: Step) -> tuple[Literal, ...]:
 
 
 def _resample_free_positions(
-    ctx: ExplorationContext,
+    sampler: Sampler,
     kb: KnowledgeBase,
     fill: list[Step],
     state: frozenset[Atom],
@@ -94,7 +111,7 @@ def _resample_free_positions(
             if not is_position_type(kb.domain, p.type) or a in fixed or a in held:
                 continue
             if a not in renamed:
-                pos = sample_position(ctx, relevant, inflation)
+                pos = sample_position(sampler, relevant, inflation)
                 if pos is None:
                     break
                 renamed[a] = pos.name
@@ -132,9 +149,10 @@ def _fill(
     key: Step,
     state: frozenset[Atom],
     relevant: Sequence[str],
-    inflation: float,
 ) -> tuple[list[Step], KnowledgeBase] | None:
-    """The steps that make `key`'s preconditions true from `state` (planned), or None."""
+    """The steps that make `key`'s preconditions true from `state` (planned), or None; with
+    the knowledge plus the positions drawn for them (in boxes inflated by
+    `config.bbox_inflation`)."""
     goal = []
     for lit in ground_preconditions(kb, key):
         if lit.atom.predicate == "=":
@@ -148,34 +166,35 @@ def _fill(
     if not result.solved:
         return None
     fill = [Step(s[0], tuple(s[1:])) for s in result.plan]
-    fill = _resample_free_positions(ctx, kb, fill, state, goal, relevant, inflation)
-    kb = ctx.with_positions(kb, _positions_in(fill))
+    inflation = ctx.config.bbox_inflation
+    fill = _resample_free_positions(ctx.sampler, kb, fill, state, goal, relevant, inflation)
+    kb = ctx.positions.add_to(kb, _positions_in(fill))
     fill = [
-        Step(s.action, s.args, sample_continuous(ctx.rng, continuous_specs(ctx, s.action)))
+        Step(s.action, s.args, sample_continuous(ctx.rng, continuous_specs(ctx.world, s.action)))
         for s in fill
     ]
     return fill, kb
 
 
 def _with_new_positions(
-    ctx: ExplorationContext, kb: KnowledgeBase, init: frozenset[Atom]
+    ctx: ExplorationContext, kb: KnowledgeBase, scope: Scope
 ) -> frozenset[Atom]:
-    """`init` plus what holds of the sampled positions in `kb` in the initial state."""
-    fresh = [p for p in kb.position_index if p in ctx.temp_positions]
+    """`scope.init` plus what holds of the sampled positions in `kb` in the initial state."""
+    fresh = [p for p in kb.position_index if p in ctx.positions]
     if not fresh:
-        return init
+        return scope.init
     ctx.world.restore(ctx.initial_state)
-    return init | observe_positions(ctx.world, kb, ctx.observe_objects, fresh)
+    return scope.init | observe_positions(ctx.world, kb, scope.observed, fresh)
 
 
-def _observe(ctx: ExplorationContext, kb: KnowledgeBase, init: frozenset[Atom]) -> frozenset[Atom]:
-    """The state now: atoms over the observed objects as measured, others as they were
-    initially (measuring is what costs; far-away objects rarely change)."""
+def _observe(
+    ctx: ExplorationContext, kb: KnowledgeBase, init: frozenset[Atom], observed: Sequence[str]
+) -> frozenset[Atom]:
+    """The state now: atoms over the `observed` objects as measured, others as they were in
+    `init` (measuring is what costs; far-away objects rarely change)."""
     # Volatile atoms hold now, but the plan's first move would leave them stale in the model.
-    seen = observe_state(ctx.world, kb, ctx.observe_objects, ctx.volatile_predicates)
-    covered = (
-        set(ctx.observe_objects) | {c for c, _ in kb.domain.constants} | set(kb.position_index)
-    )
+    seen = observe_state(ctx.world, kb, observed, ctx.config.volatile_predicates)
+    covered = set(observed) | {c for c, _ in kb.domain.constants} | set(kb.position_index)
     return seen | {a for a in init if not covered.issuperset(a.args)}
 
 
@@ -183,27 +202,28 @@ def complete_and_run(
     ctx: ExplorationContext,
     kb: KnowledgeBase,
     keys: Sequence[Step],
-    init: frozenset[Atom],
-    relevant: Sequence[str],
-    inflation: float = 0.1,
+    scope: Scope,
     redraw: bool = False,
+    reached: list[Reached] | None = None,
 ) -> tuple[Completion, SequenceRun] | None:
-    """Complete and execute `keys`: in closed loop (the default) each key action's fill is
-    planned from the state observed after executing everything before it, so side effects
-    the model does not know about can still be planned with; in open loop, as Algorithm 2,
-    from the model's prediction, and the whole sequence is executed afterwards. With
-    `redraw` (closed loop), the sampled positions of a key action after the first are drawn
-    again relative to their entity's box as it is when the key action is reached (a position
-    in a drawer's box means the open drawer once it was opened).
+    """Complete and execute `keys`: in closed loop (`config.closed_loop`, the default) each key
+    action's fill is planned from the state observed after executing everything before it, so
+    side effects the model does not know about can still be planned with; in open loop, as
+    Algorithm 2, from the model's prediction, and the whole sequence is executed afterwards.
+    With `redraw` (closed loop), the sampled positions of a key action after the first are
+    drawn again relative to their entity's box as it is when the key action is reached (a
+    position in a drawer's box means the open drawer once it was opened).
 
     None if some fill cannot be planned; otherwise the completion (cut where execution
-    stopped) and the run, which tells whether and where the goal was reached."""
-    init = _with_new_positions(ctx, kb, init)
-    if not ctx.closed_loop:
-        comp = complete_sequence(ctx, kb, keys, init, relevant, inflation)
+    stopped) and the run, which tells whether and where the goal was reached. After (closed
+    loop): every key boundary reached, and where a whole sequence that neither failed nor
+    reached the goal got to, is appended to `reached` (if given), in the order reached."""
+    init = _with_new_positions(ctx, kb, scope)
+    if not ctx.config.closed_loop:
+        comp = complete_sequence(ctx, kb, keys, replace(scope, init=init))
         if comp is None:
             return None
-        return comp, ctx.run_sequence(ctx.with_positions(kb, comp.positions(kb)), comp.steps)
+        return comp, ctx.run_sequence(ctx.positions.add_to(kb, comp.positions(kb)), comp.steps)
     pre: list[Step] = []
     main: list[Step] = []
     key_idx: list[int] = []
@@ -215,9 +235,10 @@ def complete_and_run(
                 return Completion(tuple(pre), tuple(main), tuple(key_idx)), run
             if redraw:
                 key, kb = _redraw(ctx, kb, key)
-            state = _observe(ctx, kb, init)
-            ctx.reached_prefixes.append((tuple(main[i] for i in key_idx), state))
-        got = _fill(ctx, kb, key, state, relevant, inflation)
+            state = _observe(ctx, kb, init, scope.observed)
+            if reached is not None:
+                reached.append((tuple(main[i] for i in key_idx), state))
+        got = _fill(ctx, kb, key, state, scope.relevant)
         if got is None:
             return None
         fill, kb = got
@@ -229,9 +250,9 @@ def complete_and_run(
         main.append(key)
     comp = Completion(tuple(pre), tuple(main), tuple(key_idx))
     run = ctx.run_sequence(kb, comp.steps)
-    if run.failed_at is None and not run.reached:
+    if run.failed_at is None and not run.reached and reached is not None:
         # where the whole sequence got to, for a later sample to continue from
-        ctx.reached_prefixes.append((tuple(main[i] for i in key_idx), _observe(ctx, kb, init)))
+        reached.append((tuple(main[i] for i in key_idx), _observe(ctx, kb, init, scope.observed)))
     return comp, run
 
 
@@ -239,33 +260,28 @@ def _redraw(ctx: ExplorationContext, kb: KnowledgeBase, key: Step) -> tuple[Step
     """`key` with its sampled positions drawn again in their entities' boxes as they are now."""
     args = list(key.args)
     for i, a in enumerate(args):
-        new = redraw_position(ctx, a)
+        new = redraw_position(ctx.sampler, a)
         if new is not None:
             args[i] = new.name
     if args == list(key.args):
         return key, kb
-    return Step(key.action, tuple(args), key.continuous), ctx.with_positions(kb, args)
+    return Step(key.action, tuple(args), key.continuous), ctx.positions.add_to(kb, args)
 
 
 def complete_sequence(
-    ctx: ExplorationContext,
-    kb: KnowledgeBase,
-    keys: Sequence[Step],
-    init: frozenset[Atom],
-    relevant: Sequence[str],
-    inflation: float = 0.1,
+    ctx: ExplorationContext, kb: KnowledgeBase, keys: Sequence[Step], scope: Scope
 ) -> Completion | None:
     """Algorithm 2: for each key action, plan from the tracked state to its preconditions and
     splice the fill in front of it; then apply the fill's and the key action's effects.
 
     Returns None if some key action's preconditions cannot be planned for (or an equality
     precondition is false). `kb` must already contain the positions the keys use."""
-    state = _with_new_positions(ctx, kb, init)
+    state = _with_new_positions(ctx, kb, scope)
     pre: list[Step] = []
     main: list[Step] = []
     key_idx: list[int] = []
     for n, key in enumerate(keys):
-        got = _fill(ctx, kb, key, state, relevant, inflation)
+        got = _fill(ctx, kb, key, state, scope.relevant)
         if got is None:
             return None
         fill, kb = got

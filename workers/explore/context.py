@@ -1,4 +1,4 @@
-"""What one exploration carries around: the step type, the world, the planner, clocks, counters."""
+"""What one exploration run uses: its resources, its configuration, its sampled positions."""
 
 from __future__ import annotations
 
@@ -10,35 +10,16 @@ from collections.abc import Callable, Collection, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
-from domains_store.model import (
-    Atom,
-    HiddenValue,
-    KnowledgeBase,
-    Literal,
-    Position,
-)
+from domains_store.model import Atom, KnowledgeBase, Literal
 from workers.execution import execute_step
+from workers.explore.config import ExplorerConfig
+from workers.explore.positions import PositionPool
+from workers.explore.sampling import Sampler
+from workers.explore.step import Step
 from workers.planning.base import Planner, PlanningTask, PlanResult
 from workers.world import World
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True, order=True)
-class Step:
-    """One action of a sequence: the action, its PDDL arguments, and continuous values."""
-
-    action: str
-    args: tuple[str, ...]
-    continuous: tuple[tuple[str, HiddenValue], ...] = ()
-
-    def __str__(self) -> str:
-        extra = "".join(f" {k}={v}" for k, v in self.continuous)
-        return "(" + " ".join((self.action, *self.args)) + ")" + extra
-
-    @property
-    def pddl(self) -> tuple[str, ...]:
-        return (self.action, *self.args)
 
 
 #: the reason of a run that stopped at a prefix that failed before (restored, not re-run)
@@ -118,7 +99,16 @@ class SequenceRun:
 
 @dataclass
 class ExplorationContext:
-    """Shared state of one exploration run."""
+    """The resources of one exploration run, the configuration it runs with and the positions
+    it samples.
+
+    Resources: the knowledge and the goal explored for, the world (in `initial_state` at the
+    start of every sequence run), the planner, the random source, the clock the budget is
+    measured on, the event sink, the counters and the execution cache. The configuration is
+    `config` itself (nothing of it is copied here); `positions` the temporary positions drawn,
+    and `sampler` what sampling draws with. What a phase of the exploration keeps (the objects
+    it observes, the prefixes it reached) is the phase's own and not held here; `phase` is
+    only the label progress events carry."""
 
     kb: KnowledgeBase
     world: World
@@ -126,41 +116,26 @@ class ExplorationContext:
     goal: tuple[Literal, ...]
     rng: random.Random
     initial_state: int
-    budget_s: float
-    planner_timeout_s: float = 10.0
+    config: ExplorerConfig = field(default_factory=ExplorerConfig)
     on_event: Callable[[dict[str, object]], None] | None = None
     should_stop: Callable[[], bool] | None = None
+    positions: PositionPool = field(default_factory=PositionPool)
     clock: Clock = field(default_factory=Clock)
     counters: Counter[str] = field(default_factory=Counter)
-    exec_cache: ExecutionCache | None = None
-    temp_positions: dict[str, Position] = field(default_factory=dict)
-    #: objects whose atoms are observed when completion plans from the world's state
-    observe_objects: tuple[str, ...] = ()
-    #: plan each key action's fill from the observed state after what precedes it
-    closed_loop: bool = True
-    #: predicates whose observed atoms closed-loop completion leaves out of its plans' start
-    volatile_predicates: tuple[str, ...] = ()
-    #: how a sampled position was drawn: the entity whose inflated box it is in, where in the
-    #: box (fractions of each side), and the inflation; so it can be drawn again later
-    position_anchors: dict[str, tuple[str, tuple[float, float, float], float]] = field(
-        default_factory=dict
-    )
-    #: (key actions executed so far, the state observed after them) at each key boundary
-    #: closed-loop completion reached since the explorer last took them
-    reached_prefixes: list[tuple[tuple[Step, ...], frozenset[Atom]]] = field(default_factory=list)
-    #: the phase now running, and how often (at least) long work reports progress
-    phase: str = ""
-    event_interval_s: float = 2.0
-    _last_event_t: float = 0.0
-    _position_counter: int = 0
+    exec_cache: ExecutionCache = field(init=False)
+    sampler: Sampler = field(init=False)
+    #: the phase now running, as progress events name it (the explorer sets it)
+    phase: str = field(default="", init=False)
+    _last_event_t: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
-        if self.exec_cache is None:
-            self.exec_cache = ExecutionCache(self.world)
+        self.exec_cache = ExecutionCache(self.world)
+        self.sampler = Sampler(self.world, self.rng, self.positions)
 
     # --- time and events -------------------------------------------------------------
     def time_left(self) -> float:
-        return self.budget_s - self.clock.elapsed()
+        """Seconds of `config.budget_s` not yet spent."""
+        return self.config.budget_s - self.clock.elapsed()
 
     def check_stop(self) -> None:
         """Raise Cancelled if the caller wants the run to stop."""
@@ -173,26 +148,10 @@ class ExplorationContext:
             self.on_event({"event": kind, "t": round(self.clock.elapsed(), 3), **data})
 
     def tick(self, **data: object) -> None:
-        """An `iteration` event with `data` if nothing was sent for `event_interval_s`, so
-        long work (sampling that finds nothing, refinement, verification) is never silent."""
-        if self.clock.elapsed() - self._last_event_t >= self.event_interval_s:
+        """An `iteration` event with `data` if nothing was sent for `config.event_interval_s`,
+        so long work (sampling that finds nothing, refinement, verification) is never silent."""
+        if self.clock.elapsed() - self._last_event_t >= self.config.event_interval_s:
             self.emit("iteration", phase=self.phase, **data)
-
-    # --- positions -------------------------------------------------------------------
-    def new_position(self, xyz: tuple[float, float, float]) -> Position:
-        """A fresh temporary position object."""
-        self._position_counter += 1
-        p = Position(f"sample-{self._position_counter}", xyz)
-        self.temp_positions[p.name] = p
-        return p
-
-    def with_positions(self, kb: KnowledgeBase, positions: Sequence[str]) -> KnowledgeBase:
-        """`kb` plus the temporary positions named in `positions`."""
-        for name in sorted(set(positions)):
-            p = self.temp_positions.get(name)
-            if p is not None and name not in kb.position_index:
-                kb = kb.with_position(p).with_object_types(name, ["position"])
-        return kb
 
     # --- planning --------------------------------------------------------------------
     def plan(
@@ -214,11 +173,11 @@ class ExplorationContext:
                 objects = tuple(o for o in task.objects if o[0] in focus or o[0] in constants)
                 if len(objects) < len(task.objects):
                     small = replace(task, objects=objects)
-                    result = self.planner.solve(small, self.planner_timeout_s)
+                    result = self.planner.solve(small, self.config.planner_timeout_s)
                     if result.solved:
                         return result
                     self.counters["planner_focus_misses"] += 1
-            return self.planner.solve(task, self.planner_timeout_s)
+            return self.planner.solve(task, self.config.planner_timeout_s)
 
     # --- execution -------------------------------------------------------------------
     def goal_holds(self) -> bool:
@@ -236,7 +195,6 @@ class ExplorationContext:
 
         Prefixes already executed are restored from the execution cache instead of being
         simulated again. After: the world is in the state after the last executed step."""
-        assert self.exec_cache is not None
         start = self.initial_state if start_state is None else start_state
         goal_at: int | None = None
         self.world.restore(start)

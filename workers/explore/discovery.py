@@ -7,8 +7,9 @@ from dataclasses import dataclass
 
 from domains_store.model import Atom, KnowledgeBase, Literal
 from workers.explore.completion import Completion
-from workers.explore.context import ExplorationContext, Step
+from workers.explore.context import ExplorationContext
 from workers.explore.observation import relevant_atoms
+from workers.explore.step import Step
 
 
 @dataclass(frozen=True, order=True)

@@ -26,9 +26,9 @@ from domains_store.model import (
     Literal,
     PositionConflict,
 )
-from workers.explore.completion import Completion, complete_and_run
-from workers.explore.config import ExplorerConfig, LengthStrategy
-from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun, Step
+from workers.explore.completion import Completion, Reached, Scope, complete_and_run
+from workers.explore.config import LengthStrategy
+from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun
 from workers.explore.discovery import Candidate, discover_preconditions
 from workers.explore.extension import (
     Extension,
@@ -49,6 +49,7 @@ from workers.explore.sampling import (
     sample_action,
     transfer_position,
 )
+from workers.explore.step import Step
 from workers.explore.verification import goal_entities
 
 log = logging.getLogger(__name__)
@@ -168,23 +169,26 @@ class Explorer:
     def __init__(
         self,
         ctx: ExplorationContext,
-        config: ExplorerConfig,
         demonstration: Sequence[KeyAction] = (),
         failed_plan: Sequence[tuple[str, ...]] = (),
         accept: Callable[[ExplorationResult], ExplorationResult | None] | None = None,
     ) -> None:
         """`accept` decides whether an extension is kept (it verifies it and may repair it);
-        returning None rejects it and exploration goes on."""
+        returning None rejects it and exploration goes on. The configuration is
+        `ctx.config`."""
         self.ctx = ctx
         self.accept = accept
-        self.config = config
+        self.config = ctx.config
         self.demonstration = tuple(demonstration)
         self.failed_plan = tuple(failed_plan)
         self.tried: set[tuple[object, ...]] = set()
         self.iterations = 0
         self.phase_log: list[dict[str, object]] = []
         self.entities = goal_entities(ctx.goal)
-        self.discovery_predicates = config.discovery_predicates
+        #: the objects the running phase observes, and the key boundaries its completions
+        #: reached since the loop last took them
+        self.observed: tuple[str, ...] = ()
+        self.reached: list[Reached] = []
         self.stuck_step: Step | None = None
         #: the prefix (by signature) the last sample started from, and per prefix how many
         #: samples started from it reached neither the goal nor a new state
@@ -197,8 +201,8 @@ class Explorer:
     def run(self) -> ExplorationResult:
         ctx, cfg = self.ctx, self.config
         ctx.world.restore(ctx.initial_state)
-        measure_objects = relevant_objects(ctx, ctx.kb, self.entities, cfg.measure_radius)
-        ctx.observe_objects = measure_objects
+        measure_objects = self._relevant(ctx.kb, cfg.measure_radius)
+        self.observed = measure_objects
         self.init = observe_state(ctx.world, ctx.kb, measure_objects)
         ctx.emit("exploration_started", goal=[str(g) for g in ctx.goal])
         result: ExplorationResult | None = None
@@ -249,10 +253,15 @@ class Explorer:
             )
         return self._allowed[key]
 
+    def _relevant(self, kb: KnowledgeBase, radius: float) -> tuple[str, ...]:
+        """The goal entities and the objects of `kb` within `radius` of them initially."""
+        ctx = self.ctx
+        return relevant_objects(ctx.world, ctx.initial_state, kb, self.entities, radius)
+
     def _phase_radius(
         self, radius: float, budget: float, last: bool = False
     ) -> ExplorationResult | None:
-        relevant = relevant_objects(self.ctx, self.ctx.kb, self.entities, radius)
+        relevant = self._relevant(self.ctx.kb, radius)
         return self._sampling_loop(
             f"radius-{radius:g}",
             budget,
@@ -267,7 +276,7 @@ class Explorer:
         )
 
     def _phase_demo(self, budget: float) -> ExplorationResult | None:
-        relevant = relevant_objects(self.ctx, self.ctx.kb, self.entities, max(self.config.radii))
+        relevant = self._relevant(self.ctx.kb, max(self.config.radii))
         n = len(self.demonstration)
         return self._sampling_loop(
             "demonstration",
@@ -297,7 +306,7 @@ class Explorer:
                 )
         if not sub:
             return None
-        relevant = relevant_objects(self.ctx, kb, self.entities, max(self.config.radii))
+        relevant = self._relevant(kb, max(self.config.radii))
         lo = len(sub)
         hi = max(self.config.l_max, lo + 1)
         return self._sampling_loop(
@@ -311,7 +320,7 @@ class Explorer:
             return None
         t0 = time.perf_counter()
         # The closest objects are the likeliest to play the parts the learned action needs.
-        relevant = relevant_objects(ctx, kb, self.entities, min(self.config.radii))
+        relevant = self._relevant(kb, min(self.config.radii))
         relaxed = relax_types(kb, self.entities, relevant)
         result = ctx.plan(relaxed, self.init, ctx.goal)
         if not result.solved or not result.plan:
@@ -350,7 +359,7 @@ class Explorer:
                         continue
                     # where the learned position was relative to the object it belonged to,
                     # if the candidate puts another object in that part
-                    moved = transfer_position(ctx, kb.position_index[v].xyz, objects, given)
+                    moved = transfer_position(ctx.sampler, kb.position_index[v].xyz, objects, given)
                     reuse.setdefault(k, []).append(moved.name if moved else v)
         t_phase = ctx.clock.elapsed()
 
@@ -488,7 +497,7 @@ class Explorer:
         keys.extend(given)
         for k in keys[start:]:
             step = sample_action(
-                ctx,
+                ctx.sampler,
                 kb,
                 k.action,
                 dict(k.given),
@@ -521,24 +530,29 @@ class Explorer:
             )
         return self._navigation_goal[kb.domain]
 
-    def _signature(self, state: frozenset[Atom]) -> frozenset[Atom]:
+    def _signature(self, state: frozenset[Atom], observed: Sequence[str]) -> frozenset[Atom]:
         """What of `state` tells two states apart for prefix reuse: atoms of the discovery
-        predicates (all but the volatile ones if none are set) over the observed objects."""
-        preds = set(self.discovery_predicates) or {
+        predicates (all but the volatile ones if none are set) over the `observed` objects."""
+        preds = set(self.config.discovery_predicates) or {
             p.name for p in self.ctx.kb.domain.predicates
-        } - set(self.ctx.volatile_predicates)
-        seen = set(self.ctx.observe_objects)
+        } - set(self.config.volatile_predicates)
+        seen = set(observed)
         return frozenset(a for a in state if a.predicate in preds and seen.issuperset(a.args))
 
     def _note_prefixes(
-        self, store: dict[frozenset[Atom], tuple[Step, ...]], start: frozenset[Atom]
+        self,
+        store: dict[frozenset[Atom], tuple[Step, ...]],
+        start: frozenset[Atom],
+        reached: list[Reached],
+        observed: Sequence[str],
     ) -> None:
-        """Keep the key actions of each newly reached state that differs from `start`."""
-        for keys, state in self.ctx.reached_prefixes:
-            sig = self._signature(state)
+        """Keep in `store` the key actions of each state in `reached` whose signature (over the
+        `observed` objects) differs from `start` and is new to it. After: `reached` is empty."""
+        for keys, state in reached:
+            sig = self._signature(state, observed)
             if sig != start and sig not in store:
                 store[sig] = keys
-        self.ctx.reached_prefixes.clear()
+        reached.clear()
 
     def _sampling_loop(
         self,
@@ -572,7 +586,8 @@ class Explorer:
         n = 0
         ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
         # Closed-loop completion observes the phase's relevant objects (and the goal's).
-        ctx.observe_objects = tuple(sorted(set(relevant) | set(self.entities)))
+        self.observed = tuple(sorted(set(relevant) | set(self.entities)))
+        scope = Scope(self.init, tuple(relevant), self.observed)
         # States reached that differ from the start, and the key actions that reached each
         # first. Without given key actions a sample may continue from any of them (what one key
         # action uncovered, the next builds on), from prefixes of fewer than l_max key actions;
@@ -583,8 +598,8 @@ class Explorer:
         def store_for(length: int) -> dict[frozenset[Atom], tuple[Step, ...]]:
             return prefixes.setdefault(length if given else 0, {})
 
-        start_signature = self._signature(self.init)
-        ctx.reached_prefixes.clear()
+        start_signature = self._signature(self.init, self.observed)
+        self.reached.clear()
         log.info("phase %s: %.1f s, lengths %s, relevant %s", phase, budget, lengths, relevant)
         result: ExplorationResult | None = None
         while ctx.clock.elapsed() - t_start < budget:
@@ -665,14 +680,14 @@ class Explorer:
                         continue
                     self.tried.add(key)
                 only_duplicates = False
-                work_kb = ctx.with_positions(kb, [a for s in keys for a in s.args])
+                work_kb = ctx.positions.add_to(kb, [a for s in keys for a in s.args])
                 with ctx.clock.timed("completion"):
                     got = complete_and_run(
-                        ctx, work_kb, keys, self.init, relevant, cfg.bbox_inflation, redraw=True
+                        ctx, work_kb, keys, scope, redraw=True, reached=self.reached
                     )
                 store = store_for(length)
                 before = len(store)
-                self._note_prefixes(store, start_signature)
+                self._note_prefixes(store, start_signature, self.reached, self.observed)
                 if (
                     self.prefix_used is not None
                     and len(store) == before
@@ -703,7 +718,7 @@ class Explorer:
                     break
             else:
                 repeated_failures = 0
-            work_kb = ctx.with_positions(work_kb, completion.positions(work_kb))
+            work_kb = ctx.positions.add_to(work_kb, completion.positions(work_kb))
             if run.failed_at is None:
                 counters["plan_success"] += 1
             if n % 10 == 0:
@@ -741,14 +756,13 @@ class Explorer:
         ctx, cfg = self.ctx, self.config
         if cfg.refine:
             with ctx.clock.timed("refinement"):
-                completion, run = refine_sequence(
-                    ctx, kb, completion, run, self.init, relevant, cfg.bbox_inflation
-                )
-        kb = ctx.with_positions(kb, completion.positions(kb))
+                scope = Scope(self.init, tuple(relevant), self.observed)
+                completion, run = refine_sequence(ctx, kb, completion, run, scope, self.reached)
+        kb = ctx.positions.add_to(kb, completion.positions(kb))
         try:
             with ctx.clock.timed("discovery"):
                 candidates = (
-                    discover_preconditions(ctx, kb, completion, relevant, self.discovery_predicates)
+                    discover_preconditions(ctx, kb, completion, relevant, cfg.discovery_predicates)
                     if len(completion.main) > 1 or completion.pre
                     else []
                 )
@@ -761,26 +775,21 @@ class Explorer:
                 if mode == "generalize":
                     ext = _generalize(ctx, ctx.kb, completion)
                 else:
+                    final = mode == "c1"
                     ext = extend_knowledge(
-                        ctx,
-                        ctx.kb,
-                        completion,
-                        candidates,
-                        ctx.goal,
-                        create_final=(mode == "c1"),
-                        volatile=ctx.volatile_predicates,
+                        ctx, ctx.kb, completion, candidates, self.observed, create_final=final
                     )
                 alternatives: tuple[KnowledgeBase, ...] = ()
                 if mode == "c1" and len(completion.keys) > 1:
                     # If the chained meta-actions do not verify (the planner combines a part
                     # with other knowledge where the part's model is too weak), the whole
                     # sequence as one meta-action is tried.
-                    whole = _final_extension(ctx, completion, candidates, whole=True)
+                    whole = _final_extension(ctx, completion, candidates, self.observed, True)
                     if whole is not None and whole != ext.kb:
                         alternatives = (whole,)
                 if mode == "c2":
                     ext = self._adapt_failing_action(kb, ext, completion)
-                    new = _final_extension(ctx, completion, candidates, whole=False)
+                    new = _final_extension(ctx, completion, candidates, self.observed, False)
                     alternatives = (new,) if new is not None else ()
             except (ExtensionRejected, PositionConflict) as exc:
                 ctx.counters["extensions_rejected"] += 1
@@ -819,7 +828,7 @@ class Explorer:
             return ext
         bad = plan[failed_run.failed_at]
         ctx.run_sequence(kb, plan[: failed_run.failed_at], stop_at_goal=False)
-        before_fail = observe_state(ctx.world, kb, ctx.observe_objects)
+        before_fail = observe_state(ctx.world, kb, self.observed)
         steps = completion.steps
         match = next((i for i, s in enumerate(steps) if s == bad), None)
         if match is None:
@@ -827,7 +836,7 @@ class Explorer:
         if match is None:
             return ext
         ctx.run_sequence(kb, steps[:match], stop_at_goal=False)
-        before_ok = observe_state(ctx.world, kb, ctx.observe_objects)
+        before_ok = observe_state(ctx.world, kb, self.observed)
         action = kb.domain.action(bad.action)
 
         def lifted(step: Step, state: frozenset[Atom]) -> set[Atom]:
@@ -857,20 +866,14 @@ def _final_extension(
     ctx: ExplorationContext,
     completion: Completion,
     candidates: Sequence[Candidate],
+    observed: Sequence[str],
     whole: bool,
 ) -> KnowledgeBase | None:
     """The knowledge extended with new meta-actions ending in the goal (`whole`: one for the
     whole sequence), as an alternative candidate; None if the extension is rejected."""
     try:
         return extend_knowledge(
-            ctx,
-            ctx.kb,
-            completion,
-            candidates,
-            ctx.goal,
-            create_final=True,
-            volatile=ctx.volatile_predicates,
-            whole=whole,
+            ctx, ctx.kb, completion, candidates, observed, create_final=True, whole=whole
         ).kb
     except (ExtensionRejected, PositionConflict) as exc:
         log.info("no alternative extension (whole=%s): %s", whole, exc)
@@ -881,6 +884,6 @@ def _generalize(ctx: ExplorationContext, kb: KnowledgeBase, completion: Completi
     from workers.explore.extension import make_positions_permanent, next_extension_number
 
     number = next_extension_number(kb)
-    kb, steps = make_positions_permanent(ctx, kb, completion.steps, number)
+    kb, steps = make_positions_permanent(ctx.positions, kb, completion.steps, number)
     kb, changed = generalize_sequence(kb, steps)
     return Extension(kb, (), tuple(changed))

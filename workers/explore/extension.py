@@ -31,7 +31,7 @@ from domains_store.model import (
     TypeDef,
 )
 from workers.explore.completion import Completion
-from workers.explore.context import ExplorationContext, Step
+from workers.explore.context import ExplorationContext
 from workers.explore.discovery import Candidate
 from workers.explore.lifting import (
     Contradiction,
@@ -42,7 +42,9 @@ from workers.explore.lifting import (
     touches,
 )
 from workers.explore.observation import observe_state
+from workers.explore.positions import PositionPool
 from workers.explore.sampling import is_position_type
+from workers.explore.step import Step
 
 _EXTENSION = re.compile(r"^extension (\d+)")
 _POSITION_NUMBER = re.compile(r"^pos-(\d+)-")
@@ -77,7 +79,7 @@ def next_extension_number(kb: KnowledgeBase) -> int:
 
 
 def make_positions_permanent(
-    ctx: ExplorationContext, kb: KnowledgeBase, steps: Sequence[Step], number: int
+    positions: PositionPool, kb: KnowledgeBase, steps: Sequence[Step], number: int
 ) -> tuple[KnowledgeBase, list[Step]]:
     """Give the temporary positions used by `steps` permanent names (`pos-<n>-<k>`, never one
     the KB already has: learned positions do not move), add them to the KB as objects of type
@@ -85,12 +87,13 @@ def make_positions_permanent(
     renamed: dict[str, str] = {}
     for s in steps:
         for a in s.args:
-            if a in ctx.temp_positions and a not in renamed:
+            if a in positions and a not in renamed:
                 renamed[a] = kb.fresh_position_name(
                     f"pos-{number}-{len(renamed) + 1}", renamed.values()
                 )
     for old, new in renamed.items():
-        p = ctx.temp_positions[old]
+        p = positions.get(old)
+        assert p is not None
         kb = kb.with_position(replace(p, name=new)).with_object_types(new, ["position"])
     out = [Step(s.action, tuple(renamed.get(a, a) for a in s.args), s.continuous) for s in steps]
     return kb, out
@@ -270,24 +273,26 @@ def extend_knowledge(
     kb: KnowledgeBase,
     completion: Completion,
     candidates: Sequence[Candidate],
-    goal: Sequence[Literal],
+    observed_objects: Sequence[str],
     create_final: bool,
-    volatile: Sequence[str] = (),
     whole: bool = False,
 ) -> Extension:
-    """ExtendSymbolicDescription: new meta-actions for key actions with side effects and,
-    if `create_final` (case C1), for the last key action with the goal as effect; otherwise
-    the last key action's existing action is generalized with the chained side effects.
-    With `whole` (and `create_final`), one meta-action from the first key action to the last
-    instead: less general, but the planner cannot recombine its parts with other knowledge
-    where the model of a part is too weak.
+    """ExtendSymbolicDescription for `ctx.goal`: new meta-actions for key actions with side
+    effects and, if `create_final` (case C1), for the last key action with the goal as effect;
+    otherwise the last key action's existing action is generalized with the chained side
+    effects. With `whole` (and `create_final`), one meta-action from the first key action to
+    the last instead: less general, but the planner cannot recombine its parts with other
+    knowledge where the model of a part is too weak.
 
     The sequence is made consistent with the model from the initial state as the robot sees it
-    (without volatile atoms) before it is lifted. Raises ExtensionRejected if a new action
-    would be unusable."""
+    (the `observed_objects` and those the steps use, without the volatile predicates of
+    `ctx.config`) before it is lifted. Raises ExtensionRejected if a new action would be
+    unusable."""
+    volatile = ctx.config.volatile_predicates
+    goal = ctx.goal
     number = next_extension_number(kb)
-    kb, steps = make_positions_permanent(ctx, kb, completion.steps, number)
-    start_state = initial_view(ctx, kb, steps, volatile)
+    kb, steps = make_positions_permanent(ctx.positions, kb, completion.steps, number)
+    start_state = initial_view(ctx, kb, steps, observed_objects, volatile)
     n_pre = len(completion.pre)
     rename = {
         old: new
@@ -349,12 +354,16 @@ def extend_knowledge(
 
 
 def initial_view(
-    ctx: ExplorationContext, kb: KnowledgeBase, steps: Sequence[Step], volatile: Sequence[str]
+    ctx: ExplorationContext,
+    kb: KnowledgeBase,
+    steps: Sequence[Step],
+    observed: Sequence[str],
+    volatile: Sequence[str],
 ) -> frozenset[Atom]:
-    """What the robot observes in the initial state of the objects observed in exploration and
-    those `steps` use, volatile predicates left out (the world is left in that state)."""
+    """What the robot observes in the initial state of the `observed` objects and those
+    `steps` use, volatile predicates left out (the world is left in that state)."""
     ctx.world.restore(ctx.initial_state)
-    objects = set(ctx.observe_objects) | {a for s in steps for a in s.args}
+    objects = set(observed) | {a for s in steps for a in s.args}
     known = set(kb.object_types) | {c for c, _ in kb.domain.constants}
     return observe_state(ctx.world, kb, sorted(objects & known), volatile)
 

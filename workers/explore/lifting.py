@@ -24,8 +24,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal
-from workers.explore.context import Step
 from workers.explore.sampling import static_predicates
+from workers.explore.step import Step
 
 
 @dataclass(frozen=True)

@@ -39,10 +39,11 @@ from fractions import Fraction
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
 from workers.execution import execute_step
-from workers.explore.context import Cancelled, Clock, ExplorationContext, Step
-from workers.explore.explorer import goal_entities
+from workers.explore.context import Cancelled, Clock
 from workers.explore.observation import observe_state
+from workers.explore.positions import PositionPool
 from workers.explore.sampling import (
+    Sampler,
     candidate_bindings,
     continuous_specs,
     is_position_type,
@@ -52,7 +53,8 @@ from workers.explore.sampling import (
     sample_position,
     static_predicates,
 )
-from workers.planning.base import PlanningTask, PlanResult, PlanStatus
+from workers.explore.step import Step
+from workers.explore.verification import goal_entities
 from workers.world import World
 
 log = logging.getLogger(__name__)
@@ -105,18 +107,6 @@ def _integer_root(m: int, q: int) -> int:
         if nxt >= k:
             return k
         k = nxt
-
-
-class _NoPlanner:
-    """The planner slot of the sampling context: MCTS never plans, so every call says so."""
-
-    name = "none"
-
-    def solve(self, task: PlanningTask, timeout_s: float = 10.0) -> PlanResult:
-        return PlanResult(PlanStatus.ERROR, message="MCTS does not plan")
-
-    def close(self) -> None:
-        return None
 
 
 @dataclass(frozen=True)
@@ -225,7 +215,7 @@ class MCTSResult:
 
 
 class _Search:
-    """One MCTS run; `run()` once. Holds the tree, the sampling context and the counters."""
+    """One MCTS run; `run()` once. Holds the tree, what sampling draws with, the counters."""
 
     def __init__(
         self,
@@ -245,12 +235,12 @@ class _Search:
     ) -> None:
         self.kb, self.world, self.goal = kb, world, goal
         self.budget_s, self.max_depth, self.alpha, self.c = budget_s, max_depth, alpha, c
-        self.on_event, self.trace = on_event, trace
+        self.on_event, self.should_stop, self.trace = on_event, should_stop, trace
         self.rng = random.Random(seed)
         self.clock = Clock()
-        self.ctx = ExplorationContext(
-            kb, world, _NoPlanner(), goal, self.rng, 0, budget_s, should_stop=should_stop
-        )
+        #: the positions sampled in the nodes, drawn as exploration draws them
+        self.positions = PositionPool()
+        self.sampler = Sampler(world, self.rng, self.positions)
         self.counters: dict[str, int] = dict.fromkeys(
             ("iterations", "expansions", "failed_actions", "nodes", "saves", "frees", "options"), 0
         )
@@ -290,11 +280,12 @@ class _Search:
         robots = self.kb.objects_of_type(pred.params[1].type)
         return ("in-reach", robots[0]) if robots else None
 
-    def _measure_root(self) -> None:
-        """Fix the candidate arguments and the names observed in every node."""
+    def _measure_root(self, root_state: int) -> None:
+        """Fix the candidate arguments and the names observed in every node (measured in the
+        saved `root_state`, which the world is left in)."""
         entities = goal_entities(self.goal)
         constants = {name for name, _ in self.kb.domain.constants}
-        near = relevant_objects(self.ctx, self.kb, entities, CLOSEBY_RADIUS)
+        near = relevant_objects(self.world, root_state, self.kb, entities, CLOSEBY_RADIUS)
         self.relevant = tuple(sorted(set(near) | constants))
         if self.world.name == "pddl":
             self.observed_names = frozenset(name for name, _ in self.kb.all_objects())
@@ -357,14 +348,14 @@ class _Search:
         tries = REACHABLE_TRIES if kind == "reachable" else 1
         add = getattr(self.world, "add_position", None)
         for _ in range(tries):
-            pos = sample_position(self.ctx, self.relevant, BBOX_INFLATION)
+            pos = sample_position(self.sampler, self.relevant, BBOX_INFLATION)
             if pos is None:
                 return None
             if add is not None:
                 add(pos)
             if kind == "plain" or self._reachable(pos):
                 return pos
-            self.ctx.temp_positions.pop(pos.name, None)
+            self.positions.forget(pos.name)
         return None
 
     def _reachable(self, pos: Position) -> bool:
@@ -394,7 +385,7 @@ class _Search:
     # --- options -----------------------------------------------------------------------------
     def _step(self, action: Action, binding: dict[str, str]) -> Step:
         args = tuple(binding[p.name] for p in action.parameters)
-        cont = sample_continuous(self.rng, continuous_specs(self.ctx, action.name))
+        cont = sample_continuous(self.rng, continuous_specs(self.world, action.name))
         return Step(action.name, args, cont)
 
     def _option(self, node: Node, action: Action, binding: dict[str, str]) -> Option:
@@ -414,7 +405,7 @@ class _Search:
         key = (action.name, node.static)
         if not node.sample_kind and not fixed and key in self._bindings_cache:
             return self._bindings_cache[key]
-        kb = self.ctx.with_positions(self.kb, sorted(node.sample_kind))
+        kb = self.positions.add_to(self.kb, node.sample_kind)
         relevant = tuple(sorted(set(self.relevant) | set(node.sample_kind)))
         it = candidate_bindings(kb, action, fixed, relevant, node.static)
         got = tuple(itertools.islice(it, MAX_BINDINGS))
@@ -512,7 +503,7 @@ class _Search:
         with self.clock.timed("sample_feasible"):
             self._draw_samples(node)
         with self.clock.timed("observe"):
-            kb = self.ctx.with_positions(self.kb, sorted(node.sample_kind))
+            kb = self.positions.add_to(self.kb, node.sample_kind)
             node.observed = self._intern(observe_state(self.world, kb, self.relevant))
             node.names = (
                 self.observed_names | frozenset(node.sample_kind)
@@ -538,7 +529,7 @@ class _Search:
                 fresh = self._replacement(node, option)
             if fresh is not None:
                 node.untried.append(fresh)
-        work_kb = self.ctx.with_positions(self.kb, option.positions)
+        work_kb = self.positions.add_to(self.kb, option.positions)
         with self.clock.timed("execution"):
             report = execute_step(
                 self.world, work_kb, option.step.pddl, dict(option.step.continuous)
@@ -602,7 +593,8 @@ class _Search:
         Returns (terminal node, path) or None if the budget ran out mid-way."""
         node, path = root, [root]
         while True:
-            self.ctx.check_stop()
+            if self.should_stop is not None and self.should_stop():
+                raise Cancelled()
             if self.clock.elapsed() >= self.budget_s:
                 return None
             node.visits += 1
@@ -655,12 +647,11 @@ class _Search:
         sim0 = float(getattr(self.world, "sim_time_s", 0.0))
         root_state = self._save()
         root = Node(0, state_id=root_state)
-        self.ctx.initial_state = root_state
         self.counters["nodes"] = 1
         success: Node | None = None
         reason = "budget"
         try:
-            self._measure_root()
+            self._measure_root(root_state)
             if self._goal_holds():
                 root.goal = True
                 success, reason = root, "goal"

@@ -12,9 +12,10 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 
-from domains_store.model import Atom, KnowledgeBase
-from workers.explore.completion import Completion, complete_and_run
-from workers.explore.context import ExplorationContext, SequenceRun, Step
+from domains_store.model import KnowledgeBase
+from workers.explore.completion import Completion, Reached, Scope, complete_and_run
+from workers.explore.context import ExplorationContext, SequenceRun
+from workers.explore.step import Step
 
 log = logging.getLogger(__name__)
 
@@ -42,12 +43,12 @@ def _try(
     ctx: ExplorationContext,
     kb: KnowledgeBase,
     keys: Sequence[Step],
-    init: frozenset[Atom],
-    relevant: Sequence[str],
-    inflation: float,
+    scope: Scope,
+    reached: list[Reached] | None,
 ) -> tuple[Completion, SequenceRun] | None:
+    """`keys` completed and run, if that reaches the goal (counted as a trial)."""
     ctx.counters["refinement_trials"] += 1
-    got = complete_and_run(ctx, kb, keys, init, relevant, inflation)
+    got = complete_and_run(ctx, kb, keys, scope, reached=reached)
     if got is None or not got[1].reached:
         return None
     return got
@@ -58,15 +59,16 @@ def refine_sequence(
     kb: KnowledgeBase,
     completion: Completion,
     run: SequenceRun,
-    init: frozenset[Atom],
-    relevant: Sequence[str],
-    inflation: float = 0.1,
+    scope: Scope,
+    reached: list[Reached] | None = None,
 ) -> tuple[Completion, SequenceRun]:
-    """The refined completion and its run; the input pair if nothing could be removed."""
+    """The refined completion and its run; the input pair if nothing could be removed. Each
+    trial is completed and run within `scope` (see `complete_and_run`, which appends the key
+    boundaries trials reach to `reached`)."""
     best = (completion, run)
     trimmed = _trim(completion, run)
     if trimmed is not None:
-        got = _try(ctx, kb, trimmed, init, relevant, inflation)
+        got = _try(ctx, kb, trimmed, scope, reached)
         if got is not None:
             best = got
     j = len(best[0].keys) - 2
@@ -83,7 +85,7 @@ def refine_sequence(
                 trial = keys[:j] + keys[j + 1 :]
             else:
                 trial = [*keys[:j], comp.main[start + push], *keys[j + 1 :]]
-            got = _try(ctx, kb, trial, init, relevant, inflation)
+            got = _try(ctx, kb, trial, scope, reached)
             if got is not None:
                 accepted = got
                 break
@@ -92,7 +94,7 @@ def refine_sequence(
             best = accepted
             trimmed = _trim(*best)
             if trimmed is not None:
-                again = _try(ctx, kb, trimmed, init, relevant, inflation)
+                again = _try(ctx, kb, trimmed, scope, reached)
                 if again is not None:
                     best = again
         j = min(j - 1, len(best[0].keys) - 2)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import random
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 
 from domains_store.model import (
     Action,
@@ -22,14 +23,25 @@ from domains_store.model import (
     Literal,
     Position,
 )
-from workers.explore.context import ExplorationContext, Step
-from workers.world import ContinuousParam
+from workers.explore.positions import Anchor, PositionPool
+from workers.explore.step import Step
+from workers.world import ContinuousParam, World
 
 POSITION_TYPE = "position"
 _MAX_BINDINGS = 20000
 #: partial bindings `candidate_bindings` tries at most (a relaxed learned action with many
 #: parameters over many objects must not stall sampling: enumeration is bounded)
 MAX_BINDING_NODES = 200_000
+
+
+@dataclass(frozen=True)
+class Sampler:
+    """What drawing a position or a skill's continuous values uses: the world (its geometry and
+    its skills' ranges), the random source, and the pool drawn positions go to."""
+
+    world: World
+    rng: random.Random
+    positions: PositionPool
 
 
 def is_position_type(domain: Domain, type_name: str) -> bool:
@@ -92,23 +104,27 @@ _Box = tuple[tuple[float, float, float], tuple[float, float, float]]
 
 
 def relevant_objects(
-    ctx: ExplorationContext, kb: KnowledgeBase, entities: Sequence[str], radius: float
+    world: World,
+    initial_state: int,
+    kb: KnowledgeBase,
+    entities: Sequence[str],
+    radius: float,
 ) -> tuple[str, ...]:
-    """The goal entities plus the known objects within `radius` of them in the initial state,
-    sorted. The world is left in the initial state.
+    """The goal entities plus the known objects within `radius` of them in the world's saved
+    `initial_state`, sorted. After: the world is in that state.
 
     Measured from the initial state, not the current one: after a phase the world is where
     its last run left it (a cube moved next to another container), and a later phase would
     search around the wrong objects."""
     known = set(kb.object_types) | {c for c, _ in kb.domain.constants}
-    ctx.world.restore(ctx.initial_state)
-    near = set(ctx.world.objects_near(list(entities), radius))
+    world.restore(initial_state)
+    near = set(world.objects_near(list(entities), radius))
     out = (set(entities) | near) & known
     return tuple(sorted(out))
 
 
 def sample_position(
-    ctx: ExplorationContext,
+    sampler: Sampler,
     relevant: Sequence[str],
     inflation: float,
     prefer: Sequence[str] = (),
@@ -119,12 +135,14 @@ def sample_position(
     probability `prefer_probability` the entity is drawn from `prefer` (the goal entities)
     instead, where a goal's position most likely is.
 
-    None if the world has no geometry (the physics-free world)."""
-    bbox_of = getattr(ctx.world, "bounding_box", None)
+    None if the world has no geometry (the physics-free world). After: the position is in
+    `sampler.positions`, with its anchor."""
+    bbox_of = getattr(sampler.world, "bounding_box", None)
     if bbox_of is None:
         return None
+    rng = sampler.rng
     pool = list(relevant)
-    if prefer and ctx.rng.random() < prefer_probability:
+    if prefer and rng.random() < prefer_probability:
         pool = list(prefer)
     boxes = []
     for name in pool:
@@ -136,53 +154,50 @@ def sample_position(
             boxes.append((name, box))
     if not boxes:
         return None
-    entity, box = ctx.rng.choice(boxes)
-    u = (ctx.rng.random(), ctx.rng.random(), ctx.rng.random())
-    pos = ctx.new_position(_in_box(ctx, box, u, inflation))
-    ctx.position_anchors[pos.name] = (entity, u, inflation)
-    return pos
+    entity, box = rng.choice(boxes)
+    u = (rng.random(), rng.random(), rng.random())
+    return sampler.positions.new(
+        _in_box(sampler.world, box, u, inflation), Anchor(entity, u, inflation)
+    )
 
 
 def _in_box(
-    ctx: ExplorationContext,
+    world: World,
     box: tuple[tuple[float, float, float], tuple[float, float, float]],
     u: tuple[float, float, float],
     inflation: float,
 ) -> tuple[float, float, float]:
     """The point at fractions `u` of `box` inflated by `inflation`, z above the reach floor."""
     (x0, y0, z0), (x1, y1, z1) = box
-    z_floor = float(getattr(ctx.world, "arm_base_z", 0.0)) - 0.15
+    z_floor = float(getattr(world, "arm_base_z", 0.0)) - 0.15
     lo = (x0 - inflation, y0 - inflation, max(z0 - inflation, z_floor))
     hi = (x1 + inflation, y1 + inflation, max(z1 + inflation, lo[2] + 0.01))
     x, y, z = (round(a + f * (b - a), 4) for a, b, f in zip(lo, hi, u, strict=True))
     return (x, y, z)
 
 
-def redraw_position(ctx: ExplorationContext, name: str) -> Position | None:
+def redraw_position(sampler: Sampler, name: str) -> Position | None:
     """A new position drawn like sampled position `name`, at the same place relative to its
     entity's inflated box as the box is now (a drawer that was opened since, an object that
     was moved); None if `name` was not sampled, its entity has no box now, or the box has
     not moved."""
-    anchor = ctx.position_anchors.get(name)
-    bbox_of = getattr(ctx.world, "bounding_box", None)
+    anchor = sampler.positions.anchor(name)
+    bbox_of = getattr(sampler.world, "bounding_box", None)
     if anchor is None or bbox_of is None:
         return None
-    entity, u, inflation = anchor
     try:
-        box = bbox_of(entity)
+        box = bbox_of(anchor.entity)
     except (KeyError, ValueError):
         return None
-    xyz = _in_box(ctx, box, u, inflation)
-    old = ctx.temp_positions.get(name)
+    xyz = _in_box(sampler.world, box, anchor.fractions, anchor.inflation)
+    old = sampler.positions.get(name)
     if old is not None and tuple(old.xyz) == xyz:
         return None  # the box has not moved: the position stands
-    pos = ctx.new_position(xyz)
-    ctx.position_anchors[pos.name] = anchor
-    return pos
+    return sampler.positions.new(xyz, anchor)
 
 
 def transfer_position(
-    ctx: ExplorationContext,
+    sampler: Sampler,
     xyz: tuple[float, float, float],
     recorded: Mapping[str, str],
     now: Mapping[str, str],
@@ -196,7 +211,7 @@ def transfer_position(
     place relative to that object's box (x and y as fractions of the footprint, z as height
     over the top): inside container2 where it was inside container1. None if the anchor is
     unchanged, there is none, or the world has no geometry."""
-    bbox_of = getattr(ctx.world, "bounding_box", None)
+    bbox_of = getattr(sampler.world, "bounding_box", None)
     if bbox_of is None:
         return None
     best: tuple[float, str, _Box] | None = None
@@ -223,7 +238,7 @@ def transfer_position(
     u = [(xyz[i] - (lo[i] - margin)) / (hi[i] - lo[i] + 2 * margin) for i in range(2)]
     x, y = (round(nlo[i] - margin + u[i] * (nhi[i] - nlo[i] + 2 * margin), 4) for i in range(2))
     z = round(xyz[2] - hi[2] + nhi[2], 4)
-    return ctx.new_position((x, y, z))
+    return sampler.positions.new((x, y, z))
 
 
 def _box_or_none(bbox_of: Callable[[str], _Box | None], name: str) -> _Box | None:
@@ -246,8 +261,9 @@ def sample_continuous(
     return tuple(out)
 
 
-def continuous_specs(ctx: ExplorationContext, action: str) -> tuple[ContinuousParam, ...]:
-    get = getattr(ctx.world, "continuous_parameters", None)
+def continuous_specs(world: World, action: str) -> tuple[ContinuousParam, ...]:
+    """The continuous parameters the world's skill `action` takes (none if it declares none)."""
+    get = getattr(world, "continuous_parameters", None)
     return tuple(get(action)) if get is not None else ()
 
 
@@ -383,7 +399,7 @@ def achievable(domain: Domain, atom: Atom, state: frozenset[Atom]) -> bool:
 
 
 def sample_action(
-    ctx: ExplorationContext,
+    sampler: Sampler,
     kb: KnowledgeBase,
     action_name: str,
     given: Mapping[str, str],
@@ -404,29 +420,31 @@ def sample_action(
     action = kb.domain.action(action_name)
     fixed: dict[str, str] = {k if k.startswith("?") else f"?{k}": v for k, v in given.items()}
     free_positions = _free_positions(kb, action, fixed)
-    work_kb = ctx.with_positions(kb, [v for v in fixed.values() if v in ctx.temp_positions])
+    rng = sampler.rng
+    work_kb = sampler.positions.add_to(kb, [v for v in fixed.values() if v in sampler.positions])
     options = _binding_options(work_kb, action, fixed, relevant, state)
     if not options:
         return None
-    if obstacle_bias and ctx.rng.random() < obstacle_bias:
+    if obstacle_bias and rng.random() < obstacle_bias:
         # Bindings for which a negative precondition is false now: something is in the way,
         # which is the situation a learned action's chained preconditions were learned in.
         blocked = [b for b in options if _blocked(action, b, state)]
         options = tuple(blocked) or options
-    binding = dict(ctx.rng.choice(options))
+    binding = dict(rng.choice(options))
     used = set(binding.values())
     for name in free_positions:
         reuse = (reuse_positions or {}).get(name, ())
-        if reuse and ctx.rng.random() < reuse_probability:
-            binding[name] = ctx.rng.choice(sorted(reuse))
+        if reuse and rng.random() < reuse_probability:
+            binding[name] = rng.choice(sorted(reuse))
             continue
         targets = [e for e in prefer if e not in used]
-        pos = sample_position(ctx, relevant, inflation, targets, prefer_probability)
+        pos = sample_position(sampler, relevant, inflation, targets, prefer_probability)
         if pos is None:
             return None
         binding[name] = pos.name
     args = tuple(binding[p.name] for p in action.parameters)
-    return Step(action_name, args, sample_continuous(ctx.rng, continuous_specs(ctx, action_name)))
+    specs = continuous_specs(sampler.world, action_name)
+    return Step(action_name, args, sample_continuous(rng, specs))
 
 
 def has_bindings(
