@@ -12,7 +12,7 @@ from fastapi.responses import Response
 
 from app.deps import BEARER_SECURITY, FastAuthorized, require_token_fast
 from app.errors import BODY, TOKEN, errors
-from app.hotroute import HotJSONRoute, HotPath
+from app.hotroute import HotPath
 from app.scenes import UnknownScene, get_scene, variant_ok
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
 from app.state import Services
@@ -20,7 +20,7 @@ from app.submissions import Submission
 from scenarios.table import UnknownScenario, get_scenario, load_table
 
 log = logging.getLogger(__name__)
-router = APIRouter(tags=["goals"], route_class=HotJSONRoute)
+router = APIRouter(tags=["goals"])
 
 #: what POST /goals and POST /demonstrations answer besides 202
 TASK_ERRORS = errors(

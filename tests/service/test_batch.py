@@ -294,60 +294,39 @@ def test_hiredis_packer_matches_redis_py(redis_url: str) -> None:
 
 
 def test_hot_route_fast_path_and_fallbacks(own_queue: Settings) -> None:
-    """POST /goals takes the fast path only for a valid JSON body; anything else is
+    """POST /goals is served before the routing only for a valid JSON body; anything else is
     FastAPI's own handling, with its usual answers; the token is checked first."""
     from fastapi.testclient import TestClient
     from pydantic import SecretStr
 
-    from app import hotroute
-
-    slow_calls = 0
-    original = hotroute.APIRoute.get_route_handler
-
-    def counting(self: Any) -> Any:
-        slow = original(self)
-
-        async def wrapped(request: Any) -> Any:
-            nonlocal slow_calls
-            slow_calls += 1
-            return await slow(request)
-
-        return wrapped
-
-    mp = pytest.MonkeyPatch()
-    mp.setattr(hotroute.APIRoute, "get_route_handler", counting)
-    try:
-        app = create_app(
-            own_queue.model_copy(update={"api_token": SecretStr("tok")}), reconciler=False
+    app = create_app(own_queue.model_copy(update={"api_token": SecretStr("tok")}), reconciler=False)
+    with TestClient(app) as c:
+        ok = {"Authorization": "Bearer tok"}
+        r = c.post(
+            "/goals", json={**GOAL, "domain": new_domain(app.state.services, "hot")}, headers=ok
         )
-        with TestClient(app) as c:
-            ok = {"Authorization": "Bearer tok"}
-            r = c.post(
-                "/goals", json={**GOAL, "domain": new_domain(app.state.services, "hot")}, headers=ok
-            )
-            assert r.status_code == 202 and r.json()["status"] == "queued"
-            assert slow_calls == 0  # the fast path
-            # invalid body without a token: 401 first, as with FastAPI's dependencies
-            assert c.post("/goals", json={"scene": "pantry"}).status_code == 401
-            r = c.post("/goals", json={"scene": "pantry"}, headers=ok)
-            assert r.status_code == 422 and "goal" in r.text and slow_calls == 1
-            r = c.post(
-                "/goals",
-                content=b"{nope",
-                headers={**ok, "content-type": "application/json"},
-            )
-            assert r.status_code == 400 and slow_calls == 2
-            r = c.post(
-                "/goals",
-                content=b'{"scene": "pantry", "goal": "(holding cube1)"}',
-                headers={**ok, "content-type": "application/json; charset=utf-8"},
-            )
-            assert r.status_code == 202 and slow_calls == 3  # other content types: FastAPI
-            r = c.post("/goals", json={**GOAL, "goal": "(flying cube1)"}, headers=ok)
-            assert r.status_code == 422 and "unknown predicate" in r.text
-            assert slow_calls == 3  # valid body, invalid goal: the endpoint's own 422
-    finally:
-        mp.undo()
+        assert r.status_code == 202 and r.json()["status"] == "queued"
+        hot = _hot_paths(app)
+        assert (hot.served, hot.passed) == (1, 0)  # the fast path
+        # invalid body without a token: 401 first, as with FastAPI's dependencies
+        assert c.post("/goals", json={"scene": "pantry"}).status_code == 401
+        r = c.post("/goals", json={"scene": "pantry"}, headers=ok)
+        assert r.status_code == 422 and "goal" in r.text and hot.passed == 2
+        r = c.post(
+            "/goals",
+            content=b"{nope",
+            headers={**ok, "content-type": "application/json"},
+        )
+        assert r.status_code == 400 and hot.passed == 3
+        r = c.post(
+            "/goals",
+            content=b'{"scene": "pantry", "goal": "(holding cube1)"}',
+            headers={**ok, "content-type": "application/json; charset=utf-8"},
+        )
+        assert r.status_code == 202 and hot.passed == 4  # other content types: FastAPI
+        r = c.post("/goals", json={**GOAL, "goal": "(flying cube1)"}, headers=ok)
+        assert r.status_code == 422 and "unknown predicate" in r.text
+        assert (hot.served, hot.passed) == (2, 4)  # valid body, invalid goal: the endpoint's 422
 
 
 def test_batches_keep_their_connection(app_services: tuple[Any, Services]) -> None:
