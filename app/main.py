@@ -24,9 +24,9 @@ from app.errors import READ_TOKEN, errors
 from app.hotroute import HotPaths
 from app.reconcile import Reconciler
 from app.routes import domains, goals, health, jobs, scenarios, snapshots
-from app.settings import Settings
 from app.state import Services
 from app.ui import pages as ui_pages
+from domains_store.settings import Settings
 
 log = logging.getLogger(__name__)
 

@@ -28,10 +28,11 @@ from rq.serializers import JSONSerializer
 from rq.utils import utcparse
 from sqlalchemy import select, tuple_, update
 
-from app.state import JobSpec, Services, enqueue_job, enqueue_jobs
+from app.state import Services
 from domains_store.db.engine import aware
 from domains_store.db.lifecycle import end_event, finish
 from domains_store.db.models import Job, JobStatus, utcnow
+from domains_store.db.queue import JobSpec, enqueue_job, enqueue_jobs
 
 log = logging.getLogger(__name__)
 

@@ -8,29 +8,27 @@ import threading
 import time
 import zlib
 from collections import OrderedDict
-from collections.abc import Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, cast
 
 from redis import Redis
 from redis.connection import Encoder, PythonRespSerializer
-from redis.typing import EncodableT, FieldT
-from rq import Callback, Queue
+from rq import Queue
 from rq.job import JobStatus as RQStatus
-from rq.serializers import JSONSerializer
-from rq.utils import now, utcformat
+from rq.utils import now
 from sqlalchemy import Connection, Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.batcher import Batcher
-from app.settings import Settings
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.lifecycle import publish_event
 from domains_store.db.models import Domain, DomainVersion
+from domains_store.db.queue import RUN_JOB, JobHash, job_options, make_queue
 from domains_store.db.store import VersionNotFound
 from domains_store.model import KnowledgeBase
 from domains_store.serialize import kb_from_dict
+from domains_store.settings import Settings
 
 try:
     import hiredis
@@ -40,12 +38,6 @@ except ImportError:  # pragma: no cover - a dependency; redis-py works without i
     HIREDIS = False
 
 log = logging.getLogger(__name__)
-
-#: The job entry point and RQ callbacks, by dotted name (the API never imports the workers).
-RUN_JOB = "workers.jobs.run_job"
-ON_FAILURE = "workers.jobs.on_rq_failure"
-ON_STOPPED = "workers.jobs.on_rq_stopped"
-RENDER_SNAPSHOT = "workers.jobs.render_snapshot"
 
 
 class HiredisPacker:
@@ -72,37 +64,10 @@ def make_redis(url: str) -> Redis:
     return Redis.from_url(url, socket_timeout=5, socket_connect_timeout=5, **extra)
 
 
-def make_queue(settings: Settings, redis: Redis) -> Queue:
-    return Queue(
-        settings.queue_name,
-        connection=redis,
-        serializer=JSONSerializer,
-        default_timeout=int(settings.max_budget_s + settings.job_margin_s),
-    )
-
-
-class JobSpec(NamedTuple):
-    job_id: str
-    rq_id: str
-    timeout_s: float
-
-
-def _job_options() -> dict[str, Any]:
-    """What every `run_job` RQ job is created with, besides its id, arguments and timeout."""
-    return {
-        "result_ttl": 3600,
-        "failure_ttl": 7 * 24 * 3600,
-        "on_failure": Callback(ON_FAILURE),
-        "on_stopped": Callback(ON_STOPPED),
-    }
-
-
 #: stands for the job id in a `JobTemplate` (a valid UUID that no job gets)
 _PLACEHOLDER = "00000000-0000-4000-8000-000000000000"
 #: RQ's job hash fields that hold the enqueue time
 _TIMES = ("created_at", "enqueued_at")
-#: an RQ job hash, as written to Redis
-JobHash = dict[FieldT, EncodableT]
 
 
 class JobTemplate:
@@ -127,7 +92,7 @@ class JobTemplate:
             job_id=_PLACEHOLDER,
             timeout=timeout,
             status=RQStatus.QUEUED,
-            **_job_options(),
+            **job_options(),
         )
         job.origin = self.queue.name  # what Queue._prepare_for_queue sets at enqueue
         job.enqueued_at = now()
@@ -157,66 +122,6 @@ class JobTemplate:
         for name in _TIMES:
             out[name] = at
         return out
-
-
-def enqueue_jobs(
-    queue: Queue,
-    jobs: Sequence[JobSpec],
-    event: tuple[str, dict[str, Any]] | None = None,
-    template: JobTemplate | None = None,
-    *,
-    front: bool = False,
-) -> None:
-    """Put each job on the queue under its RQ id (JSON arguments only), and append `event`
-    (prefix, event) to its event list, all in one Redis round trip. With `template` (for
-    `queue`), the RQ job hashes are written from it (see `JobTemplate`), else by RQ. With
-    `front`, the jobs go ahead of those waiting, the first of `jobs` first."""
-    pipe = queue.connection.pipeline(transaction=False)
-    if template is None:
-        options = _job_options()
-        data = [
-            Queue.prepare_data(
-                RUN_JOB,
-                args=(j.job_id,),
-                job_id=j.rq_id,
-                timeout=int(j.timeout_s) + 1,
-                at_front=front,
-                **options,
-            )
-            # each job pushed to the front goes ahead of the one before it
-            for j in (reversed(jobs) if front else jobs)
-        ]
-        queue.enqueue_many(data, pipeline=pipe)
-    else:
-        if template.queue is not queue:
-            raise ValueError("the job template belongs to another queue")
-        at = utcformat(now())
-        pipe.sadd(Queue.redis_queues_keys, queue.key)
-        for j in jobs:
-            mapping = template.mapping(j.job_id, int(j.timeout_s) + 1, at)
-            pipe.hset(queue.job_class.key_for(j.rq_id), mapping=mapping)
-        if front:
-            pipe.lpush(queue.key, *[j.rq_id for j in reversed(jobs)])
-        else:
-            pipe.rpush(queue.key, *[j.rq_id for j in jobs])
-    if event is not None:
-        prefix, payload = event
-        for j in jobs:
-            publish_event(pipe, prefix, j.job_id, payload)
-    pipe.execute()
-
-
-def enqueue_job(
-    queue: Queue,
-    job_id: str,
-    rq_id: str,
-    timeout_s: float,
-    event: tuple[str, dict[str, Any]] | None = None,
-    *,
-    front: bool = False,
-) -> None:
-    """`enqueue_jobs` of one job."""
-    enqueue_jobs(queue, [JobSpec(job_id, rq_id, timeout_s)], event, front=front)
 
 
 class LRU:

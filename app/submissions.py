@@ -19,13 +19,15 @@ from redis.exceptions import RedisError
 from sqlalchemy import Connection, Table, bindparam, func, insert, select, update
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
-from app.scenes import SceneInfo, initial_kb, with_scene_objects
 from app.schemas import DemonstrationIn, GoalIn
-from app.state import JobSpec, Services, enqueue_jobs
-from app.validation import Invalid, check_demonstration, parse_goal
+from app.state import Services
 from domains_store.db.models import Demonstration, Domain, Job, JobStatus, utcnow
+from domains_store.db.queue import JobSpec, enqueue_jobs
 from domains_store.db.store import SceneMismatch, commit_version, ensure_domain
 from domains_store.model import KnowledgeBase
+from domains_store.validation import Invalid, check_demonstration, parse_goal
+from scenarios.catalog import SceneInfo
+from scenarios.knowledge import initial_kb
 
 log = logging.getLogger(__name__)
 
@@ -144,7 +146,7 @@ def _kb(services: Services, conn: Connection, row: DomainRow, variant: str | Non
         if variant is not None:
             other = initial_kb(row.scene, variant)
             if other is not None:
-                kb = with_scene_objects(kb, other)
+                kb = kb.on_scene_objects(other)
         services.kb_cache.put(key, kb)
     return kb
 

@@ -107,7 +107,6 @@ def load_knowledge(
 def _stored_version(number: int, domain: str, data_dir: Path | None) -> KnowledgeBase:
     from sqlalchemy.exc import SQLAlchemyError
 
-    from app.settings import Settings
     from domains_store.db import make_engine, make_sessionmaker
     from domains_store.db.store import (
         DomainNotFound,
@@ -116,6 +115,7 @@ def _stored_version(number: int, domain: str, data_dir: Path | None) -> Knowledg
         get_version,
         load_kb,
     )
+    from domains_store.settings import Settings
 
     settings = Settings()
     if data_dir is not None:

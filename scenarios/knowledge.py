@@ -102,3 +102,27 @@ def scene_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase:
     except (OSError, PDDLError, ValueError) as exc:
         raise SceneDataError(f"scene {scene_name} does not load: {exc}") from exc
     return KnowledgeBase(domain=initial, objects=problem.objects, scene=scene.name)
+
+
+@functools.lru_cache(maxsize=64)
+def scene_variants(scene_name: str) -> tuple[str, ...]:
+    """The variants of scene `scene_name` (scene files are package data: they do not change);
+    UnknownScene for an unknown scene."""
+    return variants(get_scene(scene_name))
+
+
+def variant_ok(scene: SceneInfo, variant: str | None) -> bool:
+    """True if `variant` (a checked name) is None or one of the scene's variants."""
+    return variant is None or variant in scene_variants(scene.name)
+
+
+def initial_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase | None:
+    """The robot's initial knowledge of a scene in `variant` (None if the variant is unknown or
+    the scene's files do not load; that is logged)."""
+    try:
+        return scene_kb(scene_name, variant)
+    except KeyError:
+        return None
+    except SceneDataError as exc:
+        log.error("%s", exc)
+        return None

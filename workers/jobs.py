@@ -32,8 +32,6 @@ from sqlalchemy import func, select, update
 from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session, aliased, sessionmaker
 
-from app.settings import Settings
-from app.validation import Invalid, parse_goal
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.diff import RebaseConflict
 from domains_store.db.lifecycle import MAX_EVENTS, end_event, finish, publish_event
@@ -54,6 +52,8 @@ from domains_store.db.store import (
 )
 from domains_store.model import GoalRecord, KnowledgeBase
 from domains_store.pddl_parse import PDDLError, parse_literals
+from domains_store.settings import Settings
+from domains_store.validation import Invalid, parse_goal
 from workers import snapshots
 from workers.explore.config import DEFAULT_BUDGET_S
 
@@ -221,7 +221,7 @@ def interrupted(ctx: Context, job_id: str, reason: str) -> str:
     "requeued", "failed", or "" if the job was not running (finished or moved meanwhile)."""
     from redis.exceptions import RedisError
 
-    from app.state import enqueue_job, make_queue
+    from domains_store.db.queue import enqueue_job, make_queue
 
     with ctx.sessions() as s:
         job = s.get(Job, job_id)
@@ -335,7 +335,7 @@ def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool | str:
 
 def _requeue_copy(ctx: Context, job_id: str, rq_job: Any, tag: str, front: bool) -> None:
     """Put a new RQ copy of job `job_id` (its row stays queued) on the queue."""
-    from app.state import JobSpec, enqueue_jobs, make_queue
+    from domains_store.db.queue import JobSpec, enqueue_jobs, make_queue
 
     timeout = float(getattr(rq_job, "timeout", None) or ctx.settings.max_budget_s)
     spec = JobSpec(job_id, f"{job_id}-{tag}{uuid.uuid4().hex[:8]}", max(timeout - 1, 1))

@@ -1,5 +1,6 @@
 """Pictures of a world for the web UI, rendered where the world is open (in the worker): the
-snapshot camera's PNG with a label file saying where each object appears (`app.snapshots`).
+snapshot camera's PNG with a label file saying where each object appears
+(`domains_store.snapshots`).
 
 Worlds without a camera (the physics-free one) have no pictures: nothing is written for them.
 A picture must never fail a job: a render that fails leaves a label file with the reason.
@@ -13,8 +14,8 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any, Protocol, TypeGuard, runtime_checkable
 
-from app.snapshots import job_picture, labels_path, project, write_labels
 from domains_store.model import KnowledgeBase
+from domains_store.snapshots import job_picture, labels_path, project, write_labels
 from workers.world import World
 
 log = logging.getLogger(__name__)

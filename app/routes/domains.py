@@ -12,7 +12,6 @@ from sqlalchemy.orm import Session
 
 from app.deps import Authorized, ServicesDep, SessionDep
 from app.errors import BODY, DATABASE, TOKEN, errors
-from app.scenes import UnknownScene, get_scene
 from app.schemas import (
     DiffOut,
     DomainIn,
@@ -40,6 +39,7 @@ from domains_store.db.store import (
     load_kb,
     restore_version,
 )
+from scenarios.catalog import UnknownScene, get_scene
 
 router = APIRouter(prefix="/domains", tags=["domains"])
 

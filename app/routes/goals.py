@@ -13,10 +13,11 @@ from fastapi.responses import Response
 from app.deps import BEARER_SECURITY, FastAuthorized, require_token_fast
 from app.errors import BODY, TOKEN, errors
 from app.hotroute import HotJSONRoute, HotPath
-from app.scenes import UnknownScene, get_scene, variant_ok
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
 from app.state import Services
 from app.submissions import Submission
+from scenarios.catalog import UnknownScene, get_scene
+from scenarios.knowledge import variant_ok
 from scenarios.table import UnknownScenario, get_scenario, load_table
 
 log = logging.getLogger(__name__)

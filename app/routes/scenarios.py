@@ -10,7 +10,6 @@ from fastapi.responses import FileResponse, JSONResponse, Response
 
 from app.deps import ReadAuthorized, ServicesDep
 from app.errors import READ_TOKEN, errors
-from app.scenes import UnknownScene, get_scene, initial_kb, list_scenes, scene_variants
 from app.schemas import (
     CatalogOut,
     ParamOut,
@@ -21,10 +20,12 @@ from app.schemas import (
     TypeOut,
     VariantOut,
 )
-from app.snapshots import scene_picture
-from app.state import RENDER_SNAPSHOT, Services
+from app.state import Services
+from domains_store.db.queue import RENDER_SNAPSHOT
 from domains_store.model import Param
-from scenarios.catalog import SceneInfo
+from domains_store.snapshots import scene_picture
+from scenarios.catalog import SceneInfo, UnknownScene, get_scene, list_scenes
+from scenarios.knowledge import initial_kb, scene_variants
 from scenarios.rearrangement import load_rearrangement
 from scenarios.table import load_table
 

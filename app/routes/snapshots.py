@@ -8,9 +8,9 @@ from fastapi.responses import FileResponse
 from app.deps import ServicesDep, SessionDep
 from app.errors import DATABASE, errors
 from app.routes.jobs import JobId
-from app.scenes import UnknownScene, get_scene
-from app.snapshots import Which, job_picture, job_picture_missing
 from domains_store.db.models import Job
+from domains_store.snapshots import Which, job_picture, job_picture_missing
+from scenarios.catalog import UnknownScene, get_scene
 
 router = APIRouter(tags=["jobs"])
 

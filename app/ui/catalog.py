@@ -11,10 +11,11 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.routes.scenarios import scene_out
-from app.scenes import initial_kb, list_scenes
 from app.schemas import GoalIn, Method, SceneOut
 from app.state import Services
 from domains_store.db.models import Domain
+from scenarios.catalog import list_scenes
+from scenarios.knowledge import initial_kb
 from scenarios.table import load_table
 
 METHODS: tuple[str, ...] = typing.get_args(Method)

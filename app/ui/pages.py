@@ -17,13 +17,19 @@ from sqlalchemy.orm import Session
 from app.deps import ServicesDep, SessionDep
 from app.routes.scenarios import request_render, scene_out
 from app.routes.snapshots import physics_free
-from app.scenes import SceneInfo, UnknownScene, get_scene, list_scenes
-from app.snapshots import WHICH, job_picture, job_picture_missing, read_labels, scene_picture
 from app.state import Services
 from app.ui import bench, cards, catalog, diffview, views
 from domains_store.db.models import TERMINAL, Domain, Job
 from domains_store.db.store import DomainNotFound, count_domains, get_domain
 from domains_store.model import KnowledgeBase
+from domains_store.snapshots import (
+    WHICH,
+    job_picture,
+    job_picture_missing,
+    read_labels,
+    scene_picture,
+)
+from scenarios.catalog import SceneInfo, UnknownScene, get_scene, list_scenes
 
 HERE = Path(__file__).resolve().parent
 templates = Jinja2Templates(directory=HERE / "templates")

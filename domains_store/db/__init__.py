@@ -1,4 +1,5 @@
-"""Versioned persistence of knowledge bases: SQLAlchemy 2 models, the store, diffs, migrations.
+"""Versioned persistence of knowledge bases: SQLAlchemy 2 models, the store, diffs, migrations,
+the job state machine and the RQ queue of jobs.
 
 Nothing here imports the workers or the app; both use it.
 """

@@ -42,12 +42,12 @@ def _free_port() -> int:
 
 def seed_domain(database_url: str, name: str, versions: int) -> None:
     """Store `versions` real versions (the pantry KB with one more learned position each)."""
-    from app.scenes import initial_kb
     from domains_store.db import DomainVersion, make_engine, make_sessionmaker
     from domains_store.db.store import ensure_domain
     from domains_store.model import Position
     from domains_store.pddl_render import render_knowledge
     from domains_store.serialize import content_hash, kb_to_dict
+    from scenarios.knowledge import initial_kb
 
     kb = initial_kb("pantry")
     assert kb is not None
@@ -261,8 +261,8 @@ def run_api_benchmark(
     if unknown:
         raise ValueError(f"unknown endpoints {sorted(unknown)}; choose from {ENDPOINTS}")
 
-    from app.settings import Settings
     from domains_store.db import upgrade
+    from domains_store.settings import Settings
     from metaskill.commands.service import EmbeddedRedis
 
     settings = Settings()

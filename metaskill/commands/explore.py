@@ -73,10 +73,10 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Reach a goal by planning, exploring and extending the domain when planning fails."""
-        from app.validation import Invalid, parse_goal
         from domains_store.model import KnowledgeBase
         from domains_store.pddl_render import render_action
         from domains_store.serialize import dumps, loads
+        from domains_store.validation import Invalid, parse_goal
         from workers.explore.api import Demonstration, GoalRequest, run_goal
         from workers.world import World
 
@@ -291,8 +291,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             if queue:
                 from redis import Redis
 
-                from app.settings import Settings
-                from app.state import make_queue
+                from domains_store.db.queue import make_queue
+                from domains_store.settings import Settings
                 from workers.bench.explore import run_grid_queued
 
                 settings = Settings()

@@ -43,9 +43,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         """Write a stored or saved knowledge base, with the initial state observed in its
         scene and a goal, as PDDL files for any planner (no knowledge given: the scene's
         initial knowledge)."""
-        from app.scenes import with_scene_objects
-        from app.validation import Invalid, parse_goal
         from domains_store.model import KnowledgeBase
+        from domains_store.validation import Invalid, parse_goal
         from scenarios.catalog import UnknownScene
         from scenarios.table import UnknownScenario, get_scenario, load_table
         from workers.explore.api import volatile_predicates
@@ -82,7 +81,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         try:
             kb = scene_kb
             if learned is not None:  # another variant may have other objects
-                kb = with_scene_objects(learned, scene_kb) if variant else learned
+                kb = learned.on_scene_objects(scene_kb) if variant else learned
             try:
                 literals = parse_goal(goal, kb)
             except Invalid as exc:

@@ -64,7 +64,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         scene = scene or table_scene
         if goals is not None:
             from scenarios.catalog import UnknownScene
-            from workers.bench.lifelong import scene_variants
+            from scenarios.knowledge import scene_variants
             from workers.worlds import open_scene
 
             text = read_text(goals, "curriculum")

@@ -12,7 +12,8 @@ from metaskill.cli_common import emit, fail, say
 def _scene_data(name: str) -> dict[str, Any]:
     """A scene as data: kind, description, variants and, from its initial knowledge, the
     objects with their types, the constants, the predicates and skills with typed parameters."""
-    from app.scenes import get_scene, initial_kb, scene_variants
+    from scenarios.catalog import get_scene
+    from scenarios.knowledge import initial_kb, scene_variants
 
     scene = get_scene(name)
     kb = initial_kb(name)
@@ -41,7 +42,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """The scenes a goal can be given in, and the scenario table (the paper's Table I)."""
-        from app.scenes import UnknownScene, list_scenes
+        from scenarios.catalog import UnknownScene, list_scenes
         from scenarios.table import load_table
 
         if scene is not None:

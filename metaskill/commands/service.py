@@ -246,8 +246,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         """Run the API (and, by default, its own workers) on http://HOST:PORT."""
         import uvicorn
 
-        from app.settings import Settings
         from domains_store.db import upgrade
+        from domains_store.settings import Settings
 
         settings = Settings()
         refusal = anonymous_refusal(settings, host)
@@ -329,9 +329,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         import workers.jobs
         import workers.planning
         import workers.worlds  # noqa: F401
-        from app.settings import Settings
-        from app.state import make_queue
         from domains_store.db.lifecycle import workers_alive_key
+        from domains_store.db.queue import make_queue
+        from domains_store.settings import Settings
         from workers.rqworker import GracefulWorker
 
         settings = Settings()

@@ -81,9 +81,7 @@ def _read_sim_plan(
 def _with_learned(learned: Any, scene_kb: Any, variant: str | None) -> Any:
     """The learned knowledge (over the objects of the scenario's variant), knowing the
     scenario's positions too."""
-    from app.scenes import with_scene_objects
-
-    kb = with_scene_objects(learned, scene_kb) if variant else learned
+    kb = learned.on_scene_objects(scene_kb) if variant else learned
     for p in scene_kb.positions:
         if p.name not in kb.position_index:
             kb = kb.with_position(p)

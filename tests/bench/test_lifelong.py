@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
+from scenarios.knowledge import scene_variants
 from workers.bench.lifelong import (
     CurriculumError,
     read_curriculum,
     run_lifelong,
-    scene_variants,
     schedule,
     table_curriculum,
 )

@@ -23,8 +23,8 @@ from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
 
 from app.main import create_app
-from app.settings import Settings
 from domains_store.db import upgrade
+from domains_store.settings import Settings
 from metaskill.commands.service import EmbeddedRedis
 
 REPO = Path(__file__).resolve().parents[2]
@@ -198,8 +198,8 @@ def unique(prefix: str) -> str:
 def new_domain(services: Any, prefix: str, scene: str = "pantry") -> str:
     """A new domain for `scene` named `prefix-<random>`, made as POST /domains makes it (goals
     naming a domain that does not exist get a 404)."""
-    from app.scenes import get_scene
     from app.submissions import create_domain
+    from scenarios.catalog import get_scene
 
     name = unique(prefix)
     create_domain(services, name, get_scene(scene))

@@ -10,10 +10,10 @@ from fastapi.testclient import TestClient
 from pydantic import SecretStr
 
 from app.main import create_app
-from app.scenes import initial_kb
-from app.settings import Settings
 from domains_store.db.store import commit_version
 from domains_store.model import Action, MetaAction, MetaStep, Param, pos
+from domains_store.settings import Settings
+from scenarios.knowledge import initial_kb
 from tests.service.conftest import new_domain
 
 GOAL = {"scene": "pantry", "goal": "(holding cube1)"}

@@ -14,7 +14,7 @@ from pydantic import SecretStr
 from typer.testing import CliRunner
 
 from app.main import create_app
-from app.settings import Settings
+from domains_store.settings import Settings
 from metaskill.cli import app as cli
 from metaskill.commands.service import anonymous_refusal
 

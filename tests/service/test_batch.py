@@ -21,13 +21,13 @@ from app import submissions
 from app.batcher import Batcher
 from app.main import create_app
 from app.routes.goals import _submission
-from app.scenes import initial_kb
 from app.schemas import GoalIn
-from app.settings import Settings
 from app.state import Services
 from domains_store.db.models import Demonstration, Job
 from domains_store.db.store import commit_version
 from domains_store.model import Position
+from domains_store.settings import Settings
+from scenarios.knowledge import initial_kb
 from tests.service.conftest import free_port, new_domain, unique
 
 GOAL = {"scene": "pantry", "goal": "(holding cube1)"}
@@ -425,7 +425,8 @@ def test_batch_connections_survive_the_database_dropping_them(
 def test_job_template_writes_the_hash_rq_writes(own_queue: Settings) -> None:
     """A job enqueued from the `JobTemplate` is stored exactly as RQ's `enqueue_many` stores it
     (but for the enqueue times), sits on the queue in order, and RQ reads it back."""
-    from app.state import JobSpec, JobTemplate, enqueue_jobs
+    from app.state import JobTemplate
+    from domains_store.db.queue import JobSpec, enqueue_jobs
 
     services = Services.create(own_queue)
     try:

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from redis import Redis
 
-from app.settings import Settings
-from app.state import make_queue
+from domains_store.db.queue import make_queue
+from domains_store.settings import Settings
 from tests.service.conftest import Workers, settings_env
 from workers.bench.explore import grid, read_results, run_grid_queued
 

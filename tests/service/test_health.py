@@ -12,8 +12,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.main import create_app
-from app.settings import Settings
 from domains_store.db.lifecycle import workers_alive_key
+from domains_store.settings import Settings
 from tests.service.conftest import Workers, settings_env, wait_for
 
 

@@ -14,7 +14,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.main import create_app
-from app.settings import Settings
+from domains_store.settings import Settings
 from tests.service.conftest import Workers, fresh_database, settings_env, wait_job
 
 

@@ -17,9 +17,10 @@ from sqlalchemy import delete
 
 from app import reconcile
 from app.reconcile import requeue_stray
-from app.settings import Settings
-from app.state import JobSpec, Services, enqueue_jobs
+from app.state import Services
 from domains_store.db.models import Job, JobStatus, utcnow
+from domains_store.db.queue import JobSpec, enqueue_jobs
+from domains_store.settings import Settings
 from tests.service.conftest import Workers, free_port, fresh_database, new_domain, wait_job
 from workers import jobs as worker_jobs
 

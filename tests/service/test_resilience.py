@@ -9,9 +9,9 @@ from fastapi.testclient import TestClient
 
 from app.main import create_app
 from app.reconcile import reconcile_once
-from app.settings import Settings
 from app.state import Services
 from domains_store.db.models import Job, JobStatus, utcnow
+from domains_store.settings import Settings
 from tests.service.conftest import Workers, free_port, new_domain, wait_job
 
 

@@ -12,7 +12,7 @@ from pydantic import SecretStr
 from schemathesis.specs.openapi import checks
 
 from app.main import create_app
-from app.settings import Settings
+from domains_store.settings import Settings
 
 TOKEN = "schema-token"
 

@@ -21,8 +21,8 @@ import psutil
 import pytest
 from sqlalchemy import create_engine, func, select
 
-from app.settings import Settings
 from domains_store.db.models import DomainVersion, Job
+from domains_store.settings import Settings
 from tests.service.conftest import REPO, Workers, free_port, fresh_database, settings_env, wait_for
 
 LONG_GOAL = "(and (on-shelf lid3) (holding item7))"  # explores the large pantry for its budget

@@ -12,7 +12,6 @@ from sqlalchemy import create_engine, inspect, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.scenes import initial_kb
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.diff import RebaseConflict, changes, pddl_diff, rebase
 from domains_store.db.engine import downgrade, upgrade
@@ -27,6 +26,7 @@ from domains_store.db.store import (
 )
 from domains_store.model import Action, KnowledgeBase, MetaAction, MetaStep, Param, pos
 from domains_store.serialize import content_hash
+from scenarios.knowledge import initial_kb
 
 
 @pytest.fixture(scope="module")

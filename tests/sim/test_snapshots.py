@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.snapshots import read_labels
+from domains_store.snapshots import read_labels
 from tests.sim.conftest import Sim
 from workers import snapshots
 

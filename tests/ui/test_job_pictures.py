@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from fastapi.testclient import TestClient
 
-from app.settings import Settings
-from app.snapshots import WHICH, job_picture, read_labels
+from domains_store.settings import Settings
+from domains_store.snapshots import WHICH, job_picture, read_labels
 from tests.service.conftest import Workers, new_domain, wait_job
 
 

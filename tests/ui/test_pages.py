@@ -16,11 +16,11 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.main import create_app
-from app.settings import Settings
-from app.snapshots import job_picture, labels_path, project, scene_picture
 from domains_store.db.models import DomainVersion, Job
 from domains_store.db.store import commit_version, get_domain
 from domains_store.serialize import kb_from_dict
+from domains_store.settings import Settings
+from domains_store.snapshots import job_picture, labels_path, project, scene_picture
 from tests.service.conftest import REPO, new_domain
 from workers.sim.png import write_png
 

@@ -63,20 +63,6 @@ def table_curriculum() -> tuple[str, list[CurriculumGoal]]:
     return table.scene, goals
 
 
-def scene_variants(scene_name: str) -> list[str]:
-    """The initial-state variants of a scene: a simulated scene's declared ones, a physics-free
-    scene's extra problem files."""
-    from scenarios.catalog import get_scene
-
-    scene = get_scene(scene_name)
-    if scene.kind == "pybullet":
-        from scenarios.rearrangement import load_rearrangement
-
-        return sorted(load_rearrangement(scene).variants)
-    reserved = {scene.truth, scene.problem, scene.initial_domain}
-    return sorted(p.stem for p in scene.folder.glob("*.pddl") if p.name not in reserved)
-
-
 def read_curriculum(
     text: str, kb_for: Callable[[str], KnowledgeBase], variants: Sequence[str]
 ) -> list[CurriculumGoal]:

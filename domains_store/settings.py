@@ -1,4 +1,5 @@
-"""The service's settings, from the environment (one class, pydantic-settings)."""
+"""The service's settings, from the environment (one class, pydantic-settings); read by the API,
+the workers and the CLI alike."""
 
 from __future__ import annotations
 
