@@ -1,7 +1,8 @@
 """Pictures of a world for the web UI, rendered where the world is open (in the worker): the
 snapshot camera's PNG with a label file saying where each object appears (`app.snapshots`).
 
-Worlds without a camera (the physics-free one) have no pictures: nothing is written for them.
+Worlds without geometry (the physics-free one) have no camera, so no pictures: nothing is
+written for them.
 A picture must never fail a job: a render that fails leaves a label file with the reason.
 """
 
@@ -11,34 +12,24 @@ import logging
 import os
 from collections.abc import Collection, Sequence
 from pathlib import Path
-from typing import Any, Protocol, TypeGuard, runtime_checkable
+from typing import Any, TypeGuard
 
 from app.snapshots import job_picture, labels_path, project, write_labels
 from domains_store.model import KnowledgeBase
-from workers.world import World
+from workers.world import GeometricWorld, World
 
 log = logging.getLogger(__name__)
 
 WIDTH, HEIGHT = 800, 600
 
 
-@runtime_checkable
-class Photographable(Protocol):
-    """A world with a camera (the simulated one)."""
-
-    def camera(self, width: int, height: int) -> tuple[tuple[float, ...], tuple[float, ...]]: ...
-
-    def snapshot_png(self, path: str | Path, width: int = ..., height: int = ...) -> None: ...
-
-    def label_anchors(self) -> list[tuple[str, str, tuple[float, float, float]]]: ...
-
-
-def has_camera(world: object) -> TypeGuard[Photographable]:
-    return isinstance(world, Photographable)
+def has_camera(world: object) -> TypeGuard[GeometricWorld]:
+    """True if `world` can take pictures (a world with geometry has the camera)."""
+    return isinstance(world, GeometricWorld)
 
 
 def labels(
-    world: Photographable,
+    world: GeometricWorld,
     width: int = WIDTH,
     height: int = HEIGHT,
     positions: Collection[str] | None = None,
@@ -69,7 +60,7 @@ def labels(
     }
 
 
-def render(world: Photographable, png: Path, positions: Collection[str] | None = None) -> None:
+def render(world: GeometricWorld, png: Path, positions: Collection[str] | None = None) -> None:
     """Write `png` and its label file for `world` as it is now (label file first, then the
     PNG, each atomically: a PNG that exists has its labels)."""
     write_labels(labels_path(png), labels(world, positions=positions))
@@ -89,7 +80,7 @@ def _note(png: Path, reason: str) -> None:
 def job_before(data_dir: Path, job_id: str, world: World) -> None:
     """The picture of the job's scene before anything ran (nothing for a world without a
     camera)."""
-    if not isinstance(world, Photographable):
+    if not isinstance(world, GeometricWorld):
         return
     png = job_picture(data_dir, job_id, "before")
     try:
@@ -112,7 +103,7 @@ def job_after(
     leaves the world in its initial state), then the world is put back. `reached`: the job
     reached its goal; without that, or without a plan, the label file says why there is no
     picture."""
-    if not isinstance(world, Photographable):
+    if not isinstance(world, GeometricWorld):
         return
     from workers.execution import execute_plan
 

@@ -23,7 +23,7 @@ from workers.explore.api import GoalRequest, run_goal
 from workers.explore.context import Cancelled
 from workers.explore.mcts import Visit, run_mcts, widening_expands
 from workers.symbolic.world import SymbolicWorld
-from workers.world import Arg, ExecResult
+from workers.world import Arg, ContinuousParam, ExecResult
 
 ROVERS = "rovers-strips-automatic"
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -78,6 +78,13 @@ class CountingWorld:
 
     def objects_near(self, entities: Sequence[str], radius: float) -> tuple[str, ...]:
         return self.inner.objects_near(entities, radius)
+
+    def continuous_parameters(self, action: str) -> tuple[ContinuousParam, ...]:
+        return self.inner.continuous_parameters(action)
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.inner.sim_time_s
 
     def close(self) -> None:
         self.inner.close()

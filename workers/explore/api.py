@@ -38,7 +38,7 @@ from workers.explore.verification import (
 )
 from workers.planning.base import Planner, PlanningTask
 from workers.planning.registry import make_planner
-from workers.world import World
+from workers.world import GeometricWorld, World
 
 log = logging.getLogger(__name__)
 
@@ -174,7 +174,7 @@ def _config(request: GoalRequest, world: World, kb: KnowledgeBase) -> ExplorerCo
         request.method,
         l_max=request.l_max,
         budget_s=request.budget_s,
-        physics_free=world.name == "pddl",
+        physics_free=not isinstance(world, GeometricWorld),
     )
     allow = tuple(getattr(world, "discovery_predicates", ()) or ())
     info = _scene_info(kb)
@@ -388,7 +388,7 @@ def run_goal(
     if scene_kb is not None:
         kb = knowledge.on_scene_objects(scene_kb)
     t0 = time.perf_counter()
-    sim0 = float(getattr(world, "sim_time_s", 0.0))
+    sim0 = world.sim_time_s
     own_planner = planner is None
     planner = planner or make_planner()
     if initial_state is not None:
@@ -419,7 +419,7 @@ def run_goal(
         world.restore(initial)
         outcome.metrics.update(metrics)
         outcome.metrics["time_s"] = round(time.perf_counter() - t0, 4)
-        outcome.metrics["sim_time_s"] = round(float(getattr(world, "sim_time_s", 0.0)) - sim0, 4)
+        outcome.metrics["sim_time_s"] = round(world.sim_time_s - sim0, 4)
         outcome.metrics["rechecks_executed"] = verifier.executions
         outcome.metrics["rechecks_cached"] = verifier.cached
         emit(

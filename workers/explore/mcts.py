@@ -53,7 +53,7 @@ from workers.explore.sampling import (
     static_predicates,
 )
 from workers.planning.base import PlanningTask, PlanResult, PlanStatus
-from workers.world import World
+from workers.world import GeometricWorld, World
 
 log = logging.getLogger(__name__)
 
@@ -255,9 +255,11 @@ class _Search:
             ("iterations", "expansions", "failed_actions", "nodes", "saves", "frees", "options"), 0
         )
         self.max_tree_depth = 0
-        self.geometric = world.name != "pddl" and hasattr(world, "bounding_box")
-        #: the physics-free world hands over its whole state, so observations are complete
-        self.complete = world.name == "pddl"
+        #: the world, if it has geometry (positions are sampled only there)
+        self.geo: GeometricWorld | None = world if isinstance(world, GeometricWorld) else None
+        self.geometric = self.geo is not None
+        #: a world without geometry hands over its whole state, so observations are complete
+        self.complete = not self.geometric
         self.relevant: tuple[str, ...] = ()
         self.observed_names: frozenset[str] = frozenset()
         self.static_preds = static_predicates(kb.domain)
@@ -296,7 +298,7 @@ class _Search:
         constants = {name for name, _ in self.kb.domain.constants}
         near = relevant_objects(self.ctx, self.kb, entities, CLOSEBY_RADIUS)
         self.relevant = tuple(sorted(set(near) | constants))
-        if self.world.name == "pddl":
+        if self.complete:
             self.observed_names = frozenset(name for name, _ in self.kb.all_objects())
         else:
             self.observed_names = frozenset(
@@ -355,13 +357,12 @@ class _Search:
         made known to the world. Before: the world is in the node's state. Failed tries are
         forgotten."""
         tries = REACHABLE_TRIES if kind == "reachable" else 1
-        add = getattr(self.world, "add_position", None)
         for _ in range(tries):
             pos = sample_position(self.ctx, self.relevant, BBOX_INFLATION)
             if pos is None:
                 return None
-            if add is not None:
-                add(pos)
+            if self.geo is not None:
+                self.geo.add_position(pos)
             if kind == "plain" or self._reachable(pos):
                 return pos
             self.ctx.temp_positions.pop(pos.name, None)
@@ -652,7 +653,7 @@ class _Search:
 
     def run(self) -> MCTSResult:
         """The search. After: the world is in its initial state and no saved state is left."""
-        sim0 = float(getattr(self.world, "sim_time_s", 0.0))
+        sim0 = self.world.sim_time_s
         root_state = self._save()
         root = Node(0, state_id=root_state)
         self.ctx.initial_state = root_state
@@ -681,7 +682,7 @@ class _Search:
             elapsed = self.clock.elapsed()
         finally:
             self._release(root)
-        sim = float(getattr(self.world, "sim_time_s", 0.0)) - sim0
+        sim = self.world.sim_time_s - sim0
         result = MCTSResult(
             success is not None,
             elapsed,

@@ -7,7 +7,7 @@ import itertools
 from collections.abc import Sequence
 
 from domains_store.model import Atom, KnowledgeBase
-from workers.world import World
+from workers.world import GeometricWorld, World
 
 
 def relevant_atoms(
@@ -46,15 +46,13 @@ def observe_state(
 ) -> frozenset[Atom]:
     """The robot's view of the world now: every atom of its predicates (but those in `skip`,
     which are not even measured) over `objects` (plus constants and known positions) that
-    holds. The physics-free world hands over its whole state, which is the same thing without
-    the enumeration."""
+    holds. A world without geometry hands over its whole state, which is the same thing
+    without the enumeration."""
     known = {p.name for p in kb.domain.predicates} - set(skip)
-    if world.name == "pddl":
+    if not isinstance(world, GeometricWorld):
         return frozenset(a for a in world.state() if a.predicate in known)
-    add_position = getattr(world, "add_position", None)
-    if add_position is not None:  # a geometric world must know where named positions are
-        for p in kb.positions:
-            add_position(p)
+    for p in kb.positions:  # a geometric world must know where named positions are
+        world.add_position(p)
     names = sorted(set(objects) | {c for c, _ in kb.domain.constants} | set(kb.position_index))
     atoms = relevant_atoms(kb, names)
     if skip:
@@ -67,12 +65,10 @@ def observe_positions(
 ) -> frozenset[Atom]:
     """The atoms that mention one of `positions` and hold now (over `objects`, constants and
     those positions): what the robot learns by looking at freshly sampled positions."""
-    if not positions or world.name == "pddl":
+    if not positions or not isinstance(world, GeometricWorld):
         return frozenset()
-    add_position = getattr(world, "add_position", None)
-    if add_position is not None:
-        for name in positions:
-            add_position(kb.position_index[name])
+    for name in positions:
+        world.add_position(kb.position_index[name])
     wanted = set(positions)
     names = sorted(set(objects) | {c for c, _ in kb.domain.constants} | wanted)
     atoms = [a for a in relevant_atoms(kb, names) if wanted.intersection(a.args)]

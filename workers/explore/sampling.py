@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import functools
 import random
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 
 from domains_store.model import (
     Action,
@@ -23,7 +23,7 @@ from domains_store.model import (
     Position,
 )
 from workers.explore.context import ExplorationContext, Step
-from workers.world import ContinuousParam
+from workers.world import Box, ContinuousParam, GeometricWorld
 
 POSITION_TYPE = "position"
 _MAX_BINDINGS = 20000
@@ -88,9 +88,6 @@ def draw_key_actions(
     return out
 
 
-_Box = tuple[tuple[float, float, float], tuple[float, float, float]]
-
-
 def relevant_objects(
     ctx: ExplorationContext, kb: KnowledgeBase, entities: Sequence[str], radius: float
 ) -> tuple[str, ...]:
@@ -120,8 +117,8 @@ def sample_position(
     instead, where a goal's position most likely is.
 
     None if the world has no geometry (the physics-free world)."""
-    bbox_of = getattr(ctx.world, "bounding_box", None)
-    if bbox_of is None:
+    world = ctx.world
+    if not isinstance(world, GeometricWorld):
         return None
     pool = list(relevant)
     if prefer and ctx.rng.random() < prefer_probability:
@@ -129,7 +126,7 @@ def sample_position(
     boxes = []
     for name in pool:
         try:
-            box = bbox_of(name)
+            box = world.bounding_box(name)
         except (KeyError, ValueError):
             continue
         if box is not None:
@@ -138,20 +135,17 @@ def sample_position(
         return None
     entity, box = ctx.rng.choice(boxes)
     u = (ctx.rng.random(), ctx.rng.random(), ctx.rng.random())
-    pos = ctx.new_position(_in_box(ctx, box, u, inflation))
+    pos = ctx.new_position(_in_box(world, box, u, inflation))
     ctx.position_anchors[pos.name] = (entity, u, inflation)
     return pos
 
 
 def _in_box(
-    ctx: ExplorationContext,
-    box: tuple[tuple[float, float, float], tuple[float, float, float]],
-    u: tuple[float, float, float],
-    inflation: float,
+    world: GeometricWorld, box: Box, u: tuple[float, float, float], inflation: float
 ) -> tuple[float, float, float]:
     """The point at fractions `u` of `box` inflated by `inflation`, z above the reach floor."""
     (x0, y0, z0), (x1, y1, z1) = box
-    z_floor = float(getattr(ctx.world, "arm_base_z", 0.0)) - 0.15
+    z_floor = float(world.arm_base_z) - 0.15
     lo = (x0 - inflation, y0 - inflation, max(z0 - inflation, z_floor))
     hi = (x1 + inflation, y1 + inflation, max(z1 + inflation, lo[2] + 0.01))
     x, y, z = (round(a + f * (b - a), 4) for a, b, f in zip(lo, hi, u, strict=True))
@@ -164,15 +158,15 @@ def redraw_position(ctx: ExplorationContext, name: str) -> Position | None:
     was moved); None if `name` was not sampled, its entity has no box now, or the box has
     not moved."""
     anchor = ctx.position_anchors.get(name)
-    bbox_of = getattr(ctx.world, "bounding_box", None)
-    if anchor is None or bbox_of is None:
+    world = ctx.world
+    if anchor is None or not isinstance(world, GeometricWorld):
         return None
     entity, u, inflation = anchor
     try:
-        box = bbox_of(entity)
+        box = world.bounding_box(entity)
     except (KeyError, ValueError):
         return None
-    xyz = _in_box(ctx, box, u, inflation)
+    xyz = _in_box(world, box, u, inflation)
     old = ctx.temp_positions.get(name)
     if old is not None and tuple(old.xyz) == xyz:
         return None  # the box has not moved: the position stands
@@ -196,12 +190,12 @@ def transfer_position(
     place relative to that object's box (x and y as fractions of the footprint, z as height
     over the top): inside container2 where it was inside container1. None if the anchor is
     unchanged, there is none, or the world has no geometry."""
-    bbox_of = getattr(ctx.world, "bounding_box", None)
-    if bbox_of is None:
+    world = ctx.world
+    if not isinstance(world, GeometricWorld):
         return None
-    best: tuple[float, str, _Box] | None = None
+    best: tuple[float, str, Box] | None = None
     for param, obj in recorded.items():
-        box = _box_or_none(bbox_of, obj)
+        box = _box_or_none(world, obj)
         if box is None:
             continue
         lo, hi = box
@@ -216,7 +210,7 @@ def transfer_position(
     target = now.get(param)
     if target is None or target == recorded[param]:
         return None
-    new_box = _box_or_none(bbox_of, target)
+    new_box = _box_or_none(world, target)
     if new_box is None:
         return None
     nlo, nhi = new_box
@@ -226,9 +220,9 @@ def transfer_position(
     return ctx.new_position((x, y, z))
 
 
-def _box_or_none(bbox_of: Callable[[str], _Box | None], name: str) -> _Box | None:
+def _box_or_none(world: GeometricWorld, name: str) -> Box | None:
     try:
-        return bbox_of(name)
+        return world.bounding_box(name)
     except (KeyError, ValueError):
         return None
 
@@ -247,8 +241,8 @@ def sample_continuous(
 
 
 def continuous_specs(ctx: ExplorationContext, action: str) -> tuple[ContinuousParam, ...]:
-    get = getattr(ctx.world, "continuous_parameters", None)
-    return tuple(get(action)) if get is not None else ()
+    """The continuous parameters the world declares for skill `action`."""
+    return tuple(ctx.world.continuous_parameters(action))
 
 
 def _static_ok(lit: Literal, binding: Mapping[str, str], state: frozenset[Atom]) -> bool:

@@ -21,7 +21,7 @@ from workers.sim.skills.grasp import grasp
 from workers.sim.skills.move import move
 from workers.sim.skills.navigate import navigate
 from workers.sim.skills.place import place
-from workers.world import Arg, ContinuousParam, ExecResult
+from workers.world import Arg, ContinuousParam, ExecResult, GeometricWorld
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +50,7 @@ class _Saved:
     finger_target: tuple[float, float]
 
 
-class SimWorld:
+class SimWorld(GeometricWorld):
     """A rearrangement scene in its own pybullet client (DIRECT mode).
 
     `execute` runs one basic skill (its PDDL arguments in order; positions as `Position`);

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 from domains_store.model import Atom, Domain, HiddenValue, Position, Problem
-from workers.world import Arg, ExecResult
+from workers.world import Arg, ContinuousParam, ExecResult
 
 
 class SymbolicWorld:
@@ -89,6 +89,15 @@ class SymbolicWorld:
     def objects_near(self, entities: Sequence[str], radius: float) -> tuple[str, ...]:
         """Without geometry every object counts as near (as in the authors' PDDL benchmark)."""
         return tuple(sorted(self._objects))
+
+    def continuous_parameters(self, action: str) -> tuple[ContinuousParam, ...]:
+        """A PDDL action has no parameters the planner does not see."""
+        return ()
+
+    @property
+    def sim_time_s(self) -> float:
+        """Without physics no simulated time passes."""
+        return 0.0
 
     def close(self) -> None:
         self._saved.clear()
