@@ -76,6 +76,12 @@ EVENT_TYPES: tuple[EventType, ...] = (
         (("action", "its name"), ("given", "parameters bound by the goal")),
     ),
     EventType(
+        "generalization_failed",
+        "exploration",
+        "A plan with learned actions given to other objects failed; those roles are taken back.",
+        (("phase", "the phase"), ("roles", "the roles taken back"), ("reason", "why")),
+    ),
+    EventType(
         "iteration",
         "exploration",
         "A sampled sequence was tried (sent every few iterations).",

@@ -67,6 +67,9 @@ class ExplorerConfig:
     #: a phase that reuses knowledge (generalization, case C2's prepend) whose executed samples
     #: reached the goal none of this many times yields: the prior does not fit here
     futile_runs: int = 40
+    #: generalization first executes at most this many plans of the relaxed knowledge as
+    #: they are, taking back after each failure the roles it relied on
+    generalize_plans: int = 4
     #: long work sends a progress event at least this often (seconds)
     event_interval_s: float = 2.0
     refine: bool = True

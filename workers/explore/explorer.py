@@ -39,6 +39,7 @@ from workers.explore.extension import (
 )
 from workers.explore.observation import observe_state
 from workers.explore.refinement import refine_sequence
+from workers.explore.roles import Role, roles_used, without_roles
 from workers.explore.sampling import (
     dedup_key,
     draw_key_actions,
@@ -313,6 +314,9 @@ class Explorer:
         # The closest objects are the likeliest to play the parts the learned action needs.
         relevant = relevant_objects(ctx, kb, self.entities, min(self.config.radii))
         relaxed = relax_types(kb, self.entities, relevant)
+        relaxed, found_by_plan = self._generalize_by_plans(relaxed, relevant, budget / 2)
+        if found_by_plan is not None:
+            return found_by_plan
         result = ctx.plan(relaxed, self.init, ctx.goal)
         if not result.solved or not result.plan:
             self.phase_log.append(
@@ -419,6 +423,87 @@ class Explorer:
             reuse_all,
             learned_keys=True,
         )
+
+    def _generalize_by_plans(
+        self, relaxed: KnowledgeBase, relevant: tuple[str, ...], budget: float
+    ) -> tuple[KnowledgeBase, ExplorationResult | None]:
+        """Plans with the relaxed knowledge, executed as they are (at most
+        `config.generalize_plans` of them, within `budget`). A plan whose execution reaches
+        the goal and whose generalization verifies is the result. When one fails, the roles
+        its failing step gave objects are taken back (every role it used, if it ran through
+        without the goal or what it taught did not verify) and the next plan is made without
+        them: the duck is not set down where the cube was, but the lid may still come off it
+        as off the cube.
+
+        Returns the relaxed knowledge without the roles taken back, and the result (None if no
+        plan was learned). After: the world is in some state (callers restore)."""
+        ctx = self.ctx
+        phase = "generalize-plan"
+        t0 = ctx.clock.elapsed()
+        taken: list[Role] = []
+        tried = 0
+        result: ExplorationResult | None = None
+        ctx.phase = phase
+        ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
+        while tried < self.config.generalize_plans and ctx.clock.elapsed() - t0 < budget:
+            ctx.check_stop()
+            ctx.tick(n=tried, length=0)
+            work = without_roles(ctx.kb, relaxed, taken)
+            planned = ctx.plan(work, self.init, ctx.goal)
+            if not planned.solved or not planned.plan:
+                break
+            steps = [Step(s[0], tuple(s[1:])) for s in planned.plan]
+            roles = roles_used(ctx.kb, work, steps)
+            if not roles:
+                break  # nothing to generalize: the sampling phases explore
+            tried += 1
+            self.iterations += 1
+            ctx.emit(
+                "generalization_candidate",
+                action=roles[-1].action,
+                given={str(r.param): r.obj for r in roles if r.action == roles[-1].action},
+            )
+            positions = [
+                a
+                for s in steps
+                for p, a in zip(work.domain.action(s.action).parameters, s.args, strict=True)
+                if is_position_type(work.domain, p.type)
+            ]
+            work = ctx.with_positions(work, sorted(set(positions)))
+            run = ctx.run_sequence(work, steps)
+            if run.reached and run.goal_at is not None and run.goal_at >= 0:
+                main = tuple(steps[: run.goal_at + 1])
+                ctx.emit("goal_reached", phase=phase, n=tried, sequence=[str(s) for s in main])
+                completion = Completion((), main, (len(main) - 1,))
+                result = self._succeed(phase, work, completion, run, relevant, mode="generalize")
+                if result is not None:
+                    break
+                back, why = roles, "what it taught did not verify"
+            else:
+                at = run.failed_at if run.failed_at is not None else len(steps) - 1
+                back = roles_used(ctx.kb, work, steps[at : at + 1]) or roles
+                why = f"step {at} {steps[at]} " + (
+                    f"failed: {run.reason}" if run.failed_at is not None else "left the goal false"
+                )
+            ctx.emit(
+                "generalization_failed",
+                phase=phase,
+                roles=[str(r) for r in back],
+                reason=why,
+            )
+            log.info("phase %s: plan %d failed (%s); taking back %s", phase, tried, why, back)
+            taken.extend(r for r in back if r not in taken)
+        self.phase_log.append(
+            {
+                "phase": phase,
+                "time_s": round(ctx.clock.elapsed() - t0, 3),
+                "iterations": tried,
+                "success": result is not None,
+                "roles_taken_back": [str(r) for r in taken],
+            }
+        )
+        ctx.emit("phase_finished", phase=phase, success=result is not None, iterations=tried)
+        return without_roles(ctx.kb, relaxed, taken), result
 
     # --- the sampling loop -------------------------------------------------------------
     def _choose_length(
