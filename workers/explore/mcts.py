@@ -55,7 +55,7 @@ from workers.explore.sampling import (
 )
 from workers.explore.step import Step
 from workers.explore.verification import goal_entities
-from workers.world import World
+from workers.world import GeometricWorld, World
 
 log = logging.getLogger(__name__)
 
@@ -245,9 +245,11 @@ class _Search:
             ("iterations", "expansions", "failed_actions", "nodes", "saves", "frees", "options"), 0
         )
         self.max_tree_depth = 0
-        self.geometric = world.name != "pddl" and hasattr(world, "bounding_box")
-        #: the physics-free world hands over its whole state, so observations are complete
-        self.complete = world.name == "pddl"
+        #: the world, if it has geometry (positions are sampled only there)
+        self.geo: GeometricWorld | None = world if isinstance(world, GeometricWorld) else None
+        self.geometric = self.geo is not None
+        #: a world without geometry hands over its whole state, so observations are complete
+        self.complete = not self.geometric
         self.relevant: tuple[str, ...] = ()
         self.observed_names: frozenset[str] = frozenset()
         self.static_preds = static_predicates(kb.domain)
@@ -287,7 +289,7 @@ class _Search:
         constants = {name for name, _ in self.kb.domain.constants}
         near = relevant_objects(self.world, root_state, self.kb, entities, CLOSEBY_RADIUS)
         self.relevant = tuple(sorted(set(near) | constants))
-        if self.world.name == "pddl":
+        if self.complete:
             self.observed_names = frozenset(name for name, _ in self.kb.all_objects())
         else:
             self.observed_names = frozenset(
@@ -346,13 +348,12 @@ class _Search:
         made known to the world. Before: the world is in the node's state. Failed tries are
         forgotten."""
         tries = REACHABLE_TRIES if kind == "reachable" else 1
-        add = getattr(self.world, "add_position", None)
         for _ in range(tries):
             pos = sample_position(self.sampler, self.relevant, BBOX_INFLATION)
             if pos is None:
                 return None
-            if add is not None:
-                add(pos)
+            if self.geo is not None:
+                self.geo.add_position(pos)
             if kind == "plain" or self._reachable(pos):
                 return pos
             self.positions.forget(pos.name)
@@ -644,7 +645,7 @@ class _Search:
 
     def run(self) -> MCTSResult:
         """The search. After: the world is in its initial state and no saved state is left."""
-        sim0 = float(getattr(self.world, "sim_time_s", 0.0))
+        sim0 = self.world.sim_time_s
         root_state = self._save()
         root = Node(0, state_id=root_state)
         self.counters["nodes"] = 1
@@ -672,7 +673,7 @@ class _Search:
             elapsed = self.clock.elapsed()
         finally:
             self._release(root)
-        sim = float(getattr(self.world, "sim_time_s", 0.0)) - sim0
+        sim = self.world.sim_time_s - sim0
         result = MCTSResult(
             success is not None,
             elapsed,

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import functools
 import random
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 from domains_store.model import (
@@ -25,7 +25,7 @@ from domains_store.model import (
 )
 from workers.explore.positions import Anchor, PositionPool
 from workers.explore.step import Step
-from workers.world import ContinuousParam, World
+from workers.world import Box, ContinuousParam, GeometricWorld, World
 
 POSITION_TYPE = "position"
 _MAX_BINDINGS = 20000
@@ -100,9 +100,6 @@ def draw_key_actions(
     return out
 
 
-_Box = tuple[tuple[float, float, float], tuple[float, float, float]]
-
-
 def relevant_objects(
     world: World,
     initial_state: int,
@@ -137,8 +134,8 @@ def sample_position(
 
     None if the world has no geometry (the physics-free world). After: the position is in
     `sampler.positions`, with its anchor."""
-    bbox_of = getattr(sampler.world, "bounding_box", None)
-    if bbox_of is None:
+    world = sampler.world
+    if not isinstance(world, GeometricWorld):
         return None
     rng = sampler.rng
     pool = list(relevant)
@@ -147,7 +144,7 @@ def sample_position(
     boxes = []
     for name in pool:
         try:
-            box = bbox_of(name)
+            box = world.bounding_box(name)
         except (KeyError, ValueError):
             continue
         if box is not None:
@@ -156,20 +153,15 @@ def sample_position(
         return None
     entity, box = rng.choice(boxes)
     u = (rng.random(), rng.random(), rng.random())
-    return sampler.positions.new(
-        _in_box(sampler.world, box, u, inflation), Anchor(entity, u, inflation)
-    )
+    return sampler.positions.new(_in_box(world, box, u, inflation), Anchor(entity, u, inflation))
 
 
 def _in_box(
-    world: World,
-    box: tuple[tuple[float, float, float], tuple[float, float, float]],
-    u: tuple[float, float, float],
-    inflation: float,
+    world: GeometricWorld, box: Box, u: tuple[float, float, float], inflation: float
 ) -> tuple[float, float, float]:
     """The point at fractions `u` of `box` inflated by `inflation`, z above the reach floor."""
     (x0, y0, z0), (x1, y1, z1) = box
-    z_floor = float(getattr(world, "arm_base_z", 0.0)) - 0.15
+    z_floor = float(world.arm_base_z) - 0.15
     lo = (x0 - inflation, y0 - inflation, max(z0 - inflation, z_floor))
     hi = (x1 + inflation, y1 + inflation, max(z1 + inflation, lo[2] + 0.01))
     x, y, z = (round(a + f * (b - a), 4) for a, b, f in zip(lo, hi, u, strict=True))
@@ -182,14 +174,14 @@ def redraw_position(sampler: Sampler, name: str) -> Position | None:
     was moved); None if `name` was not sampled, its entity has no box now, or the box has
     not moved."""
     anchor = sampler.positions.anchor(name)
-    bbox_of = getattr(sampler.world, "bounding_box", None)
-    if anchor is None or bbox_of is None:
+    world = sampler.world
+    if anchor is None or not isinstance(world, GeometricWorld):
         return None
     try:
-        box = bbox_of(anchor.entity)
+        box = world.bounding_box(anchor.entity)
     except (KeyError, ValueError):
         return None
-    xyz = _in_box(sampler.world, box, anchor.fractions, anchor.inflation)
+    xyz = _in_box(world, box, anchor.fractions, anchor.inflation)
     old = sampler.positions.get(name)
     if old is not None and tuple(old.xyz) == xyz:
         return None  # the box has not moved: the position stands
@@ -211,12 +203,12 @@ def transfer_position(
     place relative to that object's box (x and y as fractions of the footprint, z as height
     over the top): inside container2 where it was inside container1. None if the anchor is
     unchanged, there is none, or the world has no geometry."""
-    bbox_of = getattr(sampler.world, "bounding_box", None)
-    if bbox_of is None:
+    world = sampler.world
+    if not isinstance(world, GeometricWorld):
         return None
-    best: tuple[float, str, _Box] | None = None
+    best: tuple[float, str, Box] | None = None
     for param, obj in recorded.items():
-        box = _box_or_none(bbox_of, obj)
+        box = _box_or_none(world, obj)
         if box is None:
             continue
         lo, hi = box
@@ -231,7 +223,7 @@ def transfer_position(
     target = now.get(param)
     if target is None or target == recorded[param]:
         return None
-    new_box = _box_or_none(bbox_of, target)
+    new_box = _box_or_none(world, target)
     if new_box is None:
         return None
     nlo, nhi = new_box
@@ -241,9 +233,9 @@ def transfer_position(
     return sampler.positions.new((x, y, z))
 
 
-def _box_or_none(bbox_of: Callable[[str], _Box | None], name: str) -> _Box | None:
+def _box_or_none(world: GeometricWorld, name: str) -> Box | None:
     try:
-        return bbox_of(name)
+        return world.bounding_box(name)
     except (KeyError, ValueError):
         return None
 
@@ -262,9 +254,8 @@ def sample_continuous(
 
 
 def continuous_specs(world: World, action: str) -> tuple[ContinuousParam, ...]:
-    """The continuous parameters the world's skill `action` takes (none if it declares none)."""
-    get = getattr(world, "continuous_parameters", None)
-    return tuple(get(action)) if get is not None else ()
+    """The continuous parameters the world declares for skill `action`."""
+    return tuple(world.continuous_parameters(action))
 
 
 def _static_ok(lit: Literal, binding: Mapping[str, str], state: frozenset[Atom]) -> bool:
