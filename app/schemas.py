@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
+from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES
+
 #: A PDDL-safe name, as `domains_store.names.check_name` accepts it.
 Name = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9_\-]{0,99}$", max_length=100)]
-Method = Literal["OA", "ONA", "OFL", "OFLA", "OD", "MCTS"]
+if TYPE_CHECKING:
+    Method = str
+else:
+    #: the method table's names (`domains_store.methods`), an enum in the schema
+    Method = Literal[METHOD_NAMES]
 JobStatusName = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 #: What a finished job achieved: solved by planning with the head, learned (a verified
 #: extension, stored as a new version), not learned, reached by the MCTS baseline, cancelled.
@@ -58,7 +64,7 @@ class _TaskIn(BaseModel):
         description="PDDL literals, e.g. `(inside container1 cube1)`.",
         examples=["(inside container1 cube1)"],
     )
-    method: Method = "OFL"
+    method: Method = DEFAULT_METHOD
     budget_s: float = Field(900.0, gt=0, le=3600, description="Exploration budget, seconds.")
     seed: int = Field(0, ge=0, le=2**31 - 1)
 

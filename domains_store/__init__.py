@@ -1,6 +1,7 @@
 """The knowledge model, its PDDL and JSON forms, and (in `domains_store.db`) its versioned store
 and job queue; with what the API and the workers both need: the settings, the validation of
-goals and demonstrations, and where pictures are kept. It imports neither."""
+goals and demonstrations, the table of methods, and where pictures are kept. It imports
+neither."""
 
 from domains_store.model import (
     ROOT_TYPE,

@@ -83,6 +83,16 @@ def planners() -> None:
 
 
 @app.command()
+def methods() -> None:
+    """List the methods a goal can be reached with (`metaskill explore --method`), and what
+    each is."""
+    from domains_store.methods import METHODS
+
+    for name, spec in METHODS.items():
+        say(f"{name:5} {spec.description}")
+
+
+@app.command()
 def simulate(
     domain: Annotated[Path, typer.Option(help="Ground-truth PDDL domain.")],
     problem: Annotated[Path, typer.Option(help="PDDL problem (initial state and goal).")],

@@ -50,6 +50,7 @@ from domains_store.db.store import (
     head_version,
     load_kb,
 )
+from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase
 from domains_store.pddl_parse import PDDLError, parse_literals
 from domains_store.settings import Settings
@@ -521,7 +522,7 @@ def _run(
             )
         goal_request = explore_api.GoalRequest(
             goal=goal,
-            method=str(request.get("method", "OFL")),
+            method=str(request.get("method", DEFAULT_METHOD)),
             budget_s=float(request.get("budget_s", DEFAULT_BUDGET_S)),
             seed=seed,
             demonstration=demonstration,
@@ -677,7 +678,7 @@ def _commit_verified(
                 target,
                 base_number=number,
                 job_id=job_id,
-                message=f"{kind} {request['goal']} ({request.get('method', 'OFL')})",
+                message=f"{kind} {request['goal']} ({request.get('method', DEFAULT_METHOD)})",
                 on_commit=mark,
                 rebase=False,
             )

@@ -4,21 +4,19 @@ domains; the scenario table; the methods."""
 
 from __future__ import annotations
 
-import typing
 from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.routes.scenarios import scene_out
-from app.schemas import GoalIn, Method, SceneOut
+from app.schemas import GoalIn, SceneOut
 from app.state import Services
 from domains_store.db.models import Domain
+from domains_store.methods import METHOD_NAMES
 from scenarios.catalog import list_scenes
 from scenarios.knowledge import initial_kb
 from scenarios.table import load_table
-
-METHODS: tuple[str, ...] = typing.get_args(Method)
 
 
 def _fits(scene: SceneOut) -> dict[str, list[str]]:
@@ -67,6 +65,6 @@ def submit_catalog(services: Services, session: Session) -> dict[str, Any]:
     return {
         "scenes": scenes,
         "scenarios": scenarios,
-        "methods": list(METHODS),
+        "methods": list(METHOD_NAMES),
         "default_method": GoalIn.model_fields["method"].default,
     }

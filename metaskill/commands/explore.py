@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES, METHODS, method_choices
 from metaskill.cli_common import emit, fail, load_domain, load_problem, log, read_text, say
 from metaskill.progress import ProgressLine, wanted
 
@@ -35,6 +36,12 @@ def explore_progress(line: ProgressLine, budget: float) -> Callable[[dict[str, o
     return on_event
 
 
+def _uses_demonstration(method: str) -> bool:
+    """True if `method` is a known method that explores from a demonstration."""
+    spec = METHODS.get(method.upper())
+    return spec is not None and spec.use_demonstration
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     @app.command()
     def explore(
@@ -53,7 +60,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         domain: Annotated[
             Path | None, typer.Option(help="pddl world: the robot's (damaged) domain.")
         ] = None,
-        method: Annotated[str, typer.Option(help="OA, ONA, OFL, OFLA, OD or MCTS.")] = "OFL",
+        method: Annotated[str, typer.Option(help=f"{method_choices()}.")] = DEFAULT_METHOD,
         budget: Annotated[float, typer.Option(help="Seconds of exploration.", min=0.1)] = 900.0,
         seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
         l_max: Annotated[
@@ -93,7 +100,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             scene, variant = sc.scene, sc.variant
             goal = goal or sc.goal
             lmax = lmax or sc.l_max
-            if demo is None and method.upper() == "OD":
+            if demo is None and _uses_demonstration(method):
                 demonstration = sc.demonstration
         w: World
         kb: KnowledgeBase
@@ -140,8 +147,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 demonstration.check(kb)
             except ValueError as exc:
                 fail(f"demonstration: {exc}")
-        if method.upper() not in ("OA", "ONA", "OFL", "OFLA", "OD", "MCTS"):
-            fail(f"unknown method {method!r}; use OA, ONA, OFL, OFLA, OD or MCTS")
+        if method.upper() not in METHODS:
+            fail(f"unknown method {method!r}; use {method_choices()}")
         request = GoalRequest(
             literals,
             method=method.upper(),
@@ -201,8 +208,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
 
     @bench_app.command("explore")
     def bench_explore(
-        methods: Annotated[str, typer.Option(help="Comma-separated methods.")] = (
-            "OA,ONA,OFL,OFLA,OD,MCTS"
+        methods: Annotated[str, typer.Option(help="Comma-separated methods.")] = ",".join(
+            METHOD_NAMES
         ),
         scenarios: Annotated[str, typer.Option(help="Comma-separated scenario ids.")] = (
             "a,b,c1,c2,c3,c4,d1,d2,e"
@@ -234,7 +241,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         method_list = [m.strip().upper() for m in methods.split(",") if m.strip()]
         scenario_list = [s.strip().lower() for s in scenarios.split(",") if s.strip()]
         for m in method_list:
-            if m not in ("OA", "ONA", "OFL", "OFLA", "OD", "MCTS"):
+            if m not in METHODS:
                 fail(f"unknown method {m!r}")
         try:
             from workers.bench.explore import scenario_run

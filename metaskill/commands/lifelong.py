@@ -9,7 +9,13 @@ from typing import Annotated, Any
 
 import typer
 
+from domains_store.methods import DEFAULT_METHOD, METHODS, method_choices
 from metaskill.cli_common import emit, fail, read_text, say
+
+#: the methods a curriculum runs with: those that explore without a demonstration
+LIFELONG_METHODS = tuple(
+    name for name, spec in METHODS.items() if spec.explores and not spec.use_demonstration
+)
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
@@ -29,7 +35,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         passes: Annotated[
             int, typer.Option(help="Shuffled passes after the first.", min=0, max=20)
         ] = 3,
-        method: Annotated[str, typer.Option(help="OA, ONA, OFL or OFLA.")] = "OFL",
+        method: Annotated[str, typer.Option(help=f"{method_choices(LIFELONG_METHODS)}.")] = (
+            DEFAULT_METHOD
+        ),
         budget: Annotated[float, typer.Option(help="Seconds per goal.", min=1.0)] = 300.0,
         seed: Annotated[int, typer.Option(help="Seed of the first goal; later ones follow.")] = 0,
         separate: Annotated[
@@ -54,10 +62,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             table_curriculum,
             write_outputs,
         )
-        from workers.explore.config import PRESETS
 
-        if method.upper() not in PRESETS or method.upper() == "OD":
-            fail(f"unknown method {method!r}: use one of OA, ONA, OFL, OFLA")
+        if method.upper() not in LIFELONG_METHODS:
+            fail(f"unknown method {method!r}: use one of {', '.join(LIFELONG_METHODS)}")
         table_scene, curriculum = table_curriculum()
         if scene is not None and goals is None:
             fail("--scene needs --goals (the scenario table is for its own scene)")

@@ -76,6 +76,17 @@ def test_scenes_human_and_json() -> None:
     assert bad.exit_code == 2 and "unknown scene 'atlantis'" in bad.stderr
 
 
+def test_methods_lists_the_method_table() -> None:
+    from domains_store.methods import METHODS
+
+    res = CliRunner().invoke(app, ["methods"])
+    assert res.exit_code == 0, res.output
+    lines = res.stdout.splitlines()
+    assert [line.split()[0] for line in lines] == list(METHODS)
+    for line, spec in zip(lines, METHODS.values(), strict=True):
+        assert line.endswith(spec.description)
+
+
 def test_bench_planner_json_runs_on_the_own_domains() -> None:
     res = CliRunner().invoke(
         app, ["bench", "planner", "--json", "--calls", "10", "--driver-calls", "1"]

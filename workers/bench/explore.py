@@ -17,13 +17,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from domains_store.methods import DEFAULT_METHOD, get_method
 from workers.explore.api import Demonstration
 
 log = logging.getLogger(__name__)
 
 #: The scenarios of the paper's Table I plus the running example.
 PAPER_SCENARIOS = ("a", "b", "c1", "c2", "c3", "c4", "d1", "d2", "e")
-METHODS = ("OA", "ONA", "OFL", "OFLA", "OD", "MCTS")
 
 
 @dataclass(frozen=True, order=True)
@@ -113,7 +113,7 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
                 world,
                 GoalRequest(
                     tuple(parse_literals(sc.goal)),
-                    method="OD" if demo else "OFL",
+                    method="OD" if demo else DEFAULT_METHOD,
                     budget_s=budget_s,
                     seed=seed,
                     demonstration=demo,
@@ -167,7 +167,7 @@ def run_cell(
             kb = kb_from_dict(prior)
         elif prior_name:
             kb = loads(prior_path(Path(out), prior_name).read_text())
-        demo = sc.demonstration if cell.method == "OD" else None
+        demo = sc.demonstration if get_method(cell.method).use_demonstration else None
         request = GoalRequest(
             tuple(parse_literals(sc.goal)),
             method=cell.method,

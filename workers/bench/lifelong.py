@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal
 from domains_store.pddl_parse import PDDLError, parse_literals
 
@@ -159,7 +160,7 @@ def run_lifelong(
     goals: Sequence[CurriculumGoal],
     *,
     passes: int = 3,
-    method: str = "OFL",
+    method: str = DEFAULT_METHOD,
     budget_s: float = 300.0,
     seed: int = 0,
     separate: bool = False,

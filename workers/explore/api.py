@@ -19,12 +19,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
 from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
 from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
 from workers.explore.guards import Use, confine_new_actions, guard_actions, uses
 from workers.explore.mcts import run_mcts
+from workers.explore.methods import search_runner
 from workers.explore.observation import observe_state
 from workers.explore.verification import (
     Check,
@@ -106,7 +108,7 @@ class GoalRequest:
     world is in ("" for the base scene): it is recorded with the goal once it is solved."""
 
     goal: tuple[Literal, ...]
-    method: str = "OFL"
+    method: str = DEFAULT_METHOD
     budget_s: float = DEFAULT_BUDGET_S
     seed: int = 0
     demonstration: Demonstration | None = None
@@ -291,7 +293,7 @@ def _explore(
         ctx.exec_cache.clear()
 
 
-def _search_mcts(
+def search_mcts(
     kb: KnowledgeBase,
     world: World,
     request: GoalRequest,
@@ -553,10 +555,9 @@ def run_goal(
         case = "C1" if first.outcome == "no_plan" else "C2"
         metrics["case"] = 1 if case == "C1" else 2
         emit("exploring", case=case, reason=first.message)
-        if request.method.upper() == "MCTS":
-            searched = _search_mcts(
-                kb, world, request, initial, case, metrics, on_event, should_stop
-            )
+        search = search_runner(request.method)  # a baseline that searches, never learns
+        if search is not None:
+            searched = search(kb, world, request, initial, case, metrics, on_event, should_stop)
             searched.kb = knowledge
             return finish(searched)
         cfg = _config(request, world, kb)

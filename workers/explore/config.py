@@ -1,9 +1,12 @@
-"""Exploration settings and the presets of the paper's variants (OA, ONA, OFL, OFLA, OD)."""
+"""Exploration settings and the presets of the paper's variants (the exploration methods of
+`domains_store.methods`)."""
 
 from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field, replace
+
+from domains_store.methods import METHODS, MethodSpec
 
 #: Seconds of exploration a goal gets unless it says otherwise (the paper's budget).
 DEFAULT_BUDGET_S = 900.0
@@ -81,14 +84,19 @@ class ExplorerConfig:
         return replace(self, l_max=l_max, l_min=l_min)
 
 
+def _preset(spec: MethodSpec) -> ExplorerConfig:
+    """The explorer's configuration of exploration variant `spec`."""
+    return ExplorerConfig(
+        strategy=LengthStrategy(spec.strategy),
+        l_min=spec.l_min,
+        denylist=NAV_GRASP_DENYLIST if spec.denylist else (),
+        use_demonstration=spec.use_demonstration,
+    )
+
+
+#: the exploration variants' configurations, from the method table
 PRESETS: dict[str, ExplorerConfig] = {
-    "OA": ExplorerConfig(strategy=LengthStrategy.ALTERNATING, denylist=NAV_GRASP_DENYLIST),
-    "ONA": ExplorerConfig(strategy=LengthStrategy.INCREASING, denylist=NAV_GRASP_DENYLIST),
-    "OFL": ExplorerConfig(strategy=LengthStrategy.FULL, l_min=4, denylist=NAV_GRASP_DENYLIST),
-    "OFLA": ExplorerConfig(strategy=LengthStrategy.FULL, l_min=4, denylist=()),
-    "OD": ExplorerConfig(
-        strategy=LengthStrategy.FULL, l_min=4, denylist=NAV_GRASP_DENYLIST, use_demonstration=True
-    ),
+    name: _preset(spec) for name, spec in METHODS.items() if spec.explores
 }
 
 
