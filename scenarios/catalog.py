@@ -15,6 +15,8 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
+from scenarios.vocabulary import SceneVocabulary
+
 SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 
 
@@ -30,12 +32,9 @@ class SceneInfo(BaseModel):
     truth: str | None = None
     problem: str | None = None
     initial_domain: str | None = None
-    #: predicates precondition discovery may consider (empty: all)
-    discovery_predicates: tuple[str, ...] = ()
-    #: predicates whose observed truth the domain cannot keep track of as the robot moves
-    #: (it adds `in-reach` of where it goes but cannot delete it of everything else), so
-    #: closed-loop completion does not plan with what was observed of them
-    volatile_predicates: tuple[str, ...] = ()
+    #: the names of its domain that exploration treats specially (positions, navigation,
+    #: reach, deny-listed skills, volatile and discovery predicates)
+    vocabulary: SceneVocabulary = SceneVocabulary()
     folder: Path = Field(default=Path("."), exclude=True)
 
     def path(self, relative: str) -> Path:

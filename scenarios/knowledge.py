@@ -21,8 +21,6 @@ from scenarios.rearrangement import RearrangementScene, load_rearrangement
 
 log = logging.getLogger(__name__)
 
-#: the navigation skills, whose deletion of where the robot was cannot be observed
-NAV_ACTIONS = ("nav-in-reach", "nav-at")
 #: where the robot starts (the constant `origin` of the simulated scenes' domain)
 ORIGIN = Position("origin", (0.0, 0.0, 0.0))
 #: the types of a simulated scene's entities, by what they are
@@ -39,11 +37,14 @@ def sim_initial_domain(scene: SceneInfo, domain_file: str) -> Domain:
     """A simulated scene's initial domain; the navigation actions' deletions of where the robot
     was become unchecked effects (the world cannot observe "not where I was")."""
     domain = parse_domain(scene.read(domain_file))
+    vocabulary = scene.vocabulary
+    navigation = vocabulary.navigation_actions(domain)
+    origin = vocabulary.navigation_parameters[0]
     actions: list[Action] = []
     for a in domain.actions:
-        if a.name in NAV_ACTIONS:
+        if a.name in navigation:
             unchecked = tuple(
-                lit for lit in a.effects if not lit.positive and "?current_pos" in lit.atom.args
+                lit for lit in a.effects if not lit.positive and origin in lit.atom.args
             )
             a = replace(a, unchecked_effects=unchecked)
         actions.append(a)
@@ -60,16 +61,17 @@ def entity_types(spec: RearrangementScene) -> dict[str, tuple[str, ...]]:
     return out
 
 
-def sim_kb(domain: Domain, object_types: dict[str, tuple[str, ...]], scene: str) -> KnowledgeBase:
+def sim_kb(
+    domain: Domain, object_types: dict[str, tuple[str, ...]], scene: SceneInfo
+) -> KnowledgeBase:
     """The KB of the basic skills over a simulated scene's entities (the domain's constants
     stay in the domain; positions are not objects), knowing the position `origin`."""
     constants = {c for c, _ in domain.constants}
+    position = scene.vocabulary.position_type
     objects = tuple(
-        sorted(
-            (o, t) for o, t in object_types.items() if o not in constants and "position" not in t
-        )
+        sorted((o, t) for o, t in object_types.items() if o not in constants and position not in t)
     )
-    return KnowledgeBase(domain=domain, objects=objects, positions=(ORIGIN,), scene=scene)
+    return KnowledgeBase(domain=domain, objects=objects, positions=(ORIGIN,), scene=scene.name)
 
 
 def variants(scene: SceneInfo) -> tuple[str, ...]:
@@ -93,7 +95,7 @@ def scene_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase:
         if scene.kind == "pybullet":
             spec = load_rearrangement(scene)
             domain = sim_initial_domain(scene, spec.domain)
-            return sim_kb(domain, entity_types(spec), scene.name)
+            return sim_kb(domain, entity_types(spec), scene)
         truth = parse_domain(scene.read(scene.truth))
         problem = parse_problem(
             scene.read(scene.problem if variant is None else f"{variant}.pddl"), truth

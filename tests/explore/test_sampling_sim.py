@@ -10,9 +10,10 @@ import pytest
 
 from domains_store.model import Atom, Position, pos
 from domains_store.serialize import loads
+from scenarios.catalog import get_scene
 from workers.explore.api import volatile_predicates
 from workers.explore.completion import focus_objects, ground_preconditions
-from workers.explore.config import NAV_GRASP_DENYLIST, ExplorerConfig
+from workers.explore.config import ExplorerConfig
 from workers.explore.context import ExplorationContext, Step
 from workers.explore.explorer import Explorer, relax_types, repair_key
 from workers.explore.observation import observe_state
@@ -202,7 +203,8 @@ def test_learned_actions_are_drawn_as_key_actions_only_when_asked(scene) -> None
     world, _, init = scene
     prior = loads(PRIOR_C1.read_text())
     ctx = ExplorationContext(prior, world, make_planner(), (), random.Random(0), world.save(), 10.0)
-    explorer = Explorer(ctx, ExplorerConfig(denylist=NAV_GRASP_DENYLIST))
+    vocabulary = get_scene("rearrangement").vocabulary
+    explorer = Explorer(ctx, ExplorerConfig(deny_scene_skills=True, vocabulary=vocabulary))
     explorer.init = init
     relevant = ("container1", "cube1", "lid1", "table")
     basic = explorer._allowed_actions(prior, relevant)

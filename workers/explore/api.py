@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
 from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
@@ -166,21 +167,16 @@ class GoalOutcome:
 
 
 def _config(request: GoalRequest, world: World, kb: KnowledgeBase) -> ExplorerConfig:
-    """The request's configuration, or its method's preset with the scene's allow-list of
-    predicates for precondition discovery."""
+    """The request's configuration, or its method's preset in the vocabulary of `kb`'s scene."""
     if request.config is not None:
         return request.config
-    cfg = preset(
+    return preset(
         request.method,
         l_max=request.l_max,
         budget_s=request.budget_s,
         physics_free=not isinstance(world, GeometricWorld),
+        vocabulary=scene_vocabulary(kb),
     )
-    allow = tuple(getattr(world, "discovery_predicates", ()) or ())
-    info = _scene_info(kb)
-    if info is not None:
-        allow = allow or tuple(info.discovery_predicates)
-    return replace(cfg, discovery_predicates=allow, volatile_predicates=volatile_predicates(kb))
 
 
 def _scene_info(kb: KnowledgeBase) -> Any:
@@ -195,11 +191,16 @@ def _scene_info(kb: KnowledgeBase) -> Any:
         return None
 
 
+def scene_vocabulary(kb: KnowledgeBase) -> SceneVocabulary:
+    """The vocabulary of `kb`'s scene (the default one if it has no catalogued scene)."""
+    info = _scene_info(kb)
+    return info.vocabulary if info is not None else DEFAULT_VOCABULARY
+
+
 def volatile_predicates(kb: KnowledgeBase) -> tuple[str, ...]:
     """Predicates of `kb`'s scene that a plan must not take from observation (`in-reach`:
     navigating adds it for the target but cannot delete it for everything else)."""
-    info = _scene_info(kb)
-    return tuple(info.volatile_predicates) if info is not None else ()
+    return scene_vocabulary(kb).volatile_predicates
 
 
 def scene_opener(kb: KnowledgeBase, seed: int = 0) -> VariantOpener | None:
@@ -261,7 +262,7 @@ def _explore(
         on_event,
         should_stop,
         closed_loop=cfg.closed_loop,
-        volatile_predicates=cfg.volatile_predicates,
+        vocabulary=cfg.vocabulary,
         event_interval_s=cfg.event_interval_s,
     )
     demo = (
@@ -313,6 +314,7 @@ def _search_mcts(
         max_depth=4 * request.l_max,
         on_event=on_event,
         should_stop=should_stop,
+        vocabulary=scene_vocabulary(kb),
     )
     metrics.update({k: v for k, v in res.metrics.items() if k != "time_s"})
     metrics.update(case=1 if case == "C1" else 2, search_time_s=round(res.time_s, 4))

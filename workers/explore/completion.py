@@ -6,11 +6,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from domains_store.model import Atom, KnowledgeBase, Literal
+from scenarios.vocabulary import SceneVocabulary
 from workers.explore.context import ExplorationContext, SequenceRun, Step
 from workers.explore.observation import observe_positions, observe_state
 from workers.explore.sampling import (
     continuous_specs,
-    is_position_type,
     redraw_position,
     sample_continuous,
     sample_position,
@@ -39,13 +39,13 @@ class Completion:
     def key_steps(self) -> tuple[Step, ...]:
         return tuple(self.main[i] for i in self.keys)
 
-    def positions(self, kb: KnowledgeBase) -> tuple[str, ...]:
+    def positions(self, kb: KnowledgeBase, vocabulary: SceneVocabulary) -> tuple[str, ...]:
         """Position arguments used anywhere in the sequence."""
         out = []
         for s in self.steps:
             action = kb.domain.action(s.action)
             for p, a in zip(action.parameters, s.args, strict=True):
-                if is_position_type(kb.domain, p.type):
+                if vocabulary.is_position_type(kb.domain, p.type):
                     out.append(a)
         return tuple(sorted(set(out)))
 
@@ -91,7 +91,8 @@ def _resample_free_positions(
         held = {a for lit in ground.preconditions if lit.holds_in(current) for a in lit.atom.args}
         args = list(step.args)
         for i, (p, a) in enumerate(zip(action.parameters, step.args, strict=True)):
-            if not is_position_type(kb.domain, p.type) or a in fixed or a in held:
+            position = ctx.vocabulary.is_position_type(kb.domain, p.type)
+            if not position or a in fixed or a in held:
                 continue
             if a not in renamed:
                 pos = sample_position(ctx, relevant, inflation)
@@ -172,7 +173,7 @@ def _observe(ctx: ExplorationContext, kb: KnowledgeBase, init: frozenset[Atom]) 
     """The state now: atoms over the observed objects as measured, others as they were
     initially (measuring is what costs; far-away objects rarely change)."""
     # Volatile atoms hold now, but the plan's first move would leave them stale in the model.
-    seen = observe_state(ctx.world, kb, ctx.observe_objects, ctx.volatile_predicates)
+    seen = observe_state(ctx.world, kb, ctx.observe_objects, ctx.vocabulary.volatile_predicates)
     covered = (
         set(ctx.observe_objects) | {c for c, _ in kb.domain.constants} | set(kb.position_index)
     )
@@ -203,7 +204,9 @@ def complete_and_run(
         comp = complete_sequence(ctx, kb, keys, init, relevant, inflation)
         if comp is None:
             return None
-        return comp, ctx.run_sequence(ctx.with_positions(kb, comp.positions(kb)), comp.steps)
+        return comp, ctx.run_sequence(
+            ctx.with_positions(kb, comp.positions(kb, ctx.vocabulary)), comp.steps
+        )
     pre: list[Step] = []
     main: list[Step] = []
     key_idx: list[int] = []

@@ -5,6 +5,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field, replace
 
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+
 #: Seconds of exploration a goal gets unless it says otherwise (the paper's budget).
 DEFAULT_BUDGET_S = 900.0
 
@@ -17,10 +19,6 @@ class LengthStrategy(enum.StrEnum):
     FULL = "full"  # s3: always l_max
 
 
-#: Skills the OA/ONA/OFL variants never sample as key actions (completion adds them).
-NAV_GRASP_DENYLIST = ("grasp", "nav-at", "nav-in-reach")
-
-
 @dataclass(frozen=True)
 class ExplorerConfig:
     """Every knob of the exploration, with the values of the authors' configuration."""
@@ -29,7 +27,12 @@ class ExplorerConfig:
     l_min: int = 1
     l_max: int = 4
     strategy: LengthStrategy = LengthStrategy.FULL
+    #: skills never sampled as key actions (completion adds them where they are needed)
     denylist: tuple[str, ...] = ()
+    #: never sample the scene's deny-listed skills (`vocabulary.denylist`) as key actions either
+    deny_scene_skills: bool = False
+    #: the scene's names for positions, navigation, reach, and its predicate lists
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
     use_demonstration: bool = False
     radii: tuple[float, ...] = (0.1, 1.0)
     time_proportion_prepend: float = 0.8
@@ -42,10 +45,6 @@ class ExplorerConfig:
     #: a phase whose samples all ended at an already-failed prefix this many times in a row
     #: is stuck (nothing new is being tried) and is left
     stuck_after: int = 25
-    #: predicates precondition discovery may report (empty: all of the domain's)
-    discovery_predicates: tuple[str, ...] = ()
-    #: predicates closed-loop completion does not take from observation (the scene's)
-    volatile_predicates: tuple[str, ...] = ()
     #: radius for the initial-state measurement around the goal entities
     measure_radius: float = 1.0
     planner_timeout_s: float = 10.0
@@ -75,6 +74,12 @@ class ExplorerConfig:
     closed_loop: bool = True
     extra: dict[str, float] = field(default_factory=dict, compare=False)
 
+    def key_action_denylist(self) -> frozenset[str]:
+        """The skills never sampled as key actions: `denylist`, plus the scene's with
+        `deny_scene_skills`."""
+        scene = self.vocabulary.denylist if self.deny_scene_skills else ()
+        return frozenset((*self.denylist, *scene))
+
     def with_lengths(self, l_max: int) -> ExplorerConfig:
         """The same variant with maximum sequence length `l_max`."""
         l_min = l_max if self.strategy is LengthStrategy.FULL else min(self.l_min, l_max)
@@ -82,12 +87,12 @@ class ExplorerConfig:
 
 
 PRESETS: dict[str, ExplorerConfig] = {
-    "OA": ExplorerConfig(strategy=LengthStrategy.ALTERNATING, denylist=NAV_GRASP_DENYLIST),
-    "ONA": ExplorerConfig(strategy=LengthStrategy.INCREASING, denylist=NAV_GRASP_DENYLIST),
-    "OFL": ExplorerConfig(strategy=LengthStrategy.FULL, l_min=4, denylist=NAV_GRASP_DENYLIST),
-    "OFLA": ExplorerConfig(strategy=LengthStrategy.FULL, l_min=4, denylist=()),
+    "OA": ExplorerConfig(strategy=LengthStrategy.ALTERNATING, deny_scene_skills=True),
+    "ONA": ExplorerConfig(strategy=LengthStrategy.INCREASING, deny_scene_skills=True),
+    "OFL": ExplorerConfig(strategy=LengthStrategy.FULL, l_min=4, deny_scene_skills=True),
+    "OFLA": ExplorerConfig(strategy=LengthStrategy.FULL, l_min=4),
     "OD": ExplorerConfig(
-        strategy=LengthStrategy.FULL, l_min=4, denylist=NAV_GRASP_DENYLIST, use_demonstration=True
+        strategy=LengthStrategy.FULL, l_min=4, deny_scene_skills=True, use_demonstration=True
     ),
 }
 
@@ -97,17 +102,20 @@ def preset(
     l_max: int = 4,
     budget_s: float = DEFAULT_BUDGET_S,
     physics_free: bool = False,
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
 ) -> ExplorerConfig:
-    """The configuration of variant `method` (KeyError naming the known ones otherwise).
+    """The configuration of variant `method` in a scene of `vocabulary` (KeyError naming the
+    known ones otherwise).
 
-    In the physics-free world there is no navigation or grasping to exclude, so the denylist is
-    empty there, and the radius warm start has no geometry to work with.
+    The deny-listed skills are the scene's (a physics-free scene has no navigation or grasping
+    to exclude: its vocabulary lists none); in a world without geometry the radius warm start
+    has nothing to work with.
     """
     try:
         base = PRESETS[method.upper()]
     except KeyError:
         raise KeyError(f"unknown method {method!r}; known: {', '.join(PRESETS)}") from None
-    cfg = replace(base, budget_s=budget_s).with_lengths(l_max)
+    cfg = replace(base, budget_s=budget_s, vocabulary=vocabulary).with_lengths(l_max)
     if physics_free:
-        cfg = replace(cfg, denylist=(), radii=(1.0,))
+        cfg = replace(cfg, radii=(1.0,))
     return cfg

@@ -17,6 +17,7 @@ from domains_store.model import (
     Literal,
     Position,
 )
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.execution import execute_step
 from workers.planning.base import Planner, PlanningTask, PlanResult
 from workers.world import World
@@ -138,8 +139,9 @@ class ExplorationContext:
     observe_objects: tuple[str, ...] = ()
     #: plan each key action's fill from the observed state after what precedes it
     closed_loop: bool = True
-    #: predicates whose observed atoms closed-loop completion leaves out of its plans' start
-    volatile_predicates: tuple[str, ...] = ()
+    #: the scene's names for positions and navigation, and its volatile predicates (whose
+    #: observed atoms closed-loop completion leaves out of its plans' start)
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
     #: how a sampled position was drawn: the entity whose inflated box it is in, where in the
     #: box (fractions of each side), and the inflation; so it can be drawn again later
     position_anchors: dict[str, tuple[str, tuple[float, float, float], float]] = field(
@@ -191,7 +193,7 @@ class ExplorationContext:
         for name in sorted(set(positions)):
             p = self.temp_positions.get(name)
             if p is not None and name not in kb.position_index:
-                kb = kb.with_position(p).with_object_types(name, ["position"])
+                kb = kb.with_position(p).with_object_types(name, [self.vocabulary.position_type])
         return kb
 
     # --- planning --------------------------------------------------------------------

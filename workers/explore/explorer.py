@@ -26,6 +26,7 @@ from domains_store.model import (
     Literal,
     PositionConflict,
 )
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.completion import Completion, complete_and_run
 from workers.explore.config import ExplorerConfig, LengthStrategy
 from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun, Step
@@ -43,8 +44,6 @@ from workers.explore.sampling import (
     dedup_key,
     draw_key_actions,
     has_bindings,
-    is_position_type,
-    navigation_actions,
     relevant_objects,
     sample_action,
     transfer_position,
@@ -86,7 +85,12 @@ class ExplorationResult:
         return self.success or any(p.get("goal_reached") for p in self.phases)
 
 
-def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
+def relax_types(
+    kb: KnowledgeBase,
+    entities: Sequence[str],
+    others: Sequence[str],
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+) -> KnowledgeBase:
     """The KB for generalization: goal entities may fill any learned parameter of their kind
     (they get every learned sub-type of the types they have, e.g. `item-cube1-1`), other relevant
     objects that have no learned role yet every learned parameter type below their first type,
@@ -108,7 +112,7 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
                 t.name
                 for t in domain.types
                 if t.name in learned
-                and not is_position_type(domain, t.name)
+                and not vocabulary.is_position_type(domain, t.name)
                 and any(h.known(b) and h.is_subtype(t.name, b) for b in types)
             ],
         )
@@ -143,7 +147,9 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
     return replace(kb, domain=replace(kb.domain, meta_actions=metas))
 
 
-def repair_key(kb: KnowledgeBase, step: Step | None) -> KeyAction | None:
+def repair_key(
+    kb: KnowledgeBase, step: Step | None, vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
+) -> KeyAction | None:
     """`step` as a key action with its objects kept and its positions left to sample, if it
     is a learned action with position parameters; otherwise None."""
     if step is None:
@@ -152,12 +158,12 @@ def repair_key(kb: KnowledgeBase, step: Step | None) -> KeyAction | None:
     if meta is None:
         return None
     params = meta.action.parameters
-    if not any(is_position_type(kb.domain, p.type) for p in params):
+    if not any(vocabulary.is_position_type(kb.domain, p.type) for p in params):
         return None
     given = tuple(
         (p.name, a)
         for p, a in zip(params, step.args, strict=True)
-        if not is_position_type(kb.domain, p.type)
+        if not vocabulary.is_position_type(kb.domain, p.type)
     )
     return KeyAction(step.action, given)
 
@@ -184,7 +190,8 @@ class Explorer:
         self.iterations = 0
         self.phase_log: list[dict[str, object]] = []
         self.entities = goal_entities(ctx.goal)
-        self.discovery_predicates = config.discovery_predicates
+        self.vocabulary = config.vocabulary
+        self.discovery_predicates = config.vocabulary.discovery_predicates
         self.stuck_step: Step | None = None
         #: the prefix (by signature) the last sample started from, and per prefix how many
         #: samples started from it reached neither the goal nor a new state
@@ -240,12 +247,13 @@ class Explorer:
         binding over `relevant` (once per phase)."""
         key = (kb, relevant, learned)
         if key not in self._allowed:
-            deny = set(self.config.denylist)
+            deny = self.config.key_action_denylist()
             pool = [*kb.domain.actions, *(m.action for m in kb.domain.meta_actions if learned)]
             self._allowed[key] = tuple(
                 a.name
                 for a in pool
-                if a.name not in deny and has_bindings(kb, a.name, relevant, self.init)
+                if a.name not in deny
+                and has_bindings(kb, a.name, relevant, self.init, self.vocabulary)
             )
         return self._allowed[key]
 
@@ -312,7 +320,7 @@ class Explorer:
         t0 = time.perf_counter()
         # The closest objects are the likeliest to play the parts the learned action needs.
         relevant = relevant_objects(ctx, kb, self.entities, min(self.config.radii))
-        relaxed = relax_types(kb, self.entities, relevant)
+        relaxed = relax_types(kb, self.entities, relevant, self.vocabulary)
         result = ctx.plan(relaxed, self.init, ctx.goal)
         if not result.solved or not result.plan:
             self.phase_log.append(
@@ -380,7 +388,7 @@ class Explorer:
         found = explore("generalize", budget, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
         if found is not None or not self.phase_log or not self.phase_log[-1].get("stuck"):
             return found
-        repair = repair_key(relaxed, self.stuck_step)
+        repair = repair_key(relaxed, self.stuck_step, self.vocabulary)
         if repair is not None:
             # The step every completion fails at is a learned action at its learned position
             # (lid2 set down where lid1 was): the same step, at a position drawn anew, goes
@@ -474,7 +482,7 @@ class Explorer:
             prefix = prefixes[sig]
             steps.extend(prefix)
             start = len(prefix) if given else 0
-        navigation = navigation_actions(kb.domain)
+        navigation = self.vocabulary.navigation_actions(kb.domain)
         drawn = draw_key_actions(
             ctx.rng,
             allowed,
@@ -512,7 +520,7 @@ class Explorer:
         """True if a goal literal's predicate is one a navigation action changes (once per
         domain: it is asked for every sample)."""
         if kb.domain not in self._navigation_goal:
-            nav = navigation_actions(kb.domain)
+            nav = self.vocabulary.navigation_actions(kb.domain)
             changed = {
                 e.atom.predicate for a in kb.domain.actions if a.name in nav for e in a.effects
             }
@@ -526,7 +534,7 @@ class Explorer:
         predicates (all but the volatile ones if none are set) over the observed objects."""
         preds = set(self.discovery_predicates) or {
             p.name for p in self.ctx.kb.domain.predicates
-        } - set(self.ctx.volatile_predicates)
+        } - set(self.ctx.vocabulary.volatile_predicates)
         seen = set(self.ctx.observe_objects)
         return frozenset(a for a in state if a.predicate in preds and seen.issuperset(a.args))
 
@@ -703,7 +711,7 @@ class Explorer:
                     break
             else:
                 repeated_failures = 0
-            work_kb = ctx.with_positions(work_kb, completion.positions(work_kb))
+            work_kb = ctx.with_positions(work_kb, completion.positions(work_kb, ctx.vocabulary))
             if run.failed_at is None:
                 counters["plan_success"] += 1
             if n % 10 == 0:
@@ -744,7 +752,7 @@ class Explorer:
                 completion, run = refine_sequence(
                     ctx, kb, completion, run, self.init, relevant, cfg.bbox_inflation
                 )
-        kb = ctx.with_positions(kb, completion.positions(kb))
+        kb = ctx.with_positions(kb, completion.positions(kb, ctx.vocabulary))
         try:
             with ctx.clock.timed("discovery"):
                 candidates = (
@@ -768,7 +776,7 @@ class Explorer:
                         candidates,
                         ctx.goal,
                         create_final=(mode == "c1"),
-                        volatile=ctx.volatile_predicates,
+                        volatile=ctx.vocabulary.volatile_predicates,
                     )
                 alternatives: tuple[KnowledgeBase, ...] = ()
                 if mode == "c1" and len(completion.keys) > 1:
@@ -846,7 +854,7 @@ class Explorer:
         binding = action.binding(bad.args)
         ground = [m.substitute(binding) for m in missing]
         ctx.emit("preconditions_added", action=bad.action, preconditions=[str(m) for m in missing])
-        new_kb = generalize_action(ext.kb, bad, ground)
+        new_kb = generalize_action(ext.kb, bad, ctx.vocabulary, ground)
         changed = ext.changed_actions + (
             (bad.action,) if bad.action not in ext.changed_actions else ()
         )
@@ -869,7 +877,7 @@ def _final_extension(
             candidates,
             ctx.goal,
             create_final=True,
-            volatile=ctx.volatile_predicates,
+            volatile=ctx.vocabulary.volatile_predicates,
             whole=whole,
         ).kb
     except (ExtensionRejected, PositionConflict) as exc:
@@ -882,5 +890,5 @@ def _generalize(ctx: ExplorationContext, kb: KnowledgeBase, completion: Completi
 
     number = next_extension_number(kb)
     kb, steps = make_positions_permanent(ctx, kb, completion.steps, number)
-    kb, changed = generalize_sequence(kb, steps)
+    kb, changed = generalize_sequence(kb, steps, ctx.vocabulary)
     return Extension(kb, (), tuple(changed))

@@ -30,6 +30,7 @@ from domains_store.model import (
     Param,
     TypeDef,
 )
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.completion import Completion
 from workers.explore.context import ExplorationContext, Step
 from workers.explore.discovery import Candidate
@@ -42,7 +43,6 @@ from workers.explore.lifting import (
     touches,
 )
 from workers.explore.observation import observe_state
-from workers.explore.sampling import is_position_type
 
 _EXTENSION = re.compile(r"^extension (\d+)")
 _POSITION_NUMBER = re.compile(r"^pos-(\d+)-")
@@ -80,8 +80,8 @@ def make_positions_permanent(
     ctx: ExplorationContext, kb: KnowledgeBase, steps: Sequence[Step], number: int
 ) -> tuple[KnowledgeBase, list[Step]]:
     """Give the temporary positions used by `steps` permanent names (`pos-<n>-<k>`, never one
-    the KB already has: learned positions do not move), add them to the KB as objects of type
-    `position`, and return the renamed steps."""
+    the KB already has: learned positions do not move), add them to the KB as objects of the
+    position type, and return the renamed steps."""
     renamed: dict[str, str] = {}
     for s in steps:
         for a in s.args:
@@ -91,7 +91,8 @@ def make_positions_permanent(
                 )
     for old, new in renamed.items():
         p = ctx.temp_positions[old]
-        kb = kb.with_position(replace(p, name=new)).with_object_types(new, ["position"])
+        position = ctx.vocabulary.position_type
+        kb = kb.with_position(replace(p, name=new)).with_object_types(new, [position])
     out = [Step(s.action, tuple(renamed.get(a, a) for a in s.args), s.continuous) for s in steps]
     return kb, out
 
@@ -122,6 +123,7 @@ def create_meta_action(
     learned_in: frozenset[Atom],
     observed: Mapping[int, Sequence[Literal]] | None = None,
     volatile: Sequence[str] = (),
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
 ) -> tuple[KnowledgeBase, str]:
     """A new meta-action running `steps` (consistent with the model: see
     `lifting.consistent_steps`), with effects `goals` plus the steps' net change and
@@ -129,7 +131,8 @@ def create_meta_action(
     the new sub-types given to the objects) and its name.
 
     Parameters are the objects its literals mention (domain constants stay constants, except
-    positions); `learned_in` is the model's state before the steps, where the action must be
+    positions, which are of `vocabulary`'s position type); `learned_in` is the model's state
+    before the steps, where the action must be
     applicable. Raises ExtensionRejected if the steps contradict themselves or the action could
     never apply."""
     domain = kb.domain
@@ -148,7 +151,7 @@ def create_meta_action(
         for a in lit.atom.args:
             if a in objects:
                 continue
-            if a in constants and not is_position_type(domain, _first_type(kb, a)):
+            if a in constants and not vocabulary.is_position_type(domain, _first_type(kb, a)):
                 continue  # the robot, a grasp id: the same in every use of the action
             objects.append(a)
     params: list[Param] = []
@@ -158,8 +161,8 @@ def create_meta_action(
         var = f"?{obj}"
         binding[obj] = var
         first = _first_type(kb, obj)
-        if is_position_type(domain, first) or obj in kb.position_index:
-            params.append(Param(var, "position"))
+        if vocabulary.is_position_type(domain, first) or obj in kb.position_index:
+            params.append(Param(var, vocabulary.position_type))
             continue
         tname = f"{first}-{obj}-{number}"
         new_types.append(TypeDef(tname, first))
@@ -193,7 +196,7 @@ def create_meta_action(
                 hidden.append((p.name, v))
         hidden.extend(s.continuous)
         meta_steps.append(MetaStep(s.action, tuple(bindings), tuple(hidden)))
-    has_position = any(p.type == "position" for p in params)
+    has_position = any(p.type == vocabulary.position_type for p in params)
     parameterizations = (tuple(sorted((v, o) for o, v in binding.items())),) if has_position else ()
     meta = MetaAction(
         action,
@@ -205,7 +208,7 @@ def create_meta_action(
     kb = replace(kb, domain=new_domain)
     for obj in objects:
         t = next(p.type for p in params if p.name == binding[obj])
-        if t != "position":
+        if t != vocabulary.position_type:
             kb = kb.with_object_types(obj, [t])
     why = check_action(kb, action, objects, learned_in, ignore=volatile)
     if why is not None:
@@ -214,7 +217,7 @@ def create_meta_action(
 
 
 def generalize_action(
-    kb: KnowledgeBase, step: Step, extra_pre: Sequence[Literal] = ()
+    kb: KnowledgeBase, step: Step, vocabulary: SceneVocabulary, extra_pre: Sequence[Literal] = ()
 ) -> KnowledgeBase:
     """Adapt existing action `step.action` to what just worked: the objects it was applied to
     get its parameter types, the binding is recorded as a verified parameterization if the
@@ -226,7 +229,7 @@ def generalize_action(
     h = domain.hierarchy
     for p in action.parameters:
         obj = binding[p.name]
-        if is_position_type(domain, p.type):
+        if vocabulary.is_position_type(domain, p.type):
             continue
         types = dict(kb.all_objects()).get(obj, ())
         if not any(h.known(t) and h.is_subtype(t, p.type) for t in types):
@@ -240,7 +243,7 @@ def generalize_action(
     meta = domain.meta_action(step.action)
     if meta is not None:
         params = meta.parameterizations
-        has_position = any(is_position_type(domain, p.type) for p in action.parameters)
+        has_position = any(vocabulary.is_position_type(domain, p.type) for p in action.parameters)
         if has_position or params:
             record = tuple(sorted(binding.items()))
             if record not in params:
@@ -330,7 +333,15 @@ def extend_knowledge(
             if side[j] and not whole:
                 sub, sub_obs, learned_in = part(completion.keys[first], k)
                 kb, name = create_meta_action(
-                    kb, sub, renamed(side[j]), prev_side, number, learned_in, sub_obs, volatile
+                    kb,
+                    sub,
+                    renamed(side[j]),
+                    prev_side,
+                    number,
+                    learned_in,
+                    sub_obs,
+                    volatile,
+                    ctx.vocabulary,
                 )
                 new_actions.append(name)
                 prev_side = renamed(side[j])
@@ -339,11 +350,19 @@ def extend_knowledge(
         if create_final:
             sub, sub_obs, learned_in = part(completion.keys[first], k)
             kb, name = create_meta_action(
-                kb, sub, list(goal), prev_side, number, learned_in, sub_obs, volatile
+                kb,
+                sub,
+                list(goal),
+                prev_side,
+                number,
+                learned_in,
+                sub_obs,
+                volatile,
+                ctx.vocabulary,
             )
             new_actions.append(name)
         else:
-            kb = generalize_action(kb, main[k], prev_side)
+            kb = generalize_action(kb, main[k], ctx.vocabulary, prev_side)
             changed.append(main[k].action)
     return Extension(kb, tuple(new_actions), tuple(changed))
 
@@ -370,13 +389,13 @@ def _after(state: frozenset[Atom], lits: Sequence[Literal]) -> set[Atom]:
 
 
 def generalize_sequence(
-    kb: KnowledgeBase, steps: Sequence[Step]
+    kb: KnowledgeBase, steps: Sequence[Step], vocabulary: SceneVocabulary
 ) -> tuple[KnowledgeBase, list[str]]:
     """Generalize every meta-action used in `steps` to the objects it was used with."""
     changed: list[str] = []
     for s in steps:
         if kb.domain.meta_action(s.action) is not None:
-            kb = generalize_action(kb, s)
+            kb = generalize_action(kb, s, vocabulary)
             if s.action not in changed:
                 changed.append(s.action)
     return kb, changed

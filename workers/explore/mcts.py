@@ -13,14 +13,15 @@ is 1 at the goal, else 0, back-propagated along the path; the search stops at th
 Options of a node are the basic actions (no meta-actions) whose preconditions, in the robot's
 model, hold in the node's observed state, with arguments drawn from the relevant objects (the
 goal entities and the objects within 0.1 m of them; every object in the physics-free world) and
-the constants. Position parameters get 2 plain and 2 reachable (`in-reach` holds) samples per
-node; continuous skill parameters a fresh sample. An option with a sampled position or
-continuous values is "infinite": when used it is replaced by a fresh sample of the same action.
-Parameter sampling is the exploration's own (`workers.explore.sampling`), so both methods share
-the same limits. Sampled positions are objects of their node, so navigation can target them. The
-authors' navigation pruning applies to actions with `?current_pos` and `?goal_pos` parameters
-(none after a navigation, none to where the robot is, one per goal). MCTS never extends the
-domain.
+the constants. Position parameters get 2 plain and 2 reachable samples per node (the scene's
+reach predicate, `in-reach`, holds for them); continuous skill parameters a fresh sample. An
+option with a sampled position or continuous values is "infinite": when used it is replaced by
+a fresh sample of the same action. Parameter sampling is the exploration's own
+(`workers.explore.sampling`), so both methods share the same limits. Sampled positions are
+objects of their node, so navigation can target them. The authors' navigation pruning applies
+to the scene's navigation actions (its vocabulary says which: by default those with
+`?current_pos` and `?goal_pos` parameters): none after a navigation, none to where the robot
+is, one per goal. MCTS never extends the domain.
 
 Saved world states are freed as soon as their node becomes terminal, and all of them when the
 search ends; the world is left in the state it was in when the search started.
@@ -38,6 +39,7 @@ from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.execution import execute_step
 from workers.explore.context import Cancelled, Clock, ExplorationContext, Step
 from workers.explore.explorer import goal_entities
@@ -45,8 +47,6 @@ from workers.explore.observation import observe_state
 from workers.explore.sampling import (
     candidate_bindings,
     continuous_specs,
-    is_position_type,
-    navigation_actions,
     relevant_objects,
     sample_continuous,
     sample_position,
@@ -62,7 +62,7 @@ CLOSEBY_RADIUS = 0.1
 #: Plain and reachable position samples drawn per node for each action with positions.
 PLAIN_SAMPLES = 2
 REACHABLE_SAMPLES = 2
-#: Tries to find one position where `in-reach` holds.
+#: Tries to find one position where the reach predicate holds.
 REACHABLE_TRIES = 60
 #: Inflation of the bounding boxes positions are sampled in (the exploration's default).
 BBOX_INFLATION = 0.1
@@ -242,14 +242,24 @@ class _Search:
         should_stop: Callable[[], bool] | None,
         trace: Callable[[Visit], None] | None,
         nav_pruning: bool,
+        vocabulary: SceneVocabulary,
     ) -> None:
         self.kb, self.world, self.goal = kb, world, goal
         self.budget_s, self.max_depth, self.alpha, self.c = budget_s, max_depth, alpha, c
         self.on_event, self.trace = on_event, trace
         self.rng = random.Random(seed)
         self.clock = Clock()
+        self.vocabulary = vocabulary
         self.ctx = ExplorationContext(
-            kb, world, _NoPlanner(), goal, self.rng, 0, budget_s, should_stop=should_stop
+            kb,
+            world,
+            _NoPlanner(),
+            goal,
+            self.rng,
+            0,
+            budget_s,
+            should_stop=should_stop,
+            vocabulary=vocabulary,
         )
         self.counters: dict[str, int] = dict.fromkeys(
             ("iterations", "expansions", "failed_actions", "nodes", "saves", "frees", "options"), 0
@@ -272,25 +282,26 @@ class _Search:
 
     # --- setup -----------------------------------------------------------------------------
     def _navigation_actions(self) -> dict[str, tuple[int, int]]:
-        """Actions with `?current_pos` and `?goal_pos`: their indexes, by action name."""
+        """The navigation actions: the indexes of their (from, to) parameters, by name."""
         out: dict[str, tuple[int, int]] = {}
-        nav = navigation_actions(self.kb.domain)
         for action in self.kb.domain.actions:  # in domain order
-            if action.name in nav:
-                params = [p.name for p in action.parameters]
-                out[action.name] = (params.index("?current_pos"), params.index("?goal_pos"))
+            slots = self.vocabulary.navigation_indexes(action)
+            if slots is not None:
+                out[action.name] = slots
         return out
 
     def _reach_predicate(self) -> tuple[str, str] | None:
-        """("in-reach", robot) if the KB has a binary `in-reach` over (target, robot), else None."""
+        """(the reach predicate, robot) if the KB has the scene's binary reach predicate over
+        (target, robot), else None."""
         domain = self.kb.domain
-        if not self.geometric or not domain.has_predicate("in-reach"):
+        reach = self.vocabulary.reach_predicate
+        if not self.geometric or not domain.has_predicate(reach):
             return None
-        pred = domain.predicate("in-reach")
+        pred = domain.predicate(reach)
         if pred.arity != 2:
             return None
         robots = self.kb.objects_of_type(pred.params[1].type)
-        return ("in-reach", robots[0]) if robots else None
+        return (reach, robots[0]) if robots else None
 
     def _measure_root(self) -> None:
         """Fix the candidate arguments and the names observed in every node."""
@@ -350,11 +361,14 @@ class _Search:
         """Parameters sampled as fresh positions (only in a world with geometry)."""
         if not self.geometric:
             return ()
-        return tuple(p.name for p in action.parameters if is_position_type(self.kb.domain, p.type))
+        domain = self.kb.domain
+        return tuple(
+            p.name for p in action.parameters if self.vocabulary.is_position_type(domain, p.type)
+        )
 
     def _sample(self, kind: str) -> Position | None:
-        """A fresh position of `kind` ("plain", or "reachable": `in-reach` holds for it now),
-        made known to the world. Before: the world is in the node's state. Failed tries are
+        """A fresh position of `kind` ("plain", or "reachable": the reach predicate holds for it
+        now), made known to the world. Before: the world is in the node's state. Failed tries are
         forgotten."""
         tries = REACHABLE_TRIES if kind == "reachable" else 1
         for _ in range(tries):
@@ -377,7 +391,8 @@ class _Search:
 
     def _draw_samples(self, node: Node) -> None:
         """The node's position samples: for each action with position parameters, 2 plain and
-        (if `in-reach` exists) 2 reachable sets, one fresh position per parameter each."""
+        (if the reach predicate exists) 2 reachable sets, one fresh position per parameter
+        each."""
         kinds = ["plain"] * PLAIN_SAMPLES
         if self.reach is not None:
             kinds += ["reachable"] * REACHABLE_SAMPLES
@@ -448,9 +463,9 @@ class _Search:
         return out
 
     def _prune_navigation(self, node: Node, options: list[Option]) -> list[Option]:
-        """The authors' navigation pruning (digest §6), for actions with `?current_pos` and
-        `?goal_pos` parameters: none after a navigation step; none to where the robot is; one
-        per goal (the first in domain order, so nav-in-reach before nav-at)."""
+        """The authors' navigation pruning (digest §6), for the navigation actions: none after
+        a navigation step; none to where the robot is; one per goal (the first in domain order,
+        so nav-in-reach before nav-at)."""
         nav = self.nav_actions
         if not nav:
             return options
@@ -727,6 +742,7 @@ def run_mcts(
     should_stop: Callable[[], bool] | None = None,
     trace: Callable[[Visit], None] | None = None,
     nav_pruning: bool = True,
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
 ) -> MCTSResult:
     """Search for a sequence of basic actions that reaches `goal` from the world's current state.
 
@@ -734,8 +750,8 @@ def run_mcts(
     every state the search saved is freed, `kb` is unchanged (MCTS never extends the domain).
     Same inputs and seed, same result (up to where the time budget cuts the search). `trace`,
     if given, sees every expand-or-select decision. `nav_pruning` applies the authors'
-    navigation rules (see `_prune_navigation`; no effect on domains without `?current_pos` and
-    `?goal_pos` parameters). Raises Cancelled if `should_stop` says so."""
+    navigation rules (see `_prune_navigation`; no effect on domains without `vocabulary`'s
+    navigation parameters). Raises Cancelled if `should_stop` says so."""
     if max_depth < 1:
         raise ValueError(f"max_depth must be at least 1, got {max_depth}")
     t0 = time.perf_counter()
@@ -752,6 +768,7 @@ def run_mcts(
         should_stop=should_stop,
         trace=trace,
         nav_pruning=nav_pruning,
+        vocabulary=vocabulary,
     )
     try:
         return search.run()

@@ -22,20 +22,14 @@ from domains_store.model import (
     Literal,
     Position,
 )
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.context import ExplorationContext, Step
 from workers.world import Box, ContinuousParam, GeometricWorld
 
-POSITION_TYPE = "position"
 _MAX_BINDINGS = 20000
 #: partial bindings `candidate_bindings` tries at most (a relaxed learned action with many
 #: parameters over many objects must not stall sampling: enumeration is bounded)
 MAX_BINDING_NODES = 200_000
-
-
-def is_position_type(domain: Domain, type_name: str) -> bool:
-    """True if `type_name` is `position` or one of its sub-types."""
-    h = domain.hierarchy
-    return h.known(POSITION_TYPE) and h.known(type_name) and h.is_subtype(type_name, POSITION_TYPE)
 
 
 @functools.lru_cache(maxsize=256)
@@ -43,18 +37,6 @@ def static_predicates(domain: Domain) -> frozenset[str]:
     """Predicates no action of `domain` changes (for the robot they are facts of the world)."""
     fluent = {lit.atom.predicate for a in domain.all_actions() for lit in a.effects}
     return frozenset(p.name for p in domain.predicates if p.name not in fluent)
-
-
-@functools.lru_cache(maxsize=256)
-def navigation_actions(domain: Domain) -> frozenset[str]:
-    """Basic actions that move the robot: those with `?current_pos` and `?goal_pos` parameters
-    (the authors' test for navigation, digest §6)."""
-    out = set()
-    for action in domain.actions:
-        names = {p.name for p in action.parameters}
-        if {"?current_pos", "?goal_pos"} <= names:
-            out.add(action.name)
-    return frozenset(out)
 
 
 def draw_key_actions(
@@ -397,9 +379,9 @@ def sample_action(
     satisfies the static preconditions or the world has no geometry for a position."""
     action = kb.domain.action(action_name)
     fixed: dict[str, str] = {k if k.startswith("?") else f"?{k}": v for k, v in given.items()}
-    free_positions = _free_positions(kb, action, fixed)
+    free_positions = _free_positions(kb, action, fixed, ctx.vocabulary)
     work_kb = ctx.with_positions(kb, [v for v in fixed.values() if v in ctx.temp_positions])
-    options = _binding_options(work_kb, action, fixed, relevant, state)
+    options = _binding_options(work_kb, action, fixed, relevant, state, ctx.vocabulary)
     if not options:
         return None
     if obstacle_bias and ctx.rng.random() < obstacle_bias:
@@ -424,19 +406,26 @@ def sample_action(
 
 
 def has_bindings(
-    kb: KnowledgeBase, action_name: str, relevant: Sequence[str], state: frozenset[Atom]
+    kb: KnowledgeBase,
+    action_name: str,
+    relevant: Sequence[str],
+    state: frozenset[Atom],
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
 ) -> bool:
     """True if `sample_action` could bind `action_name`'s object parameters at all (so
     sampling never draws an action that is bound to fail, like moving a part where none is)."""
-    return bool(_binding_options(kb, kb.domain.action(action_name), {}, relevant, state))
+    action = kb.domain.action(action_name)
+    return bool(_binding_options(kb, action, {}, relevant, state, vocabulary))
 
 
-def _free_positions(kb: KnowledgeBase, action: Action, fixed: Mapping[str, str]) -> tuple[str, ...]:
+def _free_positions(
+    kb: KnowledgeBase, action: Action, fixed: Mapping[str, str], vocabulary: SceneVocabulary
+) -> tuple[str, ...]:
     """`action`'s position parameters that `fixed` does not bind (sampled, not enumerated)."""
     return tuple(
         p.name
         for p in action.parameters
-        if p.name not in fixed and is_position_type(kb.domain, p.type)
+        if p.name not in fixed and vocabulary.is_position_type(kb.domain, p.type)
     )
 
 
@@ -446,6 +435,7 @@ def _binding_options(
     fixed: Mapping[str, str],
     relevant: Sequence[str],
     state: frozenset[Atom],
+    vocabulary: SceneVocabulary,
 ) -> tuple[dict[str, str], ...]:
     """The memoised bindings of `action`'s object parameters in `state` (`candidate_bindings`
     with `now` = `state`), free positions left out."""
@@ -456,7 +446,7 @@ def _binding_options(
         tuple(sorted(fixed.items())),
         tuple(sorted(set(relevant))),
         frozenset(a for a in state if a.predicate in static),
-        _free_positions(kb, action, fixed),
+        _free_positions(kb, action, fixed, vocabulary),
         state,
     )
 

@@ -54,4 +54,4 @@ def open_pybullet_scene(
         pybullet.disconnect(physicsClientId=client)
         raise
     log.debug("scene %s (%s) built in %.3f s", scene.name, variant, time.perf_counter() - t0)
-    return world, sim_kb(domain, world.object_types(), scene.name)
+    return world, sim_kb(domain, world.object_types(), scene)

@@ -7,4 +7,5 @@ description: >-
 truth: truth.pddl
 problem: problem.pddl
 initial_domain: initial.pddl
-discovery_predicates: [inside, covering, closed]
+vocabulary:
+  discovery_predicates: [inside, covering, closed]

@@ -6,10 +6,17 @@ kind: pybullet
 description: >-
   Table with cube1, lego, duck, can and tall_box; two open containers covered by loose lids with
   handles; a shelf; a cupboard with two working drawers. A box base with a Panda arm at the origin.
-discovery_predicates: ["on", "inside", "open", "clear"]
-# navigating adds in-reach of the target but cannot delete it of everything else: planned
-# from an observed state, a fill would place at a position it walked away from
-volatile_predicates: ["in-reach"]
+# what exploration treats specially in this scene's domain (scenarios/vocabulary.py)
+vocabulary:
+  position_type: position
+  navigation_parameters: ["?current_pos", "?goal_pos"]
+  reach_predicate: in-reach
+  # OA, ONA, OFL and OD sample only place and move as key actions (completion adds the rest)
+  denylist: [grasp, nav-at, nav-in-reach]
+  # navigating adds in-reach of the target but cannot delete it of everything else: planned
+  # from an observed state, a fill would place at a position it walked away from
+  volatile_predicates: [in-reach]
+  discovery_predicates: ["on", "inside", "open", "clear"]
 domain: domain.pddl
 time_step: 0.004166666666666667
 # pybullet's default; at 20 steps are 2.3x faster, but a run after restoreState no longer

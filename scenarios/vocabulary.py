@@ -1,0 +1,78 @@
+"""A scene's vocabulary: the names of its domain that the generic exploration treats specially.
+
+Exploration samples positions rather than enumerating them, prunes navigation, samples
+positions the arm can reach, leaves some skills out of its key actions, does not plan with
+what it observed of some predicates and restricts precondition discovery to others. Which type,
+actions and predicates those are is the scene's business: each scene's `scene.yaml` says so
+under `vocabulary:`, and exploration gets it in its configuration. Nothing here is required
+of a domain: one without the position type, the navigation parameters or the reach predicate
+simply has no positions, navigation or reach sampling.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import ClassVar
+
+from pydantic import ConfigDict
+
+from domains_store.model import Action, Domain
+
+
+@dataclass(frozen=True)
+class SceneVocabulary:
+    """The names exploration needs to know of a scene's domain.
+
+    The defaults of the first three are the conventions of the authors' domains (digest §6:
+    a navigation is a basic action with `?current_pos` and `?goal_pos` parameters); the
+    lists are empty by default (nothing deny-listed, volatile or restricted).
+    """
+
+    #: a misspelt name in `scene.yaml` is an error, not a silent default
+    __pydantic_config__: ClassVar[ConfigDict] = ConfigDict(extra="forbid")
+
+    #: the type of named 3-D positions (and its sub-types): sampled, never enumerated
+    position_type: str = "position"
+    #: a basic action with both parameters moves the robot: (where from, where to)
+    navigation_parameters: tuple[str, str] = ("?current_pos", "?goal_pos")
+    #: the binary predicate (target, robot) that holds when a target is within the arm's reach
+    reach_predicate: str = "in-reach"
+    #: skills the deny-listing variants (OA, ONA, OFL, OD) never sample as key actions
+    denylist: tuple[str, ...] = ()
+    #: predicates whose observed truth the domain cannot keep track of as the robot moves
+    #: (navigating adds `in-reach` of where it goes but cannot delete it of everything else),
+    #: so closed-loop completion does not plan with what was observed of them
+    volatile_predicates: tuple[str, ...] = ()
+    #: predicates precondition discovery may consider (empty: all)
+    discovery_predicates: tuple[str, ...] = ()
+
+    def is_position_type(self, domain: Domain, type_name: str) -> bool:
+        """True if `type_name` is the position type or one of its sub-types in `domain`."""
+        h = domain.hierarchy
+        pos = self.position_type
+        return h.known(pos) and h.known(type_name) and h.is_subtype(type_name, pos)
+
+    def navigation_actions(self, domain: Domain) -> frozenset[str]:
+        """The basic actions of `domain` that move the robot."""
+        return _navigation_actions(domain, self.navigation_parameters)
+
+    def navigation_indexes(self, action: Action) -> tuple[int, int] | None:
+        """Where `action`'s (from, to) navigation parameters are, or None if it is not a
+        navigation."""
+        names = [p.name for p in action.parameters]
+        origin, target = self.navigation_parameters
+        if origin not in names or target not in names:
+            return None
+        return names.index(origin), names.index(target)
+
+
+@functools.lru_cache(maxsize=256)
+def _navigation_actions(domain: Domain, parameters: tuple[str, str]) -> frozenset[str]:
+    return frozenset(
+        a.name for a in domain.actions if set(parameters) <= {p.name for p in a.parameters}
+    )
+
+
+#: the vocabulary of a scene that declares none
+DEFAULT_VOCABULARY = SceneVocabulary()
