@@ -1,5 +1,6 @@
 """Pictures of a world for the web UI, rendered where the world is open (in the worker): the
-snapshot camera's PNG with a label file saying where each object appears (`app.snapshots`).
+snapshot camera's PNG with a label file saying where each object appears
+(`domains_store.snapshots`).
 
 Worlds without geometry (the physics-free one) have no camera, so no pictures: nothing is
 written for them.
@@ -14,8 +15,8 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any, TypeGuard
 
-from app.snapshots import job_picture, labels_path, project, write_labels
 from domains_store.model import KnowledgeBase
+from domains_store.snapshots import job_picture, labels_path, project, write_labels
 from workers.world import GeometricWorld, World
 
 log = logging.getLogger(__name__)
