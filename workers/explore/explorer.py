@@ -314,11 +314,8 @@ class Explorer:
         # The closest objects are the likeliest to play the parts the learned action needs.
         relevant = relevant_objects(ctx, kb, self.entities, min(self.config.radii))
         relaxed = relax_types(kb, self.entities, relevant)
-        relaxed, found_by_plan = self._generalize_by_plans(relaxed, relevant, budget / 2)
-        if found_by_plan is not None:
-            return found_by_plan
-        result = ctx.plan(relaxed, self.init, ctx.goal)
-        if not result.solved or not result.plan:
+        candidate = self._generalization_candidate(relaxed)
+        if candidate is None:
             self.phase_log.append(
                 {
                     "phase": "generalize",
@@ -327,36 +324,15 @@ class Explorer:
                 }
             )
             return None
-        goal = set(ctx.goal)
-        candidate: KeyAction | None = None
-        for step in reversed(result.plan):
-            action = relaxed.domain.action(step[0])
-            binding = action.binding(step[1:])
-            ground = action.ground(tuple(step[1:]))
-            hits = [e for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
-            if not hits:
-                continue
-            lifted = [g for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
-            fixed = sorted({a for g in lifted for a in g.atom.args if a.startswith("?")})
-            candidate = KeyAction(step[0], tuple((p, binding[p]) for p in fixed))
-            break
-        if candidate is None:
-            return None
         ctx.emit("generalization_candidate", action=candidate.action, given=dict(candidate.given))
-        reuse: dict[str, list[str]] = {}
-        meta = kb.domain.meta_action(candidate.action)
-        if meta is not None:
-            given = dict(candidate.given)
-            for record in meta.parameterizations:
-                objects = {k: v for k, v in record if v not in kb.position_index}
-                for k, v in record:
-                    if v not in kb.position_index:
-                        continue
-                    # where the learned position was relative to the object it belonged to,
-                    # if the candidate puts another object in that part
-                    moved = transfer_position(ctx, kb.position_index[v].xyz, objects, given)
-                    reuse.setdefault(k, []).append(moved.name if moved else v)
+        reuse = self._reused_positions(candidate)
         t_phase = ctx.clock.elapsed()
+
+        def left() -> float:
+            return budget - (ctx.clock.elapsed() - t_phase)
+
+        def stuck() -> bool:
+            return bool(self.phase_log and self.phase_log[-1].get("stuck"))
 
         def explore(
             phase: str,
@@ -382,17 +358,35 @@ class Explorer:
             )
 
         found = explore("generalize", budget, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
-        if found is not None or not self.phase_log or not self.phase_log[-1].get("stuck"):
+        if found is not None or not stuck():
             return found
+        # Every completion of the candidate fails at one step: the relaxed knowledge may have
+        # given an object a part it cannot play (container2 as the table). Other plans of it
+        # are executed as they are, each failure taking back the roles it relied on; if that
+        # leaves another candidate, it is explored as the first one was.
+        narrowed, found = self._generalize_by_plans(relaxed, relevant, left() / 3)
+        if found is not None:
+            return found
+        other = self._generalization_candidate(narrowed) if narrowed is not relaxed else None
+        if other is not None and other != candidate and left() > 0:
+            relaxed, candidate = narrowed, other
+            ctx.emit(
+                "generalization_candidate", action=candidate.action, given=dict(candidate.given)
+            )
+            reuse = self._reused_positions(candidate)
+            found = explore(
+                "generalize-other", left() / 2, (candidate,), (1, 1), LengthStrategy.FULL, reuse
+            )
+            if found is not None or not stuck():
+                return found
         repair = repair_key(relaxed, self.stuck_step)
-        if repair is not None:
+        if repair is not None and left() > 0:
             # The step every completion fails at is a learned action at its learned position
             # (lid2 set down where lid1 was): the same step, at a position drawn anew, goes
             # first as a key action; closed-loop completion plans the rest from what it does.
-            rest = budget - (ctx.clock.elapsed() - t_phase)
             found = explore(
                 "generalize-repair",
-                rest / 2,
+                left() / 2,
                 (repair, candidate),
                 (2, 2),
                 LengthStrategy.FULL,
@@ -405,7 +399,7 @@ class Explorer:
         # phase does, for what is left of this phase's budget. The key actions drawn may be
         # learned ones too (lid1 off container1, as the prior learned it, before the duck under
         # it is grasped), at their learned positions half of the time.
-        rest = budget - (ctx.clock.elapsed() - t_phase)
+        rest = left()
         if rest <= 0:
             return None
         reuse_all = {k: list(v) for k, v in reuse.items()}
@@ -423,6 +417,44 @@ class Explorer:
             reuse_all,
             learned_keys=True,
         )
+
+    def _generalization_candidate(self, relaxed: KnowledgeBase) -> KeyAction | None:
+        """The key action to generalize: in a plan with `relaxed` from the initial state, the
+        last step with a goal literal among its effects, with the parameters of those effects
+        bound as in the plan. None if `relaxed` has no plan or no such step."""
+        result = self.ctx.plan(relaxed, self.init, self.ctx.goal)
+        if not result.solved or not result.plan:
+            return None
+        goal = set(self.ctx.goal)
+        for step in reversed(result.plan):
+            action = relaxed.domain.action(step[0])
+            binding = action.binding(step[1:])
+            ground = action.ground(tuple(step[1:]))
+            lifted = [g for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
+            if not lifted:
+                continue
+            fixed = sorted({a for g in lifted for a in g.atom.args if a.startswith("?")})
+            return KeyAction(step[0], tuple((p, binding[p]) for p in fixed))
+        return None
+
+    def _reused_positions(self, candidate: KeyAction) -> dict[str, list[str]]:
+        """Per position parameter of the candidate's learned action, the positions to try
+        first: each learned one, moved with the object it belonged to when the candidate puts
+        another object in that part."""
+        ctx, kb = self.ctx, self.ctx.kb
+        reuse: dict[str, list[str]] = {}
+        meta = kb.domain.meta_action(candidate.action)
+        if meta is None:
+            return reuse
+        given = dict(candidate.given)
+        for record in meta.parameterizations:
+            objects = {k: v for k, v in record if v not in kb.position_index}
+            for k, v in record:
+                if v not in kb.position_index:
+                    continue
+                moved = transfer_position(ctx, kb.position_index[v].xyz, objects, given)
+                reuse.setdefault(k, []).append(moved.name if moved else v)
+        return reuse
 
     def _generalize_by_plans(
         self, relaxed: KnowledgeBase, relevant: tuple[str, ...], budget: float
