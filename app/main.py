@@ -25,6 +25,7 @@ from app.hotroute import HotPaths
 from app.reconcile import Reconciler
 from app.routes import domains, goals, health, jobs, scenarios, snapshots
 from app.state import Services
+from app.submissions import job_batcher
 from app.ui import pages as ui_pages
 from domains_store.settings import Settings
 
@@ -134,6 +135,7 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
     """The API over the database and Redis named by `settings` (default: the environment)."""
     settings = settings or Settings()
     services = Services.create(settings)
+    services.jobs = job_batcher(services)  # POST /goals and /demonstrations create jobs here
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:

@@ -239,6 +239,10 @@ def _read_failed(exc: BaseException) -> BaseException:
 
 @dataclass
 class Services:
+    """What the API's requests share: the database, Redis and the queue, caches of immutable
+    versions, the job batches' connections, and the batchers (`jobs` is started by
+    `app.main.create_app` from `app.submissions.job_batcher`)."""
+
     settings: Settings
     engine: Engine
     sessions: sessionmaker[Session]
@@ -252,8 +256,8 @@ class Services:
     #: sleep-and-retry busy handler (long tails). PostgreSQL writes run concurrently.
     write_lock: AbstractContextManager[Any] = field(default_factory=contextlib.nullcontext)
     sqlite: bool = False
-    #: job creation in group commits (see app.submissions)
-    jobs: Batcher[Any, str] = field(init=False)
+    #: job creation in group commits (`app.submissions.job_batcher`); None: no job creation
+    jobs: Batcher[Any, str] | None = None
     #: the job batches' own connections, one per batch thread
     batch_db: ThreadConnections = field(init=False)
     #: RQ's job hash for the batches' enqueues
@@ -262,19 +266,9 @@ class Services:
     heads: Batcher[str, Head | None] = field(init=False)
 
     def __post_init__(self) -> None:
-        from app.submissions import batch_failed, create_jobs
-
         if self.engine.dialect.name == "sqlite":
             self.write_lock = threading.Lock()
             self.sqlite = True
-        # PostgreSQL takes concurrent writers: with two batches in flight, one's commit (a WAL
-        # flush) overlaps the other's work. SQLite has one writer; a second batch only waits.
-        self.jobs = Batcher(
-            "jobs",
-            lambda subs: create_jobs(self, subs),
-            batch_failed,
-            concurrency=1 if self.sqlite else 2,
-        )
         self.batch_db = ThreadConnections(self.engine)
         self.job_template = JobTemplate(self.queue)
         self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
@@ -305,11 +299,14 @@ class Services:
 
     async def aclose(self) -> None:
         """Answer what is pending in the batchers, then refuse new work."""
-        await self.jobs.aclose()
+        if self.jobs is not None:
+            await self.jobs.aclose()
         await self.heads.aclose()
 
     def close(self) -> None:
-        self.jobs.shutdown()
+        """Stop the batchers' threads, then close the connections."""
+        if self.jobs is not None:
+            self.jobs.shutdown()
         self.heads.shutdown()
         self.batch_db.close()
         self.engine.dispose()

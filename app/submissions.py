@@ -1,10 +1,14 @@
-"""Job creation in batches: POST /goals and POST /demonstrations go through `create_jobs`.
+"""Job creation: what POST /goals and POST /demonstrations do between the route and the 202.
 
-A batch reads the heads of its domains in one query, checks each goal (and demonstration)
-against its domain's head knowledge, inserts all the accepted jobs in one transaction and puts
-them on the queue in one Redis pipeline. Only then are the requests answered, so every 202 is a
-job that is in the database and on the queue. Each request gets its own outcome: a 4xx naming
-what is wrong with it, or a 503 naming what was unavailable when its batch could not be stored.
+`submit` hands a checked request (`Submission`, made by `app.routes.goals`) to the group
+commit: concurrent requests share one call of `create_jobs` (`app.batcher.Batcher`, on its own
+thread). A batch reads the heads of its domains in one query (making a scene's default domain
+on first use), checks each goal (and demonstration) against its domain's head knowledge,
+admits what the queue has room for, inserts the accepted jobs in one transaction and puts them
+on the queue in one Redis pipeline (`domains_store.db.queue.enqueue_jobs`). Only then are the
+requests answered, so every 202 is a job that is in the database and on the queue. Each request
+gets its own outcome: a 4xx naming what is wrong with it, or a 503 naming what was unavailable
+when its batch could not be stored.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from redis.exceptions import RedisError
 from sqlalchemy import Connection, Table, bindparam, func, insert, select, update
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
+from app.batcher import Batcher
 from app.schemas import DemonstrationIn, GoalIn
 from app.state import Services
 from domains_store.db.models import Demonstration, Domain, Job, JobStatus, utcnow
@@ -34,7 +39,8 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class Submission:
-    """A checked request body with its scenario defaults filled in (see `goals.resolve`)."""
+    """A request body checked as far as it can be without the database, its scenario's
+    defaults filled in (`app.routes.goals._submission`); `job_id` is the id its job gets."""
 
     body: GoalIn | DemonstrationIn
     scene: SceneInfo
@@ -50,50 +56,130 @@ class Submission:
         return isinstance(self.body, DemonstrationIn)
 
 
+async def submit(services: Services, sub: Submission) -> str:
+    """Record and enqueue the job of `sub` in the next batch (`create_jobs`); its id, once the
+    job is in the database and on the queue. Raises the HTTPException of this request if not.
+    Needs `services.jobs` (`job_batcher`, started by `app.main.create_app`)."""
+    if services.jobs is None:
+        raise RuntimeError("no job batcher: set services.jobs = job_batcher(services)")
+    return await services.jobs.submit(sub)
+
+
+def job_batcher(services: Services) -> Batcher[Submission, str]:
+    """The group commit of job creation: each batch is one `create_jobs` call. PostgreSQL takes
+    concurrent writers: with two batches in flight, one's commit (a WAL flush) overlaps the
+    other's work. SQLite has one writer; a second batch would only wait."""
+    return Batcher(
+        "jobs",
+        lambda subs: create_jobs(services, subs),
+        batch_failed,
+        concurrency=1 if services.sqlite else 2,
+    )
+
+
+def create_jobs(services: Services, subs: list[Submission]) -> list[str | BaseException]:
+    """Record and enqueue the jobs of `subs` (one batch); per item its job id or its error.
+
+    Runs on a batch thread's own connection (`Services.batch_db`). If that connection turns out
+    to be lost (the database restarted or dropped it) at the batch's first query, it is replaced
+    and the query retried once, as a pool's ping at checkout would have."""
+    names = {s.domain for s in subs}
+    conn = services.batch_db.get()
+    try:
+        domains = _read_domains(conn, names)
+    except DBAPIError as exc:
+        if not exc.connection_invalidated:
+            raise
+        log.warning("the batch connection was lost (%s); reconnecting", exc.orig)
+        services.batch_db.discard()
+        conn = services.batch_db.get()
+        domains = _read_domains(conn, names)
+    try:
+        return _create(services, conn, subs, domains)
+    except DBAPIError as exc:
+        if exc.connection_invalidated:
+            services.batch_db.discard()
+        raise
+    finally:
+        _end_transaction(services, conn)
+
+
+def _end_transaction(services: Services, conn: Connection) -> None:
+    """Roll back what a batch left open (it stored nothing, or failed); a connection that
+    cannot even do that is replaced."""
+    if conn.closed or not conn.in_transaction():
+        return
+    try:
+        conn.rollback()
+    except DBAPIError as exc:
+        log.warning("could not end a batch's transaction (%s); reconnecting", exc.orig)
+        services.batch_db.discard()
+
+
+def _create(
+    services: Services, conn: Connection, subs: list[Submission], domains: dict[str, DomainRow]
+) -> list[str | BaseException]:
+    """`create_jobs` once the batch's domains are read."""
+    results: list[str | BaseException | None] = [None] * len(subs)
+    accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]] = []
+    _add_missing_domains(services, conn, subs, domains, results)
+    for i, sub in enumerate(subs):
+        if results[i] is not None:
+            continue
+        try:
+            job, demo = _rows(services, conn, domains[sub.domain], sub)
+        except HTTPException as exc:
+            results[i] = exc
+            continue
+        accepted.append((i, job, demo))
+    if accepted:
+        accepted = _admit(services, conn, accepted, results)
+    if services.sqlite:
+        conn.commit()  # end the read transaction: SQLite cannot upgrade it safely
+    if accepted:
+        stored = _store(services, conn, accepted, results)
+        _enqueue(services, conn, [accepted[k] for k in stored], results)
+    return [r if r is not None else RuntimeError("no result") for r in results]
+
+
+def _add_missing_domains(
+    services: Services,
+    conn: Connection,
+    subs: list[Submission],
+    domains: dict[str, DomainRow],
+    results: list[str | BaseException | None],
+) -> None:
+    """Make each scene's default domain that `subs` name and that does not exist yet, and add
+    it to `domains`; a request naming another unknown domain gets a 404 in `results` (so does
+    every request of a domain that could not be made, with that error)."""
+    missing = {s.domain for s in subs} - domains.keys()
+    for name in sorted(missing):
+        scene = next(s.scene for s in subs if s.domain == name)
+        try:
+            if name != scene.name:  # only a scene's default domain is made on first use
+                raise HTTPException(
+                    404,
+                    f"unknown domain {name!r}; create it with POST /domains "
+                    f'{{"name": "{name}", "scene": "{scene.name}"}}, or leave `domain` out '
+                    f"to use the scene's default domain {scene.name!r}",
+                )
+            create_domain(services, name, scene)
+        except HTTPException as exc:
+            for i, s in enumerate(subs):
+                if s.domain == name:
+                    results[i] = HTTPException(exc.status_code, exc.detail)
+    if missing:
+        domains.update(_read_domains(conn, missing))
+
+
 @dataclass(frozen=True)
 class DomainRow:
+    """What a batch reads of a domain: its id, name, scene and head version (0: none yet)."""
+
     id: int
     name: str
     scene: str
     head: int
-
-
-def db_unavailable() -> HTTPException:
-    return HTTPException(503, "the database is unavailable; the job was not recorded")
-
-
-#: Retry-After (s) of a 429 when the queue is full
-QUEUE_FULL_RETRY_S = 10
-
-
-def queue_full(queued: int, limit: int) -> HTTPException:
-    return HTTPException(
-        429,
-        f"the queue is full: {queued} jobs are waiting (METASKILL_MAX_QUEUED_JOBS={limit}); "
-        f"retry in {QUEUE_FULL_RETRY_S} s",
-        headers={"Retry-After": str(QUEUE_FULL_RETRY_S)},
-    )
-
-
-def domains_full(limit: int) -> HTTPException:
-    return HTTPException(
-        403,
-        f"the service holds its maximum of {limit} domains (METASKILL_MAX_DOMAINS); "
-        "use an existing domain",
-    )
-
-
-def queue_unavailable() -> HTTPException:
-    return HTTPException(503, "the job queue (Redis) is unavailable; the job was not queued")
-
-
-def batch_failed(exc: BaseException) -> BaseException:
-    """The error each request of a batch gets when the batch failed as a whole."""
-    if isinstance(exc, DBAPIError) and not isinstance(exc, IntegrityError):
-        return db_unavailable()
-    if isinstance(exc, RedisError):
-        return queue_unavailable()
-    return HTTPException(500, f"the job could not be created ({type(exc).__name__})")
 
 
 _DOMAINS = cast(Table, Domain.__table__)
@@ -105,33 +191,9 @@ _READ_DOMAINS = select(
 
 
 def _read_domains(conn: Connection, names: set[str]) -> dict[str, DomainRow]:
+    """The domains of `names` that exist, by name (one query)."""
     rows = conn.execute(_READ_DOMAINS, {"names": sorted(names)}).all()
     return {r[1]: DomainRow(r[0], r[1], r[2], r[3]) for r in rows}
-
-
-def create_domain(services: Services, name: str, scene: SceneInfo) -> None:
-    """A domain for `scene` (kept if it exists for that scene; 409 if for another), with the
-    scene's initial knowledge as version 1 unless it has a version already."""
-    with services.sessions() as session:
-        exists = session.scalar(select(Domain.id).where(Domain.name == name)) is not None
-        if not exists:
-            limit = services.settings.max_domains
-            if (session.scalar(select(func.count()).select_from(Domain)) or 0) >= limit:
-                raise domains_full(limit)
-        try:
-            domain = ensure_domain(session, name, scene.name)
-        except SceneMismatch as exc:
-            raise HTTPException(409, str(exc)) from None
-        head = domain.head_number
-    first = initial_kb(scene.name)
-    if first is not None and head == 0:
-        commit_version(
-            services.sessions,
-            name,
-            first,
-            base_number=None,
-            message=f"initial knowledge of scene {scene.name}",
-        )
 
 
 def _kb(services: Services, conn: Connection, row: DomainRow, variant: str | None) -> Any:
@@ -211,97 +273,6 @@ def _rows(
     return job, demo
 
 
-def _insert(conn: Connection, rows: list[tuple[dict[str, Any], dict[str, Any] | None]]) -> None:
-    """One executemany per table (Core, not the ORM's bulk path), then the commit."""
-    conn.execute(insert(_JOBS), [job for job, _ in rows])
-    demos = [demo for _, demo in rows if demo is not None]
-    if demos:
-        conn.execute(insert(_DEMONSTRATIONS), demos)
-    conn.commit()
-
-
-def create_jobs(services: Services, subs: list[Submission]) -> list[str | BaseException]:
-    """Record and enqueue the jobs of `subs` (one batch); per item its job id or its error.
-
-    Runs on a batch thread's own connection (`Services.batch_db`). If that connection turns out
-    to be lost (the database restarted or dropped it) at the batch's first query, it is replaced
-    and the query retried once, as a pool's ping at checkout would have."""
-    names = {s.domain for s in subs}
-    conn = services.batch_db.get()
-    try:
-        domains = _read_domains(conn, names)
-    except DBAPIError as exc:
-        if not exc.connection_invalidated:
-            raise
-        log.warning("the batch connection was lost (%s); reconnecting", exc.orig)
-        services.batch_db.discard()
-        conn = services.batch_db.get()
-        domains = _read_domains(conn, names)
-    try:
-        return _create(services, conn, subs, domains)
-    except DBAPIError as exc:
-        if exc.connection_invalidated:
-            services.batch_db.discard()
-        raise
-    finally:
-        _end_transaction(services, conn)
-
-
-def _end_transaction(services: Services, conn: Connection) -> None:
-    """Roll back what a batch left open (it stored nothing, or failed); a connection that
-    cannot even do that is replaced."""
-    if conn.closed or not conn.in_transaction():
-        return
-    try:
-        conn.rollback()
-    except DBAPIError as exc:
-        log.warning("could not end a batch's transaction (%s); reconnecting", exc.orig)
-        services.batch_db.discard()
-
-
-def _create(
-    services: Services, conn: Connection, subs: list[Submission], domains: dict[str, DomainRow]
-) -> list[str | BaseException]:
-    """`create_jobs` once the batch's domains are read."""
-    results: list[str | BaseException | None] = [None] * len(subs)
-    accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]] = []
-    missing = {s.domain for s in subs} - domains.keys()
-    for name in sorted(missing):
-        scene = next(s.scene for s in subs if s.domain == name)
-        try:
-            if name != scene.name:  # only a scene's default domain is made on first use
-                raise HTTPException(
-                    404,
-                    f"unknown domain {name!r}; create it with POST /domains "
-                    f'{{"name": "{name}", "scene": "{scene.name}"}}, or leave `domain` out '
-                    f"to use the scene's default domain {scene.name!r}",
-                )
-            create_domain(services, name, scene)
-        except HTTPException as exc:
-            for i, s in enumerate(subs):
-                if s.domain == name:
-                    results[i] = HTTPException(exc.status_code, exc.detail)
-    if missing:
-        domains.update(_read_domains(conn, missing))
-    for i, sub in enumerate(subs):
-        if results[i] is not None:
-            continue
-        try:
-            job, demo = _rows(services, conn, domains[sub.domain], sub)
-        except HTTPException as exc:
-            results[i] = exc
-            continue
-        accepted.append((i, job, demo))
-    if accepted:
-        accepted = _admit(services, conn, accepted, results)
-    if services.sqlite:
-        conn.commit()  # end the read transaction: SQLite cannot upgrade it safely
-    if accepted:
-        stored = _store(services, conn, accepted, results)
-        _enqueue(services, conn, [accepted[k] for k in stored], results)
-    return [r if r is not None else RuntimeError("no result") for r in results]
-
-
 _COUNT_QUEUED = (
     select(func.count()).select_from(_JOBS).where(_JOBS.c.status == JobStatus.QUEUED.value)
 )
@@ -361,6 +332,15 @@ def _store(
     return stored
 
 
+def _insert(conn: Connection, rows: list[tuple[dict[str, Any], dict[str, Any] | None]]) -> None:
+    """One executemany per table (Core, not the ORM's bulk path), then the commit."""
+    conn.execute(insert(_JOBS), [job for job, _ in rows])
+    demos = [demo for _, demo in rows if demo is not None]
+    if demos:
+        conn.execute(insert(_DEMONSTRATIONS), demos)
+    conn.commit()
+
+
 def _enqueue(
     services: Services,
     conn: Connection,
@@ -401,3 +381,66 @@ def _enqueue(
         return
     for i, job, _ in stored:
         results[i] = job["id"]
+
+
+def create_domain(services: Services, name: str, scene: SceneInfo) -> None:
+    """A domain for `scene` (kept if it exists for that scene; 409 if for another), with the
+    scene's initial knowledge as version 1 unless it has a version already."""
+    with services.sessions() as session:
+        exists = session.scalar(select(Domain.id).where(Domain.name == name)) is not None
+        if not exists:
+            limit = services.settings.max_domains
+            if (session.scalar(select(func.count()).select_from(Domain)) or 0) >= limit:
+                raise domains_full(limit)
+        try:
+            domain = ensure_domain(session, name, scene.name)
+        except SceneMismatch as exc:
+            raise HTTPException(409, str(exc)) from None
+        head = domain.head_number
+    first = initial_kb(scene.name)
+    if first is not None and head == 0:
+        commit_version(
+            services.sessions,
+            name,
+            first,
+            base_number=None,
+            message=f"initial knowledge of scene {scene.name}",
+        )
+
+
+def db_unavailable() -> HTTPException:
+    return HTTPException(503, "the database is unavailable; the job was not recorded")
+
+
+#: Retry-After (s) of a 429 when the queue is full
+QUEUE_FULL_RETRY_S = 10
+
+
+def queue_full(queued: int, limit: int) -> HTTPException:
+    return HTTPException(
+        429,
+        f"the queue is full: {queued} jobs are waiting (METASKILL_MAX_QUEUED_JOBS={limit}); "
+        f"retry in {QUEUE_FULL_RETRY_S} s",
+        headers={"Retry-After": str(QUEUE_FULL_RETRY_S)},
+    )
+
+
+def domains_full(limit: int) -> HTTPException:
+    return HTTPException(
+        403,
+        f"the service holds its maximum of {limit} domains (METASKILL_MAX_DOMAINS); "
+        "use an existing domain",
+    )
+
+
+def queue_unavailable() -> HTTPException:
+    return HTTPException(503, "the job queue (Redis) is unavailable; the job was not queued")
+
+
+def batch_failed(exc: BaseException) -> BaseException:
+    """The error each request of a batch gets when the batch failed as a whole."""
+    if isinstance(exc, DBAPIError) and not isinstance(exc, IntegrityError):
+        return db_unavailable()
+    if isinstance(exc, RedisError):
+        return queue_unavailable()
+    return HTTPException(500, f"the job could not be created ({type(exc).__name__})")

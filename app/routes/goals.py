@@ -1,11 +1,23 @@
-"""POST /goals and POST /demonstrations: validate, record the job, enqueue it (in batches)."""
+"""POST /goals and POST /demonstrations: check the request, create its job, answer 202.
+
+The whole flow of such a request is in this module and `app.submissions`:
+
+1. `post_goal` / `post_demonstration` (the token check is the route's dependency) call
+   `_submit`, which turns the body into a `Submission` (`_submission`: what can be checked
+   without the database: budget, scenario defaults, scene, variant; a 422 if not);
+2. `app.submissions.submit` hands it to the next group commit, `create_jobs`: the domain's
+   head is read, the goal (and demonstration) checked against it, the job row inserted and
+   committed, the RQ job enqueued (`domains_store.db.queue.enqueue_jobs`);
+3. `_submit` answers 202 with the job's URLs: the job is in the database and on the queue.
+
+`app.hotroute.HotPaths` calls these same endpoints for a valid JSON body before FastAPI's
+routing (`HOT_PATHS`); what it passes on reaches the routes below as usual."""
 
 from __future__ import annotations
 
 import functools
 import json
 import logging
-from dataclasses import dataclass
 
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import Response
@@ -15,7 +27,7 @@ from app.errors import BODY, TOKEN, errors
 from app.hotroute import HotPath
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
 from app.state import Services
-from app.submissions import Submission
+from app.submissions import Submission, submit
 from scenarios.catalog import UnknownScene, get_scene
 from scenarios.knowledge import variant_ok
 from scenarios.table import UnknownScenario, get_scenario, load_table
@@ -46,87 +58,6 @@ TASK_ERRORS = errors(
 )
 
 
-@dataclass(frozen=True)
-class Target:
-    """What a request is about, with the scenario's defaults filled in."""
-
-    scene: str
-    variant: str | None
-    domain: str
-    goal: str
-    sequence: tuple[str, ...]
-    parameters: tuple[dict[str, str], ...]
-    scenario: str | None
-
-
-def resolve(body: GoalIn | DemonstrationIn) -> Target:
-    """Scene, variant, goal and demonstration: from the body, else from its scenario."""
-    scene, variant, goal = body.scene, body.variant, body.goal
-    sequence: tuple[str, ...] = ()
-    parameters: tuple[dict[str, str], ...] = ()
-    if isinstance(body, DemonstrationIn):
-        sequence = tuple(body.sequence or ())
-        parameters = tuple(dict(p) for p in body.parameters)
-    if body.scenario is not None:
-        try:
-            sc = get_scenario(body.scenario)
-        except UnknownScenario as exc:
-            raise HTTPException(422, f"scenario: {exc.args[0]}") from None
-        table_scene = load_table().scene
-        if scene is not None and scene != table_scene:
-            raise HTTPException(
-                422, f"scene: scenario {sc.id!r} is in scene {table_scene!r}, not {scene!r}"
-            )
-        scene = table_scene
-        variant = variant if variant is not None else sc.variant
-        goal = goal if goal is not None else sc.goal
-        if isinstance(body, DemonstrationIn) and body.sequence is None:
-            sequence, parameters = sc.demo.skills, sc.demo.params
-    assert scene is not None and goal is not None  # the schema's validator saw to it
-    return Target(scene, variant, body.domain or scene, goal, sequence, parameters, body.scenario)
-
-
-def _submission(services: Services, body: GoalIn | DemonstrationIn) -> Submission:
-    """What the request asks for, checked as far as it can be without the database."""
-    if body.budget_s > services.settings.max_budget_s:
-        raise HTTPException(422, f"budget_s: at most {services.settings.max_budget_s:g} s")
-    target = resolve(body)
-    try:
-        scene = get_scene(target.scene)
-    except UnknownScene as exc:
-        raise HTTPException(422, f"scene: {exc.args[0]}") from None
-    if not _variant_ok(scene.name, target.variant):
-        raise HTTPException(422, f"variant: scene {scene.name!r} has no variant {target.variant!r}")
-    return Submission(
-        body=body,
-        scene=scene,
-        variant=target.variant,
-        domain=target.domain,
-        goal=target.goal,
-        sequence=target.sequence,
-        parameters=target.parameters,
-    )
-
-
-@functools.lru_cache(maxsize=1024)
-def _variant_ok(scene: str, variant: str | None) -> bool:
-    """Scene files are package data: whether a variant exists does not change."""
-    return variant_ok(get_scene(scene), variant)
-
-
-async def _submit(services: Services, body: GoalIn | DemonstrationIn) -> Response:
-    """Validate, then record and enqueue the job in the next group commit (app.submissions):
-    the 202 is sent once the job is in the database and on the queue."""
-    job_id = await services.jobs.submit(_submission(services, body))
-    out = {
-        "job_id": job_id,
-        "status": "queued",
-        "status_url": f"/jobs/{job_id}",
-        "events_url": f"/jobs/{job_id}/events",
-    }
-    return Response(json.dumps(out).encode(), status_code=202, media_type="application/json")
-
-
 @router.post(
     "/goals",
     status_code=202,
@@ -151,6 +82,69 @@ async def post_goal(body: GoalIn, request: Request) -> Response:
 )
 async def post_demonstration(body: DemonstrationIn, request: Request) -> Response:
     return await _submit(request.app.state.services, body)
+
+
+async def _submit(services: Services, body: GoalIn | DemonstrationIn) -> Response:
+    """The 202 of a job created for `body`: sent once the job is in the database and on the
+    queue. Raises the HTTPException that says why there is no job."""
+    job_id = await submit(services, _submission(services, body))
+    out = {
+        "job_id": job_id,
+        "status": "queued",
+        "status_url": f"/jobs/{job_id}",
+        "events_url": f"/jobs/{job_id}/events",
+    }
+    return Response(json.dumps(out).encode(), status_code=202, media_type="application/json")
+
+
+def _submission(services: Services, body: GoalIn | DemonstrationIn) -> Submission:
+    """What the request asks for, its scenario's defaults filled in, checked as far as it can
+    be without the database (a 422 naming the culprit if not)."""
+    if body.budget_s > services.settings.max_budget_s:
+        raise HTTPException(422, f"budget_s: at most {services.settings.max_budget_s:g} s")
+    scene_name, variant, goal = body.scene, body.variant, body.goal
+    sequence: tuple[str, ...] = ()
+    parameters: tuple[dict[str, str], ...] = ()
+    if isinstance(body, DemonstrationIn):
+        sequence = tuple(body.sequence or ())
+        parameters = tuple(dict(p) for p in body.parameters)
+    if body.scenario is not None:
+        try:
+            sc = get_scenario(body.scenario)
+        except UnknownScenario as exc:
+            raise HTTPException(422, f"scenario: {exc.args[0]}") from None
+        table_scene = load_table().scene
+        if scene_name is not None and scene_name != table_scene:
+            raise HTTPException(
+                422, f"scene: scenario {sc.id!r} is in scene {table_scene!r}, not {scene_name!r}"
+            )
+        scene_name = table_scene
+        variant = variant if variant is not None else sc.variant
+        goal = goal if goal is not None else sc.goal
+        if isinstance(body, DemonstrationIn) and body.sequence is None:
+            sequence, parameters = sc.demo.skills, sc.demo.params
+    assert scene_name is not None and goal is not None  # the schema's validator saw to it
+    try:
+        scene = get_scene(scene_name)
+    except UnknownScene as exc:
+        raise HTTPException(422, f"scene: {exc.args[0]}") from None
+    if not _variant_ok(scene.name, variant):
+        raise HTTPException(422, f"variant: scene {scene.name!r} has no variant {variant!r}")
+    return Submission(
+        body=body,
+        scene=scene,
+        variant=variant,
+        domain=body.domain or scene_name,
+        goal=goal,
+        sequence=sequence,
+        parameters=parameters,
+    )
+
+
+@functools.lru_cache(maxsize=1024)
+def _variant_ok(scene: str, variant: str | None) -> bool:
+    """Scene files are package data: whether a variant exists does not change."""
+    return variant_ok(get_scene(scene), variant)
 
 
 #: what `app.hotroute.HotPaths` serves before the routing (the routes' dependencies are the
