@@ -22,7 +22,7 @@ class MethodSpec:
     strategy: str = "full"
     l_min: int = 1
     #: key actions never include the scene's deny-listed skills (completion adds them)
-    denylist: bool = True
+    deny_scene_skills: bool = True
     use_demonstration: bool = False
     #: a search baseline's function ("module:attr"); None for an exploration variant
     runner: str | None = None
@@ -37,7 +37,9 @@ _SPECS = (
     MethodSpec("OA", "alternating lengths 1, 2, ..., l_max", strategy="alternating"),
     MethodSpec("ONA", "increasing lengths, each for budget / l_max", strategy="increasing"),
     MethodSpec("OFL", "full length l_max", l_min=4),
-    MethodSpec("OFLA", "full length l_max, every skill a key action", l_min=4, denylist=False),
+    MethodSpec(
+        "OFLA", "full length l_max, every skill a key action", l_min=4, deny_scene_skills=False
+    ),
     MethodSpec("OD", "full length l_max, from a demonstration", l_min=4, use_demonstration=True),
     MethodSpec(
         "MCTS",

@@ -26,6 +26,7 @@ from domains_store.model import (
     Literal,
     PositionConflict,
 )
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.completion import Completion, complete_and_run
 from workers.explore.config import ExplorerConfig, LengthStrategy
 from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun, Step
@@ -39,12 +40,11 @@ from workers.explore.extension import (
 )
 from workers.explore.observation import observe_state
 from workers.explore.refinement import refine_sequence
+from workers.explore.roles import Role, roles_used, without_roles
 from workers.explore.sampling import (
     dedup_key,
     draw_key_actions,
     has_bindings,
-    is_position_type,
-    navigation_actions,
     relevant_objects,
     sample_action,
     transfer_position,
@@ -86,7 +86,12 @@ class ExplorationResult:
         return self.success or any(p.get("goal_reached") for p in self.phases)
 
 
-def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
+def relax_types(
+    kb: KnowledgeBase,
+    entities: Sequence[str],
+    others: Sequence[str],
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+) -> KnowledgeBase:
     """The KB for generalization: goal entities may fill any learned parameter of their kind
     (they get every learned sub-type of the types they have, e.g. `item-cube1-1`), other relevant
     objects that have no learned role yet every learned parameter type below their first type,
@@ -108,7 +113,7 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
                 t.name
                 for t in domain.types
                 if t.name in learned
-                and not is_position_type(domain, t.name)
+                and not vocabulary.is_position_type(domain, t.name)
                 and any(h.known(b) and h.is_subtype(t.name, b) for b in types)
             ],
         )
@@ -143,7 +148,9 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
     return replace(kb, domain=replace(kb.domain, meta_actions=metas))
 
 
-def repair_key(kb: KnowledgeBase, step: Step | None) -> KeyAction | None:
+def repair_key(
+    kb: KnowledgeBase, step: Step | None, vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
+) -> KeyAction | None:
     """`step` as a key action with its objects kept and its positions left to sample, if it
     is a learned action with position parameters; otherwise None."""
     if step is None:
@@ -152,12 +159,12 @@ def repair_key(kb: KnowledgeBase, step: Step | None) -> KeyAction | None:
     if meta is None:
         return None
     params = meta.action.parameters
-    if not any(is_position_type(kb.domain, p.type) for p in params):
+    if not any(vocabulary.is_position_type(kb.domain, p.type) for p in params):
         return None
     given = tuple(
         (p.name, a)
         for p, a in zip(params, step.args, strict=True)
-        if not is_position_type(kb.domain, p.type)
+        if not vocabulary.is_position_type(kb.domain, p.type)
     )
     return KeyAction(step.action, given)
 
@@ -184,7 +191,8 @@ class Explorer:
         self.iterations = 0
         self.phase_log: list[dict[str, object]] = []
         self.entities = goal_entities(ctx.goal)
-        self.discovery_predicates = config.discovery_predicates
+        self.vocabulary = config.vocabulary
+        self.discovery_predicates = config.vocabulary.discovery_predicates
         self.stuck_step: Step | None = None
         #: the prefix (by signature) the last sample started from, and per prefix how many
         #: samples started from it reached neither the goal nor a new state
@@ -240,12 +248,13 @@ class Explorer:
         binding over `relevant` (once per phase)."""
         key = (kb, relevant, learned)
         if key not in self._allowed:
-            deny = set(self.config.denylist)
+            deny = self.config.key_action_denylist()
             pool = [*kb.domain.actions, *(m.action for m in kb.domain.meta_actions if learned)]
             self._allowed[key] = tuple(
                 a.name
                 for a in pool
-                if a.name not in deny and has_bindings(kb, a.name, relevant, self.init)
+                if a.name not in deny
+                and has_bindings(kb, a.name, relevant, self.init, self.vocabulary)
             )
         return self._allowed[key]
 
@@ -312,9 +321,9 @@ class Explorer:
         t0 = time.perf_counter()
         # The closest objects are the likeliest to play the parts the learned action needs.
         relevant = relevant_objects(ctx, kb, self.entities, min(self.config.radii))
-        relaxed = relax_types(kb, self.entities, relevant)
-        result = ctx.plan(relaxed, self.init, ctx.goal)
-        if not result.solved or not result.plan:
+        relaxed = relax_types(kb, self.entities, relevant, self.vocabulary)
+        candidate = self._generalization_candidate(relaxed)
+        if candidate is None:
             self.phase_log.append(
                 {
                     "phase": "generalize",
@@ -323,36 +332,15 @@ class Explorer:
                 }
             )
             return None
-        goal = set(ctx.goal)
-        candidate: KeyAction | None = None
-        for step in reversed(result.plan):
-            action = relaxed.domain.action(step[0])
-            binding = action.binding(step[1:])
-            ground = action.ground(tuple(step[1:]))
-            hits = [e for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
-            if not hits:
-                continue
-            lifted = [g for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
-            fixed = sorted({a for g in lifted for a in g.atom.args if a.startswith("?")})
-            candidate = KeyAction(step[0], tuple((p, binding[p]) for p in fixed))
-            break
-        if candidate is None:
-            return None
         ctx.emit("generalization_candidate", action=candidate.action, given=dict(candidate.given))
-        reuse: dict[str, list[str]] = {}
-        meta = kb.domain.meta_action(candidate.action)
-        if meta is not None:
-            given = dict(candidate.given)
-            for record in meta.parameterizations:
-                objects = {k: v for k, v in record if v not in kb.position_index}
-                for k, v in record:
-                    if v not in kb.position_index:
-                        continue
-                    # where the learned position was relative to the object it belonged to,
-                    # if the candidate puts another object in that part
-                    moved = transfer_position(ctx, kb.position_index[v].xyz, objects, given)
-                    reuse.setdefault(k, []).append(moved.name if moved else v)
+        reuse = self._reused_positions(candidate)
         t_phase = ctx.clock.elapsed()
+
+        def left() -> float:
+            return budget - (ctx.clock.elapsed() - t_phase)
+
+        def stuck() -> bool:
+            return bool(self.phase_log and self.phase_log[-1].get("stuck"))
 
         def explore(
             phase: str,
@@ -378,17 +366,35 @@ class Explorer:
             )
 
         found = explore("generalize", budget, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
-        if found is not None or not self.phase_log or not self.phase_log[-1].get("stuck"):
+        if found is not None or not stuck():
             return found
-        repair = repair_key(relaxed, self.stuck_step)
-        if repair is not None:
+        # Every completion of the candidate fails at one step: the relaxed knowledge may have
+        # given an object a part it cannot play (container2 as the table). Other plans of it
+        # are executed as they are, each failure taking back the roles it relied on; if that
+        # leaves another candidate, it is explored as the first one was.
+        narrowed, found = self._generalize_by_plans(relaxed, relevant, left() / 3)
+        if found is not None:
+            return found
+        other = self._generalization_candidate(narrowed) if narrowed is not relaxed else None
+        if other is not None and other != candidate and left() > 0:
+            relaxed, candidate = narrowed, other
+            ctx.emit(
+                "generalization_candidate", action=candidate.action, given=dict(candidate.given)
+            )
+            reuse = self._reused_positions(candidate)
+            found = explore(
+                "generalize-other", left() / 2, (candidate,), (1, 1), LengthStrategy.FULL, reuse
+            )
+            if found is not None or not stuck():
+                return found
+        repair = repair_key(relaxed, self.stuck_step, self.vocabulary)
+        if repair is not None and left() > 0:
             # The step every completion fails at is a learned action at its learned position
             # (lid2 set down where lid1 was): the same step, at a position drawn anew, goes
             # first as a key action; closed-loop completion plans the rest from what it does.
-            rest = budget - (ctx.clock.elapsed() - t_phase)
             found = explore(
                 "generalize-repair",
-                rest / 2,
+                left() / 2,
                 (repair, candidate),
                 (2, 2),
                 LengthStrategy.FULL,
@@ -401,7 +407,7 @@ class Explorer:
         # phase does, for what is left of this phase's budget. The key actions drawn may be
         # learned ones too (lid1 off container1, as the prior learned it, before the duck under
         # it is grasped), at their learned positions half of the time.
-        rest = budget - (ctx.clock.elapsed() - t_phase)
+        rest = left()
         if rest <= 0:
             return None
         reuse_all = {k: list(v) for k, v in reuse.items()}
@@ -419,6 +425,125 @@ class Explorer:
             reuse_all,
             learned_keys=True,
         )
+
+    def _generalization_candidate(self, relaxed: KnowledgeBase) -> KeyAction | None:
+        """The key action to generalize: in a plan with `relaxed` from the initial state, the
+        last step with a goal literal among its effects, with the parameters of those effects
+        bound as in the plan. None if `relaxed` has no plan or no such step."""
+        result = self.ctx.plan(relaxed, self.init, self.ctx.goal)
+        if not result.solved or not result.plan:
+            return None
+        goal = set(self.ctx.goal)
+        for step in reversed(result.plan):
+            action = relaxed.domain.action(step[0])
+            binding = action.binding(step[1:])
+            ground = action.ground(tuple(step[1:]))
+            lifted = [g for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
+            if not lifted:
+                continue
+            fixed = sorted({a for g in lifted for a in g.atom.args if a.startswith("?")})
+            return KeyAction(step[0], tuple((p, binding[p]) for p in fixed))
+        return None
+
+    def _reused_positions(self, candidate: KeyAction) -> dict[str, list[str]]:
+        """Per position parameter of the candidate's learned action, the positions to try
+        first: each learned one, moved with the object it belonged to when the candidate puts
+        another object in that part."""
+        ctx, kb = self.ctx, self.ctx.kb
+        reuse: dict[str, list[str]] = {}
+        meta = kb.domain.meta_action(candidate.action)
+        if meta is None:
+            return reuse
+        given = dict(candidate.given)
+        for record in meta.parameterizations:
+            objects = {k: v for k, v in record if v not in kb.position_index}
+            for k, v in record:
+                if v not in kb.position_index:
+                    continue
+                moved = transfer_position(ctx, kb.position_index[v].xyz, objects, given)
+                reuse.setdefault(k, []).append(moved.name if moved else v)
+        return reuse
+
+    def _generalize_by_plans(
+        self, relaxed: KnowledgeBase, relevant: tuple[str, ...], budget: float
+    ) -> tuple[KnowledgeBase, ExplorationResult | None]:
+        """Plans with the relaxed knowledge, executed as they are (at most
+        `config.generalize_plans` of them, within `budget`). A plan whose execution reaches
+        the goal and whose generalization verifies is the result. When one fails, the roles
+        its failing step gave objects are taken back (every role it used, if it ran through
+        without the goal or what it taught did not verify) and the next plan is made without
+        them: the duck is not set down where the cube was, but the lid may still come off it
+        as off the cube.
+
+        Returns the relaxed knowledge without the roles taken back, and the result (None if no
+        plan was learned). After: the world is in some state (callers restore)."""
+        ctx = self.ctx
+        phase = "generalize-plan"
+        t0 = ctx.clock.elapsed()
+        taken: list[Role] = []
+        tried = 0
+        result: ExplorationResult | None = None
+        ctx.phase = phase
+        ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
+        while tried < self.config.generalize_plans and ctx.clock.elapsed() - t0 < budget:
+            ctx.check_stop()
+            ctx.tick(n=tried, length=0)
+            work = without_roles(ctx.kb, relaxed, taken)
+            planned = ctx.plan(work, self.init, ctx.goal)
+            if not planned.solved or not planned.plan:
+                break
+            steps = [Step(s[0], tuple(s[1:])) for s in planned.plan]
+            roles = roles_used(ctx.kb, work, steps, self.vocabulary)
+            if not roles:
+                break  # nothing to generalize: the sampling phases explore
+            tried += 1
+            self.iterations += 1
+            ctx.emit(
+                "generalization_candidate",
+                action=roles[-1].action,
+                given={str(r.param): r.obj for r in roles if r.action == roles[-1].action},
+            )
+            positions = [
+                a
+                for s in steps
+                for p, a in zip(work.domain.action(s.action).parameters, s.args, strict=True)
+                if self.vocabulary.is_position_type(work.domain, p.type)
+            ]
+            work = ctx.with_positions(work, sorted(set(positions)))
+            run = ctx.run_sequence(work, steps)
+            if run.reached and run.goal_at is not None and run.goal_at >= 0:
+                main = tuple(steps[: run.goal_at + 1])
+                ctx.emit("goal_reached", phase=phase, n=tried, sequence=[str(s) for s in main])
+                completion = Completion((), main, (len(main) - 1,))
+                result = self._succeed(phase, work, completion, run, relevant, mode="generalize")
+                if result is not None:
+                    break
+                back, why = roles, "what it taught did not verify"
+            else:
+                at = run.failed_at if run.failed_at is not None else len(steps) - 1
+                back = roles_used(ctx.kb, work, steps[at : at + 1], self.vocabulary) or roles
+                why = f"step {at} {steps[at]} " + (
+                    f"failed: {run.reason}" if run.failed_at is not None else "left the goal false"
+                )
+            ctx.emit(
+                "generalization_failed",
+                phase=phase,
+                roles=[str(r) for r in back],
+                reason=why,
+            )
+            log.info("phase %s: plan %d failed (%s); taking back %s", phase, tried, why, back)
+            taken.extend(r for r in back if r not in taken)
+        self.phase_log.append(
+            {
+                "phase": phase,
+                "time_s": round(ctx.clock.elapsed() - t0, 3),
+                "iterations": tried,
+                "success": result is not None,
+                "roles_taken_back": [str(r) for r in taken],
+            }
+        )
+        ctx.emit("phase_finished", phase=phase, success=result is not None, iterations=tried)
+        return without_roles(ctx.kb, relaxed, taken), result
 
     # --- the sampling loop -------------------------------------------------------------
     def _choose_length(
@@ -474,7 +599,7 @@ class Explorer:
             prefix = prefixes[sig]
             steps.extend(prefix)
             start = len(prefix) if given else 0
-        navigation = navigation_actions(kb.domain)
+        navigation = self.vocabulary.navigation_actions(kb.domain)
         drawn = draw_key_actions(
             ctx.rng,
             allowed,
@@ -512,7 +637,7 @@ class Explorer:
         """True if a goal literal's predicate is one a navigation action changes (once per
         domain: it is asked for every sample)."""
         if kb.domain not in self._navigation_goal:
-            nav = navigation_actions(kb.domain)
+            nav = self.vocabulary.navigation_actions(kb.domain)
             changed = {
                 e.atom.predicate for a in kb.domain.actions if a.name in nav for e in a.effects
             }
@@ -526,7 +651,7 @@ class Explorer:
         predicates (all but the volatile ones if none are set) over the observed objects."""
         preds = set(self.discovery_predicates) or {
             p.name for p in self.ctx.kb.domain.predicates
-        } - set(self.ctx.volatile_predicates)
+        } - set(self.ctx.vocabulary.volatile_predicates)
         seen = set(self.ctx.observe_objects)
         return frozenset(a for a in state if a.predicate in preds and seen.issuperset(a.args))
 
@@ -703,7 +828,7 @@ class Explorer:
                     break
             else:
                 repeated_failures = 0
-            work_kb = ctx.with_positions(work_kb, completion.positions(work_kb))
+            work_kb = ctx.with_positions(work_kb, completion.positions(work_kb, ctx.vocabulary))
             if run.failed_at is None:
                 counters["plan_success"] += 1
             if n % 10 == 0:
@@ -744,7 +869,7 @@ class Explorer:
                 completion, run = refine_sequence(
                     ctx, kb, completion, run, self.init, relevant, cfg.bbox_inflation
                 )
-        kb = ctx.with_positions(kb, completion.positions(kb))
+        kb = ctx.with_positions(kb, completion.positions(kb, ctx.vocabulary))
         try:
             with ctx.clock.timed("discovery"):
                 candidates = (
@@ -768,7 +893,7 @@ class Explorer:
                         candidates,
                         ctx.goal,
                         create_final=(mode == "c1"),
-                        volatile=ctx.volatile_predicates,
+                        volatile=ctx.vocabulary.volatile_predicates,
                     )
                 alternatives: tuple[KnowledgeBase, ...] = ()
                 if mode == "c1" and len(completion.keys) > 1:
@@ -846,7 +971,7 @@ class Explorer:
         binding = action.binding(bad.args)
         ground = [m.substitute(binding) for m in missing]
         ctx.emit("preconditions_added", action=bad.action, preconditions=[str(m) for m in missing])
-        new_kb = generalize_action(ext.kb, bad, ground)
+        new_kb = generalize_action(ext.kb, bad, ctx.vocabulary, ground)
         changed = ext.changed_actions + (
             (bad.action,) if bad.action not in ext.changed_actions else ()
         )
@@ -869,7 +994,7 @@ def _final_extension(
             candidates,
             ctx.goal,
             create_final=True,
-            volatile=ctx.volatile_predicates,
+            volatile=ctx.vocabulary.volatile_predicates,
             whole=whole,
         ).kb
     except (ExtensionRejected, PositionConflict) as exc:
@@ -882,5 +1007,5 @@ def _generalize(ctx: ExplorationContext, kb: KnowledgeBase, completion: Completi
 
     number = next_extension_number(kb)
     kb, steps = make_positions_permanent(ctx, kb, completion.steps, number)
-    kb, changed = generalize_sequence(kb, steps)
+    kb, changed = generalize_sequence(kb, steps, ctx.vocabulary)
     return Extension(kb, (), tuple(changed))
