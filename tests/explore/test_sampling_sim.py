@@ -10,9 +10,10 @@ import pytest
 
 from domains_store.model import Atom, Position, pos
 from domains_store.serialize import loads
+from scenarios.catalog import get_scene
 from workers.explore.api import volatile_predicates
 from workers.explore.completion import focus_objects, ground_preconditions
-from workers.explore.config import NAV_GRASP_DENYLIST, ExplorerConfig
+from workers.explore.config import ExplorerConfig
 from workers.explore.context import ExplorationContext
 from workers.explore.explorer import Explorer, relax_types, repair_key
 from workers.explore.observation import observe_state
@@ -203,7 +204,8 @@ def test_a_learned_step_that_keeps_failing_is_repaired_with_a_fresh_position() -
 def test_learned_actions_are_drawn_as_key_actions_only_when_asked(scene) -> None:  # type: ignore[no-untyped-def]
     world, _, init = scene
     prior = loads(PRIOR_C1.read_text())
-    cfg = ExplorerConfig(budget_s=10.0, denylist=NAV_GRASP_DENYLIST)
+    vocabulary = get_scene("rearrangement").vocabulary
+    cfg = ExplorerConfig(budget_s=10.0, deny_scene_skills=True, vocabulary=vocabulary)
     ctx = ExplorationContext(prior, world, make_planner(), (), random.Random(0), world.save(), cfg)
     explorer = Explorer(ctx)
     explorer.init = init

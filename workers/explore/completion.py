@@ -6,12 +6,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from domains_store.model import Atom, KnowledgeBase, Literal
+from scenarios.vocabulary import SceneVocabulary
 from workers.explore.context import ExplorationContext, SequenceRun
 from workers.explore.observation import observe_positions, observe_state
 from workers.explore.sampling import (
     Sampler,
     continuous_specs,
-    is_position_type,
     redraw_position,
     sample_continuous,
     sample_position,
@@ -56,13 +56,13 @@ class Completion:
     def key_steps(self) -> tuple[Step, ...]:
         return tuple(self.main[i] for i in self.keys)
 
-    def positions(self, kb: KnowledgeBase) -> tuple[str, ...]:
+    def positions(self, kb: KnowledgeBase, vocabulary: SceneVocabulary) -> tuple[str, ...]:
         """Position arguments used anywhere in the sequence."""
         out = []
         for s in self.steps:
             action = kb.domain.action(s.action)
             for p, a in zip(action.parameters, s.args, strict=True):
-                if is_position_type(kb.domain, p.type):
+                if vocabulary.is_position_type(kb.domain, p.type):
                     out.append(a)
         return tuple(sorted(set(out)))
 
@@ -108,7 +108,8 @@ def _resample_free_positions(
         held = {a for lit in ground.preconditions if lit.holds_in(current) for a in lit.atom.args}
         args = list(step.args)
         for i, (p, a) in enumerate(zip(action.parameters, step.args, strict=True)):
-            if not is_position_type(kb.domain, p.type) or a in fixed or a in held:
+            position = sampler.vocabulary.is_position_type(kb.domain, p.type)
+            if not position or a in fixed or a in held:
                 continue
             if a not in renamed:
                 pos = sample_position(sampler, relevant, inflation)
@@ -193,7 +194,7 @@ def _observe(
     """The state now: atoms over the `observed` objects as measured, others as they were in
     `init` (measuring is what costs; far-away objects rarely change)."""
     # Volatile atoms hold now, but the plan's first move would leave them stale in the model.
-    seen = observe_state(ctx.world, kb, observed, ctx.config.volatile_predicates)
+    seen = observe_state(ctx.world, kb, observed, ctx.config.vocabulary.volatile_predicates)
     covered = set(observed) | {c for c, _ in kb.domain.constants} | set(kb.position_index)
     return seen | {a for a in init if not covered.issuperset(a.args)}
 
@@ -223,7 +224,8 @@ def complete_and_run(
         comp = complete_sequence(ctx, kb, keys, replace(scope, init=init))
         if comp is None:
             return None
-        return comp, ctx.run_sequence(ctx.positions.add_to(kb, comp.positions(kb)), comp.steps)
+        used = comp.positions(kb, ctx.config.vocabulary)
+        return comp, ctx.run_sequence(ctx.positions.add_to(kb, used), comp.steps)
     pre: list[Step] = []
     main: list[Step] = []
     key_idx: list[int] = []

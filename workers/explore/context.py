@@ -119,9 +119,9 @@ class ExplorationContext:
     config: ExplorerConfig = field(default_factory=ExplorerConfig)
     on_event: Callable[[dict[str, object]], None] | None = None
     should_stop: Callable[[], bool] | None = None
-    positions: PositionPool = field(default_factory=PositionPool)
     clock: Clock = field(default_factory=Clock)
     counters: Counter[str] = field(default_factory=Counter)
+    positions: PositionPool = field(init=False)
     exec_cache: ExecutionCache = field(init=False)
     sampler: Sampler = field(init=False)
     #: the phase now running, as progress events name it (the explorer sets it)
@@ -129,8 +129,9 @@ class ExplorationContext:
     _last_event_t: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
+        self.positions = PositionPool(self.config.vocabulary.position_type)
         self.exec_cache = ExecutionCache(self.world)
-        self.sampler = Sampler(self.world, self.rng, self.positions)
+        self.sampler = Sampler(self.world, self.rng, self.positions, self.config.vocabulary)
 
     # --- time and events -------------------------------------------------------------
     def time_left(self) -> float:

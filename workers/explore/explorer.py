@@ -26,6 +26,7 @@ from domains_store.model import (
     Literal,
     PositionConflict,
 )
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.completion import Completion, Reached, Scope, complete_and_run
 from workers.explore.config import LengthStrategy
 from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun
@@ -44,8 +45,6 @@ from workers.explore.sampling import (
     dedup_key,
     draw_key_actions,
     has_bindings,
-    is_position_type,
-    navigation_actions,
     relevant_objects,
     sample_action,
     transfer_position,
@@ -88,7 +87,12 @@ class ExplorationResult:
         return self.success or any(p.get("goal_reached") for p in self.phases)
 
 
-def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str]) -> KnowledgeBase:
+def relax_types(
+    kb: KnowledgeBase,
+    entities: Sequence[str],
+    others: Sequence[str],
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+) -> KnowledgeBase:
     """The KB for generalization: goal entities may fill any learned parameter of their kind
     (they get every learned sub-type of the types they have, e.g. `item-cube1-1`), other relevant
     objects that have no learned role yet every learned parameter type below their first type,
@@ -110,7 +114,7 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
                 t.name
                 for t in domain.types
                 if t.name in learned
-                and not is_position_type(domain, t.name)
+                and not vocabulary.is_position_type(domain, t.name)
                 and any(h.known(b) and h.is_subtype(t.name, b) for b in types)
             ],
         )
@@ -145,7 +149,9 @@ def relax_types(kb: KnowledgeBase, entities: Sequence[str], others: Sequence[str
     return replace(kb, domain=replace(kb.domain, meta_actions=metas))
 
 
-def repair_key(kb: KnowledgeBase, step: Step | None) -> KeyAction | None:
+def repair_key(
+    kb: KnowledgeBase, step: Step | None, vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
+) -> KeyAction | None:
     """`step` as a key action with its objects kept and its positions left to sample, if it
     is a learned action with position parameters; otherwise None."""
     if step is None:
@@ -154,12 +160,12 @@ def repair_key(kb: KnowledgeBase, step: Step | None) -> KeyAction | None:
     if meta is None:
         return None
     params = meta.action.parameters
-    if not any(is_position_type(kb.domain, p.type) for p in params):
+    if not any(vocabulary.is_position_type(kb.domain, p.type) for p in params):
         return None
     given = tuple(
         (p.name, a)
         for p, a in zip(params, step.args, strict=True)
-        if not is_position_type(kb.domain, p.type)
+        if not vocabulary.is_position_type(kb.domain, p.type)
     )
     return KeyAction(step.action, given)
 
@@ -179,13 +185,15 @@ class Explorer:
         `ctx.config`."""
         self.ctx = ctx
         self.accept = accept
-        self.config = ctx.config
+        self.config = config = ctx.config
         self.demonstration = tuple(demonstration)
         self.failed_plan = tuple(failed_plan)
         self.tried: set[tuple[object, ...]] = set()
         self.iterations = 0
         self.phase_log: list[dict[str, object]] = []
         self.entities = goal_entities(ctx.goal)
+        self.vocabulary = config.vocabulary
+        self.discovery_predicates = config.vocabulary.discovery_predicates
         #: the objects the running phase observes, and the key boundaries its completions
         #: reached since the loop last took them
         self.observed: tuple[str, ...] = ()
@@ -245,12 +253,13 @@ class Explorer:
         binding over `relevant` (once per phase)."""
         key = (kb, relevant, learned)
         if key not in self._allowed:
-            deny = set(self.config.denylist)
+            deny = self.config.key_action_denylist()
             pool = [*kb.domain.actions, *(m.action for m in kb.domain.meta_actions if learned)]
             self._allowed[key] = tuple(
                 a.name
                 for a in pool
-                if a.name not in deny and has_bindings(kb, a.name, relevant, self.init)
+                if a.name not in deny
+                and has_bindings(kb, a.name, relevant, self.init, self.vocabulary)
             )
         return self._allowed[key]
 
@@ -322,12 +331,9 @@ class Explorer:
         t0 = time.perf_counter()
         # The closest objects are the likeliest to play the parts the learned action needs.
         relevant = self._relevant(kb, min(self.config.radii))
-        relaxed = relax_types(kb, self.entities, relevant)
-        relaxed, found_by_plan = self._generalize_by_plans(relaxed, relevant, budget / 2)
-        if found_by_plan is not None:
-            return found_by_plan
-        result = ctx.plan(relaxed, self.init, ctx.goal)
-        if not result.solved or not result.plan:
+        relaxed = relax_types(kb, self.entities, relevant, self.vocabulary)
+        candidate = self._generalization_candidate(relaxed)
+        if candidate is None:
             self.phase_log.append(
                 {
                     "phase": "generalize",
@@ -336,36 +342,15 @@ class Explorer:
                 }
             )
             return None
-        goal = set(ctx.goal)
-        candidate: KeyAction | None = None
-        for step in reversed(result.plan):
-            action = relaxed.domain.action(step[0])
-            binding = action.binding(step[1:])
-            ground = action.ground(tuple(step[1:]))
-            hits = [e for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
-            if not hits:
-                continue
-            lifted = [g for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
-            fixed = sorted({a for g in lifted for a in g.atom.args if a.startswith("?")})
-            candidate = KeyAction(step[0], tuple((p, binding[p]) for p in fixed))
-            break
-        if candidate is None:
-            return None
         ctx.emit("generalization_candidate", action=candidate.action, given=dict(candidate.given))
-        reuse: dict[str, list[str]] = {}
-        meta = kb.domain.meta_action(candidate.action)
-        if meta is not None:
-            given = dict(candidate.given)
-            for record in meta.parameterizations:
-                objects = {k: v for k, v in record if v not in kb.position_index}
-                for k, v in record:
-                    if v not in kb.position_index:
-                        continue
-                    # where the learned position was relative to the object it belonged to,
-                    # if the candidate puts another object in that part
-                    moved = transfer_position(ctx.sampler, kb.position_index[v].xyz, objects, given)
-                    reuse.setdefault(k, []).append(moved.name if moved else v)
+        reuse = self._reused_positions(candidate)
         t_phase = ctx.clock.elapsed()
+
+        def left() -> float:
+            return budget - (ctx.clock.elapsed() - t_phase)
+
+        def stuck() -> bool:
+            return bool(self.phase_log and self.phase_log[-1].get("stuck"))
 
         def explore(
             phase: str,
@@ -391,17 +376,35 @@ class Explorer:
             )
 
         found = explore("generalize", budget, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
-        if found is not None or not self.phase_log or not self.phase_log[-1].get("stuck"):
+        if found is not None or not stuck():
             return found
-        repair = repair_key(relaxed, self.stuck_step)
-        if repair is not None:
+        # Every completion of the candidate fails at one step: the relaxed knowledge may have
+        # given an object a part it cannot play (container2 as the table). Other plans of it
+        # are executed as they are, each failure taking back the roles it relied on; if that
+        # leaves another candidate, it is explored as the first one was.
+        narrowed, found = self._generalize_by_plans(relaxed, relevant, left() / 3)
+        if found is not None:
+            return found
+        other = self._generalization_candidate(narrowed) if narrowed is not relaxed else None
+        if other is not None and other != candidate and left() > 0:
+            relaxed, candidate = narrowed, other
+            ctx.emit(
+                "generalization_candidate", action=candidate.action, given=dict(candidate.given)
+            )
+            reuse = self._reused_positions(candidate)
+            found = explore(
+                "generalize-other", left() / 2, (candidate,), (1, 1), LengthStrategy.FULL, reuse
+            )
+            if found is not None or not stuck():
+                return found
+        repair = repair_key(relaxed, self.stuck_step, self.vocabulary)
+        if repair is not None and left() > 0:
             # The step every completion fails at is a learned action at its learned position
             # (lid2 set down where lid1 was): the same step, at a position drawn anew, goes
             # first as a key action; closed-loop completion plans the rest from what it does.
-            rest = budget - (ctx.clock.elapsed() - t_phase)
             found = explore(
                 "generalize-repair",
-                rest / 2,
+                left() / 2,
                 (repair, candidate),
                 (2, 2),
                 LengthStrategy.FULL,
@@ -414,7 +417,7 @@ class Explorer:
         # phase does, for what is left of this phase's budget. The key actions drawn may be
         # learned ones too (lid1 off container1, as the prior learned it, before the duck under
         # it is grasped), at their learned positions half of the time.
-        rest = budget - (ctx.clock.elapsed() - t_phase)
+        rest = left()
         if rest <= 0:
             return None
         reuse_all = {k: list(v) for k, v in reuse.items()}
@@ -432,6 +435,44 @@ class Explorer:
             reuse_all,
             learned_keys=True,
         )
+
+    def _generalization_candidate(self, relaxed: KnowledgeBase) -> KeyAction | None:
+        """The key action to generalize: in a plan with `relaxed` from the initial state, the
+        last step with a goal literal among its effects, with the parameters of those effects
+        bound as in the plan. None if `relaxed` has no plan or no such step."""
+        result = self.ctx.plan(relaxed, self.init, self.ctx.goal)
+        if not result.solved or not result.plan:
+            return None
+        goal = set(self.ctx.goal)
+        for step in reversed(result.plan):
+            action = relaxed.domain.action(step[0])
+            binding = action.binding(step[1:])
+            ground = action.ground(tuple(step[1:]))
+            lifted = [g for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
+            if not lifted:
+                continue
+            fixed = sorted({a for g in lifted for a in g.atom.args if a.startswith("?")})
+            return KeyAction(step[0], tuple((p, binding[p]) for p in fixed))
+        return None
+
+    def _reused_positions(self, candidate: KeyAction) -> dict[str, list[str]]:
+        """Per position parameter of the candidate's learned action, the positions to try
+        first: each learned one, moved with the object it belonged to when the candidate puts
+        another object in that part."""
+        ctx, kb = self.ctx, self.ctx.kb
+        reuse: dict[str, list[str]] = {}
+        meta = kb.domain.meta_action(candidate.action)
+        if meta is None:
+            return reuse
+        given = dict(candidate.given)
+        for record in meta.parameterizations:
+            objects = {k: v for k, v in record if v not in kb.position_index}
+            for k, v in record:
+                if v not in kb.position_index:
+                    continue
+                moved = transfer_position(ctx.sampler, kb.position_index[v].xyz, objects, given)
+                reuse.setdefault(k, []).append(moved.name if moved else v)
+        return reuse
 
     def _generalize_by_plans(
         self, relaxed: KnowledgeBase, relevant: tuple[str, ...], budget: float
@@ -462,7 +503,7 @@ class Explorer:
             if not planned.solved or not planned.plan:
                 break
             steps = [Step(s[0], tuple(s[1:])) for s in planned.plan]
-            roles = roles_used(ctx.kb, work, steps)
+            roles = roles_used(ctx.kb, work, steps, self.vocabulary)
             if not roles:
                 break  # nothing to generalize: the sampling phases explore
             tried += 1
@@ -476,7 +517,7 @@ class Explorer:
                 a
                 for s in steps
                 for p, a in zip(work.domain.action(s.action).parameters, s.args, strict=True)
-                if is_position_type(work.domain, p.type)
+                if self.vocabulary.is_position_type(work.domain, p.type)
             ]
             work = ctx.positions.add_to(work, positions)
             run = ctx.run_sequence(work, steps)
@@ -490,7 +531,7 @@ class Explorer:
                 back, why = roles, "what it taught did not verify"
             else:
                 at = run.failed_at if run.failed_at is not None else len(steps) - 1
-                back = roles_used(ctx.kb, work, steps[at : at + 1]) or roles
+                back = roles_used(ctx.kb, work, steps[at : at + 1], self.vocabulary) or roles
                 why = f"step {at} {steps[at]} " + (
                     f"failed: {run.reason}" if run.failed_at is not None else "left the goal false"
                 )
@@ -568,7 +609,7 @@ class Explorer:
             prefix = prefixes[sig]
             steps.extend(prefix)
             start = len(prefix) if given else 0
-        navigation = navigation_actions(kb.domain)
+        navigation = self.vocabulary.navigation_actions(kb.domain)
         drawn = draw_key_actions(
             ctx.rng,
             allowed,
@@ -606,7 +647,7 @@ class Explorer:
         """True if a goal literal's predicate is one a navigation action changes (once per
         domain: it is asked for every sample)."""
         if kb.domain not in self._navigation_goal:
-            nav = navigation_actions(kb.domain)
+            nav = self.vocabulary.navigation_actions(kb.domain)
             changed = {
                 e.atom.predicate for a in kb.domain.actions if a.name in nav for e in a.effects
             }
@@ -618,9 +659,9 @@ class Explorer:
     def _signature(self, state: frozenset[Atom], observed: Sequence[str]) -> frozenset[Atom]:
         """What of `state` tells two states apart for prefix reuse: atoms of the discovery
         predicates (all but the volatile ones if none are set) over the `observed` objects."""
-        preds = set(self.config.discovery_predicates) or {
+        preds = set(self.discovery_predicates) or {
             p.name for p in self.ctx.kb.domain.predicates
-        } - set(self.config.volatile_predicates)
+        } - set(self.vocabulary.volatile_predicates)
         seen = set(observed)
         return frozenset(a for a in state if a.predicate in preds and seen.issuperset(a.args))
 
@@ -803,7 +844,7 @@ class Explorer:
                     break
             else:
                 repeated_failures = 0
-            work_kb = ctx.positions.add_to(work_kb, completion.positions(work_kb))
+            work_kb = ctx.positions.add_to(work_kb, completion.positions(work_kb, self.vocabulary))
             if run.failed_at is None:
                 counters["plan_success"] += 1
             if n % 10 == 0:
@@ -843,11 +884,11 @@ class Explorer:
             with ctx.clock.timed("refinement"):
                 scope = Scope(self.init, tuple(relevant), self.observed)
                 completion, run = refine_sequence(ctx, kb, completion, run, scope, self.reached)
-        kb = ctx.positions.add_to(kb, completion.positions(kb))
+        kb = ctx.positions.add_to(kb, completion.positions(kb, self.vocabulary))
         try:
             with ctx.clock.timed("discovery"):
                 candidates = (
-                    discover_preconditions(ctx, kb, completion, relevant, cfg.discovery_predicates)
+                    discover_preconditions(ctx, kb, completion, relevant, self.discovery_predicates)
                     if len(completion.main) > 1 or completion.pre
                     else []
                 )
@@ -940,7 +981,7 @@ class Explorer:
         binding = action.binding(bad.args)
         ground = [m.substitute(binding) for m in missing]
         ctx.emit("preconditions_added", action=bad.action, preconditions=[str(m) for m in missing])
-        new_kb = generalize_action(ext.kb, bad, ground)
+        new_kb = generalize_action(ext.kb, bad, self.vocabulary, ground)
         changed = ext.changed_actions + (
             (bad.action,) if bad.action not in ext.changed_actions else ()
         )
@@ -970,5 +1011,5 @@ def _generalize(ctx: ExplorationContext, kb: KnowledgeBase, completion: Completi
 
     number = next_extension_number(kb)
     kb, steps = make_positions_permanent(ctx.positions, kb, completion.steps, number)
-    kb, changed = generalize_sequence(kb, steps)
+    kb, changed = generalize_sequence(kb, steps, ctx.config.vocabulary)
     return Extension(kb, (), tuple(changed))

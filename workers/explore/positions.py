@@ -22,9 +22,10 @@ class PositionPool:
     """Temporary positions (`sample-<n>`, numbered in the order they were made) of one run,
     with the anchor of each that was drawn in an entity's box. Positions are only ever added
     (MCTS forgets the tries that did not fit); a knowledge base learns of one only through
-    `add_to`."""
+    `add_to`, as an object of the scene's `position_type`."""
 
-    def __init__(self) -> None:
+    def __init__(self, position_type: str) -> None:
+        self.position_type = position_type
         self._positions: dict[str, Position] = {}
         self._anchors: dict[str, Anchor] = {}
         self._made = 0
@@ -56,9 +57,9 @@ class PositionPool:
 
     def add_to(self, kb: KnowledgeBase, names: Iterable[str]) -> KnowledgeBase:
         """`kb` plus those of `names` that are temporary positions it lacks, as objects of
-        type `position` (added in name order, so the result does not depend on `names`'s)."""
+        `position_type` (added in name order, so the result does not depend on `names`'s)."""
         for name in sorted(set(names)):
             p = self._positions.get(name)
             if p is not None and name not in kb.position_index:
-                kb = kb.with_position(p).with_object_types(name, ["position"])
+                kb = kb.with_position(p).with_object_types(name, [self.position_type])
         return kb
