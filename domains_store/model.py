@@ -544,11 +544,15 @@ class GoalRecord:
     verified for it) or `planned` (the knowledge of the time solved it by planning alone).
 
     Every version keeps the records of the goals its knowledge is known to solve; a new version
-    is committed only if it still solves all of them (no forgetting)."""
+    is committed only if it still solves all of them (no forgetting). `verified` is the digest
+    of a plan seen to reach the goal from the variant's initial state together with what its
+    execution depends on (see `workers.explore.verification.plan_digest`): a re-check that
+    plans exactly that need not execute it again, since execution is deterministic."""
 
     goal: tuple[Literal, ...]
     variant: str = ""
     how: str = "learned"
+    verified: str = ""
 
     def __post_init__(self) -> None:
         if not self.goal:
@@ -557,6 +561,8 @@ class GoalRecord:
             check_name(self.variant, "variant name")
         if self.how not in ("learned", "planned"):
             raise ValueError(f"goal record: how must be learned or planned, not {self.how!r}")
+        if self.verified and not all(c in "0123456789abcdef" for c in self.verified):
+            raise ValueError("goal record: verified must be a hex digest")
 
     @property
     def key(self) -> tuple[str, str]:

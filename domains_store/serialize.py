@@ -174,7 +174,10 @@ def domain_from_dict(d: JSON) -> Domain:
 
 
 def goal_to_dict(g: GoalRecord) -> JSON:
-    return {"goal": [_lit(x) for x in g.goal], "variant": g.variant, "how": g.how}
+    out: JSON = {"goal": [_lit(x) for x in g.goal], "variant": g.variant, "how": g.how}
+    if g.verified:  # left out when empty: records stored before it keep their hash
+        out["verified"] = g.verified
+    return out
 
 
 def goal_from_dict(d: JSON) -> GoalRecord:
@@ -182,6 +185,7 @@ def goal_from_dict(d: JSON) -> GoalRecord:
         goal=tuple(_unlit(x) for x in d["goal"]),
         variant=str(d.get("variant") or ""),
         how=str(d.get("how", "learned")),
+        verified=str(d.get("verified") or ""),
     )
 
 

@@ -640,6 +640,7 @@ def _commit_verified(
                     f"combined with version {head_number}, {bad.goal} fails: {bad.message}"
                 )
                 return None
+            target = verifier.stamp(target)
             number = head_number
         stored: dict[str, Any] = {}
 

@@ -243,3 +243,29 @@ def test_the_whole_sequence_as_one_meta_action_is_the_c1_alternative(pantry) -> 
     pre = {str(p) for p in meta.action.preconditions}
     assert pre == {"(hand-empty)", "(covering ?lid1 ?container1)", "(on-shelf ?cube1)"}
     assert "(inside ?container1 ?cube1)" in {str(e) for e in meta.action.effects}
+
+
+def test_a_recorded_plan_seen_to_succeed_is_not_executed_again(pantry) -> None:  # type: ignore[no-untyped-def]
+    from domains_store.serialize import dumps, loads
+
+    world, kb = pantry
+    first = run_goal(kb, world, GoalRequest(_goal("(inside container1 cube1)"), budget_s=30))
+    assert first.status == "learned", first.message
+    record = first.kb.goals[0]
+    assert record.verified, "the record carries the digest of the plan that verified it"
+    assert loads(dumps(first.kb)).goals[0] == record
+    # another verifier (another job, another process) plans the same: no execution
+    planner = make_planner()
+    try:
+        verifier = Verifier(WorldPool(), planner)
+        verifier.pool.register("", world, world.save(), None)
+        check = verifier.check(first.kb, record)
+        assert (check.ok, check.how, verifier.executions) == (True, "cached", 0)
+        # a digest of something else (the plan or what it depends on changed): executed
+        check = verifier.check(first.kb, replace(record, verified="0" * 32))
+        assert (check.ok, check.how, verifier.executions) == (True, "executed", 1)
+        assert verifier.check(first.kb, record, fresh=True).how == "executed"
+    finally:
+        planner.close()
+    with pytest.raises(ValueError, match="hex digest"):
+        replace(record, verified="not hex")

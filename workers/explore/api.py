@@ -639,7 +639,7 @@ def run_goal(
             return finish(
                 GoalOutcome(
                     "learned",
-                    learned.with_goal(record),
+                    verifier.stamp(learned.with_goal(record)),
                     list(final.steps),
                     new_actions,
                     changed,

@@ -9,10 +9,11 @@ it has already seen succeed with the same actions and positions (execution is de
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from domains_store.model import Atom, GoalRecord, KnowledgeBase, Literal, Position
 from workers.execution import execute_step
@@ -262,8 +263,19 @@ def plan_fingerprint(kb: KnowledgeBase, plan: Sequence[tuple[str, ...]]) -> tupl
     )
 
 
+def plan_digest(plan: Sequence[tuple[str, ...]], fingerprint: object) -> str:
+    """A digest of `plan` and its `plan_fingerprint`: equal digests, same execution. The
+    fingerprint is made of frozen dataclasses, tuples, strings and floats, whose `repr` is the
+    same in every process."""
+    text = repr((tuple(tuple(s) for s in plan), fingerprint))
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
 class Verifier:
-    """Checks goals against knowledge by planning and executing, in the pool's worlds."""
+    """Checks goals against knowledge by planning and executing, in the pool's worlds. A plan
+    seen to succeed (in this verifier, or as a record's `verified` digest) is not executed
+    again for the same goal while what it depends on is unchanged; `stamp` writes the digests
+    of what this verifier saw succeed into a knowledge base's records."""
 
     def __init__(
         self,
@@ -278,6 +290,8 @@ class Verifier:
         self.timeout_s = timeout_s
         #: (goal key) -> (plan, fingerprint) that was executed successfully
         self._verified: dict[tuple[str, str], tuple[tuple[tuple[str, ...], ...], object]] = {}
+        #: (goal key) -> digests of the plans executed successfully for it
+        self._digests: dict[tuple[str, str], list[str]] = {}
         self.executions = 0
         self.cached = 0
 
@@ -308,8 +322,13 @@ class Verifier:
             plan = tuple(tuple(s) for s in result.plan)
             known = self._verified.get(record.key)
             fingerprint = plan_fingerprint(work, plan)
-            if not fresh and known is not None and known == (plan, fingerprint):
+            digest = plan_digest(plan, fingerprint)
+            seen = (known is not None and known == (plan, fingerprint)) or (
+                bool(record.verified) and record.verified == digest
+            )
+            if not fresh and seen:
                 self.cached += 1
+                self._note(record.key, digest)
                 return Check(goal_text, variant, True, "cached", "", len(plan), _dt(t0))
             self.executions += 1
             run = plan_and_execute(
@@ -331,6 +350,7 @@ class Verifier:
                 log.debug("could not restore after a re-check", exc_info=True)
         if run.reached and run.replans == 0 and run.plan == plan:
             self._verified[record.key] = (plan, fingerprint)
+            self._note(record.key, digest)
         return Check(
             goal_text,
             variant,
@@ -340,6 +360,36 @@ class Verifier:
             len(run.steps),
             _dt(t0),
         )
+
+    def _note(self, key: tuple[str, str], digest: str) -> None:
+        seen = self._digests.setdefault(key, [])
+        if digest in seen:
+            seen.remove(digest)
+        seen.append(digest)
+
+    def stamp(self, kb: KnowledgeBase) -> KnowledgeBase:
+        """`kb` whose goal records carry, as `verified`, the digest of a plan this verifier
+        saw reach them with `kb` (a record keeps its own if none of `kb`'s plans was seen).
+        Only digests of plans that reached the goal are written, so a stamp is never wrong;
+        at worst it matches no future plan and the next re-check executes."""
+        goals = []
+        for record in kb.goals:
+            digest = self._digest_for(kb, record)
+            goals.append(replace(record, verified=digest) if digest else record)
+        return replace(kb, goals=tuple(goals))
+
+    def _digest_for(self, kb: KnowledgeBase, record: GoalRecord) -> str:
+        """The digest of `kb`'s plan for `record` if this verifier saw that plan succeed."""
+        seen = self._digests.get(record.key)
+        if not seen:
+            return ""
+        got = self.plan(kb, record)
+        if got is None:
+            return ""
+        entry = self.pool.get(record.variant)
+        work = kb.on_scene_objects(entry.scene_kb) if entry and entry.scene_kb else kb
+        digest = plan_digest(got[0], plan_fingerprint(work, got[0]))
+        return digest if digest in seen else ""
 
     def plan(
         self, kb: KnowledgeBase, record: GoalRecord
@@ -458,8 +508,6 @@ def verify_extension(
         if ok:
             kept = candidate
             if dropped:
-                from dataclasses import replace
-
                 kept = replace(
                     candidate, goals=tuple(g for g in candidate.goals if g.key not in dropped)
                 )
