@@ -1,5 +1,6 @@
 """Goals and demonstrations checked against what the robot knows: predicates, objects with
-their types, and skills. Every error names the culprit; nothing unchecked reaches PDDL."""
+their types, and skills. Every error names the culprit; nothing unchecked reaches PDDL. The one
+check of the API, the workers, the CLI and the curricula."""
 
 from __future__ import annotations
 
@@ -41,9 +42,7 @@ def parse_goal(text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
             raise Invalid(f"goal: unknown predicate {atom.predicate!r} (known: {known})")
         pred = dom.predicate(atom.predicate)
         if len(atom.args) != pred.arity:
-            raise Invalid(
-                f"goal: predicate {pred.name!r} takes {pred.arity} arguments, got {len(atom.args)}"
-            )
+            raise Invalid(f"goal: {pred.name} takes {pred.arity} arguments, got {len(atom.args)}")
         for p, arg in zip(pred.params, atom.args, strict=True):
             types = objects.get(arg)
             if types is None:

@@ -123,3 +123,15 @@ def test_cli_json_and_outputs(tmp_path: Path) -> None:
         [*cmd[:7], "--goals", str(bad)], capture_output=True, text=True, timeout=120, check=False
     )
     assert res.returncode == 2 and "line 2: unknown object 'nothing'" in res.stderr
+
+
+def test_a_curriculum_goal_is_checked_as_the_api_checks_one(pantry_kb) -> None:  # type: ignore[no-untyped-def]
+    from domains_store.validation import Invalid, parse_goal
+
+    for goal in ("(inside cube1 cube2)", "(holding cube1 cube2)", "(= cube1 cube1)"):
+        with pytest.raises(Invalid) as api:
+            parse_goal(goal, pantry_kb)
+        expected = "line 1: " + str(api.value).removeprefix("goal: ")
+        with pytest.raises(CurriculumError) as curriculum:
+            read_curriculum(goal + "\n", _kb_for, scene_variants("pantry"))
+        assert str(curriculum.value) == expected

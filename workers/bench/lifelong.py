@@ -25,7 +25,8 @@ from typing import Any
 
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal
-from domains_store.pddl_parse import PDDLError, parse_literals
+from domains_store.pddl_parse import parse_literals
+from domains_store.validation import Invalid, parse_goal
 
 log = logging.getLogger(__name__)
 
@@ -64,11 +65,20 @@ def table_curriculum() -> tuple[str, list[CurriculumGoal]]:
     return table.scene, goals
 
 
+def _checked_goal(where: str, text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
+    """The goal `text` on line `where`, checked as the API checks one (`parse_goal`: against
+    `kb`, or its syntax only without); CurriculumError naming the line otherwise."""
+    try:
+        return parse_goal(text, kb)
+    except Invalid as exc:
+        raise CurriculumError(f"{where}: {str(exc).removeprefix('goal: ')}") from None
+
+
 def read_curriculum(
     text: str, kb_for: Callable[[str], KnowledgeBase], variants: Sequence[str]
 ) -> list[CurriculumGoal]:
     """The goals of a curriculum file, each checked against the robot's initial knowledge of
-    its variant (`kb_for(variant)`: predicates, objects, arity) and the scene's `variants`.
+    its variant (`kb_for(variant)`: as the API checks a goal) and the scene's `variants`.
     Raises CurriculumError naming the line."""
     from scenarios.table import UnknownScenario, get_scenario
 
@@ -99,12 +109,7 @@ def read_curriculum(
             raise CurriculumError(f"{where}: unbalanced parentheses")
         # a goal is one literal or an (and ...) of literals, then options
         goal_text, rest = line[: end + 1], line[end + 1 :].split()
-        try:
-            goal = tuple(parse_literals(goal_text))
-        except PDDLError as exc:
-            raise CurriculumError(f"{where}: {exc}") from None
-        if not goal:
-            raise CurriculumError(f"{where}: empty goal")
+        _checked_goal(where, goal_text, None)  # syntax first, then the options
         opts: dict[str, str] = {}
         for word in rest:
             if "=" not in word:
@@ -119,17 +124,7 @@ def read_curriculum(
             raise CurriculumError(f"{where}: unknown variant {variant!r} (known: {names})")
         if variant not in known:
             known[variant] = kb_for(variant)
-        kb = known[variant]
-        objects = dict(kb.all_objects())
-        for lit in goal:
-            pred = lit.atom.predicate
-            if not kb.domain.has_predicate(pred):
-                raise CurriculumError(f"{where}: unknown predicate {pred!r}")
-            if kb.domain.predicate(pred).arity != len(lit.atom.args):
-                raise CurriculumError(f"{where}: {pred} takes {kb.domain.predicate(pred).arity}")
-            for a in lit.atom.args:
-                if a not in objects:
-                    raise CurriculumError(f"{where}: unknown object {a!r}")
+        goal = _checked_goal(where, goal_text, known[variant])
         try:
             l_max = int(opts.get("l_max", "4"))
         except ValueError:

@@ -21,6 +21,7 @@ from typing import Any
 
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
+from domains_store.validation import check_demonstration
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
@@ -86,21 +87,9 @@ class Demonstration:
         return Demonstration(tuple(skills), tuple(params))
 
     def check(self, kb: KnowledgeBase) -> None:
-        """Raise ValueError naming an unknown skill, parameter or object."""
-        objects = dict(kb.all_objects())
-        h = kb.domain.hierarchy
-        for skill, p in zip(self.skills, self.parameters or [{}] * len(self.skills), strict=True):
-            if not kb.domain.has_action(skill) or kb.domain.meta_action(skill) is not None:
-                raise ValueError(f"unknown skill {skill!r}")
-            action = kb.domain.action(skill)
-            names = {prm.name[1:]: prm for prm in action.parameters}
-            for k, v in p.items():
-                if k not in names:
-                    raise ValueError(f"skill {skill} has no parameter {k!r} (has {sorted(names)})")
-                if v not in objects:
-                    raise ValueError(f"unknown object {v!r} for {skill} {k}")
-                if not any(h.known(t) and h.is_subtype(t, names[k].type) for t in objects[v]):
-                    raise ValueError(f"{v} is not a {names[k].type} ({skill} {k})")
+        """Raise ValueError (`Invalid`) naming an unknown skill, parameter or object: the
+        API's check (`domains_store.validation.check_demonstration`)."""
+        check_demonstration(kb, self.skills, self.parameters)
 
 
 @dataclass(frozen=True)
