@@ -19,12 +19,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
+from domains_store.validation import check_demonstration
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
 from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
 from workers.explore.guards import Use, confine_new_actions, guard_actions, uses
 from workers.explore.mcts import run_mcts
+from workers.explore.methods import search_runner
 from workers.explore.observation import observe_state
 from workers.explore.verification import (
     Check,
@@ -83,21 +87,9 @@ class Demonstration:
         return Demonstration(tuple(skills), tuple(params))
 
     def check(self, kb: KnowledgeBase) -> None:
-        """Raise ValueError naming an unknown skill, parameter or object."""
-        objects = dict(kb.all_objects())
-        h = kb.domain.hierarchy
-        for skill, p in zip(self.skills, self.parameters or [{}] * len(self.skills), strict=True):
-            if not kb.domain.has_action(skill) or kb.domain.meta_action(skill) is not None:
-                raise ValueError(f"unknown skill {skill!r}")
-            action = kb.domain.action(skill)
-            names = {prm.name[1:]: prm for prm in action.parameters}
-            for k, v in p.items():
-                if k not in names:
-                    raise ValueError(f"skill {skill} has no parameter {k!r} (has {sorted(names)})")
-                if v not in objects:
-                    raise ValueError(f"unknown object {v!r} for {skill} {k}")
-                if not any(h.known(t) and h.is_subtype(t, names[k].type) for t in objects[v]):
-                    raise ValueError(f"{v} is not a {names[k].type} ({skill} {k})")
+        """Raise ValueError (`Invalid`) naming an unknown skill, parameter or object: the
+        API's check (`domains_store.validation.check_demonstration`)."""
+        check_demonstration(kb, self.skills, self.parameters)
 
 
 @dataclass(frozen=True)
@@ -106,7 +98,7 @@ class GoalRequest:
     world is in ("" for the base scene): it is recorded with the goal once it is solved."""
 
     goal: tuple[Literal, ...]
-    method: str = "OFL"
+    method: str = DEFAULT_METHOD
     budget_s: float = DEFAULT_BUDGET_S
     seed: int = 0
     demonstration: Demonstration | None = None
@@ -166,21 +158,16 @@ class GoalOutcome:
 
 
 def _config(request: GoalRequest, world: World, kb: KnowledgeBase) -> ExplorerConfig:
-    """The request's configuration, or its method's preset with the scene's allow-list of
-    predicates for precondition discovery."""
+    """The request's configuration, or its method's preset in the vocabulary of `kb`'s scene."""
     if request.config is not None:
         return request.config
-    cfg = preset(
+    return preset(
         request.method,
         l_max=request.l_max,
         budget_s=request.budget_s,
         physics_free=not isinstance(world, GeometricWorld),
+        vocabulary=scene_vocabulary(kb),
     )
-    allow = tuple(getattr(world, "discovery_predicates", ()) or ())
-    info = _scene_info(kb)
-    if info is not None:
-        allow = allow or tuple(info.discovery_predicates)
-    return replace(cfg, discovery_predicates=allow, volatile_predicates=volatile_predicates(kb))
 
 
 def _scene_info(kb: KnowledgeBase) -> Any:
@@ -195,11 +182,16 @@ def _scene_info(kb: KnowledgeBase) -> Any:
         return None
 
 
+def scene_vocabulary(kb: KnowledgeBase) -> SceneVocabulary:
+    """The vocabulary of `kb`'s scene (the default one if it has no catalogued scene)."""
+    info = _scene_info(kb)
+    return info.vocabulary if info is not None else DEFAULT_VOCABULARY
+
+
 def volatile_predicates(kb: KnowledgeBase) -> tuple[str, ...]:
     """Predicates of `kb`'s scene that a plan must not take from observation (`in-reach`:
     navigating adds it for the target but cannot delete it for everything else)."""
-    info = _scene_info(kb)
-    return tuple(info.volatile_predicates) if info is not None else ()
+    return scene_vocabulary(kb).volatile_predicates
 
 
 def scene_opener(kb: KnowledgeBase, seed: int = 0) -> VariantOpener | None:
@@ -261,7 +253,7 @@ def _explore(
         on_event,
         should_stop,
         closed_loop=cfg.closed_loop,
-        volatile_predicates=cfg.volatile_predicates,
+        vocabulary=cfg.vocabulary,
         event_interval_s=cfg.event_interval_s,
     )
     demo = (
@@ -291,7 +283,7 @@ def _explore(
         ctx.exec_cache.clear()
 
 
-def _search_mcts(
+def search_mcts(
     kb: KnowledgeBase,
     world: World,
     request: GoalRequest,
@@ -313,6 +305,7 @@ def _search_mcts(
         max_depth=4 * request.l_max,
         on_event=on_event,
         should_stop=should_stop,
+        vocabulary=scene_vocabulary(kb),
     )
     metrics.update({k: v for k, v in res.metrics.items() if k != "time_s"})
     metrics.update(case=1 if case == "C1" else 2, search_time_s=round(res.time_s, 4))
@@ -553,10 +546,9 @@ def run_goal(
         case = "C1" if first.outcome == "no_plan" else "C2"
         metrics["case"] = 1 if case == "C1" else 2
         emit("exploring", case=case, reason=first.message)
-        if request.method.upper() == "MCTS":
-            searched = _search_mcts(
-                kb, world, request, initial, case, metrics, on_event, should_stop
-            )
+        search = search_runner(request.method)  # a baseline that searches, never learns
+        if search is not None:
+            searched = search(kb, world, request, initial, case, metrics, on_event, should_stop)
             searched.kb = knowledge
             return finish(searched)
         cfg = _config(request, world, kb)
