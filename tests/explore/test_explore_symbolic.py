@@ -20,6 +20,7 @@ from workers.explore.context import ExplorationContext
 from workers.explore.discovery import Candidate, filter_candidates
 from workers.explore.explorer import Explorer
 from workers.explore.observation import observe_state
+from workers.explore.phase import Phase
 from workers.explore.step import Step
 from workers.planning import make_planner
 
@@ -295,11 +296,15 @@ def test_a_sample_may_start_with_the_keys_that_reached_a_new_state(planner) -> N
     explorer._note_prefixes(store, start, reached, observed)
     assert len(store) == 2
     relevant = tuple(sorted(o for o, _ in kb.all_objects()))
-    steps = explorer._sample_keys(kb, 2, (), relevant, None, 0.0, store)
+    phase = Phase("test", 0.0, kb, relevant, "c1")
+    steps = explorer._sample_keys(phase, 2, store)
     # without given key actions the two drawn ones follow the prefix
     assert steps is not None and len(steps) in (3, 4) and steps[0] == pick
     never = _explorer(ctx, init, prefix_reuse=0.0, l_max=2)
-    firsts = {never._sample_keys(kb, 2, (), relevant, None, 0.0, store)[0] for _ in range(20)}  # type: ignore[index]
+    firsts = {
+        never._sample_keys(phase, 2, store)[0]  # type: ignore[index]
+        for _ in range(20)
+    }
     assert len(firsts) > 1, "without reuse every key action is drawn"
 
 
@@ -310,11 +315,12 @@ def test_a_prefix_that_led_nowhere_is_drawn_less_often(planner) -> None:
     explorer._note_prefixes(store, explorer._signature(init, observed), reached, observed)
     (picked, moved) = list(store)
     relevant = tuple(sorted(o for o, _ in kb.all_objects()))
+    phase = Phase("test", 0.0, kb, relevant, "c1")
 
     def starts() -> Counter[frozenset[Atom]]:
         out: Counter[frozenset[Atom]] = Counter()
         for _ in range(200):
-            assert explorer._sample_keys(kb, 1, (), relevant, None, 0.0, store) is not None
+            assert explorer._sample_keys(phase, 1, store) is not None
             assert explorer.prefix_used is not None
             out[explorer.prefix_used] += 1
         return out

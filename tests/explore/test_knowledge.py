@@ -156,10 +156,10 @@ def test_no_verified_extension_means_not_learned_and_the_knowledge_unchanged(pan
 def test_a_phase_that_finds_nothing_to_execute_yields_and_is_never_silent(pantry, planner) -> None:  # type: ignore[no-untyped-def]
     import random
 
-    from workers.explore.config import LengthStrategy
     from workers.explore.context import ExplorationContext
     from workers.explore.explorer import Explorer
     from workers.explore.observation import observe_state
+    from workers.explore.phase import Phase
 
     world, kb = pantry
     goal = _goal("(inside container1 cube1)")
@@ -182,7 +182,7 @@ def test_a_phase_that_finds_nothing_to_execute_yields_and_is_never_silent(pantry
         return e
 
     e = explorer()
-    found = e._sampling_loop("test", 30.0, (), 1, 1, LengthStrategy.FULL, kb, (), mode="c1")
+    found = e.run_phase(Phase("test", 30.0, kb, (), "c1")).result
     assert found is None
     log = e.phase_log[-1]
     assert log["yielded"] == 1 and log["samples"] == 30 and not log.get("executed")
@@ -193,7 +193,7 @@ def test_a_phase_that_finds_nothing_to_execute_yields_and_is_never_silent(pantry
     # the last phase never yields: it spends its budget
     events.clear()
     e = explorer()
-    e._sampling_loop("last", 0.3, (), 1, 1, LengthStrategy.FULL, kb, (), mode="c1", may_yield=False)
+    e.run_phase(Phase("last", 0.3, kb, (), "c1", may_yield=False))
     assert "yielded" not in e.phase_log[-1] and e.phase_log[-1]["samples"] > 30
 
 

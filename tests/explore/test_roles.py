@@ -8,7 +8,7 @@ from domains_store.pddl_parse import parse_domain
 from domains_store.pddl_render import render_domain
 from domains_store.serialize import loads
 from workers.explore.context import Step
-from workers.explore.explorer import relax_types
+from workers.explore.generalization import relax_types
 from workers.explore.roles import Role, roles_used, without_roles
 
 PRIOR_C1 = Path(__file__).resolve().parents[1] / "data" / "kb_after_c1.json"

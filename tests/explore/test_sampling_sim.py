@@ -15,7 +15,8 @@ from workers.explore.api import volatile_predicates
 from workers.explore.completion import focus_objects, ground_preconditions
 from workers.explore.config import ExplorerConfig
 from workers.explore.context import ExplorationContext
-from workers.explore.explorer import Explorer, relax_types, repair_key
+from workers.explore.explorer import Explorer
+from workers.explore.generalization import relax_types, repair_key
 from workers.explore.observation import observe_state
 from workers.explore.sampling import (
     achievable,

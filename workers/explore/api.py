@@ -25,11 +25,12 @@ from domains_store.validation import check_demonstration
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
-from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
+from workers.explore.explorer import Explorer
 from workers.explore.guards import Use, confine_new_actions, guard_actions, uses
 from workers.explore.mcts import run_mcts
 from workers.explore.methods import search_runner
 from workers.explore.observation import observe_state
+from workers.explore.phase import ExplorationResult, KeyAction
 from workers.explore.verification import (
     Check,
     Decision,

@@ -1,173 +1,95 @@
-"""Exploration (Algorithm 1): phases, sequence lengths, sampling, completion, testing, extension.
+"""Exploration (Algorithm 1): the phases in order, and the sampling loop each of them runs.
 
-Phases run in order while nothing has succeeded and time is left: prepend (case C2 only),
-generalization (skipped when a demonstration is given, as in the paper), demonstration, then
-the warm start over relevant entities within 0.1 m and then 1.0 m of the goal entities. Each
-phase may use a share of the remaining budget (0.8 for the first three; the radius phases
-split what is left). Within a phase, every iteration picks a sequence length, samples key
-actions and parameters, completes them with the planner, executes the result and tests the
-goal after every action. On success the sequence is refined, its side effects discovered and
-the domain extended.
+Phases run in order while nothing has succeeded and time is left: prepend (case C2 only,
+`case_c2`), generalization (skipped when a demonstration is given, as in the paper;
+`generalization`), demonstration, then the warm start over relevant entities within 0.1 m and
+then 1.0 m of the goal entities. Each phase may use a share of the remaining budget (0.8 for
+the first three; the radius phases split what is left). Within a phase (`Explorer.run_phase`),
+every iteration picks a sequence length, samples key actions and parameters, completes them
+with the planner, executes the result and tests the goal after every action. On success the
+sequence is refined, its side effects discovered and the domain extended as the phase's mode
+says (`Explorer.succeed`).
 """
 
 from __future__ import annotations
 
 import logging
-import time
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
-from domains_store.model import (
-    ROOT_TYPE,
-    Atom,
-    Domain,
-    KnowledgeBase,
-    Literal,
-    PositionConflict,
-)
-from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from domains_store.model import Atom, Domain, KnowledgeBase, PositionConflict
+from workers.explore import case_c2, generalization
 from workers.explore.completion import Completion, Reached, Scope, complete_and_run
-from workers.explore.config import LengthStrategy
+from workers.explore.config import ExplorerConfig, LengthStrategy
 from workers.explore.context import CACHED_FAILURE, ExplorationContext, SequenceRun
 from workers.explore.discovery import Candidate, discover_preconditions
-from workers.explore.extension import (
-    Extension,
-    ExtensionRejected,
-    extend_knowledge,
-    generalize_action,
-    generalize_sequence,
-)
+from workers.explore.extension import Extension, ExtensionRejected, extend_c1
 from workers.explore.observation import observe_state
+from workers.explore.phase import ExplorationResult, KeyAction, Phase, PhaseEnd
 from workers.explore.refinement import refine_sequence
-from workers.explore.roles import Role, roles_used, without_roles
 from workers.explore.sampling import (
     dedup_key,
     draw_key_actions,
     has_bindings,
     relevant_objects,
     sample_action,
-    transfer_position,
 )
 from workers.explore.step import Step
 from workers.explore.verification import goal_entities
 
 log = logging.getLogger(__name__)
 
-
-@dataclass(frozen=True)
-class KeyAction:
-    """A key action with some parameters fixed (by a demonstration, a candidate, a plan)."""
-
-    action: str
-    given: tuple[tuple[str, str], ...] = ()
-    continuous: tuple[tuple[str, object], ...] = ()
+#: key actions that reached a state, by what of that state tells it from others
+Prefixes = dict[frozenset[Atom], tuple[Step, ...]]
 
 
 @dataclass
-class ExplorationResult:
-    """What an exploration found."""
+class _Loop:
+    """What one phase's sampling loop keeps between its iterations (`Explorer.run_phase` owns
+    it; nothing else sees it)."""
 
-    success: bool
+    phase: Phase
+    #: what completion works from: the observed start, the relevant and the observed objects
+    scope: Scope
+    #: the phase's budget, cut to what the run had left when the phase started
+    budget_s: float
+    t_start: float
+    #: the sequence lengths the phase may draw
+    lengths: list[int]
+    #: the signature of the start state (a prefix that leads back to it is not kept)
+    start: frozenset[Atom]
+    counters: Counter[str] = field(default_factory=Counter)
+    n: int = 0
+    #: lengths whose samples were only duplicates `exhausted_after` iterations in a row
+    exhausted: set[int] = field(default_factory=set)
+    duplicate_runs: Counter[int] = field(default_factory=Counter)
+    #: executed samples in a row that ended at a prefix that failed before
+    repeated_failures: int = 0
+    #: states reached that differ from the start, and the key actions that reached each
+    #: first. Without given key actions a sample may continue from any of them (what one key
+    #: action uncovered, the next builds on), from prefixes of fewer than l_max key actions;
+    #: with them (kept at the end), a prefix may hold some, so prefixes stay with the length
+    #: they were reached at and stand in for the first key actions.
+    prefixes: dict[int, Prefixes] = field(default_factory=dict)
+    #: the key boundaries completion reached since the loop last took them
+    reached: list[Reached] = field(default_factory=list)
+    #: the step every sample came to fail at, if the phase ended stuck
+    stuck_at: Step | None = None
+
+    def store(self, length: int) -> Prefixes:
+        """The prefixes of samples of `length` key actions."""
+        return self.prefixes.setdefault(length if self.phase.given else 0, {})
+
+
+@dataclass(frozen=True)
+class _Executed:
+    """A sample that was completed and executed, and the knowledge it ran with (the phase's
+    plus the positions its key actions were drawn with)."""
+
+    completion: Completion
+    run: SequenceRun
     kb: KnowledgeBase
-    phase: str = ""
-    sequence: tuple[Step, ...] = ()
-    new_actions: tuple[str, ...] = ()
-    changed_actions: tuple[str, ...] = ()
-    iterations: int = 0
-    time_s: float = 0.0
-    phases: list[dict[str, object]] = field(default_factory=list)
-    #: other ways to keep what was found (case C2: new meta-actions for the whole sequence,
-    #: where adapting the failed plan's actions is not enough)
-    alternatives: tuple[KnowledgeBase, ...] = ()
-
-    @property
-    def reached(self) -> bool:
-        """True if some sample reached the goal in simulation (kept or not)."""
-        return self.success or any(p.get("goal_reached") for p in self.phases)
-
-
-def relax_types(
-    kb: KnowledgeBase,
-    entities: Sequence[str],
-    others: Sequence[str],
-    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
-) -> KnowledgeBase:
-    """The KB for generalization: goal entities may fill any learned parameter of their kind
-    (they get every learned sub-type of the types they have, e.g. `item-cube1-1`), other relevant
-    objects that have no learned role yet every learned parameter type below their first type,
-    and learned actions keep their learned positions but may use them with any objects."""
-    domain = kb.domain
-    h = domain.hierarchy
-    param_types = sorted(
-        {p.type for m in domain.meta_actions for p in m.action.parameters} - {ROOT_TYPE}
-    )
-    # Learned roles only: the duck may play the cube's part, not become a drawer.
-    learned = set(param_types)
-    for e in entities:
-        types = kb.object_types.get(e)
-        if not types:
-            continue
-        kb = kb.with_object_types(
-            e,
-            [
-                t.name
-                for t in domain.types
-                if t.name in learned
-                and not vocabulary.is_position_type(domain, t.name)
-                and any(h.known(b) and h.is_subtype(t.name, b) for b in types)
-            ],
-        )
-    for o in others:
-        types = kb.object_types.get(o)
-        if not types or o in entities:
-            continue
-        if learned.intersection(types[1:]):
-            # it has a role in what was learned already: it keeps that one (otherwise every
-            # known object could play every part, and grounding a learned action with nine
-            # parameters explodes)
-            continue
-        kb = kb.with_object_types(
-            o, [t for t in param_types if t != types[0] and h.is_subtype(t, types[0])]
-        )
-    # Learned positions stay tied to their actions, but no longer to the objects.
-    metas = tuple(
-        replace(
-            m,
-            parameterizations=tuple(
-                sorted(
-                    {
-                        tuple((k, v) for k, v in p if v in kb.position_index)
-                        for p in m.parameterizations
-                    }
-                    - {()}
-                )
-            ),
-        )
-        for m in domain.meta_actions
-    )
-    return replace(kb, domain=replace(kb.domain, meta_actions=metas))
-
-
-def repair_key(
-    kb: KnowledgeBase, step: Step | None, vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
-) -> KeyAction | None:
-    """`step` as a key action with its objects kept and its positions left to sample, if it
-    is a learned action with position parameters; otherwise None."""
-    if step is None:
-        return None
-    meta = kb.domain.meta_action(step.action)
-    if meta is None:
-        return None
-    params = meta.action.parameters
-    if not any(vocabulary.is_position_type(kb.domain, p.type) for p in params):
-        return None
-    given = tuple(
-        (p.name, a)
-        for p, a in zip(params, step.args, strict=True)
-        if not vocabulary.is_position_type(kb.domain, p.type)
-    )
-    return KeyAction(step.action, given)
 
 
 class Explorer:
@@ -185,20 +107,13 @@ class Explorer:
         `ctx.config`."""
         self.ctx = ctx
         self.accept = accept
-        self.config = config = ctx.config
         self.demonstration = tuple(demonstration)
         self.failed_plan = tuple(failed_plan)
+        #: samples without sampled values already drawn (in any phase)
         self.tried: set[tuple[object, ...]] = set()
         self.iterations = 0
         self.phase_log: list[dict[str, object]] = []
         self.entities = goal_entities(ctx.goal)
-        self.vocabulary = config.vocabulary
-        self.discovery_predicates = config.vocabulary.discovery_predicates
-        #: the objects the running phase observes, and the key boundaries its completions
-        #: reached since the loop last took them
-        self.observed: tuple[str, ...] = ()
-        self.reached: list[Reached] = []
-        self.stuck_step: Step | None = None
         #: the prefix (by signature) the last sample started from, and per prefix how many
         #: samples started from it reached neither the goal nor a new state
         self.prefix_used: frozenset[Atom] | None = None
@@ -206,27 +121,38 @@ class Explorer:
         self._allowed: dict[tuple[KnowledgeBase, tuple[str, ...], bool], tuple[str, ...]] = {}
         self._navigation_goal: dict[Domain, bool] = {}
 
+    @property
+    def config(self) -> ExplorerConfig:
+        return self.ctx.config
+
     # --- the outer loop ----------------------------------------------------------------
     def run(self) -> ExplorationResult:
+        """The phases in order until one finds what is kept or the budget is spent. Before:
+        the world has `ctx.initial_state` saved. After: the world is in it."""
         ctx, cfg = self.ctx, self.config
         ctx.world.restore(ctx.initial_state)
-        measure_objects = self._relevant(ctx.kb, cfg.measure_radius)
-        self.observed = measure_objects
+        measure_objects = self.relevant(ctx.kb, cfg.measure_radius)
         self.init = observe_state(ctx.world, ctx.kb, measure_objects)
         ctx.emit("exploration_started", goal=[str(g) for g in ctx.goal])
         result: ExplorationResult | None = None
         if self.failed_plan and ctx.time_left() > 0:
-            result = self._phase_prepend(cfg.time_proportion_prepend * ctx.time_left())
+            prepend = case_c2.prepend_phase(
+                self, self.failed_plan, cfg.time_proportion_prepend * ctx.time_left()
+            )
+            result = self.run_phase(prepend).result if prepend is not None else None
         if result is None and not self.demonstration and ctx.time_left() > 0:
-            result = self._phase_generalize(cfg.time_proportion_generalize * ctx.time_left())
+            budget = cfg.time_proportion_generalize * ctx.time_left()
+            result = generalization.explore(self, budget)
         if result is None and self.demonstration and ctx.time_left() > 0:
-            result = self._phase_demo(cfg.time_proportion_demo * ctx.time_left())
+            demo = self._demo_phase(cfg.time_proportion_demo * ctx.time_left())
+            result = self.run_phase(demo).result
         radii = list(cfg.radii)
         for i, radius in enumerate(radii):
             if result is not None or ctx.time_left() <= 0:
                 break
             share = ctx.time_left() / (len(radii) - i)
-            result = self._phase_radius(radius, share, last=i == len(radii) - 1)
+            last = i == len(radii) - 1
+            result = self.run_phase(self._radius_phase(radius, share, last)).result
         ctx.world.restore(ctx.initial_state)
         if result is None:
             ctx.emit("exploration_finished", success=False)
@@ -245,7 +171,48 @@ class Explorer:
         )
         return result
 
-    # --- phases ------------------------------------------------------------------------
+    # --- what phases ask of the explorer (see phase.PhaseHost) --------------------------
+    def relevant(self, kb: KnowledgeBase, radius: float) -> tuple[str, ...]:
+        """The goal entities and the objects of `kb` within `radius` of them initially."""
+        ctx = self.ctx
+        return relevant_objects(ctx.world, ctx.initial_state, kb, self.entities, radius)
+
+    def count_iteration(self) -> None:
+        self.iterations += 1
+
+    def log_phase(self, summary: dict[str, object]) -> None:
+        self.phase_log.append(summary)
+
+    def scope(self, phase: Phase) -> Scope:
+        """What `phase`'s completions work from: the observed initial state, its relevant
+        objects, and those and the goal's as the objects observed."""
+        observed = tuple(sorted(set(phase.relevant) | set(self.entities)))
+        return Scope(self.init, phase.relevant, observed)
+
+    # --- the phases of case C1 ---------------------------------------------------------
+    def _radius_phase(self, radius: float, budget: float, last: bool) -> Phase:
+        """The warm start over the objects within `radius` of the goal's; the last such phase
+        spends its budget (it does not yield)."""
+        cfg = self.config
+        return Phase(
+            f"radius-{radius:g}",
+            budget,
+            self.ctx.kb,
+            self.relevant(self.ctx.kb, radius),
+            "c1",
+            lengths=(cfg.l_min, cfg.l_max),
+            strategy=cfg.strategy,
+            may_yield=not last,
+        )
+
+    def _demo_phase(self, budget: float) -> Phase:
+        """The demonstration's key actions, in order, as every sample."""
+        n = len(self.demonstration)
+        kb = self.ctx.kb
+        relevant = self.relevant(kb, max(self.config.radii))
+        return Phase("demonstration", budget, kb, relevant, "c1", self.demonstration, (n, n))
+
+    # --- key actions -------------------------------------------------------------------
     def _allowed_actions(
         self, kb: KnowledgeBase, relevant: tuple[str, ...], learned: bool = False
     ) -> tuple[str, ...]:
@@ -259,303 +226,10 @@ class Explorer:
                 a.name
                 for a in pool
                 if a.name not in deny
-                and has_bindings(kb, a.name, relevant, self.init, self.vocabulary)
+                and has_bindings(kb, a.name, relevant, self.init, self.config.vocabulary)
             )
         return self._allowed[key]
 
-    def _relevant(self, kb: KnowledgeBase, radius: float) -> tuple[str, ...]:
-        """The goal entities and the objects of `kb` within `radius` of them initially."""
-        ctx = self.ctx
-        return relevant_objects(ctx.world, ctx.initial_state, kb, self.entities, radius)
-
-    def _phase_radius(
-        self, radius: float, budget: float, last: bool = False
-    ) -> ExplorationResult | None:
-        relevant = self._relevant(self.ctx.kb, radius)
-        return self._sampling_loop(
-            f"radius-{radius:g}",
-            budget,
-            (),
-            self.config.l_min,
-            self.config.l_max,
-            self.config.strategy,
-            self.ctx.kb,
-            relevant,
-            mode="c1",
-            may_yield=not last,
-        )
-
-    def _phase_demo(self, budget: float) -> ExplorationResult | None:
-        relevant = self._relevant(self.ctx.kb, max(self.config.radii))
-        n = len(self.demonstration)
-        return self._sampling_loop(
-            "demonstration",
-            budget,
-            self.demonstration,
-            n,
-            n,
-            LengthStrategy.FULL,
-            self.ctx.kb,
-            relevant,
-            mode="c1",
-        )
-
-    def _phase_prepend(self, budget: float) -> ExplorationResult | None:
-        kb = self.ctx.kb
-        goal = set(self.ctx.goal)
-        sub: list[KeyAction] = []
-        for step in self.failed_plan:
-            action = kb.domain.action(step[0])
-            effects = action.ground(tuple(step[1:])).effects
-            if any(e in goal for e in effects):
-                sub.append(
-                    KeyAction(
-                        step[0],
-                        tuple(zip((p.name for p in action.parameters), step[1:], strict=True)),
-                    )
-                )
-        if not sub:
-            return None
-        relevant = self._relevant(kb, max(self.config.radii))
-        lo = len(sub)
-        hi = max(self.config.l_max, lo + 1)
-        return self._sampling_loop(
-            "prepend", budget, tuple(sub), lo, hi, self.config.strategy, kb, relevant, mode="c2"
-        )
-
-    def _phase_generalize(self, budget: float) -> ExplorationResult | None:
-        ctx = self.ctx
-        kb = ctx.kb
-        if not kb.domain.meta_actions:
-            return None
-        t0 = time.perf_counter()
-        # The closest objects are the likeliest to play the parts the learned action needs.
-        relevant = self._relevant(kb, min(self.config.radii))
-        relaxed = relax_types(kb, self.entities, relevant, self.vocabulary)
-        candidate = self._generalization_candidate(relaxed)
-        if candidate is None:
-            self.phase_log.append(
-                {
-                    "phase": "generalize",
-                    "candidate": None,
-                    "time_s": round(time.perf_counter() - t0, 3),
-                }
-            )
-            return None
-        ctx.emit("generalization_candidate", action=candidate.action, given=dict(candidate.given))
-        reuse = self._reused_positions(candidate)
-        t_phase = ctx.clock.elapsed()
-
-        def left() -> float:
-            return budget - (ctx.clock.elapsed() - t_phase)
-
-        def stuck() -> bool:
-            return bool(self.phase_log and self.phase_log[-1].get("stuck"))
-
-        def explore(
-            phase: str,
-            phase_budget: float,
-            given: tuple[KeyAction, ...],
-            lengths: tuple[int, int],
-            strategy: LengthStrategy,
-            reuse_positions: Mapping[str, Sequence[str]],
-            learned_keys: bool = False,
-        ) -> ExplorationResult | None:
-            return self._sampling_loop(
-                phase,
-                phase_budget,
-                given,
-                *lengths,
-                strategy,
-                relaxed,
-                relevant,
-                mode="generalize",
-                reuse_positions=reuse_positions,
-                obstacle_bias=0.5,
-                learned_keys=learned_keys,
-            )
-
-        found = explore("generalize", budget, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
-        if found is not None or not stuck():
-            return found
-        # Every completion of the candidate fails at one step: the relaxed knowledge may have
-        # given an object a part it cannot play (container2 as the table). Other plans of it
-        # are executed as they are, each failure taking back the roles it relied on; if that
-        # leaves another candidate, it is explored as the first one was.
-        narrowed, found = self._generalize_by_plans(relaxed, relevant, left() / 3)
-        if found is not None:
-            return found
-        other = self._generalization_candidate(narrowed) if narrowed is not relaxed else None
-        if other is not None and other != candidate and left() > 0:
-            relaxed, candidate = narrowed, other
-            ctx.emit(
-                "generalization_candidate", action=candidate.action, given=dict(candidate.given)
-            )
-            reuse = self._reused_positions(candidate)
-            found = explore(
-                "generalize-other", left() / 2, (candidate,), (1, 1), LengthStrategy.FULL, reuse
-            )
-            if found is not None or not stuck():
-                return found
-        repair = repair_key(relaxed, self.stuck_step, self.vocabulary)
-        if repair is not None and left() > 0:
-            # The step every completion fails at is a learned action at its learned position
-            # (lid2 set down where lid1 was): the same step, at a position drawn anew, goes
-            # first as a key action; closed-loop completion plans the rest from what it does.
-            found = explore(
-                "generalize-repair",
-                left() / 2,
-                (repair, candidate),
-                (2, 2),
-                LengthStrategy.FULL,
-                reuse,
-            )
-            if found is not None:
-                return found
-        # Every completion of the candidate alone fails at one step (e.g. grasping what the
-        # prior did not know to uncover first): sample key actions before it, as C2's prepend
-        # phase does, for what is left of this phase's budget. The key actions drawn may be
-        # learned ones too (lid1 off container1, as the prior learned it, before the duck under
-        # it is grasped), at their learned positions half of the time.
-        rest = left()
-        if rest <= 0:
-            return None
-        reuse_all = {k: list(v) for k, v in reuse.items()}
-        for m in relaxed.domain.meta_actions:
-            for record in m.parameterizations:
-                for k, v in record:
-                    if v in kb.position_index and m.name != candidate.action:
-                        reuse_all.setdefault(k, []).append(v)
-        return explore(
-            "generalize-prepend",
-            rest,
-            (candidate,),
-            (2, max(2, self.config.l_max)),
-            LengthStrategy.ALTERNATING,
-            reuse_all,
-            learned_keys=True,
-        )
-
-    def _generalization_candidate(self, relaxed: KnowledgeBase) -> KeyAction | None:
-        """The key action to generalize: in a plan with `relaxed` from the initial state, the
-        last step with a goal literal among its effects, with the parameters of those effects
-        bound as in the plan. None if `relaxed` has no plan or no such step."""
-        result = self.ctx.plan(relaxed, self.init, self.ctx.goal)
-        if not result.solved or not result.plan:
-            return None
-        goal = set(self.ctx.goal)
-        for step in reversed(result.plan):
-            action = relaxed.domain.action(step[0])
-            binding = action.binding(step[1:])
-            ground = action.ground(tuple(step[1:]))
-            lifted = [g for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
-            if not lifted:
-                continue
-            fixed = sorted({a for g in lifted for a in g.atom.args if a.startswith("?")})
-            return KeyAction(step[0], tuple((p, binding[p]) for p in fixed))
-        return None
-
-    def _reused_positions(self, candidate: KeyAction) -> dict[str, list[str]]:
-        """Per position parameter of the candidate's learned action, the positions to try
-        first: each learned one, moved with the object it belonged to when the candidate puts
-        another object in that part."""
-        ctx, kb = self.ctx, self.ctx.kb
-        reuse: dict[str, list[str]] = {}
-        meta = kb.domain.meta_action(candidate.action)
-        if meta is None:
-            return reuse
-        given = dict(candidate.given)
-        for record in meta.parameterizations:
-            objects = {k: v for k, v in record if v not in kb.position_index}
-            for k, v in record:
-                if v not in kb.position_index:
-                    continue
-                moved = transfer_position(ctx.sampler, kb.position_index[v].xyz, objects, given)
-                reuse.setdefault(k, []).append(moved.name if moved else v)
-        return reuse
-
-    def _generalize_by_plans(
-        self, relaxed: KnowledgeBase, relevant: tuple[str, ...], budget: float
-    ) -> tuple[KnowledgeBase, ExplorationResult | None]:
-        """Plans with the relaxed knowledge, executed as they are (at most
-        `config.generalize_plans` of them, within `budget`). A plan whose execution reaches
-        the goal and whose generalization verifies is the result. When one fails, the roles
-        its failing step gave objects are taken back (every role it used, if it ran through
-        without the goal or what it taught did not verify) and the next plan is made without
-        them: the duck is not set down where the cube was, but the lid may still come off it
-        as off the cube.
-
-        Returns the relaxed knowledge without the roles taken back, and the result (None if no
-        plan was learned). After: the world is in some state (callers restore)."""
-        ctx = self.ctx
-        phase = "generalize-plan"
-        t0 = ctx.clock.elapsed()
-        taken: list[Role] = []
-        tried = 0
-        result: ExplorationResult | None = None
-        ctx.phase = phase
-        ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
-        while tried < self.config.generalize_plans and ctx.clock.elapsed() - t0 < budget:
-            ctx.check_stop()
-            ctx.tick(n=tried, length=0)
-            work = without_roles(ctx.kb, relaxed, taken)
-            planned = ctx.plan(work, self.init, ctx.goal)
-            if not planned.solved or not planned.plan:
-                break
-            steps = [Step(s[0], tuple(s[1:])) for s in planned.plan]
-            roles = roles_used(ctx.kb, work, steps, self.vocabulary)
-            if not roles:
-                break  # nothing to generalize: the sampling phases explore
-            tried += 1
-            self.iterations += 1
-            ctx.emit(
-                "generalization_candidate",
-                action=roles[-1].action,
-                given={str(r.param): r.obj for r in roles if r.action == roles[-1].action},
-            )
-            positions = [
-                a
-                for s in steps
-                for p, a in zip(work.domain.action(s.action).parameters, s.args, strict=True)
-                if self.vocabulary.is_position_type(work.domain, p.type)
-            ]
-            work = ctx.positions.add_to(work, positions)
-            run = ctx.run_sequence(work, steps)
-            if run.reached and run.goal_at is not None and run.goal_at >= 0:
-                main = tuple(steps[: run.goal_at + 1])
-                ctx.emit("goal_reached", phase=phase, n=tried, sequence=[str(s) for s in main])
-                completion = Completion((), main, (len(main) - 1,))
-                result = self._succeed(phase, work, completion, run, relevant, mode="generalize")
-                if result is not None:
-                    break
-                back, why = roles, "what it taught did not verify"
-            else:
-                at = run.failed_at if run.failed_at is not None else len(steps) - 1
-                back = roles_used(ctx.kb, work, steps[at : at + 1], self.vocabulary) or roles
-                why = f"step {at} {steps[at]} " + (
-                    f"failed: {run.reason}" if run.failed_at is not None else "left the goal false"
-                )
-            ctx.emit(
-                "generalization_failed",
-                phase=phase,
-                roles=[str(r) for r in back],
-                reason=why,
-            )
-            log.info("phase %s: plan %d failed (%s); taking back %s", phase, tried, why, back)
-            taken.extend(r for r in back if r not in taken)
-        self.phase_log.append(
-            {
-                "phase": phase,
-                "time_s": round(ctx.clock.elapsed() - t0, 3),
-                "iterations": tried,
-                "success": result is not None,
-                "roles_taken_back": [str(r) for r in taken],
-            }
-        )
-        ctx.emit("phase_finished", phase=phase, success=result is not None, iterations=tried)
-        return without_roles(ctx.kb, relaxed, taken), result
-
-    # --- the sampling loop -------------------------------------------------------------
     def _choose_length(
         self,
         strategy: LengthStrategy,
@@ -578,30 +252,24 @@ class Explorer:
         return live[-1]
 
     def _sample_keys(
-        self,
-        kb: KnowledgeBase,
-        length: int,
-        given: Sequence[KeyAction],
-        relevant: Sequence[str],
-        reuse_positions: Mapping[str, Sequence[str]] | None,
-        obstacle_bias: float = 0.0,
-        prefixes: Mapping[frozenset[Atom], tuple[Step, ...]] | None = None,
-        learned_keys: bool = False,
+        self, phase: Phase, length: int, prefixes: Mapping[frozenset[Atom], tuple[Step, ...]]
     ) -> list[Step] | None:
-        """Key actions for one sample: `length - len(given)` drawn ones, then `given`. With
-        `config.prefix_reuse` the sample may start from one of `prefixes` (key actions that
-        reached a new state): without given key actions, all `length` drawn ones follow it (the
-        length counts what is drawn from that state on); with them, it stands in for the first
-        ones."""
-        ctx = self.ctx
-        allowed = self._allowed_actions(kb, tuple(relevant), learned_keys)
+        """Key actions for one sample of `phase`: `length - len(phase.given)` drawn ones, then
+        the given ones. With `config.prefix_reuse` the sample may start from one of `prefixes`
+        (key actions that reached a new state): without given key actions, all `length` drawn
+        ones follow it (the length counts what is drawn from that state on); with them, it
+        stands in for the first ones. None if some key action has no binding or position.
+        After: `prefix_used` is the prefix's signature (None if none was taken)."""
+        ctx, cfg = self.ctx, self.config
+        kb, given = phase.kb, phase.given
+        allowed = self._allowed_actions(kb, phase.relevant, phase.learned_keys)
         extra = max(0, length - len(given))
         if extra and not allowed:
             return None
         steps: list[Step] = []
         start = 0
         self.prefix_used = None
-        if prefixes and ctx.rng.random() < self.config.prefix_reuse:
+        if prefixes and ctx.rng.random() < cfg.prefix_reuse:
             sigs = list(prefixes)
             weights = [1.0 / (1 + self.prefix_dead.get(sig, 0)) for sig in sigs]
             sig = ctx.rng.choices(sigs, weights)[0]
@@ -609,7 +277,7 @@ class Explorer:
             prefix = prefixes[sig]
             steps.extend(prefix)
             start = len(prefix) if given else 0
-        navigation = self.vocabulary.navigation_actions(kb.domain)
+        navigation = cfg.vocabulary.navigation_actions(kb.domain)
         drawn = draw_key_actions(
             ctx.rng,
             allowed,
@@ -627,14 +295,14 @@ class Explorer:
                 kb,
                 k.action,
                 dict(k.given),
-                relevant,
+                phase.relevant,
                 self.init,
-                self.config.bbox_inflation,
-                reuse_positions,
-                self.config.reuse_learned_position,
+                cfg.bbox_inflation,
+                phase.reuse_positions,
+                cfg.reuse_learned_position,
                 self.entities,
-                self.config.goal_position_bias,
-                obstacle_bias,
+                cfg.goal_position_bias,
+                phase.obstacle_bias,
             )
             if step is None:
                 return None
@@ -647,7 +315,7 @@ class Explorer:
         """True if a goal literal's predicate is one a navigation action changes (once per
         domain: it is asked for every sample)."""
         if kb.domain not in self._navigation_goal:
-            nav = self.vocabulary.navigation_actions(kb.domain)
+            nav = self.config.vocabulary.navigation_actions(kb.domain)
             changed = {
                 e.atom.predicate for a in kb.domain.actions if a.name in nav for e in a.effects
             }
@@ -659,9 +327,9 @@ class Explorer:
     def _signature(self, state: frozenset[Atom], observed: Sequence[str]) -> frozenset[Atom]:
         """What of `state` tells two states apart for prefix reuse: atoms of the discovery
         predicates (all but the volatile ones if none are set) over the `observed` objects."""
-        preds = set(self.discovery_predicates) or {
+        preds = set(self.config.vocabulary.discovery_predicates) or {
             p.name for p in self.ctx.kb.domain.predicates
-        } - set(self.vocabulary.volatile_predicates)
+        } - set(self.config.vocabulary.volatile_predicates)
         seen = set(observed)
         return frozenset(a for a in state if a.predicate in preds and seen.issuperset(a.args))
 
@@ -680,215 +348,251 @@ class Explorer:
                 store[sig] = keys
         reached.clear()
 
-    def _sampling_loop(
-        self,
-        phase: str,
-        budget: float,
-        given: Sequence[KeyAction],
-        l_min: int,
-        l_max: int,
-        strategy: LengthStrategy,
-        kb: KnowledgeBase,
-        relevant: Sequence[str],
-        mode: str,
-        reuse_positions: Mapping[str, Sequence[str]] | None = None,
-        obstacle_bias: float = 0.0,
-        learned_keys: bool = False,
-        may_yield: bool = True,
-    ) -> ExplorationResult | None:
+    # --- the sampling loop -------------------------------------------------------------
+    def run_phase(self, phase: Phase) -> PhaseEnd:
         """Algorithm 1's loop for one phase. It ends on an accepted extension, when its budget
-        is spent, when every length is exhausted or the phase is stuck, and (with `may_yield`)
+        is spent, when every length is exhausted or the phase is stuck, and (if it may yield)
         when `unproductive_samples` samples or `unproductive_share` of the budget gave nothing
-        to execute."""
-        ctx, cfg = self.ctx, self.config
-        budget = min(budget, ctx.time_left())
-        ctx.phase = phase
-        t_start = ctx.clock.elapsed()
-        lengths = list(range(max(l_min, len(given), 1), max(l_max, len(given), 1) + 1))
-        exhausted: set[int] = set()
-        duplicate_runs: Counter[int] = Counter()
-        repeated_failures = 0
-        counters: Counter[str] = Counter()
-        n = 0
-        ctx.emit("phase_started", phase=phase, budget_s=round(budget, 2), relevant=list(relevant))
-        # Closed-loop completion observes the phase's relevant objects (and the goal's).
-        self.observed = tuple(sorted(set(relevant) | set(self.entities)))
-        scope = Scope(self.init, tuple(relevant), self.observed)
-        # States reached that differ from the start, and the key actions that reached each
-        # first. Without given key actions a sample may continue from any of them (what one key
-        # action uncovered, the next builds on), from prefixes of fewer than l_max key actions;
-        # with them (kept at the end), a prefix may hold some, so prefixes stay with the length
-        # they were reached at and stand in for the first key actions.
-        prefixes: dict[int, dict[frozenset[Atom], tuple[Step, ...]]] = {}
+        to execute, or (generalization, C2) `futile_runs` executed samples none of which
+        reached the goal.
 
-        def store_for(length: int) -> dict[frozenset[Atom], tuple[Step, ...]]:
-            return prefixes.setdefault(length if given else 0, {})
-
-        start_signature = self._signature(self.init, self.observed)
-        self.reached.clear()
-        log.info("phase %s: %.1f s, lengths %s, relevant %s", phase, budget, lengths, relevant)
+        Before: `init` is the observed initial state. After: the phase's summary is the last
+        entry of `phase_log`; the world is where the last run left it."""
+        loop = self._start(phase)
         result: ExplorationResult | None = None
-        while ctx.clock.elapsed() - t_start < budget:
-            ctx.check_stop()
-            if may_yield and not counters["executed"]:
-                spent = ctx.clock.elapsed() - t_start
-                if (
-                    counters["samples"] >= cfg.unproductive_samples
-                    or spent >= cfg.unproductive_share * budget
-                ):
-                    counters["yielded"] += 1
-                    ctx.emit("phase_yielded", phase=phase, samples=counters["samples"])
-                    log.info(
-                        "phase %s: nothing to execute after %d samples; leaving it",
-                        phase,
-                        counters["samples"],
-                    )
-                    break
-            if (
-                may_yield
-                and mode in ("generalize", "c2")
-                and not counters["goal_reached"]
-                and counters["executed"] >= cfg.futile_runs
-            ):
-                counters["yielded"] += 1
-                ctx.emit("phase_yielded", phase=phase, executed=counters["executed"])
-                log.info(
-                    "phase %s: %d runs, none reached the goal; leaving it",
-                    phase,
-                    counters["executed"],
-                )
+        while self._elapsed(loop) < loop.budget_s:
+            self.ctx.check_stop()
+            if self._yields(loop):
                 break
             length = self._choose_length(
-                strategy, lengths, exhausted, n, ctx.clock.elapsed() - t_start, budget
+                phase.strategy,
+                loop.lengths,
+                loop.exhausted,
+                loop.n,
+                self._elapsed(loop),
+                loop.budget_s,
             )
             if length is None:
                 break
-            n += 1
+            loop.n += 1
             self.iterations += 1
-            completion: Completion | None = None
-            run: SequenceRun | None = None
-            work_kb = kb
-            only_duplicates = True
-            for _ in range(cfg.max_failed_samples):
-                if ctx.clock.elapsed() - t_start >= budget:
-                    break
-                if (
-                    may_yield
-                    and not counters["executed"]
-                    and counters["samples"] >= cfg.unproductive_samples
-                ):
-                    break
-                ctx.tick(n=n, length=length, **dict(counters))
-                counters["samples"] += 1
-                with ctx.clock.timed("sampling"):
-                    keys = self._sample_keys(
-                        kb,
-                        length,
-                        given,
-                        relevant,
-                        reuse_positions,
-                        obstacle_bias,
-                        {
-                            s: k
-                            for s, k in store_for(length).items()
-                            if len(k) < (length if given else max(2, cfg.l_max))
-                        },
-                        learned_keys,
-                    )
-                if keys is None:
-                    only_duplicates = False
-                    counters["no_parameters"] += 1
-                    continue
-                key = dedup_key(kb, keys)
-                if key is not None:
-                    if key in self.tried:
-                        counters["duplicates"] += 1
-                        continue
-                    self.tried.add(key)
-                only_duplicates = False
-                work_kb = ctx.positions.add_to(kb, [a for s in keys for a in s.args])
-                with ctx.clock.timed("completion"):
-                    got = complete_and_run(
-                        ctx, work_kb, keys, scope, redraw=True, reached=self.reached
-                    )
-                store = store_for(length)
-                before = len(store)
-                self._note_prefixes(store, start_signature, self.reached, self.observed)
-                if (
-                    self.prefix_used is not None
-                    and len(store) == before
-                    and (got is None or not got[1].reached)
-                ):
-                    self.prefix_dead[self.prefix_used] += 1
-                if got is not None:
-                    completion, run = got
-                    counters["executed"] += 1
-                    break
-                counters["completion_failed"] += 1
-            if completion is None or run is None:
-                if only_duplicates:
-                    duplicate_runs[length] += 1
-                    if duplicate_runs[length] >= cfg.exhausted_after:
-                        exhausted.add(length)
-                        ctx.emit("length_exhausted", phase=phase, length=length)
+            executed = self._sample_until_executed(loop, length)
+            if executed is None:
                 continue
-            duplicate_runs[length] = 0
-            counters["valid_sequences"] += 1
-            if run.failed_at is not None and run.reason == CACHED_FAILURE:
-                repeated_failures += 1
-                if repeated_failures >= cfg.stuck_after:
-                    counters["stuck"] += 1
-                    self.stuck_step = completion.steps[run.failed_at]
-                    ctx.emit("phase_stuck", phase=phase, step=str(completion.steps[run.failed_at]))
-                    log.info("phase %s: every sample fails at one known step; leaving it", phase)
-                    break
-            else:
-                repeated_failures = 0
-            work_kb = ctx.positions.add_to(work_kb, completion.positions(work_kb, self.vocabulary))
-            if run.failed_at is None:
-                counters["plan_success"] += 1
-            if n % 10 == 0:
-                ctx.emit("iteration", phase=phase, n=n, length=length, **dict(counters))
-            if not run.reached:
-                continue
-            counters["goal_reached"] += 1
-            ctx.emit("goal_reached", phase=phase, n=n, sequence=[str(s) for s in completion.steps])
-            result = self._succeed(phase, work_kb, completion, run, relevant, mode)
+            if self._stuck(loop, executed):
+                break
+            result = self._judge(loop, length, executed)
             if result is not None:
                 break
-            counters["extension_failed"] += 1
-        self.phase_log.append(
-            {
-                "phase": phase,
-                "time_s": round(ctx.clock.elapsed() - t_start, 3),
-                "iterations": n,
-                "success": result is not None,
-                **dict(counters),
-            }
+        self._finish(loop, result)
+        return PhaseEnd(result, loop.stuck_at)
+
+    def _start(self, phase: Phase) -> _Loop:
+        """The loop state of `phase` as it starts (its budget cut to the time left), announced
+        by a `phase_started` event."""
+        ctx = self.ctx
+        budget = min(phase.budget_s, ctx.time_left())
+        ctx.phase = phase.name
+        t_start = ctx.clock.elapsed()
+        n_given = len(phase.given)
+        l_min, l_max = phase.lengths
+        lengths = list(range(max(l_min, n_given, 1), max(l_max, n_given, 1) + 1))
+        ctx.emit(
+            "phase_started",
+            phase=phase.name,
+            budget_s=round(budget, 2),
+            relevant=list(phase.relevant),
         )
-        ctx.emit("phase_finished", phase=phase, success=result is not None, iterations=n)
+        scope = self.scope(phase)
+        start = self._signature(self.init, scope.observed)
+        log.info(
+            "phase %s: %.1f s, lengths %s, relevant %s", phase.name, budget, lengths, phase.relevant
+        )
+        return _Loop(phase, scope, budget, t_start, lengths, start)
+
+    def _elapsed(self, loop: _Loop) -> float:
+        """Seconds since `loop`'s phase started."""
+        return self.ctx.clock.elapsed() - loop.t_start
+
+    def _yields(self, loop: _Loop) -> bool:
+        """True if the phase gives way to the next (see `run_phase`); then the yield is counted
+        and announced."""
+        if not loop.phase.may_yield:
+            return False
+        ctx, cfg, counters, name = self.ctx, self.config, loop.counters, loop.phase.name
+        spent = self._elapsed(loop)
+        if not counters["executed"] and (
+            counters["samples"] >= cfg.unproductive_samples
+            or spent >= cfg.unproductive_share * loop.budget_s
+        ):
+            counters["yielded"] += 1
+            ctx.emit("phase_yielded", phase=name, samples=counters["samples"])
+            log.info(
+                "phase %s: nothing to execute after %d samples; leaving it",
+                name,
+                counters["samples"],
+            )
+            return True
+        if (
+            loop.phase.mode in ("generalize", "c2")
+            and not counters["goal_reached"]
+            and counters["executed"] >= cfg.futile_runs
+        ):
+            counters["yielded"] += 1
+            ctx.emit("phase_yielded", phase=name, executed=counters["executed"])
+            log.info(
+                "phase %s: %d runs, none reached the goal; leaving it", name, counters["executed"]
+            )
+            return True
+        return False
+
+    def _sample_until_executed(self, loop: _Loop, length: int) -> _Executed | None:
+        """Up to `max_failed_samples` samples of `length` key actions until one is completed
+        and executed (while the phase has budget, and, if it may yield, something to execute).
+
+        After: the phase's counters count every sample, duplicate and failed completion; an
+        executed sample resets the length's run of duplicates; an iteration whose samples were
+        all duplicates lengthens it, `exhausted_after` of them exhaust the length."""
+        ctx, cfg, phase, counters = self.ctx, self.config, loop.phase, loop.counters
+        only_duplicates = True
+        for _ in range(cfg.max_failed_samples):
+            if self._elapsed(loop) >= loop.budget_s:
+                break
+            unproductive = counters["samples"] >= cfg.unproductive_samples
+            if phase.may_yield and not counters["executed"] and unproductive:
+                break
+            ctx.tick(n=loop.n, length=length, **dict(counters))
+            counters["samples"] += 1
+            limit = length if phase.given else max(2, cfg.l_max)
+            usable = {s: k for s, k in loop.store(length).items() if len(k) < limit}
+            with ctx.clock.timed("sampling"):
+                keys = self._sample_keys(phase, length, usable)
+            if keys is None:
+                only_duplicates = False
+                counters["no_parameters"] += 1
+                continue
+            key = dedup_key(phase.kb, keys)
+            if key is not None:
+                if key in self.tried:
+                    counters["duplicates"] += 1
+                    continue
+                self.tried.add(key)
+            only_duplicates = False
+            executed = self._complete(loop, length, keys)
+            if executed is not None:
+                counters["executed"] += 1
+                loop.duplicate_runs[length] = 0
+                counters["valid_sequences"] += 1
+                return executed
+            counters["completion_failed"] += 1
+        if only_duplicates:
+            loop.duplicate_runs[length] += 1
+            if loop.duplicate_runs[length] >= cfg.exhausted_after:
+                loop.exhausted.add(length)
+                ctx.emit("length_exhausted", phase=phase.name, length=length)
+        return None
+
+    def _complete(self, loop: _Loop, length: int, keys: list[Step]) -> _Executed | None:
+        """`keys` completed and executed (None if some fill could not be planned). After: the
+        prefixes the completion reached are in the length's store; the prefix the sample
+        started from counts as dead if it led to no new state and not to the goal."""
+        ctx = self.ctx
+        work_kb = ctx.positions.add_to(loop.phase.kb, [a for s in keys for a in s.args])
+        with ctx.clock.timed("completion"):
+            got = complete_and_run(
+                ctx, work_kb, keys, loop.scope, redraw=True, reached=loop.reached
+            )
+        store = loop.store(length)
+        before = len(store)
+        self._note_prefixes(store, loop.start, loop.reached, loop.scope.observed)
+        if (
+            self.prefix_used is not None
+            and len(store) == before
+            and (got is None or not got[1].reached)
+        ):
+            self.prefix_dead[self.prefix_used] += 1
+        return None if got is None else _Executed(got[0], got[1], work_kb)
+
+    def _stuck(self, loop: _Loop, executed: _Executed) -> bool:
+        """True if `stuck_after` executed samples in a row ended at a prefix that failed
+        before: the phase is stuck at that step (kept in `loop.stuck_at`, counted, announced)."""
+        run = executed.run
+        if run.failed_at is None or run.reason != CACHED_FAILURE:
+            loop.repeated_failures = 0
+            return False
+        loop.repeated_failures += 1
+        if loop.repeated_failures < self.config.stuck_after:
+            return False
+        name = loop.phase.name
+        loop.counters["stuck"] += 1
+        loop.stuck_at = executed.completion.steps[run.failed_at]
+        self.ctx.emit("phase_stuck", phase=name, step=str(loop.stuck_at))
+        log.info("phase %s: every sample fails at one known step; leaving it", name)
+        return True
+
+    def _judge(self, loop: _Loop, length: int, executed: _Executed) -> ExplorationResult | None:
+        """What an executed sample gives: if it reached the goal, the extension made from it
+        and accepted (see `succeed`), else None. After: the counters count whether the plan ran
+        through, the goal was reached and the extension failed; every tenth iteration sends an
+        `iteration` event."""
+        ctx, counters, name = self.ctx, loop.counters, loop.phase.name
+        completion, run = executed.completion, executed.run
+        kb = ctx.positions.add_to(
+            executed.kb, completion.positions(executed.kb, self.config.vocabulary)
+        )
+        if run.failed_at is None:
+            counters["plan_success"] += 1
+        if loop.n % 10 == 0:
+            ctx.emit("iteration", phase=name, n=loop.n, length=length, **dict(counters))
+        if not run.reached:
+            return None
+        counters["goal_reached"] += 1
+        ctx.emit("goal_reached", phase=name, n=loop.n, sequence=[str(s) for s in completion.steps])
+        result = self.succeed(loop.phase, kb, completion, run, loop.reached)
+        if result is None:
+            counters["extension_failed"] += 1
         return result
 
+    def _finish(self, loop: _Loop, result: ExplorationResult | None) -> None:
+        """Log the phase's summary and announce its end."""
+        name = loop.phase.name
+        self.phase_log.append(
+            {
+                "phase": name,
+                "time_s": round(self._elapsed(loop), 3),
+                "iterations": loop.n,
+                "success": result is not None,
+                **dict(loop.counters),
+            }
+        )
+        self.ctx.emit("phase_finished", phase=name, success=result is not None, iterations=loop.n)
+
     # --- after success -----------------------------------------------------------------
-    def _succeed(
+    def succeed(
         self,
-        phase: str,
+        phase: Phase,
         kb: KnowledgeBase,
         completion: Completion,
         run: SequenceRun,
-        relevant: Sequence[str],
-        mode: str,
+        reached: list[Reached],
     ) -> ExplorationResult | None:
+        """From a sequence that reached the goal in `phase` (run with `kb`): refine it
+        (refinement's trials report the key boundaries they reach to `reached`), discover its
+        side effects over the phase's relevant objects and extend `ctx.kb` as the phase's mode
+        says. The result if `accept` keeps it (or there is no `accept`); None if discovery
+        failed, the extension was rejected or `accept` rejected it."""
         ctx, cfg = self.ctx, self.config
+        scope = self.scope(phase)
         if cfg.refine:
             with ctx.clock.timed("refinement"):
-                scope = Scope(self.init, tuple(relevant), self.observed)
-                completion, run = refine_sequence(ctx, kb, completion, run, scope, self.reached)
-        kb = ctx.positions.add_to(kb, completion.positions(kb, self.vocabulary))
+                completion, run = refine_sequence(ctx, kb, completion, run, scope, reached)
+        kb = ctx.positions.add_to(kb, completion.positions(kb, cfg.vocabulary))
         try:
             with ctx.clock.timed("discovery"):
                 candidates = (
-                    discover_preconditions(ctx, kb, completion, relevant, self.discovery_predicates)
+                    discover_preconditions(
+                        ctx, kb, completion, phase.relevant, cfg.vocabulary.discovery_predicates
+                    )
                     if len(completion.main) > 1 or completion.pre
                     else []
                 )
@@ -896,36 +600,17 @@ class Explorer:
             log.warning("precondition discovery failed: %s", exc)
             return None
         with ctx.clock.timed("extension"):
-            # The extension starts from the real KB (not a relaxed one, no temporary positions).
             try:
-                if mode == "generalize":
-                    ext = _generalize(ctx, ctx.kb, completion)
-                else:
-                    final = mode == "c1"
-                    ext = extend_knowledge(
-                        ctx, ctx.kb, completion, candidates, self.observed, create_final=final
-                    )
-                alternatives: tuple[KnowledgeBase, ...] = ()
-                if mode == "c1" and len(completion.keys) > 1:
-                    # If the chained meta-actions do not verify (the planner combines a part
-                    # with other knowledge where the part's model is too weak), the whole
-                    # sequence as one meta-action is tried.
-                    whole = _final_extension(ctx, completion, candidates, self.observed, True)
-                    if whole is not None and whole != ext.kb:
-                        alternatives = (whole,)
-                if mode == "c2":
-                    ext = self._adapt_failing_action(kb, ext, completion)
-                    new = _final_extension(ctx, completion, candidates, self.observed, False)
-                    alternatives = (new,) if new is not None else ()
+                ext, alternatives = self._extend(phase, kb, completion, candidates, scope.observed)
             except (ExtensionRejected, PositionConflict) as exc:
                 ctx.counters["extensions_rejected"] += 1
-                ctx.emit("extension_rejected", phase=phase, reason=str(exc))
-                log.info("phase %s: extension rejected: %s", phase, exc)
+                ctx.emit("extension_rejected", phase=phase.name, reason=str(exc))
+                log.info("phase %s: extension rejected: %s", phase.name, exc)
                 return None
         found = ExplorationResult(
             True,
             ext.kb,
-            phase,
+            phase.name,
             completion.steps,
             ext.new_actions,
             ext.changed_actions,
@@ -939,77 +624,19 @@ class Explorer:
         with ctx.clock.timed("verification"):
             return self.accept(found)
 
-    def _adapt_failing_action(
-        self, kb: KnowledgeBase, ext: Extension, completion: Completion
-    ) -> Extension:
-        """Case C2: give the action that failed in the plan the preconditions it was missing.
-
-        Compares what held before it when it failed with what held before the same action in
-        the successful sequence; literals over its own arguments that held only in the
-        successful run (or only failed to hold there) become preconditions."""
+    def _extend(
+        self,
+        phase: Phase,
+        kb: KnowledgeBase,
+        completion: Completion,
+        candidates: Sequence[Candidate],
+        observed: Sequence[str],
+    ) -> tuple[Extension, tuple[KnowledgeBase, ...]]:
+        """The extension of `ctx.kb` (the real knowledge: not a relaxed one, no temporary
+        positions) that `phase`'s mode makes from the sequence, and its alternatives."""
         ctx = self.ctx
-        plan = [Step(s[0], tuple(s[1:])) for s in self.failed_plan]
-        failed_run = ctx.run_sequence(kb, plan, stop_at_goal=False)
-        if failed_run.failed_at is None:
-            return ext
-        bad = plan[failed_run.failed_at]
-        ctx.run_sequence(kb, plan[: failed_run.failed_at], stop_at_goal=False)
-        before_fail = observe_state(ctx.world, kb, self.observed)
-        steps = completion.steps
-        match = next((i for i, s in enumerate(steps) if s == bad), None)
-        if match is None:
-            match = next((i for i, s in enumerate(steps) if s.action == bad.action), None)
-        if match is None:
-            return ext
-        ctx.run_sequence(kb, steps[:match], stop_at_goal=False)
-        before_ok = observe_state(ctx.world, kb, self.observed)
-        action = kb.domain.action(bad.action)
-
-        def lifted(step: Step, state: frozenset[Atom]) -> set[Atom]:
-            inverse = {v: k for k, v in action.binding(step.args).items()}
-            return {
-                a.substitute(inverse) for a in state if a.args and all(x in inverse for x in a.args)
-            }
-
-        ok, failed = lifted(steps[match], before_ok), lifted(bad, before_fail)
-        missing = [Literal(a, True) for a in sorted(ok - failed)]
-        missing += [Literal(a, False) for a in sorted(failed - ok)]
-        have = set(action.preconditions)
-        missing = [m for m in missing if m not in have]
-        if not missing:
-            return ext
-        binding = action.binding(bad.args)
-        ground = [m.substitute(binding) for m in missing]
-        ctx.emit("preconditions_added", action=bad.action, preconditions=[str(m) for m in missing])
-        new_kb = generalize_action(ext.kb, bad, self.vocabulary, ground)
-        changed = ext.changed_actions + (
-            (bad.action,) if bad.action not in ext.changed_actions else ()
-        )
-        return Extension(new_kb, ext.new_actions, changed)
-
-
-def _final_extension(
-    ctx: ExplorationContext,
-    completion: Completion,
-    candidates: Sequence[Candidate],
-    observed: Sequence[str],
-    whole: bool,
-) -> KnowledgeBase | None:
-    """The knowledge extended with new meta-actions ending in the goal (`whole`: one for the
-    whole sequence), as an alternative candidate; None if the extension is rejected."""
-    try:
-        return extend_knowledge(
-            ctx, ctx.kb, completion, candidates, observed, create_final=True, whole=whole
-        ).kb
-    except (ExtensionRejected, PositionConflict) as exc:
-        log.info("no alternative extension (whole=%s): %s", whole, exc)
-        return None
-
-
-def _generalize(ctx: ExplorationContext, kb: KnowledgeBase, completion: Completion) -> Extension:
-    from workers.explore.extension import make_positions_permanent, next_extension_number
-
-    number = next_extension_number(kb)
-    kb, steps = make_positions_permanent(ctx.positions, kb, completion.steps, number)
-    kb, changed = generalize_sequence(kb, steps, ctx.config.vocabulary)
-    return Extension(kb, (), tuple(changed))
+        if phase.mode == "generalize":
+            return generalization.extension(ctx, completion), ()
+        if phase.mode == "c2":
+            return case_c2.extension(ctx, kb, completion, candidates, observed, self.failed_plan)
+        return extend_c1(ctx, completion, candidates, observed)

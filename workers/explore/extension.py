@@ -15,6 +15,7 @@ Following the paper (Section IV, Fig. 4) and the authors' extender:
 
 from __future__ import annotations
 
+import logging
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -28,6 +29,7 @@ from domains_store.model import (
     MetaAction,
     MetaStep,
     Param,
+    PositionConflict,
     TypeDef,
 )
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
@@ -45,6 +47,8 @@ from workers.explore.lifting import (
 from workers.explore.observation import observe_state
 from workers.explore.positions import PositionPool
 from workers.explore.step import Step
+
+log = logging.getLogger(__name__)
 
 _EXTENSION = re.compile(r"^extension (\d+)")
 _POSITION_NUMBER = re.compile(r"^pos-(\d+)-")
@@ -373,6 +377,45 @@ def extend_knowledge(
     return Extension(kb, tuple(new_actions), tuple(changed))
 
 
+def extend_c1(
+    ctx: ExplorationContext,
+    completion: Completion,
+    candidates: Sequence[Candidate],
+    observed_objects: Sequence[str],
+) -> tuple[Extension, tuple[KnowledgeBase, ...]]:
+    """Case C1's extension of `ctx.kb` (new meta-actions, the last with the goal as effect;
+    see `extend_knowledge`) and the alternatives to it: with several key actions, the whole
+    sequence as one meta-action, if that differs. Raises what `extend_knowledge` raises."""
+    ext = extend_knowledge(ctx, ctx.kb, completion, candidates, observed_objects, create_final=True)
+    alternatives: tuple[KnowledgeBase, ...] = ()
+    if len(completion.keys) > 1:
+        # If the chained meta-actions do not verify (the planner combines a part with other
+        # knowledge where the part's model is too weak), the whole sequence as one
+        # meta-action is tried.
+        whole = alternative_extension(ctx, completion, candidates, observed_objects, True)
+        if whole is not None and whole != ext.kb:
+            alternatives = (whole,)
+    return ext, alternatives
+
+
+def alternative_extension(
+    ctx: ExplorationContext,
+    completion: Completion,
+    candidates: Sequence[Candidate],
+    observed_objects: Sequence[str],
+    whole: bool,
+) -> KnowledgeBase | None:
+    """`ctx.kb` extended with new meta-actions ending in the goal (`whole`: one for the whole
+    sequence), as an alternative candidate; None if the extension is rejected."""
+    try:
+        return extend_knowledge(
+            ctx, ctx.kb, completion, candidates, observed_objects, create_final=True, whole=whole
+        ).kb
+    except (ExtensionRejected, PositionConflict) as exc:
+        log.info("no alternative extension (whole=%s): %s", whole, exc)
+        return None
+
+
 def initial_view(
     ctx: ExplorationContext,
     kb: KnowledgeBase,
@@ -396,16 +439,3 @@ def _after(state: frozenset[Atom], lits: Sequence[Literal]) -> set[Atom]:
         else:
             out.discard(lit.atom)
     return out
-
-
-def generalize_sequence(
-    kb: KnowledgeBase, steps: Sequence[Step], vocabulary: SceneVocabulary
-) -> tuple[KnowledgeBase, list[str]]:
-    """Generalize every meta-action used in `steps` to the objects it was used with."""
-    changed: list[str] = []
-    for s in steps:
-        if kb.domain.meta_action(s.action) is not None:
-            kb = generalize_action(kb, s, vocabulary)
-            if s.action not in changed:
-                changed.append(s.action)
-    return kb, changed

@@ -1,0 +1,394 @@
+"""Generalization: reaching a goal with what was learned, used with other objects.
+
+The knowledge is relaxed (`relax_types`: the duck may play the cube's part of a learned
+action). A plan with the relaxed knowledge names a candidate: its last step with a goal literal
+among its effects. The candidate is explored as the only key action (`generalize`), its
+learned positions tried first, moved with the objects that take their parts. If every sample
+fails at one step, other plans of the relaxed knowledge are executed as they are, each failure
+taking back the roles it relied on (`generalize-plan`); a different candidate left then is
+explored as the first was (`generalize-other`); a learned step that keeps failing at its
+learned position is tried first at a fresh one (`generalize-repair`); and finally key actions
+are sampled before the candidate (`generalize-prepend`). A success generalizes the learned
+actions of the sequence to the objects they were used with (`extension`); nothing new is
+created.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+
+from domains_store.model import ROOT_TYPE, Atom, KnowledgeBase
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from workers.explore.completion import Completion, Reached
+from workers.explore.config import LengthStrategy
+from workers.explore.context import ExplorationContext
+from workers.explore.extension import (
+    Extension,
+    generalize_action,
+    make_positions_permanent,
+    next_extension_number,
+)
+from workers.explore.phase import ExplorationResult, KeyAction, Phase, PhaseHost
+from workers.explore.roles import Role, roles_used, without_roles
+from workers.explore.sampling import transfer_position
+from workers.explore.step import Step
+
+log = logging.getLogger(__name__)
+
+
+def relax_types(
+    kb: KnowledgeBase,
+    entities: Sequence[str],
+    others: Sequence[str],
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+) -> KnowledgeBase:
+    """The KB for generalization: goal entities may fill any learned parameter of their kind
+    (they get every learned sub-type of the types they have, e.g. `item-cube1-1`), other relevant
+    objects that have no learned role yet every learned parameter type below their first type,
+    and learned actions keep their learned positions but may use them with any objects."""
+    domain = kb.domain
+    h = domain.hierarchy
+    param_types = sorted(
+        {p.type for m in domain.meta_actions for p in m.action.parameters} - {ROOT_TYPE}
+    )
+    # Learned roles only: the duck may play the cube's part, not become a drawer.
+    learned = set(param_types)
+    for e in entities:
+        types = kb.object_types.get(e)
+        if not types:
+            continue
+        kb = kb.with_object_types(
+            e,
+            [
+                t.name
+                for t in domain.types
+                if t.name in learned
+                and not vocabulary.is_position_type(domain, t.name)
+                and any(h.known(b) and h.is_subtype(t.name, b) for b in types)
+            ],
+        )
+    for o in others:
+        types = kb.object_types.get(o)
+        if not types or o in entities:
+            continue
+        if learned.intersection(types[1:]):
+            # it has a role in what was learned already: it keeps that one (otherwise every
+            # known object could play every part, and grounding a learned action with nine
+            # parameters explodes)
+            continue
+        kb = kb.with_object_types(
+            o, [t for t in param_types if t != types[0] and h.is_subtype(t, types[0])]
+        )
+    # Learned positions stay tied to their actions, but no longer to the objects.
+    metas = tuple(
+        replace(
+            m,
+            parameterizations=tuple(
+                sorted(
+                    {
+                        tuple((k, v) for k, v in p if v in kb.position_index)
+                        for p in m.parameterizations
+                    }
+                    - {()}
+                )
+            ),
+        )
+        for m in domain.meta_actions
+    )
+    return replace(kb, domain=replace(kb.domain, meta_actions=metas))
+
+
+def repair_key(
+    kb: KnowledgeBase, step: Step | None, vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
+) -> KeyAction | None:
+    """`step` as a key action with its objects kept and its positions left to sample, if it
+    is a learned action with position parameters; otherwise None."""
+    if step is None:
+        return None
+    meta = kb.domain.meta_action(step.action)
+    if meta is None:
+        return None
+    params = meta.action.parameters
+    if not any(vocabulary.is_position_type(kb.domain, p.type) for p in params):
+        return None
+    given = tuple(
+        (p.name, a)
+        for p, a in zip(params, step.args, strict=True)
+        if not vocabulary.is_position_type(kb.domain, p.type)
+    )
+    return KeyAction(step.action, given)
+
+
+def explore(host: PhaseHost, budget: float) -> ExplorationResult | None:
+    """The generalization phases (see the module docstring) within `budget` seconds, in
+    order until one finds what is kept. None at once if the knowledge has learned nothing, or
+    (a `generalize` summary logged) if the relaxed knowledge plans no candidate."""
+    ctx = host.ctx
+    kb = ctx.kb
+    vocabulary = host.config.vocabulary
+    if not kb.domain.meta_actions:
+        return None
+    t0 = time.perf_counter()
+    # The closest objects are the likeliest to play the parts the learned action needs.
+    relevant = host.relevant(kb, min(host.config.radii))
+    relaxed = relax_types(kb, host.entities, relevant, vocabulary)
+    candidate = plan_candidate(ctx, relaxed, host.init)
+    if candidate is None:
+        host.log_phase(
+            {
+                "phase": "generalize",
+                "candidate": None,
+                "time_s": round(time.perf_counter() - t0, 3),
+            }
+        )
+        return None
+    ctx.emit("generalization_candidate", action=candidate.action, given=dict(candidate.given))
+    reuse = reused_positions(ctx, candidate)
+    t_phase = ctx.clock.elapsed()
+
+    def left() -> float:
+        return budget - (ctx.clock.elapsed() - t_phase)
+
+    def phase(
+        name: str,
+        phase_budget: float,
+        given: tuple[KeyAction, ...],
+        lengths: tuple[int, int],
+        strategy: LengthStrategy,
+        reuse_positions: Mapping[str, Sequence[str]],
+        learned_keys: bool = False,
+    ) -> Phase:
+        return Phase(
+            name,
+            phase_budget,
+            relaxed,
+            relevant,
+            "generalize",
+            given,
+            lengths,
+            strategy,
+            reuse_positions,
+            obstacle_bias=0.5,
+            learned_keys=learned_keys,
+        )
+
+    end = host.run_phase(
+        phase("generalize", budget, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
+    )
+    if end.result is not None or end.stuck_at is None:
+        return end.result
+    # Every completion of the candidate fails at one step: the relaxed knowledge may have
+    # given an object a part it cannot play (container2 as the table). Other plans of it
+    # are executed as they are, each failure taking back the roles it relied on; if that
+    # leaves another candidate, it is explored as the first one was.
+    narrowed, found = by_plans(host, relaxed, relevant, left() / 3)
+    if found is not None:
+        return found
+    other = plan_candidate(ctx, narrowed, host.init) if narrowed is not relaxed else None
+    if other is not None and other != candidate and left() > 0:
+        relaxed, candidate = narrowed, other
+        ctx.emit("generalization_candidate", action=candidate.action, given=dict(candidate.given))
+        reuse = reused_positions(ctx, candidate)
+        end = host.run_phase(
+            phase("generalize-other", left() / 2, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
+        )
+        if end.result is not None or end.stuck_at is None:
+            return end.result
+    repair = repair_key(relaxed, end.stuck_at, vocabulary)
+    if repair is not None and left() > 0:
+        # The step every completion fails at is a learned action at its learned position
+        # (lid2 set down where lid1 was): the same step, at a position drawn anew, goes
+        # first as a key action; closed-loop completion plans the rest from what it does.
+        end = host.run_phase(
+            phase(
+                "generalize-repair",
+                left() / 2,
+                (repair, candidate),
+                (2, 2),
+                LengthStrategy.FULL,
+                reuse,
+            )
+        )
+        if end.result is not None:
+            return end.result
+    # Every completion of the candidate alone fails at one step (e.g. grasping what the
+    # prior did not know to uncover first): sample key actions before it, as C2's prepend
+    # phase does, for what is left of this phase's budget. The key actions drawn may be
+    # learned ones too (lid1 off container1, as the prior learned it, before the duck under
+    # it is grasped), at their learned positions half of the time.
+    rest = left()
+    if rest <= 0:
+        return None
+    reuse_all = {k: list(v) for k, v in reuse.items()}
+    for m in relaxed.domain.meta_actions:
+        for record in m.parameterizations:
+            for k, v in record:
+                if v in kb.position_index and m.name != candidate.action:
+                    reuse_all.setdefault(k, []).append(v)
+    return host.run_phase(
+        phase(
+            "generalize-prepend",
+            rest,
+            (candidate,),
+            (2, max(2, host.config.l_max)),
+            LengthStrategy.ALTERNATING,
+            reuse_all,
+            learned_keys=True,
+        )
+    ).result
+
+
+def plan_candidate(
+    ctx: ExplorationContext, relaxed: KnowledgeBase, init: frozenset[Atom]
+) -> KeyAction | None:
+    """The key action to generalize: in a plan with `relaxed` from `init`, the last step with
+    a goal literal among its effects, with the parameters of those effects bound as in the
+    plan. None if `relaxed` has no plan or no such step."""
+    result = ctx.plan(relaxed, init, ctx.goal)
+    if not result.solved or not result.plan:
+        return None
+    goal = set(ctx.goal)
+    for step in reversed(result.plan):
+        action = relaxed.domain.action(step[0])
+        binding = action.binding(step[1:])
+        ground = action.ground(tuple(step[1:]))
+        lifted = [g for e, g in zip(ground.effects, action.effects, strict=True) if e in goal]
+        if not lifted:
+            continue
+        fixed = sorted({a for g in lifted for a in g.atom.args if a.startswith("?")})
+        return KeyAction(step[0], tuple((p, binding[p]) for p in fixed))
+    return None
+
+
+def reused_positions(ctx: ExplorationContext, candidate: KeyAction) -> dict[str, list[str]]:
+    """Per position parameter of the candidate's learned action, the positions to try
+    first: each learned one, moved with the object it belonged to when the candidate puts
+    another object in that part (a moved one is a new position of `ctx.positions`)."""
+    kb = ctx.kb
+    reuse: dict[str, list[str]] = {}
+    meta = kb.domain.meta_action(candidate.action)
+    if meta is None:
+        return reuse
+    given = dict(candidate.given)
+    for record in meta.parameterizations:
+        objects = {k: v for k, v in record if v not in kb.position_index}
+        for k, v in record:
+            if v not in kb.position_index:
+                continue
+            moved = transfer_position(ctx.sampler, kb.position_index[v].xyz, objects, given)
+            reuse.setdefault(k, []).append(moved.name if moved else v)
+    return reuse
+
+
+def by_plans(
+    host: PhaseHost, relaxed: KnowledgeBase, relevant: tuple[str, ...], budget: float
+) -> tuple[KnowledgeBase, ExplorationResult | None]:
+    """Plans with the relaxed knowledge, executed as they are (at most
+    `config.generalize_plans` of them, within `budget`): the `generalize-plan` phase. A plan
+    whose execution reaches the goal and whose generalization verifies is the result. When one
+    fails, the roles its failing step gave objects are taken back (every role it used, if it
+    ran through without the goal or what it taught did not verify) and the next plan is made
+    without them: the duck is not set down where the cube was, but the lid may still come off
+    it as off the cube.
+
+    Returns the relaxed knowledge without the roles taken back, and the result (None if no
+    plan was learned). After: the phase's summary is logged, each plan executed counted as an
+    iteration; the world is in some state (callers restore)."""
+    ctx = host.ctx
+    vocabulary = host.config.vocabulary
+    record = Phase("generalize-plan", budget, relaxed, relevant, "generalize")
+    name = record.name
+    t0 = ctx.clock.elapsed()
+    taken: list[Role] = []
+    tried = 0
+    result: ExplorationResult | None = None
+    ctx.phase = name
+    ctx.emit("phase_started", phase=name, budget_s=round(budget, 2), relevant=list(relevant))
+    while tried < host.config.generalize_plans and ctx.clock.elapsed() - t0 < budget:
+        ctx.check_stop()
+        ctx.tick(n=tried, length=0)
+        work = without_roles(ctx.kb, relaxed, taken)
+        planned = ctx.plan(work, host.init, ctx.goal)
+        if not planned.solved or not planned.plan:
+            break
+        steps = [Step(s[0], tuple(s[1:])) for s in planned.plan]
+        roles = roles_used(ctx.kb, work, steps, vocabulary)
+        if not roles:
+            break  # nothing to generalize: the sampling phases explore
+        tried += 1
+        host.count_iteration()
+        ctx.emit(
+            "generalization_candidate",
+            action=roles[-1].action,
+            given={str(r.param): r.obj for r in roles if r.action == roles[-1].action},
+        )
+        positions = [
+            a
+            for s in steps
+            for p, a in zip(work.domain.action(s.action).parameters, s.args, strict=True)
+            if vocabulary.is_position_type(work.domain, p.type)
+        ]
+        work = ctx.positions.add_to(work, positions)
+        run = ctx.run_sequence(work, steps)
+        if run.reached and run.goal_at is not None and run.goal_at >= 0:
+            main = tuple(steps[: run.goal_at + 1])
+            ctx.emit("goal_reached", phase=name, n=tried, sequence=[str(s) for s in main])
+            completion = Completion((), main, (len(main) - 1,))
+            # what refinement's trials reach is of no use to a later phase: dropped
+            reached: list[Reached] = []
+            result = host.succeed(record, work, completion, run, reached)
+            if result is not None:
+                break
+            back, why = roles, "what it taught did not verify"
+        else:
+            at = run.failed_at if run.failed_at is not None else len(steps) - 1
+            back = roles_used(ctx.kb, work, steps[at : at + 1], vocabulary) or roles
+            why = f"step {at} {steps[at]} " + (
+                f"failed: {run.reason}" if run.failed_at is not None else "left the goal false"
+            )
+        ctx.emit(
+            "generalization_failed",
+            phase=name,
+            roles=[str(r) for r in back],
+            reason=why,
+        )
+        log.info("phase %s: plan %d failed (%s); taking back %s", name, tried, why, back)
+        taken.extend(r for r in back if r not in taken)
+    host.log_phase(
+        {
+            "phase": name,
+            "time_s": round(ctx.clock.elapsed() - t0, 3),
+            "iterations": tried,
+            "success": result is not None,
+            "roles_taken_back": [str(r) for r in taken],
+        }
+    )
+    ctx.emit("phase_finished", phase=name, success=result is not None, iterations=tried)
+    return without_roles(ctx.kb, relaxed, taken), result
+
+
+def extension(ctx: ExplorationContext, completion: Completion) -> Extension:
+    """What a generalization phase's success keeps: `ctx.kb` with the sequence's positions
+    made permanent and each learned action it used generalized to the objects it was used with
+    (the changed actions; none is new)."""
+    kb = ctx.kb
+    number = next_extension_number(kb)
+    kb, steps = make_positions_permanent(ctx.positions, kb, completion.steps, number)
+    kb, changed = generalize_sequence(kb, steps, ctx.config.vocabulary)
+    return Extension(kb, (), tuple(changed))
+
+
+def generalize_sequence(
+    kb: KnowledgeBase, steps: Sequence[Step], vocabulary: SceneVocabulary
+) -> tuple[KnowledgeBase, list[str]]:
+    """Generalize every meta-action used in `steps` to the objects it was used with."""
+    changed: list[str] = []
+    for s in steps:
+        if kb.domain.meta_action(s.action) is not None:
+            kb = generalize_action(kb, s, vocabulary)
+            if s.action not in changed:
+                changed.append(s.action)
+    return kb, changed
