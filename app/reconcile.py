@@ -162,7 +162,7 @@ def requeue_stray(services: Services, now: datetime) -> int:
         if len(rows) < QUEUED_PAGE:
             break
     if specs:  # one push for all pages: the oldest job ends up first
-        enqueue_jobs(services.queue, specs, template=services.job_template, front=True)
+        enqueue_jobs(services.queue, specs, front=True)  # by RQ itself: off the request path
         log.warning("re-enqueued %d queued jobs that were not on the queue", len(specs))
     return len(specs)
 
