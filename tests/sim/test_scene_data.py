@@ -20,3 +20,10 @@ def test_the_scene_data_knows_what_the_live_scene_knows(variant: str | None) -> 
         assert content_hash(scene_kb("rearrangement", variant)) == content_hash(live)
     finally:
         world.close()
+
+
+def test_every_basic_action_of_the_scene_has_a_skill() -> None:
+    from workers.sim.skills.registry import skill_names
+
+    actions = {a.name for a in scene_kb("rearrangement").domain.actions}
+    assert actions == set(skill_names())

@@ -16,27 +16,11 @@ from domains_store.model import Atom, Domain, HiddenValue, Position
 from workers.sim.core import AABB, Held, SimCore
 from workers.sim.png import write_png
 from workers.sim.predicates import ROBOT, Groundings
-from workers.sim.reach import GRASP_IDS
-from workers.sim.skills.grasp import grasp
-from workers.sim.skills.move import move
-from workers.sim.skills.navigate import navigate
-from workers.sim.skills.place import place
+from workers.sim.skills.common import SkillCall
+from workers.sim.skills.registry import get_skill
 from workers.world import Arg, ContinuousParam, ExecResult, GeometricWorld
 
 log = logging.getLogger(__name__)
-
-MOVE_DIRECTIONS: tuple[tuple[float, ...], ...] = (
-    (1.0, 0.0, 0.0),
-    (-1.0, 0.0, 0.0),
-    (0.0, 1.0, 0.0),
-    (0.0, -1.0, 0.0),
-    (0.0, 0.0, 1.0),
-    (0.0, 0.0, -1.0),
-)
-MOVE_PARAMS = (
-    ContinuousParam("?direction", "vector", choices=MOVE_DIRECTIONS, default=(0.0, -1.0, 0.0)),
-    ContinuousParam("?distance", "scalar", low=0.05, high=0.35, default=0.25),
-)
 
 #: the fixed camera of snapshots: eye, target
 CAMERA = ((3.4, -2.9, 3.6), (1.7, 0.15, 0.3))
@@ -53,7 +37,8 @@ class _Saved:
 class SimWorld(GeometricWorld):
     """A rearrangement scene in its own pybullet client (DIRECT mode).
 
-    `execute` runs one basic skill (its PDDL arguments in order; positions as `Position`);
+    `execute` runs one basic skill of the skills registry (its PDDL arguments in order;
+    positions as `Position`);
     `holds`/`state` measure predicates without stepping physics; `save`/`restore` use
     pybullet's in-memory states plus the grasp constraint, which pybullet does not store.
     """
@@ -144,46 +129,15 @@ class SimWorld(GeometricWorld):
             return ExecResult(False, f"{action} takes {n} arguments, got {len(a)}")
         if a[-1] != ROBOT:
             return ExecResult(False, f"unknown robot {a[-1]}")
-        core = self.core
-        if action == "grasp":
-            self._check_gid(a[1])
-            return grasp(core, a[0], a[1])
-        if action in ("nav-in-reach", "nav-at"):
-            goal = a[1]
-            gid = a[2] if action == "nav-in-reach" else None
-            if gid is not None:
-                self._check_gid(gid)
-                if not self._ground.holds("has-grasp", (goal, gid)):
-                    return ExecResult(False, f"{goal} has no grasp {gid}")
-            target: str | tuple[str, tuple[float, float, float]]
-            target = (goal, self.positions[goal]) if goal in self.positions else goal
-            return navigate(core, target, gid, action == "nav-in-reach")
-        if action == "place":
-            self._check_gid(a[2])
-            if a[1] not in self.positions:
-                return ExecResult(False, f"unknown position {a[1]}")
-            if core.held is not None and core.held.gid != a[2]:
-                return ExecResult(
-                    False, f"{core.held.entity} is held with {core.held.gid}, not {a[2]}"
-                )
-            return place(core, a[0], self.positions[a[1]])
-        if action == "move":
-            self._check_gid(a[1])
-            direction = cont.get("?direction", MOVE_PARAMS[0].default)
-            distance = cont.get("?distance", MOVE_PARAMS[1].default)
-            if not isinstance(direction, tuple | list) or not isinstance(distance, int | float):
-                return ExecResult(False, "move needs a 3-vector ?direction and a number ?distance")
-            return move(core, a[0], [float(v) for v in direction], float(distance))
-        return ExecResult(False, f"action {action} has no skill")
-
-    @staticmethod
-    def _check_gid(gid: str) -> None:
-        if gid not in GRASP_IDS:
-            raise KeyError(f"unknown grasp id {gid!r}")
+        skill = get_skill(action)
+        if skill is None:
+            return ExecResult(False, f"action {action} has no skill")
+        return skill.run(SkillCall(self.core, self.positions, self._ground, tuple(a), cont))
 
     def continuous_parameters(self, action: str) -> tuple[ContinuousParam, ...]:
-        """The skill's parameters the planner never sees: move's direction and distance."""
-        return MOVE_PARAMS if action == "move" else ()
+        """The skill's parameters the planner never sees (move's direction and distance)."""
+        skill = get_skill(action)
+        return skill.continuous if skill is not None else ()
 
     # --- protocol: measuring --------------------------------------------------------------
 

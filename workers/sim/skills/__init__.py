@@ -1,1 +1,2 @@
-"""The four basic skills: navigate, grasp, place, move. Each returns an ExecResult."""
+"""The basic skills (navigate, grasp, place, move), each with its argument parsing, by name in
+`registry`. Each returns an ExecResult."""

@@ -1,9 +1,36 @@
-"""Guards and helpers the skills share."""
+"""What the skills share: the call they get, the check of a grasp id, guards and helpers."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from domains_store.model import HiddenValue
 from workers.sim.core import SimCore
+from workers.sim.geometry import Vec3
 from workers.sim.motion import Guard
+from workers.sim.predicates import Groundings
+from workers.sim.reach import GRASP_IDS
+
+
+@dataclass(frozen=True)
+class SkillCall:
+    """One call of a basic skill: the simulation, the named positions and the predicates'
+    groundings it may consult, the PDDL arguments of its action (names; their number and the
+    robot already checked), and values of its continuous parameters by name."""
+
+    core: SimCore
+    positions: Mapping[str, Vec3]
+    ground: Groundings
+    args: tuple[str, ...]
+    continuous: Mapping[str, HiddenValue]
+
+
+def check_grasp_id(gid: str) -> str:
+    """`gid` if it names a grasp; KeyError otherwise."""
+    if gid not in GRASP_IDS:
+        raise KeyError(f"unknown grasp id {gid!r}")
+    return gid
 
 
 def held_bodies(core: SimCore) -> tuple[int, ...]:

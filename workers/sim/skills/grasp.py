@@ -6,8 +6,14 @@ from workers.sim.core import Held, SimCore
 from workers.sim.geometry import add, compose, invert, quat_inv, quat_mul, rot_z
 from workers.sim.motion import move_joints, open_gripper, set_gripper
 from workers.sim.reach import grasp_spec, plan_grasp
-from workers.sim.skills.common import collision_guard
+from workers.sim.skills.common import SkillCall, check_grasp_id, collision_guard
 from workers.world import ExecResult
+
+
+def grasp_skill(call: SkillCall) -> ExecResult:
+    """`grasp ?obj ?gid ?rob`: grasp `?obj` with its grasp `?gid`."""
+    obj, gid = call.args[0], check_grasp_id(call.args[1])
+    return grasp(call.core, obj, gid)
 
 
 def grasp(core: SimCore, obj: str, gid: str) -> ExecResult:

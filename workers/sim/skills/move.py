@@ -9,10 +9,37 @@ from workers.sim.core import SimCore
 from workers.sim.geometry import Vec3, add
 from workers.sim.motion import move_joints, open_gripper, wait
 from workers.sim.reach import approach_axis
-from workers.world import ExecResult
+from workers.sim.skills.common import SkillCall, check_grasp_id
+from workers.world import ContinuousParam, ExecResult
 
 WAYPOINT = 0.03  # m between IK waypoints
 LAG_LIMIT = 0.05  # m the TCP may fall behind the commanded motion before it counts as blocked
+
+MOVE_DIRECTIONS: tuple[tuple[float, ...], ...] = (
+    (1.0, 0.0, 0.0),
+    (-1.0, 0.0, 0.0),
+    (0.0, 1.0, 0.0),
+    (0.0, -1.0, 0.0),
+    (0.0, 0.0, 1.0),
+    (0.0, 0.0, -1.0),
+)
+#: move's parameters the planner never sees: a unit direction and a distance (m)
+MOVE_PARAMS = (
+    ContinuousParam("?direction", "vector", choices=MOVE_DIRECTIONS, default=(0.0, -1.0, 0.0)),
+    ContinuousParam("?distance", "scalar", low=0.05, high=0.35, default=0.25),
+)
+
+
+def move_skill(call: SkillCall) -> ExecResult:
+    """`move ?obj ?gid ?rob` with `?direction` and `?distance` (MOVE_PARAMS' defaults if not
+    given): move the held part or object `?obj` along the direction, then let go."""
+    obj = call.args[0]
+    check_grasp_id(call.args[1])
+    direction = call.continuous.get("?direction", MOVE_PARAMS[0].default)
+    distance = call.continuous.get("?distance", MOVE_PARAMS[1].default)
+    if not isinstance(direction, tuple | list) or not isinstance(distance, int | float):
+        return ExecResult(False, "move needs a 3-vector ?direction and a number ?distance")
+    return move(call.core, obj, [float(v) for v in direction], float(distance))
 
 
 def move(core: SimCore, obj: str, direction: Sequence[float], distance: float) -> ExecResult:

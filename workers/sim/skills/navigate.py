@@ -9,7 +9,7 @@ from workers.sim.core import SimCore
 from workers.sim.geometry import Quat, Vec3, compose, invert, rot_z
 from workers.sim.motion import move_joints
 from workers.sim.reach import arm_can_place, entity_reachable, position_reachable
-from workers.sim.skills.common import collision_guard, held_bodies
+from workers.sim.skills.common import SkillCall, check_grasp_id, collision_guard, held_bodies
 from workers.world import ExecResult
 
 PENETRATION = -0.002  # m: closer than this counts as a collision
@@ -45,6 +45,25 @@ def _collides(core: SimCore, moving: tuple[int, ...]) -> bool:
             if any(pt[8] < PENETRATION for pt in pts):
                 return True
     return False
+
+
+def nav_in_reach_skill(call: SkillCall) -> ExecResult:
+    """`nav-in-reach ?current_pos ?goal_pos ?gid ?rob`: go where grasp `?gid` of the entity
+    `?goal_pos`, or placing at the position `?goal_pos`, is in reach."""
+    goal, gid = call.args[1], check_grasp_id(call.args[2])
+    if not call.ground.holds("has-grasp", (goal, gid)):
+        return ExecResult(False, f"{goal} has no grasp {gid}")
+    return navigate(call.core, _target(call, goal), gid, True)
+
+
+def nav_at_skill(call: SkillCall) -> ExecResult:
+    """`nav-at ?current_pos ?goal_pos ?rob`: go to `?goal_pos` (an entity or a position)."""
+    return navigate(call.core, _target(call, call.args[1]), None, False)
+
+
+def _target(call: SkillCall, goal: str) -> str | tuple[str, Vec3]:
+    """A named position with its coordinates, or else the entity's name."""
+    return (goal, call.positions[goal]) if goal in call.positions else goal
 
 
 def navigate(

@@ -9,7 +9,7 @@ from workers.sim.core import SimCore
 from workers.sim.geometry import Vec3, add
 from workers.sim.motion import Guard, move_joints, open_gripper, wait
 from workers.sim.reach import approach_axis, plan_place
-from workers.sim.skills.common import collision_guard, held_bodies
+from workers.sim.skills.common import SkillCall, check_grasp_id, collision_guard, held_bodies
 from workers.world import ExecResult
 
 #: a transfer stopped by contact this close (m) to the hover pose counts as placed there
@@ -28,6 +28,18 @@ def _contact_guard(limit: float, bodies: tuple[int, ...]) -> Guard:
         return None
 
     return guard
+
+
+def place_skill(call: SkillCall) -> ExecResult:
+    """`place ?obj ?pos ?gid ?rob`: place the held `?obj`, grasped with `?gid`, at the named
+    position `?pos`."""
+    obj, where, gid = call.args[0], call.args[1], check_grasp_id(call.args[2])
+    if where not in call.positions:
+        return ExecResult(False, f"unknown position {where}")
+    held = call.core.held
+    if held is not None and held.gid != gid:
+        return ExecResult(False, f"{held.entity} is held with {held.gid}, not {gid}")
+    return place(call.core, obj, call.positions[where])
 
 
 def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
