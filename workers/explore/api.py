@@ -19,13 +19,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
+from domains_store.validation import check_demonstration
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
 from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
 from workers.explore.guards import Use, confine_new_actions, guard_actions, uses
 from workers.explore.mcts import run_mcts
+from workers.explore.methods import search_runner
 from workers.explore.observation import observe_state
 from workers.explore.verification import (
     Check,
@@ -84,21 +87,9 @@ class Demonstration:
         return Demonstration(tuple(skills), tuple(params))
 
     def check(self, kb: KnowledgeBase) -> None:
-        """Raise ValueError naming an unknown skill, parameter or object."""
-        objects = dict(kb.all_objects())
-        h = kb.domain.hierarchy
-        for skill, p in zip(self.skills, self.parameters or [{}] * len(self.skills), strict=True):
-            if not kb.domain.has_action(skill) or kb.domain.meta_action(skill) is not None:
-                raise ValueError(f"unknown skill {skill!r}")
-            action = kb.domain.action(skill)
-            names = {prm.name[1:]: prm for prm in action.parameters}
-            for k, v in p.items():
-                if k not in names:
-                    raise ValueError(f"skill {skill} has no parameter {k!r} (has {sorted(names)})")
-                if v not in objects:
-                    raise ValueError(f"unknown object {v!r} for {skill} {k}")
-                if not any(h.known(t) and h.is_subtype(t, names[k].type) for t in objects[v]):
-                    raise ValueError(f"{v} is not a {names[k].type} ({skill} {k})")
+        """Raise ValueError (`Invalid`) naming an unknown skill, parameter or object: the
+        API's check (`domains_store.validation.check_demonstration`)."""
+        check_demonstration(kb, self.skills, self.parameters)
 
 
 @dataclass(frozen=True)
@@ -107,7 +98,7 @@ class GoalRequest:
     world is in ("" for the base scene): it is recorded with the goal once it is solved."""
 
     goal: tuple[Literal, ...]
-    method: str = "OFL"
+    method: str = DEFAULT_METHOD
     budget_s: float = DEFAULT_BUDGET_S
     seed: int = 0
     demonstration: Demonstration | None = None
@@ -292,7 +283,7 @@ def _explore(
         ctx.exec_cache.clear()
 
 
-def _search_mcts(
+def search_mcts(
     kb: KnowledgeBase,
     world: World,
     request: GoalRequest,
@@ -555,10 +546,9 @@ def run_goal(
         case = "C1" if first.outcome == "no_plan" else "C2"
         metrics["case"] = 1 if case == "C1" else 2
         emit("exploring", case=case, reason=first.message)
-        if request.method.upper() == "MCTS":
-            searched = _search_mcts(
-                kb, world, request, initial, case, metrics, on_event, should_stop
-            )
+        search = search_runner(request.method)  # a baseline that searches, never learns
+        if search is not None:
+            searched = search(kb, world, request, initial, case, metrics, on_event, should_stop)
             searched.kb = knowledge
             return finish(searched)
         cfg = _config(request, world, kb)
@@ -641,7 +631,7 @@ def run_goal(
             return finish(
                 GoalOutcome(
                     "learned",
-                    learned.with_goal(record),
+                    verifier.stamp(learned.with_goal(record)),
                     list(final.steps),
                     new_actions,
                     changed,
