@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 from domains_store.model import KnowledgeBase, Param, TypeDef
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
-from workers.explore.context import Step
+from workers.explore.step import Step
 
 
 @dataclass(frozen=True, order=True)
