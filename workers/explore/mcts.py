@@ -13,14 +13,15 @@ is 1 at the goal, else 0, back-propagated along the path; the search stops at th
 Options of a node are the basic actions (no meta-actions) whose preconditions, in the robot's
 model, hold in the node's observed state, with arguments drawn from the relevant objects (the
 goal entities and the objects within 0.1 m of them; every object in the physics-free world) and
-the constants. Position parameters get 2 plain and 2 reachable (`in-reach` holds) samples per
-node; continuous skill parameters a fresh sample. An option with a sampled position or
-continuous values is "infinite": when used it is replaced by a fresh sample of the same action.
-Parameter sampling is the exploration's own (`workers.explore.sampling`), so both methods share
-the same limits. Sampled positions are objects of their node, so navigation can target them. The
-authors' navigation pruning applies to actions with `?current_pos` and `?goal_pos` parameters
-(none after a navigation, none to where the robot is, one per goal). MCTS never extends the
-domain.
+the constants. Position parameters get 2 plain and 2 reachable samples per node (the scene's
+reach predicate, `in-reach`, holds for them); continuous skill parameters a fresh sample. An
+option with a sampled position or continuous values is "infinite": when used it is replaced by
+a fresh sample of the same action. Parameter sampling is the exploration's own
+(`workers.explore.sampling`), so both methods share the same limits. Sampled positions are
+objects of their node, so navigation can target them. The authors' navigation pruning applies
+to the scene's navigation actions (its vocabulary says which: by default those with
+`?current_pos` and `?goal_pos` parameters): none after a navigation, none to where the robot
+is, one per goal. MCTS never extends the domain.
 
 Saved world states are freed as soon as their node becomes terminal, and all of them when the
 search ends; the world is left in the state it was in when the search started.
@@ -38,21 +39,22 @@ from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.execution import execute_step
-from workers.explore.context import Cancelled, Clock, ExplorationContext, Step
-from workers.explore.explorer import goal_entities
+from workers.explore.context import Cancelled, Clock
 from workers.explore.observation import observe_state
+from workers.explore.positions import PositionPool
 from workers.explore.sampling import (
+    Sampler,
     candidate_bindings,
     continuous_specs,
-    is_position_type,
-    navigation_actions,
     relevant_objects,
     sample_continuous,
     sample_position,
     static_predicates,
 )
-from workers.planning.base import PlanningTask, PlanResult, PlanStatus
+from workers.explore.step import Step
+from workers.explore.verification import goal_entities
 from workers.world import GeometricWorld, World
 
 log = logging.getLogger(__name__)
@@ -62,7 +64,7 @@ CLOSEBY_RADIUS = 0.1
 #: Plain and reachable position samples drawn per node for each action with positions.
 PLAIN_SAMPLES = 2
 REACHABLE_SAMPLES = 2
-#: Tries to find one position where `in-reach` holds.
+#: Tries to find one position where the reach predicate holds.
 REACHABLE_TRIES = 60
 #: Inflation of the bounding boxes positions are sampled in (the exploration's default).
 BBOX_INFLATION = 0.1
@@ -105,18 +107,6 @@ def _integer_root(m: int, q: int) -> int:
         if nxt >= k:
             return k
         k = nxt
-
-
-class _NoPlanner:
-    """The planner slot of the sampling context: MCTS never plans, so every call says so."""
-
-    name = "none"
-
-    def solve(self, task: PlanningTask, timeout_s: float = 10.0) -> PlanResult:
-        return PlanResult(PlanStatus.ERROR, message="MCTS does not plan")
-
-    def close(self) -> None:
-        return None
 
 
 @dataclass(frozen=True)
@@ -225,7 +215,7 @@ class MCTSResult:
 
 
 class _Search:
-    """One MCTS run; `run()` once. Holds the tree, the sampling context and the counters."""
+    """One MCTS run; `run()` once. Holds the tree, what sampling draws with, the counters."""
 
     def __init__(
         self,
@@ -242,15 +232,17 @@ class _Search:
         should_stop: Callable[[], bool] | None,
         trace: Callable[[Visit], None] | None,
         nav_pruning: bool,
+        vocabulary: SceneVocabulary,
     ) -> None:
         self.kb, self.world, self.goal = kb, world, goal
         self.budget_s, self.max_depth, self.alpha, self.c = budget_s, max_depth, alpha, c
-        self.on_event, self.trace = on_event, trace
+        self.on_event, self.should_stop, self.trace = on_event, should_stop, trace
         self.rng = random.Random(seed)
         self.clock = Clock()
-        self.ctx = ExplorationContext(
-            kb, world, _NoPlanner(), goal, self.rng, 0, budget_s, should_stop=should_stop
-        )
+        self.vocabulary = vocabulary
+        #: the positions sampled in the nodes, drawn as exploration draws them
+        self.positions = PositionPool(vocabulary.position_type)
+        self.sampler = Sampler(world, self.rng, self.positions, vocabulary)
         self.counters: dict[str, int] = dict.fromkeys(
             ("iterations", "expansions", "failed_actions", "nodes", "saves", "frees", "options"), 0
         )
@@ -272,31 +264,33 @@ class _Search:
 
     # --- setup -----------------------------------------------------------------------------
     def _navigation_actions(self) -> dict[str, tuple[int, int]]:
-        """Actions with `?current_pos` and `?goal_pos`: their indexes, by action name."""
+        """The navigation actions: the indexes of their (from, to) parameters, by name."""
         out: dict[str, tuple[int, int]] = {}
-        nav = navigation_actions(self.kb.domain)
         for action in self.kb.domain.actions:  # in domain order
-            if action.name in nav:
-                params = [p.name for p in action.parameters]
-                out[action.name] = (params.index("?current_pos"), params.index("?goal_pos"))
+            slots = self.vocabulary.navigation_indexes(action)
+            if slots is not None:
+                out[action.name] = slots
         return out
 
     def _reach_predicate(self) -> tuple[str, str] | None:
-        """("in-reach", robot) if the KB has a binary `in-reach` over (target, robot), else None."""
+        """(the reach predicate, robot) if the KB has the scene's binary reach predicate over
+        (target, robot), else None."""
         domain = self.kb.domain
-        if not self.geometric or not domain.has_predicate("in-reach"):
+        reach = self.vocabulary.reach_predicate
+        if not self.geometric or not domain.has_predicate(reach):
             return None
-        pred = domain.predicate("in-reach")
+        pred = domain.predicate(reach)
         if pred.arity != 2:
             return None
         robots = self.kb.objects_of_type(pred.params[1].type)
-        return ("in-reach", robots[0]) if robots else None
+        return (reach, robots[0]) if robots else None
 
-    def _measure_root(self) -> None:
-        """Fix the candidate arguments and the names observed in every node."""
+    def _measure_root(self, root_state: int) -> None:
+        """Fix the candidate arguments and the names observed in every node (measured in the
+        saved `root_state`, which the world is left in)."""
         entities = goal_entities(self.goal)
         constants = {name for name, _ in self.kb.domain.constants}
-        near = relevant_objects(self.ctx, self.kb, entities, CLOSEBY_RADIUS)
+        near = relevant_objects(self.world, root_state, self.kb, entities, CLOSEBY_RADIUS)
         self.relevant = tuple(sorted(set(near) | constants))
         if self.complete:
             self.observed_names = frozenset(name for name, _ in self.kb.all_objects())
@@ -350,22 +344,25 @@ class _Search:
         """Parameters sampled as fresh positions (only in a world with geometry)."""
         if not self.geometric:
             return ()
-        return tuple(p.name for p in action.parameters if is_position_type(self.kb.domain, p.type))
+        domain = self.kb.domain
+        return tuple(
+            p.name for p in action.parameters if self.vocabulary.is_position_type(domain, p.type)
+        )
 
     def _sample(self, kind: str) -> Position | None:
-        """A fresh position of `kind` ("plain", or "reachable": `in-reach` holds for it now),
-        made known to the world. Before: the world is in the node's state. Failed tries are
+        """A fresh position of `kind` ("plain", or "reachable": the reach predicate holds for it
+        now), made known to the world. Before: the world is in the node's state. Failed tries are
         forgotten."""
         tries = REACHABLE_TRIES if kind == "reachable" else 1
         for _ in range(tries):
-            pos = sample_position(self.ctx, self.relevant, BBOX_INFLATION)
+            pos = sample_position(self.sampler, self.relevant, BBOX_INFLATION)
             if pos is None:
                 return None
             if self.geo is not None:
                 self.geo.add_position(pos)
             if kind == "plain" or self._reachable(pos):
                 return pos
-            self.ctx.temp_positions.pop(pos.name, None)
+            self.positions.forget(pos.name)
         return None
 
     def _reachable(self, pos: Position) -> bool:
@@ -377,7 +374,8 @@ class _Search:
 
     def _draw_samples(self, node: Node) -> None:
         """The node's position samples: for each action with position parameters, 2 plain and
-        (if `in-reach` exists) 2 reachable sets, one fresh position per parameter each."""
+        (if the reach predicate exists) 2 reachable sets, one fresh position per parameter
+        each."""
         kinds = ["plain"] * PLAIN_SAMPLES
         if self.reach is not None:
             kinds += ["reachable"] * REACHABLE_SAMPLES
@@ -395,7 +393,7 @@ class _Search:
     # --- options -----------------------------------------------------------------------------
     def _step(self, action: Action, binding: dict[str, str]) -> Step:
         args = tuple(binding[p.name] for p in action.parameters)
-        cont = sample_continuous(self.rng, continuous_specs(self.ctx, action.name))
+        cont = sample_continuous(self.rng, continuous_specs(self.world, action.name))
         return Step(action.name, args, cont)
 
     def _option(self, node: Node, action: Action, binding: dict[str, str]) -> Option:
@@ -415,7 +413,7 @@ class _Search:
         key = (action.name, node.static)
         if not node.sample_kind and not fixed and key in self._bindings_cache:
             return self._bindings_cache[key]
-        kb = self.ctx.with_positions(self.kb, sorted(node.sample_kind))
+        kb = self.positions.add_to(self.kb, node.sample_kind)
         relevant = tuple(sorted(set(self.relevant) | set(node.sample_kind)))
         it = candidate_bindings(kb, action, fixed, relevant, node.static)
         got = tuple(itertools.islice(it, MAX_BINDINGS))
@@ -448,9 +446,9 @@ class _Search:
         return out
 
     def _prune_navigation(self, node: Node, options: list[Option]) -> list[Option]:
-        """The authors' navigation pruning (digest §6), for actions with `?current_pos` and
-        `?goal_pos` parameters: none after a navigation step; none to where the robot is; one
-        per goal (the first in domain order, so nav-in-reach before nav-at)."""
+        """The authors' navigation pruning (digest §6), for the navigation actions: none after
+        a navigation step; none to where the robot is; one per goal (the first in domain order,
+        so nav-in-reach before nav-at)."""
         nav = self.nav_actions
         if not nav:
             return options
@@ -513,7 +511,7 @@ class _Search:
         with self.clock.timed("sample_feasible"):
             self._draw_samples(node)
         with self.clock.timed("observe"):
-            kb = self.ctx.with_positions(self.kb, sorted(node.sample_kind))
+            kb = self.positions.add_to(self.kb, node.sample_kind)
             node.observed = self._intern(observe_state(self.world, kb, self.relevant))
             node.names = (
                 self.observed_names | frozenset(node.sample_kind)
@@ -539,7 +537,7 @@ class _Search:
                 fresh = self._replacement(node, option)
             if fresh is not None:
                 node.untried.append(fresh)
-        work_kb = self.ctx.with_positions(self.kb, option.positions)
+        work_kb = self.positions.add_to(self.kb, option.positions)
         with self.clock.timed("execution"):
             report = execute_step(
                 self.world, work_kb, option.step.pddl, dict(option.step.continuous)
@@ -603,7 +601,8 @@ class _Search:
         Returns (terminal node, path) or None if the budget ran out mid-way."""
         node, path = root, [root]
         while True:
-            self.ctx.check_stop()
+            if self.should_stop is not None and self.should_stop():
+                raise Cancelled()
             if self.clock.elapsed() >= self.budget_s:
                 return None
             node.visits += 1
@@ -656,12 +655,11 @@ class _Search:
         sim0 = self.world.sim_time_s
         root_state = self._save()
         root = Node(0, state_id=root_state)
-        self.ctx.initial_state = root_state
         self.counters["nodes"] = 1
         success: Node | None = None
         reason = "budget"
         try:
-            self._measure_root()
+            self._measure_root(root_state)
             if self._goal_holds():
                 root.goal = True
                 success, reason = root, "goal"
@@ -727,6 +725,7 @@ def run_mcts(
     should_stop: Callable[[], bool] | None = None,
     trace: Callable[[Visit], None] | None = None,
     nav_pruning: bool = True,
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
 ) -> MCTSResult:
     """Search for a sequence of basic actions that reaches `goal` from the world's current state.
 
@@ -734,8 +733,8 @@ def run_mcts(
     every state the search saved is freed, `kb` is unchanged (MCTS never extends the domain).
     Same inputs and seed, same result (up to where the time budget cuts the search). `trace`,
     if given, sees every expand-or-select decision. `nav_pruning` applies the authors'
-    navigation rules (see `_prune_navigation`; no effect on domains without `?current_pos` and
-    `?goal_pos` parameters). Raises Cancelled if `should_stop` says so."""
+    navigation rules (see `_prune_navigation`; no effect on domains without `vocabulary`'s
+    navigation parameters). Raises Cancelled if `should_stop` says so."""
     if max_depth < 1:
         raise ValueError(f"max_depth must be at least 1, got {max_depth}")
     t0 = time.perf_counter()
@@ -752,6 +751,7 @@ def run_mcts(
         should_stop=should_stop,
         trace=trace,
         nav_pruning=nav_pruning,
+        vocabulary=vocabulary,
     )
     try:
         return search.run()

@@ -13,8 +13,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 
 from domains_store.model import KnowledgeBase, Param, TypeDef
-from workers.explore.context import Step
-from workers.explore.sampling import is_position_type
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from workers.explore.step import Step
 
 
 @dataclass(frozen=True, order=True)
@@ -30,10 +30,16 @@ class Role:
         return f"{self.obj} as {self.param} of {self.action}"
 
 
-def roles_used(kb: KnowledgeBase, relaxed: KnowledgeBase, steps: Sequence[Step]) -> list[Role]:
+def roles_used(
+    kb: KnowledgeBase,
+    relaxed: KnowledgeBase,
+    steps: Sequence[Step],
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+) -> list[Role]:
     """The roles `steps` (a plan with `relaxed`) give objects that `kb` does not: for every
-    learned action in `steps`, each non-position parameter whose object has no type of `kb`
-    at or below the parameter's type. In order of first use, without repeats."""
+    learned action in `steps`, each parameter not of `vocabulary`'s position type whose object
+    has no type of `kb` at or below the parameter's type. In order of first use, without
+    repeats."""
     h = relaxed.domain.hierarchy
     known = dict(kb.all_objects())
     out: list[Role] = []
@@ -43,7 +49,7 @@ def roles_used(kb: KnowledgeBase, relaxed: KnowledgeBase, steps: Sequence[Step])
         action = relaxed.domain.action(step.action)
         binding = action.binding(step.args)
         for p in action.parameters:
-            if is_position_type(relaxed.domain, p.type):
+            if vocabulary.is_position_type(relaxed.domain, p.type):
                 continue
             obj = binding[p.name]
             if any(h.known(t) and h.is_subtype(t, p.type) for t in known.get(obj, ())):
