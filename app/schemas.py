@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
+from domains_store.defaults import DEFAULT_BUDGET_S, MAX_BUDGET_S
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES
 
 #: A PDDL-safe name, as `domains_store.names.check_name` accepts it.
@@ -65,7 +66,9 @@ class _TaskIn(BaseModel):
         examples=["(inside container1 cube1)"],
     )
     method: Method = DEFAULT_METHOD
-    budget_s: float = Field(900.0, gt=0, le=3600, description="Exploration budget, seconds.")
+    budget_s: float = Field(
+        DEFAULT_BUDGET_S, gt=0, le=MAX_BUDGET_S, description="Exploration budget, seconds."
+    )
     seed: int = Field(0, ge=0, le=2**31 - 1)
 
     @model_validator(mode="after")

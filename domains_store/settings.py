@@ -8,6 +8,8 @@ from pathlib import Path
 from pydantic import AliasChoices, Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from domains_store.defaults import DEFAULT_PLANNER, MAX_BUDGET_S
+
 
 class Settings(BaseSettings):
     """Where the database and Redis are, the API token, and the job-handling knobs.
@@ -66,9 +68,11 @@ class Settings(BaseSettings):
     max_domains: int = Field(default=1000, ge=1, validation_alias="METASKILL_MAX_DOMAINS")
     #: resident memory (MB) of a job's work horse and its children; above it the job fails
     job_memory_mb: int = Field(default=2048, ge=16, validation_alias="METASKILL_JOB_MEMORY_MB")
-    max_budget_s: float = Field(default=3600.0, gt=0, validation_alias="METASKILL_MAX_BUDGET_S")
+    max_budget_s: float = Field(
+        default=MAX_BUDGET_S, gt=0, validation_alias="METASKILL_MAX_BUDGET_S"
+    )
     max_body_bytes: int = Field(default=65536, gt=0, validation_alias="METASKILL_MAX_BODY_BYTES")
-    planner: str = Field(default="fast-downward", validation_alias="METASKILL_PLANNER")
+    planner: str = Field(default=DEFAULT_PLANNER, validation_alias="METASKILL_PLANNER")
 
     def resolved_database_url(self) -> str:
         """DATABASE_URL, or SQLite in the data folder."""

@@ -9,7 +9,9 @@ from typing import Annotated, Any
 
 import typer
 
+from domains_store.defaults import DEFAULT_PLANNER
 from metaskill.cli_common import emit, fail, load_domain, load_problem, log, read_plan, say
+from metaskill.plan_command import DEFAULT_TIMEOUT_S
 
 
 def _flags_without_a_type() -> None:
@@ -58,11 +60,11 @@ def plan(
     domain: Annotated[Path, typer.Option(help="PDDL domain file.")],
     problem: Annotated[Path, typer.Option(help="PDDL problem file.")],
     planner: Annotated[str, typer.Option(help="Planner name (see `metaskill planners`).")] = (
-        "fast-downward"
+        DEFAULT_PLANNER
     ),
     timeout: Annotated[
         float, typer.Option(help="Seconds for reading, grounding and search.", min=0.01)
-    ] = 60.0,
+    ] = DEFAULT_TIMEOUT_S,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Plan for a PDDL domain and problem and print the plan."""

@@ -13,7 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-DEFAULT_PLANNER = "fast-downward"
+from domains_store.defaults import DEFAULT_PLANNER
+
 DEFAULT_TIMEOUT_S = 60.0
 
 

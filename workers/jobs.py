@@ -50,13 +50,13 @@ from domains_store.db.store import (
     head_version,
     load_kb,
 )
+from domains_store.defaults import DEFAULT_BUDGET_S
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase
 from domains_store.pddl_parse import PDDLError, parse_literals
 from domains_store.settings import Settings
 from domains_store.validation import Invalid, parse_goal
 from workers import snapshots
-from workers.explore.config import DEFAULT_BUDGET_S
 
 log = logging.getLogger(__name__)
 

@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_L_MAX, MAX_L_MAX
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES, METHODS, method_choices
 from metaskill.cli_common import emit, fail, load_domain, load_problem, log, read_text, say
 from metaskill.progress import ProgressLine, wanted
@@ -61,10 +62,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             Path | None, typer.Option(help="pddl world: the robot's (damaged) domain.")
         ] = None,
         method: Annotated[str, typer.Option(help=f"{method_choices()}.")] = DEFAULT_METHOD,
-        budget: Annotated[float, typer.Option(help="Seconds of exploration.", min=0.1)] = 900.0,
+        budget: Annotated[float, typer.Option(help="Seconds of exploration.", min=0.1)] = (
+            DEFAULT_BUDGET_S
+        ),
         seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
         l_max: Annotated[
-            int | None, typer.Option("--l-max", help="Maximum key actions.", min=1, max=12)
+            int | None, typer.Option("--l-max", help="Maximum key actions.", min=1, max=MAX_L_MAX)
         ] = None,
         prior: Annotated[Path | None, typer.Option(help="Start from this knowledge base.")] = None,
         out: Annotated[
@@ -155,7 +158,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             budget_s=budget,
             seed=seed,
             demonstration=demonstration,
-            l_max=lmax or 4,
+            l_max=lmax or DEFAULT_L_MAX,
             variant=variant or "",
         )
         line = ProgressLine(wanted(as_json), "planning", total=budget, unit="s", it=0)
@@ -215,7 +218,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             "a,b,c1,c2,c3,c4,d1,d2,e"
         ),
         runs: Annotated[int, typer.Option(help="Runs (seeds) per method and scenario.", min=1)] = 3,
-        budget: Annotated[float, typer.Option(help="Seconds per run.", min=0.1)] = 900.0,
+        budget: Annotated[float, typer.Option(help="Seconds per run.", min=0.1)] = (
+            DEFAULT_BUDGET_S
+        ),
         jobs: Annotated[int, typer.Option(help="Local processes.", min=1)] = 1,
         seed0: Annotated[int, typer.Option(help="First seed.")] = 0,
         out: Annotated[Path, typer.Option(help="Output folder.")] = Path("runs/bench"),

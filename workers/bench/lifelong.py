@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from domains_store.defaults import DEFAULT_L_MAX, MAX_L_MAX
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal
 from domains_store.pddl_parse import parse_literals
@@ -42,7 +43,7 @@ class CurriculumGoal:
     label: str
     goal: tuple[Literal, ...]
     variant: str = ""
-    l_max: int = 4
+    l_max: int = DEFAULT_L_MAX
 
     @property
     def key(self) -> tuple[str, str]:
@@ -126,11 +127,11 @@ def read_curriculum(
             known[variant] = kb_for(variant)
         goal = _checked_goal(where, goal_text, known[variant])
         try:
-            l_max = int(opts.get("l_max", "4"))
+            l_max = int(opts.get("l_max", DEFAULT_L_MAX))
         except ValueError:
             raise CurriculumError(f"{where}: l_max must be a number") from None
-        if not 1 <= l_max <= 12:
-            raise CurriculumError(f"{where}: l_max must be between 1 and 12")
+        if not 1 <= l_max <= MAX_L_MAX:
+            raise CurriculumError(f"{where}: l_max must be between 1 and {MAX_L_MAX}")
         out.append(CurriculumGoal(f"g{len(out) + 1}", goal, variant, l_max))
     if not out:
         raise CurriculumError("the curriculum has no goal")

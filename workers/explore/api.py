@@ -19,11 +19,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_L_MAX
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
 from domains_store.validation import check_demonstration
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
-from workers.explore.config import DEFAULT_BUDGET_S, ExplorerConfig, preset
+from workers.explore.config import ExplorerConfig, preset
 from workers.explore.context import Cancelled, ExplorationContext
 from workers.explore.explorer import ExplorationResult, Explorer, KeyAction
 from workers.explore.guards import Use, confine_new_actions, guard_actions, uses
@@ -102,7 +103,7 @@ class GoalRequest:
     budget_s: float = DEFAULT_BUDGET_S
     seed: int = 0
     demonstration: Demonstration | None = None
-    l_max: int = 4
+    l_max: int = DEFAULT_L_MAX
     config: ExplorerConfig | None = None
     variant: str = ""
 

@@ -6,11 +6,9 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field, replace
 
+from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_L_MAX
 from domains_store.methods import METHODS, MethodSpec
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
-
-#: Seconds of exploration a goal gets unless it says otherwise (the paper's budget).
-DEFAULT_BUDGET_S = 900.0
 
 
 class LengthStrategy(enum.StrEnum):
@@ -27,7 +25,7 @@ class ExplorerConfig:
 
     budget_s: float = DEFAULT_BUDGET_S
     l_min: int = 1
-    l_max: int = 4
+    l_max: int = DEFAULT_L_MAX
     strategy: LengthStrategy = LengthStrategy.FULL
     #: skills never sampled as key actions (completion adds them where they are needed)
     denylist: tuple[str, ...] = ()
@@ -109,7 +107,7 @@ PRESETS: dict[str, ExplorerConfig] = {
 
 def preset(
     method: str,
-    l_max: int = 4,
+    l_max: int = DEFAULT_L_MAX,
     budget_s: float = DEFAULT_BUDGET_S,
     physics_free: bool = False,
     vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from domains_store.defaults import DEFAULT_PLANNER
 from workers.planning.base import Planner
 from workers.planning.cache import CachingPlanner
-
-DEFAULT_PLANNER = "fast-downward"
 
 
 def _fast_downward() -> Planner:

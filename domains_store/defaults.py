@@ -1,0 +1,16 @@
+"""The defaults that more than one package uses, each written once: a goal's exploration
+budget and number of key actions, and the planner."""
+
+from __future__ import annotations
+
+#: Seconds of exploration a goal gets unless it says otherwise (the paper's budget).
+DEFAULT_BUDGET_S = 900.0
+#: The longest budget a request may ask for (the API schema's bound; METASKILL_MAX_BUDGET_S,
+#: which may lower it, defaults to it).
+MAX_BUDGET_S = 3600.0
+#: Key actions in a sample at most, unless a goal says otherwise (the paper's l_max), and the
+#: most a goal may ask for.
+DEFAULT_L_MAX = 4
+MAX_L_MAX = 12
+#: The planner that plans unless one is named (`workers.planning.registry`'s names).
+DEFAULT_PLANNER = "fast-downward"
