@@ -14,6 +14,11 @@ from domains_store.model import Action, HiddenValue, KnowledgeBase, Literal
 from workers.world import Arg, World
 
 
+def goal_holds(world: World, goal: Sequence[Literal]) -> bool:
+    """True if every literal of `goal` holds in `world` now (an empty goal holds)."""
+    return all(world.holds(g.atom) == g.positive for g in goal)
+
+
 @dataclass(frozen=True)
 class BasicCall:
     """One call of a basic skill: PDDL arguments (positions resolved) and continuous values."""
@@ -171,10 +176,10 @@ def execute_plan(
     parameters (e.g. move's direction and distance)."""
     report = ExecutionReport()
 
-    def goal_holds() -> bool:
-        return bool(goal) and all(world.holds(g.atom) == g.positive for g in goal)
+    def reached() -> bool:
+        return bool(goal) and goal_holds(world, goal)
 
-    if goal_holds():
+    if reached():
         report.goal_reached, report.goal_reached_at = True, -1
         if stop_at_goal:
             return report
@@ -185,7 +190,7 @@ def execute_plan(
         if not rep.success:
             report.goal_reached = False
             return report
-        if goal_holds():
+        if reached():
             if report.goal_reached_at is None or report.goal_reached_at < 0:
                 report.goal_reached_at = i
             report.goal_reached = True

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from domains_store.model import Atom, GoalRecord, KnowledgeBase, Literal, Position
-from workers.execution import execute_step
+from workers.execution import execute_step, goal_holds
 from workers.explore.observation import observe_state
 from workers.planning.base import Planner, PlanningTask
 from workers.world import World
@@ -56,11 +56,6 @@ def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
             if a not in out:
                 out.append(a)
     return tuple(out)
-
-
-def goal_holds(world: World, goal: Sequence[Literal]) -> bool:
-    """True if every goal literal holds in the world now."""
-    return all(world.holds(g.atom) == g.positive for g in goal)
 
 
 def _relevant(world: World, kb: KnowledgeBase, goal: Sequence[Literal], radius: float) -> list[str]:
