@@ -9,9 +9,10 @@ from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_vali
 
 from domains_store.defaults import DEFAULT_BUDGET_S, MAX_BUDGET_S
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES
+from domains_store.names import NAME_PATTERN
 
 #: A PDDL-safe name, as `domains_store.names.check_name` accepts it.
-Name = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9_\-]{0,99}$", max_length=100)]
+Name = Annotated[str, StringConstraints(pattern=NAME_PATTERN, max_length=100)]
 if TYPE_CHECKING:
     Method = str
 else:

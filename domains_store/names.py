@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import re
 
-# PDDL names: a letter, then letters, digits, '-' or '_'. Lower case only, because
-# PDDL is case-insensitive and we normalise everything we read to lower case.
-_NAME = re.compile(r"^[a-z][a-z0-9_\-]{0,99}$")
+#: PDDL names: a letter, then letters, digits, '-' or '_'. Lower case only, because PDDL is
+#: case-insensitive and we normalise everything we read to lower case. (The API's schema and
+#: routes check this pattern too.)
+NAME_PATTERN = r"^[a-z][a-z0-9_\-]{0,99}$"
+_NAME = re.compile(NAME_PATTERN)
 _VARIABLE = re.compile(r"^\?[a-z][a-z0-9_\-]{0,99}$")
 
 

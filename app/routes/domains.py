@@ -39,6 +39,7 @@ from domains_store.db.store import (
     load_kb,
     restore_version,
 )
+from domains_store.names import NAME_PATTERN
 from scenarios.catalog import UnknownScene, get_scene
 
 router = APIRouter(prefix="/domains", tags=["domains"])
@@ -47,7 +48,7 @@ _NAME_422 = "`name` is not a domain name (lower case, digits, - and _; up to 100
 _NO_DOMAIN = "No domain of that name."
 _NO_VERSION = "No domain of that name, or it has no version of that number."
 
-DomainName = Annotated[str, Path(pattern=r"^[a-z][a-z0-9_\-]{0,99}$", description="Domain.")]
+DomainName = Annotated[str, Path(pattern=NAME_PATTERN, description="Domain.")]
 Number = Annotated[int, Path(ge=1, le=10**9, description="Version number.")]
 
 

@@ -22,6 +22,7 @@ from app.schemas import JobOut, JobOutcomeName, JobPage, JobStatusName
 from app.state import Services
 from domains_store.db.lifecycle import end_event, events_key, finish
 from domains_store.db.models import TERMINAL, Job, JobStatus, utcnow
+from domains_store.names import NAME_PATTERN
 
 router = APIRouter(tags=["jobs"])
 
@@ -69,7 +70,7 @@ def list_jobs(
     session: SessionDep,
     status: JobStatusName | None = None,
     outcome: JobOutcomeName | None = None,
-    domain: Annotated[str | None, Query(pattern=r"^[a-z][a-z0-9_\-]{0,99}$")] = None,
+    domain: Annotated[str | None, Query(pattern=NAME_PATTERN)] = None,
     kind: Annotated[str | None, Query(pattern=r"^(goal|demonstration)$")] = None,
     offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,

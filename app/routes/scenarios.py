@@ -23,6 +23,7 @@ from app.schemas import (
 from app.state import Services
 from domains_store.db.queue import RENDER_SNAPSHOT
 from domains_store.model import Param
+from domains_store.names import NAME_PATTERN
 from domains_store.snapshots import scene_picture
 from scenarios.catalog import SceneInfo, UnknownScene, get_scene, list_scenes
 from scenarios.knowledge import initial_kb, scene_variants
@@ -148,7 +149,7 @@ RENDERING_S = 2  # Retry-After while a worker renders a picture
     openapi_extra={"security": [{"ReadBearer": []}, {}]},  # the token is needed only if set
 )
 def get_snapshot(
-    name: Annotated[str, Path(pattern=r"^[a-z][a-z0-9_\-]{0,99}$")], services: ServicesDep
+    name: Annotated[str, Path(pattern=NAME_PATTERN)], services: ServicesDep
 ) -> Response:
     """A picture of the scene (simulated scenes; rendered by a worker or shipped with it). The
     first request asks a worker to render it and gets 202 with `Retry-After`."""

@@ -22,6 +22,7 @@ from app.ui import bench, cards, catalog, diffview, views
 from domains_store.db.models import TERMINAL, Domain, Job
 from domains_store.db.store import DomainNotFound, count_domains, get_domain
 from domains_store.model import KnowledgeBase
+from domains_store.names import NAME_PATTERN
 from domains_store.snapshots import (
     WHICH,
     job_picture,
@@ -38,7 +39,7 @@ templates.env.filters["short"] = lambda s: str(s)[:8]
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
 
-_NAME = r"^[a-z][a-z0-9_\-]{0,99}$"
+_NAME = NAME_PATTERN
 _JOB = r"^[0-9a-f\-]{1,36}$"
 
 
