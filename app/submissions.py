@@ -36,6 +36,11 @@ from scenarios.knowledge import initial_kb
 
 log = logging.getLogger(__name__)
 
+#: an accepted request of a batch: its index in the batch, its job row, its demonstration row
+Accepted = tuple[int, dict[str, Any], dict[str, Any] | None]
+#: per request of a batch: its job id, its error, or None while it is undecided
+Results = list[str | BaseException | None]
+
 
 @dataclass
 class Submission:
@@ -120,8 +125,8 @@ def _create(
     services: Services, conn: Connection, subs: list[Submission], domains: dict[str, DomainRow]
 ) -> list[str | BaseException]:
     """`create_jobs` once the batch's domains are read."""
-    results: list[str | BaseException | None] = [None] * len(subs)
-    accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]] = []
+    results: Results = [None] * len(subs)
+    accepted: list[Accepted] = []
     _add_missing_domains(services, conn, subs, domains, results)
     for i, sub in enumerate(subs):
         if results[i] is not None:
@@ -147,7 +152,7 @@ def _add_missing_domains(
     conn: Connection,
     subs: list[Submission],
     domains: dict[str, DomainRow],
-    results: list[str | BaseException | None],
+    results: Results,
 ) -> None:
     """Make each scene's default domain that `subs` name and that does not exist yet, and add
     it to `domains`; a request naming another unknown domain gets a 404 in `results` (so does
@@ -281,9 +286,9 @@ _COUNT_QUEUED = (
 def _admit(
     services: Services,
     conn: Connection,
-    accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]],
-    results: list[str | BaseException | None],
-) -> list[tuple[int, dict[str, Any], dict[str, Any] | None]]:
+    accepted: list[Accepted],
+    results: Results,
+) -> list[Accepted]:
     """The accepted jobs the queue has room for (METASKILL_MAX_QUEUED_JOBS); the others get
     a 429 with Retry-After. One count per batch."""
     limit = services.settings.max_queued_jobs
@@ -297,8 +302,8 @@ def _admit(
 def _store(
     services: Services,
     conn: Connection,
-    accepted: list[tuple[int, dict[str, Any], dict[str, Any] | None]],
-    results: list[str | BaseException | None],
+    accepted: list[Accepted],
+    results: Results,
 ) -> list[int]:
     """Insert the accepted jobs in one transaction; on a conflict, one by one so that only the
     conflicting ones fail. Returns the indexes (into `accepted`) of those stored."""
@@ -344,8 +349,8 @@ def _insert(conn: Connection, rows: list[tuple[dict[str, Any], dict[str, Any] | 
 def _enqueue(
     services: Services,
     conn: Connection,
-    stored: list[tuple[int, dict[str, Any], dict[str, Any] | None]],
-    results: list[str | BaseException | None],
+    stored: list[Accepted],
+    results: Results,
 ) -> None:
     """Queue the stored jobs in one Redis round trip; if Redis fails, they fail (in SQL too)."""
     if not stored:
