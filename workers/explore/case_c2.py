@@ -121,7 +121,9 @@ def adapt_failing_action(
         return ext
     binding = action.binding(bad.args)
     ground = [m.substitute(binding) for m in missing]
-    ctx.emit("preconditions_added", action=bad.action, preconditions=[str(m) for m in missing])
+    ctx.progress.emit(
+        "preconditions_added", action=bad.action, preconditions=[str(m) for m in missing]
+    )
     new_kb = generalize_action(ext.kb, bad, ctx.config.vocabulary, ground)
     changed = ext.changed_actions + ((bad.action,) if bad.action not in ext.changed_actions else ())
     return Extension(new_kb, ext.new_actions, changed)

@@ -8,7 +8,7 @@ import time
 from collections import Counter, OrderedDict, defaultdict
 from collections.abc import Callable, Collection, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import InitVar, dataclass, field, replace
 
 from domains_store.model import Atom, KnowledgeBase, Literal
 from workers.execution import execute_step
@@ -20,6 +20,9 @@ from workers.planning.base import Planner, PlanningTask, PlanResult
 from workers.world import World
 
 log = logging.getLogger(__name__)
+
+#: Where a run's events go: each is a dict with its kind as `event` and the time as `t`.
+EventSink = Callable[[dict[str, object]], None]
 
 
 #: the reason of a run that stopped at a prefix that failed before (restored, not re-run)
@@ -97,6 +100,44 @@ class SequenceRun:
         return self.goal_at is not None
 
 
+class Progress:
+    """Where one run reports: events to `on_event`, each with its kind (`event`) and the
+    seconds since `clock` started (`t`); an `iteration` event from `tick` when nothing was sent
+    for `interval_s`, so long work (sampling that finds nothing, refinement, verification) is
+    never silent; and `check_stop`, which raises Cancelled when `should_stop` says so."""
+
+    def __init__(
+        self,
+        clock: Clock,
+        on_event: EventSink | None = None,
+        should_stop: Callable[[], bool] | None = None,
+        interval_s: float = 2.0,
+    ) -> None:
+        self.clock = clock
+        self.on_event = on_event
+        self.should_stop = should_stop
+        self.interval_s = interval_s
+        #: what runs now, as `tick`'s events name it (the explorer sets it per phase)
+        self.phase = ""
+        self._last_t = 0.0
+
+    def emit(self, kind: str, **data: object) -> None:
+        """Send event `kind` with `data`."""
+        self._last_t = self.clock.elapsed()
+        if self.on_event is not None:
+            self.on_event({"event": kind, "t": round(self.clock.elapsed(), 3), **data})
+
+    def tick(self, **data: object) -> None:
+        """An `iteration` event with `phase` and `data`, if nothing was sent for `interval_s`."""
+        if self.clock.elapsed() - self._last_t >= self.interval_s:
+            self.emit("iteration", phase=self.phase, **data)
+
+    def check_stop(self) -> None:
+        """Raise Cancelled if the caller wants the run to stop."""
+        if self.should_stop is not None and self.should_stop():
+            raise Cancelled()
+
+
 @dataclass
 class ExplorationContext:
     """The resources of one exploration run, the configuration it runs with and the positions
@@ -104,11 +145,11 @@ class ExplorationContext:
 
     Resources: the knowledge and the goal explored for, the world (in `initial_state` at the
     start of every sequence run), the planner, the random source, the clock the budget is
-    measured on, the event sink, the counters and the execution cache. The configuration is
-    `config` itself (nothing of it is copied here); `positions` the temporary positions drawn,
-    and `sampler` what sampling draws with. What a phase of the exploration keeps (the objects
-    it observes, the prefixes it reached) is the phase's own and not held here; `phase` is
-    only the label progress events carry."""
+    measured on, where progress goes (`progress`: events to `on_event`, stop requests from
+    `should_stop`), the counters and the execution cache. The configuration is `config` itself
+    (nothing of it is copied here); `positions` the temporary positions drawn, and `sampler`
+    what sampling draws with. What a phase of the exploration keeps (the objects it observes,
+    the prefixes it reached) is the phase's own and not held here."""
 
     kb: KnowledgeBase
     world: World
@@ -117,42 +158,26 @@ class ExplorationContext:
     rng: random.Random
     initial_state: int
     config: ExplorerConfig = field(default_factory=ExplorerConfig)
-    on_event: Callable[[dict[str, object]], None] | None = None
-    should_stop: Callable[[], bool] | None = None
+    on_event: InitVar[EventSink | None] = None
+    should_stop: InitVar[Callable[[], bool] | None] = None
     clock: Clock = field(default_factory=Clock)
     counters: Counter[str] = field(default_factory=Counter)
+    progress: Progress = field(init=False)
     positions: PositionPool = field(init=False)
     exec_cache: ExecutionCache = field(init=False)
     sampler: Sampler = field(init=False)
-    #: the phase now running, as progress events name it (the explorer sets it)
-    phase: str = field(default="", init=False)
-    _last_event_t: float = field(default=0.0, init=False)
 
-    def __post_init__(self) -> None:
+    def __post_init__(
+        self, on_event: EventSink | None, should_stop: Callable[[], bool] | None
+    ) -> None:
+        self.progress = Progress(self.clock, on_event, should_stop, self.config.event_interval_s)
         self.positions = PositionPool(self.config.vocabulary.position_type)
         self.exec_cache = ExecutionCache(self.world)
         self.sampler = Sampler(self.world, self.rng, self.positions, self.config.vocabulary)
 
-    # --- time and events -------------------------------------------------------------
     def time_left(self) -> float:
         """Seconds of `config.budget_s` not yet spent."""
         return self.config.budget_s - self.clock.elapsed()
-
-    def check_stop(self) -> None:
-        """Raise Cancelled if the caller wants the run to stop."""
-        if self.should_stop is not None and self.should_stop():
-            raise Cancelled()
-
-    def emit(self, kind: str, **data: object) -> None:
-        self._last_event_t = self.clock.elapsed()
-        if self.on_event is not None:
-            self.on_event({"event": kind, "t": round(self.clock.elapsed(), 3), **data})
-
-    def tick(self, **data: object) -> None:
-        """An `iteration` event with `data` if nothing was sent for `config.event_interval_s`,
-        so long work (sampling that finds nothing, refinement, verification) is never silent."""
-        if self.clock.elapsed() - self._last_event_t >= self.config.event_interval_s:
-            self.emit("iteration", phase=self.phase, **data)
 
     # --- planning --------------------------------------------------------------------
     def plan(
@@ -166,7 +191,7 @@ class ExplorationContext:
         objects (and the domain's constants): a plan over fewer objects is valid over all of
         them and far cheaper to ground and search; if there is none, with every object."""
         self.counters["planner_calls"] += 1
-        self.tick(planner_calls=self.counters["planner_calls"])
+        self.progress.tick(planner_calls=self.counters["planner_calls"])
         with self.clock.timed("planner"):
             task = PlanningTask.from_kb(kb, init, goal)
             if focus is not None:
@@ -229,8 +254,8 @@ class ExplorationContext:
             if stop_at_goal and goal_at is not None:
                 return SequenceRun(resume_at, None, goal_at)
         for i in range(resume_at, len(steps)):
-            self.check_stop()
-            self.tick(executed_steps=self.counters["executed_steps"])
+            self.progress.check_stop()
+            self.progress.tick(executed_steps=self.counters["executed_steps"])
             step = steps[i]
             self.counters["executed_steps"] += 1
             with self.clock.timed("execution"):

@@ -133,7 +133,7 @@ class Explorer:
         ctx.world.restore(ctx.initial_state)
         measure_objects = self.relevant(ctx.kb, cfg.measure_radius)
         self.init = observe_state(ctx.world, ctx.kb, measure_objects)
-        ctx.emit("exploration_started", goal=[str(g) for g in ctx.goal])
+        ctx.progress.emit("exploration_started", goal=[str(g) for g in ctx.goal])
         result: ExplorationResult | None = None
         if self.failed_plan and ctx.time_left() > 0:
             prepend = case_c2.prepend_phase(
@@ -155,7 +155,7 @@ class Explorer:
             result = self.run_phase(self._radius_phase(radius, share, last)).result
         ctx.world.restore(ctx.initial_state)
         if result is None:
-            ctx.emit("exploration_finished", success=False)
+            ctx.progress.emit("exploration_finished", success=False)
             return ExplorationResult(
                 False,
                 ctx.kb,
@@ -163,7 +163,7 @@ class Explorer:
                 time_s=ctx.clock.elapsed(),
                 phases=self.phase_log,
             )
-        ctx.emit(
+        ctx.progress.emit(
             "exploration_finished",
             success=True,
             phase=result.phase,
@@ -361,7 +361,7 @@ class Explorer:
         loop = self._start(phase)
         result: ExplorationResult | None = None
         while self._elapsed(loop) < loop.budget_s:
-            self.ctx.check_stop()
+            self.ctx.progress.check_stop()
             if self._yields(loop):
                 break
             length = self._choose_length(
@@ -392,12 +392,12 @@ class Explorer:
         by a `phase_started` event."""
         ctx = self.ctx
         budget = min(phase.budget_s, ctx.time_left())
-        ctx.phase = phase.name
+        ctx.progress.phase = phase.name
         t_start = ctx.clock.elapsed()
         n_given = len(phase.given)
         l_min, l_max = phase.lengths
         lengths = list(range(max(l_min, n_given, 1), max(l_max, n_given, 1) + 1))
-        ctx.emit(
+        ctx.progress.emit(
             "phase_started",
             phase=phase.name,
             budget_s=round(budget, 2),
@@ -426,7 +426,7 @@ class Explorer:
             or spent >= cfg.unproductive_share * loop.budget_s
         ):
             counters["yielded"] += 1
-            ctx.emit("phase_yielded", phase=name, samples=counters["samples"])
+            ctx.progress.emit("phase_yielded", phase=name, samples=counters["samples"])
             log.info(
                 "phase %s: nothing to execute after %d samples; leaving it",
                 name,
@@ -439,7 +439,7 @@ class Explorer:
             and counters["executed"] >= cfg.futile_runs
         ):
             counters["yielded"] += 1
-            ctx.emit("phase_yielded", phase=name, executed=counters["executed"])
+            ctx.progress.emit("phase_yielded", phase=name, executed=counters["executed"])
             log.info(
                 "phase %s: %d runs, none reached the goal; leaving it", name, counters["executed"]
             )
@@ -461,7 +461,7 @@ class Explorer:
             unproductive = counters["samples"] >= cfg.unproductive_samples
             if phase.may_yield and not counters["executed"] and unproductive:
                 break
-            ctx.tick(n=loop.n, length=length, **dict(counters))
+            ctx.progress.tick(n=loop.n, length=length, **dict(counters))
             counters["samples"] += 1
             limit = length if phase.given else max(2, cfg.l_max)
             usable = {s: k for s, k in loop.store(length).items() if len(k) < limit}
@@ -489,7 +489,7 @@ class Explorer:
             loop.duplicate_runs[length] += 1
             if loop.duplicate_runs[length] >= cfg.exhausted_after:
                 loop.exhausted.add(length)
-                ctx.emit("length_exhausted", phase=phase.name, length=length)
+                ctx.progress.emit("length_exhausted", phase=phase.name, length=length)
         return None
 
     def _complete(self, loop: _Loop, length: int, keys: list[Step]) -> _Executed | None:
@@ -526,7 +526,7 @@ class Explorer:
         name = loop.phase.name
         loop.counters["stuck"] += 1
         loop.stuck_at = executed.completion.steps[run.failed_at]
-        self.ctx.emit("phase_stuck", phase=name, step=str(loop.stuck_at))
+        self.ctx.progress.emit("phase_stuck", phase=name, step=str(loop.stuck_at))
         log.info("phase %s: every sample fails at one known step; leaving it", name)
         return True
 
@@ -543,11 +543,13 @@ class Explorer:
         if run.failed_at is None:
             counters["plan_success"] += 1
         if loop.n % 10 == 0:
-            ctx.emit("iteration", phase=name, n=loop.n, length=length, **dict(counters))
+            ctx.progress.emit("iteration", phase=name, n=loop.n, length=length, **dict(counters))
         if not run.reached:
             return None
         counters["goal_reached"] += 1
-        ctx.emit("goal_reached", phase=name, n=loop.n, sequence=[str(s) for s in completion.steps])
+        ctx.progress.emit(
+            "goal_reached", phase=name, n=loop.n, sequence=[str(s) for s in completion.steps]
+        )
         result = self.succeed(loop.phase, kb, completion, run, loop.reached)
         if result is None:
             counters["extension_failed"] += 1
@@ -565,7 +567,9 @@ class Explorer:
                 **dict(loop.counters),
             }
         )
-        self.ctx.emit("phase_finished", phase=name, success=result is not None, iterations=loop.n)
+        self.ctx.progress.emit(
+            "phase_finished", phase=name, success=result is not None, iterations=loop.n
+        )
 
     # --- after success -----------------------------------------------------------------
     def succeed(
@@ -604,7 +608,7 @@ class Explorer:
                 ext, alternatives = self._extend(phase, kb, completion, candidates, scope.observed)
             except (ExtensionRejected, PositionConflict) as exc:
                 ctx.counters["extensions_rejected"] += 1
-                ctx.emit("extension_rejected", phase=phase.name, reason=str(exc))
+                ctx.progress.emit("extension_rejected", phase=phase.name, reason=str(exc))
                 log.info("phase %s: extension rejected: %s", phase.name, exc)
                 return None
         found = ExplorationResult(

@@ -145,7 +145,9 @@ def explore(host: PhaseHost, budget: float) -> ExplorationResult | None:
             }
         )
         return None
-    ctx.emit("generalization_candidate", action=candidate.action, given=dict(candidate.given))
+    ctx.progress.emit(
+        "generalization_candidate", action=candidate.action, given=dict(candidate.given)
+    )
     reuse = reused_positions(ctx, candidate)
     t_phase = ctx.clock.elapsed()
 
@@ -190,7 +192,9 @@ def explore(host: PhaseHost, budget: float) -> ExplorationResult | None:
     other = plan_candidate(ctx, narrowed, host.init) if narrowed is not relaxed else None
     if other is not None and other != candidate and left() > 0:
         relaxed, candidate = narrowed, other
-        ctx.emit("generalization_candidate", action=candidate.action, given=dict(candidate.given))
+        ctx.progress.emit(
+            "generalization_candidate", action=candidate.action, given=dict(candidate.given)
+        )
         reuse = reused_positions(ctx, candidate)
         end = host.run_phase(
             phase("generalize-other", left() / 2, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
@@ -305,11 +309,13 @@ def by_plans(
     taken: list[Role] = []
     tried = 0
     result: ExplorationResult | None = None
-    ctx.phase = name
-    ctx.emit("phase_started", phase=name, budget_s=round(budget, 2), relevant=list(relevant))
+    ctx.progress.phase = name
+    ctx.progress.emit(
+        "phase_started", phase=name, budget_s=round(budget, 2), relevant=list(relevant)
+    )
     while tried < host.config.generalize_plans and ctx.clock.elapsed() - t0 < budget:
-        ctx.check_stop()
-        ctx.tick(n=tried, length=0)
+        ctx.progress.check_stop()
+        ctx.progress.tick(n=tried, length=0)
         work = without_roles(ctx.kb, relaxed, taken)
         planned = ctx.plan(work, host.init, ctx.goal)
         if not planned.solved or not planned.plan:
@@ -320,7 +326,7 @@ def by_plans(
             break  # nothing to generalize: the sampling phases explore
         tried += 1
         host.count_iteration()
-        ctx.emit(
+        ctx.progress.emit(
             "generalization_candidate",
             action=roles[-1].action,
             given={str(r.param): r.obj for r in roles if r.action == roles[-1].action},
@@ -335,7 +341,7 @@ def by_plans(
         run = ctx.run_sequence(work, steps)
         if run.reached and run.goal_at is not None and run.goal_at >= 0:
             main = tuple(steps[: run.goal_at + 1])
-            ctx.emit("goal_reached", phase=name, n=tried, sequence=[str(s) for s in main])
+            ctx.progress.emit("goal_reached", phase=name, n=tried, sequence=[str(s) for s in main])
             completion = Completion((), main, (len(main) - 1,))
             # what refinement's trials reach is of no use to a later phase: dropped
             reached: list[Reached] = []
@@ -349,7 +355,7 @@ def by_plans(
             why = f"step {at} {steps[at]} " + (
                 f"failed: {run.reason}" if run.failed_at is not None else "left the goal false"
             )
-        ctx.emit(
+        ctx.progress.emit(
             "generalization_failed",
             phase=name,
             roles=[str(r) for r in back],
@@ -366,7 +372,7 @@ def by_plans(
             "roles_taken_back": [str(r) for r in taken],
         }
     )
-    ctx.emit("phase_finished", phase=name, success=result is not None, iterations=tried)
+    ctx.progress.emit("phase_finished", phase=name, success=result is not None, iterations=tried)
     return without_roles(ctx.kb, relaxed, taken), result
 
 

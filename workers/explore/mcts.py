@@ -41,7 +41,7 @@ from fractions import Fraction
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.execution import execute_step
-from workers.explore.context import Cancelled, Clock
+from workers.explore.context import Cancelled, Clock, EventSink, Progress
 from workers.explore.observation import observe_state
 from workers.explore.positions import PositionPool
 from workers.explore.sampling import (
@@ -72,8 +72,6 @@ BBOX_INFLATION = 0.1
 MAX_BINDINGS = 20000
 #: Emit a progress event every this many iterations.
 PROGRESS_EVERY = 25
-
-EventSink = Callable[[dict[str, object]], None]
 
 
 def widening_expands(n_visits: int, alpha: float) -> bool:
@@ -236,9 +234,10 @@ class _Search:
     ) -> None:
         self.kb, self.world, self.goal = kb, world, goal
         self.budget_s, self.max_depth, self.alpha, self.c = budget_s, max_depth, alpha, c
-        self.on_event, self.should_stop, self.trace = on_event, should_stop, trace
+        self.trace = trace
         self.rng = random.Random(seed)
         self.clock = Clock()
+        self.progress = Progress(self.clock, on_event, should_stop)
         self.vocabulary = vocabulary
         #: the positions sampled in the nodes, drawn as exploration draws them
         self.positions = PositionPool(vocabulary.position_type)
@@ -601,8 +600,7 @@ class _Search:
         Returns (terminal node, path) or None if the budget ran out mid-way."""
         node, path = root, [root]
         while True:
-            if self.should_stop is not None and self.should_stop():
-                raise Cancelled()
+            self.progress.check_stop()
             if self.clock.elapsed() >= self.budget_s:
                 return None
             node.visits += 1
@@ -646,10 +644,6 @@ class _Search:
                 self.counters["frees"] += 1
                 n.state_id = None
 
-    def _emit(self, kind: str, **data: object) -> None:
-        if self.on_event is not None:
-            self.on_event({"event": kind, "t": round(self.clock.elapsed(), 3), **data})
-
     def run(self) -> MCTSResult:
         """The search. After: the world is in its initial state and no saved state is left."""
         sim0 = self.world.sim_time_s
@@ -676,7 +670,7 @@ class _Search:
                 if got[0].goal:
                     success, reason = got[0], "goal"
                 elif self.counters["iterations"] % PROGRESS_EVERY == 0:
-                    self._emit("mcts", phase="MCTS", n=self.counters["iterations"])
+                    self.progress.emit("mcts", phase="MCTS", n=self.counters["iterations"])
             elapsed = self.clock.elapsed()
         finally:
             self._release(root)
@@ -692,7 +686,7 @@ class _Search:
             self._metrics(elapsed),
             reason,
         )
-        self._emit("mcts_finished", success=result.success, n=result.iterations)
+        self.progress.emit("mcts_finished", success=result.success, n=result.iterations)
         log.info(
             "MCTS %s after %.2f s, %d iterations, %d expansions",
             "succeeded" if result.success else f"stopped ({reason})",
