@@ -4,12 +4,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from domains_store.model import Atom, Literal
 from domains_store.pddl_parse import parse_domain
 from domains_store.pddl_render import render_domain
 from domains_store.serialize import loads
 from workers.explore.context import Step
 from workers.explore.generalization import relax_types
-from workers.explore.roles import Role, roles_used, without_roles
+from workers.explore.roles import (
+    Role,
+    roles_for_effect,
+    roles_used,
+    similar_size,
+    without_roles,
+)
 
 PRIOR_C1 = Path(__file__).resolve().parents[1] / "data" / "kb_after_c1.json"
 PLACE_INSIDE = ("pos-1-2", "robot1", "{obj}", "grasp0", "container1", "lid1", "table")
@@ -49,3 +56,43 @@ def test_a_role_taken_back_from_one_action_stays_for_the_others() -> None:
     assert parse_domain(render_domain(narrowed.domain)).name == narrowed.domain.name
     # nothing to take back: the same knowledge
     assert without_roles(kb, relaxed, []) is relaxed
+
+
+def test_the_roles_an_effect_rests_on_are_its_parameters() -> None:
+    kb = loads(PRIOR_C1.read_text())
+    relaxed = relax_types(kb, ("duck", "container2"), ())
+    # lid1's part played by the duck, container1's by container2, on the real table
+    step = Step("place-on-1", ("pos-1-1", "robot1", "duck", "grasp0", "container2", "table"))
+    roles = roles_used(kb, relaxed, [step])
+    assert set(roles) == {
+        Role("place-on-1", "?lid1", "duck"),
+        Role("place-on-1", "?container1", "container2"),
+    }
+    landed = Literal(Atom("on", ("table", "duck")), True)
+    assert roles_for_effect(relaxed, step, roles, landed) == [Role("place-on-1", "?lid1", "duck")]
+    lifted_off = Literal(Atom("on", ("container2", "duck")), False)
+    assert set(roles_for_effect(relaxed, step, roles, lifted_off)) == set(roles)
+    # an effect of no lifted effect (from a step inside): the roles of the objects it names
+    other = Literal(Atom("clear", ("container2",)), True)
+    assert roles_for_effect(relaxed, step, roles, other) == [
+        Role("place-on-1", "?container1", "container2")
+    ]
+
+
+def test_roles_are_counted_against_the_kb_after_narrowing() -> None:
+    kb = loads(PRIOR_C1.read_text())
+    relaxed = relax_types(kb, ("duck",), ())
+    narrowed = without_roles(kb, relaxed, [Role("place-inside-1", "?cube1", "duck")])
+    # the learned objects play their own parts in the narrowed action: no role
+    assert roles_used(kb, narrowed, [_step("place-inside-1", PLACE_INSIDE, "cube1")]) == []
+
+
+def test_a_part_is_played_by_an_object_of_a_like_size() -> None:
+    cube = ((0.0, 0.0, 0.0), (0.064, 0.064, 0.05))
+    duck = ((1.0, 1.0, 0.0), (1.055, 1.074, 0.07))  # turned: extents compare sorted
+    table = ((0.0, 0.0, 0.0), (1.5, 1.0, 0.63))
+    container = ((0.0, 0.0, 0.6), (0.302, 0.202, 0.702))
+    assert similar_size(cube, duck, 3.0) and similar_size(duck, cube, 3.0)
+    assert not similar_size(container, table, 3.0)
+    assert not similar_size(duck, container, 3.0)
+    assert similar_size(duck, container, 10.0)

@@ -68,7 +68,10 @@ class ExplorerConfig:
     futile_runs: int = 40
     #: generalization first executes at most this many plans of the relaxed knowledge as
     #: they are, taking back after each failure the roles it relied on
-    generalize_plans: int = 4
+    generalize_plans: int = 8
+    #: generalization lets an object play a part another played only if their boxes' extents
+    #: are within this factor (0: any object, as in a world without geometry)
+    role_size_ratio: float = 3.0
     #: long work sends a progress event at least this often (seconds)
     event_interval_s: float = 2.0
     refine: bool = True

@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 
-from domains_store.model import ROOT_TYPE, Atom, KnowledgeBase
+from domains_store.model import ROOT_TYPE, Atom, KnowledgeBase, Literal
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from workers.execution import execute_step
 from workers.explore.completion import Completion, Reached
-from workers.explore.config import LengthStrategy
+from workers.explore.config import ExplorerConfig, LengthStrategy
 from workers.explore.context import ExplorationContext
 from workers.explore.extension import (
     Extension,
@@ -32,9 +33,16 @@ from workers.explore.extension import (
     next_extension_number,
 )
 from workers.explore.phase import ExplorationResult, KeyAction, Phase, PhaseHost
-from workers.explore.roles import Role, roles_used, without_roles
+from workers.explore.roles import (
+    Role,
+    roles_for_effect,
+    roles_used,
+    similar_size,
+    without_roles,
+)
 from workers.explore.sampling import transfer_position
 from workers.explore.step import Step
+from workers.world import Box, GeometricWorld
 
 log = logging.getLogger(__name__)
 
@@ -44,11 +52,14 @@ def relax_types(
     entities: Sequence[str],
     others: Sequence[str],
     vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+    may_play: Callable[[str, str], bool] | None = None,
 ) -> KnowledgeBase:
     """The KB for generalization: goal entities may fill any learned parameter of their kind
     (they get every learned sub-type of the types they have, e.g. `item-cube1-1`), other relevant
     objects that have no learned role yet every learned parameter type below their first type,
-    and learned actions keep their learned positions but may use them with any objects."""
+    and learned actions keep their learned positions but may use them with any objects.
+    With `may_play(obj, holder)`, an object gets a learned type only if it may play the part
+    of an object that has it (see `roles.similar_size`)."""
     domain = kb.domain
     h = domain.hierarchy
     param_types = sorted(
@@ -56,6 +67,17 @@ def relax_types(
     )
     # Learned roles only: the duck may play the cube's part, not become a drawer.
     learned = set(param_types)
+    holders: dict[str, list[str]] = {}
+    for o, have in kb.all_objects():
+        for t in have:
+            if t in learned:
+                holders.setdefault(t, []).append(o)
+
+    def plausible(obj: str, t: str) -> bool:
+        if may_play is None:
+            return True
+        return any(may_play(obj, holder) for holder in holders.get(t, ()))
+
     for e in entities:
         types = kb.object_types.get(e)
         if not types:
@@ -68,6 +90,7 @@ def relax_types(
                 if t.name in learned
                 and not vocabulary.is_position_type(domain, t.name)
                 and any(h.known(b) and h.is_subtype(t.name, b) for b in types)
+                and plausible(e, t.name)
             ],
         )
     for o in others:
@@ -80,7 +103,12 @@ def relax_types(
             # parameters explodes)
             continue
         kb = kb.with_object_types(
-            o, [t for t in param_types if t != types[0] and h.is_subtype(t, types[0])]
+            o,
+            [
+                t
+                for t in param_types
+                if t != types[0] and h.is_subtype(t, types[0]) and plausible(o, t)
+            ],
         )
     # Learned positions stay tied to their actions, but no longer to the objects.
     metas = tuple(
@@ -134,7 +162,7 @@ def explore(host: PhaseHost, budget: float) -> ExplorationResult | None:
     t0 = time.perf_counter()
     # The closest objects are the likeliest to play the parts the learned action needs.
     relevant = host.relevant(kb, min(host.config.radii))
-    relaxed = relax_types(kb, host.entities, relevant, vocabulary)
+    relaxed = relax_types(kb, host.entities, relevant, vocabulary, may_play(ctx, host.config))
     candidate = plan_candidate(ctx, relaxed, host.init)
     if candidate is None:
         host.log_phase(
@@ -289,10 +317,11 @@ def by_plans(
     """Plans with the relaxed knowledge, executed as they are (at most
     `config.generalize_plans` of them, within `budget`): the `generalize-plan` phase. A plan
     whose execution reaches the goal and whose generalization verifies is the result. When one
-    fails, the roles its failing step gave objects are taken back (every role it used, if it
-    ran through without the goal or what it taught did not verify) and the next plan is made
-    without them: the duck is not set down where the cube was, but the lid may still come off
-    it as off the cube.
+    fails, roles its failing step gave objects are taken back: those the effect that did not
+    happen rests on, or all of the step's if its skill failed (every role of the plan if it ran
+    through without the goal or what it taught did not verify). The next plan is made without
+    them: the duck is not set down where the cube was, but the lid may still come off it as
+    off the cube.
 
     Returns the relaxed knowledge without the roles taken back, and the result (None if no
     plan was learned). After: the phase's summary is logged, each plan executed counted as an
@@ -345,7 +374,13 @@ def by_plans(
             back, why = roles, "what it taught did not verify"
         else:
             at = run.failed_at if run.failed_at is not None else len(steps) - 1
-            back = roles_used(ctx.kb, work, steps[at : at + 1], vocabulary) or roles
+            mine = roles_used(ctx.kb, work, steps[at : at + 1], vocabulary)
+            missing = missing_effect(ctx, work, steps, at) if mine else None
+            # Of the step's roles, the ones the effect that did not happen rests on (container2
+            # as the table the lid was to land on, not the duck as the cube it uncovers); all
+            # of them if the skill itself failed.
+            named = roles_for_effect(work, steps[at], mine, missing) if missing else []
+            back = named or mine or roles
             why = f"step {at} {steps[at]} " + (
                 f"failed: {run.reason}" if run.failed_at is not None else "left the goal false"
             )
@@ -368,6 +403,50 @@ def by_plans(
     )
     ctx.emit("phase_finished", phase=name, success=result is not None, iterations=tried)
     return without_roles(ctx.kb, relaxed, taken), result
+
+
+def missing_effect(
+    ctx: ExplorationContext, kb: KnowledgeBase, steps: Sequence[Step], at: int
+) -> Literal | None:
+    """The effect whose absence made `steps[at]` fail: the step is executed again after the
+    steps before it (restored from the execution cache). None if it failed otherwise (a skill
+    that could not run) or does not fail again.
+
+    After: the world is where that step left it."""
+    before = ctx.run_sequence(kb, steps[:at], stop_at_goal=False)
+    if before.failed_at is not None:
+        return None
+    step = steps[at]
+    rep = execute_step(ctx.world, kb, step.pddl, dict(step.continuous), index=at)
+    return None if rep.success else rep.failed_effect
+
+
+def may_play(ctx: ExplorationContext, config: ExplorerConfig) -> Callable[[str, str], bool] | None:
+    """Whether an object may play a part another played, by their sizes in the initial state
+    (`roles.similar_size` within `config.role_size_ratio`); None (any may) in a world without
+    geometry or with the ratio 0.
+
+    After: the world is in its initial state."""
+    ratio = config.role_size_ratio
+    world = ctx.world
+    if ratio <= 0 or not isinstance(world, GeometricWorld):
+        return None
+    world.restore(ctx.initial_state)
+    boxes: dict[str, Box | None] = {}
+
+    def box(name: str) -> Box | None:
+        if name not in boxes:
+            try:
+                boxes[name] = world.bounding_box(name)
+            except KeyError:
+                boxes[name] = None
+        return boxes[name]
+
+    def check(obj: str, holder: str) -> bool:
+        a, b = box(obj), box(holder)
+        return a is None or b is None or similar_size(a, b, ratio)
+
+    return check
 
 
 def extension(ctx: ExplorationContext, completion: Completion) -> Extension:

@@ -12,9 +12,10 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 
-from domains_store.model import KnowledgeBase, Param, TypeDef
+from domains_store.model import KnowledgeBase, Literal, Param, TypeDef
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.explore.step import Step
+from workers.world import Box
 
 
 @dataclass(frozen=True, order=True)
@@ -39,14 +40,15 @@ def roles_used(
     """The roles `steps` (a plan with `relaxed`) give objects that `kb` does not: for every
     learned action in `steps`, each parameter not of `vocabulary`'s position type whose object
     has no type of `kb` at or below the parameter's type. In order of first use, without
-    repeats."""
-    h = relaxed.domain.hierarchy
+    repeats. The parameter types are `kb`'s: `relaxed` may have narrowed them."""
     known = dict(kb.all_objects())
     out: list[Role] = []
     for step in steps:
         if relaxed.domain.meta_action(step.action) is None:
             continue
-        action = relaxed.domain.action(step.action)
+        own = kb.domain.meta_action(step.action)
+        action = own.action if own is not None else relaxed.domain.action(step.action)
+        h = (kb if own is not None else relaxed).domain.hierarchy
         binding = action.binding(step.args)
         for p in action.parameters:
             if vocabulary.is_position_type(relaxed.domain, p.type):
@@ -93,3 +95,37 @@ def without_roles(
         params = tuple(Param(p.name, sub) if p.name == param else p for p in action.parameters)
         domain = domain.with_meta_action(replace(meta, action=replace(action, parameters=params)))
     return replace(relaxed, domain=domain, objects=tuple((o, tuple(t)) for o, t in objects.items()))
+
+
+def roles_for_effect(
+    relaxed: KnowledgeBase, step: Step, roles: Sequence[Role], effect: Literal
+) -> list[Role]:
+    """Of `roles` (of `step`), the ones the ground `effect` of `step` rests on: the roles of
+    the parameters of the action's effects that ground to it (the table of "the lid is on the
+    table", not the cube the lid uncovers). If no effect of the action grounds to it (it came
+    from a step inside), the roles of the objects it names."""
+    action = relaxed.domain.action(step.action)
+    binding = action.binding(step.args)
+    params = {
+        a
+        for lifted in action.effects
+        if lifted.substitute(binding) == effect
+        for a in lifted.atom.args
+        if a.startswith("?")
+    }
+    if params:
+        return [r for r in roles if r.param in params]
+    return [r for r in roles if r.obj in effect.atom.args]
+
+
+def similar_size(a: Box, b: Box, ratio: float) -> bool:
+    """True if boxes `a` and `b` have extents within `ratio` of each other, largest with
+    largest, smallest with smallest: the duck may stand in for the cube, not for the table it
+    stands on or the container it goes into."""
+    ea = sorted((hi - lo for lo, hi in zip(a[0], a[1], strict=True)), reverse=True)
+    eb = sorted((hi - lo for lo, hi in zip(b[0], b[1], strict=True)), reverse=True)
+    for x, y in zip(ea, eb, strict=True):
+        small, large = min(x, y), max(x, y)
+        if large > ratio * max(small, 1e-6):
+            return False
+    return True
