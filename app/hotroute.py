@@ -33,7 +33,8 @@ class HotPath:
 class HotPaths:
     """ASGI middleware: the common case of the hot write routes (POST /goals and
     /demonstrations) goes straight to its endpoint, past FastAPI's exception, routing and
-    request-handling layers (in-process, the app's part of a request went from 48 to 26 us).
+    request-handling layers (in-process, the app's part of a request is a quarter to a third of
+    what it is through FastAPI 0.168's routing: BENCHMARKS.md, issue 17).
 
     A request is taken when it is a POST to one of `paths`, its content type is exactly
     `application/json`, its check passes and its body validates; everything else goes on to
