@@ -3,8 +3,8 @@ its fields and what it means, for the API documentation (a test keeps this list 
 
 Each event is one SSE message: `id:` its number in the job's stream (send it back as
 `Last-Event-ID` to resume after it), `event:` its type, `data:` a JSON object with `type` and
-the fields below. The exploration's own events also carry `event` (the same name) and `t`
-(seconds since the goal's exploration started)."""
+the fields below. The exploration's own events also carry `t` (seconds since the goal's run
+started). Every emitter, in the API, the worker and the explorer, names the kind `type`."""
 
 from __future__ import annotations
 

@@ -2,9 +2,10 @@
 MCTS baseline. The API's schema, the CLI's choices, the benchmarks and the workers all read
 this table; it is plain data, so listing the methods imports nothing of the workers.
 
-An exploration variant is a preset of the explorer (`workers.explore.config.preset`). A search
-baseline names its `runner` ("module:attr", resolved by `workers.explore.methods`): the
-function that searches for a goal planning did not reach; it never extends the knowledge.
+Every method names its `runner` ("module:attr", resolved by `workers.explore.methods`): the
+function that reaches a goal planning did not reach. The exploration variants share one runner,
+each with its preset of the explorer (`workers.explore.config.preset`, built from the fields
+below); a search baseline has its own and never extends the knowledge.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class MethodSpec:
-    """One method: its name, what it is, and either its explorer preset or its runner."""
+    """One method: its name, what it is, its runner and, for an exploration variant, its
+    explorer preset."""
 
     name: str
     description: str
@@ -24,13 +26,10 @@ class MethodSpec:
     #: key actions never include the scene's deny-listed skills (completion adds them)
     deny_scene_skills: bool = True
     use_demonstration: bool = False
-    #: a search baseline's function ("module:attr"); None for an exploration variant
-    runner: str | None = None
-
-    @property
-    def explores(self) -> bool:
-        """True for an exploration variant (it may extend the knowledge)."""
-        return self.runner is None
+    #: the function that reaches the goal once planning failed ("module:attr")
+    runner: str = "workers.explore.goal_run:explore_goal"
+    #: an exploration variant (it may extend the knowledge); False for a search baseline
+    explores: bool = True
 
 
 _SPECS = (
@@ -44,7 +43,8 @@ _SPECS = (
     MethodSpec(
         "MCTS",
         "the MCTS baseline over the basic skills (never learns)",
-        runner="workers.explore.api:search_mcts",
+        runner="workers.explore.mcts:search_mcts",
+        explores=False,
     ),
 )
 

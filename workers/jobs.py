@@ -107,8 +107,6 @@ class Progress:
         self.lock = threading.Lock()
 
     def __call__(self, event: dict[str, Any]) -> None:
-        if "type" not in event:  # the explorer names its events under "event"
-            event = {"type": str(event.get("event", "progress")), **event}
         with self.lock:
             self.count += 1
             kind = str(event.get("type", "event"))

@@ -21,7 +21,7 @@ def explore_progress(line: ProgressLine, budget: float) -> Callable[[dict[str, o
     t0 = time.monotonic()
 
     def on_event(e: dict[str, object]) -> None:
-        kind = e.get("event")
+        kind = e.get("type")
         phase = e.get("phase")
         upd: dict[str, object] = {}
         if kind == "planning":
@@ -293,7 +293,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             t0 = time.monotonic()
 
             def on_event(e: dict[str, object]) -> None:
-                phase = e.get("phase") or e.get("event")
+                phase = e.get("phase") or e.get("type")
                 it = f" it {e['n']}" if isinstance(e.get("n"), int) else ""
                 line.update(phase=f"{phase}{it} {time.monotonic() - t0:.0f}/{budget:.0f} s")
 

@@ -145,7 +145,7 @@ def test_demonstration_narrows_the_search(planner) -> None:  # type: ignore[no-u
         kb, world, GoalRequest(goal, method="OFL", budget_s=60, seed=0, l_max=2), planner=planner
     )
     assert out.status == "learned" and "demonstration" in out.message
-    assert next(e["phase"] for e in events if e["event"] == "phase_started") == "demonstration"
+    assert next(e["phase"] for e in events if e["type"] == "phase_started") == "demonstration"
     assert out.metrics["iterations"] <= plain.metrics["iterations"]
     with pytest.raises(ValueError, match="unknown skill"):
         Demonstration.parse("fly p=probe1").check(kb)

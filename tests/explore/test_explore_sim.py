@@ -56,7 +56,7 @@ def test_c2_from_the_c1_prior_takes_the_generalization_path() -> None:
         assert "generalize" in out.message
         assert out.new_actions == []
         assert "place-inside-1" in out.changed_actions
-        candidates = [e for e in events if e["event"] == "generalization_candidate"]
+        candidates = [e for e in events if e["type"] == "generalization_candidate"]
         assert candidates and candidates[0]["action"] == "place-inside-1"
         # The duck now carries the type the learned action asks for, and plans reach the goal.
         cube_type = next(

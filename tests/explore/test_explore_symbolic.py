@@ -179,7 +179,7 @@ def test_demonstration_narrows_the_search(planner) -> None:
         kb, world, GoalRequest(goal, method="OFL", budget_s=60, seed=0, l_max=2), planner=planner
     )
     assert out.status == "learned" and "demonstration" in out.message
-    started = [e["phase"] for e in events if e["event"] == "phase_started"]
+    started = [e["phase"] for e in events if e["type"] == "phase_started"]
     assert started[0] == "demonstration"
     assert out.metrics["iterations"] <= plain.metrics["iterations"]
     with pytest.raises(ValueError, match="unknown skill"):

@@ -48,7 +48,7 @@ def test_a_learned_goal_is_verified_recorded_and_rechecked(pantry, planner) -> N
         on_event=events.append,
     )
     assert second.status == "learned", second.message
-    checked = [e["goal"] for e in events if e["event"] == "verification"]
+    checked = [e["goal"] for e in events if e["type"] == "verification"]
     assert "(inside container1 cube1)" in checked, "the earlier goal was re-checked"
     assert {g.goal_text for g in second.kb.goals} == {
         "(inside container1 cube1)",
@@ -131,7 +131,7 @@ def test_a_record_the_old_knowledge_fails_too_is_dropped_not_blocking(pantry) ->
     )
     assert out.status == "learned", out.message
     assert impossible.key not in out.kb.goal_index
-    assert any(e["event"] == "record_dropped" for e in events)
+    assert any(e["type"] == "record_dropped" for e in events)
 
 
 def test_no_verified_extension_means_not_learned_and_the_knowledge_unchanged(pantry) -> None:  # type: ignore[no-untyped-def]
@@ -187,9 +187,9 @@ def test_a_phase_that_finds_nothing_to_execute_yields_and_is_never_silent(pantry
     log = e.phase_log[-1]
     assert log["yielded"] == 1 and log["samples"] == 30 and not log.get("executed")
     assert log["time_s"] < 30.0
-    ticks = [ev for ev in events if ev["event"] == "iteration" and ev["phase"] == "test"]
+    ticks = [ev for ev in events if ev["type"] == "iteration" and ev["phase"] == "test"]
     assert len(ticks) >= 29, "every sample reported (event_interval_s=0)"
-    assert any(ev["event"] == "phase_yielded" for ev in events)
+    assert any(ev["type"] == "phase_yielded" for ev in events)
     # the last phase never yields: it spends its budget
     events.clear()
     e = explorer()

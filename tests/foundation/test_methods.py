@@ -1,5 +1,5 @@
 """One table of methods (`domains_store.methods`): the API's schema, the explorer's presets and
-the search baselines' runners all follow it."""
+the runners all follow it."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import pytest
 from app.schemas import GoalIn
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES, METHODS, get_method
 from workers.explore.config import PRESETS, preset
-from workers.explore.methods import search_runner
+from workers.explore.goal_run import explore_goal
+from workers.explore.methods import method_runner
 
 
 def test_the_schema_accepts_exactly_the_table() -> None:
@@ -19,14 +20,14 @@ def test_the_schema_accepts_exactly_the_table() -> None:
     assert GoalIn.model_fields["method"].default == DEFAULT_METHOD
 
 
-def test_every_method_has_a_preset_or_a_runner() -> None:
+def test_every_method_has_a_runner_and_every_variant_a_preset() -> None:
     assert set(PRESETS) == {n for n, s in METHODS.items() if s.explores}
     for name, spec in METHODS.items():
-        runner = search_runner(name)
-        assert (runner is None) == spec.explores, name
-        if runner is not None:
-            assert callable(runner)
-        else:
+        runner = method_runner(name)
+        assert callable(runner)
+        # the exploration variants share one runner; a search baseline has its own
+        assert (runner is explore_goal) == spec.explores, name
+        if spec.explores:
             assert preset(name).use_demonstration == spec.use_demonstration
 
 
@@ -35,4 +36,4 @@ def test_names_are_case_blind_and_unknown_ones_named() -> None:
     with pytest.raises(KeyError, match="known: OA, ONA, OFL, OFLA, OD, MCTS"):
         get_method("xyz")
     with pytest.raises(KeyError):
-        search_runner("xyz")
+        method_runner("xyz")

@@ -125,7 +125,7 @@ class Progress:
         """Send event `kind` with `data`."""
         self._last_t = self.clock.elapsed()
         if self.on_event is not None:
-            self.on_event({"event": kind, "t": round(self.clock.elapsed(), 3), **data})
+            self.on_event({"type": kind, "t": round(self.clock.elapsed(), 3), **data})
 
     def tick(self, **data: object) -> None:
         """An `iteration` event with `phase` and `data`, if nothing was sent for `interval_s`."""

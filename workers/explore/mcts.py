@@ -37,11 +37,13 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 from workers.execution import execute_step
 from workers.explore.context import Cancelled, Clock, EventSink, Progress
+from workers.explore.goal import GoalOutcome
 from workers.explore.observation import observe_state
 from workers.explore.positions import PositionPool
 from workers.explore.sampling import (
@@ -53,9 +55,13 @@ from workers.explore.sampling import (
     sample_position,
     static_predicates,
 )
+from workers.explore.scene_info import scene_vocabulary
 from workers.explore.step import Step
 from workers.explore.verification import goal_entities
 from workers.world import GeometricWorld, World
+
+if TYPE_CHECKING:
+    from workers.explore.goal_run import GoalRun
 
 log = logging.getLogger(__name__)
 
@@ -755,3 +761,33 @@ def run_mcts(
 
 
 __all__ = ["MCTSResult", "Node", "Option", "Visit", "run_mcts", "widening_expands"]
+
+
+def search_mcts(run: GoalRun) -> GoalOutcome:
+    """The MCTS baseline's runner: search for a goal planning did not reach, from the
+    initial state, with depth 4 * l_max (16 or 24 as in the paper). It never extends the
+    knowledge: `reached_by_search` or `not_learned`, with the knowledge as it was."""
+    request, case, metrics = run.request, run.case, run.metrics
+    run.world.restore(run.initial)
+    res = run_mcts(
+        run.kb,
+        run.world,
+        request.goal,
+        budget_s=request.budget_s,
+        seed=request.seed,
+        max_depth=4 * request.l_max,
+        on_event=run.on_event,
+        should_stop=run.should_stop,
+        vocabulary=scene_vocabulary(run.kb),
+    )
+    metrics.update({k: v for k, v in res.metrics.items() if k != "time_s"})
+    metrics.update(case=1 if case == "C1" else 2, search_time_s=round(res.time_s, 4))
+    sequence = [str(s) for s in res.sequence]
+    if res.success:
+        metrics["time_to_success_s"] = round(res.time_s, 4)
+        msg = f"case {case}: MCTS reached the goal in {len(sequence)} steps"
+        return GoalOutcome(
+            "reached_by_search", run.knowledge, message=msg, sequence=sequence, reached=True
+        )
+    msg = f"case {case}: MCTS did not reach the goal ({res.stop_reason}, {res.time_s:.0f} s)"
+    return GoalOutcome("not_learned", run.knowledge, message=msg)
