@@ -1,5 +1,5 @@
 """The defaults that more than one package uses, each written once: a goal's exploration
-budget and number of key actions, and the planner."""
+budget and number of key actions, the planner, and the scene."""
 
 from __future__ import annotations
 
@@ -14,3 +14,5 @@ DEFAULT_L_MAX = 4
 MAX_L_MAX = 12
 #: The planner that plans unless one is named (`workers.planning.registry`'s names).
 DEFAULT_PLANNER = "fast-downward"
+#: The scene a command works in unless one is named (the scenario table's scene).
+DEFAULT_SCENE = "rearrangement"

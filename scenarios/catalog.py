@@ -18,6 +18,9 @@ from pydantic import BaseModel, ConfigDict, Field
 from scenarios.vocabulary import SceneVocabulary
 
 SCENES_DIR = Path(__file__).resolve().parent / "scenes"
+#: the scene of knowledge made from PDDL files given by hand (`metaskill explore --world pddl`),
+#: which names no scene of the catalog: it cannot be opened, and fits any scene's objects it has
+FILES_SCENE = "pddl"
 
 
 class SceneInfo(BaseModel):

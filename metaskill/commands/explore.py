@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_L_MAX, MAX_L_MAX
+from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_L_MAX, DEFAULT_SCENE, MAX_L_MAX
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES, METHODS, method_choices
 from metaskill.cli_common import emit, fail, load_domain, load_problem, log, read_text, say
 from metaskill.progress import ProgressLine, wanted
@@ -52,7 +52,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         scenario: Annotated[str | None, typer.Option(help="Scenario id (a, b, c1, ...).")] = None,
         scene: Annotated[
             str, typer.Option(help="Scene name (see `metaskill scenes`).")
-        ] = "rearrangement",
+        ] = DEFAULT_SCENE,
         world: Annotated[str, typer.Option(help="'scene' or 'pddl' (physics-free files).")] = (
             "scene"
         ),
@@ -116,7 +116,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             prob = load_problem(problem, truth_domain)
             robot_domain = load_domain(domain) if domain is not None else truth_domain
             w = SymbolicWorld(truth_domain, prob)
-            kb = KnowledgeBase(robot_domain, prob.objects, scene="pddl")
+            from scenarios.catalog import FILES_SCENE
+
+            kb = KnowledgeBase(robot_domain, prob.objects, scene=FILES_SCENE)
             if goal is None:
                 goal = " ".join(str(g) for g in prob.goal)
         elif world == "scene":

@@ -43,9 +43,10 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         """Write a stored or saved knowledge base, with the initial state observed in its
         scene and a goal, as PDDL files for any planner (no knowledge given: the scene's
         initial knowledge)."""
+        from domains_store.defaults import DEFAULT_SCENE
         from domains_store.model import KnowledgeBase
         from domains_store.validation import Invalid, parse_goal
-        from scenarios.catalog import UnknownScene
+        from scenarios.catalog import FILES_SCENE, UnknownScene
         from scenarios.table import UnknownScenario, get_scenario, load_table
         from workers.explore.api import volatile_predicates
         from workers.explore.observation import observe_state
@@ -63,12 +64,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             variant = variant if variant is not None else sc.variant
             goal = goal or sc.goal
         learned: KnowledgeBase | None = load_knowledge(
-            kb_file, version, domain, data_dir, scene or "rearrangement"
+            kb_file, version, domain, data_dir, scene or DEFAULT_SCENE
         )
         scene = scene or (learned.scene if learned is not None else None)
-        if not scene or scene == "pddl":
+        if not scene or scene == FILES_SCENE:
             fail("give --scene or --scenario (the knowledge names no scene)")
-        if learned is not None and learned.scene not in (scene, "pddl"):
+        if learned is not None and learned.scene not in (scene, FILES_SCENE):
             fail(f"the knowledge is of scene {learned.scene!r}, not {scene!r}")
         if goal is None:
             fail("give --goal or --scenario")

@@ -11,7 +11,7 @@ from contextlib import contextmanager
 from dataclasses import InitVar, dataclass, field, replace
 
 from domains_store.model import Atom, KnowledgeBase, Literal
-from workers.execution import execute_step
+from workers.execution import execute_step, goal_holds
 from workers.explore.config import ExplorerConfig
 from workers.explore.positions import PositionPool
 from workers.explore.sampling import Sampler
@@ -207,7 +207,8 @@ class ExplorationContext:
 
     # --- execution -------------------------------------------------------------------
     def goal_holds(self) -> bool:
-        return all(self.world.holds(g.atom) == g.positive for g in self.goal)
+        """True if the goal holds in the world now."""
+        return goal_holds(self.world, self.goal)
 
     def run_sequence(
         self,

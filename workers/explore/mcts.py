@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
-from workers.execution import execute_step
+from workers.execution import execute_step, goal_holds
 from workers.explore.context import Cancelled, Clock, EventSink, Progress
 from workers.explore.goal import GoalOutcome
 from workers.explore.observation import observe_state
@@ -341,9 +341,6 @@ class _Search:
             for atom, positive in self._ground_preconditions(action, args)
         )
 
-    def _goal_holds(self) -> bool:
-        return all(self.world.holds(g.atom) == g.positive for g in self.goal)
-
     # --- position samples ----------------------------------------------------------------------
     def _position_params(self, action: Action) -> tuple[str, ...]:
         """Parameters sampled as fresh positions (only in a world with geometry)."""
@@ -556,7 +553,7 @@ class _Search:
             self.counters["failed_actions"] += 1
             child.failed = child.terminal = True
             return child
-        child.goal = self._goal_holds()
+        child.goal = goal_holds(self.world, self.goal)
         if child.goal or child.depth >= self.max_depth:
             child.terminal = True
             return child
@@ -660,7 +657,7 @@ class _Search:
         reason = "budget"
         try:
             self._measure_root(root_state)
-            if self._goal_holds():
+            if goal_holds(self.world, self.goal):
                 root.goal = True
                 success, reason = root, "goal"
             else:
