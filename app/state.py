@@ -6,17 +6,14 @@ import contextlib
 import logging
 import threading
 import time
-import zlib
 from collections import OrderedDict
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple, cast
+from typing import Any, NamedTuple
 
 from redis import Redis
 from redis.connection import Encoder, PythonRespSerializer
 from rq import Queue
-from rq.job import JobStatus as RQStatus
-from rq.utils import now
 from sqlalchemy import Connection, Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -24,7 +21,7 @@ from app.batcher import Batcher
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.lifecycle import publish_event
 from domains_store.db.models import Domain, DomainVersion
-from domains_store.db.queue import RUN_JOB, JobHash, job_options, make_queue
+from domains_store.db.queue import JobTemplate, make_queue
 from domains_store.db.store import VersionNotFound
 from domains_store.model import KnowledgeBase
 from domains_store.serialize import kb_from_dict
@@ -62,68 +59,6 @@ class HiredisPacker:
 def make_redis(url: str) -> Redis:
     extra: dict[str, Any] = {"command_packer": HiredisPacker()} if HIREDIS else {}
     return Redis.from_url(url, socket_timeout=5, socket_connect_timeout=5, **extra)
-
-
-#: stands for the job id in a `JobTemplate` (a valid UUID that no job gets)
-_PLACEHOLDER = "00000000-0000-4000-8000-000000000000"
-#: RQ's job hash fields that hold the enqueue time
-_TIMES = ("created_at", "enqueued_at")
-
-
-class JobTemplate:
-    """The Redis hash of a `run_job` RQ job as RQ itself builds it (`Queue.create_job`,
-    `Job.to_dict`), made once per timeout for a placeholder id; `mapping` fills in a job's id
-    (in its serialized arguments and its description) and enqueue time. Enqueuing a batch is
-    then one HSET per job and one RPUSH for all, instead of an RQ `Job` object, two HSETs and an
-    RPUSH per job (less than half the CPU per job: BENCHMARKS.md, issue 17); so the request
-    batches enqueue, everything else goes through RQ's `enqueue_many`.
-    `tests/service/test_batch.py` checks the hash equals RQ's own."""
-
-    def __init__(self, queue: Queue) -> None:
-        self.queue = queue
-        self._by_timeout: dict[int, tuple[JobHash, bytes, bytes, str, str]] = {}
-        self._lock = threading.Lock()
-
-    def _parts(self, timeout: int) -> tuple[JobHash, bytes, bytes, str, str]:
-        parts = self._by_timeout.get(timeout)
-        if parts is not None:
-            return parts
-        job = self.queue.create_job(
-            RUN_JOB,
-            args=(_PLACEHOLDER,),
-            job_id=_PLACEHOLDER,
-            timeout=timeout,
-            status=RQStatus.QUEUED,
-            **job_options(),
-        )
-        job.origin = self.queue.name  # what Queue._prepare_for_queue sets at enqueue
-        job.enqueued_at = now()
-        mapping: JobHash = job.to_dict()
-        data = zlib.decompress(cast(bytes, mapping.pop("data")))
-        description = str(mapping.pop("description"))
-        if (
-            data.count(_PLACEHOLDER.encode()) != 1
-            or description.count(_PLACEHOLDER) != 1
-            or any(_PLACEHOLDER in str(v) for v in mapping.values())
-        ):
-            raise RuntimeError("RQ's job hash holds the job id where the template cannot fill it")
-        data_head, data_tail = data.split(_PLACEHOLDER.encode())
-        desc_head, desc_tail = description.split(_PLACEHOLDER)
-        mapping["status"] = RQStatus.QUEUED.value
-        parts = (mapping, data_head, data_tail, desc_head, desc_tail)
-        with self._lock:
-            self._by_timeout[timeout] = parts
-        return parts
-
-    def mapping(self, job_id: str, timeout: int, at: str) -> JobHash:
-        """The hash of job `job_id` with RQ timeout `timeout`, enqueued at `at` (RQ's format)."""
-        base, data_head, data_tail, desc_head, desc_tail = self._parts(timeout)
-        out = dict(base)
-        out["data"] = zlib.compress(data_head + job_id.encode() + data_tail)
-        out["description"] = desc_head + job_id + desc_tail
-        for name in _TIMES:
-            out[name] = at
-        return out
 
 
 class LRU:

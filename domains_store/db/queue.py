@@ -1,18 +1,22 @@
 """The RQ queue of jobs, shared by the API, the workers and the CLI: the queue itself, the
 worker's entry points by dotted name (whoever enqueues never imports the workers), and putting
-jobs on it.
+jobs on it (`enqueue_jobs`: by RQ's `enqueue_many`, or for the API's request batches from a
+`JobTemplate`).
 
 A job on the queue carries only its id (JSON arguments); everything else is in the database.
 """
 
 from __future__ import annotations
 
+import threading
+import zlib
 from collections.abc import Sequence
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple, cast
 
 from redis import Redis
 from redis.typing import EncodableT, FieldT
 from rq import Callback, Queue
+from rq.job import JobStatus as RQStatus
 from rq.serializers import JSONSerializer
 from rq.utils import now, utcformat
 
@@ -58,20 +62,75 @@ def job_options() -> dict[str, Any]:
     }
 
 
-class JobHashes(Protocol):
-    """Prebuilt RQ job hashes for one queue (the API's `JobTemplate`)."""
+#: stands for the job id in a `JobTemplate` (a valid UUID that no job gets)
+_PLACEHOLDER = "00000000-0000-4000-8000-000000000000"
+#: RQ's job hash fields that hold the enqueue time
+_TIMES = ("created_at", "enqueued_at")
 
-    @property
-    def queue(self) -> Queue: ...
 
-    def mapping(self, job_id: str, timeout: int, at: str) -> JobHash: ...
+class JobTemplate:
+    """The Redis hash of a `run_job` RQ job as RQ itself builds it (`Queue.create_job`,
+    `Job.to_dict`), made once per timeout for a placeholder id; `mapping` fills in a job's id
+    (in its serialized arguments and its description) and enqueue time. Enqueuing a batch is
+    then one HSET per job and one RPUSH for all, instead of an RQ `Job` object, two HSETs and an
+    RPUSH per job (less than half the CPU per job: BENCHMARKS.md, issue 17); so the request
+    batches enqueue, everything else goes through RQ's `enqueue_many`.
+    The hash is RQ's private format, so pyproject.toml pins RQ's major version (written for RQ
+    3.1); `tests/service/test_batch.py` checks the hash equals RQ's own and that RQ's `Job.fetch`
+    reads both alike."""
+
+    def __init__(self, queue: Queue) -> None:
+        self.queue = queue
+        self._by_timeout: dict[int, tuple[JobHash, bytes, bytes, str, str]] = {}
+        self._lock = threading.Lock()
+
+    def _parts(self, timeout: int) -> tuple[JobHash, bytes, bytes, str, str]:
+        parts = self._by_timeout.get(timeout)
+        if parts is not None:
+            return parts
+        job = self.queue.create_job(
+            RUN_JOB,
+            args=(_PLACEHOLDER,),
+            job_id=_PLACEHOLDER,
+            timeout=timeout,
+            status=RQStatus.QUEUED,
+            **job_options(),
+        )
+        job.origin = self.queue.name  # what Queue._prepare_for_queue sets at enqueue
+        job.enqueued_at = now()
+        mapping: JobHash = job.to_dict()
+        data = zlib.decompress(cast(bytes, mapping.pop("data")))
+        description = str(mapping.pop("description"))
+        if (
+            data.count(_PLACEHOLDER.encode()) != 1
+            or description.count(_PLACEHOLDER) != 1
+            or any(_PLACEHOLDER in str(v) for v in mapping.values())
+        ):
+            raise RuntimeError("RQ's job hash holds the job id where the template cannot fill it")
+        data_head, data_tail = data.split(_PLACEHOLDER.encode())
+        desc_head, desc_tail = description.split(_PLACEHOLDER)
+        mapping["status"] = RQStatus.QUEUED.value
+        parts = (mapping, data_head, data_tail, desc_head, desc_tail)
+        with self._lock:
+            self._by_timeout[timeout] = parts
+        return parts
+
+    def mapping(self, job_id: str, timeout: int, at: str) -> JobHash:
+        """The hash of job `job_id` with RQ timeout `timeout`, enqueued at `at` (RQ's format)."""
+        base, data_head, data_tail, desc_head, desc_tail = self._parts(timeout)
+        out = dict(base)
+        out["data"] = zlib.compress(data_head + job_id.encode() + data_tail)
+        out["description"] = desc_head + job_id + desc_tail
+        for name in _TIMES:
+            out[name] = at
+        return out
 
 
 def enqueue_jobs(
     queue: Queue,
     jobs: Sequence[JobSpec],
     event: tuple[str, dict[str, Any]] | None = None,
-    template: JobHashes | None = None,
+    template: JobTemplate | None = None,
     *,
     front: bool = False,
 ) -> None:

@@ -404,8 +404,7 @@ def test_batch_connections_survive_the_database_dropping_them(
 def test_job_template_writes_the_hash_rq_writes(own_queue: Settings) -> None:
     """A job enqueued from the `JobTemplate` is stored exactly as RQ's `enqueue_many` stores it
     (but for the enqueue times), sits on the queue in order, and RQ reads it back."""
-    from app.state import JobTemplate
-    from domains_store.db.queue import JobSpec, enqueue_jobs
+    from domains_store.db.queue import JobSpec, JobTemplate, enqueue_jobs
 
     services = Services.create(own_queue)
     try:
@@ -430,6 +429,8 @@ def test_job_template_writes_the_hash_rq_writes(own_queue: Settings) -> None:
             assert job.func_name == "workers.jobs.run_job" and list(job.args) == [mine.job_id]
             assert job.timeout == int(mine.timeout_s) + 1 and job.get_status() == "queued"
             assert job.failure_callback is not None and job.origin == services.queue.name
+            theirs_job = RQJob.fetch(rq.rq_id, services.redis, serializer=services.queue.serializer)
+            assert _as_rq_reads_it(job, mine.job_id) == _as_rq_reads_it(theirs_job, rq.job_id)
         ids = services.queue.get_job_ids()
         assert ids[: len(ours)] == [j.rq_id for j in ours]
         assert services.queue.name.encode() in {
@@ -437,6 +438,38 @@ def test_job_template_writes_the_hash_rq_writes(own_queue: Settings) -> None:
         }
     finally:
         services.close()
+
+
+def _as_rq_reads_it(job: Any, job_id: str) -> dict[str, Any]:
+    """What RQ's `Job.fetch` read of a job, its id replaced (the enqueue times left out)."""
+    names = [
+        "func_name",
+        "kwargs",
+        "origin",
+        "timeout",
+        "result_ttl",
+        "failure_ttl",
+        "ttl",
+        "meta",
+        "dependency_ids",
+        "retries_left",
+        "retry_intervals",
+        "repeats_left",
+        "group_id",
+        "serializer",
+        "success_callback",
+        "failure_callback",
+        "stopped_callback",
+        "success_callback_timeout",
+        "failure_callback_timeout",
+        "stopped_callback_timeout",
+    ]
+    read = {name: getattr(job, name) for name in names}
+    read["args"] = [("ID" if a == job_id else a) for a in job.args]
+    read["description"] = (job.description or "").replace(job_id, "ID")
+    read["status"] = job.get_status()
+    read["enqueued"] = job.enqueued_at is not None and job.created_at is not None
+    return read
 
 
 def _hot_paths(app: Any) -> Any:
