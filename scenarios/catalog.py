@@ -8,14 +8,19 @@ This module reads data only: it imports neither PyBullet nor the workers.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from scenarios.vocabulary import SceneVocabulary
+from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+
+#: the keys of a scene.yaml's `vocabulary:` block
+_VOCABULARY_KEYS = tuple(f.name for f in dataclasses.fields(SceneVocabulary))
 
 SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 
@@ -33,9 +38,33 @@ class SceneInfo(BaseModel):
     problem: str | None = None
     initial_domain: str | None = None
     #: the names of its domain that exploration treats specially (positions, navigation,
-    #: reach, deny-listed skills, volatile and discovery predicates)
-    vocabulary: SceneVocabulary = SceneVocabulary()
+    #: reach, deny-listed skills, volatile and discovery predicates); the keys a scene leaves
+    #: out are `SceneVocabulary.conventions`'
+    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
     folder: Path = Field(default=Path("."), exclude=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_stale_vocabulary(cls, data: Any) -> Any:
+        """A vocabulary key at the top level (where `discovery_predicates` once was) is an
+        error naming its place, not an extra field nobody reads."""
+        if isinstance(data, Mapping):
+            stale = [k for k in _VOCABULARY_KEYS if k in data]
+            if stale:
+                raise ValueError(
+                    f"scene {data.get('name')!r}: move {', '.join(stale)} under `vocabulary:`"
+                    " in scene.yaml (a scene's vocabulary is read only from there)"
+                )
+        return data
+
+    @field_validator("vocabulary", mode="before")
+    @classmethod
+    def _vocabulary_block(cls, value: Any) -> Any:
+        """A `vocabulary:` block: the keys it gives, the conventions for the others (a
+        misspelt key stays in and is refused)."""
+        if isinstance(value, Mapping):
+            return {**dataclasses.asdict(DEFAULT_VOCABULARY), **value}
+        return value
 
     def path(self, relative: str) -> Path:
         """A file of this scene."""

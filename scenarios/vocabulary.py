@@ -13,39 +13,48 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from pydantic import ConfigDict
 
 from domains_store.model import Action, Domain
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SceneVocabulary:
     """The names exploration needs to know of a scene's domain.
 
-    The defaults of the first three are the conventions of the authors' domains (digest §6:
-    a navigation is a basic action with `?current_pos` and `?goal_pos` parameters); the
-    lists are empty by default (nothing deny-listed, volatile or restricted).
+    Every field is required: the defaults live in one place, `conventions` (a scene.yaml's
+    `vocabulary:` block is read through it), so code that forgets to pass a vocabulary fails
+    instead of exploring with somebody else's names.
     """
 
     #: a misspelt name in `scene.yaml` is an error, not a silent default
     __pydantic_config__: ClassVar[ConfigDict] = ConfigDict(extra="forbid")
 
     #: the type of named 3-D positions (and its sub-types): sampled, never enumerated
-    position_type: str = "position"
+    position_type: str
     #: a basic action with both parameters moves the robot: (where from, where to)
-    navigation_parameters: tuple[str, str] = ("?current_pos", "?goal_pos")
+    navigation_parameters: tuple[str, str]
     #: the binary predicate (target, robot) that holds when a target is within the arm's reach
-    reach_predicate: str = "in-reach"
+    reach_predicate: str
     #: skills the deny-listing variants (OA, ONA, OFL, OD) never sample as key actions
-    denylist: tuple[str, ...] = ()
+    denylist: tuple[str, ...]
     #: predicates whose observed truth the domain cannot keep track of as the robot moves
     #: (navigating adds `in-reach` of where it goes but cannot delete it of everything else),
     #: so closed-loop completion does not plan with what was observed of them
-    volatile_predicates: tuple[str, ...] = ()
+    volatile_predicates: tuple[str, ...]
     #: predicates precondition discovery may consider (empty: all)
-    discovery_predicates: tuple[str, ...] = ()
+    discovery_predicates: tuple[str, ...]
+
+    @classmethod
+    def conventions(cls, **given: Any) -> SceneVocabulary:
+        """The vocabulary with `given` fields, the others the conventions of the authors'
+        domains (digest §6: positions are of type `position`, a navigation is a basic action
+        with `?current_pos` and `?goal_pos` parameters, reach is `in-reach`; they apply only
+        where a domain has them) and empty lists (nothing deny-listed, volatile or restricted).
+        A scene that declares no vocabulary gets this."""
+        return cls(**{**_CONVENTIONS, **given})
 
     def is_position_type(self, domain: Domain, type_name: str) -> bool:
         """True if `type_name` is the position type or one of its sub-types in `domain`."""
@@ -74,5 +83,15 @@ def _navigation_actions(domain: Domain, parameters: tuple[str, str]) -> frozense
     )
 
 
-#: the vocabulary of a scene that declares none
-DEFAULT_VOCABULARY = SceneVocabulary()
+#: the fields of `SceneVocabulary.conventions` that a scene does not give
+_CONVENTIONS: dict[str, Any] = {
+    "position_type": "position",
+    "navigation_parameters": ("?current_pos", "?goal_pos"),
+    "reach_predicate": "in-reach",
+    "denylist": (),
+    "volatile_predicates": (),
+    "discovery_predicates": (),
+}
+
+#: the vocabulary of a scene that declares none (and of domains outside the catalog)
+DEFAULT_VOCABULARY = SceneVocabulary.conventions()

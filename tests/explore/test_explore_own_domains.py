@@ -14,6 +14,7 @@ import pytest
 
 from domains_store import Atom, parse_literals
 from domains_store.model import pos
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from tests.explore.helpers import (
     damaged,
     last_json_line_per_hashseed,
@@ -52,7 +53,7 @@ def _survey(instance: int = 1):  # type: ignore[no-untyped-def]
 
 
 def _ctx(world, kb, goal, planner, seed: int = 0) -> ExplorationContext:  # type: ignore[no-untyped-def]
-    cfg = ExplorerConfig(budget_s=60.0)
+    cfg = ExplorerConfig(budget_s=60.0, vocabulary=DEFAULT_VOCABULARY)
     return ExplorationContext(kb, world, planner, goal, random.Random(seed), world.save(), cfg)
 
 
@@ -171,7 +172,10 @@ def test_case_c2_adds_the_missing_precondition(planner) -> None:  # type: ignore
 
 def test_open_loop_cannot_plan_with_an_unmodelled_effect(planner) -> None:  # type: ignore[no-untyped-def]
     world, kb, goal, _, _ = _survey(1)
-    cfg = replace(preset("OFL", l_max=2, budget_s=60, physics_free=True), closed_loop=False)
+    cfg = replace(
+        preset("OFL", l_max=2, budget_s=60, physics_free=True, vocabulary=DEFAULT_VOCABULARY),
+        closed_loop=False,
+    )
     out = run_goal(kb, world, GoalRequest(goal, budget_s=60, config=cfg), planner=planner)
     assert out.status == "learned" and out.solved_by_planning_after
     # The van leaves box1 at port2, which the damaged unload does not predict; the plane's

@@ -11,6 +11,7 @@ import pytest
 
 from domains_store import Atom, parse_literals
 from domains_store.model import neg, pos
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from tests.conftest import needs_ipc
 from tests.explore.helpers import damaged, last_json_line_per_hashseed
 from workers.explore.api import Demonstration, GoalRequest, run_goal
@@ -47,13 +48,15 @@ def _rover(instance: int = 1):
 
 def _ctx(world, kb, goal, planner, seed: int = 0) -> ExplorationContext:
     sid = world.save()
-    cfg = ExplorerConfig(budget_s=60.0)
+    cfg = ExplorerConfig(budget_s=60.0, vocabulary=DEFAULT_VOCABULARY)
     return ExplorationContext(kb, world, planner, goal, random.Random(seed), sid, cfg)
 
 
 def _explorer(ctx: ExplorationContext, init, **config) -> Explorer:  # type: ignore[no-untyped-def]
     """An explorer on `ctx`'s resources with `config`, started from the observed `init`."""
-    explorer = Explorer(replace(ctx, config=ExplorerConfig(**config)))
+    explorer = Explorer(
+        replace(ctx, config=ExplorerConfig(**config, vocabulary=DEFAULT_VOCABULARY))
+    )
     explorer.init = init
     return explorer
 
@@ -247,7 +250,10 @@ def test_open_loop_completion_is_the_papers_algorithm_2(planner) -> None:
     from workers.explore.config import preset
 
     world, kb, goal, _, _ = _rover(1)
-    cfg = replace(preset("OFL", l_max=2, budget_s=60, physics_free=True), closed_loop=False)
+    cfg = replace(
+        preset("OFL", l_max=2, budget_s=60, physics_free=True, vocabulary=DEFAULT_VOCABULARY),
+        closed_loop=False,
+    )
     out = run_goal(kb, world, GoalRequest(goal, budget_s=60, config=cfg), planner=planner)
     assert out.status == "learned" and out.solved_by_planning_after
     # Open loop plans every fill from the model's prediction: on the damaged logistics task

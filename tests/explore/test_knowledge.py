@@ -9,6 +9,7 @@ import pytest
 
 from domains_store import parse_literals
 from domains_store.model import GoalRecord, KnowledgeBase
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from workers.explore.api import GoalRequest, keep_both, run_goal
 from workers.explore.config import ExplorerConfig
 from workers.explore.verification import Verifier, WorldPool, verify_extension
@@ -169,6 +170,7 @@ def test_a_phase_that_finds_nothing_to_execute_yields_and_is_never_silent(pantry
         unproductive_samples=30,
         unproductive_share=1.0,
         event_interval_s=0.0,
+        vocabulary=DEFAULT_VOCABULARY,
     )
     events: list[dict[str, object]] = []
 
@@ -223,7 +225,7 @@ def test_the_whole_sequence_as_one_meta_action_is_the_c1_alternative(pantry) -> 
 
     world, kb = pantry
     goal = _goal("(inside container1 cube1)")
-    cfg = ExplorerConfig(budget_s=10.0)
+    cfg = ExplorerConfig(budget_s=10.0, vocabulary=DEFAULT_VOCABULARY)
     ctx = ExplorationContext(kb, world, make_planner(), goal, random.Random(0), world.save(), cfg)
     observed = tuple(o for o, _ in kb.objects)
     main = (

@@ -13,6 +13,7 @@ import pytest
 
 from domains_store import parse_domain
 from domains_store.model import Atom, KnowledgeBase, Literal, Position, neg, pos
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from workers.explore.extension import ExtensionRejected, create_meta_action
 from workers.explore.lifting import (
     Contradiction,
@@ -126,7 +127,9 @@ def test_a_step_needing_what_an_earlier_one_undid_is_a_contradiction(kb: Knowled
 def test_the_meta_action_is_small_and_applicable_where_it_was_learned(kb: KnowledgeBase) -> None:
     steps, states = consistent_steps(kb, _sequence(), _start())
     goal = [pos("inside", "container1", "cube1")]
-    new_kb, name = create_meta_action(kb, steps, goal, [], 1, states[0], volatile=("in-reach",))
+    new_kb, name = create_meta_action(
+        kb, steps, goal, [], 1, states[0], volatile=("in-reach",), vocabulary=DEFAULT_VOCABULARY
+    )
     meta = new_kb.domain.meta_action(name)
     assert meta is not None and name == "place-inside-1"
     params = {p.name for p in meta.action.parameters}
@@ -144,7 +147,16 @@ def test_an_action_that_could_never_apply_is_rejected(kb: KnowledgeBase) -> None
     # the model never has it when the action starts
     goal = [pos("inside", "container1", "cube1")]
     with pytest.raises(ExtensionRejected, match="does not hold where it was learned"):
-        create_meta_action(kb, _sequence(), goal, [], 1, _start(), volatile=("in-reach",))
+        create_meta_action(
+            kb,
+            _sequence(),
+            goal,
+            [],
+            1,
+            _start(),
+            volatile=("in-reach",),
+            vocabulary=DEFAULT_VOCABULARY,
+        )
 
 
 def test_check_action_names_contradictions_and_false_static_facts(kb: KnowledgeBase) -> None:

@@ -17,6 +17,7 @@ from domains_store import (
     parse_problem,
 )
 from domains_store.model import HiddenValue
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from tests.conftest import needs_ipc
 from tests.explore.helpers import damaged, last_json_line_per_hashseed
 from workers.explore.api import GoalRequest, run_goal
@@ -127,7 +128,7 @@ def test_widening_law_is_the_formula() -> None:
 def test_mcts_reaches_the_damaged_rover_goal() -> None:
     world, kb, goal = _rover()
     before = world.state()
-    res = run_mcts(kb, world, goal, budget_s=30, seed=0)
+    res = run_mcts(kb, world, goal, budget_s=30, seed=0, vocabulary=DEFAULT_VOCABULARY)
     assert res.success, res.to_json()
     assert res.time_s < 30 and res.iterations >= 1 and res.expansions >= len(res.sequence)
     assert 1 <= res.max_tree_depth <= 16 and len(res.sequence) <= 16
@@ -147,7 +148,7 @@ def test_mcts_reaches_the_damaged_rover_goal() -> None:
 
 def test_mcts_reaches_a_gripper_goal() -> None:
     world, kb, goal, _, _ = damaged("gripper-round-1-strips", 1, "drop", "at", "(at ball1 roomb)")
-    res = run_mcts(kb, world, goal, budget_s=30, seed=1)
+    res = run_mcts(kb, world, goal, budget_s=30, seed=1, vocabulary=DEFAULT_VOCABULARY)
     assert res.success
     assert [s.action for s in res.sequence][-1] == "drop"
     assert _replay_reaches(world, [s.pddl for s in res.sequence], goal)
@@ -156,7 +157,9 @@ def test_mcts_reaches_a_gripper_goal() -> None:
 def test_expansions_follow_the_widening_law() -> None:
     world, kb, goal = _rover()
     visits: list[Visit] = []
-    res = run_mcts(kb, world, goal, budget_s=30, seed=0, trace=visits.append)
+    res = run_mcts(
+        kb, world, goal, budget_s=30, seed=0, trace=visits.append, vocabulary=DEFAULT_VOCABULARY
+    )
     assert res.success
     by_law = 0
     selected = 0
@@ -178,7 +181,7 @@ def test_expansions_follow_the_widening_law() -> None:
 def test_saved_states_are_freed() -> None:
     inner, kb, goal = _rover()
     world = CountingWorld(inner)
-    res = run_mcts(kb, world, goal, budget_s=30, seed=0)
+    res = run_mcts(kb, world, goal, budget_s=30, seed=0, vocabulary=DEFAULT_VOCABULARY)
     assert res.success and world.saves > 1
     assert world.saves == world.frees and not world.live and not inner._saved
 
@@ -197,6 +200,7 @@ def test_terminal_nodes_free_their_states_during_the_search() -> None:
         seed=0,
         max_depth=2,
         trace=lambda v: live_at_visit.append((v, len(world.live))),
+        vocabulary=DEFAULT_VOCABULARY,
     )
     assert not res.success and res.stop_reason == "exhausted" and res.time_s < 30
     last, live = live_at_visit[-1]
@@ -210,7 +214,7 @@ def test_budget_is_respected_and_the_world_restored() -> None:
     inner, kb, goal = _rover("(communicated_soil_data waypoint1)")
     world = CountingWorld(inner)
     before = inner.state()
-    res = run_mcts(kb, world, goal, budget_s=1.5, seed=0)
+    res = run_mcts(kb, world, goal, budget_s=1.5, seed=0, vocabulary=DEFAULT_VOCABULARY)
     assert not res.success and res.stop_reason == "budget"
     assert 1.5 <= res.time_s < 5
     assert world.saves == world.frees and inner.state() == before
@@ -220,10 +224,11 @@ SCRIPT = """
 import json, sys
 sys.path.insert(0, {repo!r})
 from tests.explore.helpers import damaged
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from workers.explore.mcts import run_mcts
 w, kb, goal, _, _ = damaged("rovers-strips-automatic", 3, "communicate_soil_data",
                             "communicated_soil_data", "(communicated_soil_data waypoint2)")
-r = run_mcts(kb, w, goal, budget_s=60, seed=7).to_json()
+r = run_mcts(kb, w, goal, budget_s=60, seed=7, vocabulary=DEFAULT_VOCABULARY).to_json()
 print(json.dumps({{k: r[k] for k in ("success", "iterations", "expansions", "max_tree_depth",
                                      "sequence")}}))
 """
@@ -273,7 +278,15 @@ def test_cancellation_frees_the_states_and_restores_the_world() -> None:
     before = inner.state()
     calls = iter(range(10**6))
     with pytest.raises(Cancelled):
-        run_mcts(kb, world, goal, budget_s=30, seed=0, should_stop=lambda: next(calls) >= 200)
+        run_mcts(
+            kb,
+            world,
+            goal,
+            budget_s=30,
+            seed=0,
+            should_stop=lambda: next(calls) >= 200,
+            vocabulary=DEFAULT_VOCABULARY,
+        )
     assert world.saves > 1 and world.saves == world.frees and inner.state() == before
 
 
@@ -321,11 +334,28 @@ def test_navigation_pruning_follows_the_authors_rules() -> None:
     world, kb = _carry()
     hopeless = tuple(parse_literals("(done)"))
     pruned: list[Visit] = []
-    res = run_mcts(kb, world, hopeless, budget_s=30, seed=0, max_depth=4, trace=pruned.append)
+    res = run_mcts(
+        kb,
+        world,
+        hopeless,
+        budget_s=30,
+        seed=0,
+        max_depth=4,
+        trace=pruned.append,
+        vocabulary=DEFAULT_VOCABULARY,
+    )
     assert res.stop_reason == "exhausted"  # every option was tried
     full: list[Visit] = []
     res_full = run_mcts(
-        kb, world, hopeless, budget_s=30, seed=0, max_depth=4, trace=full.append, nav_pruning=False
+        kb,
+        world,
+        hopeless,
+        budget_s=30,
+        seed=0,
+        max_depth=4,
+        trace=full.append,
+        nav_pruning=False,
+        vocabulary=DEFAULT_VOCABULARY,
     )
     assert res_full.stop_reason == "exhausted" and res_full.expansions > res.expansions
     assert any(_is_nav(v.node_step) and _is_nav(v.expanded_step) for v in full)
@@ -342,5 +372,12 @@ def test_navigation_pruning_follows_the_authors_rules() -> None:
         assert len(goals) == len(set(goals)), "two navigation options to one goal"
     assert goals_per_node
     # Pruned, the goal is still reached: pick, navigate, drop.
-    found = run_mcts(kb, world, tuple(parse_literals("(in box s3)")), budget_s=30, seed=0)
+    found = run_mcts(
+        kb,
+        world,
+        tuple(parse_literals("(in box s3)")),
+        budget_s=30,
+        seed=0,
+        vocabulary=DEFAULT_VOCABULARY,
+    )
     assert found.success and [s.action for s in found.sequence][-1] == "drop"

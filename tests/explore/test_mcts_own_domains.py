@@ -9,6 +9,7 @@ import os
 import pytest
 
 from domains_store import parse_literals
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from tests.explore.helpers import damaged, last_json_line_per_hashseed
 from tests.explore.test_mcts import CountingWorld, _replay_reaches
 from workers.explore.api import GoalRequest, run_goal
@@ -28,7 +29,9 @@ def test_mcts_reaches_the_damaged_survey_goal_following_the_widening_law() -> No
     world, kb, goal = _survey()
     before = world.state()
     visits: list[Visit] = []
-    res = run_mcts(kb, world, goal, budget_s=30, seed=7, trace=visits.append)
+    res = run_mcts(
+        kb, world, goal, budget_s=30, seed=7, trace=visits.append, vocabulary=DEFAULT_VOCABULARY
+    )
     assert res.success, res.to_json()
     assert res.sequence[-1].action == "report"
     assert _replay_reaches(world, [s.pddl for s in res.sequence], goal)
@@ -50,7 +53,7 @@ def test_mcts_reaches_the_damaged_survey_goal_following_the_widening_law() -> No
 
 def test_mcts_reaches_an_untyped_goal() -> None:
     world, kb, goal, _, _ = damaged("porter", 1, "put", "bag-in", "(bag-in bag1 west)")
-    res = run_mcts(kb, world, goal, budget_s=30, seed=1)
+    res = run_mcts(kb, world, goal, budget_s=30, seed=1, vocabulary=DEFAULT_VOCABULARY)
     assert res.success and res.sequence[-1].action == "put"
     assert _replay_reaches(world, [s.pddl for s in res.sequence], goal)
 
@@ -60,10 +63,10 @@ def test_exhausted_tree_and_budget_free_every_saved_state() -> None:
     inner, kb, goal = _survey(1, "(reported s3)")
     world = CountingWorld(inner)
     before = inner.state()
-    res = run_mcts(kb, world, goal, budget_s=30, seed=0, max_depth=2)
+    res = run_mcts(kb, world, goal, budget_s=30, seed=0, max_depth=2, vocabulary=DEFAULT_VOCABULARY)
     assert not res.success and res.stop_reason == "exhausted"
     assert world.saves == world.frees and not world.live and inner.state() == before
-    res = run_mcts(kb, world, goal, budget_s=1.0, seed=0)
+    res = run_mcts(kb, world, goal, budget_s=1.0, seed=0, vocabulary=DEFAULT_VOCABULARY)
     assert not res.success and res.stop_reason == "budget" and res.time_s >= 1.0
     assert world.saves == world.frees and not world.live and inner.state() == before
 
@@ -74,7 +77,15 @@ def test_cancellation_frees_the_states_and_restores_the_world() -> None:
     before = inner.state()
     calls = iter(range(10**6))
     with pytest.raises(Cancelled):
-        run_mcts(kb, world, goal, budget_s=30, seed=0, should_stop=lambda: next(calls) >= 200)
+        run_mcts(
+            kb,
+            world,
+            goal,
+            budget_s=30,
+            seed=0,
+            should_stop=lambda: next(calls) >= 200,
+            vocabulary=DEFAULT_VOCABULARY,
+        )
     assert world.saves > 1 and world.saves == world.frees and inner.state() == before
 
 
@@ -93,9 +104,10 @@ SCRIPT = """
 import json, sys
 sys.path.insert(0, {repo!r})
 from tests.explore.helpers import damaged
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from workers.explore.mcts import run_mcts
 w, kb, goal, _, _ = damaged("survey", 3, "report", "reported", "(reported s4)")
-r = run_mcts(kb, w, goal, budget_s=60, seed=7).to_json()
+r = run_mcts(kb, w, goal, budget_s=60, seed=7, vocabulary=DEFAULT_VOCABULARY).to_json()
 print(json.dumps({{k: r[k] for k in ("success", "iterations", "expansions", "max_tree_depth",
                                      "sequence")}}))
 """

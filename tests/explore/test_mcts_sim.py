@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import pytest
 
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from workers.explore.mcts import run_mcts
 from workers.worlds import open_scene
 
@@ -22,7 +23,15 @@ def test_mcts_reaches_scenario_a() -> None:
     world, kb = open_scene(table.load_table().scene, scenario.variant, 1)
     goal = scenario.goal_literals()
     try:
-        res = run_mcts(kb, world, goal, budget_s=900, seed=1, max_depth=4 * scenario.l_max)
+        res = run_mcts(
+            kb,
+            world,
+            goal,
+            budget_s=900,
+            seed=1,
+            max_depth=4 * scenario.l_max,
+            vocabulary=DEFAULT_VOCABULARY,
+        )
         assert res.success, res.to_json()
         assert [s.action for s in res.sequence].count("grasp") >= 1
         assert res.sequence[-1].action in ("place", "move")

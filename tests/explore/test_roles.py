@@ -8,6 +8,7 @@ from domains_store.model import Atom, Literal
 from domains_store.pddl_parse import parse_domain
 from domains_store.pddl_render import render_domain
 from domains_store.serialize import loads
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from workers.explore.context import Step
 from workers.explore.generalization import relax_types
 from workers.explore.roles import (
@@ -29,18 +30,34 @@ def _step(action: str, args: tuple[str, ...], obj: str) -> Step:
 
 def test_roles_used_are_the_parts_the_kb_does_not_give() -> None:
     kb = loads(PRIOR_C1.read_text())
-    relaxed = relax_types(kb, ("duck",), ())
-    assert roles_used(kb, relaxed, [_step("place-inside-1", PLACE_INSIDE, "duck")]) == [
-        Role("place-inside-1", "?cube1", "duck")
-    ]
+    relaxed = relax_types(kb, ("duck",), (), vocabulary=DEFAULT_VOCABULARY)
+    assert roles_used(
+        kb, relaxed, [_step("place-inside-1", PLACE_INSIDE, "duck")], vocabulary=DEFAULT_VOCABULARY
+    ) == [Role("place-inside-1", "?cube1", "duck")]
     # the object it was learned with plays no new role; basic actions give none
-    assert roles_used(kb, relaxed, [_step("place-inside-1", PLACE_INSIDE, "cube1")]) == []
-    assert roles_used(kb, relaxed, [Step("grasp", ("duck", "grasp0", "robot1"))]) == []
+    assert (
+        roles_used(
+            kb,
+            relaxed,
+            [_step("place-inside-1", PLACE_INSIDE, "cube1")],
+            vocabulary=DEFAULT_VOCABULARY,
+        )
+        == []
+    )
+    assert (
+        roles_used(
+            kb,
+            relaxed,
+            [Step("grasp", ("duck", "grasp0", "robot1"))],
+            vocabulary=DEFAULT_VOCABULARY,
+        )
+        == []
+    )
 
 
 def test_a_role_taken_back_from_one_action_stays_for_the_others() -> None:
     kb = loads(PRIOR_C1.read_text())
-    relaxed = relax_types(kb, ("duck",), ())
+    relaxed = relax_types(kb, ("duck",), (), vocabulary=DEFAULT_VOCABULARY)
     narrowed = without_roles(kb, relaxed, [Role("place-inside-1", "?cube1", "duck")])
     params = {p.name: p.type for p in narrowed.domain.action("place-inside-1").parameters}
     types = dict(narrowed.all_objects())
@@ -49,9 +66,9 @@ def test_a_role_taken_back_from_one_action_stays_for_the_others() -> None:
     assert params["?cube1"] not in types["duck"]
     assert narrowed.domain.hierarchy.is_subtype(params["?cube1"], "item-cube1-1")
     assert "item-cube1-1" in types["duck"]
-    assert roles_used(kb, narrowed, [_step("place-on-1", PLACE_ON, "duck")]) == [
-        Role("place-on-1", "?lid1", "duck")
-    ]
+    assert roles_used(
+        kb, narrowed, [_step("place-on-1", PLACE_ON, "duck")], vocabulary=DEFAULT_VOCABULARY
+    ) == [Role("place-on-1", "?lid1", "duck")]
     # the narrowed domain is still a domain the planner reads
     assert parse_domain(render_domain(narrowed.domain)).name == narrowed.domain.name
     # nothing to take back: the same knowledge
@@ -60,10 +77,10 @@ def test_a_role_taken_back_from_one_action_stays_for_the_others() -> None:
 
 def test_the_roles_an_effect_rests_on_are_its_parameters() -> None:
     kb = loads(PRIOR_C1.read_text())
-    relaxed = relax_types(kb, ("duck", "container2"), ())
+    relaxed = relax_types(kb, ("duck", "container2"), (), vocabulary=DEFAULT_VOCABULARY)
     # lid1's part played by the duck, container1's by container2, on the real table
     step = Step("place-on-1", ("pos-1-1", "robot1", "duck", "grasp0", "container2", "table"))
-    roles = roles_used(kb, relaxed, [step])
+    roles = roles_used(kb, relaxed, [step], vocabulary=DEFAULT_VOCABULARY)
     assert set(roles) == {
         Role("place-on-1", "?lid1", "duck"),
         Role("place-on-1", "?container1", "container2"),
@@ -81,10 +98,18 @@ def test_the_roles_an_effect_rests_on_are_its_parameters() -> None:
 
 def test_roles_are_counted_against_the_kb_after_narrowing() -> None:
     kb = loads(PRIOR_C1.read_text())
-    relaxed = relax_types(kb, ("duck",), ())
+    relaxed = relax_types(kb, ("duck",), (), vocabulary=DEFAULT_VOCABULARY)
     narrowed = without_roles(kb, relaxed, [Role("place-inside-1", "?cube1", "duck")])
     # the learned objects play their own parts in the narrowed action: no role
-    assert roles_used(kb, narrowed, [_step("place-inside-1", PLACE_INSIDE, "cube1")]) == []
+    assert (
+        roles_used(
+            kb,
+            narrowed,
+            [_step("place-inside-1", PLACE_INSIDE, "cube1")],
+            vocabulary=DEFAULT_VOCABULARY,
+        )
+        == []
+    )
 
 
 def test_a_part_is_played_by_an_object_of_a_like_size() -> None:

@@ -11,6 +11,7 @@ import pytest
 from domains_store.model import Atom, Position, pos
 from domains_store.serialize import loads
 from scenarios.catalog import get_scene
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from workers.explore.api import volatile_predicates
 from workers.explore.completion import focus_objects, ground_preconditions
 from workers.explore.config import ExplorerConfig
@@ -38,7 +39,7 @@ from workers.worlds import open_scene
 pytestmark = pytest.mark.sim
 
 PRIOR_C1 = Path(__file__).resolve().parents[1] / "data" / "kb_after_c1.json"
-_CONFIG = ExplorerConfig(budget_s=10.0)
+_CONFIG = ExplorerConfig(budget_s=10.0, vocabulary=DEFAULT_VOCABULARY)
 
 
 @pytest.fixture(scope="module")
@@ -78,9 +79,13 @@ def test_place_bindings_need_achievable_preconditions(scene) -> None:  # type: i
 def test_place_takes_loose_objects_and_move_takes_parts(scene) -> None:  # type: ignore[no-untyped-def]
     world, kb, init = scene
     near_table = observe_state(world, kb, ["cube1", "lid1", "container1", "table"])
-    assert has_bindings(kb, "place", ["cube1", "container1"], near_table)
-    assert not has_bindings(kb, "move", ["cube1", "lid1", "container1"], near_table)
-    assert has_bindings(kb, "move", ["drawer1", "cube1"], init)
+    assert has_bindings(
+        kb, "place", ["cube1", "container1"], near_table, vocabulary=DEFAULT_VOCABULARY
+    )
+    assert not has_bindings(
+        kb, "move", ["cube1", "lid1", "container1"], near_table, vocabulary=DEFAULT_VOCABULARY
+    )
+    assert has_bindings(kb, "move", ["drawer1", "cube1"], init, vocabulary=DEFAULT_VOCABULARY)
     place = kb.domain.action("place")
     objs = {
         b["?obj"]
@@ -92,7 +97,9 @@ def test_place_takes_loose_objects_and_move_takes_parts(scene) -> None:  # type:
 def test_a_learned_actions_parameters_take_distinct_objects(scene) -> None:  # type: ignore[no-untyped-def]
     _, _, init = scene
     prior = loads(PRIOR_C1.read_text())
-    relaxed = relax_types(prior, ["container1", "duck"], ["lid1", "table"])
+    relaxed = relax_types(
+        prior, ["container1", "duck"], ["lid1", "table"], vocabulary=DEFAULT_VOCABULARY
+    )
     meta = next(m for m in relaxed.domain.meta_actions if "inside" in m.action.name)
     relevant = ["container1", "duck", "lid1", "table", "cube1"]
     found = 0
@@ -192,14 +199,19 @@ def test_a_learned_step_that_keeps_failing_is_repaired_with_a_fresh_position() -
     meta = next(m for m in prior.domain.meta_actions if m.action.name.startswith("place-on"))
     record = dict(meta.parameterizations[0])
     args = tuple(record[p.name] for p in meta.action.parameters)
-    key = repair_key(prior, Step(meta.action.name, args))
+    key = repair_key(prior, Step(meta.action.name, args), vocabulary=DEFAULT_VOCABULARY)
     assert key is not None and key.action == meta.action.name
     given = dict(key.given)
     positions = [p.name for p in meta.action.parameters if p.type == "position"]
     assert positions and not set(positions) & set(given), "its position is drawn anew"
     assert len(given) == len(meta.action.parameters) - len(positions)
-    assert repair_key(prior, Step("grasp", ("cube1", "grasp0", "robot1"))) is None
-    assert repair_key(prior, None) is None
+    assert (
+        repair_key(
+            prior, Step("grasp", ("cube1", "grasp0", "robot1")), vocabulary=DEFAULT_VOCABULARY
+        )
+        is None
+    )
+    assert repair_key(prior, None, vocabulary=DEFAULT_VOCABULARY) is None
 
 
 def test_learned_actions_are_drawn_as_key_actions_only_when_asked(scene) -> None:  # type: ignore[no-untyped-def]

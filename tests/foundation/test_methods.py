@@ -9,6 +9,7 @@ import pytest
 
 from app.schemas import GoalIn
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES, METHODS, get_method
+from scenarios.vocabulary import DEFAULT_VOCABULARY
 from workers.explore.config import PRESETS, preset
 from workers.explore.methods import search_runner
 
@@ -27,7 +28,10 @@ def test_every_method_has_a_preset_or_a_runner() -> None:
         if runner is not None:
             assert callable(runner)
         else:
-            assert preset(name).use_demonstration == spec.use_demonstration
+            assert (
+                preset(name, vocabulary=DEFAULT_VOCABULARY).use_demonstration
+                == spec.use_demonstration
+            )
 
 
 def test_names_are_case_blind_and_unknown_ones_named() -> None:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, replace
 
 from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_L_MAX
 from domains_store.methods import METHODS, MethodSpec
-from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from scenarios.vocabulary import SceneVocabulary
 
 
 class LengthStrategy(enum.StrEnum):
@@ -21,7 +21,8 @@ class LengthStrategy(enum.StrEnum):
 
 @dataclass(frozen=True)
 class ExplorerConfig:
-    """Every knob of the exploration, with the values of the authors' configuration."""
+    """Every knob of the exploration, with the values of the authors' configuration; the
+    scene's `vocabulary` has no default (a keyword every configuration is made with)."""
 
     budget_s: float = DEFAULT_BUDGET_S
     l_min: int = 1
@@ -32,7 +33,7 @@ class ExplorerConfig:
     #: never sample the scene's deny-listed skills (`vocabulary.denylist`) as key actions either
     deny_scene_skills: bool = False
     #: the scene's names for positions, navigation, reach, and its predicate lists
-    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
+    vocabulary: SceneVocabulary = field(kw_only=True)
     use_demonstration: bool = False
     radii: tuple[float, ...] = (0.1, 1.0)
     time_proportion_prepend: float = 0.8
@@ -92,20 +93,19 @@ class ExplorerConfig:
         return replace(self, l_max=l_max, l_min=l_min)
 
 
-def _preset(spec: MethodSpec) -> ExplorerConfig:
-    """The explorer's configuration of exploration variant `spec`."""
+def _preset(spec: MethodSpec, vocabulary: SceneVocabulary) -> ExplorerConfig:
+    """The explorer's configuration of exploration variant `spec` in a scene of `vocabulary`."""
     return ExplorerConfig(
         strategy=LengthStrategy(spec.strategy),
         l_min=spec.l_min,
         deny_scene_skills=spec.deny_scene_skills,
         use_demonstration=spec.use_demonstration,
+        vocabulary=vocabulary,
     )
 
 
-#: the exploration variants' configurations, from the method table
-PRESETS: dict[str, ExplorerConfig] = {
-    name: _preset(spec) for name, spec in METHODS.items() if spec.explores
-}
+#: the exploration variants, from the method table (`preset` makes their configurations)
+PRESETS: dict[str, MethodSpec] = {name: spec for name, spec in METHODS.items() if spec.explores}
 
 
 def preset(
@@ -113,7 +113,8 @@ def preset(
     l_max: int = DEFAULT_L_MAX,
     budget_s: float = DEFAULT_BUDGET_S,
     physics_free: bool = False,
-    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+    *,
+    vocabulary: SceneVocabulary,
 ) -> ExplorerConfig:
     """The configuration of variant `method` in a scene of `vocabulary` (KeyError naming the
     known ones otherwise).
@@ -123,10 +124,10 @@ def preset(
     has nothing to work with.
     """
     try:
-        base = PRESETS[method.upper()]
+        spec = PRESETS[method.upper()]
     except KeyError:
         raise KeyError(f"unknown method {method!r}; known: {', '.join(PRESETS)}") from None
-    cfg = replace(base, budget_s=budget_s, vocabulary=vocabulary).with_lengths(l_max)
+    cfg = replace(_preset(spec, vocabulary), budget_s=budget_s).with_lengths(l_max)
     if physics_free:
         cfg = replace(cfg, radii=(1.0,))
     return cfg

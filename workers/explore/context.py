@@ -157,7 +157,7 @@ class ExplorationContext:
     goal: tuple[Literal, ...]
     rng: random.Random
     initial_state: int
-    config: ExplorerConfig = field(default_factory=ExplorerConfig)
+    config: ExplorerConfig
     on_event: InitVar[EventSink | None] = None
     should_stop: InitVar[Callable[[], bool] | None] = None
     clock: Clock = field(default_factory=Clock)

@@ -32,7 +32,7 @@ from domains_store.model import (
     PositionConflict,
     TypeDef,
 )
-from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from scenarios.vocabulary import SceneVocabulary
 from workers.explore.completion import Completion
 from workers.explore.context import ExplorationContext
 from workers.explore.discovery import Candidate
@@ -131,7 +131,8 @@ def create_meta_action(
     learned_in: frozenset[Atom],
     observed: Mapping[int, Sequence[Literal]] | None = None,
     volatile: Sequence[str] = (),
-    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+    *,
+    vocabulary: SceneVocabulary,
 ) -> tuple[KnowledgeBase, str]:
     """A new meta-action running `steps` (consistent with the model: see
     `lifting.consistent_steps`), with effects `goals` plus the steps' net change and
@@ -351,7 +352,7 @@ def extend_knowledge(
                     learned_in,
                     sub_obs,
                     volatile,
-                    ctx.config.vocabulary,
+                    vocabulary=ctx.config.vocabulary,
                 )
                 new_actions.append(name)
                 prev_side = renamed(side[j])
@@ -368,7 +369,7 @@ def extend_knowledge(
                 learned_in,
                 sub_obs,
                 volatile,
-                ctx.config.vocabulary,
+                vocabulary=ctx.config.vocabulary,
             )
             new_actions.append(name)
         else:

@@ -21,7 +21,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 
 from domains_store.model import ROOT_TYPE, Atom, KnowledgeBase, Literal
-from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from scenarios.vocabulary import SceneVocabulary
 from workers.execution import execute_step
 from workers.explore.completion import Completion, Reached
 from workers.explore.config import ExplorerConfig, LengthStrategy
@@ -51,7 +51,7 @@ def relax_types(
     kb: KnowledgeBase,
     entities: Sequence[str],
     others: Sequence[str],
-    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+    vocabulary: SceneVocabulary,
     may_play: Callable[[str, str], bool] | None = None,
 ) -> KnowledgeBase:
     """The KB for generalization: goal entities may fill any learned parameter of their kind
@@ -130,7 +130,7 @@ def relax_types(
 
 
 def repair_key(
-    kb: KnowledgeBase, step: Step | None, vocabulary: SceneVocabulary = DEFAULT_VOCABULARY
+    kb: KnowledgeBase, step: Step | None, vocabulary: SceneVocabulary
 ) -> KeyAction | None:
     """`step` as a key action with its objects kept and its positions left to sample, if it
     is a learned action with position parameters; otherwise None."""

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
-from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from scenarios.vocabulary import SceneVocabulary
 from workers.execution import execute_step
 from workers.explore.context import Cancelled, Clock, EventSink, Progress
 from workers.explore.observation import observe_state
@@ -719,7 +719,7 @@ def run_mcts(
     should_stop: Callable[[], bool] | None = None,
     trace: Callable[[Visit], None] | None = None,
     nav_pruning: bool = True,
-    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+    vocabulary: SceneVocabulary,
 ) -> MCTSResult:
     """Search for a sequence of basic actions that reaches `goal` from the world's current state.
 

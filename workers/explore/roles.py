@@ -13,7 +13,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 
 from domains_store.model import KnowledgeBase, Literal, Param, TypeDef
-from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from scenarios.vocabulary import SceneVocabulary
 from workers.explore.step import Step
 from workers.world import Box
 
@@ -35,7 +35,7 @@ def roles_used(
     kb: KnowledgeBase,
     relaxed: KnowledgeBase,
     steps: Sequence[Step],
-    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+    vocabulary: SceneVocabulary,
 ) -> list[Role]:
     """The roles `steps` (a plan with `relaxed`) give objects that `kb` does not: for every
     learned action in `steps`, each parameter not of `vocabulary`'s position type whose object

@@ -23,7 +23,7 @@ from domains_store.model import (
     Literal,
     Position,
 )
-from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from scenarios.vocabulary import SceneVocabulary
 from workers.explore.positions import Anchor, PositionPool
 from workers.explore.step import Step
 from workers.world import Box, ContinuousParam, GeometricWorld, World
@@ -428,7 +428,7 @@ def has_bindings(
     action_name: str,
     relevant: Sequence[str],
     state: frozenset[Atom],
-    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+    vocabulary: SceneVocabulary,
 ) -> bool:
     """True if `sample_action` could bind `action_name`'s object parameters at all (so
     sampling never draws an action that is bound to fail, like moving a part where none is)."""
