@@ -77,7 +77,7 @@ class JobTemplate:
     then one HSET per job and one RPUSH for all, instead of an RQ `Job` object, two HSETs and an
     RPUSH per job (less than half the CPU per job: BENCHMARKS.md, issue 17); so the request
     batches enqueue, everything else goes through RQ's `enqueue_many`.
-    `tests/service/test_batch.py` checks the hash equals RQ's own."""
+    `tests/app/test_batch.py` checks the hash equals RQ's own."""
 
     def __init__(self, queue: Queue) -> None:
         self.queue = queue

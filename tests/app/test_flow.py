@@ -1,0 +1,313 @@
+"""The whole flow through HTTP with real `metaskill worker` processes on the physics-free
+pantry scene: jobs, results, events, cancel, and a worker killed mid-job."""
+
+from __future__ import annotations
+
+import json
+import time
+
+from fastapi.testclient import TestClient
+
+from tests.app.conftest import Workers, new_domain, wait_for, wait_job
+
+#: A goal the damaged initial domain cannot reach: put-in does not say the item ends inside.
+HARD = "(inside container1 cube1)"
+#: The large variant takes seconds to ground and plan: long enough to kill or cancel a job.
+LARGE_GOAL = "(and (on-shelf lid3) (holding item7))"
+
+
+def submit(client: TestClient, path: str = "/goals", **body: object) -> str:
+    r = client.post(path, json={"scene": "pantry", **body})
+    assert r.status_code == 202, r.text
+    data = r.json()
+    assert data["status_url"] == f"/jobs/{data['job_id']}"
+    return str(data["job_id"])
+
+
+def versions(client: TestClient, domain: str) -> int:
+    return int(client.get(f"/domains/{domain}").json()["versions"])
+
+
+def test_goal_solved_by_planning(client: TestClient, workers: Workers) -> None:
+    domain = new_domain(client.app.state.services, "plan")
+    job_id = submit(client, domain=domain, goal="(and (on-shelf lid1) (holding cube2))")
+    job = wait_job(client, job_id)
+    assert job["status"] == "succeeded", job
+    res = job["result"]
+    assert res["outcome"] == "solved_by_planning" and res["version"] == 1
+    assert res["plan"][-1] == ["grasp", "cube2"]
+    assert job["result_version"] is None and job["base_version"] == 1
+    assert versions(client, domain) == 1  # no new version
+    events = client.get(f"/jobs/{job_id}/events").text
+    for kind in ("event: status", "event: phase", "event: result", "event: end"):
+        assert kind in events
+    # Replaying after the last seen id gives only what came later.
+    last = events.strip().split("\n\n")[-1]
+    last_id = int(last.split("\n")[0].removeprefix("id: "))
+    tail = client.get(f"/jobs/{job_id}/events", headers={"Last-Event-ID": str(last_id - 1)}).text
+    assert tail.count("id: ") == 1 and "event: end" in tail
+
+
+def test_demonstration_job_runs(client: TestClient, workers: Workers) -> None:
+    domain = new_domain(client.app.state.services, "demo")
+    job_id = submit(
+        client,
+        "/demonstrations",
+        domain=domain,
+        goal="(holding cube1)",
+        sequence=["grasp"],
+        parameters=[{"obj": "cube1"}],
+    )
+    job = wait_job(client, job_id)
+    assert job["kind"] == "demonstration" and job["status"] == "succeeded", job
+    assert job["result"]["outcome"] == "solved_by_planning"
+
+
+def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Workers) -> None:
+    domain = new_domain(client.app.state.services, "ext")
+    job_id = submit(client, domain=domain, goal=HARD, budget_s=120)
+    # Follow the job live over Server-Sent Events until it ends.
+    kinds, last = [], {}
+    with client.stream("GET", f"/jobs/{job_id}/events") as stream:
+        assert stream.headers["content-type"].startswith("text/event-stream")
+        for line in stream.iter_lines():
+            if line.startswith("event: "):
+                kinds.append(line.removeprefix("event: "))
+            elif line.startswith("data: "):
+                last = json.loads(line.removeprefix("data: "))
+    assert kinds[0] == "status" and kinds[-1] == "end", kinds
+    assert "exploring" in kinds or "phase" in kinds
+    assert last["status"] == "succeeded" and last["result"]["outcome"] == "learned", last
+    job = wait_job(client, job_id, 180)
+    assert job["status"] == "succeeded", job
+    assert job["outcome"] == job["result"]["outcome"] == "learned" and job["result_version"] == 2
+    assert job["progress"]["status"] == "succeeded", "the last summary says how it ended"
+    checks = job["result"]["checks"]
+    assert checks and checks[0]["goal"] == HARD and checks[0]["ok"], checks
+    # the result event carries the new version, as the end event does
+    events = client.get(f"/jobs/{job_id}/events").text
+    results = [
+        json.loads(block.split("data: ", 1)[1])
+        for block in events.strip().split("\n\n")
+        if "event: result" in block
+    ]
+    assert results and results[-1]["version"] == 2, results
+    v2 = client.get(f"/domains/{domain}/versions/2").json()
+    assert v2["job_id"] == job["id"] and v2["parent"] == 1
+    assert v2["changes"]["meta_actions"]["added"]
+    assert [g["goal"] for g in v2["kb"]["goals"]] == [[[True, "inside", "container1", "cube1"]]]
+    again = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
+    assert again["result"]["outcome"] == "solved_by_planning"
+    assert versions(client, domain) == 2
+    found = client.get("/jobs", params={"domain": domain, "outcome": "learned"}).json()
+    assert [j["id"] for j in found["items"]] == [job_id]
+
+
+def test_a_goal_not_reached_fails_with_its_outcome(client: TestClient, workers: Workers) -> None:
+    domain = new_domain(client.app.state.services, "fail")
+    # no plan and no exploration can hold two things at once
+    job_id = submit(client, domain=domain, goal="(and (holding cube1) (holding duck))", budget_s=2)
+    job = wait_job(client, job_id, 120)
+    assert job["status"] == "failed" and job["outcome"] == "not_learned", job
+    assert job["result"]["outcome"] == "not_learned" and not job["result"]["reached"]
+    assert job["error"], "a failed job says why"
+    failed = client.get("/jobs", params={"domain": domain, "status": "failed"}).json()
+    assert [j["id"] for j in failed["items"]] == [job_id]
+    by_outcome = client.get("/jobs", params={"domain": domain, "outcome": "not_learned"}).json()
+    assert [j["id"] for j in by_outcome["items"]] == [job_id]
+    assert versions(client, domain) == 1
+
+
+def test_demonstration_extends(client: TestClient, workers: Workers) -> None:
+    domain = new_domain(client.app.state.services, "demox")
+    job_id = submit(
+        client,
+        "/demonstrations",
+        domain=domain,
+        goal=HARD,
+        budget_s=120,
+        sequence=["open-lid", "place", "grasp", "put-in"],
+        parameters=[{"l": "lid1"}, {"obj": "lid1"}, {"obj": "cube1"}, {"i": "cube1"}],
+    )
+    job = wait_job(client, job_id, 180)
+    assert job["status"] == "succeeded" and job["result"]["outcome"] == "learned", job
+    again = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
+    assert again["result"]["outcome"] == "solved_by_planning"
+
+
+def _idle_workers(client: TestClient) -> int:
+    from rq import Worker
+
+    queue = client.app.state.services.queue  # type: ignore[attr-defined]
+    return sum(1 for w in Worker.all(queue=queue) if w.get_state() == "idle")
+
+
+def test_two_jobs_from_the_same_head_both_land(client: TestClient, workers: Workers) -> None:
+    extra = workers.start()  # two idle workers, so both jobs start from version 1 at once
+    try:
+        # two *idle* workers: a worker still busy with an earlier test's job, or one not yet
+        # listening, would run both jobs one after the other (the second from version 2)
+        wait_for(lambda: _idle_workers(client) >= 2, 60, what="2 idle workers")
+        domain = new_domain(client.app.state.services, "two")
+        a = submit(client, domain=domain, goal=HARD, budget_s=120)
+        b = submit(client, domain=domain, goal="(inside container2 cube2)", budget_s=120)
+        ja, jb = wait_job(client, a, 180), wait_job(client, b, 180)
+        # Two idle workers take both from version 1 at once, but on a loaded machine one may
+        # claim its job only after the other landed (from version 2): both orders must land.
+        bases = sorted(j["base_version"] for j in (ja, jb))
+        assert bases[0] == 1 and bases[1] in (1, 2), (ja, jb)
+        assert ja["result"]["outcome"] == jb["result"]["outcome"] == "learned", (ja, jb)
+        created = [j for j in (ja, jb) if j["result"]["new_version"]]
+        head = client.get(f"/domains/{domain}").json()["head"]
+        assert head == 1 + len(created)
+        assert sorted(j["result_version"] for j in (ja, jb))[-1] == head
+        if len(created) == 2 and bases == [1, 1]:  # the later one re-applied on the earlier
+            later = max(created, key=lambda j: j["result_version"])
+            assert later["result"]["rebased"] and later["result_version"] == 3
+        kb = client.get(f"/domains/{domain}/versions/{head}").json()["kb"]
+        names = {m["action"]["name"] for m in kb["domain"]["meta_actions"]}
+        for j in (ja, jb):
+            for n in j["result"]["new_actions"]:
+                assert n in names, (n, names)
+        # Both goals are now reached by planning alone.
+        for goal in (HARD, "(inside container2 cube2)"):
+            again = wait_job(client, submit(client, domain=domain, goal=goal), 120)
+            assert again["result"]["outcome"] == "solved_by_planning", again
+    finally:
+        workers.kill(extra)
+        workers.procs.remove(extra)
+
+
+def _wait_running(client: TestClient, job_id: str) -> dict:
+    return wait_for(
+        lambda: (j := client.get(f"/jobs/{job_id}").json())["status"] == "running" and j,
+        30,
+        0.05,
+        "job running",
+    )
+
+
+def test_worker_killed_mid_job(client: TestClient, workers: Workers) -> None:
+    victim = workers.start()
+    domain = new_domain(client.app.state.services, "kill")
+    # Hold the other workers back: only the victim may take this job, so stop them first.
+    others = [p for p in workers.procs if p is not victim]
+    for p in others:
+        workers.kill(p)
+    workers.procs = [victim]
+    job_id = submit(client, domain=domain, variant="large", goal=LARGE_GOAL, budget_s=60)
+    _wait_running(client, job_id)
+    time.sleep(0.3)
+    workers.kill(victim)
+    t0 = time.monotonic()
+    job = wait_job(client, job_id, 20)
+    elapsed = time.monotonic() - t0
+    assert job["status"] == "failed" and "worker lost" in job["error"], job
+    assert elapsed < 10, elapsed  # lost_after_s=2, reconcile every 0.3 s
+    assert versions(client, domain) == 1  # nothing partial
+    workers.start()
+    nxt = wait_job(client, submit(client, domain=domain, goal="(holding cube1)"), 60)
+    assert nxt["status"] == "succeeded"
+
+
+def test_cancel_running_job_stops_it(client: TestClient, workers: Workers) -> None:
+    if not any(p.poll() is None for p in workers.procs):
+        workers.start()
+    job_id = submit(
+        client,
+        domain=new_domain(client.app.state.services, "cancel"),
+        variant="large",
+        goal=LARGE_GOAL,
+        budget_s=60,
+    )
+    _wait_running(client, job_id)
+    r = client.post(f"/jobs/{job_id}/cancel")
+    assert r.status_code == 202 and r.json()["cancel_requested"] is True
+    t0 = time.monotonic()
+    job = wait_job(client, job_id, 20)
+    assert job["status"] == "cancelled", job
+    assert time.monotonic() - t0 < 10  # grace 1 s, then the work horse is stopped
+    assert "event: end" in client.get(f"/jobs/{job_id}/events").text
+    # The worker survives a cancel and takes the next job.
+    nxt = wait_job(
+        client,
+        submit(
+            client, domain=new_domain(client.app.state.services, "after"), goal="(holding cube1)"
+        ),
+        60,
+    )
+    assert nxt["status"] == "succeeded"
+
+
+def test_scenario_on_the_simulated_scene(client: TestClient, workers: Workers) -> None:
+    """A row of the scenario table runs in PyBullet. The API read the scene's initial
+    knowledge from its data (no simulator in the API) and stored it as version 1."""
+    if not any(p.poll() is None for p in workers.procs):
+        workers.start()
+    domain = new_domain(client.app.state.services, "sim", "rearrangement")
+    assert client.get(f"/domains/{domain}").json()["head"] == 1
+    v1 = client.get(f"/domains/{domain}/versions/1").json()
+    assert v1["message"] == "initial knowledge of scene rearrangement"
+    bad = client.post(
+        "/goals", json={"scene": "rearrangement", "domain": domain, "goal": "(on cupboard ghost)"}
+    )
+    assert bad.status_code == 422 and "ghost" in bad.text
+    r = client.post("/goals", json={"scenario": "a", "domain": domain, "budget_s": 10})
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["job_id"], 120)
+    assert job["scene"] == "rearrangement" and job["base_version"] == 1, job
+    # 10 s may or may not be enough to learn (a); the status says whether the goal was reached
+    assert job["outcome"] in ("learned", "not_learned", "solved_by_planning"), job
+    assert job["status"] == ("failed" if job["outcome"] == "not_learned" else "succeeded"), job
+
+
+def test_goal_over_domain_constants_is_planned_by_a_worker(
+    client: TestClient, workers: Workers
+) -> None:
+    """The rearrangement domain declares its robot and grasps as constants; the scene's
+    objects do not list them, and the worker's plan uses them."""
+    if not any(p.poll() is None for p in workers.procs):
+        workers.start()
+    domain = new_domain(client.app.state.services, "const", "rearrangement")
+    r = client.post(
+        "/goals",
+        json={"scene": "rearrangement", "domain": domain, "goal": "(in-hand cube1 robot1)"},
+    )
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["job_id"], 120)
+    assert job["status"] == "succeeded", job
+    res = job["result"]
+    assert res["outcome"] == "solved_by_planning", res
+    assert res["plan"][-1][0] == "grasp" and "robot1" in res["plan"][-1], res["plan"]
+
+
+def test_snapshot_of_the_simulated_scene_is_rendered_by_a_worker(
+    client: TestClient, workers: Workers
+) -> None:
+    if not any(p.poll() is None for p in workers.procs):
+        workers.start()
+    first = client.get("/scenes/rearrangement/snapshot.png")
+    if first.status_code != 200:  # not rendered yet: asked for, and says when to come back
+        assert first.status_code == 202 and "rendering" in first.text, first.text
+        assert first.headers["retry-after"] == "2"
+
+    def ready() -> bytes | None:
+        r = client.get("/scenes/rearrangement/snapshot.png")
+        return r.content if r.status_code == 200 else None
+
+    png = wait_for(ready, 60, 0.5, "snapshot")
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 1000
+    scenes = {s["name"]: s for s in client.get("/scenarios").json()["scenes"]}
+    assert scenes["rearrangement"]["snapshot_url"] == "/scenes/rearrangement/snapshot.png"
+    assert client.get("/scenes/pantry/snapshot.png").status_code == 404
+
+
+def test_mcts_baseline_job(client: TestClient, workers: Workers) -> None:
+    """The MCTS baseline searches without extending the domain: no new version."""
+    if not any(p.poll() is None for p in workers.procs):
+        workers.start()
+    domain = new_domain(client.app.state.services, "mcts")
+    job = wait_job(client, submit(client, domain=domain, goal=HARD, method="MCTS", budget_s=20), 90)
+    assert job["status"] == "succeeded", job
+    assert job["result"]["outcome"] in ("reached_by_search", "not_learned"), job
+    assert job["result_version"] is None and versions(client, domain) == 1
