@@ -1,6 +1,9 @@
-"""By hand, not a test: our OFL against the MCTS baseline on the damaged rovers, physics-free.
+"""OFL against the MCTS baseline on the damaged IPC rovers, physics-free (run by hand).
 
-    python -m tests.workers.explore.compare_mcts --runs 10 --budget 60 [--instances 1 2 3] [--json]
+    python -m workers.bench.compare_mcts --ipc-dir DIR --runs 10 --budget 60 [--instances 1 2 3]
+
+`--ipc-dir` is the folder of the IPC domains (default: `METASKILL_IPC_DIR`); they are not part of
+the repository.
 
 Each run is `run_goal` from a fresh world and the damaged KB (communicate_soil_data lost its
 communicated_soil_data effect), with its own seed, so both methods plan first and then explore
@@ -14,11 +17,13 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import statistics
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
-from tests.workers.explore.helpers import damaged
+from workers.bench.damaged import damaged
 from workers.explore.api import GoalRequest, run_goal
 from workers.planning import make_planner
 
@@ -27,10 +32,12 @@ log = logging.getLogger(__name__)
 GOALS = {1: "waypoint2", 2: "waypoint0", 3: "waypoint2"}
 
 
-def one_run(method: str, instance: int, seed: int, budget: float, l_max: int) -> dict[str, object]:
+def one_run(
+    ipc_dir: Path, method: str, instance: int, seed: int, budget: float, l_max: int
+) -> dict[str, object]:
     """One `run_goal` on a fresh damaged rover; its outcome in a flat dict."""
     world, kb, goal, _, _ = damaged(
-        "rovers-strips-automatic",
+        ipc_dir / "rovers-strips-automatic",
         instance,
         "communicate_soil_data",
         "communicated_soil_data",
@@ -97,6 +104,7 @@ def table(rows: Sequence[dict[str, object]], runs: int) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ipc-dir", type=Path, default=os.environ.get("METASKILL_IPC_DIR"))
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--budget", type=float, default=60.0)
     parser.add_argument("--l-max", type=int, default=4)
@@ -104,13 +112,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--methods", nargs="+", default=["OFL", "MCTS"])
     parser.add_argument("--json", action="store_true", help="Also print one JSON line per run.")
     args = parser.parse_args(argv)
+    rovers = args.ipc_dir / "rovers-strips-automatic" if args.ipc_dir else None
+    if rovers is None or not (rovers / "domain.pddl").is_file():
+        parser.error("--ipc-dir (or METASKILL_IPC_DIR) must name the IPC folder with rovers")
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     log.setLevel(logging.INFO)
     rows: list[dict[str, object]] = []
     for instance in args.instances:
         for method in args.methods:
             for seed in range(args.runs):
-                row = one_run(method, instance, seed, args.budget, args.l_max)
+                row = one_run(args.ipc_dir, method, instance, seed, args.budget, args.l_max)
                 log.info("%s", json.dumps(row))
                 rows.append(row)
     if args.json:

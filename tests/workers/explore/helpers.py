@@ -1,4 +1,4 @@
-"""Damaged test domains (tests/pddl, or IPC ones when present) for exploration tests."""
+"""Test support: damaged test domains by name (tests/pddl, or IPC ones when present), fresh-process runs."""
 
 from __future__ import annotations
 
@@ -6,53 +6,21 @@ import json
 import os
 import subprocess
 import sys
-from dataclasses import replace
 
-from domains_store import (
-    Domain,
-    KnowledgeBase,
-    Literal,
-    Problem,
-    parse_domain,
-    parse_literals,
-    parse_problem,
-)
+from domains_store import Domain, KnowledgeBase, Literal, Problem
 from tests.conftest import domain_dir
+from workers.bench.damaged import damaged as damaged_domain
+from workers.bench.damaged import remove_effect, remove_precondition
 from workers.symbolic.world import SymbolicWorld
 
-
-def remove_effect(domain: Domain, action: str, predicate: str) -> Domain:
-    """`domain` with `action` no longer producing atoms of `predicate`."""
-    actions = tuple(
-        replace(a, effects=tuple(e for e in a.effects if e.atom.predicate != predicate))
-        if a.name == action
-        else a
-        for a in domain.actions
-    )
-    return replace(domain, actions=actions)
-
-
-def remove_precondition(domain: Domain, action: str, predicate: str) -> Domain:
-    """`domain` with `action` no longer requiring atoms of `predicate`."""
-    actions = tuple(
-        replace(a, preconditions=tuple(p for p in a.preconditions if p.atom.predicate != predicate))
-        if a.name == action
-        else a
-        for a in domain.actions
-    )
-    return replace(domain, actions=actions)
+__all__ = ["damaged", "last_json_line_per_hashseed", "remove_effect", "remove_precondition"]
 
 
 def damaged(
     name: str, instance: int, action: str, predicate: str, goal: str
 ) -> tuple[SymbolicWorld, KnowledgeBase, tuple[Literal, ...], Domain, Problem]:
-    folder = domain_dir(name)
-    truth = parse_domain((folder / "domain.pddl").read_text())
-    problem = parse_problem((folder / f"instance-{instance}.pddl").read_text(), truth)
-    robot = remove_effect(truth, action, predicate)
-    world = SymbolicWorld(truth, problem)
-    kb = KnowledgeBase(robot, problem.objects, scene=name)
-    return world, kb, tuple(parse_literals(goal)), truth, problem
+    """`workers.bench.damaged.damaged` on test domain `name` (own, else IPC; skipped if absent)."""
+    return damaged_domain(domain_dir(name), instance, action, predicate, goal)
 
 
 def last_json_line_per_hashseed(
