@@ -76,7 +76,7 @@ class JobTemplate:
     RPUSH per job (less than half the CPU per job: BENCHMARKS.md, issue 17); so the request
     batches enqueue, everything else goes through RQ's `enqueue_many`.
     The hash is RQ's private format, so pyproject.toml pins RQ's major version (written for RQ
-    3.1); `tests/service/test_batch.py` checks the hash equals RQ's own and that RQ's `Job.fetch`
+    3.1); `tests/app/test_batch.py` checks the hash equals RQ's own and that RQ's `Job.fetch`
     reads both alike."""
 
     def __init__(self, queue: Queue) -> None:
