@@ -40,7 +40,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING
 
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
-from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from scenarios.vocabulary import SceneVocabulary
 from workers.execution import execute_step, goal_holds
 from workers.explore.context import Cancelled, Clock, EventSink, Progress
 from workers.explore.goal import GoalOutcome
@@ -722,7 +722,7 @@ def run_mcts(
     should_stop: Callable[[], bool] | None = None,
     trace: Callable[[Visit], None] | None = None,
     nav_pruning: bool = True,
-    vocabulary: SceneVocabulary = DEFAULT_VOCABULARY,
+    vocabulary: SceneVocabulary,
 ) -> MCTSResult:
     """Search for a sequence of basic actions that reaches `goal` from the world's current state.
 
