@@ -46,3 +46,11 @@ def test_the_shipped_scenes_declare_their_vocabulary_where_it_is_read() -> None:
         "clear",
     )
     assert get_scene("pantry").vocabulary.discovery_predicates == ("inside", "covering", "closed")
+
+
+def test_the_default_scene_is_the_scenario_tables() -> None:
+    from domains_store.defaults import DEFAULT_SCENE
+    from scenarios.table import load_table
+
+    assert load_table().scene == DEFAULT_SCENE
+    assert get_scene(DEFAULT_SCENE).name == DEFAULT_SCENE
