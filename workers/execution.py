@@ -38,6 +38,9 @@ class StepReport:
     success: bool
     reason: str = ""
     failed_effect: Literal | None = None
+    #: the failed effect is a meta-action's own (net) effect, seen missing after all its steps
+    #: succeeded (not an effect of one of its basic skills)
+    net_effect: bool = False
 
 
 @dataclass
@@ -157,7 +160,8 @@ def execute_step(
         ground = schema.ground(tuple(binding[p.name] for p in schema.parameters))
         bad = _verify(world, ground.effects, ground.unchecked_effects)
         if bad is not None:
-            return StepReport(index, step, False, f"effect {bad} not observed", bad)
+            reason = f"effect {bad} not observed"
+            return StepReport(index, step, False, reason, bad, net_effect=True)
     return StepReport(index, step, True)
 
 

@@ -43,6 +43,9 @@ class PlanRun:
     failed_at: int | None = None
     #: the robot's view of the initial state the plan was made from
     init: frozenset[Atom] = frozenset()
+    #: when a meta-action's steps all ran but one of its own (net) effects was not observed:
+    #: that ground effect (the step is `steps[failed_at]`)
+    unobserved: Literal | None = None
 
     @property
     def reached(self) -> bool:
@@ -129,6 +132,7 @@ def plan_and_execute(
                 replans,
                 len(done),
                 init,
+                rep.failed_effect if rep.net_effect else None,
             )
         done.append(step)
         todo.pop(0)
@@ -202,6 +206,9 @@ class Check:
     message: str = ""
     plan_length: int = 0
     time_s: float = 0.0
+    #: a meta-action step whose own (net) effect `unobserved` was not seen after its steps ran
+    failed_step: tuple[str, ...] | None = None
+    unobserved: Literal | None = None
 
     def to_json(self) -> dict[str, object]:
         return {
@@ -346,6 +353,11 @@ class Verifier:
         if run.reached and run.replans == 0 and run.plan == plan:
             self._verified[record.key] = (plan, fingerprint)
             self._note(record.key, digest)
+        failed_step = (
+            run.steps[run.failed_at]
+            if run.unobserved is not None and run.failed_at is not None
+            else None
+        )
         return Check(
             goal_text,
             variant,
@@ -354,6 +366,8 @@ class Verifier:
             run.message,
             len(run.steps),
             _dt(t0),
+            failed_step,
+            run.unobserved,
         )
 
     def _note(self, key: tuple[str, str], digest: str) -> None:
@@ -447,6 +461,35 @@ class Decision:
     index: int = 0
 
 
+def without_unobserved_effect(
+    candidate: KnowledgeBase, base: KnowledgeBase, check: Check
+) -> KnowledgeBase | None:
+    """`candidate` without the effect `check` saw missing, on the meta-action of the failed
+    step; None if `check` did not fail that way, or the action is not new in `candidate` (what
+    `base` has stays as it was), or it would be left without effects.
+
+    Before: `check.failed_step` ran every step of its meta-action, and `check.unobserved` (a
+    ground effect of it) did not hold after. After: the action's effect that grounds to it is
+    gone; the rest of the action and the knowledge are unchanged."""
+    if check.unobserved is None or check.failed_step is None:
+        return None
+    name, *args = check.failed_step
+    meta = candidate.domain.meta_action(name)
+    if meta is None or base.domain.has_action(name):
+        return None
+    action = meta.action
+    try:
+        binding = action.binding(args)
+    except ValueError:
+        return None
+    kept = tuple(e for e in action.effects if e.substitute(binding) != check.unobserved)
+    if len(kept) == len(action.effects) or not kept:
+        return None
+    log.info("verification: %s keeps its effects but %s (not observed)", name, check.unobserved)
+    weaker = replace(meta, action=replace(action, effects=kept))
+    return replace(candidate, domain=candidate.domain.with_meta_action(weaker))
+
+
 def verify_extension(
     verifier: Verifier,
     base: KnowledgeBase,
@@ -462,6 +505,9 @@ def verify_extension(
     as well (planned and executed, not a check that crashed) is dropped from the records
     instead of blocking. `on_check(check, role)` sees every check (`goal`, `recheck`, `base`).
 
+    A candidate whose new meta-action ran all its steps but did not show one of its own (net)
+    effects, not a literal of the goal checked, is checked again with that effect dropped
+    (`without_unobserved_effect`): the model then claims only what execution showed.
     A candidate that breaks a protected goal `base` reaches is given to `repair` (if any),
     which may return a changed candidate (its new actions guarded, say); that one is checked
     in its place, up to `max_repairs` times. The decision's `index` is the candidate's place
@@ -472,12 +518,15 @@ def verify_extension(
     while attempts:
         n, candidate, repairs = attempts.pop(0)
         broken: GoalRecord | None = None
+        unobserved: Check | None = None
         checks: list[Check] = []
         first = verifier.check(candidate, goal)
         checks.append(first)
         if on_check is not None:
             on_check(first, "goal")
         ok = first.ok
+        if not ok and first.unobserved is not None and first.unobserved not in goal.goal:
+            unobserved = first
         for record in protected if ok else ():
             if record.key in dropped:
                 continue
@@ -489,6 +538,9 @@ def verify_extension(
                 continue
             if check.how == "error":  # a check that could not run verifies nothing
                 ok = False
+                break
+            if check.unobserved is not None and check.unobserved not in record.goal:
+                ok, unobserved = False, check
                 break
             before = verifier.check(base, record)
             if on_check is not None:
@@ -509,6 +561,11 @@ def verify_extension(
             return Decision(
                 kept, checks, list(dropped.values()), repaired=n > 0 or repairs > 0, index=n
             )
+        if unobserved is not None and repairs < max_repairs:
+            weaker = without_unobserved_effect(candidate, base, unobserved)
+            if weaker is not None:
+                attempts.insert(0, (n, weaker, repairs + 1))
+                continue
         if broken is not None and repair is not None and repairs < max_repairs:
             fixed = repair(candidate, broken)
             if fixed is not None:

@@ -273,3 +273,35 @@ def test_a_recorded_plan_seen_to_succeed_is_not_executed_again(pantry) -> None: 
         planner.close()
     with pytest.raises(ValueError, match="hex digest"):
         replace(record, verified="not hex")
+
+
+def test_a_net_effect_execution_does_not_show_is_dropped_and_the_rest_kept(pantry, planner) -> None:  # type: ignore[no-untyped-def]
+    from domains_store.model import Atom, Literal
+
+    world, kb = pantry
+    goal = GoalRecord(_goal("(inside container1 cube1)"))
+    learned = run_goal(kb, world, GoalRequest(goal.goal, budget_s=30))
+    assert learned.status == "learned", learned.message
+    meta = learned.kb.domain.meta_actions[0]
+    item = next(e.atom.args[1] for e in meta.action.effects if e.atom.predicate == "inside")
+    # a claimed effect the world never shows: the item is on the shelf after it was put in
+    claim = Literal(Atom("on-shelf", (item,)), True)
+    overclaiming = replace(meta, action=replace(meta.action, effects=(*meta.action.effects, claim)))
+    candidate = replace(
+        learned.kb, domain=learned.kb.domain.with_meta_action(overclaiming), goals=()
+    )
+    verifier = Verifier(WorldPool(), planner)
+    verifier.pool.register("", world, world.save(), None)
+    decision = verify_extension(verifier, kb, [candidate], goal, [])
+    assert decision.kb is not None and decision.repaired
+    assert decision.checks[0].ok
+    kept = decision.kb.domain.meta_action(meta.name)
+    assert kept is not None and kept.action.effects == meta.action.effects
+    # an action the base already has is not weakened: the check fails as it is
+    decision = verify_extension(verifier, candidate, [candidate], goal, [])
+    assert decision.kb is None
+    assert "effect (on-shelf cube1) not observed" in decision.checks[0].message
+    assert decision.checks[0].unobserved == Literal(Atom("on-shelf", ("cube1",)), True)
+    # nor is an effect the goal asks for dropped
+    wanted = GoalRecord((*goal.goal, Literal(Atom("on-shelf", ("cube1",)), True)))
+    assert verify_extension(verifier, kb, [candidate], wanted, []).kb is None
