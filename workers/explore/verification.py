@@ -15,7 +15,16 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
-from domains_store.model import Atom, GoalRecord, KnowledgeBase, Literal, Position
+from domains_store.model import (
+    Action,
+    Atom,
+    Domain,
+    GoalRecord,
+    KnowledgeBase,
+    Literal,
+    MetaAction,
+    Position,
+)
 from workers.execution import execute_step, goal_holds
 from workers.explore.observation import observe_state
 from workers.planning.base import Planner, PlanningTask
@@ -206,9 +215,11 @@ class Check:
     message: str = ""
     plan_length: int = 0
     time_s: float = 0.0
-    #: a meta-action step whose own (net) effect `unobserved` was not seen after its steps ran
+    #: a meta-action step whose own (net) effect `unobserved` was not seen after its steps ran,
+    #: and the steps the plan had after it
     failed_step: tuple[str, ...] | None = None
     unobserved: Literal | None = None
+    later_steps: tuple[tuple[str, ...], ...] = ()
 
     def to_json(self) -> dict[str, object]:
         return {
@@ -353,11 +364,10 @@ class Verifier:
         if run.reached and run.replans == 0 and run.plan == plan:
             self._verified[record.key] = (plan, fingerprint)
             self._note(record.key, digest)
-        failed_step = (
-            run.steps[run.failed_at]
-            if run.unobserved is not None and run.failed_at is not None
-            else None
-        )
+        failed_step: tuple[str, ...] | None = None
+        later: tuple[tuple[str, ...], ...] = ()
+        if run.unobserved is not None and run.failed_at is not None:
+            failed_step, later = run.steps[run.failed_at], run.steps[run.failed_at + 1 :]
         return Check(
             goal_text,
             variant,
@@ -368,6 +378,7 @@ class Verifier:
             _dt(t0),
             failed_step,
             run.unobserved,
+            later,
         )
 
     def _note(self, key: tuple[str, str], digest: str) -> None:
@@ -465,29 +476,57 @@ def without_unobserved_effect(
     candidate: KnowledgeBase, base: KnowledgeBase, check: Check
 ) -> KnowledgeBase | None:
     """`candidate` without the effect `check` saw missing, on the meta-action of the failed
-    step; None if `check` did not fail that way, or the action is not new in `candidate` (what
-    `base` has stays as it was), or it would be left without effects.
+    step, and without it as a precondition of the new meta-actions the plan had after that
+    step (learned in a chain, they took it from the first one's effect); None if `check` did
+    not fail that way, or the failed action is not new in `candidate` (what `base` has stays as
+    it was), or it would be left without effects.
 
     Before: `check.failed_step` ran every step of its meta-action, and `check.unobserved` (a
-    ground effect of it) did not hold after. After: the action's effect that grounds to it is
-    gone; the rest of the action and the knowledge are unchanged."""
+    ground effect of it) did not hold after. After: those literals are gone; the rest of the
+    actions and the knowledge are unchanged."""
     if check.unobserved is None or check.failed_step is None:
         return None
-    name, *args = check.failed_step
-    meta = candidate.domain.meta_action(name)
-    if meta is None or base.domain.has_action(name):
+    lost = check.unobserved
+    meta = candidate.domain.meta_action(check.failed_step[0])
+    if meta is None or base.domain.has_action(meta.name):
         return None
-    action = meta.action
+    bound = _bound(meta.action, check.failed_step)
+    if bound is None:
+        return None
+    effects = tuple(e for e in meta.action.effects if e.substitute(bound) != lost)
+    if len(effects) == len(meta.action.effects) or not effects:
+        return None
+    domain = _in_place(
+        candidate.domain, replace(meta, action=replace(meta.action, effects=effects))
+    )
+    for step in check.later_steps:
+        later = domain.meta_action(step[0])
+        if later is None or base.domain.has_action(later.name):
+            continue
+        bound = _bound(later.action, step)
+        if bound is None:
+            continue
+        pre = tuple(p for p in later.action.preconditions if p.substitute(bound) != lost)
+        if len(pre) < len(later.action.preconditions):
+            domain = _in_place(
+                domain, replace(later, action=replace(later.action, preconditions=pre))
+            )
+    log.info("verification: %s no longer claims %s (not observed)", meta.name, lost)
+    return replace(candidate, domain=domain)
+
+
+def _in_place(domain: Domain, meta: MetaAction) -> Domain:
+    """`domain` with `meta` in the place of the meta-action of its name."""
+    metas = tuple(meta if m.name == meta.name else m for m in domain.meta_actions)
+    return replace(domain, meta_actions=metas)
+
+
+def _bound(action: Action, step: tuple[str, ...]) -> dict[str, str] | None:
+    """`action`'s parameters bound to `step`'s arguments (None if they do not fit)."""
     try:
-        binding = action.binding(args)
+        return action.binding(step[1:])
     except ValueError:
         return None
-    kept = tuple(e for e in action.effects if e.substitute(binding) != check.unobserved)
-    if len(kept) == len(action.effects) or not kept:
-        return None
-    log.info("verification: %s keeps its effects but %s (not observed)", name, check.unobserved)
-    weaker = replace(meta, action=replace(action, effects=kept))
-    return replace(candidate, domain=candidate.domain.with_meta_action(weaker))
 
 
 def verify_extension(

@@ -305,3 +305,46 @@ def test_a_net_effect_execution_does_not_show_is_dropped_and_the_rest_kept(pantr
     # nor is an effect the goal asks for dropped
     wanted = GoalRecord((*goal.goal, Literal(Atom("on-shelf", ("cube1",)), True)))
     assert verify_extension(verifier, kb, [candidate], wanted, []).kb is None
+
+
+def test_an_unobserved_effect_leaves_the_later_links_of_its_chain_too(pantry) -> None:  # type: ignore[no-untyped-def]
+    from domains_store.model import Atom, Literal
+    from workers.explore.verification import Check, without_unobserved_effect
+
+    world, kb = pantry
+    learned = run_goal(kb, world, GoalRequest(_goal("(inside container1 cube1)"), budget_s=30))
+    meta = learned.kb.domain.meta_actions[0]
+    item = next(e.atom.args[1] for e in meta.action.effects if e.atom.predicate == "inside")
+    claim = Literal(Atom("on-shelf", (item,)), True)
+    first = replace(meta, action=replace(meta.action, effects=(*meta.action.effects, claim)))
+    # the next link of a chain learned with it takes the claim as a precondition
+    nxt = replace(
+        meta,
+        action=replace(
+            meta.action, name=f"{meta.name}-next", preconditions=(*meta.action.preconditions, claim)
+        ),
+    )
+    domain = learned.kb.domain.with_meta_action(first).with_meta_action(nxt)
+    candidate = replace(learned.kb, domain=domain)
+    args = tuple(
+        {"?cube1": "cube1", "?container1": "container1"}.get(p.name, p.name)
+        for p in meta.action.parameters
+    )
+    lost = Literal(Atom("on-shelf", ("cube1",)), True)
+    check = Check(
+        "(inside container1 cube1)",
+        "",
+        False,
+        "executed",
+        failed_step=(meta.name, *args),
+        unobserved=lost,
+        later_steps=((nxt.name, *args),),
+    )
+    weaker = without_unobserved_effect(candidate, kb, check)
+    assert weaker is not None
+    assert weaker.domain.meta_action(meta.name).action.effects == meta.action.effects  # type: ignore[union-attr]
+    later = weaker.domain.meta_action(nxt.name)
+    assert later is not None and later.action.preconditions == meta.action.preconditions
+    assert [m.name for m in weaker.domain.meta_actions] == [m.name for m in domain.meta_actions]
+    # an action the base has is left as it is
+    assert without_unobserved_effect(candidate, candidate, check) is None
