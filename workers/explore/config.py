@@ -54,6 +54,11 @@ class ExplorerConfig:
     #: chance that a sampled position is drawn at a goal entity rather than any relevant one
     #: (0 is the paper's uniform choice)
     goal_position_bias: float = 0.5
+    #: chance that a key action's objects are drawn among the bindings that name a goal entity
+    #: (when there are such), rather than among all; with many relevant objects (the 1 m
+    #: phase: nearly everything on the table) the goal's own objects are otherwise rarely
+    #: drawn (0 is the paper's uniform choice)
+    goal_object_bias: float = 0.5
     #: chance that a sample keeps the key actions of an earlier one up to a state it reached
     #: that differs symbolically from the start (the lid off the container) and draws only the
     #: rest; the execution cache restores that state instead of re-running it (0: the

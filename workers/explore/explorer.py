@@ -303,6 +303,7 @@ class Explorer:
                 self.entities,
                 cfg.goal_position_bias,
                 phase.obstacle_bias,
+                cfg.goal_object_bias,
             )
             if step is None:
                 return None

@@ -386,9 +386,11 @@ def sample_action(
     prefer: Sequence[str] = (),
     prefer_probability: float = 0.0,
     obstacle_bias: float = 0.0,
+    prefer_object_probability: float = 0.0,
 ) -> Step | None:
     """One parameterised action: a uniformly chosen binding of the object parameters whose
-    static preconditions hold, then positions (a learned one with `reuse_probability`, else a
+    static preconditions hold (with `prefer_object_probability`, one among those that name a
+    `prefer`red entity, if any do), then positions (a learned one with `reuse_probability`, else a
     fresh sample, drawn at a `prefer`red entity with `prefer_probability` unless that entity is
     an argument of the action itself: nobody places the cube at the cube). None if no binding
     satisfies the static preconditions or the world has no geometry for a position."""
@@ -406,6 +408,9 @@ def sample_action(
         # which is the situation a learned action's chained preconditions were learned in.
         blocked = [b for b in options if _blocked(action, b, state)]
         options = tuple(blocked) or options
+    if prefer and prefer_object_probability and rng.random() < prefer_object_probability:
+        wanted = set(prefer)
+        options = tuple(b for b in options if wanted.intersection(b.values())) or options
     binding = dict(rng.choice(options))
     used = set(binding.values())
     for name in free_positions:

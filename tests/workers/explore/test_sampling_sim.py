@@ -285,3 +285,47 @@ def test_relevant_objects_are_those_near_the_goal_in_the_initial_state(scene) ->
     assert relevant_objects(world, start, kb, goal, 0.1) == before
     world.remove_position("p-test")
     world.restore(start)
+
+
+def test_a_goal_object_bias_draws_bindings_that_name_a_goal_entity(scene) -> None:  # type: ignore[no-untyped-def]
+    from workers.explore.sampling import sample_action
+
+    world, kb, init = scene
+    start = world.save()
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(5), start, _CONFIG)
+    relevant = ["cube1", "lid1", "container1", "drawer1", "table"]
+
+    def grasped(bias: float) -> list[str]:
+        out = []
+        for _ in range(40):
+            step = sample_action(
+                ctx.sampler,
+                kb,
+                "grasp",
+                {},
+                relevant,
+                init,
+                0.1,
+                prefer=["cube1"],
+                prefer_object_probability=bias,
+            )
+            assert step is not None
+            out.append(step.args[0])
+        return out
+
+    assert set(grasped(1.0)) == {"cube1"}, "every binding names the goal entity"
+    assert len(set(grasped(0.0))) > 1, "without the bias any graspable object is drawn"
+    # no binding names a preferred entity: the bias leaves the choice as it was
+    step = sample_action(
+        ctx.sampler,
+        kb,
+        "grasp",
+        {},
+        ["lid1"],
+        init,
+        0.1,
+        prefer=["cube1"],
+        prefer_object_probability=1.0,
+    )
+    assert step is not None and step.args[0] == "lid1"
+    world.restore(start)
