@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from workers.bench.damaged import damaged
+from workers.bench.report import quartiles
 from workers.explore.api import GoalRequest, run_goal
 from workers.planning import make_planner
 
@@ -67,13 +68,6 @@ def one_run(
     }
 
 
-def _quartiles(values: Sequence[float]) -> tuple[float, float, float]:
-    if len(values) == 1:
-        return values[0], values[0], values[0]
-    q1, q2, q3 = statistics.quantiles(values, n=4, method="inclusive")
-    return q1, q2, q3
-
-
 def table(rows: Sequence[dict[str, object]], runs: int) -> str:
     """A Markdown table: successes, time-to-success quartiles, median iterations, executed
     actions and planner time."""
@@ -90,7 +84,7 @@ def table(rows: Sequence[dict[str, object]], runs: int) -> str:
         acts = [float(str(r["executed_actions"])) for r in group]
         plan_t = [float(str(r["planner_time_s"])) for r in group]
         if ok:
-            q1, q2, q3 = _quartiles(sorted(ok))
+            q1, q2, q3 = quartiles(ok)
             tts, iqr = f"{q2:.3f}", f"{q1:.3f}-{q3:.3f}"
         else:
             tts, iqr = "-", "-"

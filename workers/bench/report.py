@@ -10,7 +10,9 @@ from typing import Any
 Row = dict[str, Any]
 
 
-def _quartiles(values: Sequence[float]) -> tuple[float, float, float]:
+def quartiles(values: Sequence[float]) -> tuple[float, float, float]:
+    """First quartile, median and third quartile of `values` (inclusive method; one value is
+    all three)."""
     ordered = sorted(values)
     if len(ordered) == 1:
         return ordered[0], ordered[0], ordered[0]
@@ -50,7 +52,7 @@ def summarize(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[s
             if not cell:
                 continue
             times = [float(r["time_to_success_s"]) for r in cell if r["success"]]
-            q = _quartiles(times) if times else (float("nan"),) * 3
+            q = quartiles(times) if times else (float("nan"),) * 3
             out.append(
                 {
                     "scenario": sc,
