@@ -27,7 +27,7 @@ from workers.explore.discovery import Candidate, discover_preconditions
 from workers.explore.extension import Extension, ExtensionRejected, extend_c1
 from workers.explore.observation import observe_state
 from workers.explore.phase import ExplorationResult, KeyAction, Phase, PhaseEnd
-from workers.explore.refinement import refine_sequence
+from workers.explore.refinement import cut_at_goal, refine_sequence
 from workers.explore.sampling import (
     dedup_key,
     draw_key_actions,
@@ -591,6 +591,8 @@ class Explorer:
         if cfg.refine:
             with ctx.clock.timed("refinement"):
                 completion, run = refine_sequence(ctx, kb, completion, run, scope, reached)
+        else:
+            completion, run = cut_at_goal(completion, run)
         kb = ctx.positions.add_to(kb, completion.positions(kb, cfg.vocabulary))
         try:
             with ctx.clock.timed("discovery"):

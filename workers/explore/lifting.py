@@ -199,7 +199,8 @@ def regress(
                 continue
             needed[atom] = lit.positive
             order.append(atom)
-        for lit in ground.effects:
+        # deletes before adds (PDDL): a step that deletes and adds an atom leaves it true
+        for lit in sorted(ground.effects, key=lambda e: e.positive):
             established[lit.atom] = lit.positive
         for lit in (observed or {}).get(i, ()):
             established[lit.atom] = lit.positive

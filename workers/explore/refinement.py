@@ -39,6 +39,28 @@ def _trim(completion: Completion, run: SequenceRun) -> list[Step] | None:
     return keys
 
 
+def cut_at_goal(completion: Completion, run: SequenceRun) -> tuple[Completion, SequenceRun]:
+    """The sequence as executed up to the step where the goal first held, that step its last
+    key action (no re-completion: the prefix ran, so it still reaches the goal); the input
+    pair if the goal held only at the end (or before the first step, or never).
+
+    A completion's run stops at the goal, so the steps after it never ran: discovery, which
+    executes the whole sequence, would fail on them (a grasp planned for a later key action
+    whose object the goal's step moved)."""
+    g = run.goal_at
+    if g is None or g < 0 or g >= len(completion.steps) - 1:
+        return completion, run
+    n_pre = len(completion.pre)
+    if g < n_pre:
+        # the goal held within the fill: that fill's prefix is the whole sequence
+        cut = Completion((), tuple(completion.pre[: g + 1]), (g,))
+    else:
+        m = g - n_pre
+        keys = (*(k for k in completion.keys if k < m), m)
+        cut = Completion(completion.pre, tuple(completion.main[: m + 1]), keys)
+    return cut, SequenceRun(g + 1, None, g, run.reason)
+
+
 def _try(
     ctx: ExplorationContext,
     kb: KnowledgeBase,
@@ -65,7 +87,9 @@ def refine_sequence(
     """The refined completion and its run; the input pair if nothing could be removed. Each
     trial is completed and run within `scope` (see `complete_and_run`, which appends the key
     boundaries trials reach to `reached`)."""
-    best = (completion, run)
+    # Re-completing the keys cut at the goal may plan a shorter fill; if it does not reach the
+    # goal, the executed prefix itself is kept.
+    best = cut_at_goal(completion, run)
     trimmed = _trim(completion, run)
     if trimmed is not None:
         got = _try(ctx, kb, trimmed, scope, reached)

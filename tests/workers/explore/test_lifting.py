@@ -173,3 +173,15 @@ def test_check_action_names_contradictions_and_false_static_facts(kb: KnowledgeB
     static = Action("static", (Param("?x", "item"),), (pos("has-grasp", "?x", "grasp1"),), ())
     why = check_action(kb, static, ["cube1"], _start())
     assert why is not None and "static precondition" in why
+
+
+def test_a_navigation_to_where_the_robot_is_leaves_it_in_reach(kb: KnowledgeBase) -> None:
+    """A step that deletes and adds one atom leaves it true (PDDL applies deletes first): a
+    rebound navigation from a place to itself does not undo the `in-reach` the next step needs."""
+    steps = [
+        Step("nav-in-reach", ("pos-1-1", "pos-1-1", "grasp0", "robot1")),
+        Step("place", ("lid1", "pos-1-1", "grasp0", "robot1")),
+    ]
+    pre = regress(kb, steps)
+    assert pos("in-reach", "pos-1-1", "robot1") not in pre
+    assert pos("at", "pos-1-1", "robot1") in pre
