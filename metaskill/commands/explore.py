@@ -9,7 +9,13 @@ from typing import Annotated
 
 import typer
 
-from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_L_MAX, DEFAULT_SCENE, MAX_L_MAX
+from domains_store.defaults import (
+    BUDGET_CLOCKS,
+    DEFAULT_BUDGET_S,
+    DEFAULT_L_MAX,
+    DEFAULT_SCENE,
+    MAX_L_MAX,
+)
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES, METHODS, method_choices
 from metaskill.cli_common import emit, fail, load_domain, load_problem, log, read_text, say
 from metaskill.progress import ProgressLine, wanted
@@ -66,6 +72,13 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             DEFAULT_BUDGET_S
         ),
         seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+        clock: Annotated[
+            str,
+            typer.Option(
+                help="What --budget counts: 'wall' seconds, or 'cpu' seconds of this run and "
+                "its planner (the same work whatever else the machine runs)."
+            ),
+        ] = BUDGET_CLOCKS[0],
         l_max: Annotated[
             int | None, typer.Option("--l-max", help="Maximum key actions.", min=1, max=MAX_L_MAX)
         ] = None,
@@ -154,6 +167,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 fail(f"demonstration: {exc}")
         if method.upper() not in METHODS:
             fail(f"unknown method {method!r}; use {method_choices()}")
+        if clock not in BUDGET_CLOCKS:
+            fail(f"unknown clock {clock!r}; use {' or '.join(BUDGET_CLOCKS)}")
         request = GoalRequest(
             literals,
             method=method.upper(),
@@ -162,6 +177,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             demonstration=demonstration,
             l_max=lmax or DEFAULT_L_MAX,
             variant=variant or "",
+            clock=clock,
         )
         line = ProgressLine(wanted(as_json), "planning", total=budget, unit="s", it=0)
         try:
@@ -225,6 +241,13 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         ),
         jobs: Annotated[int, typer.Option(help="Local processes.", min=1)] = 1,
         seed0: Annotated[int, typer.Option(help="First seed.")] = 0,
+        clock: Annotated[
+            str,
+            typer.Option(
+                help="What --budget counts: 'wall' seconds, or 'cpu' seconds of each run and "
+                "its planner (a seed does the same work however loaded the machine is)."
+            ),
+        ] = BUDGET_CLOCKS[0],
         out: Annotated[Path, typer.Option(help="Output folder.")] = Path("runs/bench"),
         queue: Annotated[
             bool,
@@ -250,6 +273,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         for m in method_list:
             if m not in METHODS:
                 fail(f"unknown method {m!r}")
+        if clock not in BUDGET_CLOCKS:
+            fail(f"unknown clock {clock!r}; use {' or '.join(BUDGET_CLOCKS)}")
         try:
             from workers.bench.explore import scenario_run
 
@@ -315,7 +340,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 except RuntimeError as exc:
                     fail(str(exc))
                 run_grid_queued(
-                    cells, budget, out, make_queue(settings, Redis.from_url(url)), on_row=on_row
+                    cells,
+                    budget,
+                    out,
+                    make_queue(settings, Redis.from_url(url)),
+                    on_row=on_row,
+                    clock=clock,
                 )
             else:
                 run_grid(
@@ -326,6 +356,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                     on_row=on_row,
                     on_cell=on_cell,
                     priors=prior_map or None,
+                    clock=clock,
                 )
         summary = write_report(out, method_list, scenario_list, budget)
         if as_json:

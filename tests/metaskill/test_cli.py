@@ -282,3 +282,13 @@ def test_knowledge_options_fail_clearly(tmp_path: Path) -> None:
         app, ["export", "--scene", "pantry", "--goal", "(holding ghost)", "--out", str(tmp_path)]
     )
     assert badgoal.exit_code == 2 and "unknown object 'ghost'" in badgoal.stderr
+
+
+def test_an_unknown_clock_fails_before_anything_runs(tmp_path: Path) -> None:
+    one = CliRunner().invoke(app, ["explore", "--scenario", "a", "--clock", "sundial"])
+    assert one.exit_code == 2 and "unknown clock 'sundial'; use wall or cpu" in one.stderr
+    grid = CliRunner().invoke(
+        app, ["bench", "explore", "--clock", "sundial", "--out", str(tmp_path / "grid")]
+    )
+    assert grid.exit_code == 2 and "unknown clock" in grid.stderr
+    assert not (tmp_path / "grid").exists()

@@ -148,10 +148,11 @@ def run_cell(
     prior: dict[str, Any] | None = None,
     on_event: Callable[[dict[str, object]], None] | None = None,
     priors: dict[str, str | None] | None = None,
+    clock: str = "wall",
 ) -> dict[str, Any]:
     """Run one cell from a fresh scene and its prior knowledge (`prior`, or the stored file
-    under `out` of the scenario `prior_of` names); returns its result row. `on_event` gets the
-    exploration's events."""
+    under `out` of the scenario `prior_of` names), its budget counted on `clock` (see
+    `GoalRequest.clock`); returns its result row. `on_event` gets the exploration's events."""
     from domains_store.pddl_parse import parse_literals
     from domains_store.serialize import kb_from_dict, loads
     from workers.explore.api import GoalRequest, run_goal
@@ -176,6 +177,7 @@ def run_cell(
             demonstration=demo,
             l_max=sc.l_max,
             variant=sc.variant or "",
+            clock=clock,
         )
         outcome = run_goal(kb, world, request, on_event=on_event, scene_kb=scene_kb)
     finally:
@@ -187,6 +189,7 @@ def run_cell(
         "seed": cell.seed,
         "prior": prior_name,
         "budget_s": budget_s,
+        "clock": clock,
         # ours succeed when they learn (the paper's definition); MCTS when it reaches the goal
         "success": outcome.success,
         "reached": bool(outcome.to_json()["reached"]),
@@ -206,18 +209,23 @@ def run_cell(
 
 
 def _run_cell_args(
-    args: tuple[Cell, float, str, dict[str, str | None] | None],
+    args: tuple[Cell, float, str, dict[str, str | None] | None, str],
 ) -> dict[str, Any]:
-    cell, budget_s, out, priors = args
-    return run_cell(cell, budget_s, out, priors=priors)
+    cell, budget_s, out, priors, clock = args
+    return run_cell(cell, budget_s, out, priors=priors, clock=clock)
 
 
 def run_cell_job(
-    scenario: str, method: str, seed: int, budget_s: float, prior: dict[str, Any] | None
+    scenario: str,
+    method: str,
+    seed: int,
+    budget_s: float,
+    prior: dict[str, Any] | None,
+    clock: str = "wall",
 ) -> dict[str, Any]:
     """RQ entry point for one cell: JSON in (the prior knowledge travels with the job, so any
     machine can run it), JSON out."""
-    return run_cell(Cell(scenario, method, seed), budget_s, ".", prior)
+    return run_cell(Cell(scenario, method, seed), budget_s, ".", prior, clock=clock)
 
 
 def _todo(cells: Iterable[Cell], results: Path) -> list[Cell]:
@@ -237,6 +245,7 @@ def run_grid_queued(
     on_row: Callable[[dict[str, Any]], None] | None = None,
     poll_s: float = 0.5,
     margin_s: float = 120.0,
+    clock: str = "wall",
 ) -> list[dict[str, Any]]:
     """Like `run_grid`, but as RQ jobs on `queue` (an rq.Queue with the JSON serializer) for
     any number of `metaskill worker` processes, on this machine or others. Waits for them and
@@ -260,8 +269,9 @@ def run_grid_queued(
         prior_name = _scenario(c.scenario).prior
         job = queue.enqueue_call(
             "workers.bench.explore.run_cell_job",
-            args=(c.scenario, c.method, c.seed, budget_s, priors.get(prior_name or "")),
-            timeout=int(budget_s + margin_s),
+            args=(c.scenario, c.method, c.seed, budget_s, priors.get(prior_name or ""), clock),
+            # a CPU-second budget takes longer than as many seconds on a loaded worker
+            timeout=int(budget_s * (1 if clock == "wall" else 3) + margin_s),
             result_ttl=24 * 3600,
             failure_ttl=24 * 3600,
         )
@@ -281,6 +291,7 @@ def run_grid_queued(
                         "success": False,
                         "time_to_success_s": None,
                         "budget_s": budget_s,
+                        "clock": clock,
                         "error": str(status),
                     }
                 else:
@@ -303,11 +314,13 @@ def run_grid(
     on_row: Callable[[dict[str, Any]], None] | None = None,
     on_cell: Callable[[Cell], Callable[[dict[str, object]], None]] | None = None,
     priors: dict[str, str | None] | None = None,
+    clock: str = "wall",
 ) -> list[dict[str, Any]]:
     """Run the cells not yet in `<out>/results.jsonl`, `jobs` at a time in separate processes
     (each builds its own scene), appending each row as it finishes; `priors` overrides the
-    table's prior of a scenario. Returns all rows. With one job, `on_cell(cell)` is called as a
-    cell starts and returns the callback for its events."""
+    table's prior of a scenario; `clock` is what each run's budget counts. Returns all rows.
+    With one job, `on_cell(cell)` is called as a cell starts and returns the callback for its
+    events."""
     out.mkdir(parents=True, exist_ok=True)
     results = out / "results.jsonl"
     todo = _todo(cells, results)
@@ -326,11 +339,13 @@ def run_grid(
         if jobs <= 1:
             for c in todo:
                 on_event = on_cell(c) if on_cell is not None else None
-                record(run_cell(c, budget_s, str(out), on_event=on_event, priors=priors))
+                record(
+                    run_cell(c, budget_s, str(out), on_event=on_event, priors=priors, clock=clock)
+                )
         else:
             ctx = mp.get_context("spawn")  # PyBullet and the planner want clean processes
             with ctx.Pool(jobs, maxtasksperchild=1) as pool:
-                args = [(c, budget_s, str(out), priors) for c in todo]
+                args = [(c, budget_s, str(out), priors, clock) for c in todo]
                 for row in pool.imap_unordered(_run_cell_args, args):
                     record(row)
                 pool.close()  # let the last workers exit on their own, not terminated mid-send

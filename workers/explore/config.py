@@ -81,6 +81,9 @@ class ExplorerConfig:
     #: long work sends a progress event at least this often (seconds)
     event_interval_s: float = 2.0
     refine: bool = True
+    #: what `budget_s` counts: "wall" seconds or "cpu" seconds (`context.CLOCKS`); the phase
+    #: split, ONA's length slots and the yield rules count on the same clock
+    clock: str = "wall"
     #: plan each key action's fill from the state observed after executing what precedes it
     #: (False: the paper's open-loop Algorithm 2, from the model's prediction)
     closed_loop: bool = True

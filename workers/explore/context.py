@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import random
 import time
 from collections import Counter, OrderedDict, defaultdict
@@ -33,23 +34,48 @@ class Cancelled(Exception):
     """The caller asked the exploration to stop."""
 
 
+def cpu_seconds() -> float:
+    """CPU seconds used so far by this process and by its children that have ended (the
+    planner runs as one per call)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+#: what a budget's seconds count, by name (`ExplorerConfig.clock`): `wall`, the time that
+#: passes (what a user waits), or `cpu`, the work done, which other load on the machine does not
+#: shorten, so a seeded run does (nearly) the same work whatever else is running
+CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": cpu_seconds}
+
+
+def clock_named(name: str) -> Callable[[], float]:
+    """The time source called `name`; ValueError naming the known ones otherwise."""
+    try:
+        return CLOCKS[name]
+    except KeyError:
+        raise ValueError(f"unknown clock {name!r}; known: {', '.join(CLOCKS)}") from None
+
+
 @dataclass
 class Clock:
-    """Wall-clock budget with named sub-timers."""
+    """A budget's clock (`now`: wall-clock by default, see `CLOCKS`) with named sub-timers."""
 
-    start: float = field(default_factory=time.perf_counter)
+    now: Callable[[], float] = time.perf_counter
+    start: float = field(init=False)
     timers: defaultdict[str, float] = field(default_factory=lambda: defaultdict(float))
 
+    def __post_init__(self) -> None:
+        self.start = self.now()
+
     def elapsed(self) -> float:
-        return time.perf_counter() - self.start
+        return self.now() - self.start
 
     @contextmanager
     def timed(self, name: str) -> Iterator[None]:
-        t0 = time.perf_counter()
+        t0 = self.now()
         try:
             yield
         finally:
-            self.timers[name] += time.perf_counter() - t0
+            self.timers[name] += self.now() - t0
 
 
 class ExecutionCache:

@@ -71,6 +71,8 @@ class GoalRequest:
     l_max: int = DEFAULT_L_MAX
     config: ExplorerConfig | None = None
     variant: str = ""
+    #: what `budget_s` counts (`context.CLOCKS`: "wall" or "cpu"); with `config`, its own
+    clock: str = "wall"
 
 
 #: The outcomes that count as success.

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 
 from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
 from workers.explore.config import ExplorerConfig, preset
-from workers.explore.context import EventSink, ExplorationContext
+from workers.explore.context import Clock, EventSink, ExplorationContext, clock_named
 from workers.explore.explorer import Explorer
 from workers.explore.goal import GoalOutcome, GoalRequest
 from workers.explore.guards import Use, confine_new_actions, guard_actions, uses
@@ -78,13 +78,14 @@ class GoalRun:
         scene."""
         if self.request.config is not None:
             return self.request.config
-        return preset(
+        cfg = preset(
             self.request.method,
             l_max=self.request.l_max,
             budget_s=self.request.budget_s,
             physics_free=not isinstance(self.world, GeometricWorld),
             vocabulary=scene_vocabulary(self.kb),
         )
+        return replace(cfg, clock=self.request.clock)
 
     # --- verification ----------------------------------------------------------------------
     def verify(
@@ -226,6 +227,7 @@ class GoalRun:
             cfg,
             self.on_event,
             self.should_stop,
+            clock=Clock(clock_named(cfg.clock)),
         )
         demo = (
             request.demonstration.key_actions()
@@ -305,7 +307,8 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
     request, kb, knowledge = run.request, run.kb, run.knowledge
     case = run.case
     cfg = run.config()
-    t_explore = time.perf_counter()
+    now = clock_named(cfg.clock)
+    t_explore = now()
     # Several goal literals: explore for each one no plan reaches, one at a time, so
     # each learned action is small and later ones can generalize from earlier ones. If
     # what was learned for the parts does not verify for the whole, the whole is explored.
@@ -325,7 +328,7 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
         for n, sub in enumerate(parts):
             if n and run.plans(current, sub):
                 continue
-            left = cfg.budget_s - (time.perf_counter() - t_explore)
+            left = cfg.budget_s - (now() - t_explore)
             if left <= 0:
                 ok = False
                 break
@@ -360,7 +363,7 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
                 reasons.append("what was learned for the parts does not reach the whole goal")
                 continue
             current = replace(current, goals=whole.kb.goals)
-        run.metrics["time_to_success_s"] = round(time.perf_counter() - t_explore, 4)
+        run.metrics["time_to_success_s"] = round(now() - t_explore, 4)
         final = plan_and_execute(
             current, run.world, request.goal, run.planner, run.initial, run.volatile
         )

@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
 from scenarios.vocabulary import SceneVocabulary
 from workers.execution import execute_step, goal_holds
-from workers.explore.context import Cancelled, Clock, EventSink, Progress
+from workers.explore.context import Cancelled, Clock, EventSink, Progress, clock_named
 from workers.explore.goal import GoalOutcome
 from workers.explore.observation import observe_state
 from workers.explore.positions import PositionPool
@@ -237,12 +237,13 @@ class _Search:
         trace: Callable[[Visit], None] | None,
         nav_pruning: bool,
         vocabulary: SceneVocabulary,
+        clock: str = "wall",
     ) -> None:
         self.kb, self.world, self.goal = kb, world, goal
         self.budget_s, self.max_depth, self.alpha, self.c = budget_s, max_depth, alpha, c
         self.trace = trace
         self.rng = random.Random(seed)
-        self.clock = Clock()
+        self.clock = Clock(clock_named(clock))
         self.progress = Progress(self.clock, on_event, should_stop)
         self.vocabulary = vocabulary
         #: the positions sampled in the nodes, drawn as exploration draws them
@@ -723,6 +724,7 @@ def run_mcts(
     trace: Callable[[Visit], None] | None = None,
     nav_pruning: bool = True,
     vocabulary: SceneVocabulary,
+    clock: str = "wall",
 ) -> MCTSResult:
     """Search for a sequence of basic actions that reaches `goal` from the world's current state.
 
@@ -731,7 +733,8 @@ def run_mcts(
     Same inputs and seed, same result (up to where the time budget cuts the search). `trace`,
     if given, sees every expand-or-select decision. `nav_pruning` applies the authors'
     navigation rules (see `_prune_navigation`; no effect on domains without `vocabulary`'s
-    navigation parameters). Raises Cancelled if `should_stop` says so."""
+    navigation parameters). `clock` names what `budget_s` counts (`context.CLOCKS`). Raises
+    Cancelled if `should_stop` says so."""
     if max_depth < 1:
         raise ValueError(f"max_depth must be at least 1, got {max_depth}")
     t0 = time.perf_counter()
@@ -749,6 +752,7 @@ def run_mcts(
         trace=trace,
         nav_pruning=nav_pruning,
         vocabulary=vocabulary,
+        clock=clock,
     )
     try:
         return search.run()
@@ -776,6 +780,7 @@ def search_mcts(run: GoalRun) -> GoalOutcome:
         on_event=run.on_event,
         should_stop=run.should_stop,
         vocabulary=scene_vocabulary(run.kb),
+        clock=request.clock,
     )
     metrics.update({k: v for k, v in res.metrics.items() if k != "time_s"})
     metrics.update(case=1 if case == "C1" else 2, search_time_s=round(res.time_s, 4))
