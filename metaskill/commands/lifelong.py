@@ -9,6 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
+from domains_store.defaults import BUDGET_CLOCKS
 from domains_store.methods import DEFAULT_METHOD, METHODS, method_choices
 from metaskill.cli_common import emit, fail, read_text, say
 
@@ -40,6 +41,13 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         ),
         budget: Annotated[float, typer.Option(help="Seconds per goal.", min=1.0)] = 300.0,
         seed: Annotated[int, typer.Option(help="Seed of the first goal; later ones follow.")] = 0,
+        clock: Annotated[
+            str,
+            typer.Option(
+                help="What --budget and the goals' times count: 'wall' seconds, or 'cpu' "
+                "seconds of the runs and their planner."
+            ),
+        ] = BUDGET_CLOCKS[0],
         separate: Annotated[
             bool,
             typer.Option(
@@ -65,6 +73,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
 
         if method.upper() not in LIFELONG_METHODS:
             fail(f"unknown method {method!r}: use one of {', '.join(LIFELONG_METHODS)}")
+        if clock not in BUDGET_CLOCKS:
+            fail(f"unknown clock {clock!r}; use {' or '.join(BUDGET_CLOCKS)}")
         table_scene, curriculum = table_curriculum()
         if scene is not None and goals is None:
             fail("--scene needs --goals (the scenario table is for its own scene)")
@@ -123,6 +133,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 budget_s=budget,
                 seed=seed,
                 separate=separate,
+                clock=clock,
                 on_row=on_row,
                 on_event=on_event,
                 on_knowledge=on_knowledge,

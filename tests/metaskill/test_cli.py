@@ -292,3 +292,5 @@ def test_an_unknown_clock_fails_before_anything_runs(tmp_path: Path) -> None:
     )
     assert grid.exit_code == 2 and "unknown clock" in grid.stderr
     assert not (tmp_path / "grid").exists()
+    curriculum = CliRunner().invoke(app, ["bench", "lifelong", "--clock", "sundial"])
+    assert curriculum.exit_code == 2 and "unknown clock" in curriculum.stderr

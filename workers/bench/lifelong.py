@@ -163,12 +163,15 @@ def run_lifelong(
     on_row: Callable[[dict[str, Any]], None] | None = None,
     on_event: Callable[[dict[str, object]], None] | None = None,
     on_knowledge: Callable[[int, KnowledgeBase], None] | None = None,
+    clock: str = "wall",
 ) -> dict[str, Any]:
     """Carry one knowledge base through `goals` (then `passes` shuffled passes) and re-check
     every goal at the end; with `separate`, also explore each goal alone from the scene's
     initial knowledge for comparison; `on_knowledge(index, kb)` sees the knowledge each goal
-    starts from (to replay one). Returns the report (see `metaskill bench lifelong`)."""
+    starts from (to replay one). Budgets and the goals' times count on `clock` (see
+    `GoalRequest.clock`). Returns the report (see `metaskill bench lifelong`)."""
     from workers.explore.api import GoalRequest, run_goal, volatile_predicates
+    from workers.explore.context import clock_named
     from workers.explore.verification import Verifier, WorldPool
     from workers.planning import make_planner
     from workers.worlds import open_scene
@@ -176,6 +179,7 @@ def run_lifelong(
     def opener(variant: str) -> tuple[Any, KnowledgeBase]:
         return open_scene(scene, variant or None, seed)
 
+    now = clock_named(clock)
     pool = WorldPool(opener)
     planner = make_planner()
     base = pool.get("")
@@ -193,9 +197,9 @@ def run_lifelong(
                 on_knowledge(index, kb)
             request = GoalRequest(
                 g.goal, method=method, budget_s=budget_s, seed=run_seed, l_max=g.l_max,
-                variant=g.variant,
+                variant=g.variant, clock=clock,
             )  # fmt: skip
-            t0 = time.perf_counter()
+            t0 = now()
             outcome = run_goal(
                 kb,
                 entry.world,
@@ -221,7 +225,7 @@ def run_lifelong(
                 "reached": bool(outcome.to_json()["reached"]),
                 "learned": outcome.status == "learned",
                 "solved_by_planning": outcome.status == "solved_by_planning",
-                "time_s": round(time.perf_counter() - t0, 3),
+                "time_s": round(now() - t0, 3),
                 "explore_s": outcome.metrics.get("explore_time_s", 0.0),
                 "rechecks": len(outcome.checks),
                 "phases": [
@@ -245,9 +249,9 @@ def run_lifelong(
                 assert entry is not None and entry.scene_kb is not None
                 request = GoalRequest(
                     g.goal, method=method, budget_s=budget_s, seed=seed + i, l_max=g.l_max,
-                    variant=g.variant,
+                    variant=g.variant, clock=clock,
                 )  # fmt: skip
-                t0 = time.perf_counter()
+                t0 = now()
                 alone = run_goal(
                     entry.scene_kb,
                     entry.world,
@@ -260,7 +264,7 @@ def run_lifelong(
                     {
                         "label": g.label,
                         "status": alone.status,
-                        "time_s": round(time.perf_counter() - t0, 3),
+                        "time_s": round(now() - t0, 3),
                     }
                 )
     finally:
@@ -278,6 +282,7 @@ def run_lifelong(
         "retention": sum(1 for r in retention if r["ok"]),
         "retention_total": len(retention),
         "versions": versions,
+        "clock": clock,
         "wall_s": round(time.perf_counter() - t_all, 3),
         "rows": rows,
         "retention_checks": retention,

@@ -96,7 +96,7 @@ def test_cli_json_and_outputs(tmp_path: Path) -> None:
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "metaskill.cli", "bench", "lifelong", "--scene", "pantry"]
     cmd += ["--goals", str(goals), "--passes", "1", "--budget", "20", "--json", "--out", str(out)]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+    res = subprocess.run([*cmd, "--clock", "cpu"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     report = json.loads(res.stdout)
     keys = {
@@ -108,6 +108,7 @@ def test_cli_json_and_outputs(tmp_path: Path) -> None:
     }
     keys |= {"later_passes_total", "retention", "retention_total", "versions", "rows"}
     assert keys <= set(report)
+    assert report["clock"] == "cpu"
     assert report["retention"] == report["retention_total"] == 2
     for name in ("rows.jsonl", "report.json", "table.md", "figure.png", "knowledge.json"):
         assert (out / name).is_file(), name
