@@ -146,7 +146,7 @@ def create_meta_action(
     never apply."""
     domain = kb.domain
     try:
-        regressed = regress(kb, steps, observed)
+        regressed = regress(kb, steps, observed, volatile)
     except Contradiction as exc:
         raise ExtensionRejected(str(exc)) from None
     pre = _unique([*regressed, *meta_pre])

@@ -174,13 +174,17 @@ def regress(
     kb: KnowledgeBase,
     steps: Sequence[Step],
     observed: Mapping[int, Sequence[Literal]] | None = None,
+    volatile: Iterable[str] = (),
 ) -> list[Literal]:
     """The preconditions of running `steps` in order: each step's preconditions that no earlier
     step set, in order of first need. Raises Contradiction if a step needs a value an earlier
-    step set the other way (or two needs disagree)."""
+    step set the other way (or two needs disagree), except for atoms of `volatile` predicates:
+    the model cannot keep those up to date (a navigation deletes `in-reach` of where it set off
+    from, though the robot may still reach it), and the step ran, so the need was met."""
     established: dict[Atom, bool] = {}
     needed: dict[Atom, bool] = {}
     order: list[Atom] = []
+    loose = frozenset(volatile)
     for i, step in enumerate(steps):
         ground = kb.domain.action(step.action).ground(step.args)
         for lit in ground.preconditions:
@@ -190,7 +194,7 @@ def regress(
                     raise Contradiction(f"{step}: {lit} is false")
                 continue
             if atom in established:
-                if established[atom] != lit.positive:
+                if established[atom] != lit.positive and atom.predicate not in loose:
                     raise Contradiction(f"{step} needs {lit}, which an earlier step undid")
                 continue
             if atom in needed:

@@ -185,3 +185,32 @@ def test_a_navigation_to_where_the_robot_is_leaves_it_in_reach(kb: KnowledgeBase
     pre = regress(kb, steps)
     assert pos("in-reach", "pos-1-1", "robot1") not in pre
     assert pos("at", "pos-1-1", "robot1") in pre
+
+
+def test_a_volatile_need_an_earlier_navigation_undid_is_no_contradiction(
+    kb: KnowledgeBase,
+) -> None:
+    """The robot walked on to put the lid down and still reached the cube: the model deletes
+    `in-reach` of where a navigation sets off from, the world did not. The step ran, so for a
+    volatile predicate that is no contradiction and no precondition either."""
+    steps = [
+        Step("nav-in-reach", ("pos-1-1", "cube1", "grasp0", "robot1")),
+        Step("nav-in-reach", ("cube1", "pos-1-2", "grasp0", "robot1")),
+        Step("place", ("lid1", "pos-1-2", "grasp0", "robot1")),
+        Step("grasp", ("cube1", "grasp0", "robot1")),
+    ]
+    with pytest.raises(Contradiction):
+        regress(kb, steps)
+    pre = regress(kb, steps, volatile=("in-reach",))
+    assert not any(lit.atom.predicate == "in-reach" and "cube1" in lit.atom.args for lit in pre)
+    assert pos("at", "pos-1-1", "robot1") in pre
+    # a need of a predicate the model keeps is still a contradiction
+    with pytest.raises(Contradiction):
+        regress(
+            kb,
+            [
+                Step("place", ("lid1", "pos-1-1", "grasp0", "robot1")),
+                Step("place", ("lid1", "pos-1-2", "grasp0", "robot1")),
+            ],
+            volatile=("in-reach",),
+        )
