@@ -154,49 +154,78 @@ class Heartbeat(threading.Thread):
 CLAIM_RETRY_S = (0.5, 1.0, 2.0)
 
 
+def memory_error(used_mb: float, limit_mb: int) -> str:
+    """The error of a job that held `used_mb` against its limit."""
+    return f"memory limit: the job used {used_mb:.0f} MB, above METASKILL_JOB_MEMORY_MB={limit_mb}"
+
+
 class MemoryWatch(threading.Thread):
     """Fails the job when the work horse and its children hold more resident memory than
     METASKILL_JOB_MEMORY_MB, then ends the horse: a clear error instead of the machine's OOM
-    killer (polled every `interval_s`; a spike between two looks is not seen)."""
+    killer (polled every `interval_s`; a spike between two looks is not seen).
+
+    The job's own end takes `lock` and calls `over_limit` once more before it records how the
+    job ended: a job that finishes just as the watch sees it over the limit fails either way,
+    instead of whichever thread wrote first deciding."""
 
     def __init__(
         self, ctx: Context, job_id: str, done: threading.Event, interval_s: float = 0.25
     ) -> None:
         super().__init__(name=f"memory-{job_id[:8]}", daemon=True)
         self.ctx, self.job_id, self.done, self.interval_s = ctx, job_id, done, interval_s
+        self.lock = threading.Lock()
+        #: set under `lock` by the job's end: the watch no longer fails the job
+        self.closed = False
+
+    def measure(self) -> tuple[float, list[Any]]:
+        """(resident MB of the horse and its children, those processes)."""
+        import psutil
+
+        me = psutil.Process()
+        procs = [me, *me.children(recursive=True)]
+        used = 0
+        for p in procs:
+            with contextlib.suppress(psutil.Error):
+                used += p.memory_info().rss
+        return used / 2**20, procs
+
+    def over_limit(self) -> str | None:
+        """The error if the job holds more than its limit now, else None."""
+        import psutil
+
+        limit_mb = self.ctx.settings.job_memory_mb
+        try:
+            used_mb, _ = self.measure()
+        except psutil.Error:
+            return None
+        return None if used_mb <= limit_mb else memory_error(used_mb, limit_mb)
 
     def run(self) -> None:
         import psutil
 
-        me = psutil.Process()
         limit_mb = self.ctx.settings.job_memory_mb
         while not self.done.wait(self.interval_s):
             try:
-                procs = [me, *me.children(recursive=True)]
-                used = 0
-                for p in procs:
-                    with contextlib.suppress(psutil.Error):
-                        used += p.memory_info().rss
+                used_mb, procs = self.measure()
             except psutil.Error:
                 continue
-            used_mb = used / 2**20
             if used_mb <= limit_mb:
                 continue
-            error = (
-                f"memory limit: the job used {used_mb:.0f} MB, above "
-                f"METASKILL_JOB_MEMORY_MB={limit_mb}"
-            )
-            log.error("job %s: %s", self.job_id, error)
-            with self.ctx.sessions() as s:
-                moved = finish(s, self.job_id, JobStatus.FAILED, error=error)
-                s.commit()
-            if moved:
-                end = end_event(JobStatus.FAILED, None, error)
-                publish_event(self.ctx.redis, self.ctx.settings.redis_prefix, self.job_id, end)
-            for p in procs[1:]:
-                with contextlib.suppress(psutil.Error):
-                    p.kill()
-            os._exit(1)
+            error = memory_error(used_mb, limit_mb)
+            with self.lock:
+                if self.closed:
+                    return  # the job's end has recorded it (and checked the limit itself)
+                log.error("job %s: %s", self.job_id, error)
+                with self.ctx.sessions() as s:
+                    moved = finish(s, self.job_id, JobStatus.FAILED, error=error)
+                    s.commit()
+                if moved:
+                    end = end_event(JobStatus.FAILED, None, error)
+                    publish_event(self.ctx.redis, self.ctx.settings.redis_prefix, self.job_id, end)
+                for p in procs[1:]:
+                    with contextlib.suppress(psutil.Error):
+                        p.kill()
+                os._exit(1)
 
 
 def server_gone() -> bool:
@@ -387,7 +416,8 @@ def run_job(job_id: str) -> dict[str, Any]:
     stop = threading.Event()
     beat = Heartbeat(ctx, job_id, progress, stop)
     beat.start()
-    MemoryWatch(ctx, job_id, beat.done).start()
+    watch = MemoryWatch(ctx, job_id, beat.done)
+    watch.start()
     try:
         status, result, error = _run(ctx, job_id, progress, stop)
     except JobError as exc:
@@ -410,10 +440,16 @@ def run_job(job_id: str) -> dict[str, Any]:
         status, result, error = JobStatus.FAILED, None, f"{type(exc).__name__}: {exc}"
     finally:
         beat.done.set()
-    if status is not None:  # None: already finished together with a new version
-        with ctx.sessions() as s:
-            finish(s, job_id, status, result=result, error=error)
-            s.commit()
+    with watch.lock:  # the watch cannot fail the job between this check and the record
+        watch.closed = True
+        over = watch.over_limit()
+        if over is not None and status is not None:
+            log.error("job %s: %s", job_id, over)
+            status, result, error = JobStatus.FAILED, None, over
+        if status is not None:  # None: already finished together with a new version
+            with ctx.sessions() as s:
+                finish(s, job_id, status, result=result, error=error)
+                s.commit()
     with ctx.sessions() as s:
         job = s.get(Job, job_id)
         final = JobStatus(job.status) if job else JobStatus.FAILED

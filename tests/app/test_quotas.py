@@ -106,3 +106,20 @@ def test_a_job_above_its_memory_limit_fails_clearly(own_settings: Settings) -> N
     assert big_job["error"].startswith("memory limit: the job used "), big_job["error"]
     assert "above METASKILL_JOB_MEMORY_MB=100" in big_job["error"]
     assert small_job["status"] == "succeeded", small_job  # the worker goes on
+
+
+def test_the_jobs_end_checks_the_limit_itself() -> None:
+    """The job's end measures once more under the watch's lock, so a job that finishes just as
+    the watch sees it over the limit fails whichever thread comes first."""
+    import threading
+    from types import SimpleNamespace
+
+    from workers.jobs import MemoryWatch
+
+    def watch(limit_mb: int) -> MemoryWatch:
+        ctx = SimpleNamespace(settings=SimpleNamespace(job_memory_mb=limit_mb))
+        return MemoryWatch(ctx, "job-1", threading.Event())  # type: ignore[arg-type]
+
+    over = watch(16).over_limit()  # this test process holds more than 16 MB
+    assert over is not None and over.endswith("above METASKILL_JOB_MEMORY_MB=16")
+    assert watch(10**6).over_limit() is None
