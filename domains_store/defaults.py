@@ -16,6 +16,8 @@ MAX_L_MAX = 12
 DEFAULT_PLANNER = "fast-downward"
 #: The scene a command works in unless one is named (the scenario table's scene).
 DEFAULT_SCENE = "rearrangement"
+#: What a budget's seconds count unless a run says otherwise: the time that passes.
+DEFAULT_CLOCK = "wall"
 #: What a budget's seconds can count (`workers.explore.context.CLOCKS`): the time that passes,
-#: or the CPU time of the run and its planner processes; the first is the default.
-BUDGET_CLOCKS = ("wall", "cpu")
+#: or the CPU time of the run and its planner processes.
+BUDGET_CLOCKS = (DEFAULT_CLOCK, "cpu")

@@ -10,6 +10,7 @@ from typing import NoReturn
 
 import typer
 
+from domains_store.defaults import BUDGET_CLOCKS
 from domains_store.model import Domain, KnowledgeBase, Problem
 from domains_store.pddl_parse import PDDLError, parse_domain, parse_problem
 
@@ -20,6 +21,13 @@ def fail(message: str, code: int = 2) -> NoReturn:
     """Print a clear error on stderr and exit with `code` (2: bad input)."""
     typer.secho(f"error: {message}", err=True, fg=typer.colors.RED)
     raise typer.Exit(code)
+
+
+def check_clock(name: str) -> str:
+    """`name` if it names a budget clock; a clear error and exit otherwise."""
+    if name not in BUDGET_CLOCKS:
+        fail(f"unknown clock {name!r}; use {' or '.join(BUDGET_CLOCKS)}")
+    return name
 
 
 def emit(data: object) -> None:

@@ -10,14 +10,23 @@ from typing import Annotated
 import typer
 
 from domains_store.defaults import (
-    BUDGET_CLOCKS,
     DEFAULT_BUDGET_S,
+    DEFAULT_CLOCK,
     DEFAULT_L_MAX,
     DEFAULT_SCENE,
     MAX_L_MAX,
 )
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES, METHODS, method_choices
-from metaskill.cli_common import emit, fail, load_domain, load_problem, log, read_text, say
+from metaskill.cli_common import (
+    check_clock,
+    emit,
+    fail,
+    load_domain,
+    load_problem,
+    log,
+    read_text,
+    say,
+)
 from metaskill.progress import ProgressLine, wanted
 
 
@@ -78,7 +87,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 help="What --budget counts: 'wall' seconds, or 'cpu' seconds of this run and "
                 "its planner (the same work whatever else the machine runs)."
             ),
-        ] = BUDGET_CLOCKS[0],
+        ] = DEFAULT_CLOCK,
         l_max: Annotated[
             int | None, typer.Option("--l-max", help="Maximum key actions.", min=1, max=MAX_L_MAX)
         ] = None,
@@ -167,8 +176,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 fail(f"demonstration: {exc}")
         if method.upper() not in METHODS:
             fail(f"unknown method {method!r}; use {method_choices()}")
-        if clock not in BUDGET_CLOCKS:
-            fail(f"unknown clock {clock!r}; use {' or '.join(BUDGET_CLOCKS)}")
+        check_clock(clock)
         request = GoalRequest(
             literals,
             method=method.upper(),
@@ -247,7 +255,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 help="What --budget counts: 'wall' seconds, or 'cpu' seconds of each run and "
                 "its planner (a seed does the same work however loaded the machine is)."
             ),
-        ] = BUDGET_CLOCKS[0],
+        ] = DEFAULT_CLOCK,
         out: Annotated[Path, typer.Option(help="Output folder.")] = Path("runs/bench"),
         queue: Annotated[
             bool,
@@ -273,8 +281,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         for m in method_list:
             if m not in METHODS:
                 fail(f"unknown method {m!r}")
-        if clock not in BUDGET_CLOCKS:
-            fail(f"unknown clock {clock!r}; use {' or '.join(BUDGET_CLOCKS)}")
+        check_clock(clock)
         try:
             from workers.bench.explore import scenario_run
 

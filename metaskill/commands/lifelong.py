@@ -9,9 +9,9 @@ from typing import Annotated, Any
 
 import typer
 
-from domains_store.defaults import BUDGET_CLOCKS
+from domains_store.defaults import DEFAULT_CLOCK
 from domains_store.methods import DEFAULT_METHOD, METHODS, method_choices
-from metaskill.cli_common import emit, fail, read_text, say
+from metaskill.cli_common import check_clock, emit, fail, read_text, say
 
 #: the methods a curriculum runs with: those that explore without a demonstration
 LIFELONG_METHODS = tuple(
@@ -47,7 +47,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 help="What --budget and the goals' times count: 'wall' seconds, or 'cpu' "
                 "seconds of the runs and their planner."
             ),
-        ] = BUDGET_CLOCKS[0],
+        ] = DEFAULT_CLOCK,
         separate: Annotated[
             bool,
             typer.Option(
@@ -73,8 +73,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
 
         if method.upper() not in LIFELONG_METHODS:
             fail(f"unknown method {method!r}: use one of {', '.join(LIFELONG_METHODS)}")
-        if clock not in BUDGET_CLOCKS:
-            fail(f"unknown clock {clock!r}; use {' or '.join(BUDGET_CLOCKS)}")
+        check_clock(clock)
         table_scene, curriculum = table_curriculum()
         if scene is not None and goals is None:
             fail("--scene needs --goals (the scenario table is for its own scene)")

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from domains_store.defaults import DEFAULT_CLOCK
 from domains_store.methods import DEFAULT_METHOD, get_method
 from workers.explore.api import Demonstration
 
@@ -148,7 +149,7 @@ def run_cell(
     prior: dict[str, Any] | None = None,
     on_event: Callable[[dict[str, object]], None] | None = None,
     priors: dict[str, str | None] | None = None,
-    clock: str = "wall",
+    clock: str = DEFAULT_CLOCK,
 ) -> dict[str, Any]:
     """Run one cell from a fresh scene and its prior knowledge (`prior`, or the stored file
     under `out` of the scenario `prior_of` names), its budget counted on `clock` (see
@@ -221,7 +222,7 @@ def run_cell_job(
     seed: int,
     budget_s: float,
     prior: dict[str, Any] | None,
-    clock: str = "wall",
+    clock: str = DEFAULT_CLOCK,
 ) -> dict[str, Any]:
     """RQ entry point for one cell: JSON in (the prior knowledge travels with the job, so any
     machine can run it), JSON out."""
@@ -245,7 +246,7 @@ def run_grid_queued(
     on_row: Callable[[dict[str, Any]], None] | None = None,
     poll_s: float = 0.5,
     margin_s: float = 120.0,
-    clock: str = "wall",
+    clock: str = DEFAULT_CLOCK,
 ) -> list[dict[str, Any]]:
     """Like `run_grid`, but as RQ jobs on `queue` (an rq.Queue with the JSON serializer) for
     any number of `metaskill worker` processes, on this machine or others. Waits for them and
@@ -271,7 +272,7 @@ def run_grid_queued(
             "workers.bench.explore.run_cell_job",
             args=(c.scenario, c.method, c.seed, budget_s, priors.get(prior_name or ""), clock),
             # a CPU-second budget takes longer than as many seconds on a loaded worker
-            timeout=int(budget_s * (1 if clock == "wall" else 3) + margin_s),
+            timeout=int(budget_s * (1 if clock == DEFAULT_CLOCK else 3) + margin_s),
             result_ttl=24 * 3600,
             failure_ttl=24 * 3600,
         )
@@ -314,7 +315,7 @@ def run_grid(
     on_row: Callable[[dict[str, Any]], None] | None = None,
     on_cell: Callable[[Cell], Callable[[dict[str, object]], None]] | None = None,
     priors: dict[str, str | None] | None = None,
-    clock: str = "wall",
+    clock: str = DEFAULT_CLOCK,
 ) -> list[dict[str, Any]]:
     """Run the cells not yet in `<out>/results.jsonl`, `jobs` at a time in separate processes
     (each builds its own scene), appending each row as it finishes; `priors` overrides the

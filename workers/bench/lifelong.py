@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from domains_store.defaults import DEFAULT_L_MAX, MAX_L_MAX
+from domains_store.defaults import DEFAULT_CLOCK, DEFAULT_L_MAX, MAX_L_MAX
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal
 from domains_store.pddl_parse import parse_literals
@@ -163,7 +163,7 @@ def run_lifelong(
     on_row: Callable[[dict[str, Any]], None] | None = None,
     on_event: Callable[[dict[str, object]], None] | None = None,
     on_knowledge: Callable[[int, KnowledgeBase], None] | None = None,
-    clock: str = "wall",
+    clock: str = DEFAULT_CLOCK,
 ) -> dict[str, Any]:
     """Carry one knowledge base through `goals` (then `passes` shuffled passes) and re-check
     every goal at the end; with `separate`, also explore each goal alone from the scene's

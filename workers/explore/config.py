@@ -6,7 +6,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field, replace
 
-from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_L_MAX
+from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_CLOCK, DEFAULT_L_MAX
 from domains_store.methods import METHODS, MethodSpec
 from scenarios.vocabulary import SceneVocabulary
 
@@ -83,7 +83,7 @@ class ExplorerConfig:
     refine: bool = True
     #: what `budget_s` counts: "wall" seconds or "cpu" seconds (`context.CLOCKS`); the phase
     #: split, ONA's length slots and the yield rules count on the same clock
-    clock: str = "wall"
+    clock: str = DEFAULT_CLOCK
     #: plan each key action's fill from the state observed after executing what precedes it
     #: (False: the paper's open-loop Algorithm 2, from the model's prediction)
     closed_loop: bool = True

@@ -186,7 +186,8 @@ class ExplorationContext:
     config: ExplorerConfig
     on_event: InitVar[EventSink | None] = None
     should_stop: InitVar[Callable[[], bool] | None] = None
-    clock: Clock = field(default_factory=Clock)
+    #: the budget's clock, on `config.clock`
+    clock: Clock = field(init=False)
     counters: Counter[str] = field(default_factory=Counter)
     progress: Progress = field(init=False)
     positions: PositionPool = field(init=False)
@@ -196,6 +197,7 @@ class ExplorationContext:
     def __post_init__(
         self, on_event: EventSink | None, should_stop: Callable[[], bool] | None
     ) -> None:
+        self.clock = Clock(clock_named(self.config.clock))
         self.progress = Progress(self.clock, on_event, should_stop, self.config.event_interval_s)
         self.positions = PositionPool(self.config.vocabulary.position_type)
         self.exec_cache = ExecutionCache(self.world)

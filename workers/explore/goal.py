@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_L_MAX
+from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_CLOCK, DEFAULT_L_MAX
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import KnowledgeBase, Literal
 from domains_store.validation import check_demonstration
@@ -72,7 +72,7 @@ class GoalRequest:
     config: ExplorerConfig | None = None
     variant: str = ""
     #: what `budget_s` counts (`context.CLOCKS`: "wall" or "cpu"); with `config`, its own
-    clock: str = "wall"
+    clock: str = DEFAULT_CLOCK
 
 
 #: The outcomes that count as success.

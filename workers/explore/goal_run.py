@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 
 from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
 from workers.explore.config import ExplorerConfig, preset
-from workers.explore.context import Clock, EventSink, ExplorationContext, clock_named
+from workers.explore.context import EventSink, ExplorationContext, clock_named
 from workers.explore.explorer import Explorer
 from workers.explore.goal import GoalOutcome, GoalRequest
 from workers.explore.guards import Use, confine_new_actions, guard_actions, uses
@@ -227,7 +227,6 @@ class GoalRun:
             cfg,
             self.on_event,
             self.should_stop,
-            clock=Clock(clock_named(cfg.clock)),
         )
         demo = (
             request.demonstration.key_actions()

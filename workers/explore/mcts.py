@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import TYPE_CHECKING
 
+from domains_store.defaults import DEFAULT_CLOCK
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
 from scenarios.vocabulary import SceneVocabulary
 from workers.execution import execute_step, goal_holds
@@ -237,7 +238,7 @@ class _Search:
         trace: Callable[[Visit], None] | None,
         nav_pruning: bool,
         vocabulary: SceneVocabulary,
-        clock: str = "wall",
+        clock: str = DEFAULT_CLOCK,
     ) -> None:
         self.kb, self.world, self.goal = kb, world, goal
         self.budget_s, self.max_depth, self.alpha, self.c = budget_s, max_depth, alpha, c
@@ -724,7 +725,7 @@ def run_mcts(
     trace: Callable[[Visit], None] | None = None,
     nav_pruning: bool = True,
     vocabulary: SceneVocabulary,
-    clock: str = "wall",
+    clock: str = DEFAULT_CLOCK,
 ) -> MCTSResult:
     """Search for a sequence of basic actions that reaches `goal` from the world's current state.
 
