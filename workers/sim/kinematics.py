@@ -126,6 +126,48 @@ class _ChainJoint:
     z_axis: bool = False  # the axis is the local z (all of the Panda's are)
 
 
+def _max_norm_about_z(a: Array, b: Array) -> float:
+    """max over q of |a + Rz(q) b|: b's horizontal part turned to line up with a's."""
+    horizontal = math.hypot(a[0], a[1]) + math.hypot(b[0], b[1])
+    return math.hypot(horizontal, a[2] + b[2])
+
+
+@dataclass(frozen=True)
+class WristBound:
+    """A necessary condition for a TCP pose, checked without IK: the last arm joint's origin
+    (the wrist) lies `offset` metres behind the TCP along its approach axis, and no joint
+    values put it farther than `reach` from the shoulder (joint 2's origin)."""
+
+    offset: float
+    reach: float
+
+
+def wrist_bound(joints: Sequence[_ChainJoint]) -> WristBound | None:
+    """The wrist bound of an arm chain whose joints turn about their local z axes, or None if
+    the chain has not that shape (or the TCP is not straight ahead of the last joint).
+
+    The reach is the triangle inequality over the links from the shoulder to the wrist, except
+    for the first two, which are bounded exactly (`_max_norm_about_z`): for the Panda that is
+    the exact maximum (0.807 m), where the plain sum of link lengths would say 0.879 m."""
+    revolute = [i for i, j in enumerate(joints) if j.axis is not None]
+    if len(revolute) < 4 or not all(joints[i].z_axis for i in revolute):
+        return None
+    shoulder, elbow, last = revolute[1], revolute[2], revolute[-1]
+    if any(joints[i].axis is None for i in range(shoulder, last + 1)):
+        return None
+    first = joints[elbow]
+    a = first.origin[:3, :3].T @ first.origin[:3, 3]
+    reach = _max_norm_about_z(a, joints[elbow + 1].origin[:3, 3])
+    reach += sum(float(np.linalg.norm(j.origin[:3, 3])) for j in joints[elbow + 2 : last + 1])
+    tail = np.eye(4)
+    for j in joints[last + 1 :]:
+        tail = tail @ j.origin
+    straight = np.allclose(tail[:2, 3], 0.0, atol=1e-9) and np.allclose(
+        tail[:3, 2], (0.0, 0.0, 1.0), atol=1e-9
+    )
+    return WristBound(float(tail[2, 3]), reach) if straight else None
+
+
 @dataclass(frozen=True)
 class PandaChain:
     """The joints from panda_link0 to the TCP, and the arm joints' limits."""
@@ -133,6 +175,22 @@ class PandaChain:
     joints: tuple[_ChainJoint, ...]
     lower: tuple[float, ...]
     upper: tuple[float, ...]
+
+    @functools.cached_property
+    def wrist(self) -> WristBound | None:
+        """The chain's wrist bound (`wrist_bound`)."""
+        return wrist_bound(self.joints)
+
+    def wrist_too_far(self, base: Array, pos: Vec3, orn: Quat, slack: float) -> bool:
+        """True if no joint values put the TCP at (`pos`, `orn`) or within `slack` metres of
+        its wrist point, with `base` the pose of panda_link0: the wrist would be out of reach
+        of the shoulder. False when the chain has no wrist bound."""
+        bound = self.wrist
+        if bound is None:
+            return False
+        shoulder = base[:3, 3] + base[:3, 2] * SHOULDER_HEIGHT
+        wrist = np.asarray(pos, dtype=float) - bound.offset * _matrix_of(orn)[:, 2]
+        return float(np.linalg.norm(wrist - shoulder)) > bound.reach + slack
 
     def frames(
         self,
@@ -297,6 +355,14 @@ class IKSolver:
         shoulder = base[:3, 3] + base[:3, 2] * SHOULDER_HEIGHT
         if float(np.linalg.norm(np.asarray(pos) - shoulder)) > MAX_REACH:
             return None
+        # An accepted solution's wrist is within pos_tol, plus the turn of the approach axis
+        # (orn_tol) times the wrist offset, of this pose's; beyond that, IK would only fail,
+        # slowly (every seed refined): most failing poses are ruled out here.
+        wrist = self.chain.wrist
+        if wrist is not None:
+            slack = self.pos_tol + abs(wrist.offset) * self.orn_tol + 1e-4
+            if self.chain.wrist_too_far(base, pos, orn, slack):
+                return None
         if near is not None:
             q = self.chain.refine(near, base, pos, orn)
             if self.accept(q, base, pos, orn):

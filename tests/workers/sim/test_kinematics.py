@@ -68,3 +68,60 @@ def test_ik_reaches_and_rejects(panda: tuple[int, int]) -> None:
     assert math.dist(p, target) < 0.005 and angle_between(o, down) < 0.05
     assert ik.solve(_base(), target, down, (home,)) == q
     assert ik.solve(_base(), (2.5, 0.0, 0.5), down, (home,)) is None
+
+
+def test_wrist_bound_is_the_panda_s_and_holds_for_every_pose() -> None:
+    chain = panda_chain(pybullet_data.getDataPath())
+    wrist = chain.wrist
+    assert wrist is not None
+    assert wrist.offset == pytest.approx(0.212)  # flange 0.107 + hand to TCP 0.105
+    # the upper arm with the elbow offset, forearm, wrist offset: 0.3266 + 0.3928 + 0.088
+    assert wrist.reach == pytest.approx(0.8074, abs=1e-4)
+    rng = np.random.default_rng(5)
+    lo, hi = np.asarray(chain.lower), np.asarray(chain.upper)
+    farthest = 0.0
+    for _ in range(3000):
+        q = lo + (hi - lo) * rng.random(7)
+        p, o = chain.fk(q, _base())
+        assert not chain.wrist_too_far(_base(), p, o, 0.0)
+        axes, origins = np.empty((7, 3)), np.empty((7, 3))
+        chain.frames(q, _base(), axes, origins)
+        shoulder = _base()[:3, 3] + np.array([0.0, 0.0, 0.333])
+        farthest = max(farthest, float(np.linalg.norm(origins[6] - shoulder)))
+    # the bound is tight: sampled arms come within a millimetre of it
+    assert wrist.reach - 1e-3 < farthest <= wrist.reach
+
+
+def test_wrist_bound_only_rules_out_poses_ik_cannot_reach(panda: tuple[int, int]) -> None:
+    """Poses the wrist bound rejects are exactly ones the full IK (every seed) fails on."""
+    client, body = panda
+    chain = panda_chain(pybullet_data.getDataPath())
+    home = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4)
+    for i, v in enumerate(home):
+        pybullet.resetJointState(body, i, v, physicsClientId=client)
+    ik = IKSolver(pybullet, client, body, 11, chain, home, 9)
+    seeds = (
+        home,
+        *[
+            tuple(float(v) for v in s)
+            for s in np.random.default_rng(0).uniform(chain.lower, chain.upper, (6, 7))
+        ],
+    )
+    down = quat_rpy(math.pi, 0.0, 0.0)
+    rng = np.random.default_rng(2)
+    ruled_out = 0
+    for _ in range(60):
+        # around and above the shoulder, where the hand pointing down often cannot get
+        target = (
+            0.5 + float(rng.uniform(-0.8, 0.8)),
+            -0.2 + float(rng.uniform(-0.8, 0.8)),
+            float(rng.uniform(0.3, 1.5)),
+        )
+        if not chain.wrist_too_far(_base(), target, down, 0.0):
+            continue
+        ruled_out += 1
+        for guess in seeds:
+            q = chain.refine(guess, _base(), target, down)
+            assert not ik.accept(q, _base(), target, down)
+        assert ik.solve(_base(), target, down, seeds) is None
+    assert ruled_out > 10
