@@ -273,12 +273,49 @@ def explore(host: PhaseHost, budget: float) -> ExplorationResult | None:
     ).result
 
 
+def has_achievers(kb: KnowledgeBase, goal: Sequence[Literal], init: frozenset[Atom]) -> bool:
+    """False if some literal of `goal` that does not hold in `init` is an effect of no action
+    of `kb` whose parameters may take its objects (constants match, a parameter's object has a
+    type within the parameter's, one parameter one object): then no plan reaches `goal`, and
+    the planner need not be asked. True otherwise (a plan may still not exist)."""
+    h = kb.domain.hierarchy
+    types = dict(kb.all_objects())
+
+    def fits(lit: Literal, effect: Literal, params: Mapping[str, str]) -> bool:
+        if effect.positive != lit.positive or effect.atom.predicate != lit.atom.predicate:
+            return False
+        bound: dict[str, str] = {}
+        for term, obj in zip(effect.atom.args, lit.atom.args, strict=True):
+            if term not in params:
+                if term != obj:
+                    return False
+            elif bound.setdefault(term, obj) != obj or not any(
+                h.is_subtype(t, params[term]) for t in types.get(obj, ())
+            ):
+                return False
+        return True
+
+    for lit in goal:
+        if lit.holds_in(init):
+            continue
+        if not any(
+            fits(lit, e, {p.name: p.type for p in a.parameters})
+            for a in kb.domain.all_actions()
+            for e in a.effects
+        ):
+            return False
+    return True
+
+
 def plan_candidate(
     ctx: ExplorationContext, relaxed: KnowledgeBase, init: frozenset[Atom]
 ) -> KeyAction | None:
     """The key action to generalize: in a plan with `relaxed` from `init`, the last step with
     a goal literal among its effects, with the parameters of those effects bound as in the
-    plan. None if `relaxed` has no plan or no such step."""
+    plan. None if `relaxed` has no plan or no such step (at once, without the planner, if no
+    action of `relaxed` may achieve a goal literal: `has_achievers`)."""
+    if not has_achievers(relaxed, ctx.goal, init):
+        return None
     result = ctx.plan(relaxed, init, ctx.goal)
     if not result.solved or not result.plan:
         return None
