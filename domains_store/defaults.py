@@ -19,5 +19,6 @@ DEFAULT_SCENE = "rearrangement"
 #: What a budget's seconds count unless a run says otherwise: the time that passes.
 DEFAULT_CLOCK = "wall"
 #: What a budget's seconds can count (`workers.explore.context.CLOCKS`): the time that passes,
-#: or the CPU time of the run and its planner processes.
-BUDGET_CLOCKS = (DEFAULT_CLOCK, "cpu")
+#: the CPU time of the run and its planner processes, or the work it did, counted in reference
+#: CPU seconds (`workers.work`: a seed then ends the same way on any machine).
+BUDGET_CLOCKS = (DEFAULT_CLOCK, "cpu", "work")

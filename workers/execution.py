@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 from domains_store.model import Action, HiddenValue, KnowledgeBase, Literal
+from workers import work
 from workers.world import Arg, World
 
 
@@ -146,6 +147,7 @@ def execute_step(
         extra = dict(call.continuous)
         if continuous and kb.domain.meta_action(action) is None:
             extra.update(continuous)
+        work.charge("skill")
         res = world.execute(call.action, call.args, extra)
         if not res.success:
             return StepReport(index, step, False, f"{call.action}: {res.reason}", res.failed)

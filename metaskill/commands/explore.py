@@ -84,8 +84,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         clock: Annotated[
             str,
             typer.Option(
-                help="What --budget counts: 'wall' seconds, or 'cpu' seconds of this run and "
-                "its planner (the same work whatever else the machine runs)."
+                help="What --budget counts: 'wall' seconds, 'cpu' seconds of this run and "
+                "its planner, or 'work' (counted work in reference CPU seconds: the same "
+                "result on any machine)."
             ),
         ] = DEFAULT_CLOCK,
         l_max: Annotated[
@@ -252,8 +253,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         clock: Annotated[
             str,
             typer.Option(
-                help="What --budget counts: 'wall' seconds, or 'cpu' seconds of each run and "
-                "its planner (a seed does the same work however loaded the machine is)."
+                help="What --budget counts: 'wall' seconds, 'cpu' seconds of each run and "
+                "its planner, or 'work' (counted work in reference CPU seconds: a seed ends "
+                "the same way on any machine, however loaded)."
             ),
         ] = DEFAULT_CLOCK,
         out: Annotated[Path, typer.Option(help="Output folder.")] = Path("runs/bench"),

@@ -44,8 +44,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         clock: Annotated[
             str,
             typer.Option(
-                help="What --budget and the goals' times count: 'wall' seconds, or 'cpu' "
-                "seconds of the runs and their planner."
+                help="What --budget and the goals' times count: 'wall' seconds, 'cpu' "
+                "seconds of the runs and their planner, or 'work' (counted work in reference "
+                "CPU seconds: the same result on any machine)."
             ),
         ] = DEFAULT_CLOCK,
         separate: Annotated[

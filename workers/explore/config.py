@@ -81,7 +81,7 @@ class ExplorerConfig:
     #: long work sends a progress event at least this often (seconds)
     event_interval_s: float = 2.0
     refine: bool = True
-    #: what `budget_s` counts: "wall" seconds or "cpu" seconds (`context.CLOCKS`); the phase
+    #: what `budget_s` counts: "wall", "cpu" or "work" seconds (`context.CLOCKS`); the phase
     #: split, ONA's length slots and the yield rules count on the same clock
     clock: str = DEFAULT_CLOCK
     #: plan each key action's fill from the state observed after executing what precedes it

@@ -12,6 +12,7 @@ from contextlib import contextmanager
 from dataclasses import InitVar, dataclass, field, replace
 
 from domains_store.model import Atom, KnowledgeBase, Literal
+from workers import work
 from workers.execution import execute_step, goal_holds
 from workers.explore.config import ExplorerConfig
 from workers.explore.positions import PositionPool
@@ -42,9 +43,14 @@ def cpu_seconds() -> float:
 
 
 #: what a budget's seconds count, by name (`ExplorerConfig.clock`): `wall`, the time that
-#: passes (what a user waits), or `cpu`, the work done, which other load on the machine does not
-#: shorten, so a seeded run does (nearly) the same work whatever else is running
-CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": cpu_seconds}
+#: passes (what a user waits); `cpu`, the CPU time, which other processes on the machine do not
+#: take (but a busy host still slows); or `work`, the work done, counted (`workers.work`), so a
+#: seeded run does exactly the same work and ends the same way on any machine
+CLOCKS: dict[str, Callable[[], float]] = {
+    "wall": time.perf_counter,
+    "cpu": cpu_seconds,
+    "work": work.work_seconds,
+}
 
 
 def clock_named(name: str) -> Callable[[], float]:

@@ -19,6 +19,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from domains_store.model import Atom, Domain, KnowledgeBase, PositionConflict
+from workers import work
 from workers.explore import case_c2, generalization
 from workers.explore.completion import Completion, Reached, Scope, complete_and_run
 from workers.explore.config import ExplorerConfig, LengthStrategy
@@ -464,6 +465,7 @@ class Explorer:
                 break
             ctx.progress.tick(n=loop.n, length=length, **dict(counters))
             counters["samples"] += 1
+            work.charge("sample")
             limit = length if phase.given else max(2, cfg.l_max)
             usable = {s: k for s, k in loop.store(length).items() if len(k) < limit}
             with ctx.clock.timed("sampling"):

@@ -71,7 +71,7 @@ class GoalRequest:
     l_max: int = DEFAULT_L_MAX
     config: ExplorerConfig | None = None
     variant: str = ""
-    #: what `budget_s` counts (`context.CLOCKS`: "wall" or "cpu"); with `config`, its own
+    #: what `budget_s` counts (`context.CLOCKS`: "wall", "cpu" or "work"); with `config`, its own
     clock: str = DEFAULT_CLOCK
 
 

@@ -18,6 +18,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from workers import work
 from workers.planning.base import PlanningTask, PlanResult, PlanStatus
 from workers.planning.compile import planner_pddl
 from workers.planning.grounding import GroundingTimeout, GroundTask, ground, split_static
@@ -193,6 +194,8 @@ class FastDownwardPlanner:
             )
         t_ground = time.perf_counter()
         stats = {"ground_s": t_ground - t0, "operators": float(len(gt.operators))}
+        work.charge("plan")
+        work.charge("plan_operator", len(gt.operators))
         if task.uses_costs and gt.missing_cost:
             return PlanResult(
                 PlanStatus.ERROR, (), t_ground - t0, f"action cost {gt.missing_cost}", stats=stats
@@ -207,6 +210,7 @@ class FastDownwardPlanner:
         if self.short_budget > 0 and self.configs is None:
             short = self._short(gt, init_true, goal, task.uses_costs)
             stats["short_expanded"] = float(short.expanded)
+            work.charge("plan_node", short.expanded)
             if short.outcome is not Outcome.BUDGET:
                 elapsed = time.perf_counter() - t0
                 if short.outcome is Outcome.SOLVED:
@@ -275,6 +279,7 @@ class FastDownwardPlanner:
         search = SEARCH_CONFIGS.get(config, config)
         cmd = [self.binary, "--search", search, "--internal-plan-file", str(plan_file)]
         t_search = time.perf_counter()
+        work.charge("planner_process")
         code, out = _run(cmd, text, timeout_s, self._tmp.name)
         stats["search_s"] = stats.get("search_s", 0.0) + time.perf_counter() - t_search
         elapsed = time.perf_counter() - t_search

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from scenarios.rearrangement import GraspSpec, RearrangementScene
+from workers import work
 from workers.sim.builder import BuiltScene, Entity
 from workers.sim.geometry import Quat, Vec3, compose, invert
 from workers.sim.robot import HAND_LINK, Robot
@@ -73,6 +74,7 @@ class SimCore:
             self.b.stepSimulation(physicsClientId=self.client)
         self.steps += n
         self.sim_time_s += n * self.dt
+        work.charge("physics_step", n)
 
     # --- entities -------------------------------------------------------------------------
 
@@ -118,6 +120,7 @@ class SimCore:
         links: tuple[int, ...] = e.links if e.link >= 0 or len(e.links) > 1 else (-1,)
         kwargs: dict[str, int] = {} if link_b is None else {"linkIndexB": link_b}
         for link in links:
+            work.charge("contact_query")
             pts = self.b.getClosestPoints(
                 e.body, body, distance, linkIndexA=link, physicsClientId=self.client, **kwargs
             )
@@ -173,6 +176,7 @@ class SimCore:
         for shape, centre in self.hand_probe:
             p, q = compose(pos, orn, centre, (0.0, 0.0, 0.0, 1.0))
             for body in bodies:
+                work.charge("contact_query")
                 pts = self.b.getClosestPoints(
                     bodyA=-1,
                     bodyB=body,

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from workers import work
 from workers.sim.geometry import Array, Quat, Vec3, angle_between
 
 PANDA_URDF = "franka_panda/panda.urdf"
@@ -201,6 +202,7 @@ class PandaChain:
     ) -> Array:
         """The TCP's 4x4 pose for arm joints `q`, with `base` the pose of panda_link0; fills
         `axes` and `origins` (7 x 3) with the joint axes and positions in the world."""
+        work.charge("fk")
         t = base.copy()
         i = 0
         for j in self.joints:

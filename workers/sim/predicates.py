@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from workers import work
 from workers.sim.builder import Entity
 from workers.sim.core import SimCore
 from workers.sim.furniture import HANDLE_RADIUS, HANDLE_STANDOFF
@@ -90,6 +91,7 @@ class Groundings:
         best = math.inf
         links = e.links if (e.link >= 0 or len(e.links) > 1) else (-1,)
         for link in links:
+            work.charge("contact_query")
             for pt in self.core.b.getClosestPoints(
                 arm, e.body, d, linkIndexA=finger, linkIndexB=link, physicsClientId=self.core.client
             ):

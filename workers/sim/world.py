@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from domains_store.model import Atom, Domain, HiddenValue, Position
+from workers import work
 from workers.sim.core import AABB, Held, SimCore
 from workers.sim.png import write_png
 from workers.sim.predicates import ROBOT, Groundings
@@ -59,6 +60,7 @@ class SimWorld(GeometricWorld):
 
     def save(self) -> int:
         """Remember the current state (bodies, joints, what is held); returns its id."""
+        work.charge("save_state")
         sid = int(self._b.saveState(physicsClientId=self.core.client))
         r = self.core.robot
         self._saved[sid] = _Saved(sid, self.core.held, r.arm_target, r.finger_target)

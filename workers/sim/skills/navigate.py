@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from workers import work
 from workers.sim.core import SimCore
 from workers.sim.geometry import Quat, Vec3, compose, invert, rot_z
 from workers.sim.motion import move_joints
@@ -41,6 +42,7 @@ def _collides(core: SimCore, moving: tuple[int, ...]) -> bool:
     others = {e.body for e in core.entities.values()} - set(moving)
     for body in moving:
         for other in sorted(others):
+            work.charge("contact_query")
             pts = core.b.getClosestPoints(body, other, 0.0, physicsClientId=core.client)
             if any(pt[8] < PENETRATION for pt in pts):
                 return True
