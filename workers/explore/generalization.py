@@ -280,6 +280,11 @@ def has_achievers(kb: KnowledgeBase, goal: Sequence[Literal], init: frozenset[At
     the planner need not be asked. True otherwise (a plan may still not exist)."""
     h = kb.domain.hierarchy
     types = dict(kb.all_objects())
+    effects = [
+        (e, {p.name: p.type for p in a.parameters})
+        for a in kb.domain.all_actions()
+        for e in a.effects
+    ]
 
     def fits(lit: Literal, effect: Literal, params: Mapping[str, str]) -> bool:
         if effect.positive != lit.positive or effect.atom.predicate != lit.atom.predicate:
@@ -298,11 +303,7 @@ def has_achievers(kb: KnowledgeBase, goal: Sequence[Literal], init: frozenset[At
     for lit in goal:
         if lit.holds_in(init):
             continue
-        if not any(
-            fits(lit, e, {p.name: p.type for p in a.parameters})
-            for a in kb.domain.all_actions()
-            for e in a.effects
-        ):
+        if not any(fits(lit, e, params) for e, params in effects):
             return False
     return True
 

@@ -182,13 +182,19 @@ class PandaChain:
         """The chain's wrist bound (`wrist_bound`)."""
         return wrist_bound(self.joints)
 
-    def wrist_too_far(self, base: Array, pos: Vec3, orn: Quat, slack: float) -> bool:
-        """True if no joint values put the TCP at (`pos`, `orn`) or within `slack` metres of
-        its wrist point, with `base` the pose of panda_link0: the wrist would be out of reach
-        of the shoulder. False when the chain has no wrist bound."""
+    def wrist_too_far(
+        self, base: Array, pos: Vec3, orn: Quat, pos_tol: float = 0.0, orn_tol: float = 0.0
+    ) -> bool:
+        """True if no joint values put the TCP within `pos_tol` metres and `orn_tol` radians of
+        (`pos`, `orn`), with `base` the pose of panda_link0: the wrist would be out of reach of
+        the shoulder. False when the chain has no wrist bound.
+
+        Within those tolerances the wrist moves at most `pos_tol` plus the turn of the approach
+        axis times the wrist offset: that is the slack."""
         bound = self.wrist
         if bound is None:
             return False
+        slack = pos_tol + abs(bound.offset) * orn_tol + 1e-4
         shoulder = base[:3, 3] + base[:3, 2] * SHOULDER_HEIGHT
         wrist = np.asarray(pos, dtype=float) - bound.offset * _matrix_of(orn)[:, 2]
         return float(np.linalg.norm(wrist - shoulder)) > bound.reach + slack
@@ -357,14 +363,9 @@ class IKSolver:
         shoulder = base[:3, 3] + base[:3, 2] * SHOULDER_HEIGHT
         if float(np.linalg.norm(np.asarray(pos) - shoulder)) > MAX_REACH:
             return None
-        # An accepted solution's wrist is within pos_tol, plus the turn of the approach axis
-        # (orn_tol) times the wrist offset, of this pose's; beyond that, IK would only fail,
-        # slowly (every seed refined): most failing poses are ruled out here.
-        wrist = self.chain.wrist
-        if wrist is not None:
-            slack = self.pos_tol + abs(wrist.offset) * self.orn_tol + 1e-4
-            if self.chain.wrist_too_far(base, pos, orn, slack):
-                return None
+        # IK could only fail there, slowly (every seed refined): most failing poses end here
+        if self.chain.wrist_too_far(base, pos, orn, self.pos_tol, self.orn_tol):
+            return None
         if near is not None:
             q = self.chain.refine(near, base, pos, orn)
             if self.accept(q, base, pos, orn):

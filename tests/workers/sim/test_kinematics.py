@@ -10,7 +10,7 @@ import pybullet_data
 import pytest
 
 from workers.sim.geometry import angle_between, quat_rpy
-from workers.sim.kinematics import PANDA_URDF, IKSolver, panda_chain
+from workers.sim.kinematics import PANDA_URDF, IKSolver, PandaChain, panda_chain
 
 pytestmark = pytest.mark.sim
 
@@ -34,6 +34,18 @@ def _base() -> np.ndarray:
     return t
 
 
+HOME = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4)
+
+
+def _ik_at_home(panda: tuple[int, int]) -> tuple[PandaChain, tuple[float, ...], IKSolver]:
+    """The chain, the start joints, and an IK solver on the arm set to them."""
+    client, body = panda
+    chain = panda_chain(pybullet_data.getDataPath())
+    for i, v in enumerate(HOME):
+        pybullet.resetJointState(body, i, v, physicsClientId=client)
+    return chain, HOME, IKSolver(pybullet, client, body, 11, chain, HOME, 9)
+
+
 def test_fk_matches_pybullet(panda: tuple[int, int]) -> None:
     client, body = panda
     chain = panda_chain(pybullet_data.getDataPath())
@@ -54,12 +66,7 @@ def test_fk_matches_pybullet(panda: tuple[int, int]) -> None:
 
 
 def test_ik_reaches_and_rejects(panda: tuple[int, int]) -> None:
-    client, body = panda
-    chain = panda_chain(pybullet_data.getDataPath())
-    home = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4)
-    for i, v in enumerate(home):
-        pybullet.resetJointState(body, i, v, physicsClientId=client)
-    ik = IKSolver(pybullet, client, body, 11, chain, home, 9)
+    chain, home, ik = _ik_at_home(panda)
     down = quat_rpy(math.pi, 0.0, 0.0)
     target = (1.05, -0.1, 0.55)
     q = ik.solve(_base(), target, down, (home,))
@@ -83,7 +90,7 @@ def test_wrist_bound_is_the_panda_s_and_holds_for_every_pose() -> None:
     for _ in range(3000):
         q = lo + (hi - lo) * rng.random(7)
         p, o = chain.fk(q, _base())
-        assert not chain.wrist_too_far(_base(), p, o, 0.0)
+        assert not chain.wrist_too_far(_base(), p, o)
         axes, origins = np.empty((7, 3)), np.empty((7, 3))
         chain.frames(q, _base(), axes, origins)
         shoulder = _base()[:3, 3] + np.array([0.0, 0.0, 0.333])
@@ -94,12 +101,7 @@ def test_wrist_bound_is_the_panda_s_and_holds_for_every_pose() -> None:
 
 def test_wrist_bound_only_rules_out_poses_ik_cannot_reach(panda: tuple[int, int]) -> None:
     """Poses the wrist bound rejects are exactly ones the full IK (every seed) fails on."""
-    client, body = panda
-    chain = panda_chain(pybullet_data.getDataPath())
-    home = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4)
-    for i, v in enumerate(home):
-        pybullet.resetJointState(body, i, v, physicsClientId=client)
-    ik = IKSolver(pybullet, client, body, 11, chain, home, 9)
+    chain, home, ik = _ik_at_home(panda)
     seeds = (
         home,
         *[
@@ -117,7 +119,7 @@ def test_wrist_bound_only_rules_out_poses_ik_cannot_reach(panda: tuple[int, int]
             -0.2 + float(rng.uniform(-0.8, 0.8)),
             float(rng.uniform(0.3, 1.5)),
         )
-        if not chain.wrist_too_far(_base(), target, down, 0.0):
+        if not chain.wrist_too_far(_base(), target, down):
             continue
         ruled_out += 1
         for guess in seeds:
