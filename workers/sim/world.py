@@ -72,11 +72,30 @@ class SimWorld(GeometricWorld):
         core = self.core
         core.detach()
         self._b.restoreState(stateId=saved.bullet_id, physicsClientId=core.client)
+        self._renew_solver_state(saved.held, saved.arm_target, saved.finger_target)
+
+    def _renew_solver_state(
+        self,
+        held: Held | None,
+        arm_target: tuple[float, ...],
+        finger_target: tuple[float, float],
+    ) -> None:
+        """Give the simulation the solver state a restore gives it: no contact caches, the
+        grasp constraint created anew (at its recorded pose), the motor targets commanded.
+
+        `restore` ends with this, and so does every skill (`execute`): pybullet's own state
+        is restored bit for bit, but these are not part of it, so a run that went on live
+        after a skill would differ, in the last bits, from one restored there, and a placing
+        that depends on them (the cube set into a drawer opened 12 cm) could succeed on one
+        path and fail on the other. With both alike, what follows a state depends on that
+        state alone, whether it was restored or reached."""
+        core = self.core
+        core.detach()
         self._drop_contact_caches()
-        if saved.held is not None:
-            core.attach(saved.held)
-        core.robot.command_arm(saved.arm_target)
-        core.robot.command_fingers(*saved.finger_target)
+        if held is not None:
+            core.attach(held)
+        core.robot.command_arm(arm_target)
+        core.robot.command_fingers(*finger_target)
 
     def _drop_contact_caches(self) -> None:
         """Forget cached contacts: restoreState keeps the contact manifolds (and their
@@ -122,6 +141,9 @@ class SimWorld(GeometricWorld):
         except (KeyError, ValueError) as exc:
             msg = exc.args[0] if exc.args else str(exc)
             return ExecResult(False, f"{action}: {msg}")
+        finally:
+            r = self.core.robot
+            self._renew_solver_state(self.core.held, r.arm_target, r.finger_target)
 
     def _dispatch(self, action: str, a: list[str], cont: dict[str, HiddenValue]) -> ExecResult:
         if not self.domain.has_action(action):

@@ -72,3 +72,38 @@ def test_a_run_after_restore_repeats_exactly() -> None:
         assert world.sim_time_s - t1 == pytest.approx(sim_first)
     finally:
         world.close()
+
+
+def _oracle_steps(scenario_id: str) -> list[tuple[str, list[str], dict[str, object] | None]]:
+    sc = get_scenario(scenario_id)
+    return [
+        (step[0], list(step[1:]), dict(s.continuous) or None)
+        for step, s in zip(sc.plan(), sc.oracle, strict=True)
+    ]
+
+
+@pytest.mark.parametrize("cut", [2, 3, 5])
+def test_a_run_resumed_from_a_saved_state_ends_as_the_live_run(cut: int) -> None:
+    """(e)'s oracle run straight through, and run to step `cut`, saved, restored and run on,
+    end in bit-identical states. Without the solver state renewed after every skill (contact
+    caches, the grasp constraint), the restored run differed in the last bits, and a placing
+    that depends on them could succeed on one path and fail on the other."""
+    sc = get_scenario("e")
+    world, _ = open_for(sc)
+    try:
+        start = world.save()
+        steps = _oracle_steps("e")
+
+        def run(resume_at: int | None) -> tuple[object, ...]:
+            world.restore(start)
+            for i, (action, args, cont) in enumerate(steps):
+                if i == resume_at:
+                    mid = world.save()
+                    world.restore(mid)
+                assert world.execute(action, args, cont).success, (action, args)
+            return _final(world)[:3]
+
+        live = run(None)
+        assert run(cut) == live
+    finally:
+        world.close()
