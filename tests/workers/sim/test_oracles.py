@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from scenarios.table import get_scenario, list_scenarios
+from domains_store.model import HiddenValue
+from scenarios.table import Scenario, get_scenario, list_scenarios
 from workers.sim.oracle import open_for, run_plan
 from workers.sim.world import SimWorld
 
@@ -74,8 +75,8 @@ def test_a_run_after_restore_repeats_exactly() -> None:
         world.close()
 
 
-def _oracle_steps(scenario_id: str) -> list[tuple[str, list[str], dict[str, object] | None]]:
-    sc = get_scenario(scenario_id)
+def _oracle_steps(sc: Scenario) -> list[tuple[str, list[str], dict[str, HiddenValue] | None]]:
+    """The oracle as (action, arguments, continuous values) for `SimWorld.execute`."""
     return [
         (step[0], list(step[1:]), dict(s.continuous) or None)
         for step, s in zip(sc.plan(), sc.oracle, strict=True)
@@ -92,7 +93,7 @@ def test_a_run_resumed_from_a_saved_state_ends_as_the_live_run(cut: int) -> None
     world, _ = open_for(sc)
     try:
         start = world.save()
-        steps = _oracle_steps("e")
+        steps = _oracle_steps(sc)
 
         def run(resume_at: int | None) -> tuple[object, ...]:
             world.restore(start)
