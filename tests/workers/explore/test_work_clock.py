@@ -40,18 +40,18 @@ def test_a_seeded_run_does_the_same_work_on_a_slower_machine(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """(e) OFL seed 3 (not learned in 120 s) for 4 work-seconds, then again with every skill
-    30 ms slower in CPU time: the same iterations, planner calls and simulated time; on the CPU
-    clock the slow run does less."""
+    100 ms slower in CPU time: the same iterations, planner calls and simulated time. On the CPU
+    clock the slow run does less than that counted work: its skills alone would take longer than
+    the budget before it had executed as many as the work run (65)."""
 
     def row(clock: str) -> dict[str, Any]:
         return run_cell(Cell("e", "OFL", 3), 4.0, str(tmp_path), clock=clock)
 
     fast = row("work")
-    cpu_fast = row("cpu")
     execute = SimWorld.execute
 
     def slow_execute(self: SimWorld, *args: Any, **kwargs: Any) -> Any:
-        _busy(0.03)
+        _busy(0.1)
         return execute(self, *args, **kwargs)
 
     monkeypatch.setattr(SimWorld, "execute", slow_execute)
@@ -61,4 +61,5 @@ def test_a_seeded_run_does_the_same_work_on_a_slower_machine(
     for key in ("iterations", "planner_calls", "sim_time_s"):
         assert fast[key] == slow[key], key
     assert fast["iterations"] > 3
-    assert cpu_slow["iterations"] < cpu_fast["iterations"]
+    assert cpu_slow["sim_time_s"] < fast["sim_time_s"]
+    assert cpu_slow["iterations"] < fast["iterations"]
