@@ -335,14 +335,30 @@ def extend_knowledge(
     first = 0
     last = len(completion.keys) - 1
 
-    def part(a: int, b: int) -> tuple[list[Step], dict[int, list[Literal]], frozenset[Atom]]:
+    # A side effect seen in the fill before key action j (grasping the lid frees the cube
+    # under it) belongs to the meta-action that begins with key action j: it claims it, so
+    # its later steps do not need it as a precondition that no action could ever achieve.
+    early: list[list[Literal]] = [[] for _ in completion.keys]
+    for c in candidates:
+        for j, k in enumerate(completion.keys):
+            if c.index <= k:
+                if c.index < k:
+                    early[j].extend(renamed([c.literal]))
+                break
+
+    def part(j0: int, j1: int) -> tuple[list[Step], dict[int, list[Literal]], frozenset[Atom]]:
+        """Key actions j0..j1 with the fill between them, their side effects (at -1: those the
+        part claims from the fill before it) and the model state before them."""
+        a, b = completion.keys[j0], completion.keys[j1]
         sub_observed = {i - a: v for i, v in main_observed.items() if a <= i <= b}
+        if early[j0]:
+            sub_observed[-1] = early[j0]
         return list(main[a : b + 1]), sub_observed, states[n_pre + a]
 
     for j, k in enumerate(completion.keys):
         if j < last:
             if side[j] and not whole:
-                sub, sub_obs, learned_in = part(completion.keys[first], k)
+                sub, sub_obs, learned_in = part(first, j)
                 kb, name = create_meta_action(
                     kb,
                     sub,
@@ -359,7 +375,7 @@ def extend_knowledge(
                 first = j + 1
             continue
         if create_final:
-            sub, sub_obs, learned_in = part(completion.keys[first], k)
+            sub, sub_obs, learned_in = part(first, j)
             kb, name = create_meta_action(
                 kb,
                 sub,

@@ -180,8 +180,11 @@ def regress(
     step set, in order of first need. Raises Contradiction if a step needs a value an earlier
     step set the other way (or two needs disagree), except for atoms of `volatile` predicates:
     the model cannot keep those up to date (a navigation deletes `in-reach` of where it set off
-    from, though the robot may still reach it), and the step ran, so the need was met."""
-    established: dict[Atom, bool] = {}
+    from, though the robot may still reach it), and the step ran, so the need was met.
+
+    `observed` adds the side effects seen after step i; those at -1 were seen before the first
+    step and are claimed by the steps (they hold when the first step starts)."""
+    established: dict[Atom, bool] = {lit.atom: lit.positive for lit in (observed or {}).get(-1, ())}
     needed: dict[Atom, bool] = {}
     order: list[Atom] = []
     loose = frozenset(volatile)
@@ -217,8 +220,11 @@ def touches(
     observed: Mapping[int, Sequence[Literal]] | None = None,
 ) -> dict[Atom, Touch]:
     """Per atom the sequence sets: first and last value (deletes before adds within a step,
-    so an atom a step both deletes and adds ends true)."""
-    out: dict[Atom, Touch] = {}
+    so an atom a step both deletes and adds ends true). `observed` as for `regress`: the side
+    effects at -1 count as set before the first step."""
+    out: dict[Atom, Touch] = {
+        lit.atom: Touch(lit.positive, lit.positive) for lit in (observed or {}).get(-1, ())
+    }
     for i, step in enumerate(steps):
         ground = kb.domain.action(step.action).ground(step.args)
         unchecked = set(ground.unchecked_effects)

@@ -97,13 +97,16 @@ def plan_grasp(
 def place_orientations(core: SimCore) -> list[Quat]:
     """TCP orientations for placing: the held object's grasp orientation relative to the
     base, turned about the vertical by its grasp's symmetry (current heading first); with an
-    empty hand, the top-down hand at the base's heading, in quarter turns."""
+    empty hand, the top-down hand and then the horizontal one, at the base's heading in quarter
+    turns. An empty hand is in reach of a position where it could place some object: the
+    horizontal hand reaches into a shelf compartment that the top-down hand cannot."""
     yaw = core.robot.base_pose()[2]
     held = core.held
     if held is None:
-        rel, step = TOP_DOWN, math.pi / 2
-    else:
-        rel, step = held.hand_orn, math.radians(held.grasp.symmetry)
+        quarter = _headings(yaw, math.pi / 2, yaw)
+        top = [quat_mul(rot_z(h), TOP_DOWN) for h in quarter]
+        return top + [core.robot.hand_orientation(h, "side", 0.0) for h in quarter]
+    rel, step = held.hand_orn, math.radians(held.grasp.symmetry)
     return [quat_mul(rot_z(h), rel) for h in _headings(yaw, step, yaw)]
 
 
