@@ -348,3 +348,43 @@ def test_an_unobserved_effect_leaves_the_later_links_of_its_chain_too(pantry) ->
     assert [m.name for m in weaker.domain.meta_actions] == [m.name for m in domain.meta_actions]
     # an action the base has is left as it is
     assert without_unobserved_effect(candidate, candidate, check) is None
+
+
+def test_a_meta_action_claims_the_side_effects_of_the_fill_before_it(pantry) -> None:  # type: ignore[no-untyped-def]
+    """As in (d1): the fill before the first key action makes true what a later step of the
+    meta-action needs, and no action of the model achieves (grasping lid1 frees the cube under
+    it). The meta-action that begins with that key action claims it: the whole sequence as one
+    meta-action does not need it, as it could not be planned from a state without it."""
+    import random
+
+    from domains_store.model import Atom, Literal
+    from workers.explore.completion import Completion
+    from workers.explore.context import ExplorationContext
+    from workers.explore.discovery import Candidate
+    from workers.explore.extension import extend_knowledge
+    from workers.explore.step import Step
+
+    world, kb = pantry
+    goal = _goal("(inside container2 cube1)")
+    cfg = ExplorerConfig(budget_s=10.0, vocabulary=DEFAULT_VOCABULARY)
+    ctx = ExplorationContext(kb, world, make_planner(), goal, random.Random(0), world.save(), cfg)
+    observed = tuple(o for o, _ in kb.objects)
+    main = (
+        Step("grasp", ("duck",)),  # the fill: picking the duck up knocks lid2 onto container2
+        Step("place", ("duck",)),
+        Step("open-lid", ("lid2", "container2")),
+        Step("place", ("lid2",)),
+        Step("grasp", ("cube1",)),
+        Step("put-in", ("cube1", "container2")),
+    )
+    completion = Completion((), main, (1, 5))
+    covered = Literal(Atom("covering", ("lid2", "container2")), True)
+    side = [Candidate(0, covered)]
+    ext = extend_knowledge(ctx, kb, completion, side, observed, create_final=True, whole=True)
+    meta = ext.kb.domain.meta_action(ext.new_actions[0])
+    assert meta is not None
+    assert [s.action for s in meta.steps] == ["place", "open-lid", "place", "grasp", "put-in"]
+    pre = {str(p) for p in meta.action.preconditions}
+    assert pre == {"(holding ?duck)", "(on-shelf ?cube1)"}, "open-lid's need: met by the fill"
+    assert "(covering ?lid2 ?container2)" not in {str(e) for e in meta.action.effects}
+    assert "(inside ?container2 ?cube1)" in {str(e) for e in meta.action.effects}

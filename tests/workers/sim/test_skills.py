@@ -80,6 +80,20 @@ def test_place_on_a_shelf_board(fresh: Sim) -> None:
     assert bottom == pytest.approx(0.578, abs=0.01), "stands on the third board"
 
 
+def test_an_empty_hand_gets_in_reach_of_a_shelf_position_it_could_place_at(fresh: Sim) -> None:
+    """Only the horizontal hand reaches into the shelf: with nothing in it, the robot still
+    gets in reach of where it could place the tall box, as the model lets a plan go there
+    first (in (b), re-planned with more knowledge) and then fetch the box."""
+    p = Position("t-compartment", (-0.2692, -1.5708, 1.244))
+    fresh.run("nav-in-reach", "origin", p, "grasp0", R)
+    assert fresh.holds("in-reach", "t-compartment", R)
+    fresh.run("nav-in-reach", "t-compartment", "tall_box", "grasp1", R)
+    fresh.run("grasp", "tall_box", "grasp1", R)
+    fresh.run("nav-in-reach", "tall_box", p, "grasp0", R)
+    fresh.run("place", "tall_box", p, "grasp1", R)
+    assert fresh.holds("inside", "shelf", "tall_box")
+
+
 def test_place_inside_a_container(fresh: Sim) -> None:
     _grasped(fresh, "lid2")
     p = Position("t-lid2", (3.0, -0.2, 0.70))
