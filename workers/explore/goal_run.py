@@ -170,9 +170,9 @@ class GoalRun:
                 self.metrics["candidates_rejected"] = (
                     int(self.metrics.get("candidates_rejected", 0)) + 1
                 )
-                failed = [c for c in decision.checks if not c.ok]
-                if failed and len(self.rejections) < 5:
-                    self.rejections.append(f"{failed[0].goal}: {failed[0].message}")
+                why = decision.first_failure
+                if why is not None and len(self.rejections) < 5:
+                    self.rejections.append(f"{why.goal}: {why.message}")
                 return None
             # the domain as verified: a repair may have guarded what was tried
             kept = replace(

@@ -470,6 +470,9 @@ class Decision:
     repaired: bool = False
     #: which of the candidates was kept
     index: int = 0
+    #: the first check that failed, of the first candidate (the one most like what was found):
+    #: why a rejected extension was rejected
+    first_failure: Check | None = None
 
 
 def without_unobserved_effect(
@@ -553,6 +556,7 @@ def verify_extension(
     in `candidates`, `kb` what was kept (the repair, if one was)."""
     dropped: dict[tuple[str, str], GoalRecord] = {}
     last: list[Check] = []
+    first_failure: Check | None = None
     attempts = [(n, c, 0) for n, c in enumerate(candidates)]
     while attempts:
         n, candidate, repairs = attempts.pop(0)
@@ -591,6 +595,8 @@ def verify_extension(
             log.warning("goal %s fails with the old knowledge too; its record is dropped", record)
             dropped[record.key] = record
         last = checks
+        if first_failure is None:
+            first_failure = next((c for c in checks if not c.ok), None)
         if ok:
             kept = candidate
             if dropped:
@@ -609,4 +615,4 @@ def verify_extension(
             fixed = repair(candidate, broken)
             if fixed is not None:
                 attempts.insert(0, (n, fixed, repairs + 1))
-    return Decision(None, last, list(dropped.values()))
+    return Decision(None, last, list(dropped.values()), first_failure=first_failure)

@@ -85,6 +85,21 @@ def test_an_extension_that_breaks_a_recorded_goal_is_not_kept(pantry, planner) -
     )
     assert decision.kb is None, "the recorded goal fails with the candidate"
     assert [c.ok for c in decision.checks] == [True, False]
+    assert decision.first_failure == decision.checks[1]
+    # with two rejected candidates, why the first (what was found) failed is what is said
+    handless = replace(
+        base,
+        domain=replace(
+            base.domain, actions=tuple(a for a in base.domain.actions if a.name != "grasp")
+        ),
+    )
+    decision = verify_extension(
+        verifier, base, [broken, handless], GoalRecord(_goal("(holding duck)")), [record]
+    )
+    assert decision.kb is None
+    assert [c.goal for c in decision.checks] == ["(holding duck)"], "the last: no grasp"
+    assert decision.first_failure is not None
+    assert decision.first_failure.goal == str(record), "the first: the recorded goal"
     # repaired by keeping the old definition beside the new one, it is kept
     repaired = keep_both(base, broken, [meta.name])
     assert repaired.domain.meta_action(meta.name) == meta
