@@ -277,6 +277,17 @@ def assign_candidates(candidates: Sequence[Candidate], keys: Sequence[int]) -> l
     return out
 
 
+def fill_candidates(candidates: Sequence[Candidate], keys: Sequence[int]) -> list[list[Literal]]:
+    """Per key action, the side effects (of those `assign_candidates` gives it) seen in the fill
+    before it, not after the key action itself."""
+    out: list[list[Literal]] = [[] for _ in keys]
+    for c in candidates:
+        j = next((j for j, k in enumerate(keys) if c.index <= k), None)
+        if j is not None and c.index < keys[j]:
+            out[j].append(c.literal)
+    return out
+
+
 def extend_knowledge(
     ctx: ExplorationContext,
     kb: KnowledgeBase,
@@ -338,13 +349,7 @@ def extend_knowledge(
     # A side effect seen in the fill before key action j (grasping the lid frees the cube
     # under it) belongs to the meta-action that begins with key action j: it claims it, so
     # its later steps do not need it as a precondition that no action could ever achieve.
-    early: list[list[Literal]] = [[] for _ in completion.keys]
-    for c in candidates:
-        for j, k in enumerate(completion.keys):
-            if c.index <= k:
-                if c.index < k:
-                    early[j].extend(renamed([c.literal]))
-                break
+    early = [renamed(lits) for lits in fill_candidates(candidates, completion.keys)]
 
     def part(j0: int, j1: int) -> tuple[list[Step], dict[int, list[Literal]], frozenset[Atom]]:
         """Key actions j0..j1 with the fill between them, their side effects (at -1: those the
