@@ -265,15 +265,20 @@ def generalize_action(
     return kb
 
 
+def _owner(index: int, keys: Sequence[int]) -> int | None:
+    """The key action a side effect seen after main step `index` belongs to: the first at or
+    after it (None if it comes after the last)."""
+    return next((j for j, k in enumerate(keys) if index <= k), None)
+
+
 def assign_candidates(candidates: Sequence[Candidate], keys: Sequence[int]) -> list[list[Literal]]:
     """Side effects per key action: a candidate belongs to the first key action at or after
     it (the fill before the first key action belongs to the first)."""
     out: list[list[Literal]] = [[] for _ in keys]
     for c in candidates:
-        for j, k in enumerate(keys):
-            if c.index <= k:
-                out[j].append(c.literal)
-                break
+        j = _owner(c.index, keys)
+        if j is not None:
+            out[j].append(c.literal)
     return out
 
 
@@ -282,7 +287,7 @@ def fill_candidates(candidates: Sequence[Candidate], keys: Sequence[int]) -> lis
     before it, not after the key action itself."""
     out: list[list[Literal]] = [[] for _ in keys]
     for c in candidates:
-        j = next((j for j, k in enumerate(keys) if c.index <= k), None)
+        j = _owner(c.index, keys)
         if j is not None and c.index < keys[j]:
             out[j].append(c.literal)
     return out

@@ -228,21 +228,29 @@ def test_knowledge_base_on_other_scene_objects_keeps_learned_positions() -> None
     assert "duck" in moved.object_types and "pos-1-1" in moved.object_types
 
 
-def test_the_whole_sequence_as_one_meta_action_is_the_c1_alternative(pantry) -> None:  # type: ignore[no-untyped-def]
+def _extension_context(pantry, goal: str):  # type: ignore[no-untyped-def]
+    """An exploration context for `goal` in the pantry, and every object as observed."""
     import random
 
+    from workers.explore.context import ExplorationContext
+
+    world, kb = pantry
+    cfg = ExplorerConfig(budget_s=10.0, vocabulary=DEFAULT_VOCABULARY)
+    ctx = ExplorationContext(
+        kb, world, make_planner(), _goal(goal), random.Random(0), world.save(), cfg
+    )
+    return ctx, tuple(o for o, _ in kb.objects)
+
+
+def test_the_whole_sequence_as_one_meta_action_is_the_c1_alternative(pantry) -> None:  # type: ignore[no-untyped-def]
     from domains_store.model import Atom, Literal
     from workers.explore.completion import Completion
-    from workers.explore.context import ExplorationContext
     from workers.explore.discovery import Candidate
     from workers.explore.extension import extend_knowledge
     from workers.explore.step import Step
 
-    world, kb = pantry
-    goal = _goal("(inside container1 cube1)")
-    cfg = ExplorerConfig(budget_s=10.0, vocabulary=DEFAULT_VOCABULARY)
-    ctx = ExplorationContext(kb, world, make_planner(), goal, random.Random(0), world.save(), cfg)
-    observed = tuple(o for o, _ in kb.objects)
+    kb = pantry[1]
+    ctx, observed = _extension_context(pantry, "(inside container1 cube1)")
     main = (
         Step("open-lid", ("lid1", "container1")),
         Step("place", ("lid1",)),
@@ -370,20 +378,14 @@ def test_a_meta_action_claims_the_side_effects_of_the_fill_before_it(pantry) -> 
     meta-action needs, and no action of the model achieves (grasping lid1 frees the cube under
     it). The meta-action that begins with that key action claims it: the whole sequence as one
     meta-action does not need it, as it could not be planned from a state without it."""
-    import random
-
     from domains_store.model import Atom, Literal
     from workers.explore.completion import Completion
-    from workers.explore.context import ExplorationContext
     from workers.explore.discovery import Candidate
     from workers.explore.extension import extend_knowledge
     from workers.explore.step import Step
 
-    world, kb = pantry
-    goal = _goal("(inside container2 cube1)")
-    cfg = ExplorerConfig(budget_s=10.0, vocabulary=DEFAULT_VOCABULARY)
-    ctx = ExplorationContext(kb, world, make_planner(), goal, random.Random(0), world.save(), cfg)
-    observed = tuple(o for o, _ in kb.objects)
+    kb = pantry[1]
+    ctx, observed = _extension_context(pantry, "(inside container2 cube1)")
     main = (
         Step("grasp", ("duck",)),  # the fill: picking the duck up knocks lid2 onto container2
         Step("place", ("duck",)),
