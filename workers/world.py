@@ -86,6 +86,13 @@ class GeometricWorld(World):
     def bounding_box(self, entity: str) -> Box:
         """The entity's box now; KeyError for an unknown entity."""
 
+    def receptacle(self, entity: str) -> Box | None:
+        """Where a place into the entity puts things, when that is a part of its box that is
+        not found by inflating the box (a drawer's bin, out of its cupboard, as it is now);
+        None when it is the box. KeyError for an unknown entity."""
+        self.bounding_box(entity)
+        return None
+
     @property
     @abc.abstractmethod
     def arm_base_z(self) -> float:

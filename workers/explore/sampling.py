@@ -111,10 +111,10 @@ def sample_position(
     prefer: Sequence[str] = (),
     prefer_probability: float = 0.0,
 ) -> Position | None:
-    """A fresh position, uniform in the bounding box of a random relevant entity inflated by
-    `inflation` metres on every side, with z kept above the arm's reach floor. With
-    probability `prefer_probability` the entity is drawn from `prefer` (the goal entities)
-    instead, where a goal's position most likely is.
+    """A fresh position, uniform in the region of a random relevant entity (`_region`: its
+    bounding box inflated by `inflation` metres on every side, or a drawer's open bin), with
+    z kept above the arm's reach floor. With probability `prefer_probability` the entity is
+    drawn from `prefer` (the goal entities) instead, where a goal's position most likely is.
 
     None if the world has no geometry (the physics-free world). After: the position is in
     `sampler.positions`, with its anchor."""
@@ -125,50 +125,66 @@ def sample_position(
     pool = list(relevant)
     if prefer and rng.random() < prefer_probability:
         pool = list(prefer)
-    boxes = []
+    regions = []
     for name in pool:
-        try:
-            box = world.bounding_box(name)
-        except (KeyError, ValueError):
-            continue
-        if box is not None:
-            boxes.append((name, box))
-    if not boxes:
+        region = _region(world, name, inflation)
+        if region is not None:
+            regions.append((name, region))
+    if not regions:
         return None
-    entity, box = rng.choice(boxes)
+    entity, region = rng.choice(regions)
     u = (rng.random(), rng.random(), rng.random())
-    return sampler.positions.new(_in_box(world, box, u, inflation), Anchor(entity, u, inflation))
+    return sampler.positions.new(_in_box(world, region, u), Anchor(entity, u, inflation))
+
+
+def _region(world: GeometricWorld, entity: str, inflation: float) -> Box | None:
+    """Where positions relative to `entity` are drawn, as it is now: its receptacle, if the
+    world names one, inflated upwards only (a point beside a drawer's bin or over its front
+    plate puts an object outside the drawer, one deep in the cupboard pushes into the
+    corpus); otherwise its bounding box inflated by `inflation` on every side. None if the
+    entity has no box."""
+    try:
+        receptacle = world.receptacle(entity)
+        box = receptacle if receptacle is not None else world.bounding_box(entity)
+    except (KeyError, ValueError):
+        return None
+    if box is None:
+        return None
+    (x0, y0, z0), (x1, y1, z1) = box
+    if receptacle is not None:
+        return (x0, y0, z0 - inflation), (x1, y1, z1 + inflation)
+    i = inflation
+    return (x0 - i, y0 - i, z0 - i), (x1 + i, y1 + i, z1 + i)
 
 
 def _in_box(
-    world: GeometricWorld, box: Box, u: tuple[float, float, float], inflation: float
+    world: GeometricWorld, region: Box, u: tuple[float, float, float]
 ) -> tuple[float, float, float]:
-    """The point at fractions `u` of `box` inflated by `inflation`, z above the reach floor."""
-    (x0, y0, z0), (x1, y1, z1) = box
+    """The point at fractions `u` of `region`, z above the arm's reach floor."""
+    (x0, y0, z0), (x1, y1, z1) = region
     z_floor = float(world.arm_base_z) - 0.15
-    lo = (x0 - inflation, y0 - inflation, max(z0 - inflation, z_floor))
-    hi = (x1 + inflation, y1 + inflation, max(z1 + inflation, lo[2] + 0.01))
+    lo = (x0, y0, max(z0, z_floor))
+    hi = (x1, y1, max(z1, lo[2] + 0.01))
     x, y, z = (round(a + f * (b - a), 4) for a, b, f in zip(lo, hi, u, strict=True))
     return (x, y, z)
 
 
 def redraw_position(sampler: Sampler, name: str) -> Position | None:
     """A new position drawn like sampled position `name`, at the same place relative to its
-    entity's inflated box as the box is now (a drawer that was opened since, an object that
-    was moved); None if `name` was not sampled, its entity has no box now, or the box has
-    not moved."""
+    entity's region as the region is now (a drawer that was opened since, an object that
+    was moved); None if `name` was not sampled, its entity has no region now, or the region
+    has not moved."""
     anchor = sampler.positions.anchor(name)
     world = sampler.world
     if anchor is None or not isinstance(world, GeometricWorld):
         return None
-    try:
-        box = world.bounding_box(anchor.entity)
-    except (KeyError, ValueError):
+    region = _region(world, anchor.entity, anchor.inflation)
+    if region is None:
         return None
-    xyz = _in_box(world, box, anchor.fractions, anchor.inflation)
+    xyz = _in_box(world, region, anchor.fractions)
     old = sampler.positions.get(name)
     if old is not None and tuple(old.xyz) == xyz:
-        return None  # the box has not moved: the position stands
+        return None  # the region has not moved: the position stands
     return sampler.positions.new(xyz, anchor)
 
 

@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 from workers import work
 from workers.sim.builder import Entity
-from workers.sim.core import SimCore
+from workers.sim.core import AABB, SimCore
 from workers.sim.furniture import HANDLE_RADIUS, HANDLE_STANDOFF
 from workers.sim.geometry import Vec3
 from workers.sim.reach import GRASP_IDS, entity_reachable, grasp_index, position_reachable
@@ -17,6 +17,27 @@ from workers.sim.robot import FINGER_JOINTS
 DRAWER_FRONT = 0.03
 
 ROBOT = "robot1"
+
+#: How far a drawer's bin stays inside its side walls (its front plate is wider than the bin)
+DRAWER_SIDE = 0.03
+
+
+def drawer_bin(core: SimCore, e: Entity) -> AABB:
+    """A part's AABB behind its front plate: the handle stands off in front of the plate, and
+    what rests on the handle or the plate is not in the drawer."""
+    (x0, y0, z0), hi = core.aabb(e)
+    return (x0, y0 + HANDLE_STANDOFF + HANDLE_RADIUS + DRAWER_FRONT, z0), hi
+
+
+def open_bin(core: SimCore, e: Entity) -> AABB:
+    """The part of a drawer's bin pulled out in front of its body (the cupboard's corpus),
+    inside its side walls: where a place puts things into the drawer. For a closed drawer, a
+    1 cm sliver at the front of its bin."""
+    (x0, y0, z0), (x1, y1, z1) = drawer_bin(core, e)
+    body = [o for o in core.entities.values() if o.body == e.body and not o.is_part]
+    if body:
+        y1 = min(y1, core.aabb(body[0])[0][1])
+    return (x0 + DRAWER_SIDE, y0, z0), (x1 - DRAWER_SIDE, max(y1, y0 + 0.01), z1)
 
 
 class Groundings:
@@ -129,10 +150,8 @@ class Groundings:
         if container == contained:
             return False
         c = self.core.entity(container)
-        (a0, a1), (b0, b1) = self.core.aabb(c), self.core.aabb(self.core.entity(contained))
-        if c.is_part:
-            front = HANDLE_STANDOFF + HANDLE_RADIUS + DRAWER_FRONT
-            a0 = (a0[0], a0[1] + front, a0[2])
+        a0, a1 = drawer_bin(self.core, c) if c.is_part else self.core.aabb(c)
+        b0, b1 = self.core.aabb(self.core.entity(contained))
         return all(a0[k] <= b0[k] and b1[k] <= a1[k] for k in range(3))
 
     def _on(self, supporting: str, supported: str) -> bool:

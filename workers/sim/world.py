@@ -16,7 +16,7 @@ from domains_store.model import Atom, Domain, HiddenValue, Position
 from workers import work
 from workers.sim.core import AABB, Held, SimCore
 from workers.sim.png import write_png
-from workers.sim.predicates import ROBOT, Groundings
+from workers.sim.predicates import ROBOT, Groundings, open_bin
 from workers.sim.skills.common import SkillCall
 from workers.sim.skills.registry import get_skill
 from workers.world import Arg, ContinuousParam, ExecResult, GeometricWorld
@@ -235,6 +235,12 @@ class SimWorld(GeometricWorld):
     def bounding_box(self, entity: str) -> AABB:
         """The combined AABB of an entity: ((x0, y0, z0), (x1, y1, z1))."""
         return self.core.aabb(self.core.entity(entity))
+
+    def receptacle(self, entity: str) -> AABB | None:
+        """A drawer's bin as far as it is pulled out of the cupboard (`open_bin`); None for
+        any other entity."""
+        e = self.core.entity(entity)
+        return open_bin(self.core, e) if e.is_part else None
 
     @property
     def arm_base_z(self) -> float:
