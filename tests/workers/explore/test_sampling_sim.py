@@ -112,24 +112,74 @@ def test_a_learned_actions_parameters_take_distinct_objects(scene) -> None:  # t
     assert found, "the duck can still play the cube's part"
 
 
-def test_a_position_is_drawn_again_in_its_entitys_box_as_it_is_now(scene) -> None:  # type: ignore[no-untyped-def]
-    world, kb, _ = scene
-    start = world.save()
-    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(3), start, _CONFIG)
-    pos = sample_position(ctx.sampler, ["drawer1"], 0.1)
-    assert pos is not None
-    assert redraw_position(ctx.sampler, pos.name) is None, "the drawer has not moved"
+def _open_drawer1(world: SimWorld, distance: float) -> None:
     world.execute("nav-in-reach", ["origin", "drawer1", "grasp0", "robot1"])
     world.execute("grasp", ["drawer1", "grasp0", "robot1"])
     res = world.execute(
-        "move", ["drawer1", "grasp0", "robot1"], {"?direction": (0.0, -1.0, 0.0), "?distance": 0.25}
+        "move",
+        ["drawer1", "grasp0", "robot1"],
+        {"?direction": (0.0, -1.0, 0.0), "?distance": distance},
     )
     assert res.success, res.reason
-    again = redraw_position(ctx.sampler, pos.name)
-    assert again is not None and again.name != pos.name
-    dy = again.xyz[1] - pos.xyz[1]
-    assert dy == pytest.approx(-0.25, abs=0.03), "the box moved out with the drawer"
-    assert again.xyz[0] == pytest.approx(pos.xyz[0], abs=1e-3)
+
+
+def _in_open_bin(world: SimWorld, xyz: tuple[float, float, float]) -> bool:
+    """Over drawer1's bin, behind its front plate, inside its walls, out of the cupboard."""
+    (x0, y0, _), (x1, _, _) = world.bounding_box("drawer1")
+    corpus_front = world.bounding_box("cupboard")[0][1]
+    plate = 0.15  # the handle's stand-off and the front plate
+    return x0 + 0.02 < xyz[0] < x1 - 0.02 and y0 + plate < xyz[1] <= corpus_front
+
+
+def test_a_position_in_a_drawer_is_drawn_again_in_its_open_bin(scene) -> None:  # type: ignore[no-untyped-def]
+    world, kb, _ = scene
+    start = world.save()
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(3), start, _CONFIG)
+    drawn = [sample_position(ctx.sampler, ["drawer1"], 0.1) for _ in range(6)]
+    assert all(p is not None for p in drawn)
+    assert all(redraw_position(ctx.sampler, p.name) is None for p in drawn if p), "closed still"
+    _open_drawer1(world, 0.25)
+    again = [redraw_position(ctx.sampler, p.name) for p in drawn if p]
+    assert all(a is not None and a.name not in {p.name for p in drawn if p} for a in again)
+    assert all(_in_open_bin(world, a.xyz) for a in again if a), [a.xyz for a in again if a]
+    ys = sorted(a.xyz[1] for a in again if a)
+    assert ys[-1] - ys[0] > 0.05, "spread over the bin's depth, as the fractions say"
+    for p, a in zip(drawn, again, strict=True):
+        assert p is not None and a is not None
+        assert a.xyz[0] == pytest.approx(p.xyz[0], abs=1e-3) and a.xyz[2] == p.xyz[2]
+    world.restore(start)
+
+
+def test_a_position_drawn_in_an_open_drawer_lets_a_place_put_the_cube_inside(scene) -> None:  # type: ignore[no-untyped-def]
+    world, kb, _ = scene
+    start = world.save()
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, _CONFIG)
+    _open_drawer1(world, 0.28)
+    for skill, args in [
+        ("nav-in-reach", ["drawer1", "cube1", "grasp0", "robot1"]),
+        ("grasp", ["cube1", "grasp0", "robot1"]),
+    ]:
+        assert world.execute(skill, args).success, skill
+    drawn = [sample_position(ctx.sampler, ["drawer1"], 0.1) for _ in range(20)]
+    # the open bin only, not the front plate nor the handle before it, nor the part of the
+    # bin still in the cupboard (the drawer's box inflated by 0.1 m: 9 of 40 places inside)
+    assert all(p is not None and _in_open_bin(world, p.xyz) for p in drawn)
+    ready = world.save()
+    inside = 0
+    for p in drawn[:4]:
+        assert p is not None
+        world.restore(ready)
+        world.add_position(p)
+        ok = all(
+            world.execute(skill, args).success
+            for skill, args in [
+                ("nav-in-reach", ["cube1", p.name, "grasp0", "robot1"]),
+                ("place", ["cube1", p.name, "grasp0", "robot1"]),
+            ]
+        )
+        inside += ok and world.holds(Atom("inside", ("drawer1", "cube1")))
+        world.remove_position(p.name)
+    assert inside >= 2, f"{inside} of 4 places put the cube into the drawer"
     world.restore(start)
 
 
