@@ -112,7 +112,7 @@ def sample_position(
     prefer_probability: float = 0.0,
 ) -> Position | None:
     """A fresh position, uniform in the region of a random relevant entity (`_region`: its
-    bounding box inflated by `inflation` metres on every side, or a drawer's open bin), with
+    bounding box inflated by `inflation` metres on every side, or an open drawer's bin), with
     z kept above the arm's reach floor. With probability `prefer_probability` the entity is
     drawn from `prefer` (the goal entities) instead, where a goal's position most likely is.
 

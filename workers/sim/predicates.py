@@ -21,6 +21,9 @@ ROBOT = "robot1"
 #: How far a drawer's bin stays inside its side walls (its front plate is wider than the bin)
 DRAWER_SIDE = 0.03
 
+#: How much of a drawer's bin must be out of the cupboard for it to take an object (m)
+OPEN_BIN_DEPTH = 0.05
+
 
 def drawer_bin(core: SimCore, e: Entity) -> AABB:
     """A part's AABB behind its front plate: the handle stands off in front of the plate, and
@@ -29,15 +32,17 @@ def drawer_bin(core: SimCore, e: Entity) -> AABB:
     return (x0, y0 + HANDLE_STANDOFF + HANDLE_RADIUS + DRAWER_FRONT, z0), hi
 
 
-def open_bin(core: SimCore, e: Entity) -> AABB:
+def open_bin(core: SimCore, e: Entity) -> AABB | None:
     """The part of a drawer's bin pulled out in front of its body (the cupboard's corpus),
-    inside its side walls: where a place puts things into the drawer. For a closed drawer, a
-    1 cm sliver at the front of its bin."""
+    inside its side walls: where a place puts things into the drawer. None while less than
+    `OPEN_BIN_DEPTH` of it is out (a closed drawer has no place to put things)."""
     (x0, y0, z0), (x1, y1, z1) = drawer_bin(core, e)
     body = [o for o in core.entities.values() if o.body == e.body and not o.is_part]
     if body:
         y1 = min(y1, core.aabb(body[0])[0][1])
-    return (x0 + DRAWER_SIDE, y0, z0), (x1 - DRAWER_SIDE, max(y1, y0 + 0.01), z1)
+    if y1 - y0 < OPEN_BIN_DEPTH:
+        return None
+    return (x0 + DRAWER_SIDE, y0, z0), (x1 - DRAWER_SIDE, y1, z1)
 
 
 class Groundings:

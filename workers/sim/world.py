@@ -237,8 +237,8 @@ class SimWorld(GeometricWorld):
         return self.core.aabb(self.core.entity(entity))
 
     def receptacle(self, entity: str) -> AABB | None:
-        """A drawer's bin as far as it is pulled out of the cupboard (`open_bin`); None for
-        any other entity."""
+        """An open drawer's bin as far as it is pulled out of the cupboard (`open_bin`); None
+        for a closed drawer and any other entity."""
         e = self.core.entity(entity)
         return open_bin(self.core, e) if e.is_part else None
 

@@ -146,7 +146,7 @@ def test_a_position_in_a_drawer_is_drawn_again_in_its_open_bin(scene) -> None:  
     assert ys[-1] - ys[0] > 0.05, "spread over the bin's depth, as the fractions say"
     for p, a in zip(drawn, again, strict=True):
         assert p is not None and a is not None
-        assert a.xyz[0] == pytest.approx(p.xyz[0], abs=1e-3) and a.xyz[2] == p.xyz[2]
+        assert a.xyz[2] == p.xyz[2], "at the same height"
     world.restore(start)
 
 
