@@ -138,7 +138,12 @@ def test_a_position_in_a_drawer_is_drawn_again_in_its_open_bin(scene) -> None:  
     drawn = [sample_position(ctx.sampler, ["drawer1"], 0.1) for _ in range(6)]
     assert all(p is not None for p in drawn)
     assert all(redraw_position(ctx.sampler, p.name) is None for p in drawn if p), "closed still"
+    assert world.receptacle("drawer1") is None, "a closed drawer has no open bin"
+    assert world.receptacle("cupboard") is None
+    with pytest.raises(KeyError):
+        world.receptacle("nowhere")
     _open_drawer1(world, 0.25)
+    assert world.receptacle("drawer1") is not None
     again = [redraw_position(ctx.sampler, p.name) for p in drawn if p]
     assert all(a is not None and a.name not in {p.name for p in drawn if p} for a in again)
     assert all(_in_open_bin(world, a.xyz) for a in again if a), [a.xyz for a in again if a]
