@@ -39,13 +39,13 @@ def _busy(seconds: float) -> None:
 def test_a_seeded_run_does_the_same_work_on_a_slower_machine(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """(e) OFL seed 3 (not learned in 120 s) for 4 work-seconds, then again with every skill
+    """(e) OFL seed 2 (learned in 23 work-s) for 4 work-seconds, then again with every skill
     100 ms slower in CPU time: the same iterations, planner calls and simulated time. On the CPU
     clock the slow run does less than that counted work: its skills alone would take longer than
-    the budget before it had executed as many as the work run (65)."""
+    the budget before it had executed as many as the work run (80)."""
 
     def row(clock: str) -> dict[str, Any]:
-        return run_cell(Cell("e", "OFL", 3), 4.0, str(tmp_path), clock=clock)
+        return run_cell(Cell("e", "OFL", 2), 4.0, str(tmp_path), clock=clock)
 
     fast = row("work")
     execute = SimWorld.execute
