@@ -139,7 +139,7 @@ def sample_position(
 
 def _region(world: GeometricWorld, entity: str, inflation: float) -> Box | None:
     """Where positions relative to `entity` are drawn, as it is now: its receptacle, if the
-    world names one, inflated upwards only (a point beside a drawer's bin or over its front
+    world names one, inflated in height only (a point beside a drawer's bin or over its front
     plate puts an object outside the drawer, one deep in the cupboard pushes into the
     corpus); otherwise its bounding box inflated by `inflation` on every side. None if the
     entity has no box."""
