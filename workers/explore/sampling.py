@@ -141,19 +141,17 @@ def _region(world: GeometricWorld, entity: str, inflation: float) -> Box | None:
     """Where positions relative to `entity` are drawn, as it is now: its receptacle, if the
     world names one, inflated in height only (a point beside a drawer's bin or over its front
     plate puts an object outside the drawer, one deep in the cupboard pushes into the
-    corpus); otherwise its bounding box inflated by `inflation` on every side. None if the
-    entity has no box."""
+    corpus); otherwise its bounding box inflated by `inflation` on every side. None for an
+    entity the world does not know."""
+    i = inflation
     try:
         receptacle = world.receptacle(entity)
-        box = receptacle if receptacle is not None else world.bounding_box(entity)
+        if receptacle is not None:
+            (x0, y0, z0), (x1, y1, z1) = receptacle
+            return (x0, y0, z0 - i), (x1, y1, z1 + i)
+        (x0, y0, z0), (x1, y1, z1) = world.bounding_box(entity)
     except (KeyError, ValueError):
         return None
-    if box is None:
-        return None
-    (x0, y0, z0), (x1, y1, z1) = box
-    if receptacle is not None:
-        return (x0, y0, z0 - inflation), (x1, y1, z1 + inflation)
-    i = inflation
     return (x0 - i, y0 - i, z0 - i), (x1 + i, y1 + i, z1 + i)
 
 
