@@ -192,6 +192,20 @@ EVENT_TYPES: tuple[EventType, ...] = (
         (("actions", "what was done to each action"), ("goal", "the recorded goal it broke")),
     ),
     EventType(
+        "counterexample",
+        "exploration",
+        "Another planner's plan with a candidate failed in execution, though the robot's own "
+        "plan works (the model is not sound there): the candidate is made to exclude that "
+        "plan (a learned action gets the precondition its use there lacked) and checked "
+        "again, or rejected.",
+        (
+            ("goal", "the goal the plan was for"),
+            ("planner", "the planner that made it"),
+            ("message", "where and why it failed"),
+            ("repaired", "what was done to the candidate (empty: it is rejected)"),
+        ),
+    ),
+    EventType(
         "extended",
         "exploration",
         "The knowledge was extended for (part of) the goal.",

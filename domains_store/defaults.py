@@ -22,3 +22,7 @@ DEFAULT_CLOCK = "wall"
 #: the CPU time of the run and its planner processes, or the work it did, counted in reference
 #: CPU seconds (`workers.work`: a seed then ends the same way on any machine).
 BUDGET_CLOCKS = (DEFAULT_CLOCK, "cpu", "work")
+#: The planners whose plans, besides the robot's own, a new version is checked with before it
+#: is committed (a sound model: any planner's plan executes): LAMA's first iteration, optimal
+#: A* with LM-cut, and greedy search with shuffled successors (`workers.planning.registry`).
+SOUNDNESS_PLANNERS = ("fd-lama-first", "fd-astar-lmcut", "fd-random-ff")

@@ -182,9 +182,68 @@ class Cost:
         return str(self.constant)
 
 
+@dataclass(frozen=True, order=True)
+class UniversalDelete:
+    """`(forall (?v - t ...) (not atom))`: after the action the atom is false for every value
+    of its variables (a navigation ends being in reach of anything: `(forall (?x - navgoal)
+    (not (in-reach ?x ?rob)))`).
+
+    The fragment's universal effects delete, with no condition, and each variable ranges over
+    the type of the predicate's parameter it fills or a wider one, so "every atom of the
+    predicate that matches the fixed terms" is exactly what is deleted (`matches`): applying it
+    needs no list of objects. Execution does not verify it (the world may still have a fact
+    the model forgets; the model is then the weaker, never the stronger)."""
+
+    variables: tuple[Param, ...]
+    atom: Atom
+
+    def __post_init__(self) -> None:
+        names = [v.name for v in self.variables]
+        if not names or len(set(names)) != len(names):
+            raise ValueError(f"universal effect on {self.atom}: its variables must be distinct")
+        if not set(names) <= set(self.atom.args):
+            raise ValueError(f"universal effect on {self.atom}: a variable it does not use")
+
+    def __str__(self) -> str:
+        inner = " ".join(str(v) for v in self.variables)
+        return f"(forall ({inner}) (not {self.atom}))"
+
+    @property
+    def variable_names(self) -> frozenset[str]:
+        return frozenset(v.name for v in self.variables)
+
+    def substitute(self, binding: Mapping[str, str]) -> UniversalDelete:
+        """The effect with the action's parameters in `binding` replaced (its own variables
+        are never in a binding: they are distinct from the action's parameters)."""
+        own = self.variable_names
+        free = {k: v for k, v in binding.items() if k not in own}
+        return UniversalDelete(self.variables, self.atom.substitute(free))
+
+    def matches(self, atom: Atom) -> bool:
+        """True if `atom` is one this effect deletes: the same predicate, the fixed terms
+        equal, each variable taking one value wherever it occurs."""
+        return matches_pattern(self.atom, self.variable_names, atom)
+
+
+def matches_pattern(pattern: Atom, variables: frozenset[str], atom: Atom) -> bool:
+    """True if `atom` is `pattern` with its `variables` replaced by names (one name per
+    variable, wherever it occurs); terms that are not in `variables` must be equal."""
+    if pattern.predicate != atom.predicate or len(pattern.args) != len(atom.args):
+        return False
+    seen: dict[str, str] = {}
+    for term, value in zip(pattern.args, atom.args, strict=True):
+        if term in variables:
+            if seen.setdefault(term, value) != value:
+                return False
+        elif term != value:
+            return False
+    return True
+
+
 @dataclass(frozen=True)
 class Action:
-    """A STRIPS action schema with typed parameters, literal preconditions and effects.
+    """An action schema with typed parameters, literal preconditions and effects, and
+    universal deletes (`UniversalDelete`).
 
     `unchecked_effects` are effects that execution does not verify in the world (the
     navigation actions' deletions of where the robot was, which the world cannot observe).
@@ -204,6 +263,7 @@ class Action:
     effects: tuple[Literal, ...] = ()
     unchecked_effects: tuple[Literal, ...] = ()
     cost: Cost | None = None
+    universal_deletes: tuple[UniversalDelete, ...] = ()
 
     def __post_init__(self) -> None:
         check_name(self.name, "action name")
@@ -215,9 +275,22 @@ class Action:
             for term in lit.atom.args:
                 if is_variable(term) and term not in known:
                     raise ValueError(f"action {self.name}: {lit} uses undeclared {term}")
+        for u in self.universal_deletes:
+            if u.variable_names & known:
+                raise ValueError(f"action {self.name}: {u} reuses a parameter name")
+            for term in u.atom.args:
+                if is_variable(term) and term not in known and term not in u.variable_names:
+                    raise ValueError(f"action {self.name}: {u} uses undeclared {term}")
         for term in self.cost.args if self.cost else ():
             if is_variable(term) and term not in known:
                 raise ValueError(f"action {self.name}: cost {self.cost} uses undeclared {term}")
+
+    @property
+    def changed_predicates(self) -> frozenset[str]:
+        """The predicates the action's effects (universal deletes included) change."""
+        out = {lit.atom.predicate for lit in self.effects}
+        out.update(u.atom.predicate for u in self.universal_deletes)
+        return frozenset(out)
 
     def binding(self, args: Iterable[str]) -> dict[str, str]:
         """Map parameter names to `args`; raise ValueError on a wrong count."""
@@ -245,9 +318,15 @@ class GroundAction:
     preconditions: tuple[Literal, ...]
     effects: tuple[Literal, ...]
     unchecked_effects: tuple[Literal, ...] = ()
+    #: universal deletes with the action's parameters filled in (their own variables remain)
+    universal_deletes: tuple[UniversalDelete, ...] = ()
 
     def __str__(self) -> str:
         return "(" + " ".join((self.name, *self.args)) + ")"
+
+    def wipes(self, atom: Atom) -> bool:
+        """True if one of the universal deletes deletes `atom`."""
+        return any(u.matches(atom) for u in self.universal_deletes)
 
     def applicable(self, state: frozenset[Atom] | set[Atom]) -> bool:
         """True if every precondition holds in `state` (closed world)."""
@@ -258,9 +337,12 @@ class GroundAction:
         return tuple(lit for lit in self.preconditions if not lit.holds_in(state))
 
     def apply(self, state: frozenset[Atom]) -> frozenset[Atom]:
-        """The successor state: deletes first, then adds, so an atom both deleted and
-        added by the action is true afterwards (PDDL semantics)."""
+        """The successor state: deletes first (the literal ones and every atom a universal
+        delete matches), then adds, so an atom both deleted and added by the action is true
+        afterwards (PDDL semantics)."""
         deletes = {lit.atom for lit in self.effects if not lit.positive}
+        if self.universal_deletes:
+            deletes.update(a for a in state if self.wipes(a))
         adds = {lit.atom for lit in self.effects if lit.positive}
         return frozenset((state - deletes) | adds)
 
@@ -274,6 +356,7 @@ def _ground_action(action: Action, args: tuple[str, ...]) -> GroundAction:
         preconditions=tuple(lit.substitute(binding) for lit in action.preconditions),
         effects=tuple(lit.substitute(binding) for lit in action.effects),
         unchecked_effects=tuple(lit.substitute(binding) for lit in action.unchecked_effects),
+        universal_deletes=tuple(u.substitute(binding) for u in action.universal_deletes),
     )
 
 
@@ -547,7 +630,9 @@ class GoalRecord:
     is committed only if it still solves all of them (no forgetting). `verified` is the digest
     of a plan seen to reach the goal from the variant's initial state together with what its
     execution depends on (see `workers.explore.verification.plan_digest`): a re-check that
-    plans exactly that need not execute it again, since execution is deterministic."""
+    plans exactly that need not execute it again, since execution is deterministic. It may
+    hold several digests, separated by spaces: the other planners' plans that were seen to
+    reach the goal as well (the soundness check plans with several)."""
 
     goal: tuple[Literal, ...]
     variant: str = ""
@@ -561,8 +646,16 @@ class GoalRecord:
             check_name(self.variant, "variant name")
         if self.how not in ("learned", "planned"):
             raise ValueError(f"goal record: how must be learned or planned, not {self.how!r}")
-        if self.verified and not all(c in "0123456789abcdef" for c in self.verified):
-            raise ValueError("goal record: verified must be a hex digest")
+        if self.verified and not all(
+            d and all(c in "0123456789abcdef" for c in d) for d in self.verified.split(" ")
+        ):
+            raise ValueError("goal record: verified must be hex digests separated by spaces")
+
+    @property
+    def verified_digests(self) -> tuple[str, ...]:
+        """The digests in `verified`: of the plan the robot's own planner makes, then of the
+        other planners' plans that were seen to reach the goal too."""
+        return tuple(self.verified.split(" ")) if self.verified else ()
 
     @property
     def key(self) -> tuple[str, str]:

@@ -25,6 +25,8 @@ from domains_store.model import (
     Predicate,
     Problem,
     TypeDef,
+    TypeHierarchy,
+    UniversalDelete,
 )
 from domains_store.names import InvalidName
 
@@ -227,7 +229,7 @@ _UNSUPPORTED_CONNECTIVES = {
     "or": "disjunctive conditions (:disjunctive-preconditions)",
     "imply": "disjunctive conditions (:disjunctive-preconditions)",
     "exists": "existential conditions (:existential-preconditions)",
-    "forall": "universal conditions and effects (:universal-preconditions)",
+    "forall": "universal conditions (:universal-preconditions)",
     "when": "conditional effects (:conditional-effects)",
     "increase": "numeric fluents beyond total-cost (:numeric-fluents)",
     "decrease": "numeric fluents (:numeric-fluents)",
@@ -288,8 +290,10 @@ def _check_connective(atom: Atom, line: int, allow_equality: bool) -> None:
         raise PDDLError("equality is not allowed here", line)
 
 
-def _effects(node: _Node) -> tuple[list[Literal], Cost | None]:
-    """Parse an action's effect: literals and at most one `(increase (total-cost) c)`."""
+def _effects(node: _Node) -> tuple[list[Literal], Cost | None, list[UniversalDelete]]:
+    """Parse an action's effect: literals, at most one `(increase (total-cost) c)`, and
+    universal deletes `(forall (?v - t ...) (not atom))` (a conjunction of deletes may stand
+    under one `forall`; conditions, `when`, are outside the fragment)."""
     n = _lst(node, "an effect")
     items = n.items
     if items and isinstance(items[0], _Tok) and items[0].text == "and":
@@ -298,6 +302,7 @@ def _effects(node: _Node) -> tuple[list[Literal], Cost | None]:
         parts = [n] if items else []
     literals: list[Literal] = []
     cost: Cost | None = None
+    universal: list[UniversalDelete] = []
     for part in parts:
         p = _lst(part, "an effect")
         head = p.items[0] if p.items else None
@@ -305,16 +310,52 @@ def _effects(node: _Node) -> tuple[list[Literal], Cost | None]:
             if cost is not None:
                 raise PDDLError("a second total-cost effect in one action", p.line)
             cost = _cost_effect(p)
+        elif isinstance(head, _Tok) and head.text == "forall":
+            universal.extend(_universal_effect(p))
         elif isinstance(head, _Tok) and head.text == "and":
-            sub, sub_cost = _effects(p)
+            sub, sub_cost, sub_universal = _effects(p)
             literals.extend(sub)
+            universal.extend(sub_universal)
             if sub_cost is not None:
                 if cost is not None:
                     raise PDDLError("a second total-cost effect in one action", p.line)
                 cost = sub_cost
         else:
             literals.extend(_literals(p, "an effect", allow_equality=False))
-    return literals, cost
+    return literals, cost, universal
+
+
+def _universal_effect(node: _List) -> list[UniversalDelete]:
+    """`(forall (?v - t ...) (not atom))` or a conjunction of such deletes under one forall."""
+    if len(node.items) != 3:
+        raise PDDLError("'forall' takes a variable list and an effect", node.line)
+    variables = _params(_lst(node.items[1], "a variable list").items, node.line)
+    if not variables:
+        raise PDDLError("'forall' without variables", node.line)
+    body = _lst(node.items[2], "an effect")
+    head = body.items[0] if body.items else None
+    if isinstance(head, _Tok) and head.text in ("when", "forall"):
+        raise (
+            _unsupported(head.text, body.line)
+            if head.text == "when"
+            else PDDLError("nested 'forall' effects are not supported", body.line)
+        )
+    literals = _literals(body, "a universal effect", allow_equality=False)
+    out = []
+    for lit in literals:
+        if lit.positive:
+            raise PDDLError(
+                f"universal effect {lit}: only deletes may stand under 'forall' "
+                "(universal adds are not supported)",
+                body.line,
+            )
+        used = tuple(v for v in variables if v.name in lit.atom.args)
+        if not used:
+            raise PDDLError(
+                f"universal effect (not {lit.atom}) uses none of its variables", body.line
+            )
+        out.append(UniversalDelete(used, lit.atom))
+    return out
 
 
 def _cost_effect(node: _List) -> Cost:
@@ -520,6 +561,7 @@ def _action(sec: _List, unions: dict[str, tuple[str, ...]]) -> Action:
     pre: list[Literal] = []
     eff: list[Literal] = []
     cost: Cost | None = None
+    universal: list[UniversalDelete] = []
     rest = sec.items[2:]
     if len(rest) % 2:
         raise PDDLError(f"action {aname}: keyword without a value", sec.line)
@@ -530,11 +572,13 @@ def _action(sec: _List, unions: dict[str, tuple[str, ...]]) -> Action:
         elif key == ":precondition":
             pre = _literals(v, "a precondition")
         elif key == ":effect":
-            eff, cost = _effects(v)
+            eff, cost, universal = _effects(v)
         else:
             raise PDDLError(f"action {aname}: keyword {key} is not supported", k.line)
     try:
-        return Action(aname, params, tuple(pre), tuple(eff), cost=cost)
+        return Action(
+            aname, params, tuple(pre), tuple(eff), cost=cost, universal_deletes=tuple(universal)
+        )
     except ValueError as exc:
         raise PDDLError(str(exc), sec.line) from exc
 
@@ -579,6 +623,8 @@ def _validate_domain(domain: Domain, line: int, lines: dict[str, int]) -> None:
                     where,
                 )
             _check_constants(a.name, lit.atom.args, consts, where)
+        for u in a.universal_deletes:
+            _check_universal(a.name, u, preds, consts, h, where)
         if a.cost is not None and a.cost.function:
             decl = funcs.get(a.cost.function)
             if decl is None:
@@ -590,6 +636,43 @@ def _validate_domain(domain: Domain, line: int, lines: dict[str, int]) -> None:
                     where,
                 )
             _check_constants(a.name, a.cost.args, consts, where)
+
+
+def _check_universal(
+    action: str,
+    u: UniversalDelete,
+    preds: dict[str, Predicate],
+    consts: set[str],
+    h: TypeHierarchy,
+    line: int,
+) -> None:
+    """A universal delete's predicate is declared with its arity, its fixed terms are
+    parameters or constants, and each variable's type is the predicate parameter's or wider
+    (the fragment: what it deletes is every matching atom, so it needs no object list)."""
+    decl = preds.get(u.atom.predicate)
+    if decl is None:
+        raise PDDLError(f"action {action}: unknown predicate {u.atom.predicate}", line)
+    if decl.arity != len(u.atom.args):
+        raise PDDLError(
+            f"action {action}: {u.atom} has {len(u.atom.args)} arguments, "
+            f"{decl.name} takes {decl.arity}",
+            line,
+        )
+    own = {v.name: v.type for v in u.variables}
+    for term, prm in zip(u.atom.args, decl.params, strict=True):
+        vtype = own.get(term)
+        if vtype is None:
+            continue
+        if not h.known(vtype):
+            raise PDDLError(f"action {action}: unknown type {vtype} in {u}", line)
+        if not h.is_subtype(prm.type, vtype):
+            raise PDDLError(
+                f"action {action}: in {u}, {term} ranges over {vtype}, narrower than "
+                f"{decl.name}'s parameter type {prm.type} (a universal effect over a sub-type "
+                "is not supported)",
+                line,
+            )
+    _check_constants(action, tuple(t for t in u.atom.args if t not in own), consts, line)
 
 
 def _check_constants(action: str, args: tuple[str, ...], consts: set[str], line: int) -> None:

@@ -38,8 +38,19 @@ def _requirements(domain: Domain) -> tuple[str, ...]:
                 reqs.add(":equality")
             elif not lit.positive:
                 reqs.add(":negative-preconditions")
+        if a.universal_deletes:
+            # PDDL puts universal effects under :conditional-effects (they take no condition
+            # here, but a planner that reads requirements looks for this one)
+            reqs.add(":conditional-effects")
     reqs.update(domain.requirements)
-    order = (":strips", ":typing", ":negative-preconditions", ":equality", ":action-costs")
+    order = (
+        ":strips",
+        ":typing",
+        ":negative-preconditions",
+        ":equality",
+        ":conditional-effects",
+        ":action-costs",
+    )
     return tuple(r for r in order if r in reqs)
 
 
@@ -66,7 +77,8 @@ def render_action(
     lines.append(f"  (:action {action.name}")
     lines.append(f"    :parameters ({params})")
     lines.append(f"    :precondition {_conj(action.preconditions, '    ')}")
-    effects = [str(lit) for lit in action.effects]
+    effects = [str(u) for u in action.universal_deletes]
+    effects += [str(lit) for lit in action.effects]
     if action.cost is not None:
         effects.append(f"(increase (total-cost) {action.cost})")
     lines.append(f"    :effect {_conj_text(effects, '    ')})")

@@ -27,6 +27,7 @@ from domains_store.model import (
     Position,
     Predicate,
     TypeDef,
+    UniversalDelete,
 )
 
 FORMAT_VERSION = 1
@@ -64,7 +65,19 @@ def action_to_dict(a: Action) -> JSON:
         d["unchecked_effects"] = [_lit(x) for x in a.unchecked_effects]
     if a.cost is not None:  # only when present, so cost-free domains keep their hashes
         d["cost"] = [a.cost.constant, a.cost.function, *a.cost.args]
+    if a.universal_deletes:  # likewise
+        d["universal_deletes"] = [
+            {"variables": _params(u.variables), "atom": [u.atom.predicate, *u.atom.args]}
+            for u in a.universal_deletes
+        ]
     return d
+
+
+def _ununiversal(data: JSON) -> UniversalDelete:
+    predicate, *args = data["atom"]
+    return UniversalDelete(
+        _unparams(data["variables"]), Atom(str(predicate), tuple(str(a) for a in args))
+    )
 
 
 def _uncost(data: list[Any] | None) -> Cost | None:
@@ -82,6 +95,7 @@ def action_from_dict(d: JSON) -> Action:
         effects=tuple(_unlit(x) for x in d.get("effects", [])),
         unchecked_effects=tuple(_unlit(x) for x in d.get("unchecked_effects", [])),
         cost=_uncost(d.get("cost")),
+        universal_deletes=tuple(_ununiversal(u) for u in d.get("universal_deletes", [])),
     )
 
 
@@ -240,6 +254,11 @@ def _canonical(d: JSON) -> JSON:
             "preconditions": sorted(a["preconditions"], key=json.dumps),
             "effects": sorted(a["effects"], key=json.dumps),
             "unchecked_effects": sorted(a.get("unchecked_effects", []), key=json.dumps),
+            **(
+                {"universal_deletes": sorted(a["universal_deletes"], key=json.dumps)}
+                if a.get("universal_deletes")
+                else {}
+            ),
         }
 
     metas = []

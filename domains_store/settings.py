@@ -8,7 +8,7 @@ from pathlib import Path
 from pydantic import AliasChoices, Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from domains_store.defaults import DEFAULT_PLANNER, MAX_BUDGET_S
+from domains_store.defaults import DEFAULT_PLANNER, MAX_BUDGET_S, SOUNDNESS_PLANNERS
 
 
 class Settings(BaseSettings):
@@ -73,6 +73,15 @@ class Settings(BaseSettings):
     )
     max_body_bytes: int = Field(default=65536, gt=0, validation_alias="METASKILL_MAX_BODY_BYTES")
     planner: str = Field(default=DEFAULT_PLANNER, validation_alias="METASKILL_PLANNER")
+    #: the other planners whose plans a new version must execute too before it is committed
+    #: (comma-separated names of `metaskill planners`; empty: only the robot's own)
+    soundness_planners: str = Field(
+        default=",".join(SOUNDNESS_PLANNERS), validation_alias="METASKILL_SOUNDNESS_PLANNERS"
+    )
+
+    def soundness_planner_names(self) -> tuple[str, ...]:
+        """`soundness_planners` as names, blanks dropped."""
+        return tuple(n.strip() for n in self.soundness_planners.split(",") if n.strip())
 
     def resolved_database_url(self) -> str:
         """DATABASE_URL, or SQLite in the data folder."""

@@ -34,18 +34,26 @@ class SceneDataError(ValueError):
 
 
 def sim_initial_domain(scene: SceneInfo, domain_file: str) -> Domain:
-    """A simulated scene's initial domain; the navigation actions' deletions of where the robot
-    was become unchecked effects (the world cannot observe "not where I was")."""
+    """A simulated scene's initial domain. Deletes that execution cannot verify become
+    unchecked effects: those of the volatile predicates (the robot does not measure them, it
+    forgets them: a moved drawer's `in-reach`) and the navigation actions' deletions of where
+    the robot was."""
     domain = parse_domain(scene.read(domain_file))
     vocabulary = scene.vocabulary
     navigation = vocabulary.navigation_actions(domain)
     origin = vocabulary.navigation_parameters[0]
+    volatile = set(vocabulary.volatile_predicates)
     actions: list[Action] = []
     for a in domain.actions:
-        if a.name in navigation:
-            unchecked = tuple(
-                lit for lit in a.effects if not lit.positive and origin in lit.atom.args
+        unchecked = tuple(
+            lit
+            for lit in a.effects
+            if not lit.positive
+            and (
+                lit.atom.predicate in volatile or (a.name in navigation and origin in lit.atom.args)
             )
+        )
+        if unchecked:
             a = replace(a, unchecked_effects=unchecked)
         actions.append(a)
     return replace(domain, actions=tuple(actions))

@@ -51,9 +51,17 @@ class ExecutionReport:
     steps: list[StepReport] = field(default_factory=list)
     goal_reached: bool = False
     goal_reached_at: int | None = None
+    #: a goal was given: the plan succeeds only if it holds at the end
+    goal_given: bool = False
 
     @property
     def success(self) -> bool:
+        """Every step ran, and the goal (if one was given) holds at the end."""
+        return self.steps_ok and (self.goal_reached or not self.goal_given)
+
+    @property
+    def steps_ok(self) -> bool:
+        """Every step ran with its effects observed (whatever the goal)."""
         return all(s.success for s in self.steps)
 
     @property
@@ -64,6 +72,7 @@ class ExecutionReport:
         f = self.failed
         return {
             "success": self.success,
+            "steps_ok": self.steps_ok,
             "goal_reached": self.goal_reached,
             "steps_executed": len(self.steps) if f is None else f.index,
             "failed_step": None
@@ -180,7 +189,7 @@ def execute_plan(
     `stop_at_goal`, as soon as the goal holds). The goal is tested after every step.
     `continuous`, if given, holds per step the values of a basic skill's continuous
     parameters (e.g. move's direction and distance)."""
-    report = ExecutionReport()
+    report = ExecutionReport(goal_given=bool(goal))
 
     def reached() -> bool:
         return bool(goal) and goal_holds(world, goal)

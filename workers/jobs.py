@@ -499,7 +499,7 @@ def _run(
 ) -> tuple[JobStatus | None, dict[str, Any] | None, str | None]:
     from workers.explore import api as explore_api
     from workers.explore.verification import Verifier, WorldPool
-    from workers.planning import make_planner
+    from workers.planning import make_checkers, make_planner
     from workers.worlds import open_scene
 
     with ctx.sessions() as s:
@@ -524,6 +524,7 @@ def _run(
 
     pool = WorldPool(open_variant)
     planner = make_planner(ctx.settings.planner)
+    checkers = make_checkers(ctx.settings.soundness_planner_names())
     try:
         if kb is None:
             first = commit_version(
@@ -562,7 +563,7 @@ def _run(
             demonstration=demonstration,
             variant=variant,
         )
-        verifier = Verifier(pool, planner, explore_api.volatile_predicates(kb))
+        verifier = Verifier(pool, planner, explore_api.volatile_predicates(kb), checkers=checkers)
         initial = world.save()
         snapshots.job_before(ctx.settings.data_dir, job_id, world)
         pool.register(variant, world, initial, scene_kb)
@@ -587,6 +588,8 @@ def _run(
     finally:
         pool.close()
         planner.close()
+        for checker in checkers:
+            checker.close()
         world.close()
 
 

@@ -191,6 +191,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             report, summary = run_plan(world, kb, steps, sc.goal_literals(), conts)
         finally:
             world.close()
+        # the report's verdict: every step ran *and* the goal holds at the end
         out = summary | report.to_json()
         if as_json:
             emit(out)

@@ -173,7 +173,7 @@ def run_lifelong(
     from workers.explore.api import GoalRequest, run_goal, volatile_predicates
     from workers.explore.context import clock_named
     from workers.explore.verification import Verifier, WorldPool
-    from workers.planning import make_planner
+    from workers.planning import make_checkers, make_planner
     from workers.worlds import open_scene
 
     def opener(variant: str) -> tuple[Any, KnowledgeBase]:
@@ -185,7 +185,8 @@ def run_lifelong(
     base = pool.get("")
     assert base is not None and base.scene_kb is not None
     kb = base.scene_kb
-    verifier = Verifier(pool, planner, volatile_predicates(kb))
+    checkers = make_checkers()
+    verifier = Verifier(pool, planner, volatile_predicates(kb), checkers=checkers)
     rows: list[dict[str, Any]] = []
     versions = 1
     t_all = time.perf_counter()
@@ -257,7 +258,7 @@ def run_lifelong(
                     entry.world,
                     request,
                     planner=planner,
-                    verifier=Verifier(pool, planner, verifier.volatile),
+                    verifier=Verifier(pool, planner, verifier.volatile, checkers=checkers),
                     initial_state=entry.initial_state,
                 )
                 separate_rows.append(
@@ -270,6 +271,8 @@ def run_lifelong(
     finally:
         pool.close()
         planner.close()
+        for checker in checkers:
+            checker.close()
     first = [r for r in rows if r["pass"] == 0]
     later = [r for r in rows if r["pass"] > 0]
     report: dict[str, Any] = {

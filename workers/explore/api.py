@@ -24,7 +24,7 @@ from workers.explore.methods import method_runner
 from workers.explore.scene_info import scene_opener, scene_vocabulary, volatile_predicates
 from workers.explore.verification import Verifier, WorldPool, plan_and_execute
 from workers.planning.base import Planner
-from workers.planning.registry import make_planner
+from workers.planning.registry import make_checkers, make_planner
 from workers.world import World
 
 __all__ = [
@@ -79,7 +79,10 @@ def run_goal(
     volatile = volatile_predicates(kb)
     own_verifier = verifier is None
     if verifier is None:
-        verifier = Verifier(WorldPool(scene_opener(kb, request.seed)), planner, volatile)
+        checkers = make_checkers()
+        verifier = Verifier(
+            WorldPool(scene_opener(kb, request.seed)), planner, volatile, checkers=checkers
+        )
     verifier.pool.register(request.variant, world, initial, scene_kb)
     record = GoalRecord(request.goal, request.variant)
     protected = list(kb.goals)
@@ -112,6 +115,8 @@ def run_goal(
             planner.close()
         if own_verifier:
             verifier.pool.close()
+            for checker in verifier.checkers:
+                checker.close()
         return outcome
 
     try:

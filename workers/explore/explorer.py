@@ -318,9 +318,7 @@ class Explorer:
         domain: it is asked for every sample)."""
         if kb.domain not in self._navigation_goal:
             nav = self.config.vocabulary.navigation_actions(kb.domain)
-            changed = {
-                e.atom.predicate for a in kb.domain.actions if a.name in nav for e in a.effects
-            }
+            changed = {p for a in kb.domain.actions if a.name in nav for p in a.changed_predicates}
             self._navigation_goal[kb.domain] = any(
                 g.atom.predicate in changed for g in self.ctx.goal
             )

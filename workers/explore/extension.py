@@ -31,6 +31,7 @@ from domains_store.model import (
     Param,
     PositionConflict,
     TypeDef,
+    UniversalDelete,
 )
 from scenarios.vocabulary import SceneVocabulary
 from workers.explore.completion import Completion
@@ -43,6 +44,7 @@ from workers.explore.lifting import (
     net_effects,
     regress,
     touches,
+    universal_effects,
 )
 from workers.explore.observation import observe_state
 from workers.explore.positions import PositionPool
@@ -151,13 +153,18 @@ def create_meta_action(
         raise ExtensionRejected(str(exc)) from None
     pre = _unique([*regressed, *meta_pre])
     pre = [p for p in pre if p not in goals]
-    net, unchecked_net = net_effects(touches(kb, steps, observed), pre, volatile)
+    universal = universal_effects(kb, steps)
+    net, unchecked_net = net_effects(touches(kb, steps, observed), pre, universal)
     effects = _unique([*goals, *(e for e in net if e.negate() not in goals)])
     unchecked = [u for u in unchecked_net if u in effects]
     constants = {c for c, _ in domain.constants}
     objects: list[str] = []
-    for lit in (*pre, *effects):
-        for a in lit.atom.args:
+    fixed_terms = [
+        Atom(u.atom.predicate, tuple(a for a in u.atom.args if a not in u.variable_names))
+        for u in universal
+    ]
+    for atom in (*(lit.atom for lit in (*pre, *effects)), *fixed_terms):
+        for a in atom.args:
             if a in objects:
                 continue
             if a in constants and not vocabulary.is_position_type(domain, _first_type(kb, a)):
@@ -192,6 +199,9 @@ def create_meta_action(
         tuple(lift(p) for p in pre),
         tuple(lift(e) for e in effects),
         tuple(lift(u) for u in unchecked),
+        universal_deletes=tuple(
+            lift_universal(u, binding, {p.name for p in params}) for u in universal
+        ),
     )
     meta_steps = []
     for s in steps:
@@ -223,6 +233,26 @@ def create_meta_action(
     if why is not None:
         raise ExtensionRejected(why)
     return kb, name
+
+
+def lift_universal(
+    u: UniversalDelete, binding: Mapping[str, str], taken: Iterable[str]
+) -> UniversalDelete:
+    """A step's universal delete (ground but for its own variables) over a new action's
+    parameters: objects in `binding` become their variables, and its own variables are renamed
+    where they would clash with a parameter in `taken`."""
+    used = set(taken)
+    rename: dict[str, str] = {}
+    for v in u.variables:
+        name, k = v.name, 1
+        while name in used:
+            k += 1
+            name = f"{v.name}-{k}"
+        used.add(name)
+        rename[v.name] = name
+    terms = tuple(rename.get(a) or binding.get(a, a) for a in u.atom.args)
+    variables = tuple(Param(rename[v.name], v.type) for v in u.variables)
+    return UniversalDelete(variables, Atom.trusted(u.atom.predicate, terms))
 
 
 def generalize_action(

@@ -17,7 +17,13 @@ from workers.explore.config import ExplorerConfig, preset
 from workers.explore.context import EventSink, ExplorationContext, clock_named
 from workers.explore.explorer import Explorer
 from workers.explore.goal import GoalOutcome, GoalRequest
-from workers.explore.guards import Use, confine_new_actions, guard_actions, uses
+from workers.explore.guards import (
+    Use,
+    confine_new_actions,
+    guard_actions,
+    refute_counterexample,
+    uses,
+)
 from workers.explore.observation import observe_state
 from workers.explore.phase import ExplorationResult
 from workers.explore.scene_info import scene_vocabulary
@@ -107,11 +113,39 @@ class GoalRun:
             self.emit("confined", actions=out[1], goal=str(broken))
             return out[0]
 
+        def refute(candidate: KnowledgeBase, check: Check) -> KnowledgeBase | None:
+            """`candidate` made to exclude `check`'s counterexample (another planner's plan that
+            failed), the robot's own plans of every goal it must reach being the good uses."""
+            verified = [
+                got
+                for r in (record, *self.protected)
+                if (got := self.verifier.plan(candidate, r)) is not None
+            ]
+            failed_at = check.failed_at if check.failed_at is not None else len(check.plan)
+            out = refute_counterexample(
+                candidate, base, verified, (check.plan, check.init), failed_at, self.volatile
+            )
+            self.emit(
+                "counterexample",
+                goal=check.goal,
+                planner=check.planner,
+                message=check.message,
+                repaired=out[1] if out is not None else [],
+            )
+            return out[0] if out is not None else None
+
         def on_check(check: Check, role: str) -> None:
             self.emit("verification", **check.to_json(), role=role)
 
         decision = verify_extension(
-            self.verifier, base, candidates, record, self.protected, on_check, repair=repair
+            self.verifier,
+            base,
+            candidates,
+            record,
+            self.protected,
+            on_check,
+            repair=repair,
+            refute=refute,
         )
         for r in decision.dropped:
             self.protected[:] = [p for p in self.protected if p.key != r.key]

@@ -192,3 +192,45 @@ def confine_new_actions(
     if done:
         log.info("confined new actions: %s", "; ".join(done))
     return (out, done) if done else None
+
+
+def refute_counterexample(
+    candidate: KnowledgeBase,
+    base: KnowledgeBase,
+    verified: Sequence[PlannedGoal],
+    counter: PlannedGoal,
+    failed_at: int,
+    volatile: Iterable[str] = (),
+) -> tuple[KnowledgeBase, list[str]] | None:
+    """`candidate` that no longer admits `counter`, a plan another planner made with it that
+    failed at step `failed_at` (or, at `len(plan)`, ended without the goal): the meta-action of
+    the failing step, or else of the nearest step before it, gets the precondition its use
+    there lacked, a literal over its parameters that holds before each of its uses in the
+    `verified` plans (the robot's own, which succeeded) and not before that use; a meta-action
+    new since `base` that no verified plan uses is left out instead (nothing known needs it). Basic
+    actions are the scene's skills and are never changed here. Returns the knowledge and what
+    was done; None if no step of the plan could be told apart (the candidate is rejected)."""
+    plan, init = counter
+    predicates = guard_predicates(candidate, volatile)
+    states = [init]
+    for step in plan:
+        states.append(candidate.domain.action(step[0]).ground(tuple(step[1:])).apply(states[-1]))
+    last = min(failed_at, len(plan) - 1)
+    for j in range(last, -1, -1):
+        name = plan[j][0]
+        meta = candidate.domain.meta_action(name)
+        if meta is None:
+            continue
+        action = meta.action
+        good = [u for p, i in verified for u in uses(candidate, p, i, name)]
+        if not good and not base.domain.has_action(name):
+            kept = tuple(m for m in candidate.domain.meta_actions if m.name != name)
+            out = replace(candidate, domain=replace(candidate.domain, meta_actions=kept))
+            return out, [f"dropped {name}"]
+        bad = [(action.binding(plan[j][1:]), states[j])]
+        lit = guard_literal(candidate, action, good, bad, predicates)
+        if lit is None:
+            continue
+        log.info("counterexample at step %d: guarded %s with %s", j, name, lit)
+        return with_guard(candidate, name, lit), [f"guarded {name} with {lit}"]
+    return None

@@ -13,7 +13,9 @@ at once). Here the sequence is first made consistent with the model, then regres
   earlier step adds or deletes is never a precondition); a step needing what an earlier one
   made false is a contradiction;
 - `net_effects`: the atoms whose value the sequence changes, without the ones it set and unset
-  again (intermediate navigation places) and without volatile predicates;
+  again (intermediate navigation places); with `universal_effects`, what the steps' universal
+  deletes forget (a sequence that navigates ends being in reach of anything but where it
+  went last);
 - `check_action`: a new action is stored only if its preconditions do not contradict each
   other or the static facts, and it is applicable in the state it was learned in.
 """
@@ -23,7 +25,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
-from domains_store.model import Action, Atom, KnowledgeBase, Literal
+from domains_store.model import Action, Atom, KnowledgeBase, Literal, UniversalDelete
 from workers.explore.sampling import static_predicates
 from workers.explore.step import Step
 
@@ -45,9 +47,17 @@ def source_parameters(action: Action) -> frozenset[str]:
     return frozenset(p.name for p in action.parameters if p.name not in produced)
 
 
-def _apply(state: dict[Atom, int], effects: Iterable[Literal], index: int) -> None:
-    """Deletes then adds, recording for every true atom the index of the step that set it."""
+def _apply(
+    state: dict[Atom, int],
+    effects: Iterable[Literal],
+    index: int,
+    universal: Sequence[UniversalDelete] = (),
+) -> None:
+    """Deletes (universal ones included) then adds, recording for every true atom the index of
+    the step that set it."""
     effects = list(effects)
+    for atom in [a for a in state if any(u.matches(a) for u in universal)]:
+        del state[atom]
     for lit in effects:
         if not lit.positive:
             state.pop(lit.atom, None)
@@ -160,7 +170,8 @@ def consistent_steps(
         step = _rebind(kb, step, state, keep)
         states.append(frozenset(state))
         out.append(step)
-        _apply(state, kb.domain.action(step.action).ground(step.args).effects, i)
+        ground = kb.domain.action(step.action).ground(step.args)
+        _apply(state, ground.effects, i, ground.universal_deletes)
         _apply(state, (observed or {}).get(i, ()), i)
     states.append(frozenset(state))
     return out, states
@@ -185,6 +196,7 @@ def regress(
     `observed` adds the side effects seen after step i; those at -1 were seen before the first
     step and are claimed by the steps (they hold when the first step starts)."""
     established: dict[Atom, bool] = {lit.atom: lit.positive for lit in (observed or {}).get(-1, ())}
+    wiped: list[UniversalDelete] = []
     needed: dict[Atom, bool] = {}
     order: list[Atom] = []
     loose = frozenset(volatile)
@@ -196,8 +208,11 @@ def regress(
                 if not lit.holds_in(frozenset()):
                     raise Contradiction(f"{step}: {lit} is false")
                 continue
-            if atom in established:
-                if established[atom] != lit.positive and atom.predicate not in loose:
+            value = established.get(atom)
+            if value is None and any(u.matches(atom) for u in wiped):
+                value = False  # an earlier step's universal delete forgot it
+            if value is not None:
+                if value != lit.positive and atom.predicate not in loose:
                     raise Contradiction(f"{step} needs {lit}, which an earlier step undid")
                 continue
             if atom in needed:
@@ -207,6 +222,11 @@ def regress(
             needed[atom] = lit.positive
             order.append(atom)
         # deletes before adds (PDDL): a step that deletes and adds an atom leaves it true
+        if ground.universal_deletes:
+            for atom in list(established) + list(needed):
+                if any(u.matches(atom) for u in ground.universal_deletes):
+                    established[atom] = False
+            wiped.extend(ground.universal_deletes)
         for lit in sorted(ground.effects, key=lambda e: e.positive):
             established[lit.atom] = lit.positive
         for lit in (observed or {}).get(i, ()):
@@ -220,13 +240,18 @@ def touches(
     observed: Mapping[int, Sequence[Literal]] | None = None,
 ) -> dict[Atom, Touch]:
     """Per atom the sequence sets: first and last value (deletes before adds within a step,
-    so an atom a step both deletes and adds ends true). `observed` as for `regress`: the side
-    effects at -1 count as set before the first step."""
+    so an atom a step both deletes and adds ends true). A universal delete sets every atom it
+    matches that the sequence set before to false (unchecked: the model forgets it); atoms it
+    matches that the sequence never set are `universal_effects`' part. `observed` as for
+    `regress`: the side effects at -1 count as set before the first step."""
     out: dict[Atom, Touch] = {
         lit.atom: Touch(lit.positive, lit.positive) for lit in (observed or {}).get(-1, ())
     }
     for i, step in enumerate(steps):
         ground = kb.domain.action(step.action).ground(step.args)
+        for atom, t in list(out.items()):
+            if ground.wipes(atom):
+                out[atom] = Touch(t.first, False, True)
         unchecked = set(ground.unchecked_effects)
         ordered = [lit for lit in ground.effects if not lit.positive]
         ordered += [lit for lit in ground.effects if lit.positive]
@@ -238,22 +263,42 @@ def touches(
     return out
 
 
+def universal_effects(kb: KnowledgeBase, steps: Sequence[Step]) -> list[UniversalDelete]:
+    """The universal deletes of the steps, ground but for their own variables, each once:
+    what running the sequence forgets (every match is false after it unless a later step, or
+    the sequence's own net effects, set it again)."""
+    out: list[UniversalDelete] = []
+    seen: set[tuple[str, tuple[str | None, ...]]] = set()
+    for step in steps:
+        for u in kb.domain.action(step.action).ground(step.args).universal_deletes:
+            own = u.variable_names
+            key = (u.atom.predicate, tuple(None if a in own else a for a in u.atom.args))
+            if key not in seen:
+                seen.add(key)
+                out.append(u)
+    return out
+
+
 def net_effects(
     touched: Mapping[Atom, Touch],
     pre: Sequence[Literal],
-    volatile: Iterable[str] = (),
+    universal: Sequence[UniversalDelete] = (),
 ) -> tuple[list[Literal], list[Literal]]:
     """(effects, unchecked effects) of a sequence: the last value of every atom it changes,
-    leaving out atoms whose last value is what the preconditions already require, atoms set and
-    then unset again (or the reverse), and atoms of `volatile` predicates."""
+    leaving out atoms whose last value is what the preconditions already require, and atoms
+    set and then unset again (or the reverse). With `universal`, the sequence's universal
+    deletes (which the action will have too): an atom they match is false after the action
+    unless an effect adds it, so a true last value is always an effect, and a false one never
+    needs to be."""
     required = {lit.atom: lit.positive for lit in pre}
-    skip = set(volatile)
     effects: list[Literal] = []
     unchecked: list[Literal] = []
     for atom, t in touched.items():
-        if atom.predicate in skip:
-            continue
-        if atom in required:
+        forgotten = any(u.matches(atom) for u in universal)
+        if forgotten:
+            if not t.last:
+                continue  # the universal delete says it
+        elif atom in required:
             if required[atom] == t.last:
                 continue
         elif t.first != t.last:

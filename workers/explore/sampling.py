@@ -26,6 +26,7 @@ from domains_store.model import (
 from scenarios.vocabulary import SceneVocabulary
 from workers.explore.positions import Anchor, PositionPool
 from workers.explore.step import Step
+from workers.planning.grounding import fluent_predicates
 from workers.world import Box, ContinuousParam, GeometricWorld, World
 
 _MAX_BINDINGS = 20000
@@ -49,7 +50,7 @@ class Sampler:
 @functools.lru_cache(maxsize=256)
 def static_predicates(domain: Domain) -> frozenset[str]:
     """Predicates no action of `domain` changes (for the robot they are facts of the world)."""
-    fluent = {lit.atom.predicate for a in domain.all_actions() for lit in a.effects}
+    fluent = fluent_predicates(domain)
     return frozenset(p.name for p in domain.predicates if p.name not in fluent)
 
 

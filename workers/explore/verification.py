@@ -85,75 +85,107 @@ def plan_and_execute(
     initial_state: int,
     volatile: Sequence[str] = (),
     timeout_s: float = 30.0,
-    max_replans: int = 3,
 ) -> PlanRun:
-    """Plan from the observed initial state and execute with verification. Before a step whose
-    precondition on a `volatile` predicate (the scene's `in-reach`, which the domain cannot keep
-    up to date as the robot moves) is false in the world, the rest is planned again from the
-    state observed then, at most `max_replans` times.
+    """Plan from the observed initial state and execute the plan, as it is, with verification.
+    The domain is the whole model: nothing outside it decides what the plan may rely on, so a
+    plan that fails here fails for any executor. `volatile` predicates are not measured (the
+    robot knows them only from its own actions, as the domain says).
 
     Before: any world state (the initial one is restored). After: the world where the
     execution stopped."""
     world.restore(initial_state)
     objects = _relevant(world, kb, goal, 1.0)
-    # Without the volatile atoms: a plan that trusted `in-reach` of the start would grasp there
-    # after walking away.
     init = observe_state(world, kb, objects, volatile)
     result = planner.solve(PlanningTask.from_kb(kb, init, goal), timeout_s)
     if not result.solved:
         return PlanRun("no_plan", message=result.message or result.status.value, init=init)
-    first = tuple(tuple(s) for s in result.plan)
-    world.restore(initial_state)
-    done: list[tuple[str, ...]] = []
-    todo = list(first)
-    replans = 0
-    while todo:
-        step = todo[0]
-        ground = kb.domain.action(step[0]).ground(tuple(step[1:]))
-        stale = [
-            lit
-            for lit in ground.preconditions
-            if lit.atom.predicate in volatile and world.holds(lit.atom) != lit.positive
-        ]
-        if stale and replans < max_replans:
-            replans += 1
-            now = observe_state(world, kb, objects, volatile)
-            again = planner.solve(PlanningTask.from_kb(kb, now, goal), timeout_s)
-            if not again.solved:
-                return PlanRun(
-                    "failed_execution",
-                    first,
-                    tuple(done + todo),
-                    f"no plan from step {len(done)}: {stale[0]} is false",
-                    replans,
-                    len(done),
-                    init,
-                )
-            todo = [tuple(s) for s in again.plan]
+    plan = tuple(tuple(s) for s in result.plan)
+    return execute_from(kb, world, goal, plan, initial_state, init)
+
+
+Plan = tuple[tuple[str, ...], ...]
+
+
+@dataclass
+class Branches:
+    """Where plans of one goal part: the prefixes (`wanted`) after which a later plan goes
+    another way, and the world states saved there once executed (`saved`), so that the later
+    plan starts from the state rather than from the beginning."""
+
+    wanted: frozenset[Plan]
+    saved: dict[Plan, int] = field(default_factory=dict)
+
+
+def _branch_points(plans: Sequence[Plan]) -> Branches:
+    """The longest prefix each plan shares with an earlier one (empty ones left out)."""
+    wanted: set[Plan] = set()
+    for i, plan in enumerate(plans):
+        best = 0
+        for other in plans[:i]:
+            k = 0
+            while k < min(len(plan), len(other)) and plan[k] == other[k]:
+                k += 1
+            best = max(best, k)
+        if best:
+            wanted.add(plan[:best])
+    return Branches(frozenset(wanted))
+
+
+def execute_from(
+    kb: KnowledgeBase,
+    world: World,
+    goal: tuple[Literal, ...],
+    plan: Plan,
+    initial_state: int,
+    init: frozenset[Atom] = frozenset(),
+    branches: Branches | None = None,
+) -> PlanRun:
+    """Execute `plan` with verification from `initial_state` (restored first) and see the
+    goal hold at the end. `init` is the model state the plan was made from (kept in the run).
+    With `branches`, the run starts after the longest prefix of `plan` whose state is saved
+    there (execution is deterministic: the same steps from the same state end the same way),
+    and saves the states after the prefixes it wants.
+
+    After: the world where the execution stopped."""
+    start = 0
+    if branches is not None:
+        start = max((len(p) for p in branches.saved if plan[: len(p)] == p), default=0)
+    if start:
+        assert branches is not None
+        world.restore(branches.saved[plan[:start]])
+    else:
+        world.restore(initial_state)
+    for i, step in enumerate(plan):
+        if i < start:
             continue
-        rep = execute_step(world, kb, step, index=len(done))
+        rep = execute_step(world, kb, step, index=i)
+        if (
+            rep.success
+            and branches is not None
+            and plan[: i + 1] in branches.wanted
+            and plan[: i + 1] not in branches.saved
+        ):
+            branches.saved[plan[: i + 1]] = world.save()
         if not rep.success:
             return PlanRun(
                 "failed_execution",
-                first,
-                tuple(done + todo),
-                f"step {len(done)} {' '.join(step)} failed: {rep.reason}",
-                replans,
-                len(done),
+                plan,
+                plan,
+                f"step {i} {' '.join(step)} failed: {rep.reason}",
+                0,
+                i,
                 init,
                 rep.failed_effect if rep.net_effect else None,
             )
-        done.append(step)
-        todo.pop(0)
     if goal_holds(world, goal):
-        return PlanRun("reached", first, tuple(done), "", replans, None, init)
+        return PlanRun("reached", plan, plan, "", 0, None, init)
     return PlanRun(
         "failed_execution",
-        first,
-        tuple(done),
+        plan,
+        plan,
         "plan executed but the goal does not hold",
-        replans,
-        len(done),
+        0,
+        len(plan),
         init,
     )
 
@@ -220,9 +252,17 @@ class Check:
     failed_step: tuple[str, ...] | None = None
     unobserved: Literal | None = None
     later_steps: tuple[tuple[str, ...], ...] = ()
+    #: the planner whose plan failed (a counterexample when it is not the robot's own)
+    planner: str = ""
+    #: the failed plan, the model state it was made from, and the index of its failing step
+    plan: tuple[tuple[str, ...], ...] = ()
+    init: frozenset[Atom] = frozenset()
+    failed_at: int | None = None
+    #: distinct plans checked (the robot's planner's and the other planners')
+    plans_checked: int = 0
 
     def to_json(self) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "goal": self.goal,
             "variant": self.variant,
             "ok": self.ok,
@@ -230,7 +270,11 @@ class Check:
             "message": self.message,
             "plan_length": self.plan_length,
             "time_s": round(self.time_s, 3),
+            "plans_checked": self.plans_checked,
         }
+        if self.planner:
+            out["planner"] = self.planner
+        return out
 
 
 @dataclass
@@ -285,10 +329,14 @@ def plan_digest(plan: Sequence[tuple[str, ...]], fingerprint: object) -> str:
 
 
 class Verifier:
-    """Checks goals against knowledge by planning and executing, in the pool's worlds. A plan
-    seen to succeed (in this verifier, or as a record's `verified` digest) is not executed
-    again for the same goal while what it depends on is unchanged; `stamp` writes the digests
-    of what this verifier saw succeed into a knowledge base's records."""
+    """Checks goals against knowledge by planning and executing, in the pool's worlds.
+
+    Soundness: besides the robot's own `planner`, each of `checkers` (other planners) plans the
+    goal from the same observed state, and every distinct plan is executed: a model is kept
+    only if any planner's plan works, not only the one the robot happened to find. A plan seen
+    to succeed (in this verifier, or among a record's `verified` digests) is not executed again
+    for the same goal while what it depends on is unchanged; `stamp` writes the digests of the
+    plans this verifier saw succeed into a knowledge base's records."""
 
     def __init__(
         self,
@@ -296,22 +344,42 @@ class Verifier:
         planner: Planner,
         volatile: Sequence[str] = (),
         timeout_s: float = 30.0,
+        checkers: Sequence[Planner] = (),
     ) -> None:
         self.pool = pool
         self.planner = planner
         self.volatile = tuple(volatile)
         self.timeout_s = timeout_s
-        #: (goal key) -> (plan, fingerprint) that was executed successfully
-        self._verified: dict[tuple[str, str], tuple[tuple[tuple[str, ...], ...], object]] = {}
-        #: (goal key) -> digests of the plans executed successfully for it
+        self.checkers = tuple(checkers)
+        #: (goal key) -> digests of the plans seen to succeed for it (executed here, or
+        #: cached), newest last: what `stamp` may write
         self._digests: dict[tuple[str, str], list[str]] = {}
+        #: (goal key) -> digests of the plans this verifier executed successfully
+        self._ran: dict[tuple[str, str], set[str]] = {}
         self.executions = 0
         self.cached = 0
 
-    def check(self, kb: KnowledgeBase, record: GoalRecord, fresh: bool = False) -> Check:
-        """Plan `record`'s goal with `kb` in its variant's world and execute the plan (unless
-        the same plan with the same actions was seen to succeed, and not `fresh`). A crash is a
-        failed check."""
+    def _plans(self, task: PlanningTask) -> list[tuple[str, tuple[tuple[str, ...], ...]]]:
+        """(planner name, plan) of every checker that finds a plan for `task` and whose plan is
+        not one found before it (the robot's own planner is asked by the caller)."""
+        out: list[tuple[str, tuple[tuple[str, ...], ...]]] = []
+        for checker in self.checkers:
+            got = checker.solve(task, self.timeout_s)
+            if got.solved:
+                plan = tuple(tuple(s) for s in got.plan)
+                if all(plan != p for _, p in out):
+                    out.append((checker.name, plan))
+        return out
+
+    def check(
+        self, kb: KnowledgeBase, record: GoalRecord, fresh: bool = False, own_only: bool = False
+    ) -> Check:
+        """Plan `record`'s goal with `kb` in its variant's world and execute the plan, then the
+        distinct plans of the `checkers` (each unless the same plan with the same actions was
+        seen to succeed, and not `fresh`; with `own_only`, the robot's plan alone: does the
+        knowledge reach the goal at all). The first plan that fails makes the check fail:
+        with the robot's own planner as `planner` the goal is not reached, with another a
+        counterexample to the model. A crash is a failed check."""
         t0 = time.perf_counter()
         goal_text, variant = record.key
         try:
@@ -322,64 +390,74 @@ class Verifier:
         if entry is None:
             return Check(goal_text, variant, False, "error", f"no world for variant {variant!r}")
         work = kb.on_scene_objects(entry.scene_kb) if entry.scene_kb is not None else kb
+        executed = 0
+        branches = Branches(frozenset())
         try:
             init_objects = _relevant(entry.world, work, record.goal, 1.0)
             entry.world.restore(entry.initial_state)
             init = observe_state(entry.world, work, init_objects, self.volatile)
-            result = self.planner.solve(
-                PlanningTask.from_kb(work, init, record.goal), self.timeout_s
-            )
+            task = PlanningTask.from_kb(work, init, record.goal)
+            result = self.planner.solve(task, self.timeout_s)
             if not result.solved:
                 msg = result.message or result.status.value
                 return Check(goal_text, variant, False, "executed", f"no plan: {msg}", 0, _dt(t0))
-            plan = tuple(tuple(s) for s in result.plan)
-            known = self._verified.get(record.key)
-            fingerprint = plan_fingerprint(work, plan)
-            digest = plan_digest(plan, fingerprint)
-            seen = (known is not None and known == (plan, fingerprint)) or (
-                bool(record.verified) and record.verified == digest
-            )
-            if not fresh and seen:
-                self.cached += 1
-                self._note(record.key, digest)
-                return Check(goal_text, variant, True, "cached", "", len(plan), _dt(t0))
-            self.executions += 1
-            run = plan_and_execute(
-                work,
-                entry.world,
-                record.goal,
-                self.planner,
-                entry.initial_state,
-                self.volatile,
-                self.timeout_s,
-            )
+            own = tuple(tuple(s) for s in result.plan)
+            plans = [(self.planner.name, own)]
+            if not own_only:
+                plans += [(n, p) for n, p in self._plans(task) if p != own]
+            known = self._ran.get(record.key, set()) | set(record.verified_digests)
+            branches = _branch_points([p for _, p in plans])
+            for name, plan in plans:
+                digest = plan_digest(plan, plan_fingerprint(work, plan))
+                if not fresh and digest in known:
+                    self.cached += 1
+                    self._note(record.key, digest)
+                    continue
+                self.executions += 1
+                executed += 1
+                run = execute_from(
+                    work, entry.world, record.goal, plan, entry.initial_state, init, branches
+                )
+                if run.reached:
+                    self._note(record.key, digest)
+                    self._ran.setdefault(record.key, set()).add(digest)
+                    known.add(digest)
+                    continue
+                failed_step: tuple[str, ...] | None = None
+                later: tuple[tuple[str, ...], ...] = ()
+                if run.unobserved is not None and run.failed_at is not None:
+                    failed_step, later = plan[run.failed_at], plan[run.failed_at + 1 :]
+                other = name != self.planner.name
+                message = f"{name}'s plan: {run.message}" if other else run.message
+                return Check(
+                    goal_text,
+                    variant,
+                    False,
+                    "executed",
+                    message,
+                    len(plan),
+                    _dt(t0),
+                    failed_step,
+                    run.unobserved,
+                    later,
+                    name,
+                    plan,
+                    init,
+                    run.failed_at,
+                    len(plans),
+                )
         except Exception as exc:
             log.exception("re-check of %s crashed", record)
             return Check(goal_text, variant, False, "error", f"{type(exc).__name__}: {exc}")
         finally:
             try:
                 entry.world.restore(entry.initial_state)
+                for sid in branches.saved.values():
+                    entry.world.free(sid)
             except Exception:  # the next use restores again
                 log.debug("could not restore after a re-check", exc_info=True)
-        if run.reached and run.replans == 0 and run.plan == plan:
-            self._verified[record.key] = (plan, fingerprint)
-            self._note(record.key, digest)
-        failed_step: tuple[str, ...] | None = None
-        later: tuple[tuple[str, ...], ...] = ()
-        if run.unobserved is not None and run.failed_at is not None:
-            failed_step, later = run.steps[run.failed_at], run.steps[run.failed_at + 1 :]
-        return Check(
-            goal_text,
-            variant,
-            run.reached,
-            "executed",
-            run.message,
-            len(run.steps),
-            _dt(t0),
-            failed_step,
-            run.unobserved,
-            later,
-        )
+        how = "executed" if executed else "cached"
+        return Check(goal_text, variant, True, how, "", len(own), _dt(t0), plans_checked=len(plans))
 
     def _note(self, key: tuple[str, str], digest: str) -> None:
         seen = self._digests.setdefault(key, [])
@@ -388,28 +466,40 @@ class Verifier:
         seen.append(digest)
 
     def stamp(self, kb: KnowledgeBase) -> KnowledgeBase:
-        """`kb` whose goal records carry, as `verified`, the digest of a plan this verifier
-        saw reach them with `kb` (a record keeps its own if none of `kb`'s plans was seen).
-        Only digests of plans that reached the goal are written, so a stamp is never wrong;
-        at worst it matches no future plan and the next re-check executes."""
+        """`kb` whose goal records carry, as `verified`, the digests of `kb`'s plans (its own
+        planner's first, then the checkers') if this verifier saw them all reach the goal (a
+        record keeps its own otherwise). Only digests of plans that reached the goal are
+        written, so a stamp is never wrong; at worst it matches no future plan and the next
+        re-check executes."""
         goals = []
         for record in kb.goals:
-            digest = self._digest_for(kb, record)
-            goals.append(replace(record, verified=digest) if digest else record)
+            digests = self._digests_for(kb, record)
+            goals.append(replace(record, verified=" ".join(digests)) if digests else record)
         return replace(kb, goals=tuple(goals))
 
-    def _digest_for(self, kb: KnowledgeBase, record: GoalRecord) -> str:
-        """The digest of `kb`'s plan for `record` if this verifier saw that plan succeed."""
+    def _digests_for(self, kb: KnowledgeBase, record: GoalRecord) -> list[str]:
+        """The digests of `kb`'s plans for `record` (the robot's planner's, then the
+        checkers'), if this verifier saw every one of them succeed; else none."""
         seen = self._digests.get(record.key)
         if not seen:
-            return ""
+            return []
         got = self.plan(kb, record)
         if got is None:
-            return ""
+            return []
         entry = self.pool.get(record.variant)
         work = kb.on_scene_objects(entry.scene_kb) if entry and entry.scene_kb else kb
-        digest = plan_digest(got[0], plan_fingerprint(work, got[0]))
-        return digest if digest in seen else ""
+        plans = [got[0]]
+        if self.checkers:
+            task = PlanningTask.from_kb(work, got[1], record.goal)
+            plans += [p for _, p in self._plans(task) if p not in plans]
+        out = []
+        for plan in plans:
+            digest = plan_digest(plan, plan_fingerprint(work, plan))
+            if digest not in seen:
+                return []
+            if digest not in out:
+                out.append(digest)
+        return out
 
     def plan(
         self, kb: KnowledgeBase, record: GoalRecord
@@ -541,6 +631,8 @@ def verify_extension(
     on_check: Callable[[Check, str], None] | None = None,
     repair: Callable[[KnowledgeBase, GoalRecord], KnowledgeBase | None] | None = None,
     max_repairs: int = 3,
+    refute: Callable[[KnowledgeBase, Check], KnowledgeBase | None] | None = None,
+    max_refutations: int = 4,
 ) -> Decision:
     """The first of `candidates` (an extension of `base`, then its repairs) that reaches `goal`
     by planning and still reaches every `protected` goal; a protected goal that `base` fails
@@ -552,16 +644,21 @@ def verify_extension(
     (`without_unobserved_effect`): the model then claims only what execution showed.
     A candidate that breaks a protected goal `base` reaches is given to `repair` (if any),
     which may return a changed candidate (its new actions guarded, say); that one is checked
-    in its place, up to `max_repairs` times. The decision's `index` is the candidate's place
-    in `candidates`, `kb` what was kept (the repair, if one was)."""
+    in its place, up to `max_repairs` times. A plan of one of the verifier's other planners
+    that fails (a counterexample: the robot's own plan works) goes to `refute`, which may
+    return the candidate made to exclude it; up to `max_refutations` times, then the
+    candidate is rejected. The decision's `index` is the candidate's place in `candidates`,
+    `kb` what was kept (the repair, if one was)."""
     dropped: dict[tuple[str, str], GoalRecord] = {}
     last: list[Check] = []
     first_failure: Check | None = None
-    attempts = [(n, c, 0) for n, c in enumerate(candidates)]
+    own = verifier.planner.name
+    attempts = [(n, c, 0, 0) for n, c in enumerate(candidates)]
     while attempts:
-        n, candidate, repairs = attempts.pop(0)
+        n, candidate, repairs, refutations = attempts.pop(0)
         broken: GoalRecord | None = None
         unobserved: Check | None = None
+        counter: Check | None = None
         checks: list[Check] = []
         first = verifier.check(candidate, goal)
         checks.append(first)
@@ -570,6 +667,8 @@ def verify_extension(
         ok = first.ok
         if not ok and first.unobserved is not None and first.unobserved not in goal.goal:
             unobserved = first
+        if not ok and first.planner and first.planner != own:
+            counter = first
         for record in protected if ok else ():
             if record.key in dropped:
                 continue
@@ -585,7 +684,10 @@ def verify_extension(
             if check.unobserved is not None and check.unobserved not in record.goal:
                 ok, unobserved = False, check
                 break
-            before = verifier.check(base, record)
+            if check.planner and check.planner != own:
+                ok, counter = False, check
+                break
+            before = verifier.check(base, record, own_only=True)
             if on_check is not None:
                 on_check(before, "base")
             if before.ok or before.how == "error":
@@ -604,15 +706,24 @@ def verify_extension(
                     candidate, goals=tuple(g for g in candidate.goals if g.key not in dropped)
                 )
             return Decision(
-                kept, checks, list(dropped.values()), repaired=n > 0 or repairs > 0, index=n
+                kept,
+                checks,
+                list(dropped.values()),
+                repaired=n > 0 or repairs > 0 or refutations > 0,
+                index=n,
             )
         if unobserved is not None and repairs < max_repairs:
             weaker = without_unobserved_effect(candidate, base, unobserved)
             if weaker is not None:
-                attempts.insert(0, (n, weaker, repairs + 1))
+                attempts.insert(0, (n, weaker, repairs + 1, refutations))
+                continue
+        if counter is not None and refute is not None and refutations < max_refutations:
+            narrower = refute(candidate, counter)
+            if narrower is not None:
+                attempts.insert(0, (n, narrower, repairs, refutations + 1))
                 continue
         if broken is not None and repair is not None and repairs < max_repairs:
             fixed = repair(candidate, broken)
             if fixed is not None:
-                attempts.insert(0, (n, fixed, repairs + 1))
+                attempts.insert(0, (n, fixed, repairs + 1, refutations))
     return Decision(None, last, list(dropped.values()), first_failure=first_failure)

@@ -2,7 +2,7 @@
 
 from workers.planning.base import Planner, PlanningTask, PlanResult, PlanStatus
 from workers.planning.cache import CachingPlanner
-from workers.planning.registry import available_planners, make_planner
+from workers.planning.registry import available_planners, make_checkers, make_planner
 
 __all__ = [
     "CachingPlanner",
@@ -11,5 +11,6 @@ __all__ = [
     "Planner",
     "PlanningTask",
     "available_planners",
+    "make_checkers",
     "make_planner",
 ]

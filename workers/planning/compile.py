@@ -10,6 +10,7 @@ over those parameters. Names with `--` cannot clash with ours, which never conta
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 
 from domains_store.model import (
@@ -30,14 +31,17 @@ def _type_pred(t: str) -> str:
     return f"is--{t}"
 
 
-def compile_task(task: PlanningTask) -> tuple[Domain, Problem]:
-    """An equivalent (domain, problem) pair with single-typed objects and no parameterizations."""
+def compile_task(task: PlanningTask, untyped: bool = False) -> tuple[Domain, Problem]:
+    """An equivalent (domain, problem) pair with single-typed objects and no parameterizations
+    (with `untyped`, no types at all: every type becomes a predicate)."""
     domain = task.domain
     unions = {u for u, _ in domain.unions}
     # Fast Downward takes `either` only in predicate declarations: union-typed parameters are
     # compiled away like multi-typing.
-    multi = any(len(types) > 1 for _, types in task.objects) or any(
-        p.type in unions for a in domain.all_actions() for p in a.parameters
+    multi = (
+        untyped
+        or any(len(types) > 1 for _, types in task.objects)
+        or any(p.type in unions for a in domain.all_actions() for p in a.parameters)
     )
     init = set(task.init)
     extra_preds: list[Predicate] = []
@@ -50,6 +54,12 @@ def compile_task(task: PlanningTask) -> tuple[Domain, Problem]:
                 Literal(Atom(_type_pred(p.type), (p.name,))) for p in params if p.type != ROOT_TYPE
             ] + pre
             params = [Param(p.name) for p in params]
+            universal = tuple(
+                replace(u, variables=tuple(Param(v.name) for v in u.variables))
+                for u in action.universal_deletes
+            )
+        else:
+            universal = action.universal_deletes
         meta = domain.meta_action(action.name)
         if meta is not None and meta.parameterizations:
             keys = sorted({k for p in meta.parameterizations for k, _ in p})
@@ -62,7 +72,11 @@ def compile_task(task: PlanningTask) -> tuple[Domain, Problem]:
                     init.add(Atom(pname, tuple(d[k] for k in keys)))
         actions.append(
             replace(
-                action, parameters=tuple(params), preconditions=tuple(pre), unchecked_effects=()
+                action,
+                parameters=tuple(params),
+                preconditions=tuple(pre),
+                unchecked_effects=(),
+                universal_deletes=universal,
             )
         )
     if multi:
@@ -129,9 +143,62 @@ def compile_task(task: PlanningTask) -> tuple[Domain, Problem]:
     return new_domain, problem
 
 
-def planner_pddl(task: PlanningTask) -> tuple[str, str]:
-    """(domain text, problem text) for a PDDL-reading planner."""
+def compile_strips(task: PlanningTask) -> tuple[Domain, Problem]:
+    """An equivalent untyped STRIPS pair for planners that read no universal effects: each
+    `(forall (?x - t) (not (p ?x ...)))` becomes one delete per object that can fill `p`'s
+    parameter there, so those objects become constants of the domain (the domain is then
+    this problem's own)."""
+    domain, problem = compile_task(task, untyped=True)
+    if not any(a.universal_deletes for a in domain.actions):
+        return domain, problem
+    h = task.domain.hierarchy
+    types = dict(task.objects)
+    declared = {p.name: p for p in task.domain.predicates}
+
+    def fits(obj: str, type_name: str) -> bool:
+        return any(h.known(t) and h.is_subtype(t, type_name) for t in types.get(obj, ()))
+
+    names = [o for o, _ in task.objects]
+    used: set[str] = set()
+    actions: list[Action] = []
+    for action in domain.actions:
+        if not action.universal_deletes:
+            actions.append(action)
+            continue
+        deletes = list(action.effects)
+        for u in action.universal_deletes:
+            params = declared[u.atom.predicate].params
+            pools = []
+            for term, prm in zip(u.atom.args, params, strict=True):
+                if term in u.variable_names:
+                    pools.append([o for o in names if fits(o, prm.type)])
+                else:
+                    pools.append([term])
+            for combo in itertools.product(*pools):
+                binding = dict(zip(u.atom.args, combo, strict=True))
+                if not all(binding.get(t, t) == c for t, c in zip(u.atom.args, combo, strict=True)):
+                    continue  # a variable used twice takes one value
+                used.update(
+                    c for t, c in zip(u.atom.args, combo, strict=True) if t in u.variable_names
+                )
+                lit = Literal(Atom(u.atom.predicate, combo), False)
+                if lit not in deletes:
+                    deletes.append(lit)
+        actions.append(replace(action, effects=tuple(deletes), universal_deletes=()))
+    consts = {c for c, _ in domain.constants}
+    new_consts = tuple((o, ROOT_TYPE) for o in names if o in used and o not in consts)
+    domain = replace(domain, actions=tuple(actions), constants=domain.constants + new_consts)
+    moved = {o for o, _ in new_consts}
+    problem = replace(
+        problem, objects=tuple((o, ts) for o, ts in problem.objects if o not in moved)
+    )
+    return domain, problem
+
+
+def planner_pddl(task: PlanningTask, strips: bool = False) -> tuple[str, str]:
+    """(domain text, problem text) for a PDDL-reading planner (with `strips`, without
+    universal effects: `compile_strips`)."""
     if not task.goal:
         raise ValueError("a planning task needs a goal")
-    domain, problem = compile_task(task)
+    domain, problem = compile_strips(task) if strips else compile_task(task)
     return render_domain(domain, include_meta=False), render_problem(problem)

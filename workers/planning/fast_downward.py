@@ -46,8 +46,22 @@ LAMA_COSTS = (
     "pref=false),cost_type=plusone),let(hff, eval_modify_costs(ff(),cost_type=plusone),"
     "lazy_greedy([hff,hlm],preferred=[hff,hlm],reopen_closed=false)))"
 )
+# Optimal: A* with LM-cut (the driver's seq-opt-lmcut); plans of the least cost or length.
+ASTAR_LMCUT = "astar(lmcut())"
+# Another order: lazy greedy FF with successors shuffled by a fixed seed (preferred ones
+# first), so ties fall elsewhere than in the other configurations; seeded, so reproducible.
+RANDOM_FF = (
+    "let(hff, ff(), lazy_greedy([hff], preferred=[hff], randomize_successors=true, "
+    "preferred_successors_first=true, random_seed=7))"
+)
 #: Search configurations by name (the portfolio and the single-configuration planners).
-SEARCH_CONFIGS = {"eager-ff": EAGER_FF, "lama-first": LAMA_FIRST, "lama-costs": LAMA_COSTS}
+SEARCH_CONFIGS = {
+    "eager-ff": EAGER_FF,
+    "lama-first": LAMA_FIRST,
+    "lama-costs": LAMA_COSTS,
+    "astar-lmcut": ASTAR_LMCUT,
+    "random-ff": RANDOM_FF,
+}
 SEARCH = EAGER_FF
 # Tasks with more operators than this are large: LAMA first, eager FF as the fallback.
 LARGE_TASK_OPERATORS = 2_000

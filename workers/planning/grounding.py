@@ -91,9 +91,9 @@ class GroundTask:
 
 @functools.lru_cache(maxsize=64)
 def fluent_predicates(domain: Domain) -> frozenset[str]:
-    """Predicates that appear in some action's effects (memoised: asked on every planner call
-    and every fill)."""
-    return frozenset(lit.atom.predicate for a in domain.all_actions() for lit in a.effects)
+    """Predicates that appear in some action's effects, universal deletes included (memoised:
+    asked on every planner call and every fill)."""
+    return frozenset(p for a in domain.all_actions() for p in a.changed_predicates)
 
 
 def split_static(domain: Domain, state: frozenset[Atom]) -> tuple[frozenset[Atom], frozenset[Atom]]:
@@ -241,6 +241,12 @@ class _Schema:
         self.add = [(lit.atom.predicate, terms(lit)) for lit in action.effects if lit.positive]
         self.delete = [
             (lit.atom.predicate, terms(lit)) for lit in action.effects if not lit.positive
+        ]
+        # Universal deletes: their own variables stay names beginning with '?' (no object's
+        # name does), matched against the reached atoms when the operator is built.
+        self.wipes: list[tuple[str, tuple[int | str, ...]]] = [
+            (u.atom.predicate, tuple(pos.get(a, a) for a in u.atom.args))
+            for u in action.universal_deletes
         ]
         self.add_i = [(p, _instantiator(ts)) for p, ts in self.add]
         self.delete_i = [(p, _instantiator(ts)) for p, ts in self.delete]
@@ -506,6 +512,10 @@ class _Grounder:
             return i
 
         ops: list[GroundOperator] = []
+        by_predicate: dict[str, list[_Fact]] = {}
+        wiped: dict[tuple[str, tuple[str, ...]], list[_Fact]] = {}
+        for fact in sorted(reached):
+            by_predicate.setdefault(fact[0], []).append(fact)
         order = {id(s): i for i, s in enumerate(self.schemas)}
         # In action then argument order, as Fast Downward's tie-breaking sees them: plans do
         # not depend on the order the fixpoint found the operators in.
@@ -520,6 +530,12 @@ class _Grounder:
             add = {idx((p, make(binding))) for p, make in schema.add_i}
             # Deletes first, then adds: an atom both deleted and added ends up true.
             del_facts = [(p, make(binding)) for p, make in schema.delete_i]
+            for pred, ts in schema.wipes:
+                fixed = tuple(binding[t] if isinstance(t, int) else t for t in ts)
+                hit = wiped.get((pred, fixed))
+                if hit is None:
+                    hit = wiped[(pred, fixed)] = _matching(by_predicate.get(pred, ()), fixed)
+                del_facts.extend(hit)
             delete = {idx(f) for f in del_facts if f in reached} - add
             ops.append(
                 GroundOperator(
@@ -553,6 +569,26 @@ class _Grounder:
                 self.missing = f"({function} {' '.join(fact[1])}) has no value"
             return 0
         return value
+
+
+def _matching(facts: list[_Fact] | tuple[()], ts: tuple[str, ...]) -> list[_Fact]:
+    """The facts a universal delete with terms `ts` (its parameters filled in) deletes: fixed
+    terms equal, its own variables ('?x') one value each wherever they occur."""
+    out = []
+    for fact in facts:
+        args = fact[1]
+        if len(args) != len(ts):
+            continue
+        seen: dict[str, str] = {}
+        for t, a in zip(ts, args, strict=True):
+            if t.startswith("?"):
+                if seen.setdefault(t, a) != a:
+                    break
+            elif t != a:
+                break
+        else:
+            out.append(fact)
+    return out
 
 
 _CACHE: OrderedDict[tuple[object, ...], GroundTask] = OrderedDict()

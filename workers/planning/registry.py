@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
-from domains_store.defaults import DEFAULT_PLANNER
+from domains_store.defaults import DEFAULT_PLANNER, SOUNDNESS_PLANNERS
 from workers.planning.base import Planner
 from workers.planning.cache import CachingPlanner
 
@@ -40,6 +40,8 @@ _PLANNERS: dict[str, Callable[[], Planner]] = {
     "fd-eager-ff": _single("eager-ff"),
     "fd-lama-first": _single("lama-first"),
     "fd-lama-costs": _single("lama-costs"),
+    "fd-astar-lmcut": _single("astar-lmcut"),
+    "fd-random-ff": _single("random-ff"),
 }
 
 
@@ -64,3 +66,10 @@ def make_planner(name: str = DEFAULT_PLANNER, cache: bool = True) -> Planner:
         ) from None
     planner = factory()
     return CachingPlanner(planner) if cache else planner
+
+
+def make_checkers(names: Sequence[str] = SOUNDNESS_PLANNERS) -> tuple[Planner, ...]:
+    """The planners a candidate model is checked with besides the robot's own (see
+    `workers.explore.verification.Verifier`), each wrapped in the result cache. KeyError for
+    an unknown name."""
+    return tuple(make_planner(n) for n in names)

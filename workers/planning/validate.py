@@ -75,6 +75,9 @@ def validate_plan(domain: Domain, problem: Problem, plan: Sequence[Sequence[str]
                     cost,
                 )
         effects = [_ground(lit, binding) for lit in action.effects]
+        for u in action.universal_deletes:
+            wipe = u.substitute(binding)
+            state.difference_update([a for a in state if wipe.matches(a)])
         for positive, pred, gargs in effects:
             if not positive:
                 state.discard(Atom(pred, gargs))

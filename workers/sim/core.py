@@ -53,6 +53,9 @@ class SimCore:
         self.sim_time_s = 0.0
         self.steps = 0
         self.held: Held | None = None
+        #: where the robot stands: the target of its last navigation (`origin` at the start);
+        #: the `at` predicate is true of this name alone
+        self.place = "origin"
         self._constraint: int | None = None
         self.robot_bodies = (self.robot.base_body, self.robot.arm_body)
         self.hand_probe = tuple(

@@ -135,16 +135,12 @@ class Groundings:
         return bool(e.grasps) and entity_reachable(self.core, e)
 
     def _at(self, target: str, rob: str) -> bool:
-        """Position: base within `at_max_distance` (planar); entity: robot within it."""
+        """The robot stands at `target`: it is what the robot last navigated to (`origin`
+        at the start). One place at a time, whatever else is near."""
         self._robot(rob)
-        limit = self.p.at_max_distance
-        if target in self.positions:
-            x, y, _ = self.core.robot.base_pose()
-            px, py, _ = self.positions[target]
-            return math.hypot(px - x, py - y) < limit
-        e = self.core.entity(target)
-        reach = limit + 0.1
-        return any(self.core.closest(e, body, reach) < limit for body in self.core.robot_bodies)
+        if target not in self.positions:
+            self.core.entity(target)  # unknown names raise
+        return target == self.core.place
 
     # --- objects --------------------------------------------------------------------------
 

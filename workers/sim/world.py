@@ -33,6 +33,7 @@ class _Saved:
     held: Held | None
     arm_target: tuple[float, ...]
     finger_target: tuple[float, float]
+    place: str = "origin"
 
 
 class SimWorld(GeometricWorld):
@@ -63,7 +64,9 @@ class SimWorld(GeometricWorld):
         work.charge("save_state")
         sid = int(self._b.saveState(physicsClientId=self.core.client))
         r = self.core.robot
-        self._saved[sid] = _Saved(sid, self.core.held, r.arm_target, r.finger_target)
+        self._saved[sid] = _Saved(
+            sid, self.core.held, r.arm_target, r.finger_target, self.core.place
+        )
         return sid
 
     def restore(self, state_id: int) -> None:
@@ -72,6 +75,7 @@ class SimWorld(GeometricWorld):
         core = self.core
         core.detach()
         self._b.restoreState(stateId=saved.bullet_id, physicsClientId=core.client)
+        core.place = saved.place
         self._renew_solver_state(saved.held, saved.arm_target, saved.finger_target)
 
     def _renew_solver_state(

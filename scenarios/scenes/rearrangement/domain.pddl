@@ -9,8 +9,13 @@
 ; container keeps the hand away), so a goal under a lid is a planning problem, not a surprise
 ; in execution. What `place` set down is clear (so `clear` is a fluent the robot can change,
 ; and what lifting a lid uncovers is learned as a side effect).
+; The robot stands in one place at a time: `at` is where it last navigated to (`origin` at the
+; start), and navigating ends being there and in reach of anything else (the `forall` deletes),
+; so no plan reaches from a place it left. A drawer moved along its joint is no longer known to
+; be in reach (its handle moved). The model may forget what still holds, never claim what
+; does not: execution does not verify those deletes.
 (define (domain rearrangement)
-  (:requirements :strips :typing :negative-preconditions)
+  (:requirements :strips :typing :negative-preconditions :conditional-effects)
   (:types
     robot navgoal grasp_id - object
     position item - navgoal
@@ -39,13 +44,15 @@
   (:action nav-in-reach
     :parameters (?current_pos - navgoal ?goal_pos - navgoal ?gid - grasp_id ?rob - robot)
     :precondition (and (at ?current_pos ?rob) (has-grasp ?goal_pos ?gid))
-    :effect (and (in-reach ?goal_pos ?rob) (not (in-reach ?current_pos ?rob))
-                 (at ?goal_pos ?rob) (not (at ?current_pos ?rob))))
+    :effect (and (forall (?any - navgoal) (not (in-reach ?any ?rob)))
+                 (forall (?any - navgoal) (not (at ?any ?rob)))
+                 (in-reach ?goal_pos ?rob) (at ?goal_pos ?rob)))
   (:action nav-at
     :parameters (?current_pos - navgoal ?goal_pos - navgoal ?rob - robot)
     :precondition (and (at ?current_pos ?rob))
-    :effect (and (at ?goal_pos ?rob) (not (at ?current_pos ?rob))
-                 (not (in-reach ?current_pos ?rob))))
+    :effect (and (forall (?any - navgoal) (not (in-reach ?any ?rob)))
+                 (forall (?any - navgoal) (not (at ?any ?rob)))
+                 (at ?goal_pos ?rob)))
   (:action place
     :parameters (?obj - item-loose ?pos - position ?gid - grasp_id ?rob - robot)
     :precondition (and (in-reach ?pos ?rob) (not (empty-hand ?rob)) (in-hand ?obj ?rob)
@@ -56,5 +63,5 @@
     :parameters (?obj - item-part ?gid - grasp_id ?rob - robot)
     :precondition (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob))
     :effect (and (empty-hand ?rob) (not (in-hand ?obj ?rob))
-                 (not (grasped-with ?obj ?gid ?rob))))
+                 (not (grasped-with ?obj ?gid ?rob)) (not (in-reach ?obj ?rob))))
 )

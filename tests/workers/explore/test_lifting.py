@@ -23,6 +23,7 @@ from workers.explore.lifting import (
     regress,
     source_parameters,
     touches,
+    universal_effects,
 )
 from workers.explore.step import Step
 
@@ -101,15 +102,25 @@ def test_regression_keeps_one_robot_place_and_nothing_an_earlier_step_set(
     assert pos("in-hand", "lid1", "robot1") in pre
 
 
-def test_net_effects_leave_out_intermediate_and_volatile_atoms(kb: KnowledgeBase) -> None:
+def test_net_effects_leave_out_intermediate_atoms_and_what_the_navigation_forgets(
+    kb: KnowledgeBase,
+) -> None:
     steps, _ = consistent_steps(kb, _sequence(), _start())
     pre = regress(kb, steps)
-    effects, unchecked = net_effects(touches(kb, steps), pre, volatile=("in-reach",))
+    universal = universal_effects(kb, steps)
+    assert {str(u) for u in universal} == {
+        "(forall (?any - navgoal) (not (in-reach ?any robot1)))",
+        "(forall (?any - navgoal) (not (at ?any robot1)))",
+    }
+    effects, unchecked = net_effects(touches(kb, steps), pre, universal)
     atoms = {lit.atom for lit in effects}
-    assert not any(a.predicate == "in-reach" for a in atoms)
+    # in reach of where it went last, and of nothing else (the universal delete says that)
+    assert [a for a in atoms if a.predicate == "in-reach"] == [
+        Atom("in-reach", ("pos-1-2", "robot1"))
+    ]
     assert Atom("at", ("cube1", "robot1")) not in atoms, "the robot passed by the cube"
     assert pos("at", "pos-1-2", "robot1") in effects
-    assert neg("at", "pos-1-1", "robot1") in effects
+    assert neg("at", "pos-1-1", "robot1") not in effects, "forgotten by the universal delete"
     assert Atom("in-hand", ("cube1", "robot1")) not in atoms, "grasped and put down again"
     assert pos("empty-hand", "robot1") in effects, "the hand held the lid before"
     assert set(unchecked) <= set(effects)
@@ -135,7 +146,10 @@ def test_the_meta_action_is_small_and_applicable_where_it_was_learned(kb: Knowle
     params = {p.name for p in meta.action.parameters}
     # one parameter per object used; the robot and the grasp id stay constants
     assert params == {"?lid1", "?pos-1-1", "?cube1", "?pos-1-2", "?container1"}
-    assert not any(lit.atom.predicate == "in-reach" for lit in meta.action.effects)
+    # it ends in reach of the last position only, and one place: the universal deletes
+    reach = [lit for lit in meta.action.effects if lit.atom.predicate == "in-reach"]
+    assert reach == [pos("in-reach", "?pos-1-2", "robot1")]
+    assert {u.atom.predicate for u in meta.action.universal_deletes} == {"in-reach", "at"}
     assert pos("inside", "?container1", "?cube1") in meta.action.effects
     # the objects got the new roles' sub-types
     assert "item-loose-cube1-1" in new_kb.object_types["cube1"]

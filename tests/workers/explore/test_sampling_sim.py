@@ -284,39 +284,42 @@ def test_learned_actions_are_drawn_as_key_actions_only_when_asked(scene) -> None
     assert set(both) - set(basic) == {m.name for m in prior.domain.meta_actions}
 
 
-def test_a_plan_trusting_a_stale_in_reach_is_planned_again_before_that_step(scene) -> None:  # type: ignore[no-untyped-def]
+def test_no_plan_reaches_from_a_place_it_left_and_such_a_plan_fails_as_it_is(scene) -> None:  # type: ignore[no-untyped-def]
     world, kb, _ = scene
     start = world.save()
-    real = make_planner()
-    # The domain lets a plan grasp the cube after walking to the lid (navigating cannot delete
-    # in-reach for everything else); the world does not.
-    bad = (
-        ("nav-in-reach", "origin", "lid1", "grasp0", "robot1"),
-        ("grasp", "cube1", "grasp0", "robot1"),
-    )
-    calls: list[int] = []
-
-    class FirstPlanBad:
-        def solve(self, task, timeout_s=10.0):  # type: ignore[no-untyped-def]
-            calls.append(len(calls))
-            if len(calls) == 1:
-                return PlanResult(PlanStatus.SOLVED, bad, 0.0)
-            return real.solve(task, timeout_s)
-
-        def close(self) -> None:
-            real.close()
-
+    planner = make_planner()
     goal = (pos("in-hand", "cube1", "robot1"),)
     volatile = volatile_predicates(kb)
-    run = plan_and_execute(kb, world, goal, FirstPlanBad(), start, volatile)  # type: ignore[arg-type]
-    outcome, steps, msg = run.outcome, run.steps, run.message
-    assert outcome == "reached", msg
-    assert steps[0] == bad[0] and steps[-1] == bad[1] and len(calls) == 2
-    assert any(s[0] == "nav-in-reach" and s[2] == "cube1" for s in steps[1:-1])
-    calls.clear()
-    run = plan_and_execute(kb, world, goal, FirstPlanBad(), start, volatile, max_replans=0)  # type: ignore[arg-type]
-    outcome, msg = run.outcome, run.message
-    assert outcome == "failed_execution" and "out of reach" in msg
+    init = observe_state(world, kb, sorted(o for o, _ in kb.all_objects()), volatile)
+    assert [a for a in init if a.predicate == "at"] == [Atom("at", ("origin", "robot1"))]
+    # Walking to the lid forgets reaching anything else, so the model has no such plan:
+    bad = (
+        ("nav-in-reach", "origin", "cube1", "grasp0", "robot1"),
+        ("nav-in-reach", "cube1", "lid1", "grasp0", "robot1"),
+        ("grasp", "cube1", "grasp0", "robot1"),
+    )
+    state = init
+    for step in bad[:2]:
+        state = kb.domain.action(step[0]).ground(step[1:]).apply(state)
+    assert not kb.domain.action("grasp").ground(bad[2][1:]).applicable(state)
+
+    class Given:
+        name = "given"
+
+        def solve(self, task, timeout_s=10.0):  # type: ignore[no-untyped-def]
+            return PlanResult(PlanStatus.SOLVED, bad, 0.0)
+
+        def close(self) -> None:
+            pass
+
+    # ...and one given from outside runs as it is, with nothing planned again: it fails
+    run = plan_and_execute(kb, world, goal, Given(), start, volatile)  # type: ignore[arg-type]
+    assert run.outcome == "failed_execution" and "out of reach" in run.message
+    assert run.steps == bad
+    # the robot's own plan walks back to the cube
+    run = plan_and_execute(kb, world, goal, planner, start, volatile)
+    assert run.outcome == "reached", run.message
+    planner.close()
     world.restore(start)
 
 

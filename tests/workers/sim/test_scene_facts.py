@@ -63,7 +63,9 @@ def test_positions_are_learned_and_forgotten(fresh: Sim) -> None:
 
     world = fresh.world
     world.add_position(Position("t-pos", (0.1, 0.2, 0.5)))
-    assert world.holds(Atom("at", ("t-pos", "robot1")))
+    # the robot stands at origin, one place: a position nearby is not where it is
+    assert not world.holds(Atom("at", ("t-pos", "robot1")))
+    assert world.holds(Atom("at", ("origin", "robot1")))
     assert world.holds(Atom("has-grasp", ("t-pos", "grasp0")))
     world.remove_position("t-pos")
     with pytest.raises(KeyError):

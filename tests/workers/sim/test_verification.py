@@ -98,18 +98,18 @@ def test_a_basic_effect_that_does_not_happen_is_caught(fresh: Sim) -> None:
     )
 
 
-def test_nav_deletions_of_the_old_place_are_not_checked(fresh: Sim) -> None:
+def test_a_navigation_forgets_every_other_place_and_reach_and_the_world_agrees(
+    fresh: Sim,
+) -> None:
     nav = fresh.kb.domain.action("nav-in-reach")
-    assert set(nav.unchecked_effects) == {
-        neg("in-reach", "?current_pos", "?rob"),
-        neg("at", "?current_pos", "?rob"),
+    assert {str(u) for u in nav.universal_deletes} == {
+        "(forall (?any - navgoal) (not (in-reach ?any ?rob)))",
+        "(forall (?any - navgoal) (not (at ?any ?rob)))",
     }
-    nav_at = fresh.kb.domain.action("nav-at")
-    assert set(nav_at.unchecked_effects) == {
-        neg("in-reach", "?current_pos", "?rob"),
-        neg("at", "?current_pos", "?rob"),
-    }
-    # the robot stays near the table, so (at cube1) would still hold: unchecked, not a failure
+    assert nav.unchecked_effects == (), "no literal delete to leave unverified"
+    # a moved drawer is not known to be in reach; the world may still reach it: unchecked
+    move = fresh.kb.domain.action("move")
+    assert neg("in-reach", "?obj", "?rob") in move.unchecked_effects
     report = execute_plan(
         fresh.world,
         fresh.kb,
@@ -119,4 +119,7 @@ def test_nav_deletions_of_the_old_place_are_not_checked(fresh: Sim) -> None:
         ],
     )
     assert report.success
-    assert fresh.holds("at", "cube1", R)
+    # one place at a time: the robot is at the lego, no longer at the cube it left
+    assert fresh.holds("at", "lego", R)
+    assert not fresh.holds("at", "cube1", R)
+    assert not fresh.holds("at", "origin", R)

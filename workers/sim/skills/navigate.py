@@ -55,12 +55,21 @@ def nav_in_reach_skill(call: SkillCall) -> ExecResult:
     goal, gid = call.args[1], check_grasp_id(call.args[2])
     if not call.ground.holds("has-grasp", (goal, gid)):
         return ExecResult(False, f"{goal} has no grasp {gid}")
-    return navigate(call.core, _target(call, goal), gid, True)
+    return _arrive(call, goal, navigate(call.core, _target(call, goal), gid, True))
 
 
 def nav_at_skill(call: SkillCall) -> ExecResult:
     """`nav-at ?current_pos ?goal_pos ?rob`: go to `?goal_pos` (an entity or a position)."""
-    return navigate(call.core, _target(call, call.args[1]), None, False)
+    goal = call.args[1]
+    return _arrive(call, goal, navigate(call.core, _target(call, goal), None, False))
+
+
+def _arrive(call: SkillCall, goal: str, result: ExecResult) -> ExecResult:
+    """After a navigation: on success the robot stands at `goal` (what `at` is true of);
+    on failure it is where it was."""
+    if result.success:
+        call.core.place = goal
+    return result
 
 
 def _target(call: SkillCall, goal: str) -> str | tuple[str, Vec3]:
