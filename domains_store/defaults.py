@@ -24,5 +24,5 @@ DEFAULT_CLOCK = "wall"
 BUDGET_CLOCKS = (DEFAULT_CLOCK, "cpu", "work")
 #: The planners whose plans, besides the robot's own, a new version is checked with before it
 #: is committed (a sound model: any planner's plan executes): LAMA's first iteration, optimal
-#: A* with LM-cut, and greedy search with shuffled successors (`workers.planning.registry`).
-SOUNDNESS_PLANNERS = ("fd-lama-first", "fd-astar-lmcut", "fd-random-ff")
+#: A* with LM-cut, and lazy A* on FF with shuffled successors (`workers.planning.registry`).
+SOUNDNESS_PLANNERS = ("fd-lama-first", "fd-astar-lmcut", "fd-shuffled")

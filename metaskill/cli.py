@@ -118,7 +118,9 @@ def simulate(
     state = world.state()
     goal_reached = failed_at is None and all(lit.holds_in(state) for lit in prob.goal)
     out = {
-        "success": failed_at is None,
+        # a plan succeeds when every step ran and the goal holds at the end
+        "success": goal_reached,
+        "steps_ok": failed_at is None,
         "goal_reached": goal_reached,
         "steps_executed": len(steps) if failed_at is None else failed_at,
         "failed_step": None

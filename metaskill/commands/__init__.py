@@ -11,5 +11,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "scenes",
     "service",
     "lifelong",
+    "soundness",
     "bench_ui",
 )

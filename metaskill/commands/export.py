@@ -1,5 +1,6 @@
 """`metaskill export`: a knowledge base as a PDDL domain and problem plain Fast Downward plans
-with (multi-typing and learned parameterizations compiled away, as for the `fd-driver`)."""
+with (multi-typing and learned parameterizations compiled away, as for the `fd-driver`;
+with `--strips`, universal effects too)."""
 
 from __future__ import annotations
 
@@ -38,6 +39,14 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         goal: Annotated[
             str | None, typer.Option(help='Goal literals (default: the scenario\'s), "(...)".')
         ] = None,
+        strips: Annotated[
+            bool,
+            typer.Option(
+                "--strips",
+                help="Without universal effects, for planners that read none: each forall "
+                "delete becomes one delete per object (the objects become domain constants).",
+            ),
+        ] = False,
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Write a stored or saved knowledge base, with the initial state observed in its
@@ -92,7 +101,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             init = observe_state(world, kb, names, left_out)
         finally:
             world.close()
-        domain_text, problem_text = planner_pddl(PlanningTask.from_kb(kb, init, literals))
+        task = PlanningTask.from_kb(kb, init, literals)
+        domain_text, problem_text = planner_pddl(task, strips=strips)
         source = (
             str(kb_file)
             if kb_file is not None

@@ -71,7 +71,9 @@ def goal_entities(goal: Sequence[Literal]) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _relevant(world: World, kb: KnowledgeBase, goal: Sequence[Literal], radius: float) -> list[str]:
+def objects_for_goal(
+    world: World, kb: KnowledgeBase, goal: Sequence[Literal], radius: float
+) -> list[str]:
     entities = goal_entities(goal)
     known = set(kb.object_types) | {c for c, _ in kb.domain.constants}
     return sorted((set(entities) | set(world.objects_near(list(entities), radius))) & known)
@@ -94,7 +96,7 @@ def plan_and_execute(
     Before: any world state (the initial one is restored). After: the world where the
     execution stopped."""
     world.restore(initial_state)
-    objects = _relevant(world, kb, goal, 1.0)
+    objects = objects_for_goal(world, kb, goal, 1.0)
     init = observe_state(world, kb, objects, volatile)
     result = planner.solve(PlanningTask.from_kb(kb, init, goal), timeout_s)
     if not result.solved:
@@ -116,7 +118,7 @@ class Branches:
     saved: dict[Plan, int] = field(default_factory=dict)
 
 
-def _branch_points(plans: Sequence[Plan]) -> Branches:
+def branch_points(plans: Sequence[Plan]) -> Branches:
     """The longest prefix each plan shares with an earlier one (empty ones left out)."""
     wanted: set[Plan] = set()
     for i, plan in enumerate(plans):
@@ -393,7 +395,7 @@ class Verifier:
         executed = 0
         branches = Branches(frozenset())
         try:
-            init_objects = _relevant(entry.world, work, record.goal, 1.0)
+            init_objects = objects_for_goal(entry.world, work, record.goal, 1.0)
             entry.world.restore(entry.initial_state)
             init = observe_state(entry.world, work, init_objects, self.volatile)
             task = PlanningTask.from_kb(work, init, record.goal)
@@ -406,7 +408,7 @@ class Verifier:
             if not own_only:
                 plans += [(n, p) for n, p in self._plans(task) if p != own]
             known = self._ran.get(record.key, set()) | set(record.verified_digests)
-            branches = _branch_points([p for _, p in plans])
+            branches = branch_points([p for _, p in plans])
             for name, plan in plans:
                 digest = plan_digest(plan, plan_fingerprint(work, plan))
                 if not fresh and digest in known:
@@ -516,7 +518,7 @@ class Verifier:
         work = kb.on_scene_objects(entry.scene_kb) if entry.scene_kb is not None else kb
         entry.world.restore(entry.initial_state)
         init = observe_state(
-            entry.world, work, _relevant(entry.world, work, record.goal, 1.0), self.volatile
+            entry.world, work, objects_for_goal(entry.world, work, record.goal, 1.0), self.volatile
         )
         result = self.planner.solve(PlanningTask.from_kb(work, init, record.goal), self.timeout_s)
         if not result.solved:

@@ -48,10 +48,12 @@ LAMA_COSTS = (
 )
 # Optimal: A* with LM-cut (the driver's seq-opt-lmcut); plans of the least cost or length.
 ASTAR_LMCUT = "astar(lmcut())"
-# Another order: lazy greedy FF with successors shuffled by a fixed seed (preferred ones
-# first), so ties fall elsewhere than in the other configurations; seeded, so reproducible.
-RANDOM_FF = (
-    "let(hff, ff(), lazy_greedy([hff], preferred=[hff], randomize_successors=true, "
+# Another order: lazy A* on FF (w = 1, not admissible) with successors shuffled by a fixed
+# seed (preferred ones first), so ties fall elsewhere than in the other configurations; seeded,
+# so reproducible. (Greedy search with shuffled successors wanders: a first step to anywhere
+# keeps its h, and the plans it finds walk there for nothing.)
+SHUFFLED = (
+    "let(hff, ff(), lazy_wastar([hff], preferred=[hff], w=1, randomize_successors=true, "
     "preferred_successors_first=true, random_seed=7))"
 )
 #: Search configurations by name (the portfolio and the single-configuration planners).
@@ -60,7 +62,7 @@ SEARCH_CONFIGS = {
     "lama-first": LAMA_FIRST,
     "lama-costs": LAMA_COSTS,
     "astar-lmcut": ASTAR_LMCUT,
-    "random-ff": RANDOM_FF,
+    "shuffled": SHUFFLED,
 }
 SEARCH = EAGER_FF
 # Tasks with more operators than this are large: LAMA first, eager FF as the fallback.

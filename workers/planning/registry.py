@@ -21,6 +21,15 @@ def _fd_driver() -> Planner:
     return FastDownwardDriverPlanner()
 
 
+def _fd_driver_opt() -> Planner:
+    """The plain driver with `--alias seq-opt-lmcut` (optimal: A* with LM-cut)."""
+    from workers.planning.fast_downward import FastDownwardDriverPlanner
+
+    planner = FastDownwardDriverPlanner(alias="seq-opt-lmcut")
+    planner.name = "fd-driver-opt"
+    return planner
+
+
 def _single(config: str) -> Callable[[], Planner]:
     """One Fast Downward configuration alone (no in-process search, no fallback)."""
 
@@ -37,11 +46,12 @@ def _single(config: str) -> Callable[[], Planner]:
 _PLANNERS: dict[str, Callable[[], Planner]] = {
     "fast-downward": _fast_downward,
     "fd-driver": _fd_driver,
+    "fd-driver-opt": _fd_driver_opt,
     "fd-eager-ff": _single("eager-ff"),
     "fd-lama-first": _single("lama-first"),
     "fd-lama-costs": _single("lama-costs"),
     "fd-astar-lmcut": _single("astar-lmcut"),
-    "fd-random-ff": _single("random-ff"),
+    "fd-shuffled": _single("shuffled"),
 }
 
 
