@@ -206,6 +206,18 @@ EVENT_TYPES: tuple[EventType, ...] = (
         ),
     ),
     EventType(
+        "refined",
+        "result",
+        "The goal was not learned, but the plan that failed in execution (case C2) left the "
+        "knowledge refined: its failing learned actions got the precondition their use there "
+        "lacked, stored as a new version (the next such goal is explored, not failed).",
+        (
+            ("actions", "the actions refined"),
+            ("stored", "whether a new version was stored"),
+            ("version", "the version with the refinement"),
+        ),
+    ),
+    EventType(
         "extended",
         "exploration",
         "The knowledge was extended for (part of) the goal.",

@@ -20,10 +20,13 @@ else:
     Method = Literal[METHOD_NAMES]
 JobStatusName = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 #: What a finished job achieved: solved by planning with the head, learned (a verified
-#: extension, stored as a new version), not learned, reached by the MCTS baseline, cancelled.
+#: extension, stored as a new version), not learned, reached by the MCTS baseline, cancelled;
+#: a certify job: certified (its version's soundness report is stored).
 JobOutcomeName = Literal[
-    "solved_by_planning", "learned", "not_learned", "reached_by_search", "cancelled"
+    "solved_by_planning", "learned", "not_learned", "reached_by_search", "cancelled", "certified"
 ]
+#: goal and demonstration jobs come from users; certify jobs from the service after a commit
+JobKindName = Literal["goal", "demonstration", "certify"]
 
 
 class ErrorOut(BaseModel):
@@ -129,7 +132,7 @@ class JobAccepted(BaseModel):
 
 class JobOut(BaseModel):
     id: str
-    kind: Literal["goal", "demonstration"]
+    kind: JobKindName
     domain: str
     scene: str
     status: JobStatusName
@@ -200,11 +203,42 @@ class VersionPage(BaseModel):
     limit: int
 
 
+class SoundnessOut(BaseModel):
+    """A version's newest certification (the `certify` job after its commit)."""
+
+    job_id: str | None
+    created_at: datetime
+    sampled: int = Field(description="Goals sampled from the version's own language.")
+    planned: int = Field(description="Of them, goals some planner found a plan for.")
+    plans: int = Field(description="Plans tried: one per goal and planner that planned it.")
+    executed_ok: int = Field(description="Of them, plans that executed and reached the goal.")
+    sound: bool = Field(description="Every plan tried reached its goal.")
+    by_planner: dict[str, dict[str, int]] = Field(
+        description="Per planner: goals it planned (`planned`) and plans that worked."
+    )
+    failures: list[dict[str, Any]] = Field(description="Goal, planner and why, per failure.")
+    goals: list[dict[str, Any]] = Field(description="The sampled goals, where each came from.")
+
+
 class VersionOut(VersionSummary):
     domain: str
     is_head: bool
     changes: dict[str, Any]
     kb: dict[str, Any]
+    soundness: SoundnessOut | None = Field(
+        default=None, description="Its newest certification; null until its certify job ran."
+    )
+
+
+class EvidenceOut(BaseModel):
+    """Executions of a version's learned actions, per action (of its definition there)."""
+
+    domain: str
+    number: int
+    actions: dict[str, dict[str, Any]] = Field(
+        description="Per meta-action: `ok` (executions that reached its effects), `failed`, "
+        "and the newest `executions` (ok, job_id, version, goal, step, reason, at)."
+    )
 
 
 class DiffOut(BaseModel):

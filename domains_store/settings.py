@@ -79,6 +79,16 @@ class Settings(BaseSettings):
         default=",".join(SOUNDNESS_PLANNERS), validation_alias="METASKILL_SOUNDNESS_PLANNERS"
     )
 
+    #: goals a `certify` job (after each new version) samples from the version's language;
+    #: 0 turns certification off
+    certify_samples: int = Field(
+        default=12, ge=0, le=500, validation_alias="METASKILL_CERTIFY_SAMPLES"
+    )
+    #: seconds a certify job may take (its RQ timeout adds METASKILL_JOB_MARGIN_S)
+    certify_budget_s: float = Field(
+        default=600.0, gt=0, validation_alias="METASKILL_CERTIFY_BUDGET_S"
+    )
+
     def soundness_planner_names(self) -> tuple[str, ...]:
         """`soundness_planners` as names, blanks dropped."""
         return tuple(n.strip() for n in self.soundness_planners.split(",") if n.strip())

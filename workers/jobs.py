@@ -33,7 +33,9 @@ from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session, aliased, sessionmaker
 
 from domains_store.db import make_engine, make_sessionmaker
+from domains_store.db.background import CERTIFY, certify_job, enqueue_certify, enqueue_stored
 from domains_store.db.diff import RebaseConflict
+from domains_store.db.evidence import Execution, action_definition, add_evidence, add_soundness
 from domains_store.db.lifecycle import MAX_EVENTS, end_event, finish, publish_event
 from domains_store.db.models import (
     Demonstration,
@@ -505,6 +507,8 @@ def _run(
     with ctx.sessions() as s:
         job = s.get(Job, job_id)
         assert job is not None
+        if job.kind == CERTIFY:
+            return _run_certify(ctx, job_id, progress, stop)
         request = dict(job.request)
         kind, domain_name, scene = job.kind, job.domain, job.scene
         demo = s.scalar(select(Demonstration).where(Demonstration.job_id == job_id))
@@ -584,7 +588,14 @@ def _run(
         snapshots.job_after(
             ctx.settings.data_dir, job_id, world, outcome.kb, outcome.plan, outcome.success, initial
         )
-        return _finish_outcome(ctx, job_id, kind, request, kb, base, outcome, verifier, progress)
+        _store_evidence(ctx, job_id, domain_name, kb, base, verifier)
+        refined = None
+        if outcome.status in ("not_learned", "reached_by_search") and outcome.first is not None:
+            protected = [*kb.goals, *_planned_goals(ctx, domain_name, base)]
+            refined = explore_api.refine_from_failure(kb, outcome.first, verifier, protected)
+        return _finish_outcome(
+            ctx, job_id, kind, request, kb, base, outcome, verifier, progress, refined
+        )
     finally:
         pool.close()
         planner.close()
@@ -603,10 +614,12 @@ def _finish_outcome(
     outcome: Any,
     verifier: Any,
     progress: Progress,
+    refined: tuple[KnowledgeBase, list[str]] | None = None,
 ) -> tuple[JobStatus | None, dict[str, Any] | None, str | None]:
     """Store what `run_goal` gave: a learned extension becomes a new version (committed with
     the job's success), anything else only the job's result. A job fails unless its goal was
-    reached."""
+    reached; one whose plan failed in execution and that learned nothing may still leave the
+    knowledge `refined` (the failing actions guarded), committed as a new version."""
     result = {
         "outcome": outcome.status,
         "message": outcome.message,
@@ -629,6 +642,8 @@ def _finish_outcome(
             return None, None, None
         result = {**result, "outcome": "not_learned", "learned": False}
         result["message"] = f"{outcome.message}; {result.pop('conflict', 'not stored')}"
+    if refined is not None and outcome.status in ("not_learned", "reached_by_search"):
+        result["refined"] = _commit_refinement(ctx, job_id, request, base, refined, progress)
     progress({"type": "result", **result})
     if outcome.status == "cancelled":
         return JobStatus.CANCELLED, result, None
@@ -654,8 +669,11 @@ def _commit_verified(
     and the merge re-checked against every goal it records before it is committed. Returns the
     job's result, or None (and `result["conflict"]` says why) if nothing could be stored."""
     from domains_store.db.diff import rebase
+    from domains_store.db.queue import make_queue
     from domains_store.db.store import HeadMoved
 
+    with ctx.sessions() as s:
+        scene = get_domain(s, request["domain"]).scene
     target, number = kb, base
     for _ in range(5):
         with ctx.sessions() as s:
@@ -681,12 +699,14 @@ def _commit_verified(
             target = verifier.stamp(target)
             number = head_number
         stored: dict[str, Any] = {}
+        certs: list[tuple[str, float]] = []
 
         def mark(
             session: Session,
             commit: CommitResult,
             number: int | None = number,
             stored: dict[str, Any] = stored,
+            certs: list[tuple[str, float]] = certs,
         ) -> None:
             out = {
                 **result,
@@ -702,6 +722,12 @@ def _commit_verified(
                 out["message"] = (
                     f"{result['message']}; the head (version {commit.number}) already had it"
                 )
+            else:  # the new version's certification, queued with it
+                cert = certify_job(request["domain"], scene, commit.number, ctx.settings)
+                if cert is not None:
+                    session.add(cert)
+                    out["certify_job"] = cert.id
+                    certs[:] = [(cert.id, cert.timeout_s)]
             if not finish(
                 session, job_id, JobStatus.SUCCEEDED, result=out, result_version=commit.number
             ):
@@ -710,7 +736,7 @@ def _commit_verified(
             stored.update(out)
 
         try:
-            commit_version(
+            commit = commit_version(
                 ctx.sessions,
                 request["domain"],
                 target,
@@ -722,6 +748,8 @@ def _commit_verified(
             )
         except HeadMoved:
             continue
+        for cert_id, timeout in certs if commit.created else ():
+            enqueue_stored(make_queue(ctx.settings, ctx.redis), cert_id, timeout)
         return stored
     result["conflict"] = "the head kept moving; nothing stored"
     return None
@@ -777,6 +805,179 @@ def on_rq_stopped(rq_job: Any, connection: Any) -> None:
             job_id,
             end_event(JobStatus.CANCELLED, None, None),
         )
+
+
+def _certify_later(ctx: Context, domain: str, number: int) -> str | None:
+    """Enqueue the certify job of the version just committed (its id; None if off or if it
+    could not be made: the version stands, uncertified)."""
+    from domains_store.db.queue import make_queue
+
+    with ctx.sessions() as s:
+        scene = get_domain(s, domain).scene
+    return enqueue_certify(
+        ctx.sessions, make_queue(ctx.settings, ctx.redis), ctx.settings, domain, scene, number
+    )
+
+
+def executions(
+    kb_base: KnowledgeBase, base: int | None, runs: list[tuple[KnowledgeBase, GoalRecord, Any]]
+) -> list[Execution]:
+    """The evidence in executed plans (`Verifier.runs`): each learned action a plan ran, ok if
+    its steps ran and its effects showed, failed at the step that did not. Plans of the base
+    knowledge give evidence of version `base`; a candidate's, of no version (its actions'
+    definitions still tell which version has them)."""
+    out: list[Execution] = []
+    for kb, record, run in runs:
+        version = base if kb.domain == kb_base.domain else None
+        for i, step in enumerate(run.steps):
+            if run.failed_at is not None and i > run.failed_at:
+                break
+            if kb.domain.meta_action(step[0]) is None:
+                continue
+            failed = run.failed_at == i
+            out.append(
+                Execution(
+                    step[0],
+                    action_definition(kb.domain, step[0]),
+                    not failed,
+                    str(record),
+                    " ".join(step),
+                    run.message if failed else "",
+                    version,
+                )
+            )
+    return out
+
+
+def _store_evidence(
+    ctx: Context, job_id: str, domain: str, kb: KnowledgeBase, base: int | None, verifier: Any
+) -> None:
+    """Store the job's executions of learned actions (best effort: evidence lost to a database
+    fault does not fail the job)."""
+    rows = executions(kb, base, list(verifier.runs))
+    if not rows:
+        return
+    try:
+        with ctx.sessions() as s:
+            add_evidence(s, domain, job_id, rows)
+            s.commit()
+    except DBAPIError as exc:
+        log.warning("job %s: its evidence was not stored: %s", job_id, exc)
+
+
+def _commit_refinement(
+    ctx: Context,
+    job_id: str,
+    request: dict[str, Any],
+    base: int | None,
+    refined: tuple[KnowledgeBase, list[str]],
+    progress: Progress,
+) -> dict[str, Any]:
+    """Commit the knowledge refined from the job's failed plan as a new version (named after
+    the job, which its row links); what was done, for the job's result."""
+    kb, guarded = refined
+    try:
+        commit = commit_version(
+            ctx.sessions,
+            request["domain"],
+            kb,
+            base_number=base,
+            job_id=job_id,
+            message=f"refined {', '.join(guarded)} from the failed plan for {request['goal']}",
+        )
+    except Exception as exc:  # the job's own outcome stands; the refinement is lost
+        log.warning("job %s: the refinement was not stored: %s", job_id, exc)
+        return {"actions": guarded, "stored": False, "message": str(exc)}
+    out = {"actions": guarded, "stored": commit.created, "version": commit.number}
+    progress({"type": "refined", **out})
+    if commit.created:
+        out["certify_job"] = _certify_later(ctx, request["domain"], commit.number)
+    return out
+
+
+def _run_certify(
+    ctx: Context, job_id: str, progress: Progress, stop: threading.Event
+) -> tuple[JobStatus | None, dict[str, Any] | None, str | None]:
+    """A certify job: goals sampled from the version's own language, planned by the robot's
+    planner and the soundness planners, every distinct plan executed
+    (`workers.soundness.certify`); the report is stored with the version."""
+    from domains_store.db.store import VersionNotFound, get_version
+    from scenarios.knowledge import scene_kb as initial_kb
+    from workers.explore.scene_info import scene_vocabulary, volatile_predicates
+    from workers.explore.verification import WorldPool
+    from workers.planning import make_checkers, make_planner
+    from workers.soundness import certify
+    from workers.worlds import open_scene
+
+    with ctx.sessions() as s:
+        job = s.get(Job, job_id)
+        assert job is not None
+        request = dict(job.request)
+        domain_name, scene = job.domain, job.scene
+        number = int(request.get("version", 0))
+        try:
+            version = get_version(s, get_domain(s, domain_name), number)
+        except VersionNotFound as exc:
+            raise JobError(str(exc.args[0])) from None
+        kb = load_kb(version)
+    seed = int(request.get("seed", 0))
+    samples = int(request.get("samples", ctx.settings.certify_samples))
+    progress({"type": "phase", "phase": "certifying", "version": number, "samples": samples})
+
+    def open_variant(name: str) -> tuple[Any, KnowledgeBase]:
+        return open_scene(scene, name or None, seed)
+
+    pool = WorldPool(open_variant)
+    planners = [make_planner(ctx.settings.planner)]
+    planners += make_checkers(ctx.settings.soundness_planner_names())
+    scene_types = frozenset(t.name for t in initial_kb(scene).domain.types)
+    done = [0]
+
+    def on_goal(audit: Any) -> None:
+        done[0] += 1
+        progress(
+            {
+                "type": "iteration",
+                "iteration": done[0],
+                "goal": str(audit.goal),
+                "planned": audit.planned,
+                "ok": audit.ok,
+            }
+        )
+
+    try:
+        report = certify(
+            kb,
+            pool,
+            planners,
+            volatile_predicates(kb),
+            scene_vocabulary(kb),
+            scene_types,
+            samples=samples,
+            seed=seed,
+            on_goal=on_goal,
+            should_stop=stop.is_set,
+        )
+    finally:
+        pool.close()
+        for p in planners:
+            p.close()
+    if stop.is_set():
+        return JobStatus.CANCELLED, {"outcome": "cancelled", "message": "cancelled"}, None
+    data = report.to_json()
+    runs = [(kb, a.goal, r) for a in report.audits for r in a.runs]
+    with ctx.sessions() as s:
+        add_soundness(s, get_domain(s, domain_name), number, job_id, data)
+        add_evidence(s, domain_name, job_id, executions(kb, number, runs))
+        s.commit()
+    sound = "sound" if data["sound"] else f"{len(data['failures'])} plan(s) failed"
+    message = (
+        f"version {number}: {data['executed_ok']} of {data['plans']} plans reached their goal "
+        f"({data['planned']} of {data['sampled']} sampled goals planned; {sound})"
+    )
+    result = {"outcome": "certified", "message": message, "version": number, "soundness": data}
+    progress({"type": "result", **result})
+    return JobStatus.SUCCEEDED, result, None
 
 
 def render_snapshot(scene: str, path: str) -> dict[str, Any]:

@@ -17,16 +17,21 @@ from app.schemas import (
     DomainIn,
     DomainOut,
     DomainPage,
+    EvidenceOut,
+    JobAccepted,
     RestoreIn,
     RestoreOut,
+    SoundnessOut,
     VersionOut,
     VersionPage,
     VersionSummary,
 )
 from app.state import Services
 from app.submissions import create_domain
+from domains_store.db.background import enqueue_certify
 from domains_store.db.diff import changes, pddl_diff
-from domains_store.db.models import Domain, DomainVersion
+from domains_store.db.evidence import evidence_of, soundness_of
+from domains_store.db.models import Domain, DomainVersion, VersionSoundness
 from domains_store.db.store import (
     DomainNotFound,
     VersionNotFound,
@@ -212,9 +217,13 @@ def _versions_page(
     responses=errors({404: _NO_VERSION, 422: "A bad name, or a number below 1.", **DATABASE}),
 )
 def get_version_route(name: DomainName, number: Number, session: SessionDep) -> VersionOut:
+    """One version: its knowledge, what changed from its parent, and its newest soundness
+    certification (null until the certify job after its commit has run)."""
     d = _domain(session, name)
     v = _version(session, d, number)
+    cert = soundness_of(session, d.id, [v.number]).get(v.number)
     return VersionOut(
+        soundness=soundness_out(cert),
         domain=d.name,
         number=v.number,
         parent=v.parent_number,
@@ -225,6 +234,80 @@ def get_version_route(name: DomainName, number: Number, session: SessionDep) -> 
         is_head=v.number == d.head_number,
         changes=v.changes,
         kb=v.kb,
+    )
+
+
+def soundness_out(row: VersionSoundness | None) -> SoundnessOut | None:
+    """A stored certification as the API shows it."""
+    if row is None:
+        return None
+    r = row.report
+    return SoundnessOut(
+        job_id=row.job_id,
+        created_at=row.created_at,
+        sampled=int(r.get("sampled", 0)),
+        planned=int(r.get("planned", 0)),
+        plans=int(r.get("plans", 0)),
+        executed_ok=int(r.get("executed_ok", 0)),
+        sound=bool(r.get("sound", False)),
+        by_planner=dict(r.get("by_planner", {})),
+        failures=list(r.get("failures", [])),
+        goals=list(r.get("goals", [])),
+    )
+
+
+@router.get(
+    "/{name}/versions/{number}/evidence",
+    response_model=EvidenceOut,
+    responses=errors({404: _NO_VERSION, 422: "A bad name, or a number below 1.", **DATABASE}),
+)
+def get_version_evidence(name: DomainName, number: Number, session: SessionDep) -> EvidenceOut:
+    """The evidence of the version's learned actions: per meta-action, the executions of its
+    definition in jobs (any version's with the same definition) that reached its effects and
+    that failed, the newest with their jobs."""
+    d = _domain(session, name)
+    v = _version(session, d, number)
+    return EvidenceOut(
+        domain=d.name, number=v.number, actions=evidence_of(session, d.name, load_kb(v).domain)
+    )
+
+
+@router.post(
+    "/{name}/versions/{number}/certify",
+    status_code=202,
+    response_model=JobAccepted,
+    responses=errors(
+        {
+            **TOKEN,
+            404: _NO_VERSION,
+            409: "Certification is off (METASKILL_CERTIFY_SAMPLES=0).",
+            422: "A bad name, or a number below 1.",
+            503: "The job could not be stored.",
+            **DATABASE,
+        }
+    ),
+    dependencies=[Authorized],
+)
+def certify_version(
+    name: DomainName, number: Number, services: ServicesDep, session: SessionDep
+) -> JobAccepted:
+    """Certify the version again: a `certify` job samples goals from its own language, plans
+    each with the robot's planner and the soundness planners and executes every plan; the
+    report is stored with the version (after each commit this runs by itself)."""
+    d = _domain(session, name)
+    _version(session, d, number)
+    if services.settings.certify_samples <= 0:
+        raise HTTPException(409, "certification is off (METASKILL_CERTIFY_SAMPLES=0)")
+    job_id = enqueue_certify(
+        services.sessions, services.queue, services.settings, d.name, d.scene, number
+    )
+    if job_id is None:
+        raise HTTPException(503, "the certify job could not be stored")
+    return JobAccepted(
+        job_id=job_id,
+        status="queued",
+        status_url=f"/jobs/{job_id}",
+        events_url=f"/jobs/{job_id}/events",
     )
 
 

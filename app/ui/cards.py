@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Any
 
 from domains_store.model import HiddenValue, KnowledgeBase, MetaAction, MetaStep
 from domains_store.pddl_render import render_action
@@ -26,6 +27,10 @@ class Card:
     positions: tuple[tuple[str, tuple[float, ...]], ...]
     parameterizations: int
     pddl: str
+    #: executions of this definition in jobs: reached its effects, failed, the newest ones
+    evidence_ok: int = 0
+    evidence_failed: int = 0
+    executions: tuple[dict[str, Any], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -75,9 +80,11 @@ def _positions(kb: KnowledgeBase, meta: MetaAction) -> tuple[tuple[str, tuple[fl
     return tuple(seen.items())
 
 
-def cards(kb: KnowledgeBase) -> list[Card]:
-    """One card per meta-action of `kb`, in the order they were learned."""
+def cards(kb: KnowledgeBase, evidence: dict[str, dict[str, Any]] | None = None) -> list[Card]:
+    """One card per meta-action of `kb`, in the order they were learned, with its `evidence`
+    (`domains_store.db.evidence.evidence_of`) if given."""
     out = []
+    evidence = evidence or {}
     unions = dict(kb.domain.unions)
     for meta in kb.domain.meta_actions:
         a = meta.action
@@ -88,12 +95,16 @@ def cards(kb: KnowledgeBase) -> list[Card]:
                 steps=tuple(_step(kb, s) for s in meta.steps),
                 parameters=tuple((p.name, p.type) for p in a.parameters),
                 preconditions=tuple(str(lit) for lit in a.preconditions),
-                effects=tuple(str(lit) for lit in a.effects),
+                effects=tuple(str(u) for u in a.universal_deletes)
+                + tuple(str(lit) for lit in a.effects),
                 learned_for=found.group(1) if found else "",
                 description=meta.description,
                 positions=_positions(kb, meta),
                 parameterizations=len(meta.parameterizations),
                 pddl=render_action(a, meta, unions),
+                evidence_ok=int(evidence.get(a.name, {}).get("ok", 0)),
+                evidence_failed=int(evidence.get(a.name, {}).get("failed", 0)),
+                executions=tuple(evidence.get(a.name, {}).get("executions", ())),
             )
         )
     return out

@@ -12,6 +12,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.deps import ServicesDep, SessionDep
@@ -19,7 +20,8 @@ from app.routes.scenarios import request_render, scene_out
 from app.routes.snapshots import physics_free
 from app.state import Services
 from app.ui import bench, cards, catalog, diffview, views
-from domains_store.db.models import TERMINAL, Domain, Job
+from domains_store.db.evidence import evidence_of
+from domains_store.db.models import TERMINAL, Domain, DomainVersion, Job
 from domains_store.db.store import DomainNotFound, count_domains, get_domain
 from domains_store.model import KnowledgeBase
 from domains_store.names import NAME_PATTERN
@@ -111,13 +113,15 @@ def domain_page(
     if d is None:
         return not_found(request, f"No domain {name!r}.")
     kb = kb_of(services, session, d, d.head_number) if d.head_number else None
+    evidence = evidence_of(session, d.name, kb.domain) if kb else {}
     return page(
         request,
         "domain.html",
         title=f"domain {d.name}",
         domain=d,
         timeline=views.timeline(session, d, page_no),
-        cards=cards.cards(kb) if kb else [],
+        soundness=views.soundness_for(session, d, d.head_number) if d.head_number else None,
+        cards=cards.cards(kb, evidence) if kb else [],
         goals=cards.goals(kb) if kb else [],
         positions=kb.positions if kb else (),
         max_positions=views.MAX_POSITIONS,
@@ -146,6 +150,9 @@ def diff_page(
             head = d.head_number
             return not_found(request, f"Domain {name!r} has no version {n} (head: v{head}).")
     old, new = kb_of(services, session, d, from_), kb_of(services, session, d, to)
+    made = session.scalar(
+        select(DomainVersion).where(DomainVersion.domain_id == d.id, DomainVersion.number == to)
+    )
     return page(
         request,
         "diff.html",
@@ -154,6 +161,10 @@ def diff_page(
         a=from_,
         b=to,
         diff=diffview.diff_view(old, new),
+        made_by=made.job_id if made is not None else None,
+        message=made.message if made is not None else "",
+        soundness_a=views.soundness_for(session, d, from_),
+        soundness_b=views.soundness_for(session, d, to),
     )
 
 

@@ -11,7 +11,8 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from domains_store.db.models import TERMINAL, Demonstration, Domain, Job
+from domains_store.db.evidence import soundness_of
+from domains_store.db.models import TERMINAL, Demonstration, Domain, Job, VersionSoundness
 from domains_store.db.store import count_versions, domains_with_counts, list_versions
 
 #: versions per timeline page (a domain may have thousands)
@@ -62,10 +63,59 @@ class VersionRow:
     job_id: str | None
     created_at: datetime
     marks: tuple[str, ...]
+    #: its newest certification, if any
+    soundness: SoundnessView | None = None
 
     @property
     def is_head(self) -> bool:
         return "head" in self.marks
+
+
+@dataclass(frozen=True)
+class SoundnessView:
+    """A version's newest certification, as the pages show it."""
+
+    job_id: str | None
+    sampled: int
+    planned: int
+    plans: int
+    executed_ok: int
+    sound: bool
+    by_planner: tuple[tuple[str, int, int], ...]  # (planner, planned, executed ok)
+    failures: tuple[dict[str, Any], ...]
+
+    @property
+    def label(self) -> str:
+        """`sound: 14/14 plans` or `2 of 14 plans failed`."""
+        if not self.plans:
+            return "certified: no plan to try"
+        if self.sound:
+            return f"sound: {self.executed_ok}/{self.plans} plans"
+        return f"{self.plans - self.executed_ok} of {self.plans} plans failed"
+
+
+def soundness_view(row: VersionSoundness | None) -> SoundnessView | None:
+    if row is None:
+        return None
+    r = row.report
+    return SoundnessView(
+        job_id=row.job_id,
+        sampled=int(r.get("sampled", 0)),
+        planned=int(r.get("planned", 0)),
+        plans=int(r.get("plans", 0)),
+        executed_ok=int(r.get("executed_ok", 0)),
+        sound=bool(r.get("sound", False)),
+        by_planner=tuple(
+            (str(p), int(v.get("planned", 0)), int(v.get("executed_ok", 0)))
+            for p, v in dict(r.get("by_planner", {})).items()
+        ),
+        failures=tuple(r.get("failures", ())),
+    )
+
+
+def soundness_for(session: Session, domain: Domain, number: int) -> SoundnessView | None:
+    """Version `number`'s newest certification, or None."""
+    return soundness_view(soundness_of(session, domain.id, [number]).get(number))
 
 
 @dataclass(frozen=True)
@@ -99,7 +149,8 @@ def job_row(job: Job) -> JobRow:
         scene=job.scene,
         status=job.status,
         outcome=job.outcome,
-        goal=str(request.get("goal", "")),
+        goal=str(request.get("goal", ""))
+        or (f"certify v{request.get('version')}" if job.kind == "certify" else ""),
         method=str(request.get("method", "")),
         created_at=job.created_at,
         finished_at=job.finished_at,
@@ -138,9 +189,12 @@ def timeline(session: Session, domain: Domain, page: int) -> Timeline:
     rows = list_versions(
         session, domain, offset=(page - 1) * PER_PAGE, limit=PER_PAGE, newest_first=True
     )
+    certified = soundness_of(session, domain.id, [r[0] for r in rows])
     return Timeline(
         tuple(
-            VersionRow(n, p, m, j, c, _marks(n, p, m, domain.head_number))
+            VersionRow(
+                n, p, m, j, c, _marks(n, p, m, domain.head_number), soundness_view(certified.get(n))
+            )
             for n, p, _h, j, m, c in rows
         ),
         page,

@@ -50,7 +50,7 @@ def _items(kb: KnowledgeBase) -> dict[str, Items]:
 def _canon(d: dict[str, Any]) -> dict[str, Any]:
     """Literal lists compared as sets (their order carries no meaning)."""
     out = dict(d)
-    for key in ("preconditions", "effects", "unchecked_effects"):
+    for key in ("preconditions", "effects", "unchecked_effects", "universal_deletes"):
         if key in out:
             out[key] = sorted(out[key], key=json.dumps)
     if "action" in out:
@@ -72,14 +72,50 @@ def changes(old: KnowledgeBase | None, new: KnowledgeBase) -> dict[str, Any]:
         changed = sorted(n for n in set(x) & set(y) if x[n] != y[n])
         if added or removed or changed:
             entry: dict[str, Any] = {"added": added, "removed": removed, "changed": []}
-            for n in changed:
-                entry["changed"].append({"name": n, "fields": _fields(x[n], y[n])})
-            out[kind] = entry
             word = kind.rstrip("s").replace("_", "-")
             summary += [f"added {word} {n}" for n in added]
             summary += [f"removed {word} {n}" for n in removed]
-            summary += [f"changed {word} {n}" for n in changed]
+            for n in changed:
+                item = {"name": n, "fields": _fields(x[n], y[n])}
+                literals = _literal_changes(x[n], y[n]) if kind in _ACTION_KINDS else {}
+                item.update(literals)
+                entry["changed"].append(item)
+                said = "; ".join(
+                    f"{what.replace('_', ' ')[:-1]} {lit}"
+                    for what, lits in literals.items()
+                    for lit in lits
+                )
+                summary.append(f"changed {word} {n}" + (f": {said}" if said else ""))
+            out[kind] = entry
     out["summary"] = summary
+    return out
+
+
+_ACTION_KINDS = ("actions", "meta_actions")
+
+
+def _text(lit: list[Any]) -> str:
+    """A stored literal `[positive, predicate, args...]` as PDDL."""
+    positive, predicate, *args = lit
+    atom = "(" + " ".join((str(predicate), *map(str, args))) + ")"
+    return atom if positive else f"(not {atom})"
+
+
+def _literal_changes(x: dict[str, Any], y: dict[str, Any]) -> dict[str, list[str]]:
+    """What changed in an action's (or a meta-action's) literals: `added_preconditions`,
+    `removed_preconditions`, `added_effects`, `removed_effects` as PDDL, those that are not
+    empty (a refined action shows the precondition it got)."""
+    a, b = x.get("action", x), y.get("action", y)
+    out: dict[str, list[str]] = {}
+    for key in ("preconditions", "effects"):
+        old = {json.dumps(lit): lit for lit in a.get(key, [])}
+        new = {json.dumps(lit): lit for lit in b.get(key, [])}
+        added = [_text(new[k]) for k in sorted(set(new) - set(old))]
+        removed = [_text(old[k]) for k in sorted(set(old) - set(new))]
+        if added:
+            out[f"added_{key}"] = added
+        if removed:
+            out[f"removed_{key}"] = removed
     return out
 
 

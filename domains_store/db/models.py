@@ -77,6 +77,8 @@ class JobOutcome(enum.StrEnum):
     NOT_LEARNED = "not_learned"
     REACHED_BY_SEARCH = "reached_by_search"
     CANCELLED = "cancelled"
+    #: a certify job stored the soundness report of its version
+    CERTIFIED = "certified"
 
 
 class Domain(Base):
@@ -130,7 +132,7 @@ class Job(Base):
     )
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True)
-    kind: Mapped[str] = mapped_column(String(20))  # goal | demonstration
+    kind: Mapped[str] = mapped_column(String(20))  # goal | demonstration | certify
     domain: Mapped[str] = mapped_column(String(100))
     scene: Mapped[str] = mapped_column(String(100))
     status: Mapped[str] = mapped_column(String(20), default=JobStatus.QUEUED.value)
@@ -165,4 +167,48 @@ class Demonstration(Base):
     goal: Mapped[str] = mapped_column(Text)
     skills: Mapped[list[Any]] = mapped_column(JSON)
     parameters: Mapped[list[Any]] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class VersionSoundness(Base):
+    """A certification of one version (the `certify` job): goals sampled from its own language,
+    planned by several planners, every plan executed. The version itself stays immutable; a
+    version may be certified more than once (the newest report is the one shown)."""
+
+    __tablename__ = "version_soundness"
+    __table_args__ = (Index("ix_version_soundness_domain_number", "domain_id", "number"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    domain_id: Mapped[int] = mapped_column(ForeignKey("domains.id", ondelete="CASCADE"))
+    number: Mapped[int] = mapped_column(Integer)
+    job_id: Mapped[str | None] = mapped_column(String(36), nullable=True)
+    #: `workers.soundness.SoundnessReport.to_json`: sampled, planned, plans, executed_ok,
+    #: by_planner, failures, goals
+    report: Mapped[dict[str, Any]] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class ActionEvidence(Base):
+    """One execution of a learned action in a job: whether its steps ran and its effects
+    showed (`ok`), for which goal, and why not. `definition` is the digest of the action as it
+    was executed (its schema and steps), so a version's action carries the evidence of exactly
+    its definition, whichever version or job it was seen in."""
+
+    __tablename__ = "action_evidence"
+    __table_args__ = (
+        Index("ix_action_evidence_domain_action", "domain", "action", "definition"),
+        Index("ix_action_evidence_job", "job_id"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    domain: Mapped[str] = mapped_column(String(100))
+    action: Mapped[str] = mapped_column(String(100))
+    definition: Mapped[str] = mapped_column(String(32))
+    job_id: Mapped[str | None] = mapped_column(String(36), nullable=True)
+    #: the version the executed knowledge was (None: a candidate of the job)
+    version: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    ok: Mapped[bool] = mapped_column(Boolean)
+    goal: Mapped[str] = mapped_column(Text, default="")
+    step: Mapped[str] = mapped_column(Text, default="")
+    reason: Mapped[str] = mapped_column(Text, default="")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)

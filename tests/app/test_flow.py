@@ -311,3 +311,100 @@ def test_mcts_baseline_job(client: TestClient, workers: Workers) -> None:
     assert job["status"] == "succeeded", job
     assert job["result"]["outcome"] in ("reached_by_search", "not_learned"), job
     assert job["result_version"] is None and versions(client, domain) == 1
+
+
+def test_a_new_version_is_certified_and_carries_its_evidence(
+    client: TestClient, workers: Workers
+) -> None:
+    domain = new_domain(client.app.state.services, "cert")
+    job = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
+    assert job["outcome"] == "learned" and job["result_version"] == 2, job
+    cert_id = job["result"]["certify_job"]
+    assert cert_id, "a commit enqueues the new version's certification"
+    cert = wait_job(client, cert_id, 180)
+    assert cert["kind"] == "certify" and cert["status"] == "succeeded", cert
+    assert cert["outcome"] == "certified" and cert["base_version"] == 2
+    listed = client.get("/jobs", params={"domain": domain, "kind": "certify"}).json()
+    assert [j["id"] for j in listed["items"]] == [cert_id]
+    v2 = client.get(f"/domains/{domain}/versions/2").json()
+    sound = v2["soundness"]
+    assert sound is not None and sound["job_id"] == cert_id
+    assert sound["sampled"] >= 2 and sound["planned"] >= 1
+    assert sound["plans"] >= sound["planned"] and sound["executed_ok"] == sound["plans"]
+    assert sound["sound"] and not sound["failures"]
+    assert set(sound["by_planner"]) >= {"fast-downward", "fd-lama-first", "fd-astar-lmcut"}
+    assert any(g["source"] == "recorded" for g in sound["goals"])
+    # the learned actions carry the executions that verified them, with their jobs
+    evidence = client.get(f"/domains/{domain}/versions/2/evidence").json()["actions"]
+    assert evidence, "one entry per meta-action"
+    name, first = next(iter(evidence.items()))
+    assert first["ok"] >= 1 and first["failed"] == 0, first
+    assert {e["job_id"] for e in first["executions"]} <= {job["id"], cert_id}
+    # the UI shows the figure on the domain page and the timeline
+    html = client.get(f"/ui/domains/{domain}").text
+    assert sound_label(sound) in html and name in html and "reached its effects" in html
+    # a version can be certified again on request (it needs the API token when one is set)
+    again = client.post(f"/domains/{domain}/versions/2/certify")
+    assert again.status_code == 202, again.text
+    assert wait_job(client, again.json()["job_id"], 180)["outcome"] == "certified"
+    assert client.post(f"/domains/{domain}/versions/9/certify").status_code == 404
+    # version 1 (the initial knowledge) was never certified
+    assert client.get(f"/domains/{domain}/versions/1").json()["soundness"] is None
+
+
+def sound_label(sound: dict[str, object]) -> str:
+    return f"sound: {sound['executed_ok']}/{sound['plans']} plans"
+
+
+def test_a_plan_that_fails_refines_the_failing_action(client: TestClient, workers: Workers) -> None:
+    """Case C2 in a later job: the stored version's learned action fails where it was never
+    verified; nothing is learned (the search baseline), but the failure is kept as evidence and
+    the action gets the precondition its use there lacked, as a new version the diff shows."""
+    from dataclasses import replace
+
+    from domains_store.db.store import commit_version
+    from domains_store.model import Action, GoalRecord, MetaAction, MetaStep, Param, neg, pos
+    from scenarios.knowledge import scene_kb
+
+    services = client.app.state.services
+    domain = new_domain(services, "refine")
+    kb = scene_kb("pantry")
+    # a put-in learned with the open container2: it claims the item ends inside, and says
+    # nothing of a lid
+    action = Action(
+        "drop-in-1",
+        (Param("?i", "item"), Param("?c", "container")),
+        (pos("holding", "?i"),),
+        (pos("inside", "?c", "?i"), pos("hand-empty"), neg("holding", "?i")),
+    )
+    meta = MetaAction(action, (MetaStep("put-in", (("?i", "?i"), ("?c", "?c"))),))
+    kb2 = replace(
+        kb,
+        domain=kb.domain.with_meta_action(meta),
+        goals=(GoalRecord((pos("inside", "container2", "cube1"),)),),
+    )
+    commit_version(services.sessions, domain, kb2, base_number=1, message="learned drop-in-1")
+    # container1 is closed: the plan (grasp cube1) (drop-in-1 cube1 container1) fails
+    # the search baseline learns nothing, whatever it reaches
+    job_id = submit(client, domain=domain, goal=HARD, method="MCTS", budget_s=0.01)
+    job = wait_job(client, job_id, 180)
+    assert job["outcome"] in ("not_learned", "reached_by_search"), job
+    refined = job["result"]["refined"]
+    assert refined["actions"] == ["drop-in-1"] and refined["stored"], refined
+    assert refined["version"] == 3
+    v3 = client.get(f"/domains/{domain}/versions/3").json()
+    assert v3["job_id"] == job["id"] and "refined drop-in-1" in v3["message"]
+    diff = client.get(f"/domains/{domain}/diff", params={"from": 2, "to": 3}).json()
+    assert (
+        "changed meta-action drop-in-1: added precondition (not (closed ?c))"
+        in (diff["changes"]["summary"])
+    ), diff["changes"]
+    # the failure is evidence on the action as version 2 defined it
+    evidence = client.get(f"/domains/{domain}/versions/2/evidence").json()["actions"]
+    failed = [e for e in evidence["drop-in-1"]["executions"] if not e["ok"]]
+    assert failed and failed[0]["job_id"] == job["id"] and failed[0]["version"] == 2
+    assert "put-in" in failed[0]["reason"]
+    # the refined version no longer plans the failing plan: the goal is explored (C1), and
+    # the UI's diff names the job that made v3
+    page = client.get(f"/ui/domains/{domain}/diff", params={"from": 2, "to": 3}).text
+    assert job["id"][:8] in page and "added precondition (not (closed ?c))" in page

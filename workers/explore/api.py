@@ -20,9 +20,10 @@ from domains_store.model import GoalRecord, KnowledgeBase
 from workers.explore.context import Cancelled
 from workers.explore.goal import SUCCESS, Demonstration, GoalOutcome, GoalRequest
 from workers.explore.goal_run import GoalRun, keep_both
+from workers.explore.guards import Use, guard_actions, uses
 from workers.explore.methods import method_runner
 from workers.explore.scene_info import scene_opener, scene_vocabulary, volatile_predicates
-from workers.explore.verification import Verifier, WorldPool, plan_and_execute
+from workers.explore.verification import PlanRun, Verifier, WorldPool, plan_and_execute
 from workers.planning.base import Planner
 from workers.planning.registry import make_checkers, make_planner
 from workers.world import World
@@ -97,8 +98,11 @@ def run_goal(
         if on_event is not None:
             on_event({"type": kind, "t": round(time.perf_counter() - t0, 3), **data})
 
+    first: PlanRun | None = None
+
     def finish(outcome: GoalOutcome) -> GoalOutcome:
         outcome.phases = phase_log
+        outcome.first = first
         world.restore(initial)
         outcome.metrics.update(metrics)
         outcome.metrics["time_s"] = round(time.perf_counter() - t0, 4)
@@ -124,6 +128,8 @@ def run_goal(
             request.demonstration.check(kb)
         emit("planning")
         first = plan_and_execute(kb, world, request.goal, planner, initial, volatile)
+        if first.plan:
+            verifier.log_run(kb, record, first)
         if first.reached:
             metrics["plan_length"] = len(first.steps)
             return finish(
@@ -159,3 +165,48 @@ def run_goal(
         return finish(method_runner(request.method)(run))
     except Cancelled:
         return finish(GoalOutcome("cancelled", knowledge, message="cancelled"))
+
+
+def refine_from_failure(
+    knowledge: KnowledgeBase,
+    first: PlanRun,
+    verifier: Verifier,
+    protected: Sequence[GoalRecord],
+) -> tuple[KnowledgeBase, list[str]] | None:
+    """After a goal whose plan failed in execution (case C2) and that was not learned: the
+    knowledge with each learned action of the failed plan, from the failing step on, given the
+    precondition its use there lacked (a literal over its parameters that holds before each of
+    its uses in the plans of the `protected` goals, which work, and not before that use;
+    `guards.guard_actions`), if the result still reaches every protected goal. The planner then
+    no longer plans the failing plan: the next such goal is explored as C1 rather than failing
+    in execution. Returns the knowledge and the actions guarded, or None."""
+    if first.failed_at is None or not first.plan:
+        return None
+    names = {s[0] for s in first.steps[first.failed_at :] if knowledge.domain.meta_action(s[0])}
+    if not names or not protected:
+        return None
+    verified: dict[str, list[Use]] = {}
+    for record in protected:
+        got = verifier.plan(knowledge, record)
+        if got is None:
+            continue
+        plan, init = got
+        for n in names:
+            verified.setdefault(n, []).extend(uses(knowledge, plan, init, n))
+    out = guard_actions(
+        knowledge,
+        knowledge,
+        first.steps,
+        first.init,
+        first.failed_at,
+        verified,
+        verifier.volatile,
+    )
+    if out is None:
+        return None
+    refined, guarded = out
+    checks = verifier.check_all(refined, list(protected))
+    if not checks.ok:
+        log.info("refinement of %s breaks %s; not kept", guarded, checks.failed[0].goal)
+        return None
+    return verifier.stamp(refined), guarded

@@ -4,6 +4,7 @@ what became of it (`GoalOutcome`); the statuses are listed in `workers.explore.a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_CLOCK, DEFAULT_L_MAX
 from domains_store.methods import DEFAULT_METHOD
@@ -97,6 +98,8 @@ class GoalOutcome:
     checks: list[dict[str, object]] = field(default_factory=list)
     #: per exploration phase: its time, iterations, runs executed, goal reached, yielded
     phases: list[dict[str, object]] = field(default_factory=list)
+    #: the attempt by planning with the knowledge as it was (a `verification.PlanRun`)
+    first: Any = None
 
     @property
     def success(self) -> bool:

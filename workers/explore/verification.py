@@ -330,6 +330,10 @@ def plan_digest(plan: Sequence[tuple[str, ...]], fingerprint: object) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
+#: executed plans a verifier keeps for the evidence of learned actions
+RUN_LOG = 1000
+
+
 class Verifier:
     """Checks goals against knowledge by planning and executing, in the pool's worlds.
 
@@ -358,6 +362,9 @@ class Verifier:
         self._digests: dict[tuple[str, str], list[str]] = {}
         #: (goal key) -> digests of the plans this verifier executed successfully
         self._ran: dict[tuple[str, str], set[str]] = {}
+        #: every plan executed, with the knowledge and the goal it was for (the newest
+        #: `RUN_LOG` of them): the evidence of the learned actions they used
+        self.runs: list[tuple[KnowledgeBase, GoalRecord, PlanRun]] = []
         self.executions = 0
         self.cached = 0
 
@@ -420,6 +427,7 @@ class Verifier:
                 run = execute_from(
                     work, entry.world, record.goal, plan, entry.initial_state, init, branches
                 )
+                self.log_run(work, record, run)
                 if run.reached:
                     self._note(record.key, digest)
                     self._ran.setdefault(record.key, set()).add(digest)
@@ -460,6 +468,12 @@ class Verifier:
                 log.debug("could not restore after a re-check", exc_info=True)
         how = "executed" if executed else "cached"
         return Check(goal_text, variant, True, how, "", len(own), _dt(t0), plans_checked=len(plans))
+
+    def log_run(self, kb: KnowledgeBase, record: GoalRecord, run: PlanRun) -> None:
+        """Keep `run` (a plan of `kb` for `record`, executed) among `runs`."""
+        self.runs.append((kb, record, run))
+        if len(self.runs) > RUN_LOG:
+            del self.runs[: len(self.runs) - RUN_LOG]
 
     def _note(self, key: tuple[str, str], digest: str) -> None:
         seen = self._digests.setdefault(key, [])

@@ -24,7 +24,7 @@ from domains_store.db.store import (
     load_kb,
     restore_version,
 )
-from domains_store.model import Action, KnowledgeBase, MetaAction, MetaStep, Param, pos
+from domains_store.model import Action, KnowledgeBase, MetaAction, MetaStep, Param, neg, pos
 from domains_store.serialize import content_hash
 from scenarios.knowledge import initial_kb
 
@@ -170,7 +170,22 @@ def test_changed_action_fields_are_named() -> None:
         ),
     )
     ch = changes(kb, kb2)
-    assert ch["actions"]["changed"] == [{"name": "put-in", "fields": ["effects"]}]
+    assert ch["actions"]["changed"] == [
+        {"name": "put-in", "fields": ["effects"], "added_effects": ["(inside ?c ?i)"]}
+    ]
+    assert ch["summary"] == ["changed action put-in: added effect (inside ?c ?i)"]
+    # a refinement shows the precondition it added
+    guarded = replace(put_in, preconditions=(*put_in.preconditions, neg("inside", "?c", "?i")))
+    kb3 = replace(
+        kb,
+        domain=replace(
+            kb.domain,
+            actions=tuple(guarded if a.name == "put-in" else a for a in kb.domain.actions),
+        ),
+    )
+    assert changes(kb, kb3)["summary"] == [
+        "changed action put-in: added precondition (not (inside ?c ?i))"
+    ]
 
 
 def test_migrations_down_and_up(database_url: str, tmp_path) -> None:  # type: ignore[no-untyped-def]

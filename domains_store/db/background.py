@@ -1,0 +1,92 @@
+"""Jobs the service gives itself: a `certify` job after each new version (its soundness
+figure). Their rows are jobs like any other (listed, followed, cancelled the same way), made
+here, below the API and the workers, since a worker makes them after a commit."""
+
+from __future__ import annotations
+
+import logging
+import uuid
+from typing import Any
+
+from redis.exceptions import RedisError
+from rq import Queue
+from sqlalchemy.exc import DBAPIError
+from sqlalchemy.orm import Session, sessionmaker
+
+from domains_store.db.models import Job, JobStatus, utcnow
+from domains_store.db.queue import enqueue_job
+from domains_store.settings import Settings
+
+log = logging.getLogger(__name__)
+
+#: the kinds of job the service makes itself
+CERTIFY = "certify"
+
+
+def certify_request(domain: str, scene: str, number: int, settings: Settings) -> dict[str, Any]:
+    """What a certify job of version `number` is asked (its row's `request`)."""
+    return {
+        "domain": domain,
+        "scene": scene,
+        "version": number,
+        "samples": settings.certify_samples,
+        "seed": 0,
+        "goal": "",
+    }
+
+
+def certify_job(domain: str, scene: str, number: int, settings: Settings) -> Job | None:
+    """The row of a queued `certify` job of version `number` (not added to a session), or None
+    if certification is off (METASKILL_CERTIFY_SAMPLES=0). A commit adds it in its own
+    transaction, so a version never lacks its certification job."""
+    if settings.certify_samples <= 0:
+        return None
+    job_id = str(uuid.uuid4())
+    return Job(
+        id=job_id,
+        kind=CERTIFY,
+        domain=domain,
+        scene=scene,
+        status=JobStatus.QUEUED.value,
+        request=certify_request(domain, scene, number, settings),
+        progress={},
+        base_version=number,
+        timeout_s=settings.certify_budget_s + settings.job_margin_s,
+        rq_id=job_id,
+        created_at=utcnow(),
+    )
+
+
+def enqueue_stored(queue: Queue, job_id: str, timeout_s: float) -> None:
+    """Put a stored job on the queue; a Redis fault leaves it queued in SQL, where the
+    reconciler finds it."""
+    try:
+        enqueue_job(queue, job_id, job_id, timeout_s)
+    except RedisError as exc:
+        log.warning("job %s stays queued until the reconciler enqueues it: %s", job_id, exc)
+
+
+def enqueue_certify(
+    sessions: sessionmaker[Session],
+    queue: Queue,
+    settings: Settings,
+    domain: str,
+    scene: str,
+    number: int,
+) -> str | None:
+    """Make and enqueue the `certify` job of version `number` of `domain`; its id, or None if
+    certification is off (METASKILL_CERTIFY_SAMPLES=0) or it could not be stored. A job left
+    queued in SQL but not on the queue is enqueued by the reconciler, as any other."""
+    job = certify_job(domain, scene, number, settings)
+    if job is None:
+        return None
+    job_id, timeout = job.id, job.timeout_s
+    try:
+        with sessions() as s:
+            s.add(job)
+            s.commit()
+    except DBAPIError as exc:
+        log.warning("could not record the certify job of %s v%d: %s", domain, number, exc)
+        return None
+    enqueue_stored(queue, job_id, timeout)
+    return job_id
