@@ -766,14 +766,22 @@ class KnowledgeBase:
     def on_scene_objects(self, scene: KnowledgeBase) -> KnowledgeBase:
         """This knowledge acting on the objects of `scene` (the robot's initial knowledge of
         another initial-state variant): the scene's objects with their types, plus the types
-        this KB learned for objects of the same name, plus this KB's learned positions."""
+        this KB learned for objects of the same name, plus this KB's learned positions and
+        what it says of the domain's constants."""
         learned = self.object_types
         objects = []
         for name, types in scene.objects:
             extra = tuple(t for t in learned.get(name, ()) if t not in types)
             objects.append((name, (*types, *extra)))
         have = scene.object_types
-        objects += [(o, ts) for o, ts in self.objects if o in self.position_index and o not in have]
+        constants = {c for c, _ in self.domain.constants}
+        # learned positions, and the learned types of domain constants (a knowledge base of
+        # older days made the robot a parameter with a type of its own)
+        objects += [
+            (o, ts)
+            for o, ts in self.objects
+            if (o in self.position_index or o in constants) and o not in have
+        ]
         return replace(self, objects=tuple(objects))
 
     def with_learned(self, other: KnowledgeBase) -> KnowledgeBase:

@@ -100,16 +100,18 @@ def load_knowledge(
 
     if kb_file is not None and version is not None:
         fail("give --kb or --version, not both")
+    from scenarios.knowledge import with_current_skills
+
     if kb_file is not None:
         try:
-            return loads(read_text(kb_file, "knowledge base"))
+            return with_current_skills(loads(read_text(kb_file, "knowledge base")))
         except (ValueError, KeyError, TypeError) as exc:
             fail(f"{kb_file}: not a knowledge base ({exc})")
     if version is None:
         if domain is not None or data_dir is not None:
             fail("--domain and --data-dir choose a stored version: give --version N too")
         return None
-    return _stored_version(version, domain or default_domain, data_dir)
+    return with_current_skills(_stored_version(version, domain or default_domain, data_dir))
 
 
 def _stored_version(number: int, domain: str, data_dir: Path | None) -> KnowledgeBase:

@@ -14,7 +14,15 @@ import functools
 import logging
 from dataclasses import replace
 
-from domains_store.model import Action, Domain, KnowledgeBase, Position
+from domains_store.model import (
+    Action,
+    Atom,
+    Domain,
+    KnowledgeBase,
+    MetaAction,
+    Position,
+    UniversalDelete,
+)
 from domains_store.pddl_parse import PDDLError, parse_domain, parse_problem
 from scenarios.catalog import SceneInfo, get_scene
 from scenarios.rearrangement import RearrangementScene, load_rearrangement
@@ -136,3 +144,66 @@ def initial_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase | N
     except SceneDataError as exc:
         log.error("%s", exc)
         return None
+
+
+def with_current_skills(kb: KnowledgeBase) -> KnowledgeBase:
+    """`kb` with the basic actions of its scene as the scene defines them now: a knowledge base
+    stored before the skills' model changed keeps what it learned, and plans with today's
+    skills. A meta-action forgets what its steps forget (their universal deletes, over its own
+    parameters), so one learned before navigation forgot every other place claims no reach it
+    does not have. `kb` unchanged if its scene is unknown or nothing differs."""
+    if not kb.scene:
+        return kb
+    try:
+        current = scene_kb(kb.scene)
+    except (KeyError, SceneDataError, LookupError):
+        return kb
+    skills = {a.name: a for a in current.domain.actions}
+    actions = tuple(skills.get(a.name, a) for a in kb.domain.actions)
+    have = {p.name for p in kb.domain.predicates}
+    predicates = kb.domain.predicates + tuple(
+        p for p in current.domain.predicates if p.name not in have
+    )
+    if actions == kb.domain.actions and predicates == kb.domain.predicates:
+        return kb
+    # today's skills may name predicates and types the stored domain did not have yet
+    domain = replace(kb.domain, actions=actions, predicates=predicates).with_types(
+        current.domain.types
+    )
+    metas = tuple(_forgetting(domain, m) for m in domain.meta_actions)
+    log.info("knowledge of %s: basic actions brought up to the scene's", kb.scene)
+    return replace(kb, domain=replace(domain, meta_actions=metas))
+
+
+def _forgetting(domain: Domain, meta: MetaAction) -> MetaAction:
+    """`meta` with the universal deletes of its steps it lacks, over its own parameters."""
+    have = {(u.atom.predicate, u.atom.args) for u in meta.action.universal_deletes}
+    taken = {p.name for p in meta.action.parameters}
+    extra: list[UniversalDelete] = []
+    for step in meta.steps:
+        if not domain.has_action(step.action):
+            continue
+        sub = domain.action(step.action)
+        bound, hidden = dict(step.bindings), dict(step.hidden)
+        for u in sub.universal_deletes:
+            terms = []
+            for t in u.atom.args:
+                if t in u.variable_names:
+                    terms.append(t if t not in taken else f"{t}-any")
+                elif t in bound:
+                    terms.append(bound[t])
+                elif isinstance(hidden.get(t), str):
+                    terms.append(str(hidden[t]))
+                else:
+                    terms.append(t)
+            rename = dict(zip(u.atom.args, terms, strict=True))
+            variables = tuple(replace(v, name=rename[v.name]) for v in u.variables)
+            lifted = UniversalDelete(variables, Atom(u.atom.predicate, tuple(terms)))
+            key = (lifted.atom.predicate, lifted.atom.args)
+            if key not in have:
+                have.add(key)
+                extra.append(lifted)
+    if not extra:
+        return meta
+    action = replace(meta.action, universal_deletes=(*meta.action.universal_deletes, *extra))
+    return replace(meta, action=action)

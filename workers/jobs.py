@@ -58,6 +58,7 @@ from domains_store.model import GoalRecord, KnowledgeBase
 from domains_store.pddl_parse import PDDLError, parse_literals
 from domains_store.settings import Settings
 from domains_store.validation import Invalid, parse_goal
+from scenarios.knowledge import with_current_skills
 from workers import snapshots
 
 log = logging.getLogger(__name__)
@@ -515,7 +516,8 @@ def _run(
         demo_data = (list(demo.skills), list(demo.parameters)) if demo is not None else None
         domain = get_domain(s, domain_name)
         head = head_version(s, domain)
-        kb = load_kb(head) if head is not None else None
+        # a version stored before the scene's skills changed plans with today's skills
+        kb = with_current_skills(load_kb(head)) if head is not None else None
         base = head.number if head is not None else None
 
     progress({"type": "phase", "phase": "opening", "scene": scene})

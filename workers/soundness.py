@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from domains_store.model import ROOT_TYPE, Atom, GoalRecord, KnowledgeBase, Literal
+from domains_store.model import Atom, GoalRecord, KnowledgeBase, Literal
 from scenarios.vocabulary import SceneVocabulary
 from workers.explore.observation import observe_state
 from workers.explore.verification import (
@@ -121,14 +121,19 @@ class SoundnessReport:
         }
 
 
-def _scene_kind(kb: KnowledgeBase, type_name: str, scene_types: frozenset[str]) -> str:
-    """The nearest ancestor of `type_name` that the scene's initial domain declares (a learned
-    part's type `item-cube1-1` is of kind `item-loose`)."""
-    h = kb.domain.hierarchy
-    for t in h.ancestors(type_name) if h.known(type_name) else (type_name,):
-        if t in scene_types or t == ROOT_TYPE:
-            return t
-    return ROOT_TYPE
+def _kinds(kb: KnowledgeBase, obj: str, scene_types: frozenset[str]) -> frozenset[str]:
+    """What `obj` is in the scene's own words: its types the scene's initial domain declares
+    (a loose item: item, item-graspable, item-loose), without what was learned of it."""
+    return frozenset(t for t in kb.object_types.get(obj, ()) if t in scene_types)
+
+
+def _pool(kb: KnowledgeBase, type_name: str, scene_types: frozenset[str]) -> tuple[str, ...]:
+    """The objects that may fill a parameter of (learned) type `type_name`: every object of the
+    same kind in the scene's words as one that has the type (the other loose items for the
+    cube's part, the other furniture for the container's), sorted."""
+    learned = kb.objects_of_type(type_name)
+    kinds = {_kinds(kb, o, scene_types) for o in learned}
+    return tuple(sorted(o for o, _ in kb.objects if _kinds(kb, o, scene_types) in kinds))
 
 
 def effect_goals(
@@ -139,8 +144,9 @@ def effect_goals(
 ) -> list[tuple[Literal, ...]]:
     """One-literal goals from the meta-actions' positive effects of the discovery predicates
     (all predicates but the volatile ones if the scene names none), each parameter taking every
-    object of its kind (positions excepted: a learned position belongs to its action); goals
-    true in `init` and literals naming one object twice are left out. Sorted, no repeats."""
+    object of the kind of the objects it was learned with (`_pool`; positions excepted: a
+    learned position belongs to its action); goals true in `init` and literals naming one
+    object twice are left out. Sorted, no repeats."""
     wanted = set(vocabulary.discovery_predicates) or {
         p.name for p in kb.domain.predicates if p.name not in vocabulary.volatile_predicates
     }
@@ -158,7 +164,7 @@ def effect_goals(
                     pools = []
                     break
                 else:
-                    pools.append(kb.objects_of_type(_scene_kind(kb, types[term], scene_types)))
+                    pools.append(_pool(kb, types[term], scene_types))
             if not pools:
                 continue
             for combo in itertools.product(*pools):

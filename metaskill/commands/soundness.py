@@ -12,6 +12,81 @@ from metaskill.progress import ProgressLine, wanted
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    @app.command("certify")
+    def certify_cmd(
+        kb_file: Annotated[
+            Path | None, typer.Option("--kb", help="Knowledge base JSON (`explore --out`).")
+        ] = None,
+        version: Annotated[
+            int | None, typer.Option(help="Stored version N of --domain instead.", min=1)
+        ] = None,
+        domain: Annotated[
+            str | None, typer.Option(help="Stored domain (default: the scene's name).")
+        ] = None,
+        data_dir: Annotated[
+            Path | None, typer.Option(help="The store of `metaskill serve` (default: ./data).")
+        ] = None,
+        samples: Annotated[
+            int, typer.Option(help="Goals sampled from the knowledge's language.", min=1)
+        ] = 12,
+        seed: Annotated[int, typer.Option(help="Seed of the sample.")] = 0,
+        as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+    ) -> None:
+        """Certify a knowledge base as the service certifies each new version: goals sampled
+        from its own language, planned by the robot's planner and the soundness planners,
+        every plan executed in its scene; exit 1 if a plan failed."""
+        from domains_store.defaults import DEFAULT_SCENE
+        from metaskill.cli_common import load_knowledge
+        from scenarios.knowledge import scene_kb
+        from workers.explore.scene_info import scene_opener, scene_vocabulary, volatile_predicates
+        from workers.explore.verification import WorldPool
+        from workers.planning import make_checkers, make_planner
+        from workers.soundness import certify
+
+        kb = load_knowledge(kb_file, version, domain, data_dir, DEFAULT_SCENE)
+        if kb is None:
+            fail("give --kb, or --version (with --domain and --data-dir as needed)")
+        opener = scene_opener(kb)
+        if opener is None:
+            fail(f"the knowledge names no scene this installation has ({kb.scene!r})")
+        pool = WorldPool(opener)
+        planners = [make_planner(), *make_checkers()]
+        line = ProgressLine(wanted(as_json), "certify", samples, "goals")
+        try:
+            with line:
+                report = certify(
+                    kb,
+                    pool,
+                    planners,
+                    volatile_predicates(kb),
+                    scene_vocabulary(kb),
+                    frozenset(t.name for t in scene_kb(kb.scene).domain.types),
+                    samples=samples,
+                    seed=seed,
+                    on_goal=lambda a: line.update(advance=1, last=str(a.goal)),
+                )
+        finally:
+            pool.close()
+            for p in planners:
+                p.close()
+        data = report.to_json()
+        if as_json:
+            emit(data)
+        else:
+            say(
+                f"{data['executed_ok']} of {data['plans']} plans reached their goal; "
+                f"{data['planned']} of {data['sampled']} sampled goals planned"
+            )
+            for name, row in data["by_planner"].items():
+                say(f"  {name:16s} planned {row['planned']:3d}  ok {row['executed_ok']:3d}")
+            for g in data["goals"]:
+                mark = "ok" if g["ok"] else "FAILED"
+                say(f"  {g['source']:11s} {g['goal']}: {mark if g['planned'] else 'no plan'}")
+            for f in data["failures"]:
+                say(f"  FAILED {f['goal']} ({f['planner']}): {f['message']}")
+        if data["failures"]:
+            raise typer.Exit(1)
+
     @bench_app.command("soundness")
     def bench_soundness(
         scenarios: Annotated[

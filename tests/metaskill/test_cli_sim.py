@@ -149,3 +149,21 @@ def test_bench_explore_progress_on_a_terminal_and_json(tmp_path: Path) -> None:
     assert data["results"].endswith("results.jsonl") and Path(data["figure"]).exists()
     (row,) = data["summary"]
     assert (row["scenario"], row["method"], row["runs"]) == ("a", "OFL", 1)
+
+
+def test_certify_runs_every_planners_plan_for_sampled_goals() -> None:
+    res = CliRunner().invoke(app, ["certify", "--kb", str(KB_C1), "--samples", "60", "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["sampled"] > 6 and data["planned"] >= 1, data
+    assert data["sound"] and data["executed_ok"] == data["plans"] >= 4
+    assert set(data["by_planner"]) == {
+        "fast-downward",
+        "fd-lama-first",
+        "fd-astar-lmcut",
+        "fd-shuffled",
+    }
+    planned = [g["goal"] for g in data["goals"] if g["planned"]]
+    assert "(inside container1 cube1)" in planned
+    missing = CliRunner().invoke(app, ["certify"])
+    assert missing.exit_code == 2 and "--kb" in missing.stderr

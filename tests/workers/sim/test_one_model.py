@@ -60,3 +60,46 @@ def test_every_planners_plan_for_a_basic_goal_executes(fresh: Sim, name: str) ->
     plan = tuple(tuple(s) for s in result.plan)
     run = execute_from(fresh.kb, fresh.world, goal, plan, fresh.initial, init)
     assert run.reached, f"{name}: {run.message}"
+
+
+def test_a_knowledge_base_stored_before_plans_with_todays_skills(fresh: Sim) -> None:
+    from dataclasses import replace
+    from pathlib import Path
+
+    from domains_store.model import Action, MetaAction, MetaStep, Param
+    from domains_store.serialize import loads
+    from scenarios.knowledge import with_current_skills
+
+    old = loads((Path(__file__).parents[2] / "data" / "kb_after_c1.json").read_text())
+    assert not old.domain.action("nav-in-reach").universal_deletes, "stored before the change"
+    # a meta-action of those days that walks: it claimed nothing of reach
+    walk = MetaAction(
+        Action("walk-1", (Param("?to", "navgoal"),), (), (pos("at", "?to", R),)),
+        (
+            MetaStep(
+                "nav-in-reach",
+                (("?goal_pos", "?to"),),
+                (("?current_pos", "origin"), ("?gid", "grasp0"), ("?rob", R)),
+            ),
+        ),
+    )
+    old = replace(old, domain=old.domain.with_meta_action(walk))
+    goal = (pos("in-reach", "lid1", R), pos("in-reach", "cube1", R))
+    init = _init(fresh)
+    planner = make_planner(cache=False)
+    try:
+        before = planner.solve(PlanningTask.from_kb(old.on_scene_objects(fresh.kb), init, goal))
+        now = with_current_skills(old)
+        after = planner.solve(PlanningTask.from_kb(now.on_scene_objects(fresh.kb), init, goal))
+    finally:
+        planner.close()
+    assert before.solved, "the old model let the robot reach from two places"
+    assert not after.solved
+    assert now.domain.action("nav-in-reach") == fresh.kb.domain.action("nav-in-reach")
+    forgets = {str(u) for u in now.domain.action("walk-1").universal_deletes}
+    assert forgets == {
+        "(forall (?any - navgoal) (not (in-reach ?any robot1)))",
+        "(forall (?any - navgoal) (not (at ?any robot1)))",
+    }
+    assert [m.name for m in now.domain.meta_actions] == [m.name for m in old.domain.meta_actions]
+    assert with_current_skills(now) is now, "nothing to bring up to date twice"
