@@ -40,9 +40,9 @@ class SceneVocabulary:
     reach_predicate: str
     #: skills the deny-listing variants (OA, ONA, OFL, OD) never sample as key actions
     denylist: tuple[str, ...]
-    #: predicates whose observed truth the domain cannot keep track of as the robot moves
-    #: (navigating adds `in-reach` of where it goes but cannot delete it of everything else),
-    #: so closed-loop completion does not plan with what was observed of them
+    #: predicates the robot does not measure when it observes (`in-reach`): it knows them
+    #: from its own actions, as the domain says (a navigation forgets every other reach);
+    #: their deletes are not verified in execution (the world may still have what was forgotten)
     volatile_predicates: tuple[str, ...]
     #: predicates precondition discovery may consider (empty: all)
     discovery_predicates: tuple[str, ...]

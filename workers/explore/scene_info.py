@@ -30,8 +30,8 @@ def scene_vocabulary(kb: KnowledgeBase) -> SceneVocabulary:
 
 
 def volatile_predicates(kb: KnowledgeBase) -> tuple[str, ...]:
-    """Predicates of `kb`'s scene that a plan must not take from observation (`in-reach`:
-    navigating adds it for the target but cannot delete it for everything else)."""
+    """Predicates of `kb`'s scene the robot does not measure when it observes (`in-reach`: it
+    knows it from its own navigation, as the domain says)."""
     return scene_vocabulary(kb).volatile_predicates
 
 

@@ -13,8 +13,8 @@ vocabulary:
   reach_predicate: in-reach
   # OA, ONA, OFL and OD sample only place and move as key actions (completion adds the rest)
   denylist: [grasp, nav-at, nav-in-reach]
-  # navigating adds in-reach of the target but cannot delete it of everything else: planned
-  # from an observed state, a fill would place at a position it walked away from
+  # not measured when the robot observes: it knows reach from its own navigation, which in the
+  # domain forgets every other reach (forall deletes, not verified in execution)
   volatile_predicates: [in-reach]
   discovery_predicates: ["on", "inside", "open", "clear"]
 domain: domain.pddl
