@@ -170,7 +170,9 @@ class Groundings:
         return a0[0] <= x <= a1[0] and a0[1] <= y <= a1[1]
 
     def _clear(self, obj: str) -> bool:
-        """Nothing rests on the item (no entity is `on` it)."""
+        """Nothing rests on the item (no entity is `on` it); a position is always clear."""
+        if obj in self.positions:
+            return True
         self.core.entity(obj)  # unknown names raise
         return not any(self._on(obj, other) for other in self.core.entities if other != obj)
 

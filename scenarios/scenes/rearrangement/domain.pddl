@@ -8,7 +8,9 @@
 ; `clear`: nothing rests on the item; a grasp needs it (a lid lying on the cube in a covered
 ; container keeps the hand away), so a goal under a lid is a planning problem, not a surprise
 ; in execution. What `place` set down is clear (so `clear` is a fluent the robot can change,
-; and what lifting a lid uncovers is learned as a side effect).
+; and what lifting a lid uncovers is learned as a side effect). Nothing rests on a position, so
+; positions are clear; getting in reach of a grasp needs the item clear too (the hand cannot
+; get at a duck under a lid, nor can navigation find where it could).
 ; The robot stands in one place at a time: `at` is where it last navigated to (`origin` at the
 ; start), and navigating ends being there and in reach of anything else (the `forall` deletes),
 ; so no plan reaches from a place it left. A drawer moved along its joint is no longer known to
@@ -33,7 +35,7 @@
     (inside ?container - item ?contained - item)
     (on ?supporting - item ?supported - item)
     (open ?obj - item)
-    (clear ?obj - item)
+    (clear ?obj - navgoal)
     (has-grasp ?obj - navgoal ?gid - grasp_id)
     (grasped-with ?obj - item ?gid - grasp_id ?rob - robot))
   (:action grasp
@@ -43,7 +45,7 @@
     :effect (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob)))
   (:action nav-in-reach
     :parameters (?current_pos - navgoal ?goal_pos - navgoal ?gid - grasp_id ?rob - robot)
-    :precondition (and (at ?current_pos ?rob) (has-grasp ?goal_pos ?gid))
+    :precondition (and (at ?current_pos ?rob) (has-grasp ?goal_pos ?gid) (clear ?goal_pos))
     :effect (and (forall (?any - navgoal) (not (in-reach ?any ?rob)))
                  (forall (?any - navgoal) (not (at ?any ?rob)))
                  (in-reach ?goal_pos ?rob) (at ?goal_pos ?rob)))

@@ -58,7 +58,7 @@ def _start() -> frozenset[Atom]:
         pos("on", "table", "cube1"),
     ]
     atoms += [pos("has-grasp", o, "grasp0") for o in ("lid1", "cube1", "pos-1-1", "pos-1-2")]
-    atoms += [pos("clear", o) for o in ("lid1", "cube1")]
+    atoms += [pos("clear", o) for o in ("lid1", "cube1", "pos-1-1", "pos-1-2")]
     return frozenset(lit.atom for lit in atoms)
 
 
