@@ -32,7 +32,7 @@ from app.state import Services
 from domains_store.db.engine import aware
 from domains_store.db.lifecycle import end_event, finish
 from domains_store.db.models import Job, JobStatus, utcnow
-from domains_store.db.queue import JobSpec, enqueue_job, enqueue_jobs
+from domains_store.db.queue import BACKGROUND_KINDS, JobSpec, enqueue_job, enqueue_jobs
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +87,7 @@ def reconcile_once(services: Services) -> dict[str, int]:
                 )
                 session.commit()
                 if getattr(res, "rowcount", 0):
-                    enqueue_job(services.queue, job.id, rq_id, job.timeout_s)
+                    enqueue_job(services.queue_of(job.kind), job.id, rq_id, job.timeout_s)
                     services.publish(job.id, {"type": "status", "status": "requeued"})
                     log.warning("job %s: worker lost, re-queued as %s", job.id, rq_id)
                     counts["lost_requeued"] += 1
@@ -103,8 +103,11 @@ def reconcile_once(services: Services) -> dict[str, int]:
 
 
 def _waiting(services: Services) -> set[str]:
-    """Ids of the jobs with an RQ copy waiting in the queue (whatever its RQ id)."""
-    return {_text(raw)[:36] for raw in services.redis.lrange(services.queue.key, 0, -1)}
+    """Ids of the jobs with an RQ copy waiting in a queue (whatever its RQ id)."""
+    out: set[str] = set()
+    for queue in (services.queue, services.background_queue):
+        out |= {_text(raw)[:36] for raw in services.redis.lrange(queue.key, 0, -1)}
+    return out
 
 
 def _text(value: bytes | str) -> str:
@@ -128,10 +131,11 @@ def requeue_stray(services: Services, now: datetime) -> int:
     waiting = _waiting(services)
     old = now - timedelta(seconds=QUEUED_CHECK_AFTER_S)
     specs: list[JobSpec] = []
+    kinds: dict[str, str] = {}
     after: tuple[datetime, str] | None = None
     while True:
         query = (
-            select(Job.id, Job.rq_id, Job.timeout_s, Job.created_at)
+            select(Job.id, Job.rq_id, Job.timeout_s, Job.created_at, Job.kind)
             .where(
                 Job.status == JobStatus.QUEUED.value,
                 Job.created_at < old,
@@ -147,6 +151,7 @@ def requeue_stray(services: Services, now: datetime) -> int:
         if not rows:
             break
         after = (rows[-1].created_at, rows[-1].id)
+        kinds.update((r.id, r.kind) for r in rows)
         candidates = [r for r in rows if r.id not in waiting]
         if candidates:
             pipe = services.redis.pipeline(transaction=False)
@@ -161,8 +166,14 @@ def requeue_stray(services: Services, now: datetime) -> int:
             specs.extend(_new_ids(services, stray))
         if len(rows) < QUEUED_PAGE:
             break
-    if specs:  # one push for all pages: the oldest job ends up first
-        enqueue_jobs(services.queue, specs, front=True)  # by RQ itself: off the request path
+    background = {r.job_id for r in specs if kinds.get(r.job_id) in BACKGROUND_KINDS}
+    for queue, part in (
+        (services.queue, [s for s in specs if s.job_id not in background]),
+        (services.background_queue, [s for s in specs if s.job_id in background]),
+    ):
+        if part:  # one push for all pages: the oldest job ends up first
+            enqueue_jobs(queue, part, front=True)  # by RQ itself: off the request path
+    if specs:
         log.warning("re-enqueued %d queued jobs that were not on the queue", len(specs))
     return len(specs)
 

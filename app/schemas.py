@@ -21,12 +21,20 @@ else:
 JobStatusName = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 #: What a finished job achieved: solved by planning with the head, learned (a verified
 #: extension, stored as a new version), not learned, reached by the MCTS baseline, cancelled;
-#: a certify job: certified (its version's soundness report is stored).
+#: a certify job: certified (its version's soundness report is stored); a practice job:
+#: practised (what it kept, if anything, is a new version).
 JobOutcomeName = Literal[
-    "solved_by_planning", "learned", "not_learned", "reached_by_search", "cancelled", "certified"
+    "solved_by_planning",
+    "learned",
+    "not_learned",
+    "reached_by_search",
+    "cancelled",
+    "certified",
+    "practised",
 ]
-#: goal and demonstration jobs come from users; certify jobs from the service after a commit
-JobKindName = Literal["goal", "demonstration", "certify"]
+#: goal and demonstration jobs come from users; certify and practice jobs from the service
+#: after a commit
+JobKindName = Literal["goal", "demonstration", "certify", "practice"]
 
 
 class ErrorOut(BaseModel):
@@ -228,6 +236,15 @@ class VersionOut(VersionSummary):
     soundness: SoundnessOut | None = Field(
         default=None, description="Its newest certification; null until its certify job ran."
     )
+
+
+class PracticeIn(BaseModel):
+    """What to practise: meta-actions of the version (default: all of them) and the seconds
+    for each one's sibling goals (default: METASKILL_PRACTICE_BUDGET_S)."""
+
+    model_config = ConfigDict(extra="forbid")
+    actions: list[Name] | None = Field(default=None, max_length=200)
+    budget_s: float | None = Field(default=None, gt=0, le=MAX_BUDGET_S)
 
 
 class EvidenceOut(BaseModel):

@@ -21,7 +21,12 @@ from app.batcher import Batcher
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.lifecycle import publish_event
 from domains_store.db.models import Domain, DomainVersion
-from domains_store.db.queue import JobTemplate, make_queue
+from domains_store.db.queue import (
+    BACKGROUND_KINDS,
+    JobTemplate,
+    make_background_queue,
+    make_queue,
+)
 from domains_store.db.store import VersionNotFound
 from domains_store.model import KnowledgeBase
 from domains_store.serialize import kb_from_dict
@@ -185,6 +190,8 @@ class Services:
     sessions: sessionmaker[Session]
     redis: Redis
     queue: Queue
+    #: the queue of the service's own jobs (certify, practice), behind `queue`
+    background_queue: Queue = field(init=False)
     kb_cache: LRU = field(default_factory=lambda: LRU(256))
     #: checked goals per (domain, head, variant, text): the normalised goal or its Invalid
     goal_cache: LRU = field(default_factory=lambda: LRU(4096))
@@ -208,6 +215,7 @@ class Services:
             self.sqlite = True
         self.batch_db = ThreadConnections(self.engine)
         self.job_template = JobTemplate(self.queue)
+        self.background_queue = make_background_queue(self.settings, self.redis)
         self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
 
     @staticmethod
@@ -217,6 +225,10 @@ class Services:
         return Services(
             settings, engine, make_sessionmaker(engine), redis, make_queue(settings, redis)
         )
+
+    def queue_of(self, kind: str) -> Queue:
+        """The queue a job of `kind` waits on (the service's own kinds: the background one)."""
+        return self.background_queue if kind in BACKGROUND_KINDS else self.queue
 
     def kb_at(
         self, session: Session | Connection, domain_id: int, name: str, number: int

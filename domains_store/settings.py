@@ -89,6 +89,12 @@ class Settings(BaseSettings):
         default=600.0, gt=0, validation_alias="METASKILL_CERTIFY_BUDGET_S"
     )
 
+    #: seconds a `practice` job (after a version adds or changes meta-actions) spends on each
+    #: such action's sibling goals; 0 turns practice off
+    practice_budget_s: float = Field(
+        default=120.0, ge=0, le=3600, validation_alias="METASKILL_PRACTICE_BUDGET_S"
+    )
+
     def soundness_planner_names(self) -> tuple[str, ...]:
         """`soundness_planners` as names, blanks dropped."""
         return tuple(n.strip() for n in self.soundness_planners.split(",") if n.strip())

@@ -33,7 +33,14 @@ from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session, aliased, sessionmaker
 
 from domains_store.db import make_engine, make_sessionmaker
-from domains_store.db.background import CERTIFY, certify_job, enqueue_certify, enqueue_stored
+from domains_store.db.background import (
+    CERTIFY,
+    PRACTICE,
+    certify_job,
+    enqueue_certify,
+    enqueue_stored,
+    practice_job,
+)
 from domains_store.db.diff import RebaseConflict
 from domains_store.db.evidence import Execution, action_definition, add_evidence, add_soundness
 from domains_store.db.lifecycle import MAX_EVENTS, end_event, finish, publish_event
@@ -252,7 +259,7 @@ def interrupted(ctx: Context, job_id: str, reason: str) -> str:
     "requeued", "failed", or "" if the job was not running (finished or moved meanwhile)."""
     from redis.exceptions import RedisError
 
-    from domains_store.db.queue import enqueue_job, make_queue
+    from domains_store.db.queue import enqueue_job, queue_for
 
     with ctx.sessions() as s:
         job = s.get(Job, job_id)
@@ -275,7 +282,8 @@ def interrupted(ctx: Context, job_id: str, reason: str) -> str:
                 return ""
             log.warning("job %s: %s; re-queued as %s", job_id, reason, rq_id)
             try:
-                enqueue_job(make_queue(ctx.settings, ctx.redis), job_id, rq_id, job.timeout_s)
+                queue = queue_for(job.kind, ctx.settings, ctx.redis)
+                enqueue_job(queue, job_id, rq_id, job.timeout_s)
             except RedisError as exc:  # it stays queued in SQL: the reconciler enqueues it
                 log.warning("job %s: could not enqueue it again: %s", job_id, exc)
             publish_event(
@@ -366,11 +374,13 @@ def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool | str:
 
 def _requeue_copy(ctx: Context, job_id: str, rq_job: Any, tag: str, front: bool) -> None:
     """Put a new RQ copy of job `job_id` (its row stays queued) on the queue."""
-    from domains_store.db.queue import JobSpec, enqueue_jobs, make_queue
+    from domains_store.db.queue import JobSpec, enqueue_jobs, queue_for
 
     timeout = float(getattr(rq_job, "timeout", None) or ctx.settings.max_budget_s)
     spec = JobSpec(job_id, f"{job_id}-{tag}{uuid.uuid4().hex[:8]}", max(timeout - 1, 1))
-    enqueue_jobs(make_queue(ctx.settings, ctx.redis), [spec], front=front)
+    with ctx.sessions() as s:
+        kind = s.scalar(select(Job.kind).where(Job.id == job_id)) or "goal"
+    enqueue_jobs(queue_for(kind, ctx.settings, ctx.redis), [spec], front=front)
 
 
 def _claim_or_hand_back(ctx: Context, job_id: str) -> bool | None:
@@ -510,6 +520,8 @@ def _run(
         assert job is not None
         if job.kind == CERTIFY:
             return _run_certify(ctx, job_id, progress, stop)
+        if job.kind == PRACTICE:
+            return _run_practice(ctx, job_id, progress, stop)
         request = dict(job.request)
         kind, domain_name, scene = job.kind, job.domain, job.scene
         demo = s.scalar(select(Demonstration).where(Demonstration.job_id == job_id))
@@ -665,13 +677,15 @@ def _commit_verified(
     result: dict[str, Any],
     verifier: Any,
     progress: Progress,
+    message: str = "",
 ) -> dict[str, Any] | None:
     """Commit `kb` (verified against version `base`'s goals) as the new head, with the job's
-    success in the same transaction. If the head moved meanwhile, the change is rebased onto it
-    and the merge re-checked against every goal it records before it is committed. Returns the
-    job's result, or None (and `result["conflict"]` says why) if nothing could be stored."""
+    success in the same transaction (the version's message: `message`, or what the job asked).
+    If the head moved meanwhile, the change is rebased onto it and the merge re-checked against
+    every goal it records before it is committed. Returns the job's result, or None (and
+    `result["conflict"]` says why) if nothing could be stored."""
     from domains_store.db.diff import rebase
-    from domains_store.db.queue import make_queue
+    from domains_store.db.queue import make_background_queue
     from domains_store.db.store import HeadMoved
 
     with ctx.sessions() as s:
@@ -724,12 +738,29 @@ def _commit_verified(
                 out["message"] = (
                     f"{result['message']}; the head (version {commit.number}) already had it"
                 )
-            else:  # the new version's certification, queued with it
+            else:  # the new version's certification (and practice), queued with it
+                certs.clear()
                 cert = certify_job(request["domain"], scene, commit.number, ctx.settings)
                 if cert is not None:
                     session.add(cert)
                     out["certify_job"] = cert.id
-                    certs[:] = [(cert.id, cert.timeout_s)]
+                    certs.append((cert.id, cert.timeout_s))
+                # what a user's job learned is practised; what practice kept is not again
+                practice = (
+                    practice_job(
+                        request["domain"],
+                        scene,
+                        commit.number,
+                        _new_meta_actions(commit.changes),
+                        ctx.settings,
+                    )
+                    if kind in ("goal", "demonstration")
+                    else None
+                )
+                if practice is not None:
+                    session.add(practice)
+                    out["practice_job"] = practice.id
+                    certs.append((practice.id, practice.timeout_s))
             if not finish(
                 session, job_id, JobStatus.SUCCEEDED, result=out, result_version=commit.number
             ):
@@ -744,14 +775,15 @@ def _commit_verified(
                 target,
                 base_number=number,
                 job_id=job_id,
-                message=f"{kind} {request['goal']} ({request.get('method', DEFAULT_METHOD)})",
+                message=message
+                or f"{kind} {request['goal']} ({request.get('method', DEFAULT_METHOD)})",
                 on_commit=mark,
                 rebase=False,
             )
         except HeadMoved:
             continue
         for cert_id, timeout in certs if commit.created else ():
-            enqueue_stored(make_queue(ctx.settings, ctx.redis), cert_id, timeout)
+            enqueue_stored(make_background_queue(ctx.settings, ctx.redis), cert_id, timeout)
         return stored
     result["conflict"] = "the head kept moving; nothing stored"
     return None
@@ -809,16 +841,23 @@ def on_rq_stopped(rq_job: Any, connection: Any) -> None:
         )
 
 
+def _new_meta_actions(changes: dict[str, Any]) -> list[str]:
+    """The meta-actions a commit's `changes` added or changed."""
+    metas = changes.get("meta_actions") or {}
+    names = list(metas.get("added", []))
+    names += [c["name"] for c in metas.get("changed", []) if c["name"] not in names]
+    return names
+
+
 def _certify_later(ctx: Context, domain: str, number: int) -> str | None:
     """Enqueue the certify job of the version just committed (its id; None if off or if it
     could not be made: the version stands, uncertified)."""
-    from domains_store.db.queue import make_queue
+    from domains_store.db.queue import make_background_queue
 
     with ctx.sessions() as s:
         scene = get_domain(s, domain).scene
-    return enqueue_certify(
-        ctx.sessions, make_queue(ctx.settings, ctx.redis), ctx.settings, domain, scene, number
-    )
+    queue = make_background_queue(ctx.settings, ctx.redis)
+    return enqueue_certify(ctx.sessions, queue, ctx.settings, domain, scene, number)
 
 
 def executions(
@@ -978,6 +1017,132 @@ def _run_certify(
         f"({data['planned']} of {data['sampled']} sampled goals planned; {sound})"
     )
     result = {"outcome": "certified", "message": message, "version": number, "soundness": data}
+    progress({"type": "result", **result})
+    return JobStatus.SUCCEEDED, result, None
+
+
+def _run_practice(
+    ctx: Context, job_id: str, progress: Progress, stop: threading.Event
+) -> tuple[JobStatus | None, dict[str, Any] | None, str | None]:
+    """A practice job: the sibling goals of the meta-actions it names, explored with the
+    domain's head knowledge (`workers.practice.practise`); what verifies is committed as one
+    new version, whose message says what was practised. Every goal tried is recorded, and one
+    that failed is not tried again for the same action definition."""
+    from domains_store.db.evidence import action_definition
+    from domains_store.db.models import PracticeAttempt
+    from scenarios.knowledge import scene_kb as initial_kb
+    from workers.explore.observation import observe_state
+    from workers.explore.scene_info import scene_vocabulary, volatile_predicates
+    from workers.explore.verification import Verifier, WorldPool
+    from workers.planning import make_checkers, make_planner
+    from workers.practice import practise
+    from workers.worlds import open_scene
+
+    with ctx.sessions() as s:
+        job = s.get(Job, job_id)
+        assert job is not None
+        request = dict(job.request)
+        domain_name, scene = job.domain, job.scene
+        head = head_version(s, get_domain(s, domain_name))
+        if head is None:
+            raise JobError(f"domain {domain_name!r} has no version to practise")
+        kb, base = with_current_skills(load_kb(head)), head.number
+        tried = {
+            (a, d, g)
+            for a, d, g in s.execute(
+                select(
+                    PracticeAttempt.action, PracticeAttempt.definition, PracticeAttempt.goal
+                ).where(PracticeAttempt.domain == domain_name, PracticeAttempt.ok.is_(False))
+            ).all()
+        }
+    names = [n for n in request.get("actions", []) if kb.domain.meta_action(str(n)) is not None]
+    seed = int(request.get("seed", 0))
+    budget = float(request.get("budget_s", ctx.settings.practice_budget_s))
+    progress({"type": "phase", "phase": "practising", "actions": names, "version": base})
+    world, scene_kb = open_scene(scene, None, seed)
+
+    def open_variant(name: str) -> tuple[Any, KnowledgeBase]:
+        return open_scene(scene, name or None, seed)
+
+    pool = WorldPool(open_variant)
+    planner = make_planner(ctx.settings.planner)
+    checkers = make_checkers(ctx.settings.soundness_planner_names())
+    definitions = {n: action_definition(kb.domain, n) for n in names}
+    attempts: list[tuple[str, str, bool]] = []
+    count = [0]
+
+    def on_goal(action: str, goal: str, status: str) -> None:
+        count[0] += 1
+        ok = status in ("learned", "solved_by_planning")
+        attempts.append((action, goal, ok))
+        progress(
+            {"type": "iteration", "iteration": count[0], "action": action, "goal": goal,
+             "outcome": status}
+        )  # fmt: skip
+
+    try:
+        initial = world.save()
+        pool.register("", world, initial, scene_kb)
+        volatile = volatile_predicates(kb)
+        verifier = Verifier(pool, planner, volatile, checkers=checkers)
+        work = kb.on_scene_objects(scene_kb)
+        init = observe_state(world, work, sorted(o for o, _ in work.all_objects()), volatile)
+        report = practise(
+            kb,
+            world,
+            initial,
+            names,
+            vocabulary=scene_vocabulary(kb),
+            scene_types=frozenset(t.name for t in initial_kb(scene).domain.types),
+            budget_s=budget,
+            planner=planner,
+            verifier=verifier,
+            seed=seed,
+            skip=lambda a, g: (a, definitions.get(a, ""), g) in tried,
+            scene_kb=scene_kb,
+            init=init,
+            protect=_planned_goals(ctx, domain_name, base),
+            on_goal=on_goal,
+            should_stop=stop.is_set,
+        )
+        _store_evidence(ctx, job_id, domain_name, kb, base, verifier)
+    finally:
+        pool.close()
+        planner.close()
+        for c in checkers:
+            c.close()
+        world.close()
+    with ctx.sessions() as s:
+        s.add_all(
+            PracticeAttempt(
+                domain=domain_name,
+                action=a,
+                definition=definitions.get(a, ""),
+                goal=g,
+                ok=ok,
+                job_id=job_id,
+                version=base,
+            )
+            for a, g, ok in attempts
+        )
+        s.commit()
+    result: dict[str, Any] = {
+        "outcome": "practised",
+        "message": report.message,
+        "version": base,
+        "practice": report.to_json(),
+    }
+    if stop.is_set():
+        return JobStatus.CANCELLED, {**result, "outcome": "cancelled"}, None
+    if report.changed and report.kb != kb:
+        committed = _commit_verified(
+            ctx, job_id, PRACTICE, request, kb, base, report.kb, result, verifier, progress,
+            message=report.message,
+        )  # fmt: skip
+        if committed is not None:
+            progress({"type": "result", **committed})
+            return None, None, None
+        result["message"] += f"; not stored: {result.pop('conflict', 'a conflict')}"
     progress({"type": "result", **result})
     return JobStatus.SUCCEEDED, result, None
 

@@ -8,6 +8,7 @@ from fastapi import APIRouter, HTTPException, Path, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import PlainTextResponse, Response
 from sqlalchemy import select
+from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session
 
 from app.deps import Authorized, ServicesDep, SessionDep
@@ -19,6 +20,7 @@ from app.schemas import (
     DomainPage,
     EvidenceOut,
     JobAccepted,
+    PracticeIn,
     RestoreIn,
     RestoreOut,
     SoundnessOut,
@@ -28,7 +30,7 @@ from app.schemas import (
 )
 from app.state import Services
 from app.submissions import create_domain
-from domains_store.db.background import enqueue_certify
+from domains_store.db.background import enqueue_certify, enqueue_stored, practice_job
 from domains_store.db.diff import changes, pddl_diff
 from domains_store.db.evidence import evidence_of, soundness_of
 from domains_store.db.models import Domain, DomainVersion, VersionSoundness
@@ -299,7 +301,7 @@ def certify_version(
     if services.settings.certify_samples <= 0:
         raise HTTPException(409, "certification is off (METASKILL_CERTIFY_SAMPLES=0)")
     job_id = enqueue_certify(
-        services.sessions, services.queue, services.settings, d.name, d.scene, number
+        services.sessions, services.background_queue, services.settings, d.name, d.scene, number
     )
     if job_id is None:
         raise HTTPException(503, "the certify job could not be stored")
@@ -308,6 +310,60 @@ def certify_version(
         status="queued",
         status_url=f"/jobs/{job_id}",
         events_url=f"/jobs/{job_id}/events",
+    )
+
+
+@router.post(
+    "/{name}/versions/{number}/practice",
+    status_code=202,
+    response_model=JobAccepted,
+    responses=errors(
+        {
+            **BODY,
+            **TOKEN,
+            404: _NO_VERSION,
+            409: "Practice is off (METASKILL_PRACTICE_BUDGET_S=0 and no budget given).",
+            422: "A bad name or number, or an action the version does not have.",
+            503: "The job could not be stored.",
+            **DATABASE,
+        }
+    ),
+    dependencies=[Authorized],
+)
+def practice_version(
+    name: DomainName,
+    number: Number,
+    services: ServicesDep,
+    session: SessionDep,
+    body: PracticeIn | None = None,
+) -> JobAccepted:
+    """Practise learned actions of the version: a `practice` job explores each one's sibling
+    goals (its effects with other objects of the kinds it was learned with) with the head
+    knowledge and commits what verifies as one new version (after a user's job learns, this
+    runs by itself for what it added or changed)."""
+    d = _domain(session, name)
+    kb = load_kb(_version(session, d, number))
+    have = [m.name for m in kb.domain.meta_actions]
+    actions = list(body.actions) if body is not None and body.actions else have
+    unknown = [a for a in actions if a not in have]
+    if unknown:
+        raise HTTPException(422, f"version {number} has no meta-action {unknown[0]!r}")
+    budget = body.budget_s if body is not None else None
+    job = practice_job(d.name, d.scene, number, actions, services.settings, budget)
+    if job is None:
+        raise HTTPException(409, "practice is off (METASKILL_PRACTICE_BUDGET_S=0)")
+    try:
+        with services.sessions() as s:
+            s.add(job)
+            s.commit()
+    except DBAPIError:
+        raise HTTPException(503, "the practice job could not be stored") from None
+    enqueue_stored(services.background_queue, job.id, job.timeout_s)
+    return JobAccepted(
+        job_id=job.id,
+        status="queued",
+        status_url=f"/jobs/{job.id}",
+        events_url=f"/jobs/{job.id}/events",
     )
 
 

@@ -71,7 +71,7 @@ def list_jobs(
     status: JobStatusName | None = None,
     outcome: JobOutcomeName | None = None,
     domain: Annotated[str | None, Query(pattern=NAME_PATTERN)] = None,
-    kind: Annotated[str | None, Query(pattern=r"^(goal|demonstration|certify)$")] = None,
+    kind: Annotated[str | None, Query(pattern=r"^(goal|demonstration|certify|practice)$")] = None,
     offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
 ) -> JobPage:

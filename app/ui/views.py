@@ -149,13 +149,21 @@ def job_row(job: Job) -> JobRow:
         scene=job.scene,
         status=job.status,
         outcome=job.outcome,
-        goal=str(request.get("goal", ""))
-        or (f"certify v{request.get('version')}" if job.kind == "certify" else ""),
+        goal=str(request.get("goal", "")) or _background_goal(job.kind, request),
         method=str(request.get("method", "")),
         created_at=job.created_at,
         finished_at=job.finished_at,
         result_version=job.result_version,
     )
+
+
+def _background_goal(kind: str, request: dict[str, Any]) -> str:
+    """What a job the service gave itself is about, for the lists."""
+    if kind == "certify":
+        return f"certify v{request.get('version')}"
+    if kind == "practice":
+        return f"practise {', '.join(map(str, request.get('actions', [])))}"
+    return ""
 
 
 def recent_jobs(

@@ -21,6 +21,7 @@ log = logging.getLogger(__name__)
 
 #: the kinds of job the service makes itself
 CERTIFY = "certify"
+PRACTICE = "practice"
 
 
 def certify_request(domain: str, scene: str, number: int, settings: Settings) -> dict[str, Any]:
@@ -52,6 +53,44 @@ def certify_job(domain: str, scene: str, number: int, settings: Settings) -> Job
         progress={},
         base_version=number,
         timeout_s=settings.certify_budget_s + settings.job_margin_s,
+        rq_id=job_id,
+        created_at=utcnow(),
+    )
+
+
+def practice_job(
+    domain: str,
+    scene: str,
+    number: int,
+    actions: list[str],
+    settings: Settings,
+    budget_s: float | None = None,
+) -> Job | None:
+    """The row of a queued `practice` job for the meta-actions `actions` version `number`
+    added or changed (not added to a session), `budget_s` seconds for each (default
+    METASKILL_PRACTICE_BUDGET_S); None if that is 0 (practice off) or nothing is named."""
+    budget = settings.practice_budget_s if budget_s is None else budget_s
+    if budget <= 0 or not actions:
+        return None
+    job_id = str(uuid.uuid4())
+    return Job(
+        id=job_id,
+        kind=PRACTICE,
+        domain=domain,
+        scene=scene,
+        status=JobStatus.QUEUED.value,
+        request={
+            "domain": domain,
+            "scene": scene,
+            "version": number,
+            "actions": list(actions),
+            "budget_s": budget,
+            "seed": 0,
+            "goal": "",
+        },
+        progress={},
+        base_version=number,
+        timeout_s=budget * len(actions) + settings.job_margin_s,
         rq_id=job_id,
         created_at=utcnow(),
     )

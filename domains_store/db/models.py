@@ -79,6 +79,8 @@ class JobOutcome(enum.StrEnum):
     CANCELLED = "cancelled"
     #: a certify job stored the soundness report of its version
     CERTIFIED = "certified"
+    #: a practice job tried its actions' sibling goals (whatever it kept)
+    PRACTISED = "practised"
 
 
 class Domain(Base):
@@ -132,7 +134,7 @@ class Job(Base):
     )
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True)
-    kind: Mapped[str] = mapped_column(String(20))  # goal | demonstration | certify
+    kind: Mapped[str] = mapped_column(String(20))  # goal | demonstration | certify | practice
     domain: Mapped[str] = mapped_column(String(100))
     scene: Mapped[str] = mapped_column(String(100))
     status: Mapped[str] = mapped_column(String(20), default=JobStatus.QUEUED.value)
@@ -211,4 +213,25 @@ class ActionEvidence(Base):
     goal: Mapped[str] = mapped_column(Text, default="")
     step: Mapped[str] = mapped_column(Text, default="")
     reason: Mapped[str] = mapped_column(Text, default="")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class PracticeAttempt(Base):
+    """A sibling goal a `practice` job tried for a learned action (its definition, as in
+    `ActionEvidence`): reached or not. One that failed is not tried again for the same
+    definition."""
+
+    __tablename__ = "practice_attempts"
+    __table_args__ = (
+        Index("ix_practice_attempts_domain_action", "domain", "action", "definition"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    domain: Mapped[str] = mapped_column(String(100))
+    action: Mapped[str] = mapped_column(String(100))
+    definition: Mapped[str] = mapped_column(String(32))
+    goal: Mapped[str] = mapped_column(Text)
+    ok: Mapped[bool] = mapped_column(Boolean)
+    job_id: Mapped[str | None] = mapped_column(String(36), nullable=True)
+    version: Mapped[int | None] = mapped_column(Integer, nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)

@@ -44,6 +44,29 @@ def make_queue(settings: Settings, redis: Redis) -> Queue:
     )
 
 
+#: Kinds of job the service gives itself (`domains_store.db.background`): they wait on a queue of
+#: their own, behind the users' goals and demonstrations (a worker takes from the first of its
+#: queues that has work).
+BACKGROUND_KINDS = frozenset({"certify", "practice"})
+
+
+def make_background_queue(settings: Settings, redis: Redis) -> Queue:
+    """The queue of the service's own jobs (`<prefix>-background`), as `make_queue`."""
+    return Queue(
+        f"{settings.queue_name}-background",
+        connection=redis,
+        serializer=JSONSerializer,
+        default_timeout=int(settings.max_budget_s + settings.job_margin_s),
+    )
+
+
+def queue_for(kind: str, settings: Settings, redis: Redis) -> Queue:
+    """The queue a job of `kind` waits on."""
+    if kind in BACKGROUND_KINDS:
+        return make_background_queue(settings, redis)
+    return make_queue(settings, redis)
+
+
 class JobSpec(NamedTuple):
     """A job to put on the queue: its row's id, the RQ id of this copy, its RQ timeout."""
 

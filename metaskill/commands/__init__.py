@@ -12,5 +12,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "service",
     "lifelong",
     "soundness",
+    "practice",
     "bench_ui",
 )

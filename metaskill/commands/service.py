@@ -330,15 +330,16 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         import workers.planning
         import workers.worlds  # noqa: F401
         from domains_store.db.lifecycle import workers_alive_key
-        from domains_store.db.queue import make_queue
+        from domains_store.db.queue import make_background_queue, make_queue
         from domains_store.settings import Settings
         from workers.rqworker import GracefulWorker
 
         settings = Settings()
         redis = Redis.from_url(settings.resolved_redis_url())
         queue = make_queue(settings, redis)
+        # the users' jobs first; the service's own (certify, practice) when none waits
         w = GracefulWorker(
-            [queue],
+            [queue, make_background_queue(settings, redis)],
             connection=redis,
             serializer=JSONSerializer,
             name=name,

@@ -99,6 +99,9 @@ def settings_env(settings: Settings) -> dict[str, str]:
             "METASKILL_RECONCILE_S": str(settings.reconcile_interval_s),
             "METASKILL_CANCEL_GRACE_S": str(settings.cancel_grace_s),
             "METASKILL_JOB_MARGIN_S": str(settings.job_margin_s),
+            # the service's own jobs after each commit stay short in the tests
+            "METASKILL_PRACTICE_BUDGET_S": "5",
+            "METASKILL_CERTIFY_SAMPLES": "6",
             "PYTHONPATH": str(REPO),
         }
     )

@@ -408,3 +408,107 @@ def test_a_plan_that_fails_refines_the_failing_action(client: TestClient, worker
     # the UI's diff names the job that made v3
     page = client.get(f"/ui/domains/{domain}/diff", params={"from": 2, "to": 3}).text
     assert job["id"][:8] in page and "added precondition (not (closed ?c))" in page
+
+
+def test_a_learned_action_is_practised_on_its_siblings(
+    client: TestClient, workers: Workers
+) -> None:
+    domain = new_domain(client.app.state.services, "practice")
+    job = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
+    assert job["outcome"] == "learned", job
+    practice_id = job["result"]["practice_job"]
+    assert practice_id, "what a user's job learned is practised"
+    practice = wait_job(client, practice_id, 240)
+    assert practice["kind"] == "practice" and practice["status"] == "succeeded", practice
+    assert practice["outcome"] == "practised"
+    done = practice["result"]["practice"]["actions"]
+    tried = [g for a in done for g in a["ok"] + a["failed"]]
+    ok = [g for a in done for g in a["ok"]]
+    assert tried and ok, done
+    assert practice["result"]["message"].startswith("practised ")
+    # what verified is one new version, named after what was practised, and planning alone
+    # now reaches a sibling the user never asked for
+    version = practice["result_version"]
+    assert version == 3, practice
+    v = client.get(f"/domains/{domain}/versions/{version}").json()
+    assert v["message"].startswith("practised ") and v["job_id"] == practice_id
+    again = wait_job(client, submit(client, domain=domain, goal=ok[0], budget_s=30), 120)
+    assert again["outcome"] == "solved_by_planning", again
+    # practice does not practise what practice kept
+    assert "practice_job" not in practice["result"]
+    # every sibling tried is recorded with how it went
+    from sqlalchemy import select
+
+    from domains_store.db.models import PracticeAttempt
+
+    with client.app.state.services.sessions() as session:
+        rows = session.scalars(
+            select(PracticeAttempt).where(PracticeAttempt.job_id == practice_id)
+        ).all()
+    assert sorted(r.goal for r in rows if r.ok) == sorted(ok)
+    listed = client.get("/jobs", params={"domain": domain, "kind": "practice"}).json()
+    assert [j["id"] for j in listed["items"]] == [practice_id]
+    bad = client.post(f"/domains/{domain}/versions/{version}/practice", json={"actions": ["x"]})
+    assert bad.status_code == 422
+
+
+def test_a_sibling_that_failed_is_not_practised_again(client: TestClient, workers: Workers) -> None:
+    from dataclasses import replace
+
+    from domains_store.db.evidence import action_definition
+    from domains_store.db.models import PracticeAttempt
+    from domains_store.db.store import commit_version
+    from domains_store.model import (
+        Action,
+        GoalRecord,
+        MetaAction,
+        MetaStep,
+        Param,
+        TypeDef,
+        neg,
+        pos,
+    )
+    from scenarios.knowledge import scene_kb
+
+    services = client.app.state.services
+    domain = new_domain(services, "nopractice")
+    kb = scene_kb("pantry")
+    # learned for the cube into container1: its types fit those two alone
+    action = Action(
+        "put-inside-9",
+        (Param("?i", "item-cube1-9"), Param("?c", "container-c1-9")),
+        (pos("holding", "?i"), neg("closed", "?c")),
+        (pos("inside", "?c", "?i"), pos("hand-empty"), neg("holding", "?i")),
+    )
+    meta = MetaAction(action, (MetaStep("put-in", (("?i", "?i"), ("?c", "?c"))),))
+    domain_kb = kb.domain.with_types(
+        (TypeDef("item-cube1-9", "item"), TypeDef("container-c1-9", "container"))
+    ).with_meta_action(meta)
+    learned = replace(
+        kb, domain=domain_kb, goals=(GoalRecord((pos("inside", "container1", "cube1"),)),)
+    )
+    learned = learned.with_object_types("cube1", ["item-cube1-9"]).with_object_types(
+        "container1", ["container-c1-9"]
+    )
+    commit_version(services.sessions, domain, learned, base_number=1, message="put-inside-9")
+    gone = "(inside container2 duck)"
+    with services.sessions() as session:
+        session.add(
+            PracticeAttempt(
+                domain=domain,
+                action="put-inside-9",
+                definition=action_definition(domain_kb, "put-inside-9"),
+                goal=gone,
+                ok=False,
+                job_id=None,
+                version=2,
+            )
+        )
+        session.commit()
+    r = client.post(f"/domains/{domain}/versions/2/practice", json={"budget_s": 60})
+    assert r.status_code == 202, r.text
+    practice = wait_job(client, r.json()["job_id"], 240)
+    (done,) = practice["result"]["practice"]["actions"]
+    assert done["skipped"] == [gone], done
+    assert gone not in done["ok"] + done["failed"]
+    assert done["ok"], "the other siblings were practised"

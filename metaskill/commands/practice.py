@@ -1,0 +1,109 @@
+"""`metaskill practice`: a knowledge base's learned actions tried on their sibling goals."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from metaskill.cli_common import check_clock, emit, fail, load_knowledge, say
+from metaskill.progress import ProgressLine, wanted
+
+
+def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    @app.command("practice")
+    def practice_cmd(
+        kb_file: Annotated[Path, typer.Option("--kb", help="Knowledge base JSON to practise.")],
+        budget: Annotated[
+            float, typer.Option(help="Seconds for each action's sibling goals.", min=0.01)
+        ] = 120.0,
+        actions: Annotated[
+            str, typer.Option(help="Comma-separated meta-actions (default: all).")
+        ] = "",
+        out: Annotated[
+            Path | None, typer.Option(help="Write the knowledge after practice (JSON).")
+        ] = None,
+        method: Annotated[str, typer.Option(help="Method that explores the siblings.")] = "OFL",
+        seed: Annotated[
+            int, typer.Option(help="Seed of the first sibling; later ones follow.")
+        ] = 0,
+        clock: Annotated[
+            str, typer.Option(help="What --budget counts: 'wall', 'cpu' or 'work'.")
+        ] = "wall",
+        as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+    ) -> None:
+        """Explore each learned action's sibling goals (its effects with other objects of the
+        kinds it was learned with) with the knowledge so far, keeping what verifies; print what
+        was practised."""
+        from domains_store.defaults import DEFAULT_SCENE
+        from domains_store.methods import METHOD_NAMES
+        from domains_store.serialize import dumps
+        from scenarios.knowledge import scene_kb
+        from workers.explore.observation import observe_state
+        from workers.explore.scene_info import scene_opener, scene_vocabulary, volatile_predicates
+        from workers.explore.verification import Verifier, WorldPool
+        from workers.planning import make_checkers, make_planner
+        from workers.practice import practise
+        from workers.worlds import open_scene
+
+        check_clock(clock)
+        if method.upper() not in METHOD_NAMES:
+            fail(f"unknown method {method!r}; known: {', '.join(METHOD_NAMES)}")
+        kb = load_knowledge(kb_file, None, None, None, DEFAULT_SCENE)
+        assert kb is not None
+        have = [m.name for m in kb.domain.meta_actions]
+        names = [a.strip() for a in actions.split(",") if a.strip()] or have
+        unknown = [a for a in names if a not in have]
+        if unknown:
+            fail(f"the knowledge has no meta-action {unknown[0]!r}; it has: {', '.join(have)}")
+        opener = scene_opener(kb)
+        if opener is None:
+            fail(f"the knowledge names no scene this installation has ({kb.scene!r})")
+        world, skb = open_scene(kb.scene)
+        pool = WorldPool(opener)
+        planner = make_planner()
+        checkers = make_checkers()
+        line = ProgressLine(wanted(as_json), "practice", None, "goals")
+        try:
+            initial = world.save()
+            pool.register("", world, initial, skb)
+            volatile = volatile_predicates(kb)
+            work = kb.on_scene_objects(skb)
+            init = observe_state(world, work, sorted(o for o, _ in work.all_objects()), volatile)
+            with line:
+                report = practise(
+                    kb,
+                    world,
+                    initial,
+                    names,
+                    vocabulary=scene_vocabulary(kb),
+                    scene_types=frozenset(t.name for t in scene_kb(kb.scene).domain.types),
+                    budget_s=budget,
+                    planner=planner,
+                    verifier=Verifier(pool, planner, volatile, checkers=checkers),
+                    method=method.upper(),
+                    seed=seed,
+                    clock=clock,
+                    scene_kb=skb,
+                    init=init,
+                    on_goal=lambda a, g, o: line.update(advance=1, last=f"{a} {g} {o}"),
+                )
+        finally:
+            pool.close()
+            planner.close()
+            for c in checkers:
+                c.close()
+            world.close()
+        if out is not None:
+            out.write_text(dumps(report.kb))
+        data = report.to_json()
+        if as_json:
+            emit({**data, **({"out": str(out)} if out is not None else {})})
+            return
+        for a in data["actions"]:
+            say(f"{a['message']} ({a['time_s']:.1f} s)")
+            for g in a["skipped"]:
+                say(f"  skipped {g}")
+        if out is not None:
+            say(f"wrote {out}")
