@@ -77,6 +77,23 @@ def entity_types(spec: RearrangementScene) -> dict[str, tuple[str, ...]]:
     return out
 
 
+@functools.lru_cache(maxsize=32)
+def entity_models(scene_name: str) -> dict[str, str]:
+    """What each entity of a simulated scene is made as (its spec's `model`: `container`,
+    `shelf`, `urdf`, ...; a drawer: `drawer`); empty for a physics-free scene. Practice takes
+    a piece of furniture's siblings among furniture made alike (the other container)."""
+    scene = get_scene(scene_name)
+    if scene.kind != "pybullet":
+        return {}
+    spec = load_rearrangement(scene)
+    out: dict[str, str] = {}
+    for obj in spec.objects:
+        out[obj.name] = obj.model
+        for drawer in obj.drawers:
+            out[drawer.name] = "drawer"
+    return out
+
+
 def sim_kb(
     domain: Domain, object_types: dict[str, tuple[str, ...]], scene: SceneInfo
 ) -> KnowledgeBase:

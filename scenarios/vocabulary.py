@@ -46,6 +46,10 @@ class SceneVocabulary:
     volatile_predicates: tuple[str, ...]
     #: predicates precondition discovery may consider (empty: all)
     discovery_predicates: tuple[str, ...]
+    #: the binary predicate (container, contained) that holds when one object's box lies in
+    #: another's (`inside`): a goal of it is feasible only for an object that fits as it stands
+    #: (practice proposes no other); empty: none
+    containment_predicate: str = ""
 
     @classmethod
     def conventions(cls, **given: Any) -> SceneVocabulary:
@@ -91,6 +95,7 @@ _CONVENTIONS: dict[str, Any] = {
     "denylist": (),
     "volatile_predicates": (),
     "discovery_predicates": (),
+    "containment_predicate": "",
 }
 
 #: the vocabulary of a scene that declares none (and of domains outside the catalog)

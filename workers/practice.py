@@ -32,8 +32,11 @@ from workers.world import GeometricWorld, World
 
 log = logging.getLogger(__name__)
 
-#: the size ratio within which an object may stand in for another (as generalization's)
-SIZE_RATIO = 3.0
+#: the size ratio within which an object may stand in for another as a sibling: tighter than
+#: generalization's 3 (which lets an object *play a part* of a plan), since a sibling goal is
+#: to be reached as the original was (the tall box, 2.2 times the cube's height, is not its
+#: sibling; the can, 1.7 times, is)
+SIZE_RATIO = 2.0
 #: siblings practised per action at most
 MAX_SIBLINGS = 12
 
@@ -58,20 +61,42 @@ def _siblings_of(
     learned: Sequence[str],
     scene_types: frozenset[str],
     ratio: float,
+    models: dict[str, str],
 ) -> tuple[str, ...]:
     """The objects that may stand in for those `learned` with: one of their kinds in the
-    scene's words, and (in a world with geometry) of a like size to one of them."""
+    scene's words; furniture (what cannot be grasped) made alike (`models`: the other
+    container, not the shelf); anything else (in a world with geometry) of a like size to one
+    of them."""
     kinds = {_kinds(kb, o, scene_types) for o in learned}
+    made = {models[o] for o in learned if o in models}
     boxes = [b for b in (_box(world, o) for o in learned) if b is not None]
+    h = kb.domain.hierarchy
     out = []
-    for obj, _ in kb.objects:
+    for obj, types in kb.objects:
         if obj in kb.position_index or _kinds(kb, obj, scene_types) not in kinds:
             continue
-        box = _box(world, obj)
-        if boxes and box is not None and not any(similar_size(box, b, ratio) for b in boxes):
-            continue
+        graspable = any(h.known(t) and h.is_subtype(t, "item-graspable") for t in types)
+        if not graspable and made and obj in models:
+            if models[obj] not in made:
+                continue
+        else:
+            box = _box(world, obj)
+            if boxes and box is not None and not any(similar_size(box, b, ratio) for b in boxes):
+                continue
         out.append(obj)
     return tuple(sorted(out))
+
+
+def _fits(world: World, container: str, obj: str) -> bool:
+    """True if `obj`'s box, standing as it does, fits `container`'s: no taller, and its two
+    level extents within the container's (turned as needed). True without geometry."""
+    a, b = _box(world, container), _box(world, obj)
+    if a is None or b is None:
+        return True
+    ca = sorted((a[1][k] - a[0][k] for k in range(2)), reverse=True)
+    cb = sorted((b[1][k] - b[0][k] for k in range(2)), reverse=True)
+    height = (b[1][2] - b[0][2]) <= (a[1][2] - a[0][2])
+    return height and all(x <= y for x, y in zip(cb, ca, strict=True))
 
 
 def sibling_goals(
@@ -84,11 +109,15 @@ def sibling_goals(
     ratio: float = SIZE_RATIO,
 ) -> list[tuple[Literal, ...]]:
     """The one-literal goals meta-action `name`'s positive effects (of the discovery predicates)
-    name with siblings of the objects it was learned with; none that `kb` records, that holds
-    in `init`, or that names one object twice. Sorted."""
+    name with siblings of the objects it was learned with (`_siblings_of`); none that `kb`
+    records, that holds in `init`, that names one object twice, or that puts an object into a
+    container it does not fit (the vocabulary's containment predicate). Sorted."""
     meta = kb.domain.meta_action(name)
     if meta is None:
         return []
+    from scenarios.knowledge import entity_models
+
+    models = entity_models(kb.scene) if kb.scene else {}
     wanted = set(vocabulary.discovery_predicates) or {
         p.name for p in kb.domain.predicates if p.name not in vocabulary.volatile_predicates
     }
@@ -107,9 +136,15 @@ def sibling_goals(
                 break
             else:
                 learned = kb.objects_of_type(types[term])
-                pools.append(_siblings_of(kb, world, learned, scene_types, ratio))
+                pools.append(_siblings_of(kb, world, learned, scene_types, ratio, models))
         for combo in itertools.product(*pools) if pools else ():
             if len(set(combo)) < len(combo):
+                continue
+            if (
+                eff.atom.predicate == vocabulary.containment_predicate
+                and len(combo) == 2
+                and not _fits(world, combo[0], combo[1])
+            ):
                 continue
             goal = (Literal(Atom(eff.atom.predicate, combo), True),)
             if goal in recorded or goal[0].atom in init:

@@ -6,8 +6,9 @@ is committed, its verifier checks that for the goals it must reach (`Verifier.ch
 `certify` (the `certify` job) samples goals from the version's own language, beyond those it
 was checked on:
 
-- each meta-action's positive effects (of the scene's discovery predicates) with other objects
-  of its parameters' kinds (the cube's part played by the duck), in the base scene;
+- each meta-action's sibling goals (`practice.sibling_goals`: its positive effects with other
+  objects of the kinds it was learned with, the cube's part played by the duck), in the base
+  scene;
 - the goals the version records, and conjunctions of two of them (same variant).
 
 Each goal is planned from the observed initial state by the robot's planner and the checkers;
@@ -26,7 +27,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from domains_store.model import Atom, GoalRecord, KnowledgeBase, Literal
+from domains_store.model import GoalRecord, KnowledgeBase, Literal
 from scenarios.vocabulary import SceneVocabulary
 from workers.explore.observation import observe_state
 from workers.explore.verification import (
@@ -39,6 +40,8 @@ from workers.explore.verification import (
     plan_fingerprint,
 )
 from workers.planning.base import Planner, PlanningTask
+from workers.practice import sibling_goals
+from workers.world import World
 
 log = logging.getLogger(__name__)
 
@@ -121,64 +124,36 @@ class SoundnessReport:
         }
 
 
-def _kinds(kb: KnowledgeBase, obj: str, scene_types: frozenset[str]) -> frozenset[str]:
-    """What `obj` is in the scene's own words: its types the scene's initial domain declares
-    (a loose item: item, item-graspable, item-loose), without what was learned of it."""
-    return frozenset(t for t in kb.object_types.get(obj, ()) if t in scene_types)
-
-
-def _pool(kb: KnowledgeBase, type_name: str, scene_types: frozenset[str]) -> tuple[str, ...]:
-    """The objects that may fill a parameter of (learned) type `type_name`: every object of the
-    same kind in the scene's words as one that has the type (the other loose items for the
-    cube's part, the other furniture for the container's), sorted."""
-    learned = kb.objects_of_type(type_name)
-    kinds = {_kinds(kb, o, scene_types) for o in learned}
-    return tuple(sorted(o for o, _ in kb.objects if _kinds(kb, o, scene_types) in kinds))
-
-
 def effect_goals(
     kb: KnowledgeBase,
+    world: World,
     scene_types: frozenset[str],
     vocabulary: SceneVocabulary,
     init: frozenset[Any] = frozenset(),
 ) -> list[tuple[Literal, ...]]:
-    """One-literal goals from the meta-actions' positive effects of the discovery predicates
-    (all predicates but the volatile ones if the scene names none), each parameter taking every
-    object of the kind of the objects it was learned with (`_pool`; positions excepted: a
-    learned position belongs to its action); goals true in `init` and literals naming one
-    object twice are left out. Sorted, no repeats."""
-    wanted = set(vocabulary.discovery_predicates) or {
-        p.name for p in kb.domain.predicates if p.name not in vocabulary.volatile_predicates
-    }
+    """The sibling goals of every meta-action of `kb` (`practice.sibling_goals`: its effects
+    with other objects of the kinds it was learned with), each once, sorted."""
     out: set[tuple[Literal, ...]] = set()
     for meta in kb.domain.meta_actions:
-        types = {p.name: p.type for p in meta.action.parameters}
-        for eff in meta.action.effects:
-            if not eff.positive or eff.atom.predicate not in wanted:
-                continue
-            pools: list[tuple[str, ...]] = []
-            for term in eff.atom.args:
-                if term not in types:
-                    pools.append((term,))
-                elif vocabulary.is_position_type(kb.domain, types[term]):
-                    pools = []
-                    break
-                else:
-                    pools.append(_pool(kb, types[term], scene_types))
-            if not pools:
-                continue
-            for combo in itertools.product(*pools):
-                if len(set(combo)) < len(combo):
-                    continue
-                lit = Literal(Atom(eff.atom.predicate, combo), True)
-                if lit.atom in init:
-                    continue
-                out.add((lit,))
+        out.update(sibling_goals(kb, world, meta.name, vocabulary, scene_types, init))
     return sorted(out)
+
+
+def compatible(a: Sequence[Literal], b: Sequence[Literal]) -> bool:
+    """True if goals `a` and `b` may hold together as far as their words tell: no literal of
+    one is the other's negation, and no object is the last term (what is put somewhere) of a
+    literal of each (the cube on the cupboard and in container1 are two places for one cube)."""
+    atoms = {(lit.atom, lit.positive) for lit in a}
+    if any((lit.atom, not lit.positive) in atoms for lit in b):
+        return False
+    moved_a = {lit.atom.args[-1] for lit in a if lit.positive and lit.atom.args}
+    moved_b = {lit.atom.args[-1] for lit in b if lit.positive and lit.atom.args}
+    return moved_a.isdisjoint(moved_b)
 
 
 def sample_goals(
     kb: KnowledgeBase,
+    world: World,
     scene_types: frozenset[str],
     vocabulary: SceneVocabulary,
     samples: int,
@@ -196,13 +171,13 @@ def sample_goals(
         for r in recorded[: max(1, samples // 3)]
     ]
     known = {r.key for r in kb.goals}
-    effects = [GoalRecord(g) for g in effect_goals(kb, scene_types, vocabulary, init)]
+    effects = [GoalRecord(g) for g in effect_goals(kb, world, scene_types, vocabulary, init)]
     effects = [g for g in effects if g.key not in known]
     rng.shuffle(effects)
     pairs = [
         GoalRecord(a.goal + tuple(x for x in b.goal if x not in a.goal), a.variant)
         for a, b in itertools.combinations(kb.goals, 2)
-        if a.variant == b.variant
+        if a.variant == b.variant and compatible(a.goal, b.goal)
     ]
     rng.shuffle(pairs)
     pools = [effects, pairs]
@@ -286,14 +261,15 @@ def certify(
     audited with `planners` (the robot's own first) in the pool's worlds."""
     t0 = time.perf_counter()
     base = pool.get("")
-    init: frozenset[Any] = frozenset()
-    if base is not None:
-        work = kb.on_scene_objects(base.scene_kb) if base.scene_kb is not None else kb
-        base.world.restore(base.initial_state)
-        names = sorted(o for o, _ in work.all_objects())
-        init = observe_state(base.world, work, names, volatile)
+    if base is None:
+        raise ValueError("certify needs the base scene's world")
+    work = kb.on_scene_objects(base.scene_kb) if base.scene_kb is not None else kb
+    base.world.restore(base.initial_state)
+    names = sorted(o for o, _ in work.all_objects())
+    init = observe_state(base.world, work, names, volatile)
     report = SoundnessReport(planners=tuple(p.name for p in planners))
-    for record, source in sample_goals(kb, scene_types, vocabulary, samples, seed, init):
+    picked = sample_goals(work, base.world, scene_types, vocabulary, samples, seed, init)
+    for record, source in picked:
         if should_stop is not None and should_stop():
             break
         audit = audit_goal(pool, kb, record, planners, volatile, source=source)

@@ -12,6 +12,115 @@ from metaskill.progress import ProgressLine, wanted
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    @bench_app.command("transfer")
+    def bench_transfer(
+        goals: Annotated[
+            Path | None,
+            typer.Option(
+                help="Curriculum file (as `bench lifelong`; default: the scenario table)."
+            ),
+        ] = None,
+        practice_s: Annotated[
+            float, typer.Option("--practice", help="Practice seconds per learned action.", min=0.0)
+        ] = 120.0,
+        budget: Annotated[
+            float, typer.Option(help="Seconds per curriculum goal.", min=1.0)
+        ] = 300.0,
+        conjunction_budget: Annotated[
+            float, typer.Option(help="Seconds to learn a conjunction planning misses.", min=1.0)
+        ] = 60.0,
+        seed: Annotated[int, typer.Option(help="Seed of the first goal.")] = 0,
+        clock: Annotated[
+            str, typer.Option(help="What the budgets count: 'wall', 'cpu' or 'work'.")
+        ] = "work",
+        separate: Annotated[
+            bool,
+            typer.Option("--separate", help="Also explore each sibling alone, without practice."),
+        ] = False,
+        out: Annotated[
+            Path | None, typer.Option(help="Write report.json, rows.jsonl, knowledge.json here.")
+        ] = None,
+        as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+    ) -> None:
+        """A curriculum, then sibling goals of what it learned (other objects, containers,
+        drawers) and conjunctions of two learned goals, each by planning alone before and after
+        practice; prints siblings, siblings_by_planning_before/after, conjunctions,
+        conjunctions_by_planning, practice_s, versions."""
+        import json
+
+        from domains_store.serialize import dumps
+        from metaskill.cli_common import read_text
+        from workers.bench.lifelong import CurriculumError, read_curriculum, table_curriculum
+        from workers.bench.transfer import run_transfer
+
+        check_clock(clock)
+        scene, curriculum = table_curriculum()
+        if goals is not None:
+            from scenarios.knowledge import scene_variants
+            from workers.worlds import open_scene
+
+            def kb_for(variant: str):  # type: ignore[no-untyped-def]
+                world, kb = open_scene(scene, variant or None)
+                world.close()
+                return kb
+
+            try:
+                curriculum = read_curriculum(
+                    read_text(goals, "curriculum"), kb_for, scene_variants(scene)
+                )
+            except CurriculumError as exc:
+                fail(f"{goals}: {exc}")
+        live = None
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            live = (out / "rows.jsonl").open("w")
+        line = ProgressLine(wanted(as_json), "transfer", None, "goals")
+
+        def on_row(r: dict[str, object]) -> None:
+            if live is not None:
+                live.write(json.dumps(r) + "\n")
+                live.flush()
+            line.update(advance=1, last=f"{r.get('stage')} {r.get('goal', '')}")
+
+        try:
+            with line:
+                report = run_transfer(
+                    scene,
+                    curriculum,
+                    practice_s=practice_s,
+                    budget_s=budget,
+                    conjunction_budget_s=conjunction_budget,
+                    seed=seed,
+                    clock=clock,
+                    separate=separate,
+                    on_row=on_row,
+                )
+        finally:
+            if live is not None:
+                live.close()
+        kb = report.pop("final_kb")
+        if out is not None:
+            (out / "knowledge.json").write_text(dumps(kb))
+            (out / "report.json").write_text(json.dumps(report, indent=2))
+        if as_json:
+            emit(report)
+            return
+        keys = (
+            "siblings",
+            "siblings_by_planning_before",
+            "siblings_by_planning_after",
+            "conjunctions",
+            "conjunctions_by_planning",
+            "conjunctions_learned_within_budget",
+            "practice_s",
+            "separate_s",
+            "versions",
+        )
+        for k in keys:
+            say(f"{k:36s} {report[k]}")
+        for name, t in report["practice_by_action"].items():
+            say(f"  practice {name:28s} {t:8.1f} s")
+
     @app.command("practice")
     def practice_cmd(
         kb_file: Annotated[Path, typer.Option("--kb", help="Knowledge base JSON to practise.")],

@@ -17,6 +17,8 @@ vocabulary:
   # domain forgets every other reach (forall deletes, not verified in execution)
   volatile_predicates: [in-reach]
   discovery_predicates: ["on", "inside", "open", "clear"]
+  # a goal (inside C O) is feasible only for an O whose box, as it stands, fits C's
+  containment_predicate: inside
 domain: domain.pddl
 time_step: 0.004166666666666667
 # pybullet's default; at 20 steps are 2.3x faster, but a run after restoreState no longer
