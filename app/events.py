@@ -192,6 +192,15 @@ EVENT_TYPES: tuple[EventType, ...] = (
         (("actions", "what was done to each action"), ("goal", "the recorded goal it broke")),
     ),
     EventType(
+        "parts",
+        "exploration",
+        "A goal of several literals: each literal, and whether planning with the knowledge "
+        "reaches it alone; those it does not are explored one at a time, then the whole goal "
+        "is verified. The result's message names what became of each (planned, learned, not "
+        "reached).",
+        (("literals", "per literal: `literal`, `reached_by_planning`"),),
+    ),
+    EventType(
         "counterexample",
         "exploration",
         "Another planner's plan with a candidate failed in execution, though the robot's own "

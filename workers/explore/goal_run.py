@@ -346,9 +346,23 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
     # each learned action is small and later ones can generalize from earlier ones. If
     # what was learned for the parts does not verify for the whole, the whole is explored.
     subgoals: list[tuple[Literal, ...]] = [request.goal]
+    #: what became of each literal of a goal of several: planned, learned, not reached
+    status: dict[str, str] = {}
     if case == "C1" and len(request.goal) > 1:
-        subgoals = [(lit,) for lit in request.goal if not run.plans(kb, (lit,))] or [request.goal]
+        planned = {str(lit): run.plans(kb, (lit,)) for lit in request.goal}
+        status = {k: "planned" if v else "not reached" for k, v in planned.items()}
+        run.emit(
+            "parts",
+            literals=[{"literal": k, "reached_by_planning": v} for k, v in planned.items()],
+        )
+        subgoals = [(lit,) for lit in request.goal if not planned[str(lit)]] or [request.goal]
     rounds = [subgoals] if subgoals == [request.goal] else [subgoals, [request.goal]]
+
+    def parts_said() -> str:
+        """`parts: A learned, B planned, C not reached` (empty for a goal of one literal)."""
+        if not status:
+            return ""
+        return "; parts: " + ", ".join(f"{k} {v}" for k, v in status.items())
     reached = False
     reasons: list[str] = []
     for parts in rounds:
@@ -360,6 +374,8 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
         ok = True
         for n, sub in enumerate(parts):
             if n and run.plans(current, sub):
+                if len(sub) == 1 and str(sub[0]) in status:
+                    status[str(sub[0])] = "planned"
                 continue
             left = cfg.budget_s - (now() - t_explore)
             if left <= 0:
@@ -377,6 +393,8 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
                 )
                 break
             current = result.kb
+            if len(sub) == 1 and str(sub[0]) in status:
+                status[str(sub[0])] = "learned"
             new_actions.extend(a for a in result.new_actions if a not in new_actions)
             changed.extend(a for a in result.changed_actions if a not in changed)
             sequence.extend(str(s) for s in result.sequence)
@@ -411,7 +429,7 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
             changed,
             run.metrics,
             message=f"case {case}, learned in phase {', '.join(phases)}; verified "
-            f"with {len(run.checks_done)} check(s)",
+            f"with {len(run.checks_done)} check(s){parts_said()}",
             sequence=sequence,
             reached=True,
             checks=list(run.checks_done),
@@ -419,4 +437,6 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
     why = "; ".join(reasons or ["no time left"])
     if run.rejections:
         why += f"; {len(run.rejections)} found but not verified, first: {run.rejections[0]}"
-    return GoalOutcome("not_learned", knowledge, message=f"case {case}: {why}", reached=reached)
+    return GoalOutcome(
+        "not_learned", knowledge, message=f"case {case}: {why}{parts_said()}", reached=reached
+    )

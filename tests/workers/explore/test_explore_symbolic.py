@@ -163,8 +163,42 @@ def test_multi_atom_goal_is_explored_atom_by_atom(planner) -> None:
     world, kb, goal, _, _ = damaged(
         "blocks-strips-typed", 1, "stack", "on", "(on d c) (on c b) (on b a)"
     )
-    out = run_goal(kb, world, GoalRequest(goal, budget_s=60, l_max=2), planner=planner)
+    events: list[dict] = []
+    out = run_goal(
+        kb, world, GoalRequest(goal, budget_s=60, l_max=2), planner=planner, on_event=events.append
+    )
     assert out.status == "learned" and out.solved_by_planning_after
+    # the events and the message name every literal and what became of it
+    (parts,) = [e for e in events if e["type"] == "parts"]
+    assert [p["literal"] for p in parts["literals"]] == [str(g) for g in goal]
+    explored = [e["goal"] for e in events if e["type"] == "extended"]
+    assert explored and all(len(g) == 1 for g in explored), "one literal at a time"
+    for lit in goal:
+        assert f"{lit} learned" in out.message or f"{lit} planned" in out.message, out.message
+
+
+def test_a_goal_of_two_learnable_literals_is_learned_part_by_part() -> None:
+    """Pantry: each literal alone is learnable; together they are explored one after the other
+    and the whole is verified by planning."""
+    from workers.worlds import open_scene
+
+    world, kb = open_scene("pantry")
+    goal = tuple(parse_literals("(inside container1 cube1) (inside container2 duck)"))
+    events: list[dict] = []
+    try:
+        out = run_goal(kb, world, GoalRequest(goal, budget_s=60), on_event=events.append)
+    finally:
+        world.close()
+    assert out.status == "learned", out.message
+    (parts,) = [e for e in events if e["type"] == "parts"]
+    assert {p["literal"]: p["reached_by_planning"] for p in parts["literals"]} == {
+        "(inside container1 cube1)": False,
+        "(inside container2 duck)": False,
+    }
+    assert "parts: (inside container1 cube1) learned, (inside container2 duck) " in out.message
+    assert [g.goal_text for g in out.kb.goals] == [
+        "(inside container1 cube1) (inside container2 duck)"
+    ]
 
 
 def test_demonstration_narrows_the_search(planner) -> None:
