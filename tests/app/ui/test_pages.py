@@ -451,3 +451,57 @@ def test_a_token_server_marks_its_pages(ui_settings: Settings) -> None:
         assert "t0k" not in html
         # pages read without it; changes need it, as over the API
         assert c.post("/domains/pantry/restore", json={"version": 1}).status_code == 401
+
+
+def test_the_services_own_jobs_and_a_versions_soundness_show(
+    client: TestClient, learned: str
+) -> None:
+    from domains_store.db.evidence import add_soundness
+
+    svc = services(client)
+    report = {
+        "sampled": 6,
+        "planned": 2,
+        "plans": 7,
+        "executed_ok": 6,
+        "sound": False,
+        "by_planner": {"fast-downward": {"planned": 2, "executed_ok": 2}},
+        "failures": [
+            {"goal": "(inside container2 lego)", "planner": "fd-shuffled", "message": "x"}
+        ],
+        "goals": [],
+    }
+    certify = _job(
+        client,
+        learned,
+        scene=SIM,
+        kind="certify",
+        status="succeeded",
+        outcome="certified",
+        request={"version": 2, "samples": 6, "goal": ""},
+        result={"outcome": "certified", "message": "version 2: 6 of 7 plans", "soundness": report},
+    )
+    practice = _job(
+        client,
+        learned,
+        scene=SIM,
+        kind="practice",
+        status="succeeded",
+        outcome="practised",
+        request={"version": 2, "actions": ["place-inside-1"], "budget_s": 5, "goal": ""},
+        result={"outcome": "practised", "message": "practised place-inside-1: lego ok"},
+    )
+    with svc.sessions() as s:
+        add_soundness(s, get_domain(s, learned), 2, certify, report)
+        s.commit()
+    for job_id, said in ((certify, "6 of 7 plans"), (practice, "practised place-inside-1")):
+        page = client.get(f"/ui/jobs/{job_id}")
+        assert page.status_code == 200, page.text
+        assert said in page.text
+    index = client.get(f"/ui/domains/{learned}").text
+    assert "1 of 7 plans failed" in index, "the timeline shows the figure"
+    assert "certify v2" in index and "practise place-inside-1" in index, "the jobs are listed"
+    diff = client.get(f"/ui/domains/{learned}/diff", params={"from": 1, "to": 2}).text
+    assert "1 of 7 plans failed" in diff and "not certified" in diff
+    jobs = client.get("/jobs", params={"domain": learned, "kind": "practice"}).json()
+    assert [j["id"] for j in jobs["items"]] == [practice]
