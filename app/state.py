@@ -7,6 +7,7 @@ import logging
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -18,9 +19,10 @@ from sqlalchemy import Connection, Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.batcher import Batcher
+from app.streams import StreamHub
 from domains_store.db import make_engine, make_sessionmaker
-from domains_store.db.lifecycle import publish_event
-from domains_store.db.models import Domain, DomainVersion
+from domains_store.db.lifecycle import events_key, publish_event
+from domains_store.db.models import TERMINAL, Domain, DomainVersion, Job
 from domains_store.db.queue import (
     BACKGROUND_KINDS,
     JobTemplate,
@@ -192,6 +194,8 @@ class Services:
     queue: Queue
     #: the queue of the service's own jobs (certify, practice), behind `queue`
     background_queue: Queue = field(init=False)
+    #: every open event stream, fed by one reader (`app.streams`)
+    streams: StreamHub = field(init=False)
     kb_cache: LRU = field(default_factory=lambda: LRU(256))
     #: checked goals per (domain, head, variant, text): the normalised goal or its Invalid
     goal_cache: LRU = field(default_factory=lambda: LRU(4096))
@@ -216,6 +220,15 @@ class Services:
         self.batch_db = ThreadConnections(self.engine)
         self.job_template = JobTemplate(self.queue)
         self.background_queue = make_background_queue(self.settings, self.redis)
+        prefix = self.settings.redis_prefix
+        self.streams = StreamHub(
+            self.settings.resolved_redis_url(),
+            lambda job_id: events_key(prefix, job_id),
+            self.job_statuses,
+            frozenset(TERMINAL),
+            max_streams=self.settings.max_streams,
+            max_per_client=self.settings.max_streams_per_client,
+        )
         self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
 
     @staticmethod
@@ -225,6 +238,12 @@ class Services:
         return Services(
             settings, engine, make_sessionmaker(engine), redis, make_queue(settings, redis)
         )
+
+    def job_statuses(self, ids: Sequence[str]) -> dict[str, str | None]:
+        """The status of each of the jobs `ids` (missing ones left out), in one short query."""
+        with self.sessions() as session:
+            rows = session.execute(select(Job.id, Job.status).where(Job.id.in_(list(ids)))).all()
+        return {job_id: status for job_id, status in rows}
 
     def queue_of(self, kind: str) -> Queue:
         """The queue a job of `kind` waits on (the service's own kinds: the background one)."""
@@ -247,10 +266,11 @@ class Services:
         publish_event(self.redis, self.settings.redis_prefix, job_id, event)
 
     async def aclose(self) -> None:
-        """Answer what is pending in the batchers, then refuse new work."""
+        """Answer what is pending in the batchers, then refuse new work; stop the streams."""
         if self.jobs is not None:
             await self.jobs.aclose()
         await self.heads.aclose()
+        await self.streams.aclose()
 
     def close(self) -> None:
         """Stop the batchers' threads, then close the connections."""

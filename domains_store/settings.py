@@ -95,6 +95,13 @@ class Settings(BaseSettings):
         default=120.0, ge=0, le=3600, validation_alias="METASKILL_PRACTICE_BUDGET_S"
     )
 
+    #: event streams (GET /jobs/{id}/events) open at once at most (503 beyond) and from one
+    #: client address (429 beyond); an open stream holds no database connection
+    max_streams: int = Field(default=4096, ge=1, validation_alias="METASKILL_MAX_STREAMS")
+    max_streams_per_client: int = Field(
+        default=256, ge=1, validation_alias="METASKILL_MAX_STREAMS_PER_CLIENT"
+    )
+
     def soundness_planner_names(self) -> tuple[str, ...]:
         """`soundness_planners` as names, blanks dropped."""
         return tuple(n.strip() for n in self.soundness_planners.split(",") if n.strip())

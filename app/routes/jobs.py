@@ -8,10 +8,9 @@ import time
 from collections.abc import AsyncIterator
 from typing import Annotated
 
-import anyio
-from fastapi import APIRouter, Header, HTTPException, Path, Query
+from fastapi import APIRouter, Header, HTTPException, Path, Query, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
-from redis.exceptions import RedisError
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
@@ -20,7 +19,8 @@ from app.errors import DATABASE, TOKEN, errors
 from app.events import markdown as event_table
 from app.schemas import JobOut, JobOutcomeName, JobPage, JobStatusName
 from app.state import Services
-from domains_store.db.lifecycle import end_event, events_key, finish
+from app.streams import StreamRefused, Subscriber
+from domains_store.db.lifecycle import end_event, finish
 from domains_store.db.models import TERMINAL, Job, JobStatus, utcnow
 from domains_store.names import NAME_PATTERN
 
@@ -155,47 +155,24 @@ def _format(seq: int, event: dict[str, object]) -> str:
     return f"id: {seq}\nevent: {kind}\ndata: {json.dumps(event, default=str)}\n\n"
 
 
-async def _stream(services: Services, job_id: str, start: int) -> AsyncIterator[str]:
-    key = events_key(services.settings.redis_prefix, job_id)
-    seq = start
-    last_sent = time.monotonic()
-    last_db_check = 0.0
+async def _stream(sub: Subscriber, services: Services) -> AsyncIterator[str]:
+    """The stream of `sub`'s events until its job's `end` (or the longest a job may run):
+    what the hub hands it, keep-alive comments while nothing comes. It holds no database
+    connection and no thread while it waits."""
     deadline = time.monotonic() + services.settings.max_budget_s + services.settings.job_margin_s
-    yield "retry: 2000\n\n"
-    while time.monotonic() < deadline:
-        try:
-            raw = await anyio.to_thread.run_sync(services.redis.lrange, key, seq, seq + 199)
-        except RedisError:
-            yield ": redis unavailable\n\n"
-            await asyncio.sleep(1.0)
-            continue
-        for item in raw:
-            event = json.loads(item)
+    try:
+        yield "retry: 2000\n\n"
+        while time.monotonic() < deadline:
+            try:
+                seq, event = await asyncio.wait_for(sub.queue.get(), KEEPALIVE_S)
+            except TimeoutError:
+                yield ": keepalive\n\n"
+                continue
             yield _format(seq, event)
-            seq += 1
-            last_sent = time.monotonic()
             if event.get("type") == "end":
                 return
-        if raw:
-            continue
-        now = time.monotonic()
-        if now - last_db_check > 2.0:
-            last_db_check = now
-
-            def status() -> str | None:
-                with services.sessions() as s:
-                    j = s.get(Job, job_id)
-                    return None if j is None else j.status
-
-            st = await anyio.to_thread.run_sync(status)
-            if st is None or st in TERMINAL:
-                # Terminal without an end event (e.g. Redis lost it): say so and stop.
-                yield _format(seq, {"type": "end", "status": st})
-                return
-        if now - last_sent > KEEPALIVE_S:
-            yield ": keepalive\n\n"
-            last_sent = now
-        await asyncio.sleep(0.2)
+    finally:
+        services.streams.unsubscribe(sub)
 
 
 _EVENTS_DOC = (
@@ -214,7 +191,14 @@ _EVENTS_DOC = (
             "description": _EVENTS_DOC,
         },
         **errors(
-            {404: _NO_JOB, 422: _BAD_ID + " Or a Last-Event-ID that is not a number.", **DATABASE}
+            {
+                404: _NO_JOB,
+                422: _BAD_ID + " Or a Last-Event-ID that is not a number.",
+                429: "This client has its maximum of open event streams "
+                "(METASKILL_MAX_STREAMS_PER_CLIENT); Retry-After says when to try again.",
+                503: "The service has its maximum of open event streams (METASKILL_MAX_STREAMS), "
+                "or the database is unavailable.",
+            }
         ),
     },
     # declared here: FastAPI's own declaration of an optional header says it may be null
@@ -230,10 +214,10 @@ _EVENTS_DOC = (
         ]
     },
 )
-def job_events(
+async def job_events(
     job_id: JobId,
+    request: Request,
     services: ServicesDep,
-    session: SessionDep,
     last_event_id: Annotated[
         str | None,
         Header(
@@ -242,11 +226,24 @@ def job_events(
     ] = None,
 ) -> StreamingResponse:
     """The job's events from the beginning (or after `Last-Event-ID`), then live until the
-    job ends. Each event's data is JSON with a `type` (the table in the 200 response)."""
-    _get(session, job_id)
+    job ends. Each event's data is JSON with a `type` (the table in the 200 response). At most
+    METASKILL_MAX_STREAMS_PER_CLIENT streams from one client (429) and METASKILL_MAX_STREAMS in
+    all (503) are open at once."""
+
+    def exists() -> None:
+        # a session of its own, closed before the stream starts: a stream holds none
+        with services.sessions() as session:
+            _get(session, job_id)
+
+    await run_in_threadpool(exists)
     start = int(last_event_id) + 1 if last_event_id is not None else 0
+    client = request.client.host if request.client is not None else "unknown"
+    try:
+        sub = services.streams.subscribe(job_id, start, client)
+    except StreamRefused as exc:
+        raise HTTPException(exc.status, exc.message, headers={"Retry-After": "5"}) from None
     return StreamingResponse(
-        _stream(services, job_id, start),
+        _stream(sub, services),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
     )

@@ -179,7 +179,47 @@ def _measure(port: int, raw: bytes, clients: int, total: int) -> dict[str, Any]:
 
 
 #: the endpoints `run_api_benchmark` measures, in order
-ENDPOINTS = ("post_goals", "get_versions")
+ENDPOINTS = ("post_goals", "get_versions", "get_domains")
+
+
+async def _hold(port: int, path: str, n: int, ready: Any, done: Any) -> None:
+    """Open `n` event streams of `path` and keep them open until `done` is set; report how many
+    opened (status 200 and the first line) and the other statuses on `ready`."""
+    opened = 0
+    statuses: dict[int, int] = {}
+    writers: list[asyncio.StreamWriter] = []
+
+    async def one() -> None:
+        nonlocal opened
+        try:
+            reader, writer = await asyncio.open_connection("127.0.0.1", port)
+        except OSError:
+            statuses[0] = statuses.get(0, 0) + 1
+            return
+        writers.append(writer)
+        writer.write(f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n".encode())
+        head = await reader.readuntil(b"\r\n\r\n")
+        status = int(head[9:12])
+        statuses[status] = statuses.get(status, 0) + 1
+        if status == 200:
+            opened += 1
+
+    for k in range(0, n, 200):  # in bursts, as browsers open tabs
+        await asyncio.gather(*(one() for _ in range(min(200, n - k))))
+    ready.send({"opened": opened, "statuses": {str(k): v for k, v in sorted(statuses.items())}})
+    while not done.is_set():
+        await asyncio.sleep(0.2)
+    for w in writers:
+        w.close()
+
+
+def _stream_holder(port: int, path: str, n: int, ready: Any, done: Any) -> None:
+    """Process entry point: `_hold` in a loop of its own (the streams' client)."""
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    resource.setrlimit(resource.RLIMIT_NOFILE, (max(soft, min(hard, n + 256)), hard))
+    asyncio.run(_hold(port, path, n, ready, done))
 
 
 def _cpu_s(pid: int) -> float:
@@ -250,10 +290,12 @@ def run_api_benchmark(
     api_workers: int = 1,
     only: tuple[str, ...] = ENDPOINTS,
     on_stage: Callable[[str], None] | None = None,
+    streams: int = 0,
 ) -> dict[str, Any]:
     """Start a server, seed its domain, and measure each endpoint of `only` (see ENDPOINTS).
-    `on_stage(what)` is called as each stage starts (seeding, start-up, each warm-up and
-    measurement): 2 + 2 * len(only) stages."""
+    With `streams`, that many event streams of a queued job are opened first (from another
+    process) and held open while the endpoints are measured. `on_stage(what)` is called as
+    each stage starts (seeding, start-up, the streams, each warm-up and measurement)."""
     import httpx
 
     stage = on_stage or (lambda _what: None)
@@ -288,6 +330,9 @@ def run_api_benchmark(
             "REDIS_URL": redis_url,
             "METASKILL_REDIS_PREFIX": prefix,
             "METASKILL_DATA_DIR": str(tmp),
+            # the streams all come from this machine's one address
+            "METASKILL_MAX_STREAMS_PER_CLIENT": str(max(streams + 64, 256)),
+            "METASKILL_MAX_STREAMS": str(max(streams + 64, 4096)),
         }
     )
     env.pop("METASKILL_API_TOKEN", None)
@@ -326,6 +371,9 @@ def run_api_benchmark(
             {"domain": name, "scene": "pantry", "goal": "(inside container1 cube1)"},
         )
         versions_req = _http("GET", f"/domains/{name}/versions")
+        domains_req = _http("GET", "/domains")
+        holder = None
+        done = None
         report: dict[str, Any] = {
             "clients": clients,
             "api_workers": api_workers,
@@ -334,15 +382,46 @@ def run_api_benchmark(
             "seed_s": round(seed_s, 2),
             "load_average": [round(x, 2) for x in os.getloadavg()],
         }
-        for label, raw in (("post_goals", goal), ("get_versions", versions_req)):
+        if streams:
+            import multiprocessing as mp
+
+            stage(f"opening {streams} event streams")
+            job = httpx.post(
+                f"http://127.0.0.1:{port}/goals",
+                json={"domain": name, "scene": "pantry", "goal": "(inside container1 cube1)"},
+                timeout=30,
+            ).json()
+            ctx = mp.get_context("spawn")
+            receive, send = ctx.Pipe(duplex=False)
+            done = ctx.Event()
+            holder = ctx.Process(
+                target=_stream_holder,
+                args=(port, f"/jobs/{job['job_id']}/events", streams, send, done),
+                daemon=True,
+            )
+            holder.start()
+            if not receive.poll(300):
+                raise RuntimeError("the event streams did not open within 300 s")
+            report["streams"] = {"asked": streams, **receive.recv()}
+        for label, raw in (
+            ("post_goals", goal),
+            ("get_versions", versions_req),
+            ("get_domains", domains_req),
+        ):
             if label not in only:
                 continue
             stage(f"warm-up {label}")
             asyncio.run(_load(port, raw, min(clients, 10), 200))
             stage(f"measuring {label}: {requests} requests")
             report[label] = _measure_cpu(server.pid, port, raw, clients, requests)
+        if holder is not None and not holder.is_alive():
+            report["streams"]["holder_died"] = True
         return report
     finally:
+        if done is not None:
+            done.set()
+        if holder is not None:
+            holder.join(10)
         server.send_signal(signal.SIGTERM)
         try:
             server.wait(20)

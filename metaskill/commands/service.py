@@ -430,11 +430,20 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         api_workers: Annotated[int, typer.Option(help="API processes.", min=1)] = 1,
         only: Annotated[
             list[str] | None,
-            typer.Option(help="Only this endpoint: post_goals or get_versions (repeatable)."),
+            typer.Option(
+                help="Only this endpoint: post_goals, get_versions or get_domains (repeatable)."
+            ),
         ] = None,
+        streams: Annotated[
+            int,
+            typer.Option(
+                help="Event streams of a queued job held open while measuring.", min=0, max=20000
+            ),
+        ] = 0,
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
-        """Latency of POST /goals and GET .../versions under concurrent load on loopback."""
+        """Latency of POST /goals, GET .../versions and GET /domains under concurrent load on
+        loopback (with --streams, while that many event streams stay open)."""
         from metaskill.cli_common import emit, say
         from metaskill.commands.bench_api import ENDPOINTS, run_api_benchmark
         from metaskill.progress import ProgressLine, wanted
@@ -446,7 +455,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         line = ProgressLine(
             wanted(as_json),
             "bench api",
-            2 + 2 * len(chosen),
+            2 + 2 * len(chosen) + int(streams > 0),
             "stages",
             auto_refresh=False,
             min_interval_s=0.0,
@@ -466,6 +475,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 api_workers=api_workers,
                 only=chosen,
                 on_stage=on_stage,
+                streams=streams,
             )
         if as_json:
             emit(report)

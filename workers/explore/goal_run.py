@@ -363,6 +363,7 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
         if not status:
             return ""
         return "; parts: " + ", ".join(f"{k} {v}" for k, v in status.items())
+
     reached = False
     reasons: list[str] = []
     for parts in rounds:
