@@ -13,7 +13,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import JSONResponse, RedirectResponse, Response
 from fastapi_offline import FastAPIOffline
 from redis.exceptions import RedisError
 from sqlalchemy.exc import IntegrityError, InterfaceError, OperationalError
@@ -24,6 +24,7 @@ from app.errors import READ_TOKEN, errors
 from app.hotroute import HotPaths
 from app.reconcile import Reconciler
 from app.routes import domains, goals, health, jobs, scenarios, snapshots
+from app.security import BrowserGuard
 from app.state import Services
 from app.submissions import job_batcher
 from app.ui import pages as ui_pages
@@ -217,8 +218,14 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         ]
         return JSONResponse({"detail": safe}, status_code=422)
 
+    @app.get("/ui", include_in_schema=False)
+    def _ui_slash() -> RedirectResponse:
+        # relative: a redirect never names the host the request claimed
+        return RedirectResponse("/ui/", status_code=307)
+
     app.add_middleware(HotPaths, paths=goals.HOT_PATHS)  # inside the body limit
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    app.add_middleware(BrowserGuard, allowed_hosts=settings.allowed_host_names())
     return app
 
 

@@ -28,7 +28,7 @@ from app.schemas import DemonstrationIn, GoalIn
 from app.state import Services
 from domains_store.db.models import Demonstration, Domain, Job, JobStatus, utcnow
 from domains_store.db.queue import JobSpec, enqueue_jobs
-from domains_store.db.store import SceneMismatch, commit_version, ensure_domain
+from domains_store.db.store import DomainsFull, SceneMismatch, commit_version, ensure_domain
 from domains_store.model import KnowledgeBase
 from domains_store.validation import Invalid, check_demonstration, parse_goal
 from scenarios.catalog import SceneInfo
@@ -391,16 +391,20 @@ def _enqueue(
 def create_domain(services: Services, name: str, scene: SceneInfo) -> None:
     """A domain for `scene` (kept if it exists for that scene; 409 if for another), with the
     scene's initial knowledge as version 1 unless it has a version already."""
-    with services.sessions() as session:
-        exists = session.scalar(select(Domain.id).where(Domain.name == name)) is not None
-        if not exists:
-            limit = services.settings.max_domains
-            if (session.scalar(select(func.count()).select_from(Domain)) or 0) >= limit:
-                raise domains_full(limit)
+    reserved_for = reserved_scene(name)
+    if reserved_for is not None and reserved_for != scene.name:
+        raise HTTPException(
+            409,
+            f"domain name {name!r} is reserved for the default domain of scene {reserved_for!r}",
+        )
+    limit = services.settings.max_domains
+    with services.write_lock, services.sessions() as session:
         try:
-            domain = ensure_domain(session, name, scene.name)
+            domain = ensure_domain(session, name, scene.name, max_domains=limit)
         except SceneMismatch as exc:
             raise HTTPException(409, str(exc)) from None
+        except DomainsFull:
+            raise domains_full(limit) from None
         head = domain.head_number
     first = initial_kb(scene.name)
     if first is not None and head == 0:
@@ -411,6 +415,17 @@ def create_domain(services: Services, name: str, scene: SceneInfo) -> None:
             base_number=None,
             message=f"initial knowledge of scene {scene.name}",
         )
+
+
+def reserved_scene(name: str) -> str | None:
+    """The scene whose default domain `name` is (a scene's name is its default domain's), or
+    None: no other scene may have a domain of that name."""
+    from scenarios.catalog import UnknownScene, get_scene
+
+    try:
+        return get_scene(name).name
+    except UnknownScene:
+        return None
 
 
 def db_unavailable() -> HTTPException:

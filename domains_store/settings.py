@@ -95,12 +95,20 @@ class Settings(BaseSettings):
         default=120.0, ge=0, le=3600, validation_alias="METASKILL_PRACTICE_BUDGET_S"
     )
 
+    #: the host names requests may name (`Host`), comma-separated; empty: any. `metaskill
+    #: serve` on a loopback address sets the loopback names (a page elsewhere that rebinds its
+    #: own name to 127.0.0.1 then reaches nothing)
+    allowed_hosts: str = Field(default="", validation_alias="METASKILL_ALLOWED_HOSTS")
     #: event streams (GET /jobs/{id}/events) open at once at most (503 beyond) and from one
     #: client address (429 beyond); an open stream holds no database connection
     max_streams: int = Field(default=4096, ge=1, validation_alias="METASKILL_MAX_STREAMS")
     max_streams_per_client: int = Field(
         default=256, ge=1, validation_alias="METASKILL_MAX_STREAMS_PER_CLIENT"
     )
+
+    def allowed_host_names(self) -> tuple[str, ...]:
+        """`allowed_hosts` as names (lower case, blanks dropped); () allows any."""
+        return tuple(h.strip().lower() for h in self.allowed_hosts.split(",") if h.strip())
 
     def soundness_planner_names(self) -> tuple[str, ...]:
         """`soundness_planners` as names, blanks dropped."""

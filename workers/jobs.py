@@ -374,13 +374,15 @@ def _claim(ctx: Context, job_id: str, rq_id: str | None) -> bool | str:
 
 def _requeue_copy(ctx: Context, job_id: str, rq_job: Any, tag: str, front: bool) -> None:
     """Put a new RQ copy of job `job_id` (its row stays queued) on the queue."""
-    from domains_store.db.queue import JobSpec, enqueue_jobs, queue_for
+    from domains_store.db.queue import JobSpec, enqueue_jobs, make_background_queue, make_queue
 
     timeout = float(getattr(rq_job, "timeout", None) or ctx.settings.max_budget_s)
     spec = JobSpec(job_id, f"{job_id}-{tag}{uuid.uuid4().hex[:8]}", max(timeout - 1, 1))
-    with ctx.sessions() as s:
-        kind = s.scalar(select(Job.kind).where(Job.id == job_id)) or "goal"
-    enqueue_jobs(queue_for(kind, ctx.settings, ctx.redis), [spec], front=front)
+    # back to the queue it came from (the database may be what is down)
+    background = make_background_queue(ctx.settings, ctx.redis)
+    origin = getattr(rq_job, "origin", None)
+    queue = background if origin == background.name else make_queue(ctx.settings, ctx.redis)
+    enqueue_jobs(queue, [spec], front=front)
 
 
 def _claim_or_hand_back(ctx: Context, job_id: str) -> bool | None:

@@ -60,10 +60,25 @@ def alembic_config(url: str) -> Any:
 
 
 def upgrade(url: str, revision: str = "head") -> None:
-    """Bring the schema at `url` to `revision` (idempotent)."""
+    """Bring the schema at `url` to `revision` (idempotent). A SQLite file is made readable by
+    its owner alone (what the robot knows, and who asked what, stays the lab's); SQLite gives
+    its journal files the same permissions."""
     from alembic import command
 
     command.upgrade(alembic_config(url), revision)
+    path = sqlite_path(url)
+    if path is not None and path.exists():
+        path.chmod(0o600)
+
+
+def sqlite_path(url: str) -> Path | None:
+    """The file of a SQLite `url` (None for another database, or SQLite in memory)."""
+    if not is_sqlite(url):
+        return None
+    name = url.split("///", 1)[1] if "///" in url else ""
+    if not name or name == ":memory:" or name.startswith("file::memory:"):
+        return None
+    return Path(name.split("?", 1)[0])
 
 
 def downgrade(url: str, revision: str = "base") -> None:

@@ -66,10 +66,30 @@ def get_domain(session: Session, name: str) -> Domain:
     return d
 
 
-def ensure_domain(session: Session, name: str, scene: str) -> Domain:
+class DomainsFull(RuntimeError):
+    """The store holds its maximum of domains."""
+
+
+#: the PostgreSQL advisory lock that serializes the creation of domains (counted under it)
+_CREATE_LOCK = 7_326_118_001
+
+
+def ensure_domain(
+    session: Session, name: str, scene: str, max_domains: int | None = None
+) -> Domain:
     """The domain `name`, created for `scene` if new (commits). SceneMismatch if it exists
-    for another scene."""
+    for another scene; with `max_domains`, DomainsFull if creating it would exceed that many.
+    The count and the insert run under one lock (PostgreSQL: a transaction-level advisory
+    lock; SQLite has one writer at a time, and its callers hold the API's write lock), so
+    concurrent creations cannot both pass the count."""
     d = session.scalar(select(Domain).where(Domain.name == name))
+    if d is None and max_domains is not None:
+        if session.get_bind().dialect.name == "postgresql":
+            session.execute(select(func.pg_advisory_xact_lock(_CREATE_LOCK)))
+        d = session.scalar(select(Domain).where(Domain.name == name))
+        if d is None and count_domains(session) >= max_domains:
+            session.rollback()
+            raise DomainsFull(f"the service holds its maximum of {max_domains} domains")
     if d is None:
         d = Domain(name=name, scene=scene, head_number=0)
         session.add(d)

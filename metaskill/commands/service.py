@@ -232,6 +232,11 @@ def _service_env(settings: Any) -> dict[str, str]:
     return env
 
 
+#: addresses `serve` may bind that only this machine reaches, and the names they answer to
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     @app.command()
     def serve(
@@ -267,6 +272,10 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         upgrade(url)
         env = _service_env(settings)
         os.environ.update({k: env[k] for k in ("DATABASE_URL", "REDIS_URL", "METASKILL_DATA_DIR")})
+        if host in LOOPBACK and not settings.allowed_hosts:
+            # on loopback only loopback names: a page that rebinds its name to 127.0.0.1
+            # reaches nothing (set METASKILL_ALLOWED_HOSTS to serve other names)
+            os.environ["METASKILL_ALLOWED_HOSTS"] = ",".join(LOOPBACK_NAMES)
         pool = WorkerPool(workers, env) if workers > 0 else None
         if pool is not None:
             pool.start()
