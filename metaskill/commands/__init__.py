@@ -13,5 +13,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "lifelong",
     "soundness",
     "practice",
+    "mcp",
     "bench_ui",
 )
