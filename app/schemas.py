@@ -175,6 +175,10 @@ class DomainOut(BaseModel):
     head: int = Field(description="Number of the head version (0: none yet).")
     versions: int
     updated_at: datetime
+    forked_from: str | None = Field(
+        default=None, description="The domain this one was forked from (its version 1 is it)."
+    )
+    forked_version: int | None = Field(default=None, description="The version it was forked at.")
 
 
 class DomainIn(BaseModel):
@@ -236,6 +240,38 @@ class VersionOut(VersionSummary):
     soundness: SoundnessOut | None = Field(
         default=None, description="Its newest certification; null until its certify job ran."
     )
+
+
+class AliasIn(BaseModel):
+    """Where an alias is to point: a version of the domain, with a note on why."""
+
+    model_config = ConfigDict(extra="forbid")
+    version: int = Field(ge=1, le=10**9)
+    note: str = Field(default="", max_length=500)
+
+
+class AliasSettingOut(BaseModel):
+    version: int
+    note: str
+    set_at: datetime
+
+
+class AliasOut(BaseModel):
+    """A movable name of a version (`production`, `lab-robot-2`) and where it pointed before."""
+
+    domain: str
+    alias: str
+    version: int = Field(description="The version it points at now.")
+    moved: bool = Field(default=False, description="A PUT moved it (False: it pointed there).")
+    history: list[AliasSettingOut] = Field(description="Its settings, newest first.")
+
+
+class ForkIn(BaseModel):
+    """A new domain from a version of this one."""
+
+    model_config = ConfigDict(extra="forbid")
+    name: Name = Field(description="The new domain's name.")
+    version: int | None = Field(default=None, ge=1, le=10**9, description="Default: the head.")
 
 
 class PracticeIn(BaseModel):

@@ -14,11 +14,15 @@ from sqlalchemy.orm import Session
 from app.deps import Authorized, ServicesDep, SessionDep
 from app.errors import BODY, DATABASE, TOKEN, errors
 from app.schemas import (
+    AliasIn,
+    AliasOut,
+    AliasSettingOut,
     DiffOut,
     DomainIn,
     DomainOut,
     DomainPage,
     EvidenceOut,
+    ForkIn,
     JobAccepted,
     PracticeIn,
     RestoreIn,
@@ -29,13 +33,22 @@ from app.schemas import (
     VersionSummary,
 )
 from app.state import Services
-from app.submissions import create_domain
+from app.submissions import create_domain, domains_full, reserved_scene
 from domains_store.db.background import enqueue_certify, enqueue_stored, practice_job
 from domains_store.db.diff import changes, pddl_diff
 from domains_store.db.evidence import evidence_of, soundness_of
 from domains_store.db.models import Domain, DomainVersion, VersionSoundness
+from domains_store.db.registry import (
+    AliasNotFound,
+    alias_history,
+    aliases,
+    fork_domain,
+    resolve_alias,
+    set_alias,
+)
 from domains_store.db.store import (
     DomainNotFound,
+    DomainsFull,
     VersionNotFound,
     count_domains,
     count_versions,
@@ -86,7 +99,13 @@ def list_domains(
     total = count_domains(session)
     items = [
         DomainOut(
-            name=d.name, scene=d.scene, head=d.head_number, versions=n, updated_at=d.updated_at
+            name=d.name,
+            scene=d.scene,
+            head=d.head_number,
+            versions=n,
+            updated_at=d.updated_at,
+            forked_from=d.forked_from,
+            forked_version=d.forked_version,
         )
         for d, n in domains_with_counts(session, offset, limit)
     ]
@@ -126,14 +145,7 @@ def create_domain_route(body: DomainIn, services: ServicesDep, session: SessionD
         )
     create_domain(services, body.name, scene)
     with services.sessions() as fresh:
-        d = _domain(fresh, body.name)
-        return DomainOut(
-            name=d.name,
-            scene=d.scene,
-            head=d.head_number,
-            versions=count_versions(fresh, d),
-            updated_at=d.updated_at,
-        )
+        return _domain_out(fresh, _domain(fresh, body.name))
 
 
 @router.get(
@@ -143,12 +155,18 @@ def create_domain_route(body: DomainIn, services: ServicesDep, session: SessionD
 )
 def get_domain_route(name: DomainName, session: SessionDep) -> DomainOut:
     d = _domain(session, name)
+    return _domain_out(session, d)
+
+
+def _domain_out(session: Session, d: Domain) -> DomainOut:
     return DomainOut(
         name=d.name,
         scene=d.scene,
         head=d.head_number,
         versions=count_versions(session, d),
         updated_at=d.updated_at,
+        forked_from=d.forked_from,
+        forked_version=d.forked_version,
     )
 
 
@@ -441,3 +459,144 @@ def restore(
     return RestoreOut(
         domain=d.name, head=result.number, created=result.created, restored_from=body.version
     )
+
+
+AliasName = Annotated[str, Path(pattern=NAME_PATTERN, description="Alias (`head` is the head).")]
+
+
+def _alias_out(session: Session, d: Domain, alias: str, moved: bool = False) -> AliasOut:
+    history = alias_history(session, d, alias)
+    if not history:
+        raise HTTPException(404, f"domain {d.name!r} has no alias {alias!r}")
+    return AliasOut(
+        domain=d.name,
+        alias=alias,
+        version=history[0].number,
+        moved=moved,
+        history=[AliasSettingOut(version=h.number, note=h.note, set_at=h.at) for h in history],
+    )
+
+
+@router.get(
+    "/{name}/aliases",
+    response_model=list[AliasOut],
+    responses=errors({404: _NO_DOMAIN, 422: _NAME_422, **DATABASE}),
+)
+def list_aliases(name: DomainName, session: SessionDep) -> list[AliasOut]:
+    """Every alias of the domain where it points now (each with its last setting)."""
+    d = _domain(session, name)
+    return [
+        AliasOut(
+            domain=d.name,
+            alias=a.name,
+            version=a.number,
+            history=[AliasSettingOut(version=a.number, note=a.note, set_at=a.at)],
+        )
+        for a in aliases(session, d)
+    ]
+
+
+@router.get(
+    "/{name}/aliases/{alias}",
+    response_model=AliasOut,
+    responses=errors({404: "No such domain or alias.", 422: "A bad name.", **DATABASE}),
+)
+def get_alias(name: DomainName, alias: AliasName, session: SessionDep) -> AliasOut:
+    """Where the alias points and where it pointed before, newest first."""
+    return _alias_out(session, _domain(session, name), alias)
+
+
+@router.put(
+    "/{name}/aliases/{alias}",
+    response_model=AliasOut,
+    responses=errors(
+        {
+            **BODY,
+            **TOKEN,
+            404: _NO_VERSION,
+            422: "A bad name, `head` (the head is not an alias to set), or a bad version.",
+            **DATABASE,
+        }
+    ),
+    dependencies=[Authorized],
+)
+def put_alias(name: DomainName, alias: AliasName, body: AliasIn, session: SessionDep) -> AliasOut:
+    """Point the alias at a version (made if new, moved if not); its history keeps every
+    setting. A robot then pulls `GET .../aliases/{alias}/pddl`: what is in production."""
+    if alias == "head":
+        raise HTTPException(422, "`head` always names the head; it cannot be set")
+    d = _domain(session, name)
+    try:
+        moved = set_alias(session, d, alias, body.version, body.note)
+    except VersionNotFound as exc:
+        raise HTTPException(404, str(exc.args[0])) from None
+    session.commit()
+    return _alias_out(session, d, alias, moved)
+
+
+@router.get(
+    "/{name}/aliases/{alias}/pddl",
+    response_class=PlainTextResponse,
+    responses={
+        200: {"content": {"text/plain": {"schema": {"type": "string"}}}, "description": "PDDL"},
+        **errors({404: "No such domain or alias.", 422: "A bad name.", **DATABASE}),
+    },
+)
+def get_alias_pddl(name: DomainName, alias: AliasName, session: SessionDep) -> PlainTextResponse:
+    """The PDDL of the version the alias points at now (`head`: the head's); its number is
+    in the `X-Version` header."""
+    d = _domain(session, name)
+    if alias == "head":
+        number = d.head_number
+    else:
+        try:
+            number = resolve_alias(session, d, alias)
+        except AliasNotFound as exc:
+            raise HTTPException(404, str(exc.args[0])) from None
+    v = _version(session, d, number)
+    return PlainTextResponse(
+        v.pddl,
+        headers={
+            "Content-Disposition": f'inline; filename="{d.name}-{alias}-v{v.number}.pddl"',
+            "X-Version": str(v.number),
+        },
+    )
+
+
+@router.post(
+    "/{name}/fork",
+    status_code=201,
+    response_model=DomainOut,
+    responses=errors(
+        {
+            **BODY,
+            **TOKEN,
+            403: "The service holds its maximum of domains (METASKILL_MAX_DOMAINS).",
+            404: _NO_VERSION,
+            409: "A domain of the new name exists already, or it is a scene's name.",
+            422: "A bad name or version.",
+            **DATABASE,
+        }
+    ),
+    dependencies=[Authorized],
+)
+def fork(name: DomainName, body: ForkIn, services: ServicesDep, session: SessionDep) -> DomainOut:
+    """A new domain of the same scene whose version 1 is a version of this one (default: the
+    head); it records where it came from (`forked_from`, `forked_version`)."""
+    d = _domain(session, name)
+    number = body.version or d.head_number
+    _version(session, d, number)
+    reserved = reserved_scene(body.name)
+    if reserved is not None:
+        raise HTTPException(409, f"{body.name!r} is reserved for scene {reserved!r}'s domain")
+    try:
+        with services.write_lock:
+            new = fork_domain(
+                services.sessions, d.name, number, body.name, services.settings.max_domains
+            )
+    except ValueError as exc:
+        raise HTTPException(409, str(exc)) from None
+    except DomainsFull:
+        raise domains_full(services.settings.max_domains) from None
+    with services.sessions() as fresh:
+        return _domain_out(fresh, get_domain(fresh, new.name))

@@ -21,6 +21,7 @@ from app.routes.snapshots import physics_free
 from app.state import Services
 from app.ui import bench, cards, catalog, diffview, views
 from domains_store.db.evidence import evidence_of
+from domains_store.db.registry import aliases
 from domains_store.db.models import TERMINAL, Domain, DomainVersion, Job
 from domains_store.db.store import DomainNotFound, count_domains, get_domain
 from domains_store.model import KnowledgeBase
@@ -121,6 +122,7 @@ def domain_page(
         domain=d,
         timeline=views.timeline(session, d, page_no),
         soundness=views.soundness_for(session, d, d.head_number) if d.head_number else None,
+        aliases=aliases(session, d),
         cards=cards.cards(kb, evidence) if kb else [],
         goals=cards.goals(kb) if kb else [],
         positions=kb.positions if kb else (),

@@ -95,6 +95,9 @@ class Domain(Base):
     lock_version: Mapped[int] = mapped_column(Integer, nullable=False)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    #: the domain and version this one was forked from (its version 1 is that knowledge)
+    forked_from: Mapped[str | None] = mapped_column(String(100), nullable=True)
+    forked_version: Mapped[int | None] = mapped_column(Integer, nullable=True)
 
     __mapper_args__ = {"version_id_col": lock_version}  # noqa: RUF012
 
@@ -234,4 +237,20 @@ class PracticeAttempt(Base):
     ok: Mapped[bool] = mapped_column(Boolean)
     job_id: Mapped[str | None] = mapped_column(String(36), nullable=True)
     version: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class DomainAlias(Base):
+    """One setting of an alias: a movable, named pointer to a version of a domain
+    (`production`, `lab-robot-2`). Moving it adds a row, so the newest row is where it points
+    and the older ones are its history."""
+
+    __tablename__ = "domain_aliases"
+    __table_args__ = (Index("ix_domain_aliases_domain_name", "domain_id", "name"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    domain_id: Mapped[int] = mapped_column(ForeignKey("domains.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(100))
+    number: Mapped[int] = mapped_column(Integer)
+    note: Mapped[str] = mapped_column(Text, default="")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)

@@ -1,4 +1,5 @@
-// The domain page: restore a version (after a confirmation), then show the grown timeline.
+// The domain page: restore a version (after a confirmation), then show the grown timeline;
+// set or move an alias (after a confirmation when it moves).
 "use strict";
 
 document.addEventListener("DOMContentLoaded", () => {
@@ -20,4 +21,23 @@ document.addEventListener("DOMContentLoaded", () => {
       button.disabled = false;
     });
   });
+  const form = document.getElementById("alias-form");
+  if (form) {
+    form.addEventListener("submit", async (event) => {
+      event.preventDefault();
+      const alias = form.elements.alias.value.trim();
+      const version = Number(form.elements.version.value);
+      const note = form.elements.note.value;
+      const known = [...document.querySelectorAll("table.aliases td.mono")].map((td) => td.textContent);
+      if (known.includes(alias) && !window.confirm(`Move alias ${alias} to version ${version}? Robots that pull it get v${version}.`)) return;
+      const status = document.getElementById("alias-state");
+      const r = await MS.api("PUT", `/domains/${encodeURIComponent(form.dataset.domain)}/aliases/${encodeURIComponent(alias)}`, { version, note });
+      if (r.ok) {
+        window.location.assign(`/ui/domains/${encodeURIComponent(form.dataset.domain)}#aliases`);
+        return;
+      }
+      if (r.status === 401) MS.needToken();
+      status.textContent = "not set: " + (typeof r.data === "object" ? JSON.stringify(r.data.detail) : r.data);
+    });
+  }
 });
