@@ -22,8 +22,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from app.deps import ReadAuthorized
 from app.errors import READ_TOKEN, errors
 from app.hotroute import HotPaths
-from app.reconcile import Reconciler
-from app.routes import domains, goals, health, jobs, scenarios, snapshots
+from app.reconcile import Reconciler, WebhookSender
+from app.routes import domains, goals, health, jobs, scenarios, snapshots, webhooks
 from app.security import BrowserGuard
 from app.state import Services
 from app.submissions import job_batcher
@@ -141,8 +141,10 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
         rec = Reconciler(services) if reconciler else None
-        if rec is not None:
+        sender = WebhookSender(services) if reconciler else None
+        if rec is not None and sender is not None:
             rec.start()
+            sender.start()
         # What start-up loaded (modules, schemas, the ORM) lives as long as the process: moved
         # out of the collector's sight, a full collection scans only the objects made since,
         # and stops the event loop for a few ms instead of 50-100 ms under load.
@@ -154,6 +156,8 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
             await services.aclose()
             if rec is not None:
                 rec.stop()
+            if sender is not None:
+                sender.stop()
             services.close()
 
     # Swagger UI and ReDoc from the fastapi-offline package's files: the docs pages load
@@ -166,7 +170,7 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         lifespan=lifespan,
     )
     app.state.services = services
-    for module in (goals, scenarios, health):
+    for module in (goals, scenarios, health, webhooks):
         app.include_router(module.router)
     # Reads are closed when a read token is set (and the schema then says so; open, it does not)
     closed = [ReadAuthorized] if settings.read_tokens() else []

@@ -217,3 +217,30 @@ class Reconciler:
                 reconcile_once(self.services)
             except Exception as exc:  # a database or Redis hiccup: try again next round
                 log.warning("reconciler: %s", exc)
+
+
+class WebhookSender:
+    """POSTs the webhooks' due deliveries (`domains_store.db.webhooks.deliver_due`) every
+    `interval_s` on a daemon thread of its own, so a slow receiver never delays reconciling."""
+
+    def __init__(self, services: Services, interval_s: float = 0.5) -> None:
+        self.services = services
+        self.interval_s = interval_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="webhooks", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=10)
+
+    def _run(self) -> None:
+        from domains_store.db.webhooks import deliver_due
+
+        while not self._stop.wait(self.interval_s):
+            try:
+                deliver_due(self.services.sessions)
+            except Exception as exc:  # the database is away: next round
+                log.warning("webhooks: %s", exc)

@@ -21,8 +21,15 @@ from app.routes.snapshots import physics_free
 from app.state import Services
 from app.ui import bench, cards, catalog, diffview, views
 from domains_store.db.evidence import evidence_of
+from domains_store.db.models import (
+    TERMINAL,
+    Domain,
+    DomainVersion,
+    Job,
+    Webhook,
+    WebhookDelivery,
+)
 from domains_store.db.registry import aliases
-from domains_store.db.models import TERMINAL, Domain, DomainVersion, Job
 from domains_store.db.store import DomainNotFound, count_domains, get_domain
 from domains_store.model import KnowledgeBase
 from domains_store.names import NAME_PATTERN
@@ -219,6 +226,22 @@ def job_outcome(
     if job is None:
         return not_found(request, f"No job {job_id!r}.")
     return page(request, "_outcome.html", **_job_context(services, session, job))
+
+
+@router.get("/webhooks", response_class=HTMLResponse)
+def webhooks_page(request: Request, session: SessionDep) -> HTMLResponse:
+    """The webhooks and their newest deliveries: how each went."""
+    hooks = []
+    for hook in session.scalars(select(Webhook).order_by(Webhook.id)).all():
+        deliveries = session.scalars(
+            select(WebhookDelivery)
+            .where(WebhookDelivery.webhook_id == hook.id)
+            .order_by(WebhookDelivery.id.desc())
+            .limit(50)
+        ).all()
+        fields = ("id", "url", "events", "active", "created_at")
+        hooks.append({**{c: getattr(hook, c) for c in fields}, "deliveries": deliveries})
+    return page(request, "webhooks.html", title="webhooks", hooks=hooks)
 
 
 @router.get("/submit", response_class=HTMLResponse)

@@ -13,10 +13,11 @@ import logging
 import time
 from typing import Any, Protocol
 
-from sqlalchemy import update
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
 from domains_store.db.models import Job, JobStatus, utcnow
+from domains_store.db.webhooks import emit
 
 log = logging.getLogger(__name__)
 
@@ -93,7 +94,23 @@ def finish(
         .where(Job.id == job_id, Job.status.in_([s.value for s in from_statuses]))
         .values(**values)
     )
-    return bool(getattr(res, "rowcount", 0))
+    moved = bool(getattr(res, "rowcount", 0))
+    if moved:
+        row = session.execute(select(Job.kind, Job.domain).where(Job.id == job_id)).first()
+        emit(
+            session,
+            "job.finished",
+            {
+                "job_id": job_id,
+                "kind": row.kind if row is not None else None,
+                "domain": row.domain if row is not None else None,
+                "status": status.value,
+                "outcome": values.get("outcome"),
+                "result_version": result_version,
+                "error": (error or "")[:500],
+            },
+        )
+    return moved
 
 
 def end_event(

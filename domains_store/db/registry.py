@@ -17,6 +17,7 @@ from domains_store.db.store import (
     get_version,
     load_kb,
 )
+from domains_store.db.webhooks import emit
 
 
 class AliasNotFound(LookupError):
@@ -41,6 +42,17 @@ def set_alias(session: Session, domain: Domain, name: str, number: int, note: st
     if current and current[0].number == number:
         return False
     session.add(DomainAlias(domain_id=domain.id, name=name, number=number, note=note))
+    emit(
+        session,
+        "alias.moved",
+        {
+            "domain": domain.name,
+            "alias": name,
+            "version": number,
+            "from": current[0].number if current else None,
+            "note": note,
+        },
+    )
     return True
 
 

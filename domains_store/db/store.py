@@ -23,6 +23,7 @@ from sqlalchemy.orm.exc import StaleDataError
 
 from domains_store.db.diff import RebaseConflict, changes, is_empty, rebase
 from domains_store.db.models import Domain, DomainVersion, utcnow
+from domains_store.db.webhooks import emit
 from domains_store.model import KnowledgeBase
 from domains_store.pddl_render import render_knowledge
 from domains_store.serialize import content_hash, kb_from_dict, kb_to_dict
@@ -264,6 +265,18 @@ def _commit_once(
     domain.head_number = number
     domain.updated_at = utcnow()
     session.flush()  # the version-counted UPDATE: StaleDataError if another commit won
+    emit(
+        session,
+        "version.created",
+        {
+            "domain": domain_name,
+            "version": number,
+            "parent": head.number if head is not None else None,
+            "job_id": job_id,
+            "message": message,
+            "changes": ch.get("summary", []),
+        },
+    )
     result = CommitResult(number, True, rebased, ch)
     if on_commit is not None:
         on_commit(session, result)
@@ -305,6 +318,18 @@ def restore_version(
                 domain.head_number = new
                 domain.updated_at = utcnow()
                 session.flush()
+                emit(
+                    session,
+                    "version.created",
+                    {
+                        "domain": domain_name,
+                        "version": new,
+                        "parent": head.number,
+                        "job_id": job_id,
+                        "message": f"restored version {number}",
+                        "changes": ch.get("summary", []),
+                    },
+                )
                 session.commit()
                 return CommitResult(new, True, False, ch)
             except (StaleDataError, IntegrityError):

@@ -73,4 +73,4 @@ def test_the_domain_page_shows_aliases_and_lineage(client: TestClient) -> None:
     assert "lab-robot-2" in page and f"/domains/{name}/aliases/lab-robot-2/pddl" in page
     assert 'id="alias-form"' in page
     fork = client.get(f"/ui/domains/{name}-f").text
-    assert f"forked from <a href=\"/ui/domains/{name}\">{name}</a> v2" in fork
+    assert f'forked from <a href="/ui/domains/{name}">{name}</a> v2' in fork
