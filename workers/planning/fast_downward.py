@@ -65,8 +65,11 @@ SEARCH_CONFIGS = {
     "shuffled": SHUFFLED,
 }
 SEARCH = EAGER_FF
-# Tasks with more operators than this are large: LAMA first, eager FF as the fallback.
-LARGE_TASK_OPERATORS = 2_000
+# Tasks with more operators than this are large: LAMA first, eager FF as the fallback. The
+# robot's own tasks grow past 2,000 operators as it learns (2,489 after the scenario table's
+# nine goals), and lazy LAMA wanders there: 18 steps, walking to the can first and back, where
+# eager FF and A* find the 12 that a plan needs; the extra walks are skills the robot runs.
+LARGE_TASK_OPERATORS = 10_000
 # The share of the remaining time the first configuration of the portfolio gets.
 FIRST_SHARE = 0.5
 # Exit codes of Fast Downward (driver/returncodes.py): proved unsolvable by the translator or
