@@ -1,15 +1,14 @@
-"""Typed dependencies: the services, a database session, the bearer-token check."""
+"""Typed dependencies: the services, a database session, who may call a route."""
 
 from __future__ import annotations
 
-import hmac
 from collections.abc import AsyncIterator
-from typing import Annotated, Any
+from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request
-from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from fastapi import Depends, Request
 from sqlalchemy.orm import Session
 
+from app.auth import Require, Role
 from app.state import Services
 
 
@@ -33,70 +32,15 @@ async def get_session(services: ServicesDep) -> AsyncIterator[Session]:
 
 SessionDep = Annotated[Session, Depends(get_session)]
 
-_bearer = HTTPBearer(auto_error=False, description="METASKILL_API_TOKEN, when it is set.")
+#: the check of the hot write routes (POST /goals, /demonstrations), also called by
+#: `app.hotroute.HotPaths` before the routing
+require_write = Require(Role.WRITE)
 
-
-def _check_bearer(services: Services, authorization: str | None) -> None:
-    """401 unless `authorization` is `Bearer <token>` when a token is configured."""
-    expected = services.settings.token()
-    if expected is None:
-        return
-    _check(authorization, [expected])
-
-
-def _check(authorization: str | None, accepted: list[str]) -> None:
-    """401 unless `authorization` is `Bearer <one of accepted>`."""
-    scheme, _, given = (authorization or "").partition(" ")
-    given = given.strip()
-    ok = False
-    for token in accepted:  # every one compared: the time says nothing about which matched
-        ok |= hmac.compare_digest(given.encode(), token.encode())
-    if not given or scheme.lower() != "bearer" or not ok:
-        raise HTTPException(
-            status_code=401,
-            detail="missing or wrong bearer token",
-            headers={"WWW-Authenticate": "Bearer"},
-        )
-
-
-async def require_token(
-    services: ServicesDep,
-    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
-) -> None:
-    """Mutating routes need `Authorization: Bearer <token>` when a token is configured."""
-    header = f"{credentials.scheme} {credentials.credentials}" if credentials else None
-    _check_bearer(services, header)
-
-
-Authorized = Depends(require_token)
-
-_read_bearer = HTTPBearer(
-    auto_error=False,
-    scheme_name="ReadBearer",
-    description="METASKILL_READ_TOKEN (or METASKILL_API_TOKEN), when a read token is set.",
-)
-
-
-async def require_read(
-    request: Request,
-    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_read_bearer)],
-) -> None:
-    """Reads need `Authorization: Bearer <read or API token>` when a read token is set."""
-    accepted = request.app.state.services.settings.read_tokens()
-    if accepted:
-        header = f"{credentials.scheme} {credentials.credentials}" if credentials else None
-        _check(header, accepted)
-
-
-ReadAuthorized = Depends(require_read)
-
-
-async def require_token_fast(request: Request) -> None:
-    """`require_token` for the hot routes: one dependency instead of three (FastAPI's
-    dependency solving is a good part of a request's cost). The same check, the same 401."""
-    _check_bearer(request.app.state.services, request.headers.get("authorization"))
-
-
-#: for routes with `FastAuthorized`: what `Authorized` puts in their OpenAPI operation
-BEARER_SECURITY: dict[str, Any] = {"security": [{"HTTPBearer": []}]}
-FastAuthorized = Depends(require_token_fast)
+#: routes that change something: a user of role write (when users or tokens are set)
+Authorized = Depends(require_write)
+#: routes that remove or rename, and the webhooks (their secrets): role admin
+AdminOnly = Depends(Require(Role.ADMIN))
+#: routes that read: role read, when reads are closed (a read token or a users file)
+ReadAuthorized = Depends(Require(Role.READ))
+#: the web UI's pages: like ReadAuthorized, but a browser not signed in goes to /ui/login
+PageAuthorized = Depends(Require(Role.READ, page=True))

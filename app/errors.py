@@ -11,7 +11,7 @@ from app.schemas import ErrorOut
 
 _WORDS = {
     400: "Malformed request (e.g. a body that is not JSON).",
-    401: "Missing or wrong bearer token (only when METASKILL_API_TOKEN is set).",
+    401: "No user named, or a wrong bearer token (only when the service has tokens or users).",
     404: "No such resource.",
     409: "Conflict with the current state.",
     413: "Request body too large.",
@@ -30,8 +30,8 @@ BODY = {
 TOKEN = {401: _WORDS[401]}
 #: what a read gets without a token when METASKILL_READ_TOKEN is set
 READ_TOKEN = {
-    401: "Missing or wrong bearer token (only when METASKILL_READ_TOKEN is set: reads then "
-    "need it or the API token)."
+    401: "No user named, or a wrong bearer token (only when METASKILL_READ_TOKEN or "
+    "METASKILL_USERS_FILE is set: reads then need a user)."
 }
 #: a route that reads or writes the database
 DATABASE = {503: "The database is unavailable."}

@@ -170,11 +170,20 @@ EVENT_TYPES: tuple[EventType, ...] = (
         "repaired",
         "exploration",
         "What exploration found was kept in another form than the first candidate: the old "
-        "actions beside their changed forms, or new meta-actions for the whole sequence.",
+        "actions beside their changed forms, new meta-actions for the whole sequence, or "
+        "weakened or narrowed until every planner's plan executes.",
         (
             ("candidate", "which candidate was kept (1, 2, ...; 0 is the first)"),
-            ("changed", "the existing actions the first candidate changed"),
+            ("repairs", "effects dropped or goals' plans fixed to make it verify"),
+            ("refutations", "times it was narrowed to exclude another planner's failing plan"),
+            ("message", "the same, in words"),
         ),
+    ),
+    EventType(
+        "picture",
+        "worker",
+        "A picture of the job's scene was rendered (GET /jobs/{id}/snapshots/{which}.png).",
+        (("which", "before (when the job starts) or after (at its end)"),),
     ),
     EventType(
         "guarded",

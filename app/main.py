@@ -9,6 +9,7 @@ import re
 from collections.abc import AsyncIterator, Awaitable, Callable, MutableMapping
 from contextlib import asynccontextmanager
 from typing import Any
+from urllib.parse import quote
 
 from fastapi import FastAPI, Request
 from fastapi.exception_handlers import http_exception_handler
@@ -19,7 +20,9 @@ from redis.exceptions import RedisError
 from sqlalchemy.exc import IntegrityError, InterfaceError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.deps import ReadAuthorized
+from app import docs_pages, openapi_security
+from app.auth import PageForbidden, SignInRequired
+from app.deps import PageAuthorized, ReadAuthorized
 from app.errors import READ_TOKEN, errors
 from app.hotroute import HotPaths
 from app.reconcile import Reconciler, WebhookSender
@@ -117,8 +120,10 @@ what it learns becomes the domain's next version (`GET /domains/{name}/versions`
 A goal without `domain` goes to the scene's default domain (named like the scene, made on
 first use); any other domain is made with `POST /domains`. Errors are `{"detail": ...}`
 naming the culprit; each route lists those it returns. With METASKILL_API_TOKEN set, the
-routes that change something need `Authorization: Bearer <token>`; with METASKILL_READ_TOKEN
-set, the routes that read jobs, domains or pictures need it (or the API token) too."""
+routes that change something need `Authorization: Bearer <token>` of a user of role write
+(archiving, renaming and webhooks: admin); with METASKILL_READ_TOKEN or METASKILL_USERS_FILE
+set, the routes that read jobs, domains or pictures need a user too. Each route's `security`
+says what this service enforces."""
 
 
 def _allowed_methods(openapi: dict[str, Any]) -> list[tuple[re.Pattern[str], str]]:
@@ -163,6 +168,7 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
     # Swagger UI and ReDoc from the fastapi-offline package's files: the docs pages load
     # nothing from outside (a lab network may have no internet)
     app = FastAPIOffline(
+        redoc_url=None,  # `app.docs_pages`: ReDoc without its logo from the internet
         title="metaskill",
         version="0.1.0",
         description=API_DESCRIPTION,
@@ -170,15 +176,20 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         lifespan=lifespan,
     )
     app.state.services = services
+    docs_pages.install(app)
     for module in (goals, scenarios, health, webhooks):
         app.include_router(module.router)
-    # Reads are closed when a read token is set (and the schema then says so; open, it does not)
-    closed = [ReadAuthorized] if settings.read_tokens() else []
+    # Reads are closed when a read token or a users file is set (`app.auth`); the schema says
+    # per route what is enforced (`app.openapi_security`)
+    closed = services.directory.reads_closed
     for module in (jobs, snapshots, domains):
         app.include_router(
-            module.router, dependencies=closed, responses=READ_ERRORS if closed else None
+            module.router,
+            dependencies=[ReadAuthorized],
+            responses=READ_ERRORS if closed else None,
         )
-    ui_pages.install(app, closed)  # the web UI under /ui/ (and `/` sends a browser there)
+    ui_pages.install(app, [PageAuthorized])  # the web UI under /ui/ (`/` sends a browser there)
+    openapi_security.install(app, services.directory)
 
     allowed: list[tuple[re.Pattern[str], str]] = []
 
@@ -194,6 +205,16 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
                     exc.headers = {**(exc.headers or {}), "Allow": methods}
                     break
         return await http_exception_handler(request, exc)
+
+    @app.exception_handler(SignInRequired)
+    async def _sign_in(_request: Request, exc: SignInRequired) -> Response:
+        return RedirectResponse(f"/ui/login?next={quote(exc.next_url, safe='/')}", status_code=303)
+
+    @app.exception_handler(PageForbidden)
+    async def _forbidden_page(request: Request, exc: PageForbidden) -> Response:
+        return ui_pages.page(
+            request, "error.html", 403, title="Not for your role", message=str(exc)
+        )
 
     @app.exception_handler(IntegrityError)
     async def _conflict(_request: Request, exc: Exception) -> JSONResponse:

@@ -160,6 +160,10 @@ class JobOut(BaseModel):
     created_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
+    submitted_by: str | None = Field(
+        default=None, description="The user who submitted it (null: the service, or nobody)."
+    )
+    cancelled_by: str | None = Field(default=None, description="The user who cancelled it.")
 
 
 class JobPage(BaseModel):
@@ -179,6 +183,11 @@ class DomainOut(BaseModel):
         default=None, description="The domain this one was forked from (its version 1 is it)."
     )
     forked_version: int | None = Field(default=None, description="The version it was forked at.")
+    created_by: str | None = Field(default=None, description="The user who made it.")
+    archived_at: datetime | None = Field(
+        default=None, description="When it was archived (no new jobs; versions stay readable)."
+    )
+    archived_by: str | None = None
 
 
 class DomainIn(BaseModel):
@@ -188,6 +197,13 @@ class DomainIn(BaseModel):
 
     name: Name = Field(description="The domain's name (goals name it in `domain`).")
     scene: Name = Field(description="The scene it is about (see GET /scenarios).")
+
+
+class DomainPatch(BaseModel):
+    """A domain's new name (every record of it follows)."""
+
+    model_config = ConfigDict(extra="forbid")
+    name: Name = Field(description="The new name.")
 
 
 class DomainPage(BaseModel):
@@ -204,6 +220,9 @@ class VersionSummary(BaseModel):
     job_id: str | None
     message: str
     created_at: datetime
+    made_by: str | None = Field(
+        default=None, description="The user behind it: its job's submitter, or who restored it."
+    )
 
 
 class VersionPage(BaseModel):
@@ -254,6 +273,7 @@ class AliasSettingOut(BaseModel):
     version: int
     note: str
     set_at: datetime
+    set_by: str | None = None
 
 
 class AliasOut(BaseModel):

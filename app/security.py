@@ -30,6 +30,9 @@ ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 #: the content types an HTML form (and so any page elsewhere) can send without a preflight
 FORM_TYPES = (b"application/x-www-form-urlencoded", b"multipart/form-data", b"text/plain")
 WRITES = ("POST", "PUT", "PATCH", "DELETE")
+#: the UI's own forms (no script needed to sign in or out): form types pass, the Origin check
+#: stays (and sign-out needs the session's CSRF token)
+FORM_PATHS = frozenset({"/ui/login", "/ui/logout"})
 #: our own pages: scripts and styles from the service (the docs pages set theirs up inline)
 PAGE_POLICY = (
     "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
@@ -92,7 +95,7 @@ class BrowserGuard:
         method = scope["method"]
         if method in WRITES and not self._bearer(scope):
             ctype = (_header(scope, b"content-type") or b"").split(b";")[0].strip().lower()
-            if ctype in FORM_TYPES:
+            if ctype in FORM_TYPES and scope.get("path") not in FORM_PATHS:
                 await _refuse(send, 415, "send JSON (Content-Type: application/json)")
                 return
             origin = _header(scope, b"origin")

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import sys
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -18,6 +19,7 @@ from rq import Queue
 from sqlalchemy import Connection, Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.auth import Directory, Sessions, service_secret
 from app.batcher import Batcher
 from app.streams import StreamHub
 from domains_store.db import make_engine, make_sessionmaker
@@ -69,26 +71,79 @@ def make_redis(url: str) -> Redis:
 
 
 class LRU:
-    """A small thread-safe LRU map for immutable values."""
+    """A thread-safe LRU map for immutable values, bounded in entries and in bytes: the
+    least recently used go first while there are more than `size` entries or their weights
+    (`weigh(value)`, bytes) sum to more than `max_bytes`. A value heavier than `max_bytes`
+    alone is not kept."""
 
-    def __init__(self, size: int = 1024) -> None:
+    def __init__(
+        self,
+        size: int = 1024,
+        max_bytes: int | None = None,
+        weigh: Callable[[Any], int] | None = None,
+    ) -> None:
         self.size = size
-        self._data: OrderedDict[Any, Any] = OrderedDict()
+        self.max_bytes = max_bytes
+        self.weigh = weigh or deep_size
+        self.bytes = 0
+        self._data: OrderedDict[Any, tuple[Any, int]] = OrderedDict()
         self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._data)
 
     def get(self, key: Any) -> Any:
         with self._lock:
-            value = self._data.get(key)
-            if value is not None:
-                self._data.move_to_end(key)
-            return value
+            entry = self._data.get(key)
+            if entry is None:
+                return None
+            self._data.move_to_end(key)
+            return entry[0]
 
     def put(self, key: Any, value: Any) -> None:
+        weight = self.weigh(value) if self.max_bytes is not None else 0
         with self._lock:
-            self._data[key] = value
-            self._data.move_to_end(key)
-            while len(self._data) > self.size:
-                self._data.popitem(last=False)
+            old = self._data.pop(key, None)
+            if old is not None:
+                self.bytes -= old[1]
+            if self.max_bytes is not None and weight > self.max_bytes:
+                return
+            self._data[key] = (value, weight)
+            self.bytes += weight
+            while len(self._data) > self.size or (
+                self.max_bytes is not None and self.bytes > self.max_bytes
+            ):
+                _, (_, dropped) = self._data.popitem(last=False)
+                self.bytes -= dropped
+
+
+def deep_size(obj: Any) -> int:
+    """About how many bytes `obj` and everything it holds take (`sys.getsizeof` summed over
+    containers, dataclass fields and instance attributes; shared objects counted once)."""
+    seen: set[int] = set()
+    total = 0
+    stack = [obj]
+    while stack:
+        o = stack.pop()
+        if id(o) in seen or isinstance(o, type):
+            continue
+        seen.add(id(o))
+        total += sys.getsizeof(o)
+        if isinstance(o, str | bytes | bytearray | int | float | bool) or o is None:
+            continue
+        if isinstance(o, dict):
+            stack.extend(o.keys())
+            stack.extend(o.values())
+        elif isinstance(o, list | tuple | set | frozenset):
+            stack.extend(o)
+        else:
+            attrs = getattr(o, "__dict__", None)
+            if attrs is not None:
+                stack.append(attrs)
+            for slot in getattr(type(o), "__slots__", ()):
+                if hasattr(o, slot):
+                    stack.append(getattr(o, slot))
+    return total
 
 
 class ThreadConnections:
@@ -196,10 +251,12 @@ class Services:
     background_queue: Queue = field(init=False)
     #: every open event stream, fed by one reader (`app.streams`)
     streams: StreamHub = field(init=False)
-    kb_cache: LRU = field(default_factory=lambda: LRU(256))
+    #: the caches share METASKILL_CACHE_MB: half for knowledge, 3/8 for pages, 1/8 for goals
+    kb_cache: LRU = field(init=False)
     #: checked goals per (domain, head, variant, text): the normalised goal or its Invalid
-    goal_cache: LRU = field(default_factory=lambda: LRU(4096))
-    page_cache: LRU = field(default_factory=lambda: LRU(4096))
+    goal_cache: LRU = field(init=False)
+    #: the versions pages' JSON bodies
+    page_cache: LRU = field(init=False)
     #: SQLite has one writer at a time; queueing the API's writes on a lock avoids SQLite's
     #: sleep-and-retry busy handler (long tails). PostgreSQL writes run concurrently.
     write_lock: AbstractContextManager[Any] = field(default_factory=contextlib.nullcontext)
@@ -212,8 +269,15 @@ class Services:
     job_template: JobTemplate = field(init=False)
     #: domain heads, one query for all concurrent readers
     heads: Batcher[str, Head | None] = field(init=False)
+    #: the users and how a request names one (`app.auth`)
+    directory: Directory = field(init=False)
+    #: the web UI's signed session cookies
+    ui_sessions: Sessions = field(init=False)
 
     def __post_init__(self) -> None:
+        self.directory = Directory.from_settings(self.settings)
+        max_age = int(self.settings.session_hours * 3600)
+        self.ui_sessions = Sessions(service_secret(self.settings), max_age)
         if self.engine.dialect.name == "sqlite":
             self.write_lock = threading.Lock()
             self.sqlite = True
@@ -230,6 +294,10 @@ class Services:
             max_per_client=self.settings.max_streams_per_client,
         )
         self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
+        budget = self.settings.cache_mb * 2**20
+        self.kb_cache = LRU(256, budget // 2)
+        self.goal_cache = LRU(4096, budget // 8)
+        self.page_cache = LRU(4096, budget * 3 // 8, weigh=len)
 
     @staticmethod
     def create(settings: Settings) -> Services:

@@ -54,6 +54,8 @@ class Submission:
     goal: str
     sequence: tuple[str, ...] = ()
     parameters: tuple[dict[str, str], ...] = ()
+    #: the user who asked (None: nobody signed in)
+    submitted_by: str | None = None
     job_id: str = field(default_factory=lambda: str(uuid.uuid4()))
 
     @property
@@ -168,7 +170,8 @@ def _add_missing_domains(
                     f'{{"name": "{name}", "scene": "{scene.name}"}}, or leave `domain` out '
                     f"to use the scene's default domain {scene.name!r}",
                 )
-            create_domain(services, name, scene)
+            first = next(s.submitted_by for s in subs if s.domain == name)
+            create_domain(services, name, scene, created_by=first)
         except HTTPException as exc:
             for i, s in enumerate(subs):
                 if s.domain == name:
@@ -185,20 +188,25 @@ class DomainRow:
     name: str
     scene: str
     head: int
+    archived: bool = False
 
 
 _DOMAINS = cast(Table, Domain.__table__)
 _JOBS = cast(Table, Job.__table__)
 _DEMONSTRATIONS = cast(Table, Demonstration.__table__)
 _READ_DOMAINS = select(
-    _DOMAINS.c.id, _DOMAINS.c.name, _DOMAINS.c.scene, _DOMAINS.c.head_number
+    _DOMAINS.c.id,
+    _DOMAINS.c.name,
+    _DOMAINS.c.scene,
+    _DOMAINS.c.head_number,
+    _DOMAINS.c.archived_at,
 ).where(_DOMAINS.c.name.in_(bindparam("names", expanding=True)))
 
 
 def _read_domains(conn: Connection, names: set[str]) -> dict[str, DomainRow]:
     """The domains of `names` that exist, by name (one query)."""
     rows = conn.execute(_READ_DOMAINS, {"names": sorted(names)}).all()
-    return {r[1]: DomainRow(r[0], r[1], r[2], r[3]) for r in rows}
+    return {r[1]: DomainRow(r[0], r[1], r[2], r[3], r[4] is not None) for r in rows}
 
 
 def _kb(services: Services, conn: Connection, row: DomainRow, variant: str | None) -> Any:
@@ -237,6 +245,8 @@ def _rows(
     services: Services, conn: Connection, row: DomainRow, sub: Submission
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """The job row (and demonstration row) of an accepted submission; HTTPException if not."""
+    if row.archived:
+        raise HTTPException(409, f"domain {row.name!r} is archived: it takes no new jobs")
     if row.scene != sub.scene.name:
         raise HTTPException(
             409, f"domain {row.name!r} belongs to scene {row.scene!r}, not {sub.scene.name!r}"
@@ -264,6 +274,7 @@ def _rows(
         "timeout_s": sub.body.budget_s + services.settings.job_margin_s,
         "rq_id": sub.job_id,
         "created_at": utcnow(),
+        "submitted_by": sub.submitted_by,
     }
     demo = None
     if sub.is_demonstration:
@@ -388,7 +399,9 @@ def _enqueue(
         results[i] = job["id"]
 
 
-def create_domain(services: Services, name: str, scene: SceneInfo) -> None:
+def create_domain(
+    services: Services, name: str, scene: SceneInfo, created_by: str | None = None
+) -> None:
     """A domain for `scene` (kept if it exists for that scene; 409 if for another), with the
     scene's initial knowledge as version 1 unless it has a version already."""
     reserved_for = reserved_scene(name)
@@ -400,7 +413,9 @@ def create_domain(services: Services, name: str, scene: SceneInfo) -> None:
     limit = services.settings.max_domains
     with services.write_lock, services.sessions() as session:
         try:
-            domain = ensure_domain(session, name, scene.name, max_domains=limit)
+            domain = ensure_domain(
+                session, name, scene.name, max_domains=limit, created_by=created_by
+            )
         except SceneMismatch as exc:
             raise HTTPException(409, str(exc)) from None
         except DomainsFull:

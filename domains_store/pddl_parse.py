@@ -832,7 +832,8 @@ def parse_literals(text: str) -> list[Literal]:
     stripped = text.strip()
     if not stripped:
         raise PDDLError("empty goal", 1)
-    root = _read(f"({stripped})")
+    # the closing parenthesis on a line of its own: a trailing `; comment` does not hide it
+    root = _read(f"({stripped}\n)")
     out: list[Literal] = []
     for item in root.items:
         out.extend(_literals(item, "a goal literal"))

@@ -29,6 +29,15 @@ class Settings(BaseSettings):
     read_token: SecretStr | None = Field(
         default=None, validation_alias=AliasChoices("METASKILL_READ_TOKEN")
     )
+    #: a TOML file of named users with roles (read, write, admin) and their tokens' SHA-256
+    #: (`metaskill users add`); with it set, reads need a user too
+    users_file: Path | None = Field(default=None, validation_alias="METASKILL_USERS_FILE")
+    #: signs the UI's session cookies; unset: one made once in the data folder (secret.key)
+    secret_key: SecretStr | None = Field(default=None, validation_alias="METASKILL_SECRET_KEY")
+    #: how long a UI sign-in lasts
+    session_hours: float = Field(
+        default=12.0, gt=0, le=24 * 90, validation_alias="METASKILL_SESSION_HOURS"
+    )
     #: `serve` on a non-loopback address without an API token refuses to start unless this is
     #: set on purpose
     allow_anonymous: bool = Field(default=False, validation_alias="METASKILL_ALLOW_ANONYMOUS")
@@ -66,6 +75,9 @@ class Settings(BaseSettings):
     )
     #: domains the service holds at most (POST /domains, and a scene's default domain)
     max_domains: int = Field(default=1000, ge=1, validation_alias="METASKILL_MAX_DOMAINS")
+    #: memory (MB) the API's caches of immutable things (knowledge of versions, version pages,
+    #: checked goals) may hold together; the least recently used go first beyond it
+    cache_mb: int = Field(default=64, ge=1, le=65536, validation_alias="METASKILL_CACHE_MB")
     #: resident memory (MB) of a job's work horse and its children; above it the job fails
     job_memory_mb: int = Field(default=2048, ge=16, validation_alias="METASKILL_JOB_MEMORY_MB")
     max_budget_s: float = Field(
@@ -134,11 +146,11 @@ class Settings(BaseSettings):
         value = self.api_token.get_secret_value() if self.api_token else ""
         return value or None
 
-    def read_tokens(self) -> list[str]:
-        """The tokens a read needs one of (the read token and the API token), or [] when
-        reads are open (no read token)."""
-        read = self.read_token.get_secret_value() if self.read_token else ""
-        if not read:
-            return []
-        api = self.token()
-        return [read] if api is None else [read, api]
+    def read_token_value(self) -> str | None:
+        """The read token, or None when unset or empty."""
+        value = self.read_token.get_secret_value() if self.read_token else ""
+        return value or None
+
+    def auth_configured(self) -> bool:
+        """Whether any route needs a user (a token or a users file is set)."""
+        return bool(self.token() or self.read_token_value() or self.users_file)

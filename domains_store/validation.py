@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from domains_store.model import KnowledgeBase, Literal
+from domains_store.model import KnowledgeBase, Literal, TypeHierarchy
 from domains_store.names import is_name
 from domains_store.pddl_parse import PDDLError, parse_literals
 
@@ -15,6 +15,22 @@ MAX_GOAL_LITERALS = 16
 
 class Invalid(ValueError):
     """Bad input; the message says which part and why."""
+
+
+def shown_types(types: Sequence[str], hierarchy: TypeHierarchy) -> str:
+    """An object's types in the scene's words: the most general of them (the ones learning
+    made for one object, subtypes of its scene type, are left out)."""
+    general = [
+        t
+        for t in types
+        if not any(o != t and hierarchy.known(t) and hierarchy.is_subtype(t, o) for o in types)
+    ]
+    return " or ".join(dict.fromkeys(general or list(types)))
+
+
+def a(noun: str) -> str:
+    """`noun` with its indefinite article."""
+    return ("an " if noun[:1].lower() in "aeiou" else "a ") + noun
 
 
 def parse_goal(text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
@@ -30,6 +46,10 @@ def parse_goal(text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
     for lit in lits:
         if lit.atom.predicate == "=":
             raise Invalid(f"goal: {lit}: equality cannot be a goal")
+    wanted = {lit.atom for lit in lits if lit.positive}
+    for lit in lits:
+        if not lit.positive and lit.atom in wanted:
+            raise Invalid(f"goal: asks for {lit.atom} and its negation: no state reaches both")
     if kb is None:
         return tuple(lits)
     dom = kb.domain
@@ -49,8 +69,8 @@ def parse_goal(text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
                 raise Invalid(f"goal: unknown object {arg!r} in {lit}")
             if not any(h.known(t) and h.is_subtype(t, p.type) for t in types):
                 raise Invalid(
-                    f"goal: object {arg!r} is a {'/'.join(types)}, but {pred.name} needs a "
-                    f"{p.type} there"
+                    f"goal: object {arg!r} is {a(shown_types(types, h))}, but {pred.name} "
+                    f"needs {a(p.type)} there"
                 )
     return tuple(lits)
 
@@ -97,6 +117,6 @@ def check_demonstration(
                 raise Invalid(f"parameters[{i}]: unknown object {value!r}")
             if not any(h.known(t) and h.is_subtype(t, p.type) for t in types):
                 raise Invalid(
-                    f"parameters[{i}]: object {value!r} is a {'/'.join(types)}, but {skill} "
-                    f"needs a {p.type} for {key!r}"
+                    f"parameters[{i}]: object {value!r} is {a(shown_types(types, h))}, but "
+                    f"{skill} needs {a(p.type)} for {key!r}"
                 )

@@ -585,7 +585,8 @@ def _run(
         )
         verifier = Verifier(pool, planner, explore_api.volatile_predicates(kb), checkers=checkers)
         initial = world.save()
-        snapshots.job_before(ctx.settings.data_dir, job_id, world)
+        if snapshots.job_before(ctx.settings.data_dir, job_id, world):
+            progress({"type": "picture", "which": "before"})  # a watching page shows it now
         pool.register(variant, world, initial, scene_kb)
         progress({"type": "phase", "phase": "planning"})
         outcome = explore_api.run_goal(

@@ -78,17 +78,19 @@ def _note(png: Path, reason: str) -> None:
         log.warning("picture note %s: %s", png, exc)
 
 
-def job_before(data_dir: Path, job_id: str, world: World) -> None:
+def job_before(data_dir: Path, job_id: str, world: World) -> bool:
     """The picture of the job's scene before anything ran (nothing for a world without a
-    camera)."""
+    camera); whether one was rendered."""
     if not isinstance(world, GeometricWorld):
-        return
+        return False
     png = job_picture(data_dir, job_id, "before")
     try:
         render(world, png)
     except Exception as exc:  # a picture is never worth a job
         log.warning("job %s: picture before: %s", job_id, exc)
         _note(png, f"rendering failed: {type(exc).__name__}: {exc}")
+        return False
+    return True
 
 
 def job_after(

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Path, Query
+from fastapi import APIRouter, HTTPException, Path, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import PlainTextResponse, Response
 from sqlalchemy import select
 from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session
 
-from app.deps import Authorized, ServicesDep, SessionDep
+from app.auth import actor
+from app.deps import AdminOnly, Authorized, ServicesDep, SessionDep
 from app.errors import BODY, DATABASE, TOKEN, errors
 from app.schemas import (
     AliasIn,
@@ -21,6 +22,7 @@ from app.schemas import (
     DomainIn,
     DomainOut,
     DomainPage,
+    DomainPatch,
     EvidenceOut,
     ForkIn,
     JobAccepted,
@@ -40,9 +42,12 @@ from domains_store.db.evidence import evidence_of, soundness_of
 from domains_store.db.models import Domain, DomainVersion, VersionSoundness
 from domains_store.db.registry import (
     AliasNotFound,
+    DomainBusy,
     alias_history,
     aliases,
+    archive_domain,
     fork_domain,
+    rename_domain,
     resolve_alias,
     set_alias,
 )
@@ -95,19 +100,13 @@ def list_domains(
     session: SessionDep,
     offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
+    archived: Annotated[
+        bool, Query(description="Archived domains too (they are left out by default).")
+    ] = False,
 ) -> DomainPage:
-    total = count_domains(session)
+    total = count_domains(session, archived=archived)
     items = [
-        DomainOut(
-            name=d.name,
-            scene=d.scene,
-            head=d.head_number,
-            versions=n,
-            updated_at=d.updated_at,
-            forked_from=d.forked_from,
-            forked_version=d.forked_version,
-        )
-        for d, n in domains_with_counts(session, offset, limit)
+        _domain_out(session, d, n) for d, n in domains_with_counts(session, offset, limit, archived)
     ]
     return DomainPage(items=items, total=total, offset=offset, limit=limit)
 
@@ -128,7 +127,9 @@ def list_domains(
     ),
     dependencies=[Authorized],
 )
-def create_domain_route(body: DomainIn, services: ServicesDep, session: SessionDep) -> DomainOut:
+def create_domain_route(
+    body: DomainIn, request: Request, services: ServicesDep, session: SessionDep
+) -> DomainOut:
     """Create a domain for a scene, its version 1 the scene's initial knowledge. Goals and
     demonstrations name it in `domain`; without `domain` they go to the scene's default
     domain (named like the scene), which is made on first use."""
@@ -143,7 +144,7 @@ def create_domain_route(body: DomainIn, services: ServicesDep, session: SessionD
             f"domain {body.name!r} already exists (scene {existing.scene!r}, "
             f"head version {existing.head_number})",
         )
-    create_domain(services, body.name, scene)
+    create_domain(services, body.name, scene, created_by=actor(request))
     with services.sessions() as fresh:
         return _domain_out(fresh, _domain(fresh, body.name))
 
@@ -158,16 +159,88 @@ def get_domain_route(name: DomainName, session: SessionDep) -> DomainOut:
     return _domain_out(session, d)
 
 
-def _domain_out(session: Session, d: Domain) -> DomainOut:
+def _domain_out(session: Session, d: Domain, versions: int | None = None) -> DomainOut:
     return DomainOut(
         name=d.name,
         scene=d.scene,
         head=d.head_number,
-        versions=count_versions(session, d),
+        versions=count_versions(session, d) if versions is None else versions,
         updated_at=d.updated_at,
         forked_from=d.forked_from,
         forked_version=d.forked_version,
+        created_by=d.created_by,
+        archived_at=d.archived_at,
+        archived_by=d.archived_by,
     )
+
+
+@router.delete(
+    "/{name}",
+    response_model=DomainOut,
+    responses=errors(
+        {
+            **TOKEN,
+            404: _NO_DOMAIN,
+            409: "The domain has jobs queued or running (cancel them first).",
+            422: _NAME_422,
+            **DATABASE,
+        }
+    ),
+    dependencies=[AdminOnly],
+)
+def archive_domain_route(name: DomainName, request: Request, session: SessionDep) -> DomainOut:
+    """Archive the domain: it leaves the list (`GET /domains?archived=true` shows it), takes
+    no new jobs, and every version stays readable. Nothing is deleted. Archiving an archived
+    domain changes nothing."""
+    d = _domain(session, name)
+    try:
+        archive_domain(session, d, actor(request))
+    except DomainBusy as exc:
+        raise HTTPException(409, f"{exc.args[0]}: cancel them first") from None
+    session.commit()
+    return _domain_out(session, d)
+
+
+@router.patch(
+    "/{name}",
+    response_model=DomainOut,
+    responses=errors(
+        {
+            **BODY,
+            **TOKEN,
+            404: _NO_DOMAIN,
+            409: "The new name is taken or reserved for a scene, or the domain has jobs queued "
+            "or running.",
+            422: "A bad name.",
+            **DATABASE,
+        }
+    ),
+    dependencies=[AdminOnly],
+)
+def rename_domain_route(
+    name: DomainName,
+    body: DomainPatch,
+    request: Request,
+    services: ServicesDep,
+    session: SessionDep,
+) -> DomainOut:
+    """Rename the domain; its jobs, demonstrations and evidence follow. A scene's name stays
+    reserved for that scene's default domain. Stored versions keep their PDDL as it was."""
+    d = _domain(session, name)
+    if body.name == d.name:
+        return _domain_out(session, d)
+    reserved = reserved_scene(body.name)
+    if reserved is not None and reserved != d.scene:
+        raise HTTPException(409, f"{body.name!r} is reserved for scene {reserved!r}'s domain")
+    try:
+        with services.write_lock:
+            rename_domain(session, d, body.name, actor(request))
+            session.commit()
+    except ValueError as exc:
+        raise HTTPException(409, str(exc)) from None
+    except DomainBusy as exc:
+        raise HTTPException(409, f"{exc.args[0]}: wait for them or cancel them") from None
+    return _domain_out(session, d)
 
 
 @router.get(
@@ -221,8 +294,10 @@ def _versions_page(
         domain=name,
         head=head,
         items=[
-            VersionSummary(number=n, parent=p, content_hash=h, job_id=j, message=m, created_at=c)
-            for n, p, h, j, m, c in rows
+            VersionSummary(
+                number=n, parent=p, content_hash=h, job_id=j, message=m, created_at=c, made_by=b
+            )
+            for n, p, h, j, m, c, b in rows
         ],
         total=head,
         offset=offset,
@@ -251,6 +326,7 @@ def get_version_route(name: DomainName, number: Number, session: SessionDep) -> 
         job_id=v.job_id,
         message=v.message,
         created_at=v.created_at,
+        made_by=v.made_by,
         is_head=v.number == d.head_number,
         changes=v.changes,
         kb=v.kb,
@@ -309,7 +385,7 @@ def get_version_evidence(name: DomainName, number: Number, session: SessionDep) 
     dependencies=[Authorized],
 )
 def certify_version(
-    name: DomainName, number: Number, services: ServicesDep, session: SessionDep
+    name: DomainName, number: Number, request: Request, services: ServicesDep, session: SessionDep
 ) -> JobAccepted:
     """Certify the version again: a `certify` job samples goals from its own language, plans
     each with the robot's planner and the soundness planners and executes every plan; the
@@ -319,7 +395,13 @@ def certify_version(
     if services.settings.certify_samples <= 0:
         raise HTTPException(409, "certification is off (METASKILL_CERTIFY_SAMPLES=0)")
     job_id = enqueue_certify(
-        services.sessions, services.background_queue, services.settings, d.name, d.scene, number
+        services.sessions,
+        services.background_queue,
+        services.settings,
+        d.name,
+        d.scene,
+        number,
+        submitted_by=actor(request),
     )
     if job_id is None:
         raise HTTPException(503, "the certify job could not be stored")
@@ -351,6 +433,7 @@ def certify_version(
 def practice_version(
     name: DomainName,
     number: Number,
+    request: Request,
     services: ServicesDep,
     session: SessionDep,
     body: PracticeIn | None = None,
@@ -370,6 +453,7 @@ def practice_version(
     job = practice_job(d.name, d.scene, number, actions, services.settings, budget)
     if job is None:
         raise HTTPException(409, "practice is off (METASKILL_PRACTICE_BUDGET_S=0)")
+    job.submitted_by = actor(request)
     try:
         with services.sessions() as s:
             s.add(job)
@@ -450,12 +534,12 @@ def get_diff(
     dependencies=[Authorized],
 )
 def restore(
-    name: DomainName, body: RestoreIn, services: ServicesDep, session: SessionDep
+    name: DomainName, body: RestoreIn, request: Request, services: ServicesDep, session: SessionDep
 ) -> RestoreOut:
     """Make a new head version equal to version `version` (nothing new if it already is)."""
     d = _domain(session, name)
     _version(session, d, body.version)
-    result = restore_version(services.sessions, d.name, body.version)
+    result = restore_version(services.sessions, d.name, body.version, made_by=actor(request))
     return RestoreOut(
         domain=d.name, head=result.number, created=result.created, restored_from=body.version
     )
@@ -473,7 +557,10 @@ def _alias_out(session: Session, d: Domain, alias: str, moved: bool = False) -> 
         alias=alias,
         version=history[0].number,
         moved=moved,
-        history=[AliasSettingOut(version=h.number, note=h.note, set_at=h.at) for h in history],
+        history=[
+            AliasSettingOut(version=h.number, note=h.note, set_at=h.at, set_by=h.by)
+            for h in history
+        ],
     )
 
 
@@ -490,7 +577,7 @@ def list_aliases(name: DomainName, session: SessionDep) -> list[AliasOut]:
             domain=d.name,
             alias=a.name,
             version=a.number,
-            history=[AliasSettingOut(version=a.number, note=a.note, set_at=a.at)],
+            history=[AliasSettingOut(version=a.number, note=a.note, set_at=a.at, set_by=a.by)],
         )
         for a in aliases(session, d)
     ]
@@ -520,14 +607,16 @@ def get_alias(name: DomainName, alias: AliasName, session: SessionDep) -> AliasO
     ),
     dependencies=[Authorized],
 )
-def put_alias(name: DomainName, alias: AliasName, body: AliasIn, session: SessionDep) -> AliasOut:
+def put_alias(
+    name: DomainName, alias: AliasName, body: AliasIn, request: Request, session: SessionDep
+) -> AliasOut:
     """Point the alias at a version (made if new, moved if not); its history keeps every
     setting. A robot then pulls `GET .../aliases/{alias}/pddl`: what is in production."""
     if alias == "head":
         raise HTTPException(422, "`head` always names the head; it cannot be set")
     d = _domain(session, name)
     try:
-        moved = set_alias(session, d, alias, body.version, body.note)
+        moved = set_alias(session, d, alias, body.version, body.note, actor(request))
     except VersionNotFound as exc:
         raise HTTPException(404, str(exc.args[0])) from None
     session.commit()
@@ -580,7 +669,9 @@ def get_alias_pddl(name: DomainName, alias: AliasName, session: SessionDep) -> P
     ),
     dependencies=[Authorized],
 )
-def fork(name: DomainName, body: ForkIn, services: ServicesDep, session: SessionDep) -> DomainOut:
+def fork(
+    name: DomainName, body: ForkIn, request: Request, services: ServicesDep, session: SessionDep
+) -> DomainOut:
     """A new domain of the same scene whose version 1 is a version of this one (default: the
     head); it records where it came from (`forked_from`, `forked_version`)."""
     d = _domain(session, name)
@@ -592,7 +683,12 @@ def fork(name: DomainName, body: ForkIn, services: ServicesDep, session: Session
     try:
         with services.write_lock:
             new = fork_domain(
-                services.sessions, d.name, number, body.name, services.settings.max_domains
+                services.sessions,
+                d.name,
+                number,
+                body.name,
+                services.settings.max_domains,
+                by=actor(request),
             )
     except ValueError as exc:
         raise HTTPException(409, str(exc)) from None

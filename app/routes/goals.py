@@ -22,7 +22,8 @@ import logging
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import Response
 
-from app.deps import BEARER_SECURITY, FastAuthorized, require_token_fast
+from app.auth import actor
+from app.deps import Authorized, require_write
 from app.errors import BODY, TOKEN, errors
 from app.hotroute import HotPath
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
@@ -63,12 +64,11 @@ TASK_ERRORS = errors(
     status_code=202,
     response_model=JobAccepted,
     responses=TASK_ERRORS,
-    dependencies=[FastAuthorized],
-    openapi_extra=BEARER_SECURITY,
+    dependencies=[Authorized],
     summary="Submit a goal; the robot plans, and explores if planning is not enough.",
 )
 async def post_goal(body: GoalIn, request: Request) -> Response:
-    return await _submit(request.app.state.services, body)
+    return await _submit(request.app.state.services, body, actor(request))
 
 
 @router.post(
@@ -76,18 +76,22 @@ async def post_goal(body: GoalIn, request: Request) -> Response:
     status_code=202,
     response_model=JobAccepted,
     responses=TASK_ERRORS,
-    dependencies=[FastAuthorized],
-    openapi_extra=BEARER_SECURITY,
+    dependencies=[Authorized],
     summary="Submit a goal with a demonstration of key skills.",
 )
 async def post_demonstration(body: DemonstrationIn, request: Request) -> Response:
-    return await _submit(request.app.state.services, body)
+    return await _submit(request.app.state.services, body, actor(request))
 
 
-async def _submit(services: Services, body: GoalIn | DemonstrationIn) -> Response:
-    """The 202 of a job created for `body`: sent once the job is in the database and on the
-    queue. Raises the HTTPException that says why there is no job."""
-    job_id = await submit(services, _submission(services, body))
+async def _submit(
+    services: Services, body: GoalIn | DemonstrationIn, submitted_by: str | None
+) -> Response:
+    """The 202 of a job created for `body` (asked for by user `submitted_by`): sent once the
+    job is in the database and on the queue. Raises the HTTPException that says why there is
+    no job."""
+    sub = _submission(services, body)
+    sub.submitted_by = submitted_by
+    job_id = await submit(services, sub)
     out = {
         "job_id": job_id,
         "status": "queued",
@@ -150,6 +154,6 @@ def _variant_ok(scene: str, variant: str | None) -> bool:
 #: what `app.hotroute.HotPaths` serves before the routing (the routes' dependencies are the
 #: check: a test keeps the two in step)
 HOT_PATHS = {
-    "/goals": HotPath(GoalIn, require_token_fast, post_goal),
-    "/demonstrations": HotPath(DemonstrationIn, require_token_fast, post_demonstration),
+    "/goals": HotPath(GoalIn, require_write, post_goal),
+    "/demonstrations": HotPath(DemonstrationIn, require_write, post_demonstration),
 }

@@ -11,9 +11,10 @@ from typing import Annotated
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
-from sqlalchemy import func, select, update
+from sqlalchemy import update
 from sqlalchemy.orm import Session
 
+from app.auth import actor
 from app.deps import Authorized, ServicesDep, SessionDep
 from app.errors import DATABASE, TOKEN, errors
 from app.events import markdown as event_table
@@ -22,6 +23,7 @@ from app.state import Services
 from app.streams import StreamRefused, Subscriber
 from domains_store.db.lifecycle import end_event, finish
 from domains_store.db.models import TERMINAL, Job, JobStatus, utcnow
+from domains_store.db.store import find_jobs
 from domains_store.names import NAME_PATTERN
 
 router = APIRouter(tags=["jobs"])
@@ -51,6 +53,8 @@ def to_out(job: Job) -> JobOut:
         created_at=job.created_at,
         started_at=job.started_at,
         finished_at=job.finished_at,
+        submitted_by=job.submitted_by,
+        cancelled_by=job.cancelled_by,
     )
 
 
@@ -76,17 +80,15 @@ def list_jobs(
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
 ) -> JobPage:
     """Jobs, newest first, filtered by status, outcome, domain and kind."""
-    q = select(Job)
-    if status is not None:
-        q = q.where(Job.status == status)
-    if outcome is not None:
-        q = q.where(Job.outcome == outcome)
-    if domain is not None:
-        q = q.where(Job.domain == domain)
-    if kind is not None:
-        q = q.where(Job.kind == kind)
-    total = session.scalar(select(func.count()).select_from(q.subquery())) or 0
-    rows = session.scalars(q.order_by(Job.created_at.desc()).offset(offset).limit(limit)).all()
+    rows, total = find_jobs(
+        session,
+        status=status,
+        outcome=outcome,
+        domain=domain,
+        kind=kind,
+        offset=offset,
+        limit=limit,
+    )
     return JobPage(items=[to_out(j) for j in rows], total=total, offset=offset, limit=limit)
 
 
@@ -116,7 +118,9 @@ def get_job(job_id: JobId, session: SessionDep) -> JobOut:
     ),
     dependencies=[Authorized],
 )
-def cancel_job(job_id: JobId, services: ServicesDep, session: SessionDep) -> JobOut:
+def cancel_job(
+    job_id: JobId, request: Request, services: ServicesDep, session: SessionDep
+) -> JobOut:
     """Cancel a job: a queued job is cancelled at once; a running one is asked to stop and is
     killed if it has not stopped within the grace period."""
     job = _get(session, job_id)
@@ -125,14 +129,11 @@ def cancel_job(job_id: JobId, services: ServicesDep, session: SessionDep) -> Job
     session.execute(
         update(Job)
         .where(Job.id == job_id)
-        .values(cancel_requested=True, cancel_requested_at=utcnow())
+        .values(cancel_requested=True, cancel_requested_at=utcnow(), cancelled_by=actor(request))
     )
+    dropped = {"outcome": "cancelled", "message": "cancelled before it started"}
     moved = finish(
-        session,
-        job_id,
-        JobStatus.CANCELLED,
-        from_statuses=(JobStatus.QUEUED,),
-        result={"outcome": "cancelled", "message": "cancelled before it started"},
+        session, job_id, JobStatus.CANCELLED, from_statuses=(JobStatus.QUEUED,), result=dropped
     )
     session.commit()
     if moved:
@@ -143,7 +144,7 @@ def cancel_job(job_id: JobId, services: ServicesDep, session: SessionDep) -> Job
             RQJob.fetch(job.rq_id or job_id, services.redis, JSONSerializer).cancel()
         except Exception:  # the RQ job may be gone already; the DB row is what counts
             pass
-        services.publish(job_id, end_event(JobStatus.CANCELLED, None, None))
+        services.publish(job_id, end_event(JobStatus.CANCELLED, dropped, None))
     else:
         services.publish(job_id, {"type": "status", "status": "cancel_requested"})
     session.refresh(job)

@@ -146,7 +146,6 @@ RENDERING_S = 2  # Retry-After while a worker renders a picture
         ),
     },
     dependencies=[ReadAuthorized],  # with reads closed, only an authorised caller renders
-    openapi_extra={"security": [{"ReadBearer": []}, {}]},  # the token is needed only if set
 )
 def get_snapshot(
     name: Annotated[str, Path(pattern=NAME_PATTERN)], services: ServicesDep

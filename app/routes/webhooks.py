@@ -6,18 +6,26 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import select
 
-from app.deps import Authorized, SessionDep
+from app.deps import AdminOnly, SessionDep
 from app.errors import BODY, DATABASE, TOKEN, errors
 from domains_store.db.models import Webhook, WebhookDelivery
 from domains_store.db.webhooks import new_secret
 
-router = APIRouter(prefix="/webhooks", tags=["webhooks"], dependencies=[Authorized])
+router = APIRouter(prefix="/webhooks", tags=["webhooks"], dependencies=[AdminOnly])
 
-EventName = Literal["version.created", "alias.moved", "job.finished"]
-ALL_EVENTS: tuple[EventName, ...] = ("version.created", "alias.moved", "job.finished")
+EventName = Literal[
+    "version.created", "alias.moved", "job.finished", "domain.archived", "domain.renamed"
+]
+ALL_EVENTS: tuple[EventName, ...] = (
+    "version.created",
+    "alias.moved",
+    "job.finished",
+    "domain.archived",
+    "domain.renamed",
+)
 HookId = Annotated[int, Path(ge=1, le=2**31 - 1, description="Webhook.")]
 
 
@@ -26,9 +34,27 @@ class WebhookIn(BaseModel):
     made for it, shown once in the answer)."""
 
     model_config = ConfigDict(extra="forbid")
-    url: str = Field(pattern=r"^https?://[^\s]{1,2000}$", description="http(s) address.")
+    url: str = Field(pattern=r"^https?://[!-~]{1,2000}$", description="http(s) address.")
     events: list[EventName] = Field(default_factory=lambda: list(ALL_EVENTS), min_length=1)
-    secret: str | None = Field(default=None, min_length=16, max_length=200)
+    secret: str | None = Field(
+        default=None,
+        pattern=r"^[!-~]{16,200}$",
+        description="16 to 200 printable ASCII characters.",
+    )
+
+    @field_validator("url")
+    @classmethod
+    def _an_address_httpx_can_post_to(cls, url: str) -> str:
+        # checked here, so a bad host is a 422 now and not a sender's failure later
+        import httpx
+
+        try:
+            parsed = httpx.URL(url)
+        except (httpx.InvalidURL, ValueError) as exc:
+            raise ValueError(f"not an address: {exc}") from None
+        if parsed.scheme not in ("http", "https") or not parsed.host:
+            raise ValueError("an http(s) address with a host is needed")
+        return url
 
 
 class WebhookOut(BaseModel):

@@ -3,11 +3,13 @@ for what is live (a job's events, forms, restore). Everything is served by the a
 
 from __future__ import annotations
 
+import hmac
+import logging
 import re
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, get_args
 
-from fastapi import APIRouter, FastAPI, HTTPException, Query, Request
+from fastapi import APIRouter, Depends, FastAPI, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
@@ -15,9 +17,18 @@ from fastapi.templating import Jinja2Templates
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from app.auth import (
+    SESSION_COOKIE,
+    Require,
+    Role,
+    current_session,
+    safe_next,
+)
 from app.deps import ServicesDep, SessionDep
+from app.routes.health import workers_alive
 from app.routes.scenarios import request_render, scene_out
 from app.routes.snapshots import physics_free
+from app.schemas import JobKindName, JobOutcomeName, JobStatusName
 from app.state import Services
 from app.ui import bench, cards, catalog, diffview, views
 from domains_store.db.evidence import evidence_of
@@ -30,7 +41,7 @@ from domains_store.db.models import (
     WebhookDelivery,
 )
 from domains_store.db.registry import aliases
-from domains_store.db.store import DomainNotFound, count_domains, get_domain
+from domains_store.db.store import DomainNotFound, count_domains, find_jobs, get_domain
 from domains_store.model import KnowledgeBase
 from domains_store.names import NAME_PATTERN
 from domains_store.snapshots import (
@@ -41,6 +52,8 @@ from domains_store.snapshots import (
     scene_picture,
 )
 from scenarios.catalog import SceneInfo, UnknownScene, get_scene, list_scenes
+
+log = logging.getLogger(__name__)
 
 HERE = Path(__file__).resolve().parent
 templates = Jinja2Templates(directory=HERE / "templates")
@@ -53,10 +66,15 @@ _NAME = NAME_PATTERN
 _JOB = r"^[0-9a-f\-]{1,36}$"
 
 
+#: sign-in and sign-out: open to everyone
+access = APIRouter(prefix="/ui", include_in_schema=False)
+
+
 def install(app: FastAPI, dependencies: list[Any] | None = None) -> None:
-    """The pages (each with `dependencies`, e.g. the read-token check), their static files at
-    /ui/static, and `/` sending a browser to /ui/."""
+    """The pages (each with `dependencies`, e.g. the read check), sign-in and sign-out, their
+    static files at /ui/static, and `/` sending a browser to /ui/."""
     app.include_router(router, dependencies=dependencies)
+    app.include_router(access)
     app.mount("/ui/static", StaticFiles(directory=HERE / "static"), name="ui-static")
 
     @app.get("/", include_in_schema=False)
@@ -66,13 +84,79 @@ def install(app: FastAPI, dependencies: list[Any] | None = None) -> None:
 
 def page(request: Request, template: str, status_code: int = 200, **context: Any) -> HTMLResponse:
     """Template `template` rendered with `context` (and what every page needs)."""
-    services: Services = request.app.state.services
     return templates.TemplateResponse(
-        request,
-        template,
-        {"token_required": services.settings.token() is not None, **context},
-        status_code=status_code,
+        request, template, {"auth": _auth(request), **context}, status_code=status_code
     )
+
+
+def _auth(request: Request) -> dict[str, Any]:
+    """What the pages show of who is signed in: the user (None when nothing is enforced or
+    nobody is signed in), whether by the session cookie, and its CSRF token."""
+    services: Services = request.app.state.services
+    if not services.directory.enforced:
+        return {"enforced": False, "user": None, "via_cookie": False, "csrf": ""}
+    user, session = current_session(request)
+    here = request.url.path + (f"?{request.url.query}" if request.url.query else "")
+    return {
+        "here": here,
+        "enforced": True,
+        "user": user,
+        "via_cookie": session is not None,
+        "csrf": session.csrf if session is not None else "",
+    }
+
+
+@access.get("/login", response_class=HTMLResponse)
+def login_page(
+    request: Request, next_url: Annotated[str | None, Query(alias="next", max_length=2000)] = None
+) -> HTMLResponse:
+    return page(request, "login.html", title="sign in", next_url=safe_next(next_url))
+
+
+@access.post("/login", response_class=HTMLResponse)
+async def login(request: Request) -> Response:
+    """A form's token in, the session cookie out (and off to `next`); a wrong token gets the
+    form again with a 401."""
+    services: Services = request.app.state.services
+    form = await request.form()
+    token = str(form.get("token", "")).strip()
+    next_url = safe_next(str(form.get("next", "")))
+    user = services.directory.by_token(token) if token else None
+    if user is None:
+        return page(
+            request,
+            "login.html",
+            401,
+            title="sign in",
+            next_url=next_url,
+            error="That is not a token of this service." if token else "Enter your token.",
+        )
+    value, _csrf = services.ui_sessions.make(user)
+    response = RedirectResponse(next_url, status_code=303)
+    response.set_cookie(
+        SESSION_COOKIE,
+        value,
+        max_age=services.ui_sessions.max_age_s,
+        path="/",
+        httponly=True,
+        samesite="strict",
+        secure=request.url.scheme == "https",
+    )
+    return response
+
+
+@access.post("/logout")
+async def logout(request: Request) -> Response:
+    """End the session (the form repeats its CSRF token: no page elsewhere can sign you out)."""
+    services: Services = request.app.state.services
+    cookie = request.cookies.get(SESSION_COOKIE)
+    session = services.ui_sessions.read(cookie, services.directory) if cookie else None
+    form = await request.form()
+    if session is not None and not hmac.compare_digest(str(form.get("csrf", "")), session.csrf):
+        raise HTTPException(403, "missing or wrong CSRF token")
+    response = RedirectResponse("/ui/login", status_code=303)
+    response.delete_cookie(SESSION_COOKIE, path="/", httponly=True, samesite="strict")
+    return response
 
 
 def not_found(request: Request, what: str) -> HTMLResponse:
@@ -106,6 +190,56 @@ def index(request: Request, session: SessionDep) -> HTMLResponse:
         domain_total=count_domains(session),
         jobs=views.recent_jobs(session),
         scenes=list_scenes(),
+    )
+
+
+JOBS_PER_PAGE = 50
+#: the values each filter of the jobs page may take: the API's own
+_FILTERS: dict[str, tuple[str, ...]] = {
+    "status": get_args(JobStatusName),
+    "outcome": get_args(JobOutcomeName),
+    "kind": get_args(JobKindName),
+}
+
+
+@router.get("/jobs", response_class=HTMLResponse)
+def jobs_page(
+    request: Request,
+    session: SessionDep,
+    status: Annotated[str | None, Query(max_length=40)] = None,
+    outcome: Annotated[str | None, Query(max_length=40)] = None,
+    kind: Annotated[str | None, Query(max_length=40)] = None,
+    domain: Annotated[str | None, Query(max_length=100)] = None,
+    page_no: Annotated[int, Query(alias="page", ge=1, le=10**7)] = 1,
+) -> HTMLResponse:
+    """Every job, newest first, filtered and in pages (a filter left empty is no filter)."""
+    chosen = {"status": status, "outcome": outcome, "kind": kind, "domain": domain}
+    chosen = {k: (v or None) for k, v in chosen.items()}
+    wrong = [
+        f"{k} {v!r}"
+        for k, v in chosen.items()
+        if v is not None and (v not in _FILTERS[k] if k in _FILTERS else not _valid(v, _NAME))
+    ]
+    if wrong:
+        return page(request, "error.html", 422, title="Bad filter", message=f"No {wrong[0]}.")
+    rows, total = find_jobs(
+        session, offset=(page_no - 1) * JOBS_PER_PAGE, limit=JOBS_PER_PAGE, **chosen
+    )
+    pages = max(1, -(-total // JOBS_PER_PAGE))
+    query = {k: v for k, v in chosen.items() if v is not None}
+    return page(
+        request,
+        "jobs.html",
+        title="jobs",
+        nav="jobs",
+        jobs=[views.job_row(j) for j in rows],
+        total=total,
+        page_no=min(page_no, pages),
+        pages=pages,
+        filters=_FILTERS,
+        chosen=chosen,
+        query=query,
+        domains=[r.name for r in views.domain_rows(session)],
     )
 
 
@@ -202,7 +336,17 @@ def _job_context(services: Services, session: Session, job: Job) -> dict[str, An
         "demo": views.demonstration(session, job.id) if job.kind == "demonstration" else [],
         "pictures": _pictures(services, job),
         "physics_free": physics_free(job.scene),
+        # a queued job with nobody to run it says so (and how to start a worker)
+        "no_worker": job.status == "queued" and _workers_alive(services) == 0,
     }
+
+
+def _workers_alive(services: Services) -> int | None:
+    try:
+        return workers_alive(services)
+    except Exception:  # Redis down: the page still shows, without the hint
+        log.warning("could not count the workers", exc_info=True)
+        return None
 
 
 @router.get("/jobs/{job_id}", response_class=HTMLResponse)
@@ -228,7 +372,11 @@ def job_outcome(
     return page(request, "_outcome.html", **_job_context(services, session, job))
 
 
-@router.get("/webhooks", response_class=HTMLResponse)
+@router.get(
+    "/webhooks",
+    response_class=HTMLResponse,
+    dependencies=[Depends(Require(Role.ADMIN, page=True))],
+)
 def webhooks_page(request: Request, session: SessionDep) -> HTMLResponse:
     """The webhooks and their newest deliveries: how each went."""
     hooks = []

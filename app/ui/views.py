@@ -47,6 +47,7 @@ class JobRow:
     created_at: datetime
     finished_at: datetime | None
     result_version: int | None
+    submitted_by: str | None = None
 
     @property
     def finished(self) -> bool:
@@ -65,6 +66,8 @@ class VersionRow:
     marks: tuple[str, ...]
     #: its newest certification, if any
     soundness: SoundnessView | None = None
+    #: the user behind it
+    made_by: str | None = None
 
     @property
     def is_head(self) -> bool:
@@ -154,6 +157,7 @@ def job_row(job: Job) -> JobRow:
         created_at=job.created_at,
         finished_at=job.finished_at,
         result_version=job.result_version,
+        submitted_by=job.submitted_by,
     )
 
 
@@ -201,9 +205,16 @@ def timeline(session: Session, domain: Domain, page: int) -> Timeline:
     return Timeline(
         tuple(
             VersionRow(
-                n, p, m, j, c, _marks(n, p, m, domain.head_number), soundness_view(certified.get(n))
+                n,
+                p,
+                m,
+                j,
+                c,
+                _marks(n, p, m, domain.head_number),
+                soundness_view(certified.get(n)),
+                b,
             )
-            for n, p, _h, j, m, c in rows
+            for n, p, _h, j, m, c, b in rows
         ),
         page,
         pages,

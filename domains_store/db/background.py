@@ -112,13 +112,16 @@ def enqueue_certify(
     domain: str,
     scene: str,
     number: int,
+    submitted_by: str | None = None,
 ) -> str | None:
-    """Make and enqueue the `certify` job of version `number` of `domain`; its id, or None if
+    """Make and enqueue the `certify` job of version `number` of `domain` (`submitted_by` a
+    user; None: the service after a commit); its id, or None if
     certification is off (METASKILL_CERTIFY_SAMPLES=0) or it could not be stored. A job left
     queued in SQL but not on the queue is enqueued by the reconciler, as any other."""
     job = certify_job(domain, scene, number, settings)
     if job is None:
         return None
+    job.submitted_by = submitted_by
     job_id, timeout = job.id, job.timeout_s
     try:
         with sessions() as s:

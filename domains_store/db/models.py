@@ -98,6 +98,11 @@ class Domain(Base):
     #: the domain and version this one was forked from (its version 1 is that knowledge)
     forked_from: Mapped[str | None] = mapped_column(String(100), nullable=True)
     forked_version: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    #: who made it, and (archived) when and by whom it was archived: hidden from the list,
+    #: no new jobs, every version still readable
+    created_by: Mapped[str | None] = mapped_column(String(100), nullable=True)
+    archived_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    archived_by: Mapped[str | None] = mapped_column(String(100), nullable=True)
 
     __mapper_args__ = {"version_id_col": lock_version}  # noqa: RUF012
 
@@ -122,6 +127,8 @@ class DomainVersion(Base):
     changes: Mapped[dict[str, Any]] = mapped_column(JSON)
     message: Mapped[str] = mapped_column(Text, default="")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    #: the user behind it: who submitted its job, or who restored it
+    made_by: Mapped[str | None] = mapped_column(String(100), nullable=True)
 
     domain: Mapped[Domain] = relationship()
 
@@ -159,6 +166,9 @@ class Job(Base):
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     heartbeat_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    #: the user who submitted it (None: the service itself, or nobody signed in), who cancelled
+    submitted_by: Mapped[str | None] = mapped_column(String(100), nullable=True)
+    cancelled_by: Mapped[str | None] = mapped_column(String(100), nullable=True)
 
 
 class Demonstration(Base):
@@ -254,6 +264,7 @@ class DomainAlias(Base):
     number: Mapped[int] = mapped_column(Integer)
     note: Mapped[str] = mapped_column(Text, default="")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    set_by: Mapped[str | None] = mapped_column(String(100), nullable=True)
 
 
 class Webhook(Base):

@@ -1,15 +1,25 @@
 """Registry features over the version history: aliases (movable names of versions, with their
-history) and forks (a new domain from any version of another, its lineage kept)."""
+history), forks (a new domain from any version of another, its lineage kept), and archiving and
+renaming a domain."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from datetime import datetime
 
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
-from domains_store.db.models import Domain, DomainAlias
+from domains_store.db.models import (
+    TERMINAL,
+    ActionEvidence,
+    Demonstration,
+    Domain,
+    DomainAlias,
+    Job,
+    PracticeAttempt,
+    utcnow,
+)
 from domains_store.db.store import (
     commit_version,
     ensure_domain,
@@ -24,6 +34,10 @@ class AliasNotFound(LookupError):
     pass
 
 
+class DomainBusy(RuntimeError):
+    """The domain has jobs queued or running (the message says how many)."""
+
+
 @dataclass(frozen=True)
 class AliasSetting:
     """Where an alias pointed from `at` on."""
@@ -32,16 +46,27 @@ class AliasSetting:
     number: int
     note: str
     at: datetime
+    by: str | None = None
 
 
-def set_alias(session: Session, domain: Domain, name: str, number: int, note: str = "") -> bool:
-    """Point alias `name` of `domain` at version `number` (VersionNotFound if it has none);
-    False if it pointed there already (nothing recorded). The caller commits."""
+def set_alias(
+    session: Session,
+    domain: Domain,
+    name: str,
+    number: int,
+    note: str = "",
+    set_by: str | None = None,
+) -> bool:
+    """Point alias `name` of `domain` at version `number` (VersionNotFound if it has none),
+    `set_by` a user; False if it pointed there already (nothing recorded). The caller
+    commits."""
     get_version(session, domain, number)
     current = alias_history(session, domain, name, limit=1)
     if current and current[0].number == number:
         return False
-    session.add(DomainAlias(domain_id=domain.id, name=name, number=number, note=note))
+    session.add(
+        DomainAlias(domain_id=domain.id, name=name, number=number, note=note, set_by=set_by)
+    )
     emit(
         session,
         "alias.moved",
@@ -51,6 +76,7 @@ def set_alias(session: Session, domain: Domain, name: str, number: int, note: st
             "version": number,
             "from": current[0].number if current else None,
             "note": note,
+            "by": set_by,
         },
     )
     return True
@@ -66,7 +92,7 @@ def alias_history(
         .order_by(DomainAlias.id.desc())
         .limit(limit)
     ).all()
-    return [AliasSetting(r.name, r.number, r.note, r.created_at) for r in rows]
+    return [AliasSetting(r.name, r.number, r.note, r.created_at, r.set_by) for r in rows]
 
 
 def resolve_alias(session: Session, domain: Domain, name: str) -> int:
@@ -88,7 +114,7 @@ def aliases(session: Session, domain: Domain) -> list[AliasSetting]:
     rows = session.scalars(
         select(DomainAlias).where(DomainAlias.id.in_(newest)).order_by(DomainAlias.name)
     ).all()
-    return [AliasSetting(r.name, r.number, r.note, r.created_at) for r in rows]
+    return [AliasSetting(r.name, r.number, r.note, r.created_at, r.set_by) for r in rows]
 
 
 def fork_domain(
@@ -97,21 +123,66 @@ def fork_domain(
     number: int,
     name: str,
     max_domains: int | None = None,
+    by: str | None = None,
 ) -> Domain:
     """A new domain `name` of the same scene whose version 1 is version `number` of `source`,
-    with that lineage recorded (DomainNotFound, VersionNotFound, DomainsFull; a domain of that
-    name that exists is a ValueError)."""
+    with that lineage recorded, made `by` a user (DomainNotFound, VersionNotFound, DomainsFull;
+    a domain of that name that exists is a ValueError)."""
     with sessions() as s:
         origin = get_domain(s, source)
         kb = load_kb(get_version(s, origin, number))
         scene = origin.scene
         if s.scalar(select(Domain.id).where(Domain.name == name)) is not None:
             raise ValueError(f"domain {name!r} already exists")
-        domain = ensure_domain(s, name, scene, max_domains=max_domains)
+        domain = ensure_domain(s, name, scene, max_domains=max_domains, created_by=by)
         domain.forked_from, domain.forked_version = origin.name, number
         s.commit()
     commit_version(
-        sessions, name, kb, base_number=None, message=f"forked from {source} version {number}"
+        sessions,
+        name,
+        kb,
+        base_number=None,
+        message=f"forked from {source} version {number}",
+        made_by=by,
     )
     with sessions() as s:
         return get_domain(s, name)
+
+
+def active_jobs(session: Session, domain: Domain) -> int:
+    """How many jobs of `domain` are queued or running."""
+    query = select(func.count()).where(Job.domain == domain.name, Job.status.not_in(TERMINAL))
+    return int(session.scalar(query) or 0)
+
+
+def archive_domain(session: Session, domain: Domain, by: str | None = None) -> bool:
+    """Archive `domain`: listed no more, it takes no new jobs, every version stays readable.
+    DomainBusy while it has jobs queued or running; False if it was archived already. The
+    caller commits."""
+    if domain.archived_at is not None:
+        return False
+    busy = active_jobs(session, domain)
+    if busy:
+        raise DomainBusy(f"domain {domain.name!r} has {busy} jobs queued or running")
+    domain.archived_at, domain.archived_by = utcnow(), by
+    emit(session, "domain.archived", {"domain": domain.name, "by": by})
+    return True
+
+
+def rename_domain(session: Session, domain: Domain, new_name: str, by: str | None = None) -> None:
+    """Give `domain` the name `new_name`, and with it every record that names it (jobs,
+    demonstrations, evidence, practice, forks' lineage). ValueError if the name is taken;
+    DomainBusy while it has jobs queued or running (a worker would commit to the old name).
+    Versions keep their PDDL as it was stored. The caller commits."""
+    if session.scalar(select(Domain.id).where(Domain.name == new_name)) is not None:
+        raise ValueError(f"domain {new_name!r} already exists")
+    busy = active_jobs(session, domain)
+    if busy:
+        raise DomainBusy(f"domain {domain.name!r} has {busy} jobs queued or running")
+    old = domain.name
+    for model in (Job, Demonstration, ActionEvidence, PracticeAttempt):
+        session.execute(update(model).where(model.domain == old).values(domain=new_name))
+    session.execute(update(Domain).where(Domain.forked_from == old).values(forked_from=new_name))
+    domain.name = new_name
+    domain.updated_at = utcnow()
+    emit(session, "domain.renamed", {"domain": new_name, "from": old, "by": by})

@@ -16,13 +16,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import func, select, true
 from sqlalchemy.exc import IntegrityError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 from sqlalchemy.orm.exc import StaleDataError
 
 from domains_store.db.diff import RebaseConflict, changes, is_empty, rebase
-from domains_store.db.models import Domain, DomainVersion, utcnow
+from domains_store.db.models import Domain, DomainVersion, Job, utcnow
 from domains_store.db.webhooks import emit
 from domains_store.model import KnowledgeBase
 from domains_store.pddl_render import render_knowledge
@@ -76,7 +76,11 @@ _CREATE_LOCK = 7_326_118_001
 
 
 def ensure_domain(
-    session: Session, name: str, scene: str, max_domains: int | None = None
+    session: Session,
+    name: str,
+    scene: str,
+    max_domains: int | None = None,
+    created_by: str | None = None,
 ) -> Domain:
     """The domain `name`, created for `scene` if new (commits). SceneMismatch if it exists
     for another scene; with `max_domains`, DomainsFull if creating it would exceed that many.
@@ -92,7 +96,7 @@ def ensure_domain(
             session.rollback()
             raise DomainsFull(f"the service holds its maximum of {max_domains} domains")
     if d is None:
-        d = Domain(name=name, scene=scene, head_number=0)
+        d = Domain(name=name, scene=scene, head_number=0, created_by=created_by)
         session.add(d)
         try:
             session.commit()
@@ -104,14 +108,20 @@ def ensure_domain(
     return d
 
 
-def count_domains(session: Session) -> int:
-    return int(session.scalar(select(func.count()).select_from(Domain)) or 0)
+def count_domains(session: Session, archived: bool = False) -> int:
+    """How many domains there are (archived ones too with `archived`; the quota counts the
+    others)."""
+    query = select(func.count()).select_from(Domain)
+    if not archived:
+        query = query.where(Domain.archived_at.is_(None))
+    return int(session.scalar(query) or 0)
 
 
 def domains_with_counts(
-    session: Session, offset: int = 0, limit: int = 50
+    session: Session, offset: int = 0, limit: int = 50, archived: bool = False
 ) -> list[tuple[Domain, int]]:
-    """The domains by name, `limit` from `offset` on, each with its number of versions."""
+    """The domains by name, `limit` from `offset` on, each with its number of versions
+    (archived ones only with `archived`)."""
     counts = (
         select(DomainVersion.domain_id, func.count().label("n"))
         .group_by(DomainVersion.domain_id)
@@ -120,11 +130,38 @@ def domains_with_counts(
     rows = session.execute(
         select(Domain, func.coalesce(counts.c.n, 0))
         .outerjoin(counts, counts.c.domain_id == Domain.id)
+        .where(true() if archived else Domain.archived_at.is_(None))
         .order_by(Domain.name)
         .offset(offset)
         .limit(limit)
     ).all()
     return [(d, int(n)) for d, n in rows]
+
+
+def find_jobs(
+    session: Session,
+    *,
+    status: str | None = None,
+    outcome: str | None = None,
+    domain: str | None = None,
+    kind: str | None = None,
+    offset: int = 0,
+    limit: int = 50,
+) -> tuple[list[Job], int]:
+    """The jobs that match every filter given, newest first, `limit` from `offset` on, and how
+    many match in all."""
+    q = select(Job)
+    for column, value in (
+        (Job.status, status),
+        (Job.outcome, outcome),
+        (Job.domain, domain),
+        (Job.kind, kind),
+    ):
+        if value is not None:
+            q = q.where(column == value)
+    total = int(session.scalar(select(func.count()).select_from(q.subquery())) or 0)
+    rows = session.scalars(q.order_by(Job.created_at.desc()).offset(offset).limit(limit)).all()
+    return list(rows), total
 
 
 def get_version(session: Session, domain: Domain, number: int) -> DomainVersion:
@@ -161,8 +198,9 @@ def list_versions(
     limit: int = 50,
     newest_first: bool = True,
     up_to: int | None = None,
-) -> list[tuple[int, int | None, str, str | None, str, Any]]:
-    """(number, parent, hash, job, message, created_at) rows, without the heavy columns, of
+) -> list[tuple[int, int | None, str, str | None, str, Any, str | None]]:
+    """(number, parent, hash, job, message, created_at, made_by) rows, without the heavy
+    columns, of
     `domain` (or its id); only versions up to number `up_to` when it is given."""
     domain_id = domain if isinstance(domain, int) else domain.id
     order = DomainVersion.number.desc() if newest_first else DomainVersion.number.asc()
@@ -173,6 +211,7 @@ def list_versions(
         DomainVersion.job_id,
         DomainVersion.message,
         DomainVersion.created_at,
+        DomainVersion.made_by,
     ).where(DomainVersion.domain_id == domain_id)
     if up_to is not None:
         query = query.where(DomainVersion.number <= up_to)
@@ -190,6 +229,7 @@ def commit_version(
     message: str = "",
     on_commit: Callable[[Session, CommitResult], None] | None = None,
     rebase: bool = True,
+    made_by: str | None = None,
 ) -> CommitResult:
     """Store `kb`, derived from version `base_number` (None: from nothing), as the new head.
 
@@ -197,12 +237,21 @@ def commit_version(
     (with `rebase`), or HeadMoved is raised (without: the caller re-verifies a merge itself).
     If the result equals the head's content, nothing is stored. Raises RebaseConflict if the
     change cannot be re-applied, DomainNotFound for an unknown domain. `on_commit` runs in the
-    same transaction just before it commits (the job row is updated atomically with the head)."""
+    same transaction just before it commits (the job row is updated atomically with the head).
+    `made_by` names the user behind it (default: whoever submitted job `job_id`)."""
     for attempt in range(MAX_ATTEMPTS):
         with sessions() as session:
             try:
                 return _commit_once(
-                    session, domain_name, kb, base_number, job_id, message, on_commit, rebase
+                    session,
+                    domain_name,
+                    kb,
+                    base_number,
+                    job_id,
+                    message,
+                    on_commit,
+                    rebase,
+                    made_by,
                 )
             except (StaleDataError, IntegrityError, OperationalError) as exc:
                 session.rollback()
@@ -222,8 +271,11 @@ def _commit_once(
     message: str,
     on_commit: Callable[[Session, CommitResult], None] | None,
     allow_rebase: bool = True,
+    made_by: str | None = None,
 ) -> CommitResult:
     domain = get_domain(session, domain_name)
+    if made_by is None and job_id is not None:
+        made_by = session.scalar(select(Job.submitted_by).where(Job.id == job_id))
     head = head_version(session, domain)
     head_kb = load_kb(head) if head is not None else None
     rebased = False
@@ -260,6 +312,7 @@ def _commit_once(
             job_id=job_id,
             changes=ch,
             message=(f"{message} (rebased)".strip() if rebased else message),
+            made_by=made_by,
         )
     )
     domain.head_number = number
@@ -275,6 +328,7 @@ def _commit_once(
             "job_id": job_id,
             "message": message,
             "changes": ch.get("summary", []),
+            "by": made_by,
         },
     )
     result = CommitResult(number, True, rebased, ch)
@@ -285,9 +339,14 @@ def _commit_once(
 
 
 def restore_version(
-    sessions: sessionmaker[Session], domain_name: str, number: int, job_id: str | None = None
+    sessions: sessionmaker[Session],
+    domain_name: str,
+    number: int,
+    job_id: str | None = None,
+    made_by: str | None = None,
 ) -> CommitResult:
-    """A new head equal to version `number` (nothing stored if it already is the head)."""
+    """A new head equal to version `number` (nothing stored if it already is the head);
+    `made_by`: who restored it."""
     with sessions() as session:
         domain = get_domain(session, domain_name)
         kb = load_kb(get_version(session, domain, number))
@@ -313,6 +372,7 @@ def restore_version(
                         job_id=job_id,
                         changes=ch,
                         message=f"restored version {number}",
+                        made_by=made_by,
                     )
                 )
                 domain.head_number = new
@@ -328,6 +388,7 @@ def restore_version(
                         "job_id": job_id,
                         "message": f"restored version {number}",
                         "changes": ch.get("summary", []),
+                        "by": made_by,
                     },
                 )
                 session.commit()

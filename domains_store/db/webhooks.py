@@ -27,7 +27,7 @@ from domains_store.db.models import Webhook, WebhookDelivery, utcnow
 
 log = logging.getLogger(__name__)
 
-EVENTS = ("version.created", "alias.moved", "job.finished")
+EVENTS = ("version.created", "alias.moved", "job.finished", "domain.archived", "domain.renamed")
 MAX_ATTEMPTS = 6
 #: seconds before the second try; each later one waits twice as long
 FIRST_RETRY_S = 1.0
@@ -100,7 +100,8 @@ def deliver_due(sessions: sessionmaker[Session], timeout_s: float = 5.0) -> int:
             status = r.status_code
             if not 200 <= status < 300:
                 error = f"answered {status}"
-        except httpx.HTTPError as exc:
+        except (httpx.HTTPError, httpx.InvalidURL, ValueError) as exc:
+            # a receiver that cannot be reached is its deliveries' failure, never the sender's
             error = f"{type(exc).__name__}: {exc}"
         with sessions() as s:
             d = s.get(WebhookDelivery, delivery_id)

@@ -14,5 +14,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "soundness",
     "practice",
     "mcp",
+    "users",
     "bench_ui",
 )

@@ -210,7 +210,8 @@ LOOPBACK = ("127.0.0.1", "localhost", "::1")
 def anonymous_refusal(settings: Any, host: str) -> str | None:
     """Why `serve` must not start: listening beyond this machine with no API token, unless
     METASKILL_ALLOW_ANONYMOUS=1 says so on purpose (None: it may start)."""
-    if host in LOOPBACK or host.startswith("127.") or settings.token() is not None:
+    closed = settings.token() is not None or settings.users_file is not None
+    if host in LOOPBACK or host.startswith("127.") or closed:
         return None
     if settings.allow_anonymous:
         return None
@@ -260,6 +261,14 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             from metaskill.cli_common import fail
 
             fail(refusal)
+        if settings.users_file is not None:
+            from domains_store.users import UsersFileError, load_users_file
+            from metaskill.cli_common import fail
+
+            try:
+                load_users_file(settings.users_file)
+            except UsersFileError as exc:
+                fail(f"METASKILL_USERS_FILE: {exc}")
         if data_dir is not None:
             settings = settings.model_copy(update={"data_dir": data_dir})
         settings.data_dir.mkdir(parents=True, exist_ok=True)

@@ -24,7 +24,7 @@ GOAL = {"scene": "pantry", "goal": "(holding cube1)"}
     [
         ({"scene": "pantry", "goal": "(flying cube1)"}, "unknown predicate 'flying'"),
         ({"scene": "pantry", "goal": "(inside container1)"}, "takes 2 arguments, got 1"),
-        ({"scene": "pantry", "goal": "(inside cube1 container1)"}, "object 'cube1' is a item"),
+        ({"scene": "pantry", "goal": "(inside cube1 container1)"}, "object 'cube1' is an item"),
         ({"scene": "pantry", "goal": "(holding ghost)"}, "unknown object 'ghost'"),
         ({"scene": "pantry", "goal": "(holding ?x)"}, "variable"),
         ({"scene": "pantry", "goal": "(or (holding cube1))"}, "or"),
@@ -63,7 +63,7 @@ def test_bad_goals_get_422_naming_the_culprit(client: TestClient, body: dict, cu
         ({"sequence": ["place"], "parameters": [{"obj": "ghost"}]}, "unknown object 'ghost'"),
         (
             {"sequence": ["put-in"], "parameters": [{"i": "cube1", "c": "cube2"}]},
-            "object 'cube2' is a item",
+            "object 'cube2' is an item",
         ),
         ({"sequence": ["place", "place"], "parameters": [{"obj": "lid1"}]}, "one mapping per"),
         ({"sequence": []}, "sequence"),

@@ -1,6 +1,6 @@
 """With METASKILL_READ_TOKEN set, reads need it (or the API token): jobs, domains, their events
-and pictures, the web UI; the scene snapshot renders only for an authorised caller. /health and
-the scene catalog stay open. `serve` beyond loopback refuses to start without an API token
+and pictures, the web UI (a browser is sent to sign in); the scene snapshot renders only for an
+authorised caller. /health and the scene catalog stay open. `serve` beyond loopback refuses to start without an API token
 unless METASKILL_ALLOW_ANONYMOUS=1."""
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ READS = [
     "/domains/pantry",
     "/domains/pantry/versions",
     "/scenes/rearrangement/snapshot.png",
-    "/ui/",
 ]
 
 
@@ -61,6 +60,15 @@ def test_reads_need_a_token(closed: TestClient, path: str) -> None:
         assert r.status_code != 401, (path, token, r.text)
 
 
+def test_a_page_sends_a_browser_without_a_user_to_sign_in(closed: TestClient) -> None:
+    r = closed.get("/ui/domains/pantry?page=2", follow_redirects=False)
+    assert r.status_code == 303
+    assert r.headers["location"] == "/ui/login?next=/ui/domains/pantry%3Fpage%3D2"
+    for headers in (_bearer("wrong"), {"Authorization": f"Basic {READ}"}):
+        assert closed.get("/ui/", headers=headers, follow_redirects=False).status_code == 401
+    assert closed.get("/ui/", headers=_bearer(READ)).status_code == 200
+
+
 def test_the_snapshot_renders_only_for_an_authorised_caller(closed: TestClient) -> None:
     services = closed.app.state.services  # type: ignore[attr-defined]
     key = f"{services.settings.redis_prefix}:snapshot:rearrangement"
@@ -78,7 +86,9 @@ def test_open_routes_and_writes(closed: TestClient) -> None:
     assert closed.get("/health").status_code in (200, 503)
     assert closed.get("/scenarios").status_code == 200
     body = {"scene": "pantry", "goal": "(holding cube1)"}
-    assert closed.post("/goals", json=body, headers=_bearer(READ)).status_code == 401
+    assert closed.post("/goals", json=body).status_code == 401
+    r = closed.post("/goals", json=body, headers=_bearer(READ))  # a user, but of role read
+    assert r.status_code == 403 and "role read" in r.json()["detail"]
     spec = closed.get("/openapi.json").json()
     assert "401" in spec["paths"]["/jobs/{job_id}"]["get"]["responses"]
 

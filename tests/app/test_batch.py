@@ -529,14 +529,14 @@ def test_hot_paths_serve_the_common_case_and_answer_the_rest_as_the_app(
         assert hot.served == 4
 
         # other exceptions: the app's handler by class (RedisError: 503), else a 500
-        async def down(_services: Any, _body: Any) -> Any:
+        async def down(*_args: Any) -> Any:
             raise RedisConnectionError("gone")
 
         monkeypatch.setattr(goals, "_submit", down)
         r = c.post("/goals", json=GOAL, headers=ok)
         assert r.status_code == 503 and r.json() == {"detail": "Redis is unavailable"}
 
-        async def broken(_services: Any, _body: Any) -> Any:
+        async def broken(*_args: Any) -> Any:
             raise RuntimeError("bug")
 
         monkeypatch.setattr(goals, "_submit", broken)

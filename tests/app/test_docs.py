@@ -45,12 +45,12 @@ def test_each_route_lists_the_errors_it_returns(client: TestClient) -> None:
     ops = _operations(client)
     codes = {k: {c for c in op["responses"] if c[0] in "45"} for k, op in ops.items()}
     assert codes[("GET", "/scenarios")] == set()
-    assert codes[("POST", "/goals")] == {
-        *("400", "401", "403", "404", "409", "413", "422", "429", "503")
-    }
-    assert codes[("GET", "/jobs/{job_id}")] == {"404", "422", "503"}  # no read token set
-    assert codes[("POST", "/jobs/{job_id}/cancel")] == {"401", "404", "409", "422", "503"}
-    assert codes[("POST", "/domains")] == {"400", "401", "403", "409", "413", "422", "503"}
+    # this service has no tokens nor users: no route answers 401 (`tests/app/test_users.py`
+    # has the document of one that does)
+    assert codes[("POST", "/goals")] == {*("400", "403", "404", "409", "413", "422", "429", "503")}
+    assert codes[("GET", "/jobs/{job_id}")] == {"404", "422", "503"}
+    assert codes[("POST", "/jobs/{job_id}/cancel")] == {"404", "409", "422", "503"}
+    assert codes[("POST", "/domains")] == {"400", "403", "409", "413", "422", "503"}
     assert codes[("GET", "/domains")] == {"422", "503"}
     # and say what they mean there, not only in general
     goal_404 = ops[("POST", "/goals")]["responses"]["404"]["description"]

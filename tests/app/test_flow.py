@@ -98,7 +98,10 @@ def test_goal_extends_then_is_solved_by_planning(client: TestClient, workers: Wo
     assert [g["goal"] for g in v2["kb"]["goals"]] == [[[True, "inside", "container1", "cube1"]]]
     again = wait_job(client, submit(client, domain=domain, goal=HARD, budget_s=120), 180)
     assert again["result"]["outcome"] == "solved_by_planning"
-    assert versions(client, domain) == 2
+    # planning alone adds no version (a practice job after v2 may have added one of its own)
+    made = client.get(f"/domains/{domain}/versions").json()["items"]
+    assert again["id"] not in [v["job_id"] for v in made], made
+    assert made[-1]["number"] == 1 and made[-2]["job_id"] == job_id
     found = client.get("/jobs", params={"domain": domain, "outcome": "learned"}).json()
     assert [j["id"] for j in found["items"]] == [job_id]
 

@@ -83,7 +83,7 @@ def test_goals_on_a_fresh_simulated_domain_get_422_naming_the_culprit(
         ({"sequence": ["teleport"]}, "unknown skill 'teleport'"),
         ({"sequence": ["place"], "parameters": [{"thing": "cube1"}]}, "no parameter 'thing'"),
         ({"sequence": ["place"], "parameters": [{"obj": "ghost"}]}, "unknown object 'ghost'"),
-        ({"sequence": ["place"], "parameters": [{"obj": "table"}]}, "object 'table' is a item"),
+        ({"sequence": ["place"], "parameters": [{"obj": "table"}]}, "object 'table' is an item"),
     ],
 )
 def test_demonstrations_on_a_fresh_simulated_domain_get_422(

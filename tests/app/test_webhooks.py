@@ -58,6 +58,10 @@ class Receiver:
 def client(settings: Settings) -> Iterator[TestClient]:
     # no reconciler nor sender thread: the test delivers itself, step by step
     with TestClient(create_app(settings, reconciler=False)) as c:
+        # receivers other tests left in the session's database (the schema test's) are removed,
+        # so `_deliver` sends only to this test's
+        for hook in c.get("/webhooks").json():
+            c.delete(f"/webhooks/{hook['id']}")
         yield c
 
 
@@ -73,7 +77,13 @@ def test_events_reach_a_receiver_signed(client: TestClient) -> None:
         assert made.status_code == 201, made.text
         hook = made.json()
         secret = hook["secret"]
-        assert secret and set(hook["events"]) == {"version.created", "alias.moved", "job.finished"}
+        assert secret and set(hook["events"]) == {
+            "version.created",
+            "alias.moved",
+            "job.finished",
+            "domain.archived",
+            "domain.renamed",
+        }
         listed = [h for h in client.get("/webhooks").json() if h["id"] == hook["id"]]
         assert listed and listed[0]["secret"] is None, "the secret is shown once"
         services = client.app.state.services  # type: ignore[attr-defined]
@@ -139,6 +149,9 @@ def test_a_failing_receiver_is_tried_again_with_backoff(client: TestClient) -> N
 
 def test_webhooks_need_a_good_address_and_can_be_removed(client: TestClient) -> None:
     assert client.post("/webhooks", json={"url": "ftp://x"}).status_code == 422
+    assert client.post("/webhooks", json={"url": "http://;Ojt\u00ca/"}).status_code == 422
+    bad_secret = {"url": "http://127.0.0.1:9/x", "secret": "0" * 15 + "\x00"}
+    assert client.post("/webhooks", json=bad_secret).status_code == 422
     assert client.post("/webhooks", json={"url": "http://x", "events": ["nope"]}).status_code == 422
     hook = client.post("/webhooks", json={"url": "http://127.0.0.1:9/x"}).json()
     assert client.delete(f"/webhooks/{hook['id']}").status_code == 204

@@ -167,3 +167,24 @@ def test_symbolic_world_semantics() -> None:
     assert not world.holds(Atom("q", ("a",)))
     assert not world.execute("nope", ()).success
     assert "unknown object" in world.execute("toggle", ("zz",)).reason
+
+
+def test_a_wrong_type_is_named_in_the_scenes_words() -> None:
+    from domains_store.model import TypeHierarchy
+    from domains_store.validation import a, shown_types
+
+    h = TypeHierarchy((("item", "object"), ("item-cube1-1", "item"), ("robot", "object")))
+    # the type learning made for one object is not shown, its scene type is
+    assert shown_types(("item", "item-cube1-1"), h) == "item"
+    assert shown_types(("robot",), h) == "robot"
+    assert a("item") == "an item" and a("robot") == "a robot"
+
+
+def test_a_goal_and_its_negation_is_refused() -> None:
+    import pytest
+
+    from domains_store.validation import Invalid, parse_goal
+
+    with pytest.raises(Invalid, match="and its negation"):
+        parse_goal("(inside container1 cube1) (not (inside container1 cube1))", None)
+    assert len(parse_goal("(inside container1 cube1) (not (inside container2 cube1))", None)) == 2

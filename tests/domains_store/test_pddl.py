@@ -133,6 +133,9 @@ def test_goal_literals() -> None:
         neg("on", "b", "a"),
     ]
     assert parse_literals("(on a b) (on b c)") == [pos("on", "a", "b"), pos("on", "b", "c")]
+    # comments, trailing too, as in a PDDL file
+    assert parse_literals("(on a b) ; the first") == [pos("on", "a", "b")]
+    assert parse_literals("; why\n(on a b) ; (") == [pos("on", "a", "b")]
     for bad in ("", "(on a", "(or (on a b))", "(on ?x b)x", "(on A; b)"):
         with pytest.raises(PDDLError):
             parse_literals(bad)

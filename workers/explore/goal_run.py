@@ -213,7 +213,13 @@ class GoalRun:
                 tries[decision.index], domain=decision.kb.domain, goals=decision.kb.goals
             )
             if decision.repaired:
-                self.emit("repaired", candidate=decision.index, changed=list(found.changed_actions))
+                self.emit(
+                    "repaired",
+                    candidate=decision.index,
+                    repairs=decision.repairs,
+                    refutations=decision.refutations,
+                    message=repair_message(decision.index, decision.repairs, decision.refutations),
+                )
                 new = [
                     a.name for a in kept.domain.all_actions() if not base.domain.has_action(a.name)
                 ]
@@ -441,3 +447,21 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
     return GoalOutcome(
         "not_learned", knowledge, message=f"case {case}: {why}{parts_said()}", reached=reached
     )
+
+
+def repair_message(index: int, repairs: int, refutations: int) -> str:
+    """What a `repaired` event says: how the kept extension differs from what was found."""
+    parts = []
+    if index > 0:
+        parts.append(f"candidate {index + 1} was kept (the first did not verify)")
+    if repairs:
+        parts.append(
+            f"{repairs} repair{'s' if repairs > 1 else ''} (an effect that was not "
+            "observed dropped, or a broken goal's plan fixed)"
+        )
+    if refutations:
+        parts.append(
+            f"{refutations} refutation{'s' if refutations > 1 else ''} (narrowed so "
+            "another planner's failing plan is no longer one)"
+        )
+    return "verified after " + "; ".join(parts) if parts else "verified as found"

@@ -576,6 +576,10 @@ class Decision:
     repaired: bool = False
     #: which of the candidates was kept
     index: int = 0
+    #: how the kept one was made from it: repairs (an unobserved effect dropped, a broken
+    #: goal's plan fixed) and refutations (narrowed to exclude another planner's bad plan)
+    repairs: int = 0
+    refutations: int = 0
     #: the first check that failed, of the first candidate (the one most like what was found):
     #: why a rejected extension was rejected
     first_failure: Check | None = None
@@ -727,6 +731,8 @@ def verify_extension(
                 list(dropped.values()),
                 repaired=n > 0 or repairs > 0 or refutations > 0,
                 index=n,
+                repairs=repairs,
+                refutations=refutations,
             )
         if unobserved is not None and repairs < max_repairs:
             weaker = without_unobserved_effect(candidate, base, unobserved)

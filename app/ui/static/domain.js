@@ -16,7 +16,7 @@ document.addEventListener("DOMContentLoaded", () => {
         window.location.assign(`/ui/domains/${encodeURIComponent(domain)}?restored=${r.data.head}`);
         return;
       }
-      if (r.status === 401) MS.needToken();
+      MS.needToken(r);
       state.textContent = "restore failed: " + (typeof r.data === "object" ? JSON.stringify(r.data.detail) : r.data);
       button.disabled = false;
     });
@@ -36,7 +36,7 @@ document.addEventListener("DOMContentLoaded", () => {
         window.location.assign(`/ui/domains/${encodeURIComponent(form.dataset.domain)}#aliases`);
         return;
       }
-      if (r.status === 401) MS.needToken();
+      MS.needToken(r);
       status.textContent = "not set: " + (typeof r.data === "object" ? JSON.stringify(r.data.detail) : r.data);
     });
   }

@@ -31,7 +31,7 @@
   }
 
   function showElapsed(seconds) {
-    $("elapsed").textContent = seconds.toFixed(0) + " s";
+    $("elapsed").textContent = seconds.toFixed(seconds < 10 ? 1 : 0) + " s";
     if (budget > 0) $("bar").style.width = Math.min(100, (100 * seconds) / budget).toFixed(1) + "%";
   }
 
@@ -51,10 +51,16 @@
   // What an event says, in a line.
   function summary(type, ev) {
     switch (type) {
-      case "status": return ev.status + (ev.pid ? " (worker pid " + ev.pid + ")" : "");
+      case "status": return (ev.status === "cancel_requested" ? "cancel requested" : ev.status) + (ev.pid ? " (worker pid " + ev.pid + ")" : "");
       case "phase": return ev.phase + (ev.scene ? " " + ev.scene : "") + (ev.head ? " on v" + ev.head : "");
       case "phase_started": return ev.phase + (ev.budget_s !== undefined ? ", " + Number(ev.budget_s).toFixed(1) + " s" : "");
-      case "iteration": return (ev.phase || "") + " #" + (ev.n ?? "?") + (ev.length !== undefined ? ", length " + ev.length : "");
+      case "iteration": {
+        // a phase's heartbeat has no number: it says what the phase counts instead
+        const head = (ev.phase || "") + (ev.n !== undefined ? " #" + ev.n : "");
+        if (ev.n !== undefined) return head + (ev.length !== undefined ? ", length " + ev.length : "");
+        return [head, ...Object.entries(ev).filter(([k]) => !SKIP.has(k) && k !== "phase").map(([k, v]) => k.replace(/_/g, " ") + " " + brief(v))].join(", ");
+      }
+      case "repaired": return ev.message || "verified after a repair";
       case "verification": return (ev.ok ? "✔ " : "✘ ") + (ev.goal || "") + (ev.variant ? " [" + ev.variant + "]" : "") + " — " + (ev.how || "") + (ev.message ? ": " + ev.message : "");
       case "result": return (ev.outcome || "") + (ev.message ? ": " + ev.message : "") + (ev.version ? " (v" + ev.version + ")" : "");
       case "end": return (ev.status || "") + (ev.error ? ": " + ev.error : "");
@@ -92,8 +98,11 @@
     count += 1;
     $("event-count").textContent = String(count);
     addRow(id, type, ev);
-    if (type === "status" && ev.status === "running") {
+    if (type === "status" && ev.status === "cancel_requested") {
+      $("stream-state").textContent = "cancel requested: the job stops at its next step";
+    } else if (type === "status" && ev.status === "running") {
       setStatus("running");
+      if ($("no-worker")) $("no-worker").remove();
       if (startMs === null) startMs = Date.now();
       if (!ticker && !ended) ticker = setInterval(tick, 1000);
     } else if (type === "phase" || type === "phase_started") {
@@ -103,13 +112,17 @@
       if (ev.phase) $("phase").textContent = ev.phase;
     } else if (type === "phase_finished" && ev.iterations !== undefined) {
       $("iterations").textContent = String(ev.iterations);
+    } else if (type === "picture" && !ended) {
+      refreshOutcome(); // the picture the worker has just rendered, with its names
     } else if (type === "result") {
       setOutcome(ev.outcome);
     } else if (type === "end") {
       ended = true;
       if (ticker) clearInterval(ticker);
+      tick(); // a job shorter than a tick shows its time too
       if (ev.status) setStatus(ev.status);
-      if (ev.result && ev.result.outcome) setOutcome(ev.result.outcome);
+      const outcome = ev.result && ev.result.outcome ? ev.result.outcome : ev.status === "cancelled" ? "cancelled" : "";
+      setOutcome(outcome);
       const cancel = $("cancel");
       if (cancel) cancel.remove();
       if ($("outcome-body") && $("outcome-body").dataset.finished !== "yes") refreshOutcome();
@@ -119,9 +132,11 @@
   const cancel = $("cancel");
   if (cancel) {
     cancel.addEventListener("click", async () => {
+      const what = root.dataset.status === "queued" ? "It has not started: it is dropped." : "It stops at its next step; what it has not committed is not kept.";
+      if (!window.confirm(`Cancel job ${jobId.slice(0, 8)}? ${what}`)) return;
       cancel.disabled = true;
       const r = await MS.api("POST", `/jobs/${jobId}/cancel`);
-      if (r.status === 401) MS.needToken();
+      MS.needToken(r);
       $("stream-state").textContent = r.ok ? "cancel requested" : "cancel failed: " + brief(r.data.detail || r.data);
       if (!r.ok) cancel.disabled = false;
     });

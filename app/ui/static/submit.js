@@ -209,7 +209,7 @@
       window.location.assign("/ui/jobs/" + r.data.job_id);
       return;
     }
-    if (r.status === 401) MS.needToken();
+    MS.needToken(r);
     const detail = r.data && typeof r.data === "object" ? r.data.detail : r.data;
     MS.showErrors(form, MS.fieldErrors(detail || "the service answered " + r.status));
   }

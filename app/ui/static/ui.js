@@ -1,33 +1,25 @@
-// metaskill web UI: what every page shares. Tokens live in this tab's session storage; every
-// request the pages make goes through `MS.api` (or `MS.stream`), which sends them.
+// metaskill web UI: what every page shares. A signed-in browser is known by its session cookie
+// (HttpOnly: scripts never see it); every write the pages make goes through `MS.api`, which
+// repeats the session's CSRF token (from the page's <meta name="csrf-token">).
 "use strict";
 
 const MS = (() => {
-  const WRITE = "metaskill.token";
-  const READ = "metaskill.readToken";
-
-  function stored(key) {
-    try { return sessionStorage.getItem(key) || ""; } catch (e) { return ""; }
+  function csrfToken() {
+    const meta = document.querySelector('meta[name="csrf-token"]');
+    return meta ? meta.getAttribute("content") || "" : "";
   }
 
-  function keep(key, value) {
-    try {
-      if (value) sessionStorage.setItem(key, value); else sessionStorage.removeItem(key);
-    } catch (e) { /* storage refused: the token lasts as long as the page */ }
-  }
-
-  // The Authorization header for a request: the read token (else the write token) for
-  // reads, the write token for changes.
+  // The headers a request of `method` needs: the CSRF token for a change.
   function authHeaders(method) {
     const reading = method === "GET" || method === "HEAD";
-    const token = reading ? (stored(READ) || stored(WRITE)) : stored(WRITE);
-    return token ? { Authorization: "Bearer " + token } : {};
+    const csrf = reading ? "" : csrfToken();
+    return csrf ? { "X-CSRF-Token": csrf } : {};
   }
 
-  // fetch with the tokens; resolves to {status, ok, data} (data: parsed JSON, or text).
+  // fetch (same-origin, with the session cookie); resolves to {status, ok, data} (data: parsed JSON, or text).
   async function api(method, url, body) {
     const headers = { Accept: "application/json", ...authHeaders(method) };
-    const init = { method, headers };
+    const init = { method, headers, credentials: "same-origin" };
     if (body !== undefined) {
       headers["Content-Type"] = "application/json";
       init.body = JSON.stringify(body);
@@ -43,7 +35,8 @@ const MS = (() => {
     return { status: response.status, ok: response.ok, data, headers: response.headers };
   }
 
-  // Server-Sent Events over fetch (so that the tokens can be sent, which EventSource cannot):
+  // Server-Sent Events over fetch (so that a lost connection resumes with Last-Event-ID and
+  // the page hears why a stream was refused, which EventSource does not tell):
   // calls onEvent(id, type, data) per event; reconnects with Last-Event-ID until the stream
   // sends `end` or `stop()` is called. onState(text) hears about the connection.
   function stream(url, onEvent, onState) {
@@ -80,7 +73,7 @@ const MS = (() => {
         try {
           const response = await fetch(url, { headers, signal: controller.signal, cache: "no-store" });
           if (!response.ok) {
-            onState("the event stream answered " + response.status + (response.status === 401 ? ": set a token" : ""));
+            onState("the event stream answered " + response.status + (response.status === 401 ? ": sign in again" : ""));
             if (response.status === 404 || response.status === 401 || response.status === 422) return;
           } else {
             onState("live");
@@ -159,39 +152,20 @@ const MS = (() => {
     return node;
   }
 
-  function setupAccess() {
-    const box = document.getElementById("access");
-    if (!box) return;
-    const form = document.getElementById("access-form");
-    const write = document.getElementById("token-input");
-    const read = document.getElementById("read-token-input");
-    const state = document.getElementById("token-state");
-    function show() {
-      const has = Boolean(stored(WRITE) || stored(READ));
-      box.dataset.state = has ? "set" : "unset";
-      state.textContent = has ? "kept for this tab" : "none kept";
-      write.value = stored(WRITE);
-      read.value = stored(READ);
+  // A 401 from a change: the page's sign-in link says so.
+  // After a refused change: a 401 asks to sign in, a 403 for a role says which role it needs.
+  function needToken(r) {
+    const state = document.getElementById("auth-state");
+    if (!state || !r || (r.status !== 401 && r.status !== 403)) return;
+    const detail = r.data && typeof r.data === "object" ? r.data.detail : "";
+    if (r.status === 401) {
+      state.textContent = "sign in to do this";
+    } else if (typeof detail === "string" && detail.includes("role")) {
+      state.textContent = "not allowed: " + detail + " (sign in as another user)";
+    } else {
+      return;
     }
-    form.addEventListener("submit", (e) => {
-      e.preventDefault();
-      keep(WRITE, write.value.trim());
-      keep(READ, read.value.trim());
-      show();
-      box.open = false;
-    });
-    document.getElementById("token-forget").addEventListener("click", () => {
-      keep(WRITE, ""); keep(READ, ""); show();
-    });
-    show();
-  }
-
-  // A 401 from a change: open the token box and say so.
-  function needToken() {
-    const box = document.getElementById("access");
-    if (box) box.open = true;
-    const state = document.getElementById("token-state");
-    if (state) state.textContent = "the server needs a (valid) token";
+    state.classList.add("warn");
   }
 
   // Names on a picture that would overlap are lifted (with a leader line to their place),
@@ -240,6 +214,6 @@ const MS = (() => {
     clearTimeout(resizeTimer);
     resizeTimer = setTimeout(() => declutter(document), 150);
   });
-  document.addEventListener("DOMContentLoaded", () => { setupAccess(); whenPicturesLoad(document); });
+  document.addEventListener("DOMContentLoaded", () => { whenPicturesLoad(document); });
   return { api, stream, fieldErrors, showErrors, el, needToken, authHeaders, whenPicturesLoad };
 })();

@@ -192,6 +192,19 @@ def test_job_page_of_a_queued_job(client: TestClient) -> None:
     assert 'id="cancel"' in html and "/ui/static/job.js" in html
 
 
+def test_a_queued_job_says_when_no_worker_runs(
+    client: TestClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import app.ui.pages as pages
+
+    job = _job(client, new_domain(services(client), "uinw"))
+    monkeypatch.setattr(pages, "workers_alive", lambda services: 0)
+    html = client.get(f"/ui/jobs/{job}").text
+    assert 'id="no-worker"' in html and "metaskill worker" in html
+    monkeypatch.setattr(pages, "workers_alive", lambda services: 2)
+    assert 'id="no-worker"' not in client.get(f"/ui/jobs/{job}").text
+
+
 def test_job_page_of_a_learned_job(client: TestClient, learned: str) -> None:
     job = _job(
         client,
@@ -447,10 +460,15 @@ def test_a_token_server_marks_its_pages(ui_settings: Settings) -> None:
     app = create_app(token, reconciler=False)
     with TestClient(app) as c:
         html = c.get("/ui/").text
-        assert 'data-token-required="yes"' in html and "needs a token" in html
-        assert "t0k" not in html
-        # pages read without it; changes need it, as over the API
+        # reads are open with only a write token: the page shows, with a way to sign in
+        assert 'id="sign-in"' in html and "/ui/login?next=/ui/" in html
+        assert "t0k" not in html and 'name="csrf-token"' not in html
+        # changes need a user, as over the API
         assert c.post("/domains/pantry/restore", json={"version": 1}).status_code == 401
+        signed = c.post("/ui/login", data={"token": "t0k", "next": "/ui/"}, follow_redirects=False)
+        assert signed.status_code == 303 and signed.headers["location"] == "/ui/"
+        html = c.get("/ui/").text
+        assert 'name="csrf-token"' in html and "api" in html and 'id="sign-in"' not in html
 
 
 def test_the_services_own_jobs_and_a_versions_soundness_show(

@@ -95,7 +95,11 @@ def test_two_jobs_from_the_same_parent_both_land(sessions: sessionmaker[Session]
     assert names == {"put-a", "put-b"}
     with sessions() as s:
         rows = list_versions(s, get_domain(s, name), newest_first=False)
-    assert [(n, p, j) for n, p, _, j, _, _ in rows] == [(1, None, None), (2, 1, "a"), (3, 2, "b")]
+    assert [(n, p, j) for n, p, _, j, _, _, _ in rows] == [
+        (1, None, None),
+        (2, 1, "a"),
+        (3, 2, "b"),
+    ]
 
 
 def test_concurrent_commits_all_land_once(sessions: sessionmaker[Session]) -> None:
