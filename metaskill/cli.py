@@ -47,12 +47,24 @@ app.add_typer(bench_app, name="bench")
 @app.callback()
 def _main(
     verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log debug messages.")] = False,
+    scenes: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--scenes",
+            help="A folder of scene bundles (or a bundle) to load besides the package's and "
+            "METASKILL_SCENES' (repeatable; `serve` passes it on to its workers).",
+        ),
+    ] = None,
 ) -> None:
     logging.basicConfig(
         level=logging.DEBUG if verbose else logging.WARNING,
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
+    if scenes:
+        from metaskill.cli_common import use_scenes
+
+        use_scenes(scenes)
 
 
 @app.command()

@@ -146,3 +146,21 @@ def _stored_version(number: int, domain: str, data_dir: Path | None) -> Knowledg
         fail(f"cannot read the store ({type(exc).__name__}: {exc})")
     finally:
         engine.dispose()
+
+
+def use_scenes(folders: list[Path]) -> None:
+    """Load the scene bundles in `folders` too, for this process and the ones it starts
+    (METASKILL_SCENES); a bad bundle is a clear error naming its file and field."""
+    import os
+
+    from scenarios.catalog import SCENES_ENV, SceneBundleError, list_scenes, use_scene_dirs
+    from scenarios.table import list_scenarios
+
+    known = [p for p in os.environ.get(SCENES_ENV, "").split(os.pathsep) if p]
+    os.environ[SCENES_ENV] = os.pathsep.join([*known, *(str(f.resolve()) for f in folders)])
+    use_scene_dirs([])
+    try:
+        list_scenes()
+        list_scenarios()
+    except SceneBundleError as exc:
+        fail(str(exc))

@@ -1,4 +1,5 @@
-"""The catalog of scenes: every folder `scenarios/scenes/<name>/` with a `scene.yaml`.
+"""The catalog of scenes: every bundle (a folder with a `scene.yaml`) in the package's
+`scenarios/scenes/`, in the folders METASKILL_SCENES names, and in `--scenes DIR`.
 
 A scene is a world the robot can be put in. `kind: pddl` scenes are physics-free: a ground-truth
 domain and problem the world executes, and the (damaged) initial domain the robot starts with.
@@ -10,12 +11,20 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
 
@@ -26,6 +35,18 @@ SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 #: the scene of knowledge made from PDDL files given by hand (`metaskill explore --world pddl`),
 #: which names no scene of the catalog: it cannot be opened, and fits any scene's objects it has
 FILES_SCENE = "pddl"
+
+
+def inside_bundle(folder: Path, relative: str) -> Path:
+    """`folder / relative`, which must stay inside `folder` (links resolved); ValueError if
+    not."""
+    if not relative or Path(relative).is_absolute() or "\\" in relative:
+        raise ValueError(f"{relative!r}: a path relative to the bundle is needed")
+    base = folder.resolve()
+    path = (base / relative).resolve()
+    if not path.is_relative_to(base):
+        raise ValueError(f"{relative!r} leaves the bundle")
+    return path
 
 
 class SceneInfo(BaseModel):
@@ -70,8 +91,15 @@ class SceneInfo(BaseModel):
         return value
 
     def path(self, relative: str) -> Path:
-        """A file of this scene."""
-        return self.folder / relative
+        """A file of this scene's bundle; ValueError if `relative` would leave the bundle
+        (absolute, `..`, or a link out of it)."""
+        return inside_bundle(self.folder, relative)
+
+    @property
+    def table_file(self) -> Path | None:
+        """The bundle's own scenario table, if it has one."""
+        path = self.folder / "scenarios.yaml"
+        return path if path.is_file() else None
 
     def read(self, relative: str | None) -> str:
         if relative is None:
@@ -83,23 +111,112 @@ class UnknownScene(KeyError):
     """No scene of that name."""
 
 
+class SceneBundleError(ValueError):
+    """A scene bundle that cannot be loaded; the message names the file and the field."""
+
+
+#: environment variable: folders of scene bundles (or bundles), separated by os.pathsep
+SCENES_ENV = "METASKILL_SCENES"
+_extra_dirs: list[Path] = []
+
+
+def use_scene_dirs(folders: list[Path]) -> None:
+    """Load scenes from `folders` too, after the package's and the ones in METASKILL_SCENES;
+    the catalog is read again (also after METASKILL_SCENES changed)."""
+    _extra_dirs[:] = [Path(f) for f in folders]
+    _scenes.cache_clear()
+
+
+def scene_dirs() -> tuple[Path, ...]:
+    """Where scenes are looked for, in order: the package's scenes, METASKILL_SCENES, then
+    `use_scene_dirs`. Each is a bundle (it holds a scene.yaml) or a folder of bundles."""
+    env = [Path(p) for p in os.environ.get(SCENES_ENV, "").split(os.pathsep) if p.strip()]
+    return (SCENES_DIR, *env, *_extra_dirs)
+
+
+def bundles_in(folder: Path) -> list[Path]:
+    """The bundle folders of a scene folder: itself if it holds a scene.yaml, else each of its
+    sub-folders that does. SceneBundleError if it does not exist."""
+    if not folder.is_dir():
+        raise SceneBundleError(f"{folder}: no such folder of scenes ({SCENES_ENV}, --scenes)")
+    if (folder / "scene.yaml").is_file():
+        return [folder]
+    return sorted(spec.parent for spec in folder.glob("*/scene.yaml"))
+
+
+def load_bundle(folder: Path) -> SceneInfo:
+    """The scene of the bundle in `folder`, checked: its scene.yaml parses and validates, its
+    name is its folder's, and every file it names exists inside the bundle."""
+    spec = folder / "scene.yaml"
+    try:
+        data = yaml.safe_load(spec.read_text(encoding="utf-8")) or {}
+    except OSError as exc:
+        raise SceneBundleError(f"{spec}: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        raise SceneBundleError(f"{spec}: not YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise SceneBundleError(f"{spec}: a mapping of fields is needed")
+    try:
+        info = SceneInfo.model_validate({**data, "folder": folder})
+    except ValidationError as exc:
+        raise SceneBundleError(f"{spec}: {validation_text(exc, data)}") from None
+    if info.name != folder.name:
+        raise SceneBundleError(
+            f"{spec}: name {info.name!r} differs from its folder {folder.name!r}"
+        )
+    for field_name in ("truth", "problem", "initial_domain", "domain"):
+        relative = getattr(info, field_name, None)
+        if relative is None:
+            continue
+        if not isinstance(relative, str):
+            raise SceneBundleError(f"{spec}: {field_name}: a file name is needed")
+        try:
+            path = info.path(relative)
+        except ValueError as exc:
+            raise SceneBundleError(f"{spec}: {field_name}: {exc}") from None
+        if not path.is_file():
+            raise SceneBundleError(f"{spec}: {field_name}: no file {relative!r} in the bundle")
+    return info
+
+
+def validation_text(exc: ValidationError, data: Any = None) -> str:
+    """A pydantic error as `field.path: message; ...`; with the validated `data`, an entry of
+    a list that has a name is named by it (`objects[lego].urdf`, not `objects.2.urdf`)."""
+    parts = []
+    for err in exc.errors():
+        where, node = "", data
+        for p in err["loc"]:
+            if isinstance(p, int) and isinstance(node, list) and 0 <= p < len(node):
+                node = node[p]
+                named = node.get("name") if isinstance(node, dict) else None
+                where += f"[{named}]" if isinstance(named, str) else f"[{p}]"
+            else:
+                node = node.get(p) if isinstance(node, dict) else None
+                where += f".{p}" if where else str(p)
+        parts.append(f"{where or '(top)'}: {err['msg']}")
+    return "; ".join(parts)
+
+
 @functools.lru_cache(maxsize=1)
 def _scenes() -> dict[str, SceneInfo]:
     out: dict[str, SceneInfo] = {}
-    if not SCENES_DIR.exists():
-        return out
-    for spec in sorted(SCENES_DIR.glob("*/scene.yaml")):
-        data = yaml.safe_load(spec.read_text()) or {}
-        info = SceneInfo.model_validate({**data, "folder": spec.parent})
-        if info.name != spec.parent.name:
-            raise ValueError(f"{spec}: name {info.name!r} differs from its folder")
-        out[info.name] = info
+    for root in scene_dirs():
+        if root == SCENES_DIR and not root.exists():
+            continue
+        for folder in bundles_in(root):
+            info = load_bundle(folder)
+            if info.name in out:
+                raise SceneBundleError(
+                    f"{folder}: scene {info.name!r} is also in {out[info.name].folder}; "
+                    "scene names must be unique"
+                )
+            out[info.name] = info
     return out
 
 
 def list_scenes() -> tuple[SceneInfo, ...]:
     """All scenes, sorted by name."""
-    return tuple(_scenes().values())
+    return tuple(sorted(_scenes().values(), key=lambda s: s.name))
 
 
 def get_scene(name: str) -> SceneInfo:

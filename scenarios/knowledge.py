@@ -120,7 +120,11 @@ def scene_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase:
     """The robot's initial knowledge of scene `scene_name` in `variant` (None: the base scene).
     UnknownScene for an unknown scene, KeyError for an unknown variant, SceneDataError if the
     scene's files do not load."""
-    scene = get_scene(scene_name)
+    return scene_initial_kb(get_scene(scene_name), variant)
+
+
+def scene_initial_kb(scene: SceneInfo, variant: str | None = None) -> KnowledgeBase:
+    """`scene_kb` of a scene given by its info (uncached: a bundle being checked)."""
     if variant is not None and variant not in variants(scene):
         known = ", ".join(variants(scene)) or "none"
         raise KeyError(f"scene {scene.name!r} has no variant {variant!r}; known: {known}")
@@ -135,7 +139,7 @@ def scene_kb(scene_name: str, variant: str | None = None) -> KnowledgeBase:
         )
         initial = parse_domain(scene.read(scene.initial_domain))
     except (OSError, PDDLError, ValueError) as exc:
-        raise SceneDataError(f"scene {scene_name} does not load: {exc}") from exc
+        raise SceneDataError(f"scene {scene.name} does not load: {exc}") from exc
     return KnowledgeBase(domain=initial, objects=problem.objects, scene=scene.name)
 
 

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from scenarios.catalog import SceneInfo
+from scenarios.catalog import SceneInfo, inside_bundle
 
 Vec3 = tuple[float, float, float]
 
@@ -68,7 +69,8 @@ class ObjectSpec(_Spec):
     name: str = Field(pattern=r"^[a-z][a-z0-9_\-]*$")
     model: Literal["urdf", "table", "box", "cylinder", "container", "lid", "shelf", "cupboard"]
     pose: Pose
-    urdf: str | None = None
+    #: a URDF file of the bundle, else of pybullet_data (a relative path that stays inside)
+    urdf: str | None = Field(default=None, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_./\-]*\.urdf$")
     scale: float = Field(default=1.0, gt=0.0)
     size: Vec3 | None = None
     radius: float | None = None
@@ -85,6 +87,13 @@ class ObjectSpec(_Spec):
     grasps: tuple[GraspSpec, ...] = ()
     nav_angle: float | None = None
     nav_min_dist: float = 0.0
+
+    @field_validator("urdf")
+    @classmethod
+    def _stays_inside(cls, v: str | None) -> str | None:
+        if v is not None and ".." in v.split("/"):
+            raise ValueError(f"{v!r}: a path may not leave the bundle (`..`)")
+        return v
 
     @model_validator(mode="after")
     def _check(self) -> ObjectSpec:
@@ -163,6 +172,8 @@ class RearrangementScene(BaseModel):
     name: str
     kind: Literal["pybullet"]
     domain: str
+    #: the bundle's folder: its own URDF files are found there
+    folder: Path | None = Field(default=None, exclude=True)
     time_step: float = Field(gt=0.0)
     #: constraint solver iterations per step (pybullet's default is 50)
     solver_iterations: int = Field(default=50, ge=1)
@@ -195,4 +206,20 @@ class RearrangementScene(BaseModel):
 
 def load_rearrangement(scene: SceneInfo) -> RearrangementScene:
     """The validated spec of a `kind: pybullet` scene."""
-    return RearrangementScene.model_validate(scene.model_dump(exclude={"folder"}))
+    return RearrangementScene.model_validate(
+        {**scene.model_dump(exclude={"folder"}), "folder": scene.folder}
+    )
+
+
+def urdf_path(scene: RearrangementScene, urdf: str, data: str) -> Path:
+    """Where object file `urdf` is: in the scene's bundle if it has it, else in pybullet's
+    data folder `data`; FileNotFoundError naming both if neither has it."""
+    if scene.folder is not None:
+        own = inside_bundle(scene.folder, urdf)
+        if own.is_file():
+            return own
+    shipped = Path(data) / urdf
+    if shipped.is_file():
+        return shipped
+    where = f"the bundle {scene.folder} nor " if scene.folder is not None else ""
+    raise FileNotFoundError(f"scene {scene.name}: urdf {urdf!r} is in neither {where}pybullet_data")

@@ -1,4 +1,6 @@
-"""The scenario table (`scenarios/scenarios.yaml`): the paper's Table I plus `e`, validated."""
+"""Scenario tables: each scene bundle's `scenarios.yaml` (goals with demonstrations and oracle
+sequences), validated; the default one is the rearrangement scene's, the paper's Table I plus
+`e`. Scenario ids are unique across all tables, so `--scenario ID` names one scene's row."""
 
 from __future__ import annotations
 
@@ -7,14 +9,23 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from domains_store.model import Literal as PddlLiteral
 from domains_store.model import Position
 from domains_store.names import check_name
 from domains_store.pddl_parse import parse_literals
+from scenarios.catalog import SCENES_DIR, SceneBundleError, list_scenes, validation_text
 
-TABLE_FILE = Path(__file__).resolve().parent / "scenarios.yaml"
+#: the default table: the paper's scene's
+TABLE_FILE = SCENES_DIR / "rearrangement" / "scenarios.yaml"
 Continuous = float | tuple[float, ...]
 
 
@@ -52,9 +63,11 @@ class OracleStep(_Spec):
 
 
 class Scenario(_Spec):
-    """One row of the table."""
+    """One row of a table."""
 
     id: str = Field(pattern=r"^[a-z][a-z0-9]*$")
+    #: the scene of its table (a row does not say it)
+    scene: str = Field(default="", pattern=r"^([a-z][a-z0-9_\-]*)?$")
     title: str
     goal: str
     initial: str
@@ -95,6 +108,17 @@ class ScenarioTable(_Spec):
     scene: str
     scenarios: tuple[Scenario, ...]
 
+    @model_validator(mode="before")
+    @classmethod
+    def _rows_know_their_scene(cls, data: Any) -> Any:
+        if isinstance(data, dict) and isinstance(data.get("scenarios"), list | tuple):
+            rows = [
+                {**row, "scene": data.get("scene", "")} if isinstance(row, dict) else row
+                for row in data["scenarios"]
+            ]
+            return {**data, "scenarios": rows}
+        return data
+
     @model_validator(mode="after")
     def _check(self) -> ScenarioTable:
         ids = [s.id for s in self.scenarios]
@@ -110,20 +134,66 @@ class UnknownScenario(KeyError):
     """No scenario of that id."""
 
 
+def read_table(path: Path, scene: str | None = None) -> ScenarioTable:
+    """The validated table in `path`, of scene `scene` (its `scene:` may be left out, and
+    must be it if given); SceneBundleError naming the file and field otherwise."""
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except OSError as exc:
+        raise SceneBundleError(f"{path}: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        raise SceneBundleError(f"{path}: not YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise SceneBundleError(f"{path}: a mapping with `scenarios:` is needed")
+    if scene is not None:
+        if data.get("scene", scene) != scene:
+            raise SceneBundleError(
+                f"{path}: scene {data.get('scene')!r} is not its bundle's {scene!r}"
+            )
+        data = {**data, "scene": scene}
+    try:
+        return ScenarioTable.model_validate(data)
+    except ValidationError as exc:
+        raise SceneBundleError(f"{path}: {validation_text(exc, data)}") from None
+
+
 @functools.lru_cache(maxsize=1)
 def load_table(path: Path = TABLE_FILE) -> ScenarioTable:
-    """The validated scenario table."""
-    return ScenarioTable.model_validate(yaml.safe_load(path.read_text()))
+    """The default scenario table (the paper's scene's)."""
+    return read_table(path, "rearrangement")
 
 
-def list_scenarios() -> tuple[Scenario, ...]:
-    return load_table().scenarios
+def all_tables() -> tuple[ScenarioTable, ...]:
+    """Every scene's table (the scenes with a scenarios.yaml), by scene name."""
+    return _tables(tuple((s.name, s.table_file) for s in list_scenes() if s.table_file))
+
+
+@functools.lru_cache(maxsize=8)
+def _tables(files: tuple[tuple[str, Path], ...]) -> tuple[ScenarioTable, ...]:
+    tables = [load_table() if path == TABLE_FILE else read_table(path, n) for n, path in files]
+    seen: dict[str, str] = {}
+    for table in tables:
+        for sc in table.scenarios:
+            if sc.id in seen:
+                raise SceneBundleError(
+                    f"scenario id {sc.id!r} is in the tables of {seen[sc.id]} and {table.scene}; "
+                    "ids must be unique across scenes"
+                )
+            seen[sc.id] = table.scene
+    return tuple(tables)
+
+
+def list_scenarios(scene: str | None = None) -> tuple[Scenario, ...]:
+    """Every scenario of every table (of `scene` only, when given)."""
+    return tuple(
+        sc for t in all_tables() if scene is None or t.scene == scene for sc in t.scenarios
+    )
 
 
 def get_scenario(scenario_id: str) -> Scenario:
-    """The scenario `scenario_id`; UnknownScenario if there is none."""
-    for s in load_table().scenarios:
+    """The scenario `scenario_id` of any table; UnknownScenario if there is none."""
+    for s in list_scenarios():
         if s.id == scenario_id:
             return s
-    known = ", ".join(s.id for s in load_table().scenarios)
+    known = ", ".join(s.id for s in list_scenarios())
     raise UnknownScenario(f"unknown scenario {scenario_id!r}; known: {known}")

@@ -31,7 +31,7 @@ from app.state import Services
 from app.submissions import Submission, submit
 from scenarios.catalog import UnknownScene, get_scene
 from scenarios.knowledge import variant_ok
-from scenarios.table import UnknownScenario, get_scenario, load_table
+from scenarios.table import UnknownScenario, get_scenario
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["goals"])
@@ -117,7 +117,7 @@ def _submission(services: Services, body: GoalIn | DemonstrationIn) -> Submissio
             sc = get_scenario(body.scenario)
         except UnknownScenario as exc:
             raise HTTPException(422, f"scenario: {exc.args[0]}") from None
-        table_scene = load_table().scene
+        table_scene = sc.scene
         if scene_name is not None and scene_name != table_scene:
             raise HTTPException(
                 422, f"scene: scenario {sc.id!r} is in scene {table_scene!r}, not {scene_name!r}"

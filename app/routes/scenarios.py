@@ -28,7 +28,7 @@ from domains_store.snapshots import scene_picture
 from scenarios.catalog import SceneInfo, UnknownScene, get_scene, list_scenes
 from scenarios.knowledge import initial_kb, scene_variants
 from scenarios.rearrangement import load_rearrangement
-from scenarios.table import load_table
+from scenarios.table import list_scenarios
 
 router = APIRouter(tags=["scenarios"])
 
@@ -110,18 +110,17 @@ def get_scenarios(services: ServicesDep) -> CatalogOut:
     types, predicates and skills with typed parameters, constants, variants: read from the
     scene's data, before any job), and the scenario table (the paper's Table I)."""
     out = [scene_out(services, scene) for scene in list_scenes()]
-    table = load_table()
     rows = [
         ScenarioOut(
             id=sc.id,
             title=sc.title,
-            scene=table.scene,
+            scene=sc.scene,
             goal=sc.goal,
             initial=sc.initial,
             variant=sc.variant,
             demonstration={"sequence": list(sc.demo.skills), "parameters": list(sc.demo.params)},
         )
-        for sc in table.scenarios
+        for sc in list_scenarios()
     ]
     return CatalogOut(scenes=out, scenarios=rows)
 

@@ -16,7 +16,7 @@ from domains_store.db.models import Domain
 from domains_store.methods import METHOD_NAMES
 from scenarios.catalog import list_scenes
 from scenarios.knowledge import initial_kb
-from scenarios.table import load_table
+from scenarios.table import list_scenarios
 
 
 def _fits(scene: SceneOut) -> dict[str, list[str]]:
@@ -49,18 +49,17 @@ def submit_catalog(services: Services, session: Session) -> dict[str, Any]:
             "default_domain": out.default_domain,
             "domains": domains.get(out.name, []),
         }
-    table = load_table()
     scenarios = [
         {
             "id": sc.id,
             "title": sc.title,
-            "scene": table.scene,
+            "scene": sc.scene,
             "goal": sc.goal,
             "variant": sc.variant,
             "sequence": list(sc.demo.skills),
             "parameters": [dict(p) for p in sc.demo.params],
         }
-        for sc in table.scenarios
+        for sc in list_scenarios()
     ]
     return {
         "scenes": scenes,

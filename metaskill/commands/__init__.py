@@ -7,6 +7,7 @@ Modules import their heavy dependencies inside the commands, so `metaskill --hel
 COMMAND_MODULES: tuple[str, ...] = (
     "explore",
     "sim",
+    "scene_tools",
     "export",
     "scenes",
     "service",

@@ -56,7 +56,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         from domains_store.model import KnowledgeBase
         from domains_store.validation import Invalid, parse_goal
         from scenarios.catalog import FILES_SCENE, UnknownScene
-        from scenarios.table import UnknownScenario, get_scenario, load_table
+        from scenarios.table import UnknownScenario, get_scenario
         from workers.explore.api import volatile_predicates
         from workers.explore.observation import observe_state
         from workers.planning.base import PlanningTask
@@ -69,7 +69,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 sc = get_scenario(scenario)
             except UnknownScenario as exc:
                 fail(str(exc.args[0]))
-            scene = scene or load_table().scene
+            scene = scene or sc.scene
             variant = variant if variant is not None else sc.variant
             goal = goal or sc.goal
         learned: KnowledgeBase | None = load_knowledge(

@@ -43,7 +43,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     ) -> None:
         """The scenes a goal can be given in, and the scenario table (the paper's Table I)."""
         from scenarios.catalog import UnknownScene, list_scenes
-        from scenarios.table import load_table
+        from scenarios.table import list_scenarios, load_table
 
         if scene is not None:
             try:
@@ -66,14 +66,19 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 for name, params in data.get(key, {}).items():
                     say(f"  ({name} {' '.join(params)})".replace(" )", ")"))
             return
-        table = load_table()
         everything = [_scene_data(s.name) for s in list_scenes()]
         rows = [
-            {"id": sc.id, "goal": sc.goal, "title": sc.title, "variant": sc.variant}
-            for sc in table.scenarios
+            {
+                "id": sc.id,
+                "scene": sc.scene,
+                "goal": sc.goal,
+                "title": sc.title,
+                "variant": sc.variant,
+            }
+            for sc in list_scenarios()
         ]
         if as_json:
-            emit({"scenes": everything, "scenarios": rows, "scenario_scene": table.scene})
+            emit({"scenes": everything, "scenarios": rows, "scenario_scene": load_table().scene})
             return
         say("scenes (details: metaskill scenes --scene NAME):")
         for s in everything:
@@ -82,7 +87,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             objects, skills = len(s.get("objects", {})), len(s.get("skills", {}))
             variants = ", ".join(s["variants"]) or "none"
             say(f"  {'':14s} {'':8s} {objects} objects, {skills} skills, variants: {variants}")
-        say(f"scenarios (in scene {table.scene}; --scenario ID):")
+        say("scenarios (--scenario ID):")
+        w = max((len(str(r["id"])) for r in rows), default=3)
         for r in rows:
             variant = f"  [variant {r['variant']}]" if r["variant"] else ""
-            say(f"  {r['id']:3s} {r['goal']:28s} {r['title']}{variant}")
+            say(f"  {r['id']:{w}s} {r['scene']:14s} {r['goal']:28s} {r['title']}{variant}")

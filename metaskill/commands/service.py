@@ -248,9 +248,18 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         ] = None,
         workers: Annotated[int, typer.Option(help="Worker processes to run (0: none).")] = 2,
         api_workers: Annotated[int, typer.Option(help="API processes.", min=1)] = 1,
+        scenes: Annotated[
+            list[Path] | None,
+            typer.Option("--scenes", help="A folder of scene bundles to load too (repeatable)."),
+        ] = None,
     ) -> None:
         """Run the API (and, by default, its own workers) on http://HOST:PORT."""
         import uvicorn
+
+        from metaskill.cli_common import use_scenes
+
+        if scenes:
+            use_scenes(scenes)  # and METASKILL_SCENES for the workers it starts
 
         from domains_store.db import upgrade
         from domains_store.settings import Settings
@@ -333,11 +342,19 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     def worker(
         burst: Annotated[bool, typer.Option(help="Exit when the queue is empty.")] = False,
         name: Annotated[str | None, typer.Option(help="Worker name.")] = None,
+        scenes: Annotated[
+            list[Path] | None,
+            typer.Option("--scenes", help="A folder of scene bundles to load too (repeatable)."),
+        ] = None,
     ) -> None:
         """Run one RQ worker on the queue named by DATABASE_URL/REDIS_URL/METASKILL_*.
 
         SIGTERM: warm shutdown (the running job gets METASKILL_SHUTDOWN_GRACE_S to finish,
         then it is re-queued or failed); a second SIGTERM stops it at once."""
+        if scenes:
+            from metaskill.cli_common import use_scenes
+
+            use_scenes(scenes)
         from redis import Redis
         from rq.serializers import JSONSerializer
 

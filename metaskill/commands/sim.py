@@ -88,49 +88,81 @@ def _with_learned(learned: Any, scene_kb: Any, variant: str | None) -> Any:
     return kb
 
 
+def _oracle_ids(scenario: str | None, scene: str | None) -> list[str]:
+    """The scenarios whose oracles `metaskill oracle` runs."""
+    from scenarios.catalog import UnknownScene, get_scene
+    from scenarios.table import list_scenarios
+
+    if (scenario is None) == (scene is None):
+        fail("give --scenario or --scene (one of them)")
+    if scenario is not None:
+        return [_scenario(scenario).id]
+    assert scene is not None
+    try:
+        info = get_scene(scene)
+    except UnknownScene as exc:
+        fail(str(exc.args[0]))
+    ids = [sc.id for sc in list_scenarios(info.name)]
+    if not ids:
+        fail(f"scene {scene} has no scenario table (a scenarios.yaml in its bundle)")
+    return ids
+
+
+def _open_world(sc: Any, scene: str, variant: str | None) -> tuple[Any, Any]:
+    """The world of scenario `sc` (its variant, unless `variant` is given), or of `scene`."""
+    from scenarios.catalog import UnknownScene, get_scene
+    from workers.sim.oracle import open_for
+    from workers.sim.scene import open_pybullet_scene
+
+    if sc is not None and variant is None:
+        return open_for(sc)
+    try:
+        info = get_scene(scene)
+    except UnknownScene as exc:
+        fail(str(exc.args[0]))
+    if info.kind != "pybullet":
+        fail(f"scene {scene} is physics-free: run plans there with `metaskill simulate`")
+    try:
+        world, kb = open_pybullet_scene(info, variant, 0)
+    except KeyError as exc:
+        fail(str(exc.args[0]))
+    for p in sc.position_objects() if sc is not None else ():
+        kb = kb.with_position(p)
+        world.add_position(p)
+    return world, kb
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
-    @app.command("scene")
-    def scene_cmd(
-        scenario: Annotated[str, typer.Option(help="Scenario id (its scene and variant).")],
-        out: Annotated[Path, typer.Option(help="PNG file to write.")] = Path("scene.png"),
-        goal_state: Annotated[
-            bool, typer.Option("--goal-state", help="Run the oracle first, render its end state.")
-        ] = False,
-        width: Annotated[int, typer.Option(min=64, max=4096)] = 800,
-        height: Annotated[int, typer.Option(min=64, max=4096)] = 600,
-    ) -> None:
-        """Render a scenario's initial (or oracle end) state from the fixed camera."""
-        from workers.sim.oracle import open_for, run_plan
-
-        sc = _scenario(scenario)
-        world, kb = open_for(sc)
-        try:
-            if goal_state:
-                conts = [dict(s.continuous) or None for s in sc.oracle]
-                run_plan(world, kb, sc.plan(), sc.goal_literals(), conts)
-            world.snapshot_png(out, width, height)
-        finally:
-            world.close()
-        say(f"wrote {out}")
-
     @app.command("oracle")
     def oracle_cmd(
-        scenario: Annotated[str, typer.Option(help="Scenario id (a, b, c1..c4, d1, d2, e).")],
+        scenario: Annotated[
+            str | None, typer.Option(help="Scenario id (see `metaskill scenes`).")
+        ] = None,
+        scene: Annotated[
+            str | None, typer.Option(help="Every scenario of this scene's table instead.")
+        ] = None,
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
-        snapshot: Annotated[Path | None, typer.Option(help="Write a PNG of the end state.")] = None,
+        snapshot: Annotated[
+            Path | None, typer.Option(help="Write a PNG of the end state (one scenario).")
+        ] = None,
     ) -> None:
-        """Execute a scenario's oracle sequence with verification."""
+        """Execute a scenario's oracle sequence (or each of a scene's) with verification;
+        exit 1 if one does not reach its goal."""
         from workers.sim.oracle import run_oracle
 
-        _scenario(scenario)
-        result = run_oracle(scenario, snapshot)
-        summary = {k: result[k] for k in ("success", "steps", "sim_time_s", "wall_s")}
-        failed = result["execution"]["failed_step"]  # type: ignore[index]
-        if as_json:
-            emit(summary | {"scenario": scenario, "failed_step": failed})
-        else:
+        ids = _oracle_ids(scenario, scene)
+        if snapshot is not None and len(ids) != 1:
+            fail("--snapshot needs one scenario (--scenario)")
+        results = []
+        for sid in ids:
+            result = run_oracle(sid, snapshot)
+            summary = {k: result[k] for k in ("success", "steps", "sim_time_s", "wall_s")}
+            failed = result["execution"]["failed_step"]  # type: ignore[index]
+            results.append(summary | {"scenario": sid, "failed_step": failed})
+            if as_json:
+                continue
             reached = "goal reached" if result["success"] else "goal NOT reached"
-            say(f"oracle ({scenario}): {summary['steps']} steps, {reached}")
+            say(f"oracle ({sid}): {summary['steps']} steps, {reached}")
             if failed:
                 say(
                     f"failed at step {failed['index'] + 1} ({' '.join(failed['step'])}): "
@@ -139,15 +171,24 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             say(f"simulated {summary['sim_time_s']} s in {summary['wall_s']} s")
             if snapshot is not None:
                 say(f"wrote {snapshot}")
-        if not result["success"]:
+        if as_json:
+            emit(results[0] if scenario is not None else {"scene": scene, "oracles": results})
+        if not all(r["success"] for r in results):
             raise typer.Exit(1)
 
     @app.command("execute")
     def execute_cmd(
-        scenario: Annotated[
-            str, typer.Option(help="Scenario id: scene, variant, goal, positions.")
-        ],
         plan_file: Annotated[Path, typer.Option("--plan", help="Plan file.")],
+        scenario: Annotated[
+            str | None, typer.Option(help="Scenario id: scene, variant, goal, positions.")
+        ] = None,
+        scene: Annotated[
+            str | None, typer.Option(help="A simulated scene instead of a scenario.")
+        ] = None,
+        variant: Annotated[str | None, typer.Option(help="The scene's variant.")] = None,
+        goal: Annotated[
+            str | None, typer.Option(help="The goal to check at the end (default: the scenario's).")
+        ] = None,
         kb_file: Annotated[
             Path | None,
             typer.Option(
@@ -158,7 +199,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             int | None, typer.Option(help="Use stored version N of --domain instead.", min=1)
         ] = None,
         domain: Annotated[
-            str | None, typer.Option(help="Stored domain (default: the scenario's scene).")
+            str | None, typer.Option(help="Stored domain (default: the scene's).")
         ] = None,
         data_dir: Annotated[
             Path | None, typer.Option(help="The store of `metaskill serve` (default: ./data).")
@@ -166,18 +207,23 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Execute a plan in the simulation with verification of every effect (learned
-        meta-actions expand into their skills; learned positions come from --kb/--version)."""
+        meta-actions expand into their skills; learned positions come from --kb/--version).
+        A plan whose steps all run but whose goal does not hold fails too (exit 1)."""
         from domains_store.model import Position
-        from workers.sim.oracle import open_for, run_plan
+        from domains_store.validation import Invalid, parse_goal
+        from workers.sim.oracle import run_plan
 
-        sc = _scenario(scenario)
-        from scenarios.table import load_table
-
-        learned = _cli().load_knowledge(kb_file, version, domain, data_dir, load_table().scene)
+        if (scenario is None) == (scene is None):
+            fail("give --scenario or --scene (one of them)")
+        sc = _scenario(scenario) if scenario is not None else None
+        scene_name = sc.scene if sc is not None else scene
+        assert scene_name is not None
+        learned = _cli().load_knowledge(kb_file, version, domain, data_dir, scene_name)
         steps, conts, positions = _read_sim_plan(plan_file)
-        world, kb = open_for(sc)
+        world, kb = _open_world(sc, scene_name, variant)
+        the_variant = variant if variant is not None else (sc.variant if sc else None)
         if learned is not None:
-            kb = _with_learned(learned, kb, sc.variant)
+            kb = _with_learned(learned, kb, the_variant)
             for p in kb.positions:
                 world.add_position(p)
         try:
@@ -188,7 +234,14 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                     fail(f"bad position {name}: {exc}")
                 kb = kb.with_position(p)
                 world.add_position(p)
-            report, summary = run_plan(world, kb, steps, sc.goal_literals(), conts)
+            goal_text = goal if goal is not None else (sc.goal if sc is not None else None)
+            if goal_text is None:
+                fail("give --goal: a scene has no goal of its own")
+            try:
+                literals = parse_goal(goal_text, kb)
+            except Invalid as exc:
+                fail(str(exc))
+            report, summary = run_plan(world, kb, steps, literals, conts)
         finally:
             world.close()
         # the report's verdict: every step ran *and* the goal holds at the end

@@ -5,9 +5,12 @@ default."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from fastapi.testclient import TestClient
 
+from domains_store.settings import Settings
 from tests.app.conftest import unique
 
 SIM = "rearrangement"
@@ -140,3 +143,39 @@ def test_post_domains(client: TestClient) -> None:
     assert client.post("/domains", json={"name": unique("x")}).status_code == 422
     r = client.post("/goals", json={"scene": "pantry", "domain": name, "goal": "(holding cube1)"})
     assert r.status_code == 202, r.text
+
+
+def test_a_scene_bundle_of_ones_own_is_served(
+    settings: Settings, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A bundle in METASKILL_SCENES: listed with its scenario table, and goals in it and its
+    scenarios accepted like the package's."""
+    from typer.testing import CliRunner
+
+    from app.main import create_app
+    from metaskill.cli import app as cli
+    from scenarios.catalog import SCENES_ENV, use_scene_dirs
+
+    name = unique("lab")
+    made = CliRunner().invoke(cli, ["scene", "new", name, str(tmp_path), "--table"])
+    assert made.exit_code == 0, made.output
+    monkeypatch.setenv(SCENES_ENV, str(tmp_path))
+    use_scene_dirs([])
+    try:
+        with TestClient(create_app(settings, reconciler=False)) as c:
+            catalog = c.get("/scenarios").json()
+            assert name in {s["name"] for s in catalog["scenes"]}
+            prefix = "".join(ch for ch in name if ch.isalnum())
+            row = next(r for r in catalog["scenarios"] if r["id"] == prefix + "c1")
+            assert row["scene"] == name and row["goal"] == "(inside container1 cube1)"
+            r = c.post("/goals", json={"scenario": prefix + "c1", "budget_s": 5})
+            assert r.status_code == 202, r.text
+            job = c.get(f"/jobs/{r.json()['job_id']}").json()
+            assert job["scene"] == name and job["domain"] == name
+            c.post(f"/jobs/{job['id']}/cancel")  # this test's workers do not know the scene
+            # the scene's own words: an object it lacks is refused naming the scene's objects
+            bad = c.post("/goals", json={"scene": name, "goal": "(inside container1 nothing)"})
+            assert bad.status_code == 422 and "unknown object 'nothing'" in bad.text
+    finally:
+        monkeypatch.setenv(SCENES_ENV, "")
+        use_scene_dirs([])

@@ -76,11 +76,11 @@ class ScenarioRun:
 
 def scenario_run(scenario_id: str) -> ScenarioRun:
     """The scenario `scenario_id` of the table (UnknownScenario, a KeyError, if none)."""
-    from scenarios.table import get_scenario, load_table
+    from scenarios.table import get_scenario
 
     sc = get_scenario(scenario_id)
     demo = Demonstration(tuple(sc.demo.skills), tuple(dict(p) for p in sc.demo.params))
-    return ScenarioRun(sc.id, load_table().scene, sc.variant, sc.goal, sc.l_max, sc.prior, demo)
+    return ScenarioRun(sc.id, sc.scene, sc.variant, sc.goal, sc.l_max, sc.prior, demo)
 
 
 _scenario = scenario_run

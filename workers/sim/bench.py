@@ -8,7 +8,7 @@ from collections import defaultdict
 from collections.abc import Callable
 
 from scenarios.catalog import get_scene
-from scenarios.table import get_scenario, list_scenarios, load_table
+from scenarios.table import get_scenario, list_scenarios
 from workers.execution import execute_step
 from workers.sim.oracle import open_for
 
@@ -22,7 +22,7 @@ def _build_times(repeats: int) -> tuple[float, float, float]:
     from scenarios.rearrangement import load_rearrangement
     from workers.sim.builder import build
 
-    scene = get_scene(load_table().scene)
+    scene = get_scene(get_scenario("c1").scene)
     spec = load_rearrangement(scene)
     builds, opens = [], []
     for _ in range(repeats + 1):

@@ -12,7 +12,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from scenarios.rearrangement import DrawerSpec, GraspSpec, ObjectSpec, Pose, RearrangementScene
+from scenarios.rearrangement import (
+    DrawerSpec,
+    GraspSpec,
+    ObjectSpec,
+    Pose,
+    RearrangementScene,
+    urdf_path,
+)
 from workers.sim import furniture
 from workers.sim.geometry import quat_rpy
 from workers.sim.kinematics import PANDA_URDF, panda_chain
@@ -77,13 +84,15 @@ def _pose(p: Pose) -> tuple[tuple[float, float, float], tuple[float, float, floa
     return p.xyz, quat_rpy(r, pi, y)
 
 
-def _load_object(b: Any, client: int, spec: ObjectSpec, pose: Pose, data: str) -> int:
+def _load_object(
+    b: Any, client: int, scene: RearrangementScene, spec: ObjectSpec, pose: Pose, data: str
+) -> int:
     xyz, orn = _pose(pose)
     if spec.model == "urdf":
         assert spec.urdf is not None
         body = int(
             b.loadURDF(
-                str(Path(data) / spec.urdf),
+                str(urdf_path(scene, spec.urdf, data)),
                 xyz,
                 orn,
                 useFixedBase=spec.fixed,
@@ -153,7 +162,7 @@ def build(
     overrides = scene.variants[variant].poses if variant else {}
     entities: dict[str, Entity] = {}
     for spec in scene.objects:
-        body = _load_object(b, client, spec, overrides.get(spec.name, spec.pose), data)
+        body = _load_object(b, client, scene, spec, overrides.get(spec.name, spec.pose), data)
         n = b.getNumJoints(body, physicsClientId=client)
         parts = [_drawer_entity(b, client, body, d) for d in spec.drawers]
         part_links = {p.link for p in parts}

@@ -9,7 +9,7 @@ from typing import Any
 
 from domains_store.model import HiddenValue, KnowledgeBase
 from scenarios.catalog import get_scene
-from scenarios.table import Scenario, get_scenario, load_table
+from scenarios.table import Scenario, get_scenario
 from workers.execution import ExecutionReport, execute_plan
 from workers.sim.scene import open_pybullet_scene
 from workers.sim.world import SimWorld
@@ -17,7 +17,7 @@ from workers.sim.world import SimWorld
 
 def open_for(scenario: Scenario, seed: int = 0) -> tuple[SimWorld, KnowledgeBase]:
     """The world of a scenario (its scene in its variant) and a KB knowing its positions."""
-    world, kb = open_pybullet_scene(get_scene(load_table().scene), scenario.variant, seed)
+    world, kb = open_pybullet_scene(get_scene(scenario.scene), scenario.variant, seed)
     for p in scenario.position_objects():
         kb = kb.with_position(p)
         world.add_position(p)
