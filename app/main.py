@@ -137,6 +137,10 @@ def _allowed_methods(openapi: dict[str, Any]) -> list[tuple[re.Pattern[str], str
     return out
 
 
+#: the collector's thresholds in the API process (CPython's default is 700, 10, 10)
+GC_THRESHOLDS = (20_000, 50, 100)
+
+
 def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> FastAPI:
     """The API over the database and Redis named by `settings` (default: the environment)."""
     settings = settings or Settings()
@@ -155,6 +159,10 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         # and stops the event loop for a few ms instead of 50-100 ms under load.
         gc.collect()
         gc.freeze()
+        # Long-lived objects made later (thousands of open event streams) would still be
+        # scanned by a full collection every few seconds (70-100 ms pauses with 2,000 streams,
+        # the p99 of every route): collections are made rarer, young ones larger.
+        gc.set_threshold(*GC_THRESHOLDS)
         try:
             yield
         finally:

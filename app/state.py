@@ -31,7 +31,7 @@ from domains_store.db.queue import (
     make_background_queue,
     make_queue,
 )
-from domains_store.db.store import VersionNotFound
+from domains_store.db.store import VersionNotFound, domains_stamp
 from domains_store.model import KnowledgeBase
 from domains_store.serialize import kb_from_dict
 from domains_store.settings import Settings
@@ -227,6 +227,13 @@ def read_heads(services: Services, names: list[str]) -> list[Head | None]:
     return [found.get(n) for n in names]
 
 
+def read_domain_stamps(services: Services, keys: list[None]) -> list[tuple[object, ...]]:
+    """The domains' stamp (`domains_stamp`), once for every waiting reader."""
+    with services.sessions() as session:
+        stamp = domains_stamp(session)
+    return [stamp] * len(keys)
+
+
 def _read_failed(exc: BaseException) -> BaseException:
     from fastapi import HTTPException
     from sqlalchemy.exc import DBAPIError
@@ -294,6 +301,10 @@ class Services:
             max_per_client=self.settings.max_streams_per_client,
         )
         self.heads = Batcher("heads", lambda names: read_heads(self, names), _read_failed)
+        #: the domains list's stamp, one query for all concurrent readers
+        self.domain_stamps: Batcher[None, tuple[object, ...]] = Batcher(
+            "domain-stamps", lambda keys: read_domain_stamps(self, keys), _read_failed
+        )
         budget = self.settings.cache_mb * 2**20
         self.kb_cache = LRU(256, budget // 2)
         self.goal_cache = LRU(4096, budget // 8)
@@ -338,6 +349,7 @@ class Services:
         if self.jobs is not None:
             await self.jobs.aclose()
         await self.heads.aclose()
+        await self.domain_stamps.aclose()
         await self.streams.aclose()
 
     def close(self) -> None:
@@ -345,6 +357,7 @@ class Services:
         if self.jobs is not None:
             self.jobs.shutdown()
         self.heads.shutdown()
+        self.domain_stamps.shutdown()
         self.batch_db.close()
         self.engine.dispose()
         self.redis.close()

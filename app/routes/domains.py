@@ -96,19 +96,33 @@ def _version(session: Session, domain: Domain, number: int) -> DomainVersion:
     response_model=DomainPage,
     responses=errors({422: "`offset` or `limit` out of range.", **DATABASE}),
 )
-def list_domains(
-    session: SessionDep,
+async def list_domains(
+    services: ServicesDep,
     offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     archived: Annotated[
         bool, Query(description="Archived domains too (they are left out by default).")
     ] = False,
-) -> DomainPage:
-    total = count_domains(session, archived=archived)
-    items = [
-        _domain_out(session, d, n) for d, n in domains_with_counts(session, offset, limit, archived)
-    ]
-    return DomainPage(items=items, total=total, offset=offset, limit=limit)
+) -> Response:
+    """The domains by name with their heads, paged. The page is built once per state of the
+    domains: one small query, shared by concurrent readers, tells whether it changed
+    (`domains_stamp`)."""
+    stamp = await services.domain_stamps.submit(None)
+    key = ("domains", stamp, offset, limit, archived)
+    body: bytes | None = services.page_cache.get(key)
+    if body is None:
+        body = await run_in_threadpool(_domains_page, services, offset, limit, archived)
+        services.page_cache.put(key, body)
+    return Response(body, media_type="application/json")
+
+
+def _domains_page(services: Services, offset: int, limit: int, archived: bool) -> bytes:
+    with services.sessions() as session:
+        total = count_domains(session, archived=archived)
+        rows = domains_with_counts(session, offset, limit, archived)
+        items = [_domain_out(session, d, n) for d, n in rows]
+    page = DomainPage(items=items, total=total, offset=offset, limit=limit)
+    return page.model_dump_json().encode()
 
 
 @router.post(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import random
 import time
 from collections.abc import AsyncIterator
 from typing import Annotated
@@ -161,12 +162,16 @@ async def _stream(sub: Subscriber, services: Services) -> AsyncIterator[str]:
     what the hub hands it, keep-alive comments while nothing comes. It holds no database
     connection and no thread while it waits."""
     deadline = time.monotonic() + services.settings.max_budget_s + services.settings.job_margin_s
+    # the first keep-alive comes after a random part of the interval: streams opened together
+    # (a bench, a page reloaded by many) do not all write their keep-alives in the same tick
+    wait = KEEPALIVE_S * random.uniform(0.2, 1.0)
     try:
         yield "retry: 2000\n\n"
         while time.monotonic() < deadline:
             try:
-                seq, event = await asyncio.wait_for(sub.queue.get(), KEEPALIVE_S)
+                seq, event = await asyncio.wait_for(sub.queue.get(), wait)
             except TimeoutError:
+                wait = KEEPALIVE_S
                 yield ": keepalive\n\n"
                 continue
             yield _format(seq, event)

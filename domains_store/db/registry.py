@@ -165,6 +165,7 @@ def archive_domain(session: Session, domain: Domain, by: str | None = None) -> b
     if busy:
         raise DomainBusy(f"domain {domain.name!r} has {busy} jobs queued or running")
     domain.archived_at, domain.archived_by = utcnow(), by
+    domain.updated_at = domain.archived_at  # the domains list changed (its cache's key)
     emit(session, "domain.archived", {"domain": domain.name, "by": by})
     return True
 

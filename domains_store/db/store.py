@@ -138,6 +138,20 @@ def domains_with_counts(
     return [(d, int(n)) for d, n in rows]
 
 
+def domains_stamp(session: Session) -> tuple[object, ...]:
+    """What changes whenever the list of domains would: how many, the newest id, the latest
+    change (a head moved, a rename, an archive) and the sum of heads (one small query)."""
+    row = session.execute(
+        select(
+            func.count(),
+            func.max(Domain.id),
+            func.max(Domain.updated_at),
+            func.sum(Domain.head_number),
+        )
+    ).one()
+    return tuple(row)
+
+
 def find_jobs(
     session: Session,
     *,

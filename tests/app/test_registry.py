@@ -74,3 +74,25 @@ def test_the_domain_page_shows_aliases_and_lineage(client: TestClient) -> None:
     assert 'id="alias-form"' in page
     fork = client.get(f"/ui/domains/{name}-f").text
     assert f'forked from <a href="/ui/domains/{name}">{name}</a> v2' in fork
+
+
+def test_the_domains_list_follows_every_change(client: TestClient) -> None:
+    """GET /domains is built once per state of the domains: a new domain, a new head, a
+    restore, a rename and an archive each show at once."""
+
+    def listed() -> dict[str, dict[str, object]]:
+        page = client.get("/domains?limit=200&archived=true").json()
+        return {d["name"]: d for d in page["items"]}
+
+    name = _two_versions(client, "lst")
+    assert listed()[name]["head"] == 2 and listed()[name]["versions"] == 2
+    assert listed()[name] == listed()[name]  # served again from the cache, the same
+    assert client.post(f"/domains/{name}/restore", json={"version": 1}).status_code == 201
+    assert listed()[name]["versions"] == 3
+    renamed = name + "-b"
+    assert client.patch(f"/domains/{name}", json={"name": renamed}).status_code == 200
+    now = listed()
+    assert renamed in now and name not in now
+    assert client.delete(f"/domains/{renamed}").status_code == 200
+    assert listed()[renamed]["archived_at"] is not None
+    assert renamed not in {d["name"] for d in client.get("/domains?limit=200").json()["items"]}
