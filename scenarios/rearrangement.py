@@ -157,6 +157,13 @@ class PredicateSpec(_Spec):
     open_threshold: float = 0.05
 
 
+class CameraSpec(_Spec):
+    """Where the pictures' camera stands and what it looks at (m)."""
+
+    eye: Vec3
+    target: Vec3
+
+
 class VariantSpec(_Spec):
     """An initial-state variant: pose overrides of some objects."""
 
@@ -183,6 +190,8 @@ class RearrangementScene(BaseModel):
     predicates: PredicateSpec
     objects: tuple[ObjectSpec, ...]
     variants: dict[str, VariantSpec] = Field(default_factory=dict)
+    #: the pictures' camera; without one it is placed to see the whole scene
+    camera: CameraSpec | None = None
 
     @model_validator(mode="after")
     def _check(self) -> RearrangementScene:

@@ -244,6 +244,14 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         scenarios: Annotated[str, typer.Option(help="Comma-separated scenario ids.")] = (
             "a,b,c1,c2,c3,c4,d1,d2,e"
         ),
+        scene: Annotated[
+            list[str] | None,
+            typer.Option(
+                "--scene",
+                help="Every scenario of this scene's table instead of --scenarios (repeatable: "
+                "several scenes in one run).",
+            ),
+        ] = None,
         runs: Annotated[int, typer.Option(help="Runs (seeds) per method and scenario.", min=1)] = 3,
         budget: Annotated[float, typer.Option(help="Seconds per run.", min=0.1)] = (
             DEFAULT_BUDGET_S
@@ -280,6 +288,20 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
 
         method_list = [m.strip().upper() for m in methods.split(",") if m.strip()]
         scenario_list = [s.strip().lower() for s in scenarios.split(",") if s.strip()]
+        if scene:
+            from scenarios.catalog import UnknownScene, get_scene
+            from scenarios.table import list_scenarios
+
+            scenario_list = []
+            for name in scene:
+                try:
+                    get_scene(name)
+                except UnknownScene as exc:
+                    fail(str(exc.args[0]))
+                rows = [sc.id for sc in list_scenarios(name)]
+                if not rows:
+                    fail(f"scene {name} has no scenario table")
+                scenario_list.extend(rows)
         for m in method_list:
             if m not in METHODS:
                 fail(f"unknown method {m!r}")

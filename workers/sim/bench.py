@@ -73,7 +73,7 @@ def _oracle_runs(repeats: int) -> tuple[float, dict[str, dict[str, float]], floa
     per: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])
     c1_walls: list[float] = []
     for _ in range(repeats):
-        for sc in list_scenarios():
+        for sc in list_scenarios("rearrangement"):  # the figures stay the paper scene's
             world, kb = open_for(sc)
             try:
                 t_start = time.perf_counter()

@@ -23,8 +23,10 @@ from workers.world import Arg, ContinuousParam, ExecResult, GeometricWorld
 
 log = logging.getLogger(__name__)
 
-#: the fixed camera of snapshots: eye, target
-CAMERA = ((3.4, -2.9, 3.6), (1.7, 0.15, 0.3))
+#: the direction the pictures' camera looks from, when a scene gives no camera: from the
+#: front right, above (the paper's room's camera's)
+CAMERA_FROM = (1.7, -3.05, 3.3)
+CAMERA_FOV_DEG = 50.0
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,7 @@ class SimWorld(GeometricWorld):
         self._saved: dict[int, _Saved] = {}
         self._closed = False
         self._moving_links = _moving_links(bullet, core)
+        self._camera: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
     # --- protocol: states -----------------------------------------------------------------
 
@@ -259,9 +262,36 @@ class SimWorld(GeometricWorld):
     def camera(self, width: int, height: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """The snapshot camera's view and projection matrices (4x4, column-major, OpenGL)."""
         b = self._b
-        view = b.computeViewMatrix(CAMERA[0], CAMERA[1], (0, 0, 1))
-        proj = b.computeProjectionMatrixFOV(50, width / height, 0.05, 30)
+        eye, target = self.camera_pose()
+        view = b.computeViewMatrix(eye, target, (0, 0, 1))
+        proj = b.computeProjectionMatrixFOV(CAMERA_FOV_DEG, width / height, 0.05, 30)
         return tuple(view), tuple(proj)
+
+    def camera_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(eye, target): the scene's camera, else one that sees every entity and the robot:
+        aimed at the middle of their boxes, from `CAMERA_FROM`'s direction, as far as the box's
+        bounding sphere needs to fit the field of view."""
+        spec = self.core.scene.camera
+        if spec is not None:
+            return spec.eye, spec.target
+        if self._camera is None:
+            boxes = [self.core.aabb(e) for e in self.core.entities.values()]
+            # the robot's start (the origin) is in the picture too
+            lo = [min(min(b[0][i] for b in boxes), 0.0) for i in range(3)]
+            hi = [max(max(b[1][i] for b in boxes), 0.0) for i in range(3)]
+            mid = [(lo[i] + hi[i]) / 2 for i in range(3)]
+            target = (mid[0], mid[1], min(mid[2], 0.4))
+            radius = 0.5 * math.dist(lo, hi)
+            # a sphere seen whole at this distance; the floor's corners may fall outside
+            distance = radius / math.sin(math.radians(CAMERA_FOV_DEG) / 2) * 0.82
+            norm = math.sqrt(sum(c * c for c in CAMERA_FROM))
+            eye = (
+                target[0] + CAMERA_FROM[0] / norm * distance,
+                target[1] + CAMERA_FROM[1] / norm * distance,
+                target[2] + CAMERA_FROM[2] / norm * distance,
+            )
+            self._camera = (eye, target)
+        return self._camera
 
     def camera_image(self, width: int = 800, height: int = 600) -> np.ndarray:
         """The current state from the fixed camera (TinyRenderer): RGB, `height` rows."""

@@ -25,6 +25,8 @@ time_step: 0.004166666666666667
 # repeats the first exactly (at 30 neither), so determinism wins
 solver_iterations: 50
 gravity: -9.81
+# the pictures' camera (without one a scene's camera is placed to see all of it)
+camera: {eye: [3.4, -2.9, 3.6], target: [1.7, 0.15, 0.3]}
 
 robot:
   base_size: [0.8, 0.7, 0.15]

@@ -11,11 +11,14 @@ from workers.sim.world import SimWorld
 
 pytestmark = pytest.mark.sim
 
+#: every shipped scene's scenarios (the paper's room and the workshop)
 IDS = [s.id for s in list_scenarios()]
 
 
 def test_table_has_the_papers_rows_and_e() -> None:
-    assert IDS == ["a", "b", "c1", "c2", "c3", "c4", "d1", "d2", "e"]
+    paper = [s.id for s in list_scenarios("rearrangement")]
+    assert paper == ["a", "b", "c1", "c2", "c3", "c4", "d1", "d2", "e"]
+    assert [s.id for s in list_scenarios("workshop")] == [f"w{i}" for i in range(1, 8)]
     rows = {s.id: (s.min_length, s.key_actions, s.prior, s.l_max) for s in list_scenarios()}
     assert rows["c1"] == (8, 2, None, 4)
     assert rows["c3"] == (8, 2, "c1", 4)
