@@ -26,12 +26,23 @@ from app.deps import PageAuthorized, ReadAuthorized
 from app.errors import READ_TOKEN, errors
 from app.hotroute import HotPaths
 from app.reconcile import Reconciler, WebhookSender
-from app.routes import domains, goals, health, jobs, scenarios, snapshots, webhooks
+from app.routes import (
+    domains,
+    goals,
+    health,
+    jobs,
+    scenarios,
+    scene_bundles,
+    snapshots,
+    webhooks,
+)
 from app.security import BrowserGuard
 from app.state import Services
 from app.submissions import job_batcher
 from app.ui import pages as ui_pages
+from domains_store.db.scene_store import sync_bundles
 from domains_store.settings import Settings
+from scenarios.catalog import register_scene_source
 
 log = logging.getLogger(__name__)
 
@@ -47,23 +58,26 @@ ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 class BodyLimit:
     """Reject request bodies above `limit` bytes with 413 before the app parses them."""
 
-    def __init__(self, app: ASGIApp, limit: int) -> None:
+    def __init__(self, app: ASGIApp, limit: int, paths: dict[str, int] | None = None) -> None:
         self.app = app
-        self.limit = limit
+        self.default = limit
+        #: routes that take larger bodies (a scene bundle), by exact path
+        self.paths = dict(paths or {})
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or scope["method"] in ("GET", "HEAD", "OPTIONS"):
             await self.app(scope, receive, send)
             return
+        limit = self.paths.get(scope.get("path", ""), self.default)
         for name, value in scope.get("headers", []):
             if name == b"content-length":
                 try:
-                    too_big = int(value) > self.limit
+                    too_big = int(value) > limit
                 except ValueError:
                     await _reply(send, 400, "bad Content-Length")
                     return
                 if too_big:
-                    await _reply(send, 413, f"request body above {self.limit} bytes")
+                    await _reply(send, 413, f"request body above {limit} bytes")
                     return
         chunks: list[bytes] = []
         size = 0
@@ -73,8 +87,8 @@ class BodyLimit:
                 break
             body = msg.get("body", b"")
             size += len(body)
-            if size > self.limit:
-                await _reply(send, 413, f"request body above {self.limit} bytes")
+            if size > limit:
+                await _reply(send, 413, f"request body above {limit} bytes")
                 return
             chunks.append(body)
             if not msg.get("more_body", False):
@@ -184,8 +198,10 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         lifespan=lifespan,
     )
     app.state.services = services
+    # uploaded scenes: their bundles from the database, copied under the data folder
+    register_scene_source(lambda: sync_bundles(services.sessions, settings.data_dir))
     docs_pages.install(app)
-    for module in (goals, scenarios, health, webhooks):
+    for module in (goals, scenarios, scene_bundles, health, webhooks):
         app.include_router(module.router)
     # Reads are closed when a read token or a users file is set (`app.auth`); the schema says
     # per route what is enforced (`app.openapi_security`)
@@ -257,7 +273,11 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         return RedirectResponse("/ui/", status_code=307)
 
     app.add_middleware(HotPaths, paths=goals.HOT_PATHS)  # inside the body limit
-    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    app.add_middleware(
+        BodyLimit,
+        limit=settings.max_body_bytes,
+        paths={"/scenes": settings.max_bundle_mb * 2**20},
+    )
     app.add_middleware(BrowserGuard, allowed_hosts=settings.allowed_host_names())
     return app
 

@@ -84,6 +84,10 @@ class Settings(BaseSettings):
         default=MAX_BUDGET_S, gt=0, validation_alias="METASKILL_MAX_BUDGET_S"
     )
     max_body_bytes: int = Field(default=65536, gt=0, validation_alias="METASKILL_MAX_BODY_BYTES")
+    #: the largest scene bundle `POST /scenes` takes (MB, packed)
+    max_bundle_mb: int = Field(
+        default=20, ge=1, le=1024, validation_alias="METASKILL_MAX_BUNDLE_MB"
+    )
     planner: str = Field(default=DEFAULT_PLANNER, validation_alias="METASKILL_PLANNER")
     #: the other planners whose plans a new version must execute too before it is committed
     #: (comma-separated names of `metaskill planners`; empty: only the robot's own)

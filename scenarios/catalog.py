@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import logging
 import os
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
@@ -27,6 +29,8 @@ from pydantic import (
 )
 
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+
+log = logging.getLogger(__name__)
 
 #: the keys of a scene.yaml's `vocabulary:` block
 _VOCABULARY_KEYS = tuple(f.name for f in dataclasses.fields(SceneVocabulary))
@@ -118,6 +122,38 @@ class SceneBundleError(ValueError):
 #: environment variable: folders of scene bundles (or bundles), separated by os.pathsep
 SCENES_ENV = "METASKILL_SCENES"
 _extra_dirs: list[Path] = []
+#: where uploaded scenes come from (the database's bundles, copied locally): a callable that
+#: returns their folders, asked when a scene is not known and at most every few seconds
+_source: dict[str, Any] = {"fn": None, "at": 0.0, "dirs": []}
+SOURCE_MAX_AGE_S = 5.0
+
+
+def register_scene_source(fn: Callable[[], list[Path]] | None) -> None:
+    """Load scenes also from the folders `fn()` returns (uploaded bundles); None: stop."""
+    _source.update(fn=fn, at=0.0, dirs=[])
+    _scenes.cache_clear()
+
+
+def refresh_scene_source(force: bool = False, now: bool = False) -> bool:
+    """Ask the registered source again if its answer is old (`force`: older than a second,
+    `now`: at once, after an upload); whether the catalog changed."""
+    fn = _source["fn"]
+    age = time.monotonic() - _source["at"]
+    # forced (an unknown name) at most once a second: unknown names cannot flood the database
+    limit = 0.0 if now else 1.0 if force else SOURCE_MAX_AGE_S
+    if fn is None or age < limit:
+        return False
+    try:
+        dirs = list(fn())
+    except Exception as exc:  # the database is away: the scenes known so far stay
+        log.warning("uploaded scenes: %s", exc)
+        return False
+    _source["at"] = time.monotonic()
+    if dirs == _source["dirs"]:
+        return False
+    _source["dirs"] = dirs
+    _scenes.cache_clear()
+    return True
 
 
 def use_scene_dirs(folders: list[Path]) -> None:
@@ -131,7 +167,7 @@ def scene_dirs() -> tuple[Path, ...]:
     """Where scenes are looked for, in order: the package's scenes, METASKILL_SCENES, then
     `use_scene_dirs`. Each is a bundle (it holds a scene.yaml) or a folder of bundles."""
     env = [Path(p) for p in os.environ.get(SCENES_ENV, "").split(os.pathsep) if p.strip()]
-    return (SCENES_DIR, *env, *_extra_dirs)
+    return (SCENES_DIR, *env, *_extra_dirs, *_source["dirs"])
 
 
 def bundles_in(folder: Path) -> list[Path]:
@@ -216,13 +252,17 @@ def _scenes() -> dict[str, SceneInfo]:
 
 def list_scenes() -> tuple[SceneInfo, ...]:
     """All scenes, sorted by name."""
+    refresh_scene_source()
     return tuple(sorted(_scenes().values(), key=lambda s: s.name))
 
 
 def get_scene(name: str) -> SceneInfo:
-    """The scene called `name`; UnknownScene if there is none."""
-    try:
-        return _scenes()[name]
-    except KeyError:
+    """The scene called `name`; UnknownScene if there is none (uploaded scenes are asked
+    for once more first)."""
+    found = _scenes().get(name)
+    if found is None and refresh_scene_source(force=True):
+        found = _scenes().get(name)
+    if found is None:
         known = ", ".join(sorted(_scenes())) or "none"
-        raise UnknownScene(f"unknown scene {name!r}; known: {known}") from None
+        raise UnknownScene(f"unknown scene {name!r}; known: {known}")
+    return found

@@ -453,6 +453,19 @@ def _scene_picture(services: Services, session: Session, name: str) -> dict[str,
     }
 
 
+@router.get("/scene-upload", response_class=HTMLResponse)
+def scene_upload_page(request: Request, services: ServicesDep) -> HTMLResponse:
+    """The form that uploads a scene bundle (POST /scenes), with the shipped scenes'
+    bundles to start from."""
+    return page(
+        request,
+        "scene_upload.html",
+        title="upload a scene",
+        scenes=list_scenes(),
+        max_mb=services.settings.max_bundle_mb,
+    )
+
+
 @router.get("/scenes/{name}", response_class=HTMLResponse)
 def scene_page(
     request: Request, name: str, services: ServicesDep, session: SessionDep

@@ -372,6 +372,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         settings = Settings()
         redis = Redis.from_url(settings.resolved_redis_url())
         queue = make_queue(settings, redis)
+        # scenes uploaded through the API: copied from the database into this worker's data
+        # folder when a job first names one
+        from domains_store.db.scene_store import scene_source
+        from scenarios.catalog import register_scene_source
+
+        register_scene_source(scene_source(settings.resolved_database_url(), settings.data_dir))
         # the users' jobs first; the service's own (certify, practice) when none waits
         w = GracefulWorker(
             [queue, make_background_queue(settings, redis)],

@@ -308,3 +308,42 @@ def test_a_running_job_shows_its_picture_and_is_cancelled_after_asking(
     page.wait_for_function("document.getElementById('elapsed').textContent.endsWith(' s')")
     assert not errors, errors
     page.close()
+
+
+def test_a_scene_bundle_is_uploaded_from_the_ui_and_pictured(
+    served: tuple[str, dict[str, str]], browser: Any, tmp_path: Path
+) -> None:
+    from typer.testing import CliRunner
+
+    from domains_store.scene_bundles import pack
+    from metaskill.cli import app as cli
+
+    base, tokens = served
+    made = CliRunner().invoke(cli, ["scene", "new", "labroom", str(tmp_path / "src")])
+    assert made.exit_code == 0, made.output
+    bundle = tmp_path / "labroom.tar.gz"
+    bundle.write_bytes(pack(tmp_path / "src" / "labroom"))
+    broken = tmp_path / "broken.zip"
+    broken.write_bytes(b"PK\x03\x04 not really a zip")
+    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(f"{base}/ui/scenes/rearrangement")
+    sign_in(page, tokens["ada"])
+    page.click("#upload-scene")
+    page.wait_for_url(re.compile(r"/ui/scene-upload$"))
+    # a broken archive: the API's reason on the page, nothing added
+    page.set_input_files("#bundle-file", str(broken))
+    page.click("#upload-button")
+    page.wait_for_selector('#upload-error:has-text("refused (400)")')
+    assert "zip" in page.locator("#upload-error").inner_text()
+    # the bundle: the new scene's page, its picture rendered by the worker, with names
+    page.set_input_files("#bundle-file", str(bundle))
+    page.click("#upload-button")
+    page.wait_for_url(re.compile(r"/ui/scenes/labroom\?uploaded=1$"))
+    assert page.locator("#uploaded").count() == 1
+    page.wait_for_selector('#scene-picture[data-state="ready"] img', timeout=90_000)
+    assert page.locator('#scene-picture .label[data-name="cube1"]').count() == 1
+    shoot(page, tmp_path, "scene-upload")
+    assert not errors, errors
+    page.close()

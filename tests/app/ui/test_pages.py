@@ -523,3 +523,13 @@ def test_the_services_own_jobs_and_a_versions_soundness_show(
     assert "1 of 7 plans failed" in diff and "not certified" in diff
     jobs = client.get("/jobs", params={"domain": learned, "kind": "practice"}).json()
     assert [j["id"] for j in jobs["items"]] == [practice]
+
+
+def test_the_scene_upload_page_offers_the_shipped_bundles(client: TestClient) -> None:
+    html = client.get("/ui/scene-upload").text
+    assert 'id="upload-form"' in html and "/ui/static/scene_upload.js" in html
+    assert (
+        'href="/scenes/workshop/bundle"' in html and 'href="/scenes/rearrangement/bundle"' in html
+    )
+    scene = client.get("/ui/scenes/workshop").text
+    assert 'id="upload-scene"' in scene and 'id="bundle-link"' in scene
