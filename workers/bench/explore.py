@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import logging
 import multiprocessing as mp
+import resource
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -206,7 +207,15 @@ def run_cell(
         "planner_calls": m.get("planner_calls", 0),
         "new_actions": outcome.new_actions,
         "solved_by_planning_after": outcome.solved_by_planning_after,
+        # peak resident memory of this process (a run's own with --jobs > 1: a fresh process
+        # each) and of its finished children (the planner's processes), as /usr/bin/time's %M
+        "peak_rss_mib": _peak_rss_mib(resource.RUSAGE_SELF),
+        "planner_peak_rss_mib": _peak_rss_mib(resource.RUSAGE_CHILDREN),
     }
+
+
+def _peak_rss_mib(who: int) -> float:
+    return round(resource.getrusage(who).ru_maxrss / 1024, 1)  # Linux: kB
 
 
 def _run_cell_args(

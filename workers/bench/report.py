@@ -71,6 +71,11 @@ def summarize(rows: Sequence[Row], methods: Sequence[str], scenarios: Sequence[s
                         else 0.0
                         for r in cell
                     ),
+                    # the largest of the runs' peaks (rows from before it was measured: None)
+                    "peak_rss_mib": max(
+                        (float(r["peak_rss_mib"]) for r in cell if r.get("peak_rss_mib")),
+                        default=None,
+                    ),
                 }
             )
     return out
@@ -80,8 +85,8 @@ def markdown_table(summary: Sequence[Row]) -> str:
     """The summary as a Markdown table."""
     lines = [
         "| scenario | method | successes | reached | learned | median time-to-success (s) "
-        "| quartiles (s) | simulation share | planner share |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| quartiles (s) | simulation share | planner share | peak RSS (MiB) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for s in summary:
         if s["successes"]:
@@ -91,9 +96,14 @@ def markdown_table(summary: Sequence[Row]) -> str:
         lines.append(
             f"| {s['scenario']} | {s['method']} | {s['successes']}/{s['runs']} "
             f"| {s['reached']} | {s['learned']} | {med} | {quart} "
-            f"| {100 * s['sim_share']:.0f} % | {100 * s['planner_share']:.0f} % |"
+            f"| {100 * s['sim_share']:.0f} % | {100 * s['planner_share']:.0f} % "
+            f"| {_mib(s.get('peak_rss_mib'))} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _mib(value: object) -> str:
+    return f"{float(value):.0f}" if isinstance(value, int | float) else "–"
 
 
 def ratios_vs(summary: Sequence[Row], baseline: str) -> list[Row]:

@@ -31,8 +31,11 @@ def test_tiny_grid_writes_outputs_and_resumes(tmp_path: Path) -> None:
             "iterations",
         }
         assert r["wall_s"] < 60
+        # the process's peak memory (a PyBullet scene and the planner: tens of MiB at least)
+        assert 50 < r["peak_rss_mib"] < 4096 and r["planner_peak_rss_mib"] >= 0
     write_report(tmp_path, methods, scenarios, budget_s=2.0)
     assert (tmp_path / "table.md").read_text().startswith("| scenario | method |")
+    assert "peak RSS (MiB)" in (tmp_path / "table.md").read_text()
     assert (tmp_path / "figure.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     lines = (tmp_path / "results.jsonl").read_text().splitlines()
     assert len(lines) == 4 and all(json.loads(line) for line in lines)
