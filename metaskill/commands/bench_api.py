@@ -305,7 +305,7 @@ def run_api_benchmark(
 
     from domains_store.db import upgrade
     from domains_store.settings import Settings
-    from metaskill.commands.service import EmbeddedRedis
+    from metaskill.embedded_redis import EmbeddedRedis
 
     settings = Settings()
     tmp = Path(tempfile.mkdtemp(prefix="metaskill-bench-"))

@@ -25,7 +25,7 @@ from sqlalchemy.engine import make_url
 from app.main import create_app
 from domains_store.db import upgrade
 from domains_store.settings import Settings
-from metaskill.commands.service import EmbeddedRedis
+from metaskill.embedded_redis import EmbeddedRedis
 
 REPO = Path(__file__).resolve().parents[2]
 
