@@ -82,6 +82,14 @@ class _TaskIn(BaseModel):
         DEFAULT_BUDGET_S, gt=0, le=MAX_BUDGET_S, description="Exploration budget, seconds."
     )
     seed: int = Field(0, ge=0, le=2**31 - 1)
+    portfolio: int = Field(
+        1,
+        ge=1,
+        le=8,
+        description="Explore with this many jobs at once, seeds `seed`, `seed`+1, ... (on as "
+        "many workers as are free): the first verified extension is committed, the others "
+        "stop and commit nothing.",
+    )
 
     @model_validator(mode="after")
     def _target(self) -> _TaskIn:
@@ -89,6 +97,8 @@ class _TaskIn(BaseModel):
             raise ValueError("give `scene` or `scenario`")
         if self.goal is None and self.scenario is None:
             raise ValueError("give `goal` (or a `scenario` that has one)")
+        if self.seed + self.portfolio - 1 > 2**31 - 1:
+            raise ValueError("`seed` + `portfolio` - 1 must stay below 2**31")
         return self
 
 
@@ -136,6 +146,10 @@ class JobAccepted(BaseModel):
     status: JobStatusName
     status_url: str
     events_url: str
+    portfolio: list[str] | None = Field(
+        default=None,
+        description="With `portfolio` > 1: every member's job id (the first is `job_id`).",
+    )
 
 
 class JobOut(BaseModel):

@@ -57,6 +57,8 @@ class Submission:
     #: the user who asked (None: nobody signed in)
     submitted_by: str | None = None
     job_id: str = field(default_factory=lambda: str(uuid.uuid4()))
+    #: a member of a portfolio: {"group", "member", "members"} (the jobs' ids, first the group's)
+    portfolio: dict[str, Any] | None = None
 
     @property
     def is_demonstration(self) -> bool:
@@ -262,6 +264,7 @@ def _rows(
     request["goal"] = goal
     request["domain"], request["scene"] = row.name, row.scene
     request["variant"] = sub.variant
+    request["portfolio"] = sub.portfolio
     job = {
         "id": sub.job_id,
         "kind": "demonstration" if sub.is_demonstration else "goal",

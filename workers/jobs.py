@@ -45,6 +45,7 @@ from domains_store.db.diff import RebaseConflict
 from domains_store.db.evidence import Execution, action_definition, add_evidence, add_soundness
 from domains_store.db.lifecycle import MAX_EVENTS, end_event, finish, publish_event
 from domains_store.db.models import (
+    TERMINAL,
     Demonstration,
     Domain,
     Job,
@@ -657,6 +658,12 @@ def _finish_outcome(
         if committed is not None:
             progress({"type": "result", **committed})
             return None, None, None
+        if result.get("superseded_by"):
+            # another member of its portfolio committed first: this one stops, storing nothing
+            result = {**result, "outcome": "cancelled", "learned": False}
+            result["message"] = f"{outcome.message}; {result.pop('conflict')}"
+            progress({"type": "result", **result})
+            return JobStatus.CANCELLED, result, None
         result = {**result, "outcome": "not_learned", "learned": False}
         result["message"] = f"{outcome.message}; {result.pop('conflict', 'not stored')}"
     if refined is not None and outcome.status in ("not_learned", "reached_by_search"):
@@ -696,6 +703,10 @@ def _commit_verified(
     target, number = kb, base
     for _ in range(5):
         with ctx.sessions() as s:
+            winner = portfolio_winner(s, request, job_id)
+            if winner is not None:
+                _superseded(result, winner)
+                return None
             head = head_version(s, get_domain(s, request["domain"]))
             head_number = head.number if head is not None else None
             head_kb = load_kb(head) if head is not None else None
@@ -735,6 +746,11 @@ def _commit_verified(
                 "changes": commit.changes.get("summary", []),
             }
             out.pop("conflict", None)
+            # a portfolio's members commit to one domain, whose row the commit holds: the
+            # first one's success is seen here by any other
+            winner = portfolio_winner(session, request, job_id)
+            if winner is not None:
+                raise PortfolioLost(winner)
             if server_gone():  # nothing is written once `serve` has stopped
                 raise ServerGone("the server stopped; the extension is not stored")
             if not commit.created:
@@ -785,11 +801,77 @@ def _commit_verified(
             )
         except HeadMoved:
             continue
+        except PortfolioLost as lost:
+            _superseded(result, lost.winner)
+            return None
         for cert_id, timeout in certs if commit.created else ():
             enqueue_stored(make_background_queue(ctx.settings, ctx.redis), cert_id, timeout)
+        stop_portfolio(ctx, request, job_id)
         return stored
     result["conflict"] = "the head kept moving; nothing stored"
     return None
+
+
+class PortfolioLost(Exception):
+    """Another member of the job's portfolio committed its extension first."""
+
+    def __init__(self, winner: str) -> None:
+        super().__init__(winner)
+        self.winner = winner
+
+
+def portfolio_members(request: dict[str, Any], job_id: str) -> list[str]:
+    """The other members of the job's portfolio (none if it is alone)."""
+    portfolio = request.get("portfolio")
+    if not isinstance(portfolio, dict):
+        return []
+    return [str(m) for m in portfolio.get("members", []) if str(m) != job_id]
+
+
+def portfolio_winner(session: Session, request: dict[str, Any], job_id: str) -> str | None:
+    """The member of the job's portfolio that learned (committed) already, if one has."""
+    others = portfolio_members(request, job_id)
+    if not others:
+        return None
+    return session.scalar(
+        select(Job.id).where(Job.id.in_(others), Job.outcome == JobOutcome.LEARNED.value)
+    )
+
+
+def _superseded(result: dict[str, Any], winner: str) -> None:
+    """Say in `result` that `winner`, of the same portfolio, learned first."""
+    result["conflict"] = f"job {winner} of its portfolio learned first; nothing stored"
+    result["superseded_by"] = winner
+
+
+def stop_portfolio(ctx: Context, request: dict[str, Any], winner: str) -> None:
+    """After `winner` committed: its portfolio's other members stop (a queued one at once, a
+    running one at its next heartbeat, as a cancel), and commit nothing."""
+    others = portfolio_members(request, winner)
+    if not others:
+        return
+    why = {"outcome": "cancelled", "message": f"job {winner} of its portfolio learned first"}
+    with ctx.sessions() as s:
+        s.execute(
+            update(Job)
+            .where(Job.id.in_(others), Job.status.notin_(TERMINAL))
+            .values(
+                cancel_requested=True,
+                cancel_requested_at=utcnow(),
+                cancelled_by=f"portfolio ({winner[:8]})",
+            )
+        )
+        dropped = [
+            job_id
+            for job_id in others
+            if finish(s, job_id, JobStatus.CANCELLED, from_statuses=(JobStatus.QUEUED,), result=why)
+        ]
+        s.commit()
+    for job_id in dropped:
+        publish_event(
+            ctx.redis, ctx.settings.redis_prefix, job_id, end_event(JobStatus.CANCELLED, why, None)
+        )
+    log.info("portfolio of %s: %d members asked to stop", winner, len(others))
 
 
 def _our_id(rq_job: Any) -> str | None:

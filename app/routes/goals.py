@@ -15,11 +15,16 @@ routing (`HOT_PATHS`); what it passes on reaches the routes below as usual."""
 
 from __future__ import annotations
 
+import asyncio
+import dataclasses
 import functools
 import json
 import logging
+import uuid
+from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
 from app.auth import actor
@@ -91,14 +96,60 @@ async def _submit(
     no job."""
     sub = _submission(services, body)
     sub.submitted_by = submitted_by
-    job_id = await submit(services, sub)
-    out = {
+    members: list[str] | None = None
+    if body.portfolio == 1:
+        job_id = await submit(services, sub)
+    else:
+        members, job_id = await _submit_portfolio(services, sub, body)
+    out: dict[str, Any] = {
         "job_id": job_id,
         "status": "queued",
         "status_url": f"/jobs/{job_id}",
         "events_url": f"/jobs/{job_id}/events",
     }
+    if members is not None:
+        out["portfolio"] = members
     return Response(json.dumps(out).encode(), status_code=202, media_type="application/json")
+
+
+async def _submit_portfolio(
+    services: Services, sub: Submission, body: GoalIn | DemonstrationIn
+) -> tuple[list[str], str]:
+    """The jobs of a portfolio of `body.portfolio` members (seeds `seed`, `seed`+1, ...), each
+    knowing the others; all or none: if one cannot be made, those made are cancelled."""
+    subs = [sub] + [
+        dataclasses.replace(
+            sub, body=body.model_copy(update={"seed": body.seed + i}), job_id=str(uuid.uuid4())
+        )
+        for i in range(1, body.portfolio)
+    ]
+    members = [s.job_id for s in subs]
+    for i, s in enumerate(subs):
+        s.portfolio = {"group": members[0], "member": i, "members": members}
+    made = await asyncio.gather(*(submit(services, s) for s in subs), return_exceptions=True)
+    failed = [r for r in made if isinstance(r, BaseException)]
+    if failed:
+        done = [r for r in made if isinstance(r, str)]
+        await run_in_threadpool(_drop, services, done)
+        raise failed[0]
+    return members, members[0]
+
+
+def _drop(services: Services, job_ids: list[str]) -> None:
+    """Cancel the queued jobs `job_ids` (a portfolio that could not be made whole)."""
+    from domains_store.db.lifecycle import finish
+    from domains_store.db.models import JobStatus
+
+    with services.sessions() as session:
+        for job_id in job_ids:
+            finish(
+                session,
+                job_id,
+                JobStatus.CANCELLED,
+                from_statuses=(JobStatus.QUEUED,),
+                result={"outcome": "cancelled", "message": "its portfolio could not be made"},
+            )
+        session.commit()
 
 
 def _submission(services: Services, body: GoalIn | DemonstrationIn) -> Submission:

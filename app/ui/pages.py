@@ -338,7 +338,37 @@ def _job_context(services: Services, session: Session, job: Job) -> dict[str, An
         "physics_free": physics_free(job.scene),
         # a queued job with nobody to run it says so (and how to start a worker)
         "no_worker": job.status == "queued" and _workers_alive(services) == 0,
+        "portfolio": _portfolio(session, job),
     }
+
+
+def _portfolio(session: Session, job: Job) -> list[dict[str, Any]]:
+    """The members of the job's portfolio (itself included) with their status and outcome;
+    empty for a job alone."""
+    spec = (job.request or {}).get("portfolio")
+    if not isinstance(spec, dict) or not spec.get("members"):
+        return []
+    members = [str(m) for m in spec["members"]][:16]
+    rows = {
+        r.id: r
+        for r in session.execute(
+            select(Job.id, Job.status, Job.outcome, Job.request).where(Job.id.in_(members))
+        )
+    }
+    out = []
+    for job_id in members:
+        r = rows.get(job_id)
+        out.append(
+            {
+                "id": job_id,
+                "status": r.status if r else "unknown",
+                "outcome": r.outcome if r else None,
+                "seed": (r.request or {}).get("seed") if r else None,
+                "won": bool(r and r.outcome == "learned"),
+                "this": job_id == job.id,
+            }
+        )
+    return out
 
 
 def _workers_alive(services: Services) -> int | None:

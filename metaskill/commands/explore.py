@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -104,8 +105,22 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             str | None, typer.Option(help='Demonstration, e.g. "place obj=lid1; place obj=cube1".')
         ] = None,
         as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+        portfolio: Annotated[
+            int,
+            typer.Option(
+                help="Explore with this many processes at once, seeds --seed, --seed+1, ...: "
+                "the first that learns wins, the others are stopped.",
+                min=1,
+                max=16,
+            ),
+        ] = 1,
     ) -> None:
         """Reach a goal by planning, exploring and extending the domain when planning fails."""
+        if portfolio > 1:
+            from metaskill.portfolio import run_portfolio
+
+            code = run_portfolio(sys.argv[1:], portfolio, seed, out, plan_out, as_json)
+            raise typer.Exit(code)
         from domains_store.model import KnowledgeBase
         from domains_store.pddl_render import render_action
         from domains_store.serialize import dumps, loads

@@ -1,0 +1,53 @@
+"""`metaskill explore --portfolio K`: K processes with seeds seed..seed+K-1; the first that
+learns wins, its knowledge is written, the others are stopped."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from metaskill.portfolio import member_argv
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_a_member_gets_its_own_seed_outputs_and_json() -> None:
+    argv = ["--scenes", "s", "explore", "--goal", "(g a)", "--portfolio", "3", "--seed=4"]
+    argv += ["--out", "kb.json", "--plan-out=p.plan", "--json", "--budget", "9"]
+    got = member_argv(argv, 5, Path("m.json"), Path("m.plan"))
+    assert got[:5] == ["--scenes", "s", "explore", "--goal", "(g a)"]
+    assert "--portfolio" not in got and "kb.json" not in got and "--seed=4" not in got
+    assert got[5:] == [
+        "--budget",
+        "9",
+        "--seed",
+        "5",
+        "--out",
+        "m.json",
+        "--plan-out",
+        "m.plan",
+        "--json",
+    ]
+
+
+def test_the_first_member_that_learns_wins(tmp_path: Path) -> None:
+    out = tmp_path / "kb.json"
+    cmd = [sys.executable, "-m", "metaskill", "explore", "--scene", "pantry"]
+    cmd += ["--goal", "(inside container1 cube1)", "--budget", "60", "--portfolio", "3"]
+    cmd += ["--seed", "2", "--out", str(out), "--json"]
+    done = subprocess.run(cmd, cwd=REPO, capture_output=True, timeout=180)
+    assert done.returncode == 0, done.stderr.decode()[-2000:]
+    result = json.loads(done.stdout)
+    assert result["success"] and result["status"] == "learned"
+    assert result["portfolio"]["members"] == 3 and result["portfolio"]["seeds"] == [2, 3, 4]
+    assert result["portfolio"]["winner_seed"] in (2, 3, 4)
+    assert json.loads(out.read_text())["domain"]  # the winner's knowledge
+    # an unreachable goal: no member wins, exit 1, nothing written
+    miss = tmp_path / "none.json"
+    cmd = [sys.executable, "-m", "metaskill", "explore", "--scene", "pantry", "--json"]
+    cmd += ["--goal", "(inside container1 container2)", "--budget", "2", "--portfolio", "2"]
+    cmd += ["--out", str(miss)]
+    done = subprocess.run(cmd, cwd=REPO, capture_output=True, timeout=180)
+    assert done.returncode in (1, 2) and not miss.exists(), done.stdout.decode()[-500:]
