@@ -16,5 +16,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "practice",
     "mcp",
     "users",
+    "bench_portfolio",
     "bench_ui",
 )

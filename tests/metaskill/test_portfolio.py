@@ -51,3 +51,24 @@ def test_the_first_member_that_learns_wins(tmp_path: Path) -> None:
     cmd += ["--out", str(miss)]
     done = subprocess.run(cmd, cwd=REPO, capture_output=True, timeout=180)
     assert done.returncode in (1, 2) and not miss.exists(), done.stdout.decode()[-500:]
+
+
+def test_the_prediction_is_the_median_minimum_of_k_runs() -> None:
+    from metaskill.commands.bench_portfolio import predicted_min
+
+    assert predicted_min([1.0, 2.0, 3.0, 4.0], 1) == 2.5
+    # pairs: mins 1,1,1,2,2,3 -> median 1.5
+    assert predicted_min([1.0, 2.0, 3.0, 4.0], 2) == 1.5
+
+
+def test_bench_portfolio_measures_and_predicts(tmp_path: Path) -> None:
+    out = tmp_path / "p.json"
+    cmd = [sys.executable, "-m", "metaskill", "bench", "portfolio", "--scenarios", "a"]
+    cmd += ["--k", "1,2", "--runs", "1", "--budget", "30", "--out", str(out), "--json"]
+    done = subprocess.run(cmd, cwd=REPO, capture_output=True, timeout=600)
+    assert done.returncode == 0, done.stderr.decode()[-2000:]
+    row = json.loads(out.read_text())["scenarios"]["a"]
+    assert row["single"]["runs"] == 2 and len(row["single"]["walls_s"]) == 2
+    assert (
+        row["k2"]["runs"] == 1 and row["k2"]["speedup"] > 0 and row["k2"]["predicted_speedup"] > 0
+    )
