@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from metaskill.cli_common import emit, say
+from metaskill.cli_common import emit, fail, say
 
 log = logging.getLogger(__name__)
 
@@ -59,10 +59,8 @@ def run_portfolio(
         for i in range(k):
             kb, plan, res = work / f"{i}.json", work / f"{i}.plan", work / f"{i}.out"
             cmd = [sys.executable, "-m", "metaskill", *member_argv(argv, seed + i, kb, plan)]
-            with res.open("wb") as fh:
-                p = subprocess.Popen(
-                    cmd, stdout=fh, stderr=subprocess.DEVNULL, start_new_session=True
-                )
+            with res.open("wb") as fh, (work / f"{i}.err").open("wb") as err:
+                p = subprocess.Popen(cmd, stdout=fh, stderr=err, start_new_session=True)
             procs.append((seed + i, p, kb, plan, res))
         winner: tuple[int, dict[str, Any], Path, Path] | None = None
         last: dict[str, Any] | None = None
@@ -91,6 +89,10 @@ def run_portfolio(
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(5)
+        if winner is None and all(p.returncode == 2 for _s, p, *_ in procs):
+            # bad input: every member refused it the same way; say why, as the command does
+            lines = (work / "0.err").read_text(errors="replace").strip().splitlines()
+            fail(lines[-1].removeprefix("error: ") if lines else "the members refused the input")
         wall = round(time.perf_counter() - t0, 3)
         result = dict(winner[1] if winner is not None else (last or {"success": False}))
         result["portfolio"] = {

@@ -50,7 +50,8 @@ def test_the_first_member_that_learns_wins(tmp_path: Path) -> None:
     cmd += ["--goal", "(inside container1 container2)", "--budget", "2", "--portfolio", "2"]
     cmd += ["--out", str(miss)]
     done = subprocess.run(cmd, cwd=REPO, capture_output=True, timeout=180)
-    assert done.returncode in (1, 2) and not miss.exists(), done.stdout.decode()[-500:]
+    assert done.returncode == 2 and not miss.exists(), done.stdout.decode()[-500:]
+    assert "container2" in done.stderr.decode()  # the members' reason, said once
 
 
 def test_the_prediction_is_the_median_minimum_of_k_runs() -> None:
