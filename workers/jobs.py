@@ -541,7 +541,7 @@ def _run(
     world, scene_kb = open_scene(scene, variant or None, seed)
 
     def open_variant(name: str) -> tuple[Any, KnowledgeBase]:
-        return open_scene(scene, name or None, seed)
+        return open_scene(scene, name or None, seed, pictures=False)
 
     pool = WorldPool(open_variant)
     planner = make_planner(ctx.settings.planner)
@@ -1051,7 +1051,7 @@ def _run_certify(
     progress({"type": "phase", "phase": "certifying", "version": number, "samples": samples})
 
     def open_variant(name: str) -> tuple[Any, KnowledgeBase]:
-        return open_scene(scene, name or None, seed)
+        return open_scene(scene, name or None, seed, pictures=False)
 
     pool = WorldPool(open_variant)
     planners = [make_planner(ctx.settings.planner)]
@@ -1144,10 +1144,10 @@ def _run_practice(
     seed = int(request.get("seed", 0))
     budget = float(request.get("budget_s", ctx.settings.practice_budget_s))
     progress({"type": "phase", "phase": "practising", "actions": names, "version": base})
-    world, scene_kb = open_scene(scene, None, seed)
+    world, scene_kb = open_scene(scene, None, seed, pictures=False)  # practice: none taken
 
     def open_variant(name: str) -> tuple[Any, KnowledgeBase]:
-        return open_scene(scene, name or None, seed)
+        return open_scene(scene, name or None, seed, pictures=False)
 
     pool = WorldPool(open_variant)
     planner = make_planner(ctx.settings.planner)

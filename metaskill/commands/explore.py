@@ -164,7 +164,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             from workers.worlds import open_scene
 
             try:
-                w, kb = open_scene(scene, variant, seed)
+                w, kb = open_scene(scene, variant, seed, pictures=False)
             except UnknownScene as exc:
                 fail(str(exc.args[0]))
         else:

@@ -83,7 +83,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         if goal is None:
             fail("give --goal or --scenario")
         try:
-            world, scene_kb = open_scene(scene, variant)
+            world, scene_kb = open_scene(scene, variant, pictures=False)
         except UnknownScene as exc:
             fail(str(exc.args[0]))
         except KeyError as exc:  # an unknown variant

@@ -88,7 +88,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             name = scene
 
             def kb_for(variant: str) -> KnowledgeBase:
-                world, kb = open_scene(name, variant or None)
+                world, kb = open_scene(name, variant or None, pictures=False)
                 world.close()
                 return kb
 

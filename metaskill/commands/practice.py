@@ -60,7 +60,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             from workers.worlds import open_scene
 
             def kb_for(variant: str):  # type: ignore[no-untyped-def]
-                world, kb = open_scene(scene, variant or None)
+                world, kb = open_scene(scene, variant or None, pictures=False)
                 world.close()
                 return kb
 
@@ -169,7 +169,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         opener = scene_opener(kb)
         if opener is None:
             fail(f"the knowledge names no scene this installation has ({kb.scene!r})")
-        world, skb = open_scene(kb.scene)
+        world, skb = open_scene(kb.scene, pictures=False)
         pool = WorldPool(opener)
         planner = make_planner()
         checkers = make_checkers()

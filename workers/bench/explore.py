@@ -105,7 +105,7 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
     sc = _scenario(scenario_id)
     path.parent.mkdir(parents=True, exist_ok=True)
     for seed in range(attempts):
-        world, kb = open_scene(sc.scene, sc.variant, seed)
+        world, kb = open_scene(sc.scene, sc.variant, seed, pictures=False)
         try:
             if sc.prior:
                 kb = loads(make_prior(out, sc.prior, budget_s).read_text())
@@ -162,7 +162,7 @@ def run_cell(
 
     sc = _scenario(cell.scenario)
     t0 = time.perf_counter()
-    world, kb = open_scene(sc.scene, sc.variant, cell.seed)
+    world, kb = open_scene(sc.scene, sc.variant, cell.seed, pictures=False)
     try:
         scene_kb = kb
         prior_name = prior_of(cell.scenario, priors)

@@ -177,7 +177,7 @@ def run_lifelong(
     from workers.worlds import open_scene
 
     def opener(variant: str) -> tuple[Any, KnowledgeBase]:
-        return open_scene(scene, variant or None, seed)
+        return open_scene(scene, variant or None, seed, pictures=False)
 
     now = clock_named(clock)
     pool = WorldPool(opener)

@@ -68,7 +68,7 @@ def learn(
     from workers.worlds import open_scene
 
     sc = scenario_run(scenario_id)
-    world, scene_kb = open_scene(sc.scene, sc.variant, seed)
+    world, scene_kb = open_scene(sc.scene, sc.variant, seed, pictures=False)
     try:
         kb = scene_kb
         prior = prior_of(scenario_id)
@@ -105,7 +105,7 @@ def export_task(kb: KnowledgeBase, scenario_id: str, folder: Path) -> tuple[Path
     from workers.worlds import open_scene
 
     sc = scenario_run(scenario_id)
-    world, scene_kb = open_scene(sc.scene, sc.variant)
+    world, scene_kb = open_scene(sc.scene, sc.variant, pictures=False)
     try:
         work = kb.on_scene_objects(scene_kb) if sc.variant else kb
         names = [o for o, _ in work.all_objects()]
@@ -142,7 +142,7 @@ def try_planners(
     domain = parse_domain(domain_file.read_text())
     task = PlanningTask.from_problem(domain, parse_problem(problem_file.read_text(), domain))
     goal: tuple[Literal, ...] = task.goal
-    world, scene_kb = open_scene(sc.scene, sc.variant)
+    world, scene_kb = open_scene(sc.scene, sc.variant, pictures=False)
     out: list[Tried] = []
     try:
         work = kb.on_scene_objects(scene_kb) if sc.variant else kb

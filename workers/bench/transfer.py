@@ -73,7 +73,7 @@ def run_transfer(
     row(stage="curriculum", learned=lifelong["learned"], goals=lifelong["goals"])
 
     def opener(variant: str) -> tuple[Any, KnowledgeBase]:
-        return open_scene(scene, variant or None, seed)
+        return open_scene(scene, variant or None, seed, pictures=False)
 
     pool = WorldPool(opener)
     entry = pool.get("")

@@ -43,6 +43,6 @@ def scene_opener(kb: KnowledgeBase, seed: int = 0) -> VariantOpener | None:
     def open_variant(variant: str) -> tuple[World, KnowledgeBase]:
         from workers.worlds import open_scene
 
-        return open_scene(kb.scene, variant or None, seed)
+        return open_scene(kb.scene, variant or None, seed, pictures=False)
 
     return open_variant

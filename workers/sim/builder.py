@@ -142,7 +142,12 @@ def _drawer_entity(b: Any, client: int, body: int, d: DrawerSpec) -> Entity:
 
 
 def build(
-    b: Any, client: int, scene: RearrangementScene, variant: str | None, data: str
+    b: Any,
+    client: int,
+    scene: RearrangementScene,
+    variant: str | None,
+    data: str,
+    visuals: bool = True,
 ) -> BuiltScene:
     """Load floor, objects (with the variant's pose overrides) and the robot at its start.
 
@@ -172,11 +177,13 @@ def build(
         )
         for p in parts:
             entities[p.name] = p
-    robot = _load_robot(b, client, scene, data)
+    robot = _load_robot(b, client, scene, data, visuals)
     return BuiltScene(entities, robot, plane)
 
 
-def _load_robot(b: Any, client: int, scene: RearrangementScene, data: str) -> Robot:
+def _load_robot(
+    b: Any, client: int, scene: RearrangementScene, data: str, visuals: bool = True
+) -> Robot:
     rs = scene.robot
     base_text = render(furniture.robot_base(rs.base_size, rs.arm_mount))
     base = int(
@@ -184,11 +191,14 @@ def _load_robot(b: Any, client: int, scene: RearrangementScene, data: str) -> Ro
             _urdf_file(base_text), (0, 0, rs.base_z), useFixedBase=True, physicsClientId=client
         )
     )
+    # the arm's visual meshes are about 100 MB; a world that is never pictured goes without
+    # them (they change nothing in the physics)
     arm = int(
         b.loadURDF(
             str(Path(data) / PANDA_URDF),
             (0, 0, 1),
             useFixedBase=True,
+            flags=0 if visuals else b.URDF_IGNORE_VISUAL_SHAPES,
             physicsClientId=client,
         )
     )

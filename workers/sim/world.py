@@ -49,8 +49,10 @@ class SimWorld(GeometricWorld):
 
     name = "pybullet"
 
-    def __init__(self, bullet: Any, core: SimCore, domain: Domain) -> None:
+    def __init__(self, bullet: Any, core: SimCore, domain: Domain, pictures: bool = True) -> None:
         self._b = bullet
+        #: whether it was built with the robot's visual meshes (it can render pictures)
+        self.pictures = pictures
         self.core = core
         self.domain = domain
         self.positions: dict[str, tuple[float, float, float]] = {"origin": (0.0, 0.0, 0.0)}
@@ -295,6 +297,8 @@ class SimWorld(GeometricWorld):
 
     def camera_image(self, width: int = 800, height: int = 600) -> np.ndarray:
         """The current state from the fixed camera (TinyRenderer): RGB, `height` rows."""
+        if not self.pictures:
+            raise RuntimeError("this world was opened without pictures (open it with them)")
         b = self._b
         view, proj = self.camera(width, height)
         img = b.getCameraImage(

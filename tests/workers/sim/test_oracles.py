@@ -111,3 +111,29 @@ def test_a_run_resumed_from_a_saved_state_ends_as_the_live_run(cut: int) -> None
         assert run(cut) == live
     finally:
         world.close()
+
+
+def test_a_world_without_pictures_is_the_same_physics() -> None:
+    """Opened without the robot's visual meshes (what exploration outside a job does), a
+    world runs an oracle to exactly the same end, and refuses to render."""
+    import pytest
+
+    from scenarios.catalog import get_scene
+    from workers.sim.scene import open_pybullet_scene
+
+    sc = get_scenario("e")
+    finals = []
+    for pictures in (True, False):
+        world, kb = open_pybullet_scene(get_scene(sc.scene), sc.variant, 0, pictures)
+        try:
+            for p in sc.position_objects():
+                kb = kb.with_position(p)
+                world.add_position(p)
+            assert _run("e", world, kb)
+            finals.append(_final(world))
+            if not pictures:
+                with pytest.raises(RuntimeError, match="without pictures"):
+                    world.camera_image(64, 48)
+        finally:
+            world.close()
+    assert finals[0] == finals[1]
