@@ -94,6 +94,12 @@ class SceneInfo(BaseModel):
             return {**dataclasses.asdict(DEFAULT_VOCABULARY), **value}
         return value
 
+    @property
+    def simulated(self) -> bool:
+        """A simulated scene (PyBullet: a camera, geometry, skills with continuous
+        parameters), not a physics-free one."""
+        return self.kind == "pybullet"
+
     def path(self, relative: str) -> Path:
         """A file of this scene's bundle; ValueError if `relative` would leave the bundle
         (absolute, `..`, or a link out of it)."""

@@ -83,7 +83,7 @@ def entity_models(scene_name: str) -> dict[str, str]:
     `shelf`, `urdf`, ...; a drawer: `drawer`); empty for a physics-free scene. Practice takes
     a piece of furniture's siblings among furniture made alike (the other container)."""
     scene = get_scene(scene_name)
-    if scene.kind != "pybullet":
+    if not scene.simulated:
         return {}
     spec = load_rearrangement(scene)
     out: dict[str, str] = {}
@@ -109,7 +109,7 @@ def sim_kb(
 
 def variants(scene: SceneInfo) -> tuple[str, ...]:
     """The names of a scene's initial-state variants, sorted."""
-    if scene.kind == "pybullet":
+    if scene.simulated:
         return tuple(sorted(load_rearrangement(scene).variants))
     reserved = {scene.truth, scene.initial_domain, scene.problem}
     return tuple(sorted(p.stem for p in scene.folder.glob("*.pddl") if p.name not in reserved))
@@ -129,7 +129,7 @@ def scene_initial_kb(scene: SceneInfo, variant: str | None = None) -> KnowledgeB
         known = ", ".join(variants(scene)) or "none"
         raise KeyError(f"scene {scene.name!r} has no variant {variant!r}; known: {known}")
     try:
-        if scene.kind == "pybullet":
+        if scene.simulated:
             spec = load_rearrangement(scene)
             domain = sim_initial_domain(scene, spec.domain)
             return sim_kb(domain, entity_types(spec), scene)

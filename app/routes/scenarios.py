@@ -60,7 +60,7 @@ def _params(params: tuple[Param, ...]) -> list[ParamOut]:
 
 def _variants(scene: SceneInfo) -> list[VariantOut]:
     described: dict[str, str] = {}
-    if scene.kind == "pybullet":
+    if scene.simulated:
         described = {n: v.description for n, v in load_rearrangement(scene).variants.items()}
     return [
         VariantOut(name=v, description=described.get(v, "")) for v in scene_variants(scene.name)
@@ -158,7 +158,7 @@ def get_snapshot(
     path = _snapshot(services, scene)
     if path is not None:
         return FileResponse(path, media_type="image/png")
-    if scene.kind != "pybullet":
+    if not scene.simulated:
         raise HTTPException(404, f"scene {name!r} is physics-free and has no snapshot")
     request_render(services, scene)
     return JSONResponse(

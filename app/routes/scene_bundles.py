@@ -116,7 +116,7 @@ def _accept(services: Services, data: bytes, by: str | None) -> SceneUploadOut:
     refresh_scene_source(now=True)  # copies it under the data folder, as every process does
     info = get_scene(name)
     picture = None
-    if info.kind == "pybullet":
+    if info.simulated:
         request_render(services, info)
         picture = f"/scenes/{name}/snapshot.png"
     return SceneUploadOut(

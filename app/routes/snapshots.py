@@ -18,7 +18,7 @@ router = APIRouter(tags=["jobs"])
 def physics_free(scene: str) -> bool:
     """True unless `scene` is a known simulated scene (only those have a camera)."""
     try:
-        return get_scene(scene).kind != "pybullet"
+        return not get_scene(scene).simulated
     except UnknownScene:
         return True
 

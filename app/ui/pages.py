@@ -455,7 +455,7 @@ def _scene_picture(services: Services, session: Session, name: str) -> dict[str,
     `none` (a physics-free scene). Learned positions of the default domain's head are added
     as markers."""
     scene = get_scene(name)
-    if scene.kind != "pybullet":
+    if not scene.simulated:
         return {"state": "none"}
     png = scene_picture(services.settings.data_dir, scene.name)
     if not png.is_file():

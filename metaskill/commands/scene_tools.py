@@ -75,7 +75,7 @@ def _open(scenario: str | None, scene: str | None, variant: str | None) -> tuple
         info = get_scene(scene)
     except UnknownScene as exc:
         fail(str(exc.args[0]))
-    if info.kind != "pybullet":
+    if not info.simulated:
         fail(f"scene {scene} is physics-free: it has no camera, so no picture")
     from workers.sim.scene import open_pybullet_scene
 

@@ -120,7 +120,7 @@ def _open_world(sc: Any, scene: str, variant: str | None) -> tuple[Any, Any]:
         info = get_scene(scene)
     except UnknownScene as exc:
         fail(str(exc.args[0]))
-    if info.kind != "pybullet":
+    if not info.simulated:
         fail(f"scene {scene} is physics-free: run plans there with `metaskill simulate`")
     try:
         world, kb = open_pybullet_scene(info, variant, 0)

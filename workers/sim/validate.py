@@ -85,7 +85,7 @@ def validate_bundle(folder: Path, picture: Path | None = None) -> BundleReport:
         report.add("scenarios.yaml", True, f"{len(table.scenarios)} scenarios")
     if not _knowledge(report, info):
         return _done(report, t0)
-    if info.kind == "pybullet":
+    if info.simulated:
         _physics(report, info, table, picture)
     elif table is not None:
         report.add("oracles", True, "a physics-free scene's oracles run in `metaskill simulate`")
