@@ -7,7 +7,9 @@ the JSON `{"event", "id", "at", "payload"}`; `X-Metaskill-Event` names the event
 `X-Metaskill-Delivery` the delivery, `X-Metaskill-Signature` is `sha256=` and the hex HMAC-SHA256
 of the body with the webhook's secret. A 2xx answer delivers it; anything else (an error, a
 timeout) is tried again after 1, 2, 4, 8, ... seconds, `MAX_ATTEMPTS` times in all, then the
-delivery is `failed`. Every try is recorded (`GET /webhooks/{id}/deliveries`, the UI).
+delivery is `failed`. Every try is recorded (`GET /webhooks/{id}/deliveries`, the UI). Several
+API processes send from one database: a sender claims each due delivery (moves its `next_at`
+past the try's timeout, only if no other sender did) before it POSTs, so a try is made once.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import secrets
 from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from domains_store.db.models import Webhook, WebhookDelivery, utcnow
@@ -81,8 +83,12 @@ def deliver_due(sessions: sessionmaker[Session], timeout_s: float = 5.0) -> int:
             .order_by(WebhookDelivery.id)
             .limit(BATCH)
         ).all()
-        jobs = [(d.id, hook.url, hook.secret, d.event, body_of(d)) for d, hook in due]
-    for delivery_id, url, secret, event, body in jobs:
+        jobs = [(d.id, d.next_at, hook.url, hook.secret, d.event, body_of(d)) for d, hook in due]
+    claimed = []
+    for delivery_id, seen_at, url, secret, event, body in jobs:
+        if _claim(sessions, delivery_id, seen_at, timeout_s):
+            claimed.append((delivery_id, url, secret, event, body))
+    for delivery_id, url, secret, event, body in claimed:
         status: int | None = None
         error = ""
         try:
@@ -119,4 +125,27 @@ def deliver_due(sessions: sessionmaker[Session], timeout_s: float = 5.0) -> int:
                 wait = FIRST_RETRY_S * 2 ** (d.attempts - 1)
                 d.next_at = utcnow() + timedelta(seconds=wait)
             s.commit()
-    return len(jobs)
+    return len(claimed)
+
+
+def _claim(
+    sessions: sessionmaker[Session], delivery_id: int, seen_at: Any, timeout_s: float
+) -> bool:
+    """Take delivery `delivery_id` for one try: True if its `next_at` was still `seen_at` (no
+    other sender took it since it was read) and is now past the try's timeout, so that no
+    other sender finds it due while this one POSTs (and one that dies mid-try leaves it to be
+    tried again then)."""
+    lease = utcnow() + timedelta(seconds=timeout_s + 5.0)
+    with sessions() as s:
+        done = s.execute(
+            update(WebhookDelivery)
+            .where(
+                WebhookDelivery.id == delivery_id,
+                WebhookDelivery.status == "pending",
+                WebhookDelivery.next_at == seen_at,
+            )
+            .values(next_at=lease)
+            .execution_options(synchronize_session=False)
+        )
+        s.commit()
+        return bool(getattr(done, "rowcount", 0) == 1)

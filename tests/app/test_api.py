@@ -235,7 +235,7 @@ def test_jobs_listing_and_cancel_of_a_queued_job(client: TestClient) -> None:
                 domain=name,
                 scene="pantry",
                 status="queued",
-                request={"goal": "(holding cube1)"},
+                request={"goal": "(holding cube1)", "domain": name, "scene": "pantry"},
                 progress={},
                 timeout_s=60,
                 rq_id=queued,

@@ -55,7 +55,7 @@ def _queued_job(services: Any) -> str:
                 domain=domain,
                 scene="pantry",
                 status="queued",
-                request={"goal": "(inside container1 cube1)"},
+                request={"goal": "(inside container1 cube1)", "domain": domain, "scene": "pantry"},
                 progress={},
             )
         )

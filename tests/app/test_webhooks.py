@@ -157,3 +157,32 @@ def test_webhooks_need_a_good_address_and_can_be_removed(client: TestClient) -> 
     assert client.delete(f"/webhooks/{hook['id']}").status_code == 204
     assert client.delete(f"/webhooks/{hook['id']}").status_code == 404
     assert client.get(f"/webhooks/{hook['id']}/deliveries").status_code == 404
+
+
+def test_two_senders_at_once_try_a_delivery_once(client: TestClient) -> None:
+    """Several API processes send from one database: each due try is made by one of them."""
+    receiver = Receiver()
+    hook = client.post(
+        "/webhooks", json={"url": receiver.url, "events": ["version.created"]}
+    ).json()
+    try:
+        services = client.app.state.services  # type: ignore[attr-defined]
+        new_domain(services, "hooktwo")
+        start = threading.Barrier(4)
+        tried: list[int] = []
+
+        def send() -> None:
+            start.wait()
+            tried.append(deliver_due(services.sessions))
+
+        senders = [threading.Thread(target=send) for _ in range(4)]
+        for t in senders:
+            t.start()
+        for t in senders:
+            t.join(30)
+        (d,) = client.get(f"/webhooks/{hook['id']}/deliveries").json()
+        assert d["status"] == "delivered" and d["attempts"] == 1, d
+        assert len(receiver.got) == 1 and sum(tried) == 1, tried
+    finally:
+        receiver.close()
+        client.delete(f"/webhooks/{hook['id']}")
