@@ -19,6 +19,7 @@ from domains_store.model import (
     Atom,
     Domain,
     KnowledgeBase,
+    Literal,
     MetaAction,
     Position,
     UniversalDelete,
@@ -180,20 +181,93 @@ def with_current_skills(kb: KnowledgeBase) -> KnowledgeBase:
     except (KeyError, SceneDataError, LookupError):
         return kb
     skills = {a.name: a for a in current.domain.actions}
-    actions = tuple(skills.get(a.name, a) for a in kb.domain.actions)
-    have = {p.name for p in kb.domain.predicates}
-    predicates = kb.domain.predicates + tuple(
-        p for p in current.domain.predicates if p.name not in have
+    stored = {a.name for a in kb.domain.actions}
+    actions = tuple(skills.get(a.name, a) for a in kb.domain.actions) + tuple(
+        a for a in current.domain.actions if a.name not in stored
     )
+    have = {p.name for p in kb.domain.predicates}
+    new_predicates = tuple(p for p in current.domain.predicates if p.name not in have)
+    predicates = kb.domain.predicates + new_predicates
     if actions == kb.domain.actions and predicates == kb.domain.predicates:
         return kb
     # today's skills may name predicates and types the stored domain did not have yet
     domain = replace(kb.domain, actions=actions, predicates=predicates).with_types(
         current.domain.types
     )
-    metas = tuple(_forgetting(domain, m) for m in domain.meta_actions)
+    objects = dict(kb.all_objects())
+    new = frozenset(p.name for p in new_predicates)
+    metas = tuple(
+        _with_new_predicates(domain, _forgetting(domain, _split_steps(domain, objects, m)), new)
+        for m in domain.meta_actions
+    )
     log.info("knowledge of %s: basic actions brought up to the scene's", kb.scene)
     return replace(kb, domain=replace(domain, meta_actions=metas))
+
+
+#: basic actions split since knowledge was first stored: a step of the action on an object of
+#: the type is now a step of another (a drawer's grasp holds the robot in place: `grasp-part`)
+SPLIT_ACTIONS: dict[tuple[str, str], str] = {("grasp", "item-part"): "grasp-part"}
+
+
+def _split_steps(
+    domain: Domain, objects: dict[str, tuple[str, ...]], meta: MetaAction
+) -> MetaAction:
+    """`meta` with each step of a split action on an object of the split-off type renamed to
+    the action that takes it now (`grasp` of a drawer: `grasp-part`)."""
+    hierarchy = domain.hierarchy
+    types = {p.name: p.type for p in meta.action.parameters}
+    steps = []
+    for step in meta.steps:
+        bound, hidden = dict(step.bindings), dict(step.hidden)
+        name = step.action
+        for (old, kind), now in SPLIT_ACTIONS.items():
+            if name != old or not domain.has_action(now) or "?obj" not in {**bound, **hidden}:
+                continue
+            of: tuple[str, ...]
+            if "?obj" in bound:
+                of = (types.get(bound["?obj"], ""),)
+            else:
+                of = objects.get(str(hidden["?obj"]), ())
+            if any(t and hierarchy.known(t) and hierarchy.is_subtype(t, kind) for t in of):
+                name = now
+        steps.append(step if name == step.action else replace(step, action=name))
+    if all(s is t for s, t in zip(steps, meta.steps, strict=True)):
+        return meta
+    return replace(meta, steps=tuple(steps))
+
+
+def _with_new_predicates(domain: Domain, meta: MetaAction, new: frozenset[str]) -> MetaAction:
+    """`meta` with what its steps need and change of the predicates in `new` (which the stored
+    domain lacked, so `meta` says nothing of them): a need no earlier step set becomes a
+    precondition, the last value each step left an effect (a sequence that starts by driving
+    needs the hand free of parts; one that ends holding a drawer says so)."""
+    if not new:
+        return meta
+    needs: list[Literal] = []
+    values: dict[Atom, bool] = {}
+    for step in meta.steps:
+        if not domain.has_action(step.action):
+            continue
+        sub = domain.action(step.action)
+        binding = {**{k: str(v) for k, v in step.hidden}, **dict(step.bindings)}
+        for lit in sub.preconditions:
+            if lit.atom.predicate not in new:
+                continue
+            ground = lit.substitute(binding)
+            if ground.atom not in values and ground not in needs:
+                needs.append(ground)
+        changed = [lit.substitute(binding) for lit in sub.effects if lit.atom.predicate in new]
+        for lit in sorted(changed, key=lambda lit: lit.positive):  # deletes before adds
+            values[lit.atom] = lit.positive
+    if not needs and not values:
+        return meta
+    effects = tuple(Literal(atom, value) for atom, value in values.items())
+    action = replace(
+        meta.action,
+        preconditions=(*meta.action.preconditions, *needs),
+        effects=(*meta.action.effects, *effects),
+    )
+    return replace(meta, action=action)
 
 
 def _forgetting(domain: Domain, meta: MetaAction) -> MetaAction:

@@ -53,7 +53,7 @@ def main() -> None:
     ctx = ExplorationContext(kb, world, make_planner(), (), rng, start, config)
     opening = [
         ("nav-in-reach", ["origin", "drawer1", "grasp0", "robot1"], None),
-        ("grasp", ["drawer1", "grasp0", "robot1"], None),
+        ("grasp-part", ["drawer1", "grasp0", "robot1"], None),
         (
             "move",
             ["drawer1", "grasp0", "robot1"],

@@ -209,3 +209,16 @@ def test_oracle_and_execute_take_a_scene(
     wrong = runner.invoke(cli, [*args, "--goal", "(on cupboard duck)"])
     assert wrong.exit_code == 1 and json.loads(wrong.output)["success"] is False
     assert runner.invoke(cli, [*args]).exit_code == 2  # a scene has no goal of its own
+
+
+def test_a_bundle_whose_domain_names_no_skill_is_not_valid(
+    scenes_env: pytest.MonkeyPatch, labroom: Path
+) -> None:
+    src = labroom / "labroom"
+    domain = (src / "domain.pddl").read_text()
+    assert "(:action grasp-part" in domain, "a new bundle grasps parts with their own action"
+    (src / "domain.pddl").write_text(domain.replace("(:action grasp-part", "(:action grab-part"))
+    result = runner.invoke(cli, ["scene", "validate", str(src), "--json"])
+    assert result.exit_code == 1
+    failed = {c["what"]: c["message"] for c in json.loads(result.output)["checks"] if not c["ok"]}
+    assert "grab-part" in failed["knowledge"] and "grasp-part" in failed["knowledge"]

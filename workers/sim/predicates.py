@@ -59,6 +59,7 @@ class Groundings:
             "empty-hand": self._empty_hand,
             "in-hand": self._in_hand,
             "grasped-with": self._grasped_with,
+            "holding-part": self._holding_part,
             "in-reach": self._in_reach,
             "at": self._at,
             "inside": self._inside,
@@ -102,6 +103,12 @@ class Groundings:
             and held is not None
             and held.gid == gid
         )
+
+    def _holding_part(self, rob: str) -> bool:
+        """The hand holds a part of furniture (a drawer): the robot cannot drive."""
+        self._robot(rob)
+        held = self.core.held
+        return held is not None and self.core.entity(held.entity).is_part
 
     def _between_fingers(self, obj: str) -> bool:
         core = self.core

@@ -116,6 +116,17 @@ def _knowledge(report: BundleReport, info: SceneInfo) -> bool:
         return report.add("knowledge", False, f"{type(exc).__name__}: {exc}")
     objects = len(dict(kb.all_objects()))
     skills = len(kb.domain.actions)
+    if info.simulated:
+        from workers.sim.skills.registry import skill_names
+
+        unknown = sorted(a.name for a in kb.domain.actions if a.name not in skill_names())
+        if unknown:
+            return report.add(
+                "knowledge",
+                False,
+                f"actions with no skill of that name: {', '.join(unknown)} "
+                f"(the skills: {', '.join(skill_names())})",
+            )
     return report.add("knowledge", True, f"{objects} objects, {skills} skills")
 
 

@@ -16,6 +16,10 @@
 ; so no plan reaches from a place it left. A drawer moved along its joint is no longer known to
 ; be in reach (its handle moved). The model may forget what still holds, never claim what
 ; does not: execution does not verify those deletes.
+; A grasped part holds the robot where it stands (the hand is hooked to the furniture): a part
+; is grasped by `grasp-part` (the same grasp skill), which adds `holding-part`; `move`
+; releases it; navigating needs the hand free of parts. One grasp action per kind of item,
+; since the fragment has no conditional effects.
 (define (domain rearrangement)
   (:requirements :strips :typing :negative-preconditions :conditional-effects)
   (:types
@@ -37,21 +41,29 @@
     (open ?obj - item)
     (clear ?obj - navgoal)
     (has-grasp ?obj - navgoal ?gid - grasp_id)
-    (grasped-with ?obj - item ?gid - grasp_id ?rob - robot))
+    (grasped-with ?obj - item ?gid - grasp_id ?rob - robot)
+    (holding-part ?rob - robot))
   (:action grasp
-    :parameters (?obj - item-graspable ?gid - grasp_id ?rob - robot)
+    :parameters (?obj - item-loose ?gid - grasp_id ?rob - robot)
     :precondition (and (in-reach ?obj ?rob) (empty-hand ?rob) (has-grasp ?obj ?gid)
                        (clear ?obj))
     :effect (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob)))
+  (:action grasp-part
+    :parameters (?obj - item-part ?gid - grasp_id ?rob - robot)
+    :precondition (and (in-reach ?obj ?rob) (empty-hand ?rob) (has-grasp ?obj ?gid)
+                       (clear ?obj))
+    :effect (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob)
+                 (holding-part ?rob)))
   (:action nav-in-reach
     :parameters (?current_pos - navgoal ?goal_pos - navgoal ?gid - grasp_id ?rob - robot)
-    :precondition (and (at ?current_pos ?rob) (has-grasp ?goal_pos ?gid) (clear ?goal_pos))
+    :precondition (and (at ?current_pos ?rob) (has-grasp ?goal_pos ?gid) (clear ?goal_pos)
+                       (not (holding-part ?rob)))
     :effect (and (forall (?any - navgoal) (not (in-reach ?any ?rob)))
                  (forall (?any - navgoal) (not (at ?any ?rob)))
                  (in-reach ?goal_pos ?rob) (at ?goal_pos ?rob)))
   (:action nav-at
     :parameters (?current_pos - navgoal ?goal_pos - navgoal ?rob - robot)
-    :precondition (and (at ?current_pos ?rob))
+    :precondition (and (at ?current_pos ?rob) (not (holding-part ?rob)))
     :effect (and (forall (?any - navgoal) (not (in-reach ?any ?rob)))
                  (forall (?any - navgoal) (not (at ?any ?rob)))
                  (at ?goal_pos ?rob)))
@@ -64,6 +76,6 @@
   (:action move
     :parameters (?obj - item-part ?gid - grasp_id ?rob - robot)
     :precondition (and (not (empty-hand ?rob)) (in-hand ?obj ?rob) (grasped-with ?obj ?gid ?rob))
-    :effect (and (empty-hand ?rob) (not (in-hand ?obj ?rob))
+    :effect (and (empty-hand ?rob) (not (in-hand ?obj ?rob)) (not (holding-part ?rob))
                  (not (grasped-with ?obj ?gid ?rob)) (not (in-reach ?obj ?rob))))
 )

@@ -179,7 +179,7 @@ scenarios:
     positions: {p-drawer1: [0.0, 1.13, 0.405]}
     oracle:
       - [nav-in-reach, origin, drawer1, grasp0, robot1]
-      - [grasp, drawer1, grasp0, robot1]
+      - [grasp-part, drawer1, grasp0, robot1]
       - step: [move, drawer1, grasp0, robot1]
         continuous: {"?direction": [0.0, -1.0, 0.0], "?distance": 0.28}
       - [nav-in-reach, drawer1, cube1, grasp0, robot1]

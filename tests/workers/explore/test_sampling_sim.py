@@ -114,7 +114,7 @@ def test_a_learned_actions_parameters_take_distinct_objects(scene) -> None:  # t
 
 def _open_drawer1(world: SimWorld, distance: float) -> None:
     world.execute("nav-in-reach", ["origin", "drawer1", "grasp0", "robot1"])
-    world.execute("grasp", ["drawer1", "grasp0", "robot1"])
+    world.execute("grasp-part", ["drawer1", "grasp0", "robot1"])
     res = world.execute(
         "move",
         ["drawer1", "grasp0", "robot1"],

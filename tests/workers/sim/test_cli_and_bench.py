@@ -97,4 +97,4 @@ def test_benchmark_figures() -> None:
     report = run_sim_benchmark(repeats=1, restores=50)
     assert 0 < report["restore_state_ms"] < 1.0  # type: ignore[operator]
     assert 0 < report["scene_build_s"] < 2.0  # type: ignore[operator]
-    assert set(report["skills"]) == {"grasp", "move", "nav-in-reach", "place"}  # type: ignore[arg-type]
+    assert set(report["skills"]) == {"grasp", "grasp-part", "move", "nav-in-reach", "place"}  # type: ignore[arg-type]

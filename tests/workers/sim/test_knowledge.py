@@ -21,6 +21,7 @@ def test_initial_kb(fresh: Sim) -> None:
     assert kb.scene == "rearrangement"
     assert [a.name for a in kb.domain.actions] == [
         "grasp",
+        "grasp-part",
         "nav-in-reach",
         "nav-at",
         "place",

@@ -1,5 +1,5 @@
 """The scene's initial domain is the whole model: with every planner, no plan reaches from a place
-the robot left or stands in two places, and the plans there are execute."""
+the robot left, stands in two places or drives holding a drawer, and the plans there execute."""
 
 from __future__ import annotations
 
@@ -40,6 +40,8 @@ def test_no_planner_finds_a_plan_with_two_places_or_a_stale_reach(fresh: Sim, na
             (pos("at", "cube1", R), pos("at", "lid1", R)),
             # holding the cube while in reach of it from the lid's place: it walked away
             (pos("in-hand", "cube1", R), pos("at", "lid1", R), pos("in-reach", "cube1", R)),
+            # holding a drawer away from it: a held part keeps the robot where it stands
+            (pos("in-hand", "drawer1", R), pos("at", "cube1", R)),
         ):
             result = planner.solve(PlanningTask.from_kb(fresh.kb, init, goal), 60)
             assert not result.solved, f"{name} planned {goal}: {result.plan}"
@@ -103,3 +105,61 @@ def test_a_knowledge_base_stored_before_plans_with_todays_skills(fresh: Sim) -> 
     }
     assert [m.name for m in now.domain.meta_actions] == [m.name for m in old.domain.meta_actions]
     assert with_current_skills(now) is now, "nothing to bring up to date twice"
+
+
+def test_a_stored_meta_action_that_grasps_a_drawer_learns_what_a_held_part_means(
+    fresh: Sim,
+) -> None:
+    from dataclasses import replace
+    from pathlib import Path
+
+    from domains_store.model import Action, MetaAction, MetaStep, Param, neg
+    from domains_store.serialize import loads
+    from scenarios.knowledge import with_current_skills
+
+    old = loads((Path(__file__).parents[2] / "data" / "kb_after_c1.json").read_text())
+    assert not old.domain.has_action("grasp-part"), "stored before grasp-part"
+    nav = ("nav-in-reach", ("?current_pos", "?gid", "?rob"))
+    hidden = (("?gid", "grasp0"), ("?rob", R))
+
+    def walk(to: str, frm: str) -> MetaStep:
+        return MetaStep(nav[0], (("?goal_pos", to), ("?current_pos", frm)), hidden)
+
+    grab = MetaStep("grasp", (("?obj", "?d"),), hidden)
+    pull = MetaStep("move", (("?obj", "?d"),), (*hidden, ("?distance", 0.28)))
+    params = (Param("?d", "item-part"), Param("?c", "item-loose"), Param("?from", "navgoal"))
+    # drives to the drawer, opens it, drives to the cube: needs the hand free of parts
+    opens = MetaAction(
+        Action("open-then-go-1", params, (), (pos("at", "?c", R),)),
+        (walk("?d", "?from"), grab, pull, walk("?c", "?d")),
+    )
+    # drives to the drawer and grasps it: ends holding it
+    holds = MetaAction(
+        Action("go-and-hold-1", params[:1] + params[2:], (), (pos("in-hand", "?d", R),)),
+        (walk("?d", "?from"), grab),
+    )
+    domain = old.domain.with_meta_action(opens).with_meta_action(holds)
+    now = with_current_skills(replace(old, domain=domain))
+    assert now.domain.action("grasp-part") == fresh.kb.domain.action("grasp-part")
+    upgraded = now.domain.meta_action("open-then-go-1")
+    assert upgraded is not None
+    assert [s.action for s in upgraded.steps] == [
+        "nav-in-reach",
+        "grasp-part",
+        "move",
+        "nav-in-reach",
+    ]
+    assert neg("holding-part", R) in upgraded.action.preconditions
+    assert neg("holding-part", R) in upgraded.action.effects
+    held = now.domain.meta_action("go-and-hold-1")
+    assert held is not None and pos("holding-part", R) in held.action.effects
+    # a plan cannot drive on while the meta-action's drawer is held
+    init = _init(fresh)
+    planner = make_planner(cache=False)
+    try:
+        goal = (pos("in-hand", "drawer1", R), pos("at", "cube1", R))
+        task = PlanningTask.from_kb(now.on_scene_objects(fresh.kb), init, goal)
+        assert not planner.solve(task, 60).solved
+    finally:
+        planner.close()
+    assert with_current_skills(now) is now

@@ -136,14 +136,14 @@ def test_a_clear_place_position_is_not_raised(fresh: Sim) -> None:
 def test_move_opens_and_closes_a_drawer(fresh: Sim) -> None:
     assert not fresh.holds("open", "drawer1")
     _ = fresh.run("nav-in-reach", "origin", "drawer1", "grasp0", R)
-    fresh.run("grasp", "drawer1", "grasp0", R)
+    fresh.run("grasp-part", "drawer1", "grasp0", R)
     assert fresh.holds("in-hand", "drawer1", R)
     fresh.run("move", "drawer1", "grasp0", R, **{"?direction": (0.0, -1.0, 0.0), "?distance": 0.28})
     assert fresh.holds("open", "drawer1")
     assert fresh.holds("empty-hand", R)
     assert not fresh.holds("open", "drawer2")
     fresh.run("nav-in-reach", "drawer1", "drawer1", "grasp0", R)
-    fresh.run("grasp", "drawer1", "grasp0", R)
+    fresh.run("grasp-part", "drawer1", "grasp0", R)
     res = fresh.world.execute(
         "move", ["drawer1", "grasp0", R], {"?direction": (0.0, 1.0, 0.0), "?distance": 0.35}
     )
@@ -218,10 +218,29 @@ def test_move_without_the_part_in_hand_fails(fresh: Sim) -> None:
 
 def test_cannot_drive_while_holding_a_drawer(fresh: Sim) -> None:
     fresh.run("nav-in-reach", "origin", "drawer1", "grasp0", R)
-    fresh.run("grasp", "drawer1", "grasp0", R)
+    fresh.run("grasp-part", "drawer1", "grasp0", R)
     res = fresh.world.execute("nav-at", ["drawer1", "table", R])
     assert not res.success and "part" in res.reason
     assert fresh.holds("in-hand", "drawer1", R)
+    # the model says so too: `holding-part` holds, and navigation needs its absence
+    assert fresh.holds("holding-part", R)
+    navs = [a for a in fresh.kb.domain.actions if a.name.startswith("nav-")]
+    assert navs and all(
+        any(not lit.positive and lit.atom.predicate == "holding-part" for lit in a.preconditions)
+        for a in navs
+    )
+
+
+def test_each_grasp_takes_its_own_kind_of_item(fresh: Sim) -> None:
+    fresh.run("nav-in-reach", "origin", "drawer1", "grasp0", R)
+    res = fresh.world.execute("grasp", ["drawer1", "grasp0", R])
+    assert not res.success and "grasp-part" in res.reason
+    assert fresh.holds("empty-hand", R) and not fresh.holds("holding-part", R)
+    fresh.run("nav-in-reach", "drawer1", "cube1", "grasp0", R)
+    res = fresh.world.execute("grasp-part", ["cube1", "grasp0", R])
+    assert not res.success and "not a part" in res.reason
+    fresh.run("grasp", "cube1", "grasp0", R)
+    assert not fresh.holds("holding-part", R)
 
 
 def test_bad_arguments_are_failures_not_crashes(fresh: Sim) -> None:

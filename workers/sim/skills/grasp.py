@@ -11,8 +11,19 @@ from workers.world import ExecResult
 
 
 def grasp_skill(call: SkillCall) -> ExecResult:
-    """`grasp ?obj ?gid ?rob`: grasp `?obj` with its grasp `?gid`."""
+    """`grasp ?obj ?gid ?rob`: grasp the loose object `?obj` with its grasp `?gid`."""
     obj, gid = call.args[0], check_grasp_id(call.args[1])
+    if call.core.entity(obj).is_part:
+        # the model's grasp leaves the robot free to drive; a held part does not
+        return ExecResult(False, f"{obj} is a part of furniture: grasp-part grasps it")
+    return grasp(call.core, obj, gid)
+
+
+def grasp_part_skill(call: SkillCall) -> ExecResult:
+    """`grasp-part ?obj ?gid ?rob`: grasp the part `?obj` (a drawer's handle) with `?gid`."""
+    obj, gid = call.args[0], check_grasp_id(call.args[1])
+    if not call.core.entity(obj).is_part:
+        return ExecResult(False, f"{obj} is not a part of furniture: grasp grasps it")
     return grasp(call.core, obj, gid)
 
 

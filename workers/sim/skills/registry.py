@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from workers.sim.skills.common import SkillCall
-from workers.sim.skills.grasp import grasp_skill
+from workers.sim.skills.grasp import grasp_part_skill, grasp_skill
 from workers.sim.skills.move import MOVE_PARAMS, move_skill
 from workers.sim.skills.navigate import nav_at_skill, nav_in_reach_skill
 from workers.sim.skills.place import place_skill
@@ -45,6 +45,7 @@ def skill_names() -> tuple[str, ...]:
 
 for _skill in (
     Skill("grasp", grasp_skill),
+    Skill("grasp-part", grasp_part_skill),
     Skill("nav-in-reach", nav_in_reach_skill),
     Skill("nav-at", nav_at_skill),
     Skill("place", place_skill),
