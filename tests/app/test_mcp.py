@@ -82,7 +82,8 @@ async def _session_flow(session: ClientSession, domain: str) -> None:
     domains = _data(await session.call_tool("list_domains", {}))
     assert domain in {d["name"] for d in domains}
     versions = _data(await session.call_tool("list_versions", {"domain": domain}))
-    assert [v["number"] for v in versions][:2] == [2, 1]
+    # newest first; the practice job the new version queued may have committed a third
+    assert [v["number"] for v in versions][-2:] == [2, 1]
     pddl = _data(await session.call_tool("get_pddl", {"domain": domain}))
     assert "(:action" in pddl and "meta-action" in pddl
     diff = _data(

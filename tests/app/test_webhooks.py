@@ -9,6 +9,7 @@ import hmac
 import json
 import threading
 import time
+import uuid
 from collections.abc import Iterator
 from dataclasses import replace
 from http.server import BaseHTTPRequestHandler, HTTPServer
@@ -23,7 +24,7 @@ from domains_store.db.webhooks import deliver_due
 from domains_store.model import Position
 from domains_store.settings import Settings
 from scenarios.knowledge import scene_kb
-from tests.app.conftest import new_domain
+from tests.app.conftest import fresh_database, new_domain
 
 
 class Receiver:
@@ -54,12 +55,24 @@ class Receiver:
         self.server.shutdown()
 
 
+@pytest.fixture(scope="module")
+def own_settings(
+    settings: Settings, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[Settings]:
+    """The session's settings on a database and queue of the module's own: no other app's
+    sender (the session client's reconciler) nor worker acts on these tests' deliveries."""
+    with fresh_database(tmp_path_factory.mktemp("hooks-db")) as url:
+        yield settings.model_copy(
+            update={"database_url": url, "redis_prefix": f"mst-hooks-{uuid.uuid4().hex[:8]}"}
+        )
+
+
 @pytest.fixture
-def client(settings: Settings) -> Iterator[TestClient]:
+def client(own_settings: Settings) -> Iterator[TestClient]:
     # no reconciler nor sender thread: the test delivers itself, step by step
-    with TestClient(create_app(settings, reconciler=False)) as c:
-        # receivers other tests left in the session's database (the schema test's) are removed,
-        # so `_deliver` sends only to this test's
+    with TestClient(create_app(own_settings, reconciler=False)) as c:
+        # receivers an earlier test of the module left are removed, so `_deliver` sends only
+        # to this test's
         for hook in c.get("/webhooks").json():
             c.delete(f"/webhooks/{hook['id']}")
         yield c
