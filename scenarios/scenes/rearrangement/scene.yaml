@@ -12,7 +12,7 @@ vocabulary:
   navigation_parameters: ["?current_pos", "?goal_pos"]
   reach_predicate: in-reach
   # OA, ONA, OFL and OD sample only place and move as key actions (completion adds the rest)
-  denylist: [grasp, nav-at, nav-in-reach]
+  denylist: [grasp, grasp-part, nav-at, nav-in-reach]
   # not measured when the robot observes: it knows reach from its own navigation, which in the
   # domain forgets every other reach (forall deletes, not verified in execution)
   volatile_predicates: [in-reach]

@@ -163,3 +163,14 @@ def test_a_stored_meta_action_that_grasps_a_drawer_learns_what_a_held_part_means
     finally:
         planner.close()
     assert with_current_skills(now) is now
+
+
+@pytest.mark.parametrize("scene", ["rearrangement", "workshop"])
+def test_the_deny_listing_methods_draw_only_place_and_move(scene: str) -> None:
+    """The paper's key actions are placements and moves (completion adds the rest): every other
+    skill of the scene's domain, the grasp of a part too, is on its deny-list."""
+    from scenarios.catalog import get_scene
+    from scenarios.knowledge import scene_kb
+
+    actions = {a.name for a in scene_kb(scene).domain.actions}
+    assert actions - set(get_scene(scene).vocabulary.denylist) == {"place", "move"}
