@@ -33,6 +33,7 @@ from domains_store.db.engine import aware
 from domains_store.db.lifecycle import end_event, finish
 from domains_store.db.models import Job, JobStatus, utcnow
 from domains_store.db.queue import BACKGROUND_KINDS, JobSpec, enqueue_job, enqueue_jobs
+from domains_store.outcomes import JobOutcome
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +69,10 @@ def reconcile_once(services: Services) -> dict[str, int]:
                     session,
                     job.id,
                     JobStatus.CANCELLED,
-                    result={"outcome": "cancelled", "message": "stopped after a cancel request"},
+                    result={
+                        "outcome": JobOutcome.CANCELLED,
+                        "message": "stopped after a cancel request",
+                    },
                 ):
                     session.commit()
                     services.publish(job.id, end_event(JobStatus.CANCELLED, None, None))

@@ -10,6 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_vali
 from domains_store.defaults import DEFAULT_BUDGET_S, MAX_BUDGET_S
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES
 from domains_store.names import NAME_PATTERN
+from domains_store.outcomes import JobKind, JobOutcome
 
 #: A PDDL-safe name, as `domains_store.names.check_name` accepts it.
 Name = Annotated[str, StringConstraints(pattern=NAME_PATTERN, max_length=100)]
@@ -22,19 +23,15 @@ JobStatusName = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 #: What a finished job achieved: solved by planning with the head, learned (a verified
 #: extension, stored as a new version), not learned, reached by the MCTS baseline, cancelled;
 #: a certify job: certified (its version's soundness report is stored); a practice job:
-#: practised (what it kept, if anything, is a new version).
-JobOutcomeName = Literal[
-    "solved_by_planning",
-    "learned",
-    "not_learned",
-    "reached_by_search",
-    "cancelled",
-    "certified",
-    "practised",
-]
-#: goal and demonstration jobs come from users; certify and practice jobs from the service
-#: after a commit
-JobKindName = Literal["goal", "demonstration", "certify", "practice"]
+#: practised (what it kept, if anything, is a new version). Goal and demonstration jobs come
+#: from users; certify and practice jobs from the service after a commit. Both are the enums'
+#: values (`domains_store.outcomes`), as literals in the schema.
+if TYPE_CHECKING:
+    JobOutcomeName = JobOutcome
+    JobKindName = JobKind
+else:
+    JobOutcomeName = Literal[tuple(o.value for o in JobOutcome)]
+    JobKindName = Literal[tuple(k.value for k in JobKind)]
 
 
 class ErrorOut(BaseModel):

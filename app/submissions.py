@@ -30,6 +30,7 @@ from domains_store.db.models import Demonstration, Domain, Job, JobStatus, utcno
 from domains_store.db.queue import JobSpec, enqueue_jobs
 from domains_store.db.store import DomainsFull, SceneMismatch, commit_version, ensure_domain
 from domains_store.model import KnowledgeBase
+from domains_store.outcomes import JobKind
 from domains_store.validation import Invalid, check_demonstration, parse_goal
 from scenarios.catalog import SceneInfo
 from scenarios.knowledge import initial_kb
@@ -267,7 +268,7 @@ def _rows(
     request["portfolio"] = sub.portfolio
     job = {
         "id": sub.job_id,
-        "kind": "demonstration" if sub.is_demonstration else "goal",
+        "kind": (JobKind.DEMONSTRATION if sub.is_demonstration else JobKind.GOAL).value,
         "domain": row.name,
         "scene": row.scene,
         "status": JobStatus.QUEUED.value,

@@ -34,8 +34,6 @@ from sqlalchemy.orm import Session, aliased, sessionmaker
 
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.background import (
-    CERTIFY,
-    PRACTICE,
     certify_job,
     enqueue_certify,
     enqueue_stored,
@@ -49,7 +47,6 @@ from domains_store.db.models import (
     Demonstration,
     Domain,
     Job,
-    JobOutcome,
     JobStatus,
     utcnow,
 )
@@ -63,6 +60,7 @@ from domains_store.db.store import (
 from domains_store.defaults import DEFAULT_BUDGET_S
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase
+from domains_store.outcomes import USER_KINDS, JobKind, JobOutcome
 from domains_store.pddl_parse import PDDLError, parse_literals
 from domains_store.settings import Settings
 from domains_store.validation import Invalid, parse_goal
@@ -70,6 +68,9 @@ from scenarios.knowledge import with_current_skills
 from workers import snapshots
 
 log = logging.getLogger(__name__)
+
+#: the outcomes of a goal that extended nothing: its failed plan may still refine the knowledge
+_UNLEARNED = (JobOutcome.NOT_LEARNED, JobOutcome.REACHED_BY_SEARCH)
 
 
 @dataclass
@@ -521,9 +522,9 @@ def _run(
     with ctx.sessions() as s:
         job = s.get(Job, job_id)
         assert job is not None
-        if job.kind == CERTIFY:
+        if job.kind == JobKind.CERTIFY:
             return _run_certify(ctx, job_id, progress, stop)
-        if job.kind == PRACTICE:
+        if job.kind == JobKind.PRACTICE:
             return _run_practice(ctx, job_id, progress, stop)
         request = dict(job.request)
         kind, domain_name, scene = job.kind, job.domain, job.scene
@@ -568,7 +569,11 @@ def _run(
         except Invalid as exc:
             raise JobError(str(exc)) from None
         if stop.is_set():
-            return JobStatus.CANCELLED, {"outcome": "cancelled", "message": "cancelled"}, None
+            return (
+                JobStatus.CANCELLED,
+                {"outcome": JobOutcome.CANCELLED, "message": "cancelled"},
+                None,
+            )
         demonstration = None
         if demo_data is not None:
             skills, params = demo_data
@@ -608,7 +613,7 @@ def _run(
         )
         _store_evidence(ctx, job_id, domain_name, kb, base, verifier)
         refined = None
-        if outcome.status in ("not_learned", "reached_by_search") and outcome.first is not None:
+        if outcome.status in _UNLEARNED and outcome.first is not None:
             protected = [*kb.goals, *_planned_goals(ctx, domain_name, base)]
             refined = explore_api.refine_from_failure(kb, outcome.first, verifier, protected)
         return _finish_outcome(
@@ -645,13 +650,13 @@ def _finish_outcome(
         "new_actions": list(outcome.new_actions),
         "changed_actions": list(outcome.changed_actions),
         "reached": bool(outcome.to_json()["reached"]),
-        "learned": outcome.status == "learned",
+        "learned": outcome.status == JobOutcome.LEARNED,
         "solved_by_planning_after": outcome.solved_by_planning_after,
         "checks": list(outcome.checks),
         "metrics": dict(outcome.metrics),
         "version": base,
     }
-    if outcome.status == "learned":
+    if outcome.status == JobOutcome.LEARNED:
         committed = _commit_verified(
             ctx, job_id, kind, request, base_kb, base, outcome.kb, result, verifier, progress
         )
@@ -660,18 +665,18 @@ def _finish_outcome(
             return None, None, None
         if result.get("superseded_by"):
             # another member of its portfolio committed first: this one stops, storing nothing
-            result = {**result, "outcome": "cancelled", "learned": False}
+            result = {**result, "outcome": JobOutcome.CANCELLED, "learned": False}
             result["message"] = f"{outcome.message}; {result.pop('conflict')}"
             progress({"type": "result", **result})
             return JobStatus.CANCELLED, result, None
-        result = {**result, "outcome": "not_learned", "learned": False}
+        result = {**result, "outcome": JobOutcome.NOT_LEARNED, "learned": False}
         result["message"] = f"{outcome.message}; {result.pop('conflict', 'not stored')}"
-    if refined is not None and outcome.status in ("not_learned", "reached_by_search"):
+    if refined is not None and outcome.status in _UNLEARNED:
         result["refined"] = _commit_refinement(ctx, job_id, request, base, refined, progress)
     progress({"type": "result", **result})
-    if outcome.status == "cancelled":
+    if outcome.status == JobOutcome.CANCELLED:
         return JobStatus.CANCELLED, result, None
-    if outcome.status in ("solved_by_planning", "reached_by_search"):
+    if outcome.status in (JobOutcome.SOLVED_BY_PLANNING, JobOutcome.REACHED_BY_SEARCH):
         return JobStatus.SUCCEEDED, result, None
     return JobStatus.FAILED, result, result["message"] or "the goal was not learned"
 
@@ -773,7 +778,7 @@ def _commit_verified(
                         _new_meta_actions(commit.changes),
                         ctx.settings,
                     )
-                    if kind in ("goal", "demonstration")
+                    if kind in USER_KINDS
                     else None
                 )
                 if practice is not None:
@@ -850,7 +855,10 @@ def stop_portfolio(ctx: Context, request: dict[str, Any], winner: str) -> None:
     others = portfolio_members(request, winner)
     if not others:
         return
-    why = {"outcome": "cancelled", "message": f"job {winner} of its portfolio learned first"}
+    why = {
+        "outcome": JobOutcome.CANCELLED,
+        "message": f"job {winner} of its portfolio learned first",
+    }
     with ctx.sessions() as s:
         s.execute(
             update(Job)
@@ -914,7 +922,7 @@ def on_rq_stopped(rq_job: Any, connection: Any) -> None:
             job_id,
             JobStatus.CANCELLED,
             from_statuses=(JobStatus.RUNNING, JobStatus.QUEUED),
-            result={"outcome": "cancelled", "message": "stopped"},
+            result={"outcome": JobOutcome.CANCELLED, "message": "stopped"},
         )
         s.commit()
     if moved:
@@ -1089,7 +1097,7 @@ def _run_certify(
         for p in planners:
             p.close()
     if stop.is_set():
-        return JobStatus.CANCELLED, {"outcome": "cancelled", "message": "cancelled"}, None
+        return JobStatus.CANCELLED, {"outcome": JobOutcome.CANCELLED, "message": "cancelled"}, None
     data = report.to_json()
     runs = [(kb, a.goal, r) for a in report.audits for r in a.runs]
     with ctx.sessions() as s:
@@ -1101,7 +1109,12 @@ def _run_certify(
         f"version {number}: {data['executed_ok']} of {data['plans']} plans reached their goal "
         f"({data['planned']} of {data['sampled']} sampled goals planned; {sound})"
     )
-    result = {"outcome": "certified", "message": message, "version": number, "soundness": data}
+    result = {
+        "outcome": JobOutcome.CERTIFIED,
+        "message": message,
+        "version": number,
+        "soundness": data,
+    }
     progress({"type": "result", **result})
     return JobStatus.SUCCEEDED, result, None
 
@@ -1158,7 +1171,7 @@ def _run_practice(
 
     def on_goal(action: str, goal: str, status: str) -> None:
         count[0] += 1
-        ok = status in ("learned", "solved_by_planning")
+        ok = status in (JobOutcome.LEARNED, JobOutcome.SOLVED_BY_PLANNING)
         attempts.append((action, goal, ok))
         progress(
             {"type": "iteration", "iteration": count[0], "action": action, "goal": goal,
@@ -1212,16 +1225,16 @@ def _run_practice(
         )
         s.commit()
     result: dict[str, Any] = {
-        "outcome": "practised",
+        "outcome": JobOutcome.PRACTISED,
         "message": report.message,
         "version": base,
         "practice": report.to_json(),
     }
     if stop.is_set():
-        return JobStatus.CANCELLED, {**result, "outcome": "cancelled"}, None
+        return JobStatus.CANCELLED, {**result, "outcome": JobOutcome.CANCELLED}, None
     if report.changed and report.kb != kb:
         committed = _commit_verified(
-            ctx, job_id, PRACTICE, request, kb, base, report.kb, result, verifier, progress,
+            ctx, job_id, JobKind.PRACTICE, request, kb, base, report.kb, result, verifier, progress,
             message=report.message,
         )  # fmt: skip
         if committed is not None:

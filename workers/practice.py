@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from domains_store.model import Atom, GoalRecord, KnowledgeBase, Literal
+from domains_store.outcomes import JobOutcome
 from scenarios.vocabulary import SceneVocabulary
 from workers.explore.api import GoalRequest, run_goal
 from workers.explore.context import clock_named
@@ -304,7 +305,7 @@ def practise(
                 )
                 log.info("practice %s: %s %s", name, text, outcome.status)
                 last[text] = outcome.status
-                if outcome.status in ("learned", "solved_by_planning"):
+                if outcome.status in (JobOutcome.LEARNED, JobOutcome.SOLVED_BY_PLANNING):
                     report.kb = outcome.kb
                     done.ok.append(text)
                     if on_goal is not None:

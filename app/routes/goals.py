@@ -139,6 +139,7 @@ def _drop(services: Services, job_ids: list[str]) -> None:
     """Cancel the queued jobs `job_ids` (a portfolio that could not be made whole)."""
     from domains_store.db.lifecycle import finish
     from domains_store.db.models import JobStatus
+    from domains_store.outcomes import JobOutcome
 
     with services.sessions() as session:
         for job_id in job_ids:
@@ -147,7 +148,10 @@ def _drop(services: Services, job_ids: list[str]) -> None:
                 job_id,
                 JobStatus.CANCELLED,
                 from_statuses=(JobStatus.QUEUED,),
-                result={"outcome": "cancelled", "message": "its portfolio could not be made"},
+                result={
+                    "outcome": JobOutcome.CANCELLED,
+                    "message": "its portfolio could not be made",
+                },
             )
         session.commit()
 

@@ -26,6 +26,7 @@ from domains_store.db.lifecycle import end_event, finish
 from domains_store.db.models import TERMINAL, Job, JobStatus, utcnow
 from domains_store.db.store import find_jobs
 from domains_store.names import NAME_PATTERN
+from domains_store.outcomes import JobKind, JobOutcome
 
 router = APIRouter(tags=["jobs"])
 
@@ -33,6 +34,8 @@ JobId = Annotated[str, Path(pattern=r"^[0-9a-f\-]{1,36}$", description="Job id."
 _NO_JOB = "No job of that id."
 _BAD_ID = "Not a job id (hexadecimal digits and dashes)."
 KEEPALIVE_S = 15.0
+#: the `kind` filter: one of the job kinds
+_KIND = f"^({'|'.join(JobKind)})$"
 
 
 def to_out(job: Job) -> JobOut:
@@ -76,7 +79,7 @@ def list_jobs(
     status: JobStatusName | None = None,
     outcome: JobOutcomeName | None = None,
     domain: Annotated[str | None, Query(pattern=NAME_PATTERN)] = None,
-    kind: Annotated[str | None, Query(pattern=r"^(goal|demonstration|certify|practice)$")] = None,
+    kind: Annotated[str | None, Query(pattern=_KIND)] = None,
     offset: Annotated[int, Query(ge=0, le=10**6)] = 0,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
 ) -> JobPage:
@@ -132,7 +135,7 @@ def cancel_job(
         .where(Job.id == job_id)
         .values(cancel_requested=True, cancel_requested_at=utcnow(), cancelled_by=actor(request))
     )
-    dropped = {"outcome": "cancelled", "message": "cancelled before it started"}
+    dropped = {"outcome": JobOutcome.CANCELLED, "message": "cancelled before it started"}
     moved = finish(
         session, job_id, JobStatus.CANCELLED, from_statuses=(JobStatus.QUEUED,), result=dropped
     )

@@ -44,6 +44,7 @@ from domains_store.db.registry import aliases
 from domains_store.db.store import DomainNotFound, count_domains, find_jobs, get_domain
 from domains_store.model import KnowledgeBase
 from domains_store.names import NAME_PATTERN
+from domains_store.outcomes import USER_KINDS, JobKind, JobOutcome
 from domains_store.snapshots import (
     WHICH,
     job_picture,
@@ -64,6 +65,8 @@ router = APIRouter(prefix="/ui", include_in_schema=False)
 
 _NAME = NAME_PATTERN
 _JOB = r"^[0-9a-f\-]{1,36}$"
+#: the kinds of job the submit page makes
+_USER_KIND = f"^({'|'.join(USER_KINDS)})$"
 
 
 #: sign-in and sign-out: open to everyone
@@ -333,7 +336,7 @@ def _job_context(services: Services, session: Session, job: Job) -> dict[str, An
         "row": views.job_row(job),
         "finished": job.status in TERMINAL,
         "result": result,
-        "demo": views.demonstration(session, job.id) if job.kind == "demonstration" else [],
+        "demo": views.demonstration(session, job.id) if job.kind == JobKind.DEMONSTRATION else [],
         "pictures": _pictures(services, job),
         "physics_free": physics_free(job.scene),
         # a queued job with nobody to run it says so (and how to start a worker)
@@ -364,7 +367,7 @@ def _portfolio(session: Session, job: Job) -> list[dict[str, Any]]:
                 "status": r.status if r else "unknown",
                 "outcome": r.outcome if r else None,
                 "seed": (r.request or {}).get("seed") if r else None,
-                "won": bool(r and r.outcome == "learned"),
+                "won": bool(r and r.outcome == JobOutcome.LEARNED),
                 "this": job_id == job.id,
             }
         )
@@ -429,7 +432,7 @@ def submit_page(
     session: SessionDep,
     scene: Annotated[str | None, Query(pattern=_NAME)] = None,
     scenario: Annotated[str | None, Query(pattern=r"^[a-z][a-z0-9]{0,19}$")] = None,
-    kind: Annotated[str, Query(pattern=r"^(goal|demonstration)$")] = "goal",
+    kind: Annotated[str, Query(pattern=_USER_KIND)] = JobKind.GOAL.value,
     domain: Annotated[str | None, Query(pattern=_NAME)] = None,
 ) -> HTMLResponse:
     return page(

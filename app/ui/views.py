@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session
 from domains_store.db.evidence import soundness_of
 from domains_store.db.models import TERMINAL, Demonstration, Domain, Job, VersionSoundness
 from domains_store.db.store import count_versions, domains_with_counts, list_versions
+from domains_store.outcomes import JobKind
 
 #: versions per timeline page (a domain may have thousands)
 PER_PAGE = 50
@@ -163,9 +164,9 @@ def job_row(job: Job) -> JobRow:
 
 def _background_goal(kind: str, request: dict[str, Any]) -> str:
     """What a job the service gave itself is about, for the lists."""
-    if kind == "certify":
+    if kind == JobKind.CERTIFY:
         return f"certify v{request.get('version')}"
-    if kind == "practice":
+    if kind == JobKind.PRACTICE:
         return f"practise {', '.join(map(str, request.get('actions', [])))}"
     return ""
 

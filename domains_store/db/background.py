@@ -15,13 +15,10 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from domains_store.db.models import Job, JobStatus, utcnow
 from domains_store.db.queue import enqueue_job
+from domains_store.outcomes import JobKind
 from domains_store.settings import Settings
 
 log = logging.getLogger(__name__)
-
-#: the kinds of job the service makes itself
-CERTIFY = "certify"
-PRACTICE = "practice"
 
 
 def certify_request(domain: str, scene: str, number: int, settings: Settings) -> dict[str, Any]:
@@ -45,7 +42,7 @@ def certify_job(domain: str, scene: str, number: int, settings: Settings) -> Job
     job_id = str(uuid.uuid4())
     return Job(
         id=job_id,
-        kind=CERTIFY,
+        kind=JobKind.CERTIFY.value,
         domain=domain,
         scene=scene,
         status=JobStatus.QUEUED.value,
@@ -75,7 +72,7 @@ def practice_job(
     job_id = str(uuid.uuid4())
     return Job(
         id=job_id,
-        kind=PRACTICE,
+        kind=JobKind.PRACTICE.value,
         domain=domain,
         scene=scene,
         status=JobStatus.QUEUED.value,

@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 
 from domains_store.db.models import Job, JobStatus, utcnow
 from domains_store.db.webhooks import emit
+from domains_store.outcomes import JobOutcome
 
 log = logging.getLogger(__name__)
 
@@ -80,9 +81,9 @@ def finish(
     if outcome is None and result is not None and isinstance(result.get("outcome"), str):
         outcome = result["outcome"]
     if outcome is None and status is JobStatus.CANCELLED:
-        outcome = "cancelled"
+        outcome = JobOutcome.CANCELLED.value
     if outcome is not None:
-        values["outcome"] = outcome
+        values["outcome"] = str(outcome)  # a JobOutcome's value, as a plain string
     if result is not None:
         values["result"] = result
     if error is not None:

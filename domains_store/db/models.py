@@ -28,6 +28,10 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
+# defined in domains_store.outcomes (which the exploration core imports too); re-exported here
+from domains_store.outcomes import JobKind as JobKind
+from domains_store.outcomes import JobOutcome as JobOutcome
+
 
 def utcnow() -> datetime:
     return datetime.now(UTC)
@@ -68,20 +72,6 @@ class JobStatus(enum.StrEnum):
 
 
 TERMINAL = (JobStatus.SUCCEEDED.value, JobStatus.FAILED.value, JobStatus.CANCELLED.value)
-
-
-class JobOutcome(enum.StrEnum):
-    """What a finished job achieved (its status says only whether it reached the goal)."""
-
-    SOLVED_BY_PLANNING = "solved_by_planning"
-    LEARNED = "learned"
-    NOT_LEARNED = "not_learned"
-    REACHED_BY_SEARCH = "reached_by_search"
-    CANCELLED = "cancelled"
-    #: a certify job stored the soundness report of its version
-    CERTIFIED = "certified"
-    #: a practice job tried its actions' sibling goals (whatever it kept)
-    PRACTISED = "practised"
 
 
 class Domain(Base):
@@ -145,7 +135,7 @@ class Job(Base):
     )
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True)
-    kind: Mapped[str] = mapped_column(String(20))  # goal | demonstration | certify | practice
+    kind: Mapped[str] = mapped_column(String(20))  # a JobKind
     domain: Mapped[str] = mapped_column(String(100))
     scene: Mapped[str] = mapped_column(String(100))
     status: Mapped[str] = mapped_column(String(20), default=JobStatus.QUEUED.value)

@@ -21,6 +21,7 @@ from rq.serializers import JSONSerializer
 from rq.utils import now, utcformat
 
 from domains_store.db.lifecycle import publish_event
+from domains_store.outcomes import JobKind
 from domains_store.settings import Settings
 
 #: The job entry point and RQ callbacks, by dotted name.
@@ -47,7 +48,7 @@ def make_queue(settings: Settings, redis: Redis) -> Queue:
 #: Kinds of job the service gives itself (`domains_store.db.background`): they wait on a queue of
 #: their own, behind the users' goals and demonstrations (a worker takes from the first of its
 #: queues that has work).
-BACKGROUND_KINDS = frozenset({"certify", "practice"})
+BACKGROUND_KINDS = frozenset({JobKind.CERTIFY, JobKind.PRACTICE})
 
 
 def make_background_queue(settings: Settings, redis: Redis) -> Queue:

@@ -27,10 +27,11 @@ from typing import Annotated, Any
 
 import typer
 
+from domains_store.outcomes import JobKind, JobOutcome
 from metaskill.cli_common import emit, say
 
 SERVE = (sys.executable, "-m", "metaskill", "serve")
-OUTCOMES = ("solved_by_planning", "learned", "not_learned", None)
+OUTCOMES = (JobOutcome.SOLVED_BY_PLANNING, JobOutcome.LEARNED, JobOutcome.NOT_LEARNED, None)
 
 
 def _seed_jobs(database_url: str, domain: str, jobs: int, versions: int) -> str:
@@ -46,21 +47,21 @@ def _seed_jobs(database_url: str, domain: str, jobs: int, versions: int) -> str:
     with sessions() as s:
         rows = []
         for i in range(jobs):
-            outcome = OUTCOMES[i % len(OUTCOMES)] if i < jobs - 1 else "learned"
+            outcome = OUTCOMES[i % len(OUTCOMES)] if i < jobs - 1 else JobOutcome.LEARNED
             job_id = str(uuid.uuid4())
             newest = job_id
             rows.append(
                 Job(
                     id=job_id,
-                    kind="goal",
+                    kind=JobKind.GOAL.value,
                     domain=domain,
                     scene="pantry",
-                    status="failed" if outcome in ("not_learned", None) else "succeeded",
-                    outcome=outcome,
+                    status="failed" if outcome in (JobOutcome.NOT_LEARNED, None) else "succeeded",
+                    outcome=outcome.value if outcome else None,
                     request={"goal": "(inside container1 cube1)", "method": "OFL", "budget_s": 60},
                     progress={},
                     result={
-                        "outcome": outcome,
+                        "outcome": outcome.value if outcome else None,
                         "message": "benchmark job",
                         "plan": [["grasp", "cube1"], ["put-in", "cube1", "container1"]],
                         "version": versions,
@@ -68,7 +69,7 @@ def _seed_jobs(database_url: str, domain: str, jobs: int, versions: int) -> str:
                         "metrics": {"time_s": 1.0},
                     },
                     base_version=max(1, versions - 1),
-                    result_version=versions if outcome == "learned" else None,
+                    result_version=versions if outcome == JobOutcome.LEARNED else None,
                     created_at=t0 + timedelta(seconds=i),
                     started_at=t0 + timedelta(seconds=i),
                     finished_at=t0 + timedelta(seconds=i + 1),

@@ -18,6 +18,7 @@ from domains_store.defaults import (
     MAX_L_MAX,
 )
 from domains_store.methods import DEFAULT_METHOD, METHOD_NAMES, METHODS, method_choices
+from domains_store.outcomes import JobOutcome
 from metaskill.cli_common import (
     check_clock,
     emit,
@@ -232,7 +233,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 "changed_actions": outcome.changed_actions,
                 "solved_by_planning_after": outcome.solved_by_planning_after,
                 "reached": outcome.to_json()["reached"],
-                "learned": outcome.status == "learned",
+                "learned": outcome.status == JobOutcome.LEARNED,
                 "checks": outcome.checks,
                 "counters": outcome.metrics,
                 "plan": [list(s) for s in outcome.plan],

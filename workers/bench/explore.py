@@ -20,6 +20,7 @@ from typing import Any
 
 from domains_store.defaults import DEFAULT_CLOCK
 from domains_store.methods import DEFAULT_METHOD, get_method
+from domains_store.outcomes import JobOutcome
 from workers.explore.api import Demonstration
 
 log = logging.getLogger(__name__)
@@ -126,7 +127,7 @@ def make_prior(out: Path, scenario_id: str, budget_s: float, attempts: int = 5) 
         finally:
             world.close()
         # The paper's prior: the knowledge after the prior scenario was learned (verified).
-        if outcome.status == "learned":
+        if outcome.status == JobOutcome.LEARNED:
             tmp = path.with_suffix(".tmp")
             tmp.write_text(dumps(outcome.kb))
             tmp.replace(path)
@@ -195,7 +196,7 @@ def run_cell(
         # ours succeed when they learn (the paper's definition); MCTS when it reaches the goal
         "success": outcome.success,
         "reached": bool(outcome.to_json()["reached"]),
-        "learned": outcome.status == "learned",
+        "learned": outcome.status == JobOutcome.LEARNED,
         "status": outcome.status,
         "time_to_success_s": m.get("time_to_success_s") if outcome.success else None,
         "wall_s": round(time.perf_counter() - t0, 4),

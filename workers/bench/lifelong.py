@@ -26,6 +26,7 @@ from typing import Any
 from domains_store.defaults import DEFAULT_CLOCK, DEFAULT_L_MAX, MAX_L_MAX
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import GoalRecord, KnowledgeBase, Literal
+from domains_store.outcomes import JobOutcome
 from domains_store.pddl_parse import parse_literals
 from domains_store.validation import Invalid, parse_goal
 
@@ -213,7 +214,7 @@ def run_lifelong(
             )
             if outcome.success:
                 kb = outcome.kb
-            if outcome.status == "learned":
+            if outcome.status == JobOutcome.LEARNED:
                 versions += 1
             row = {
                 "index": index,
@@ -224,8 +225,8 @@ def run_lifelong(
                 "seed": run_seed,
                 "status": outcome.status,
                 "reached": bool(outcome.to_json()["reached"]),
-                "learned": outcome.status == "learned",
-                "solved_by_planning": outcome.status == "solved_by_planning",
+                "learned": outcome.status == JobOutcome.LEARNED,
+                "solved_by_planning": outcome.status == JobOutcome.SOLVED_BY_PLANNING,
                 "time_s": round(now() - t0, 3),
                 "explore_s": outcome.metrics.get("explore_time_s", 0.0),
                 "rechecks": len(outcome.checks),
@@ -298,7 +299,9 @@ def run_lifelong(
     if separate:
         report["separate"] = separate_rows
         report["separate_explore_s"] = round(sum(r["time_s"] for r in separate_rows), 3)
-        report["separate_solved"] = sum(r["status"] != "not_learned" for r in separate_rows)
+        report["separate_solved"] = sum(
+            r["status"] != JobOutcome.NOT_LEARNED for r in separate_rows
+        )
         if report["separate_explore_s"]:
             report["first_pass_over_separate"] = round(
                 report["first_pass_explore_s"] / report["separate_explore_s"], 3
@@ -381,10 +384,10 @@ def figure(rows: Sequence[dict[str, Any]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     colours = {
-        "learned": "#2a7ab0",
-        "solved_by_planning": "#3c9d5d",
-        "not_learned": "#c0392b",
-        "cancelled": "#999999",
+        JobOutcome.LEARNED: "#2a7ab0",
+        JobOutcome.SOLVED_BY_PLANNING: "#3c9d5d",
+        JobOutcome.NOT_LEARNED: "#c0392b",
+        JobOutcome.CANCELLED: "#999999",
     }
     fig, ax = plt.subplots(figsize=(max(6.0, 0.35 * len(rows)), 3.6))
     xs = [r["index"] for r in rows]

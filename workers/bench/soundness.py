@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from domains_store.model import KnowledgeBase, Literal
+from domains_store.outcomes import JobOutcome
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +88,7 @@ def learn(
         outcome = run_goal(kb, world, request, scene_kb=scene_kb)
     finally:
         world.close()
-    if outcome.status not in ("learned", "solved_by_planning"):
+    if outcome.status not in (JobOutcome.LEARNED, JobOutcome.SOLVED_BY_PLANNING):
         log.warning("%s: %s (%s)", scenario_id, outcome.status, outcome.message)
         return None
     return outcome.kb

@@ -24,6 +24,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from domains_store.model import GoalRecord, KnowledgeBase, Literal
+from domains_store.outcomes import JobOutcome
 from workers.bench.lifelong import CurriculumGoal, run_lifelong
 
 log = logging.getLogger(__name__)
@@ -187,7 +188,7 @@ def run_transfer(
     within = sum(
         1
         for v in conj_learned.values()
-        if v["status"] == "learned" and v["time_s"] <= conjunction_budget_s
+        if v["status"] == JobOutcome.LEARNED and v["time_s"] <= conjunction_budget_s
     )
     versions = 1 + int(lifelong["learned"]) + int(report_p.changed)
     return {
@@ -206,7 +207,7 @@ def run_transfer(
         "practice_by_action": {p.action: round(p.time_s, 3) for p in report_p.actions},
         "practice": report_p.to_json(),
         "separate_s": round(sum(v["time_s"] for v in alone.values()), 3) if separate else None,
-        "separate_learned": sum(v["status"] == "learned" for v in alone.values())
+        "separate_learned": sum(v["status"] == JobOutcome.LEARNED for v in alone.values())
         if separate
         else None,
         "versions": versions,

@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 
 from domains_store.model import GoalRecord, KnowledgeBase
+from domains_store.outcomes import JobOutcome
 from workers.explore.context import Cancelled
 from workers.explore.goal import SUCCESS, Demonstration, GoalOutcome, GoalRequest
 from workers.explore.goal_run import GoalRun, keep_both
@@ -134,7 +135,7 @@ def run_goal(
             metrics["plan_length"] = len(first.steps)
             return finish(
                 GoalOutcome(
-                    "solved_by_planning",
+                    JobOutcome.SOLVED_BY_PLANNING,
                     knowledge.with_goal(GoalRecord(request.goal, request.variant, "planned")),
                     list(first.steps),
                     message="reached by planning",
@@ -164,7 +165,7 @@ def run_goal(
         )
         return finish(method_runner(request.method)(run))
     except Cancelled:
-        return finish(GoalOutcome("cancelled", knowledge, message="cancelled"))
+        return finish(GoalOutcome(JobOutcome.CANCELLED, knowledge, message="cancelled"))
 
 
 def refine_from_failure(

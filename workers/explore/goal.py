@@ -9,6 +9,7 @@ from typing import Any
 from domains_store.defaults import DEFAULT_BUDGET_S, DEFAULT_CLOCK, DEFAULT_L_MAX
 from domains_store.methods import DEFAULT_METHOD
 from domains_store.model import KnowledgeBase, Literal
+from domains_store.outcomes import JobOutcome
 from domains_store.validation import check_demonstration
 from workers.explore.config import ExplorerConfig
 from workers.explore.phase import KeyAction
@@ -77,14 +78,14 @@ class GoalRequest:
 
 
 #: The outcomes that count as success.
-SUCCESS = ("solved_by_planning", "learned", "reached_by_search")
+SUCCESS = (JobOutcome.SOLVED_BY_PLANNING, JobOutcome.LEARNED, JobOutcome.REACHED_BY_SEARCH)
 
 
 @dataclass
 class GoalOutcome:
     """What happened to a goal (see the module docstring for `status`)."""
 
-    status: str
+    status: JobOutcome
     kb: KnowledgeBase
     plan: list[tuple[str, ...]] = field(default_factory=list)
     new_actions: list[str] = field(default_factory=list)
@@ -108,14 +109,14 @@ class GoalOutcome:
     @property
     def solved_by_planning_after(self) -> bool:
         """True if the kept knowledge reaches the goal by planning alone."""
-        return self.status in ("solved_by_planning", "learned")
+        return self.status in (JobOutcome.SOLVED_BY_PLANNING, JobOutcome.LEARNED)
 
     def to_json(self) -> dict[str, object]:
         return {
             "status": self.status,
             "success": self.success,
             "reached": self.reached or self.status in SUCCESS,
-            "learned": self.status == "learned",
+            "learned": self.status == JobOutcome.LEARNED,
             "plan": [list(s) for s in self.plan],
             "new_actions": self.new_actions,
             "changed_actions": self.changed_actions,

@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 from domains_store.model import GoalRecord, KnowledgeBase, Literal, MetaAction, MetaStep
+from domains_store.outcomes import JobOutcome
 from workers.explore.config import ExplorerConfig, preset
 from workers.explore.context import EventSink, ExplorationContext, clock_named
 from workers.explore.explorer import Explorer
@@ -429,7 +430,7 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
         for r in run.protected:  # verified with it: recorded with it
             learned = learned.with_goal(r)
         return GoalOutcome(
-            "learned",
+            JobOutcome.LEARNED,
             run.verifier.stamp(learned.with_goal(run.record)),
             list(final.steps),
             new_actions,
@@ -445,7 +446,10 @@ def explore_goal(run: GoalRun) -> GoalOutcome:
     if run.rejections:
         why += f"; {len(run.rejections)} found but not verified, first: {run.rejections[0]}"
     return GoalOutcome(
-        "not_learned", knowledge, message=f"case {case}: {why}{parts_said()}", reached=reached
+        JobOutcome.NOT_LEARNED,
+        knowledge,
+        message=f"case {case}: {why}{parts_said()}",
+        reached=reached,
     )
 
 

@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING
 
 from domains_store.defaults import DEFAULT_CLOCK
 from domains_store.model import Action, Atom, KnowledgeBase, Literal, Position
+from domains_store.outcomes import JobOutcome
 from scenarios.vocabulary import SceneVocabulary
 from workers.execution import execute_step, goal_holds
 from workers.explore.context import Cancelled, Clock, EventSink, Progress, clock_named
@@ -790,7 +791,11 @@ def search_mcts(run: GoalRun) -> GoalOutcome:
         metrics["time_to_success_s"] = round(res.time_s, 4)
         msg = f"case {case}: MCTS reached the goal in {len(sequence)} steps"
         return GoalOutcome(
-            "reached_by_search", run.knowledge, message=msg, sequence=sequence, reached=True
+            JobOutcome.REACHED_BY_SEARCH,
+            run.knowledge,
+            message=msg,
+            sequence=sequence,
+            reached=True,
         )
     msg = f"case {case}: MCTS did not reach the goal ({res.stop_reason}, {res.time_s:.0f} s)"
-    return GoalOutcome("not_learned", run.knowledge, message=msg)
+    return GoalOutcome(JobOutcome.NOT_LEARNED, run.knowledge, message=msg)
