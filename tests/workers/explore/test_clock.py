@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 
 import pytest
@@ -24,10 +23,19 @@ def test_the_clock_names_are_the_defaults_table() -> None:
 
 
 def test_cpu_seconds_do_not_pass_while_the_run_waits() -> None:
-    wall, cpu = Clock(), Clock(cpu_seconds)
-    time.sleep(0.3)
-    assert wall.elapsed() >= 0.3
-    assert cpu.elapsed() < 0.15, "sleeping is no work"
+    # in a process of its own: the suite's process has threads of other tests (a session
+    # client's reconciler) whose work its CPU clock would count
+    code = (
+        "import time\n"
+        "from workers.explore.context import Clock, cpu_seconds\n"
+        "wall, cpu = Clock(), Clock(cpu_seconds)\n"
+        "time.sleep(0.3)\n"
+        "print(wall.elapsed(), cpu.elapsed())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    wall, cpu = (float(x) for x in out.stdout.split())
+    assert wall >= 0.3
+    assert cpu < 0.15, "sleeping is no work"
 
 
 def test_cpu_seconds_count_the_children_that_ended() -> None:
