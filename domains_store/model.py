@@ -719,6 +719,18 @@ class KnowledgeBase:
         }
         return tuple(sorted(out))
 
+    @functools.cached_property
+    def _all_object_types(self) -> dict[str, tuple[str, ...]]:
+        return dict(self.all_objects())
+
+    def fits(self, obj: str, type_name: str) -> bool:
+        """True if one of `obj`'s types (see `all_objects`) is known to the domain's hierarchy
+        and is `type_name` or a subtype of it; False for an object (or constant) not listed."""
+        h = self.domain.hierarchy
+        return any(
+            h.known(t) and h.is_subtype(t, type_name) for t in self._all_object_types.get(obj, ())
+        )
+
     def all_objects(self) -> Iterator[tuple[str, tuple[str, ...]]]:
         """Domain constants then objects, each with its types."""
         seen: set[str] = set()

@@ -67,7 +67,7 @@ def parse_goal(text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
             types = objects.get(arg)
             if types is None:
                 raise Invalid(f"goal: unknown object {arg!r} in {lit}")
-            if not any(h.known(t) and h.is_subtype(t, p.type) for t in types):
+            if not kb.fits(arg, p.type):
                 raise Invalid(
                     f"goal: object {arg!r} is {a(shown_types(types, h))}, but {pred.name} "
                     f"needs {a(p.type)} there"
@@ -115,7 +115,7 @@ def check_demonstration(
             types = objects.get(value)
             if types is None:
                 raise Invalid(f"parameters[{i}]: unknown object {value!r}")
-            if not any(h.known(t) and h.is_subtype(t, p.type) for t in types):
+            if not kb.fits(value, p.type):
                 raise Invalid(
                     f"parameters[{i}]: object {value!r} is {a(shown_types(types, h))}, but "
                     f"{skill} needs {a(p.type)} for {key!r}"

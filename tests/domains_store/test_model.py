@@ -124,6 +124,14 @@ def test_objects_of_type_follows_hierarchy_and_multi_types() -> None:
     assert kb.objects_of_type("robot") == ("robot1",)
 
 
+def test_an_object_fits_a_type_it_has_or_descends_from() -> None:
+    kb = sample_kb()
+    assert kb.fits("cube1", "item") and kb.fits("cube1", "item-cube1-1")
+    assert not kb.fits("container1", "item-cube1-1")
+    assert kb.fits("robot1", "robot"), "a domain constant, with its declared type"
+    assert not kb.fits("nothing", "item") and not kb.fits("cube1", "no-such-type")
+
+
 def test_invalid_names_never_enter_the_model() -> None:
     for bad in ("Cube", "1x", "a b", "x)", "(", "", "a;b"):
         with pytest.raises(InvalidName):

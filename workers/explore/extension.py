@@ -265,13 +265,11 @@ def generalize_action(
     domain = kb.domain
     action = domain.action(step.action)
     binding = action.binding(step.args)
-    h = domain.hierarchy
     for p in action.parameters:
         obj = binding[p.name]
         if vocabulary.is_position_type(domain, p.type):
             continue
-        types = dict(kb.all_objects()).get(obj, ())
-        if not any(h.known(t) and h.is_subtype(t, p.type) for t in types):
+        if not kb.fits(obj, p.type):
             kb = kb.with_object_types(obj, [p.type])
     inverse = {v: k for k, v in binding.items()}
     lifted = [

@@ -93,12 +93,10 @@ def _rebind(
     if not lifted_unmet:
         return step
     involved = [lit for lit in action.preconditions if any(a in free for a in lit.atom.args)]
-    object_types = dict(kb.all_objects())
-    h = kb.domain.hierarchy
     ptype = {p.name: p.type for p in action.parameters}
 
     def typed(var: str, value: str) -> bool:
-        return any(h.known(t) and h.is_subtype(t, ptype[var]) for t in object_types.get(value, ()))
+        return kb.fits(value, ptype[var])
 
     # Candidate values of each free parameter: what the positive unmet literals can match in
     # the state, newest first.

@@ -23,20 +23,11 @@ def _relevant_atoms(
     kb: KnowledgeBase, objects: tuple[str, ...], predicates: tuple[str, ...]
 ) -> tuple[Atom, ...]:
     allowed = set(predicates)
-    types = dict(kb.all_objects())
-    h = kb.domain.hierarchy
     out: list[Atom] = []
     for pred in kb.domain.predicates:
         if allowed and pred.name not in allowed:
             continue
-        domains = [
-            [
-                o
-                for o in objects
-                if any(h.known(t) and h.is_subtype(t, p.type) for t in types.get(o, ()))
-            ]
-            for p in pred.params
-        ]
+        domains = [[o for o in objects if kb.fits(o, p.type)] for p in pred.params]
         out.extend(Atom(pred.name, tuple(args)) for args in itertools.product(*domains))
     return tuple(sorted(out))
 
