@@ -102,15 +102,20 @@ def run_transfer(
             if compatible(a.goal, b.goal)
         ][:max_conjunctions]
 
-        def by_planning(knowledge: KnowledgeBase, goal: tuple[Literal, ...]) -> bool:
+        #: why planning missed a goal, by stage and goal (no plan, or the step that failed)
+        missed: dict[tuple[str, str], str] = {}
+
+        def by_planning(knowledge: KnowledgeBase, goal: tuple[Literal, ...], stage: str) -> bool:
             run = plan_and_execute(
                 knowledge.on_scene_objects(skb), world, goal, planner, initial, volatile
             )
             world.restore(initial)
+            if not run.reached:
+                missed[(stage, _text(goal))] = run.message or run.outcome
             return run.reached
 
-        before = {_text(g): by_planning(kb, g) for g in siblings}
-        conj_before = {_text(g): by_planning(kb, g) for g in conjunctions}
+        before = {_text(g): by_planning(kb, g, "before") for g in siblings}
+        conj_before = {_text(g): by_planning(kb, g, "before") for g in conjunctions}
         for g, ok in before.items():
             row(stage="sibling-before", goal=g, by_planning=ok)
         for g, ok in conj_before.items():
@@ -175,10 +180,12 @@ def run_transfer(
         )
         practice_total = now() - t0
         practised = report_p.kb
-        after = {_text(g): by_planning(practised, g) for g in siblings}
-        conj_after = {_text(g): by_planning(practised, g) for g in conjunctions}
+        after = {_text(g): by_planning(practised, g, "after") for g in siblings}
+        conj_after = {_text(g): by_planning(practised, g, "after") for g in conjunctions}
         for g, ok in after.items():
             row(stage="sibling-after", goal=g, by_planning=ok)
+        for g, ok in conj_after.items():
+            row(stage="conjunction-after", goal=g, by_planning=ok)
     finally:
         pool.close()
         planner.close()
@@ -215,7 +222,13 @@ def run_transfer(
         "wall_s": round(time.perf_counter() - t_all, 3),
         "goals": {
             "siblings": [
-                {"goal": g, "before": before[g], "after": after[g], **alone.get(g, {})}
+                {
+                    "goal": g,
+                    "before": before[g],
+                    "after": after[g],
+                    **_why(missed, g),
+                    **alone.get(g, {}),
+                }
                 for g in before
             ],
             "conjunctions": [
@@ -223,6 +236,7 @@ def run_transfer(
                     "goal": g,
                     "before": conj_before[g],
                     "after": conj_after[g],
+                    **_why(missed, g),
                     **conj_learned.get(g, {}),
                 }
                 for g in conj_before
@@ -231,4 +245,13 @@ def run_transfer(
         "final_kb": practised,
         "records": [str(r) for r in practised.goals],
         "recorded_before": [str(GoalRecord(r.goal, r.variant)) for r in kb.goals],
+    }
+
+
+def _why(missed: dict[tuple[str, str], str], goal: str) -> dict[str, str]:
+    """`why_before` / `why_after`: what planning missed `goal` on, where it did."""
+    return {
+        f"why_{stage}": missed[(stage, goal)]
+        for stage in ("before", "after")
+        if (stage, goal) in missed
     }
