@@ -9,7 +9,9 @@ import shutil
 import stat
 import tarfile
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path, PurePosixPath
 from typing import IO
 from xml.etree import ElementTree
@@ -124,15 +126,11 @@ def _unpack_zip(data: bytes, target: Path, limits: Limits) -> None:
             mode = info.external_attr >> 16
             if stat.S_ISLNK(mode):
                 raise BundleError(f"{info.filename}: links are not taken")
-        paths = [_member_path(i.filename) for i in infos]
-        strip = _strip_top(paths)
-        budget = [limits.unpacked_bytes]
-        for n, (info, path) in enumerate(zip(infos, paths, strict=True), 1):
-            _check_entry(path, n, limits)
-            dst = target.joinpath(*path.parts[strip:])
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            with archive.open(info) as src:
-                _copy_limited(src, dst, budget)
+        _write_members(
+            target,
+            [(_member_path(i.filename), partial(archive.open, i)) for i in infos],
+            limits,
+        )
 
 
 def _unpack_tar(data: bytes, target: Path, limits: Limits) -> None:
@@ -152,18 +150,34 @@ def _unpack_tar(data: bytes, target: Path, limits: Limits) -> None:
             if not m.isfile():
                 raise BundleError(f"{m.name}: links and special files are not taken")
             files.append(m)
-        paths = [_member_path(m.name) for m in files]
-        strip = _strip_top(paths)
-        budget = [limits.unpacked_bytes]
-        for n, (member, path) in enumerate(zip(files, paths, strict=True), 1):
-            _check_entry(path, n, limits)
-            dst = target.joinpath(*path.parts[strip:])
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            src = archive.extractfile(member)
-            if src is None:
-                raise BundleError(f"{member.name}: cannot be read")
-            with src:
-                _copy_limited(src, dst, budget)
+        _write_members(
+            target,
+            [(_member_path(m.name), partial(_tar_file, archive, m)) for m in files],
+            limits,
+        )
+
+
+def _tar_file(archive: tarfile.TarFile, member: tarfile.TarInfo) -> IO[bytes]:
+    src = archive.extractfile(member)
+    if src is None:
+        raise BundleError(f"{member.name}: cannot be read")
+    return src
+
+
+def _write_members(
+    target: Path, members: list[tuple[PurePosixPath, Callable[[], IO[bytes]]]], limits: Limits
+) -> None:
+    """Write each archive member (its path in the archive, how to open it) under `target`,
+    without the top folder they share, each checked (`_check_entry`) and all within the
+    unpacked-size budget."""
+    strip = _strip_top([path for path, _ in members])
+    budget = [limits.unpacked_bytes]
+    for n, (path, open_member) in enumerate(members, 1):
+        _check_entry(path, n, limits)
+        dst = target.joinpath(*path.parts[strip:])
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        with open_member() as src:
+            _copy_limited(src, dst, budget)
 
 
 def check_urdfs(folder: Path) -> None:
