@@ -44,6 +44,9 @@ class Entity:
     nav_min_dist: float
     joint: int | None = None
     travel: float = 0.0
+    #: an open-top container's wall thickness (None for everything else): its inside is a
+    #: receptacle (`predicates.container_bin`)
+    wall: float | None = None
 
     @property
     def is_part(self) -> bool:
@@ -173,7 +176,15 @@ def build(
         part_links = {p.link for p in parts}
         own = tuple(link for link in range(-1, n) if link not in part_links)
         entities[spec.name] = Entity(
-            spec.name, body, -1, own, spec.grasps, spec.fixed, spec.nav_angle, spec.nav_min_dist
+            spec.name,
+            body,
+            -1,
+            own,
+            spec.grasps,
+            spec.fixed,
+            spec.nav_angle,
+            spec.nav_min_dist,
+            wall=spec.wall if spec.model == "container" else None,
         )
         for p in parts:
             entities[p.name] = p

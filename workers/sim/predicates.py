@@ -32,6 +32,23 @@ def drawer_bin(core: SimCore, e: Entity) -> AABB:
     return (x0, y0 + HANDLE_STANDOFF + HANDLE_RADIUS + DRAWER_FRONT, z0), hi
 
 
+#: How far a place's position stays inside a container's walls (m): about a small object's
+#: half width, so that the object set down there is within the walls
+CONTAINER_SIDE = 0.03
+
+
+def container_bin(core: SimCore, e: Entity) -> AABB | None:
+    """An open-top container's inside: its AABB inside its walls (by `CONTAINER_SIDE` more),
+    above its floor. None for an entity that is not a container, or one too small for that."""
+    if e.wall is None:
+        return None
+    (x0, y0, z0), (x1, y1, z1) = core.aabb(e)
+    side = e.wall + CONTAINER_SIDE
+    if x1 - x0 <= 2 * side or y1 - y0 <= 2 * side:
+        return None
+    return (x0 + side, y0 + side, z0 + e.wall), (x1 - side, y1 - side, z1)
+
+
 def open_bin(core: SimCore, e: Entity) -> AABB | None:
     """The part of a drawer's bin pulled out in front of its body (the cupboard's corpus),
     inside its side walls: where a place puts things into the drawer. None while less than

@@ -16,7 +16,7 @@ from domains_store.model import Atom, Domain, HiddenValue, Position
 from workers import work
 from workers.sim.core import AABB, Held, SimCore
 from workers.sim.png import write_png
-from workers.sim.predicates import ROBOT, Groundings, open_bin
+from workers.sim.predicates import ROBOT, Groundings, container_bin, open_bin
 from workers.sim.skills.common import SkillCall
 from workers.sim.skills.registry import get_skill
 from workers.world import Arg, ContinuousParam, ExecResult, GeometricWorld
@@ -246,10 +246,11 @@ class SimWorld(GeometricWorld):
         return self.core.aabb(self.core.entity(entity))
 
     def receptacle(self, entity: str) -> AABB | None:
-        """An open drawer's bin as far as it is pulled out of the cupboard (`open_bin`); None
-        for a closed drawer and any other entity."""
+        """An open drawer's bin as far as it is pulled out of the cupboard (`open_bin`), or an
+        open-top container's inside (`container_bin`); None for a closed drawer and any other
+        entity."""
         e = self.core.entity(entity)
-        return open_bin(self.core, e) if e.is_part else None
+        return open_bin(self.core, e) if e.is_part else container_bin(self.core, e)
 
     @property
     def arm_base_z(self) -> float:

@@ -188,6 +188,52 @@ def test_a_position_drawn_in_an_open_drawer_lets_a_place_put_the_cube_inside(sce
     world.restore(start)
 
 
+def test_a_position_drawn_around_a_container_lets_a_place_put_the_cube_inside(scene) -> None:  # type: ignore[no-untyped-def]
+    world, kb, _ = scene
+    start = world.save()
+    ctx = ExplorationContext(kb, world, make_planner(), (), random.Random(0), start, _CONFIG)
+    for skill, args in [
+        ("nav-in-reach", ["origin", "lid1", "grasp0", "robot1"]),
+        ("grasp", ["lid1", "grasp0", "robot1"]),
+    ]:
+        assert world.execute(skill, args).success, skill
+    (x0, y0, z0), (x1, y1, _) = world.bounding_box("container1")
+    drawn = [sample_position(ctx.sampler, ["container1"], 0.1) for _ in range(20)]
+    # inside the walls, not the box inflated by 0.1 m on every side (10 of 40 places inside)
+    assert all(
+        p is not None and x0 < p.xyz[0] < x1 and y0 < p.xyz[1] < y1 and p.xyz[2] > z0 - 0.1
+        for p in drawn
+    )
+    # the lid set down beside, the cube grasped: a place at a drawn position puts it inside
+    beside = Position("p-beside", (3.0, -0.2, 0.70))
+    world.add_position(beside)
+    for skill, args in [
+        ("nav-in-reach", ["lid1", "p-beside", "grasp0", "robot1"]),
+        ("place", ["lid1", "p-beside", "grasp0", "robot1"]),
+        ("nav-in-reach", ["p-beside", "cube1", "grasp0", "robot1"]),
+        ("grasp", ["cube1", "grasp0", "robot1"]),
+    ]:
+        assert world.execute(skill, args).success, skill
+    ready = world.save()
+    inside = 0
+    for p in drawn[:4]:
+        assert p is not None
+        world.restore(ready)
+        world.add_position(p)
+        ok = all(
+            world.execute(skill, args).success
+            for skill, args in [
+                ("nav-in-reach", ["cube1", p.name, "grasp0", "robot1"]),
+                ("place", ["cube1", p.name, "grasp0", "robot1"]),
+            ]
+        )
+        inside += ok and world.holds(Atom("inside", ("container1", "cube1")))
+        world.remove_position(p.name)
+    assert inside == 4, f"{inside} of 4 places put the cube into the container"
+    world.remove_position("p-beside")
+    world.restore(start)
+
+
 def test_observation_can_leave_out_volatile_predicates(scene) -> None:  # type: ignore[no-untyped-def]
     world, kb, _ = scene
     start = world.save()
