@@ -26,11 +26,19 @@ from rq.command import send_stop_job_command
 from rq.job import Job as RQJob
 from rq.serializers import JSONSerializer
 from rq.utils import utcparse
-from sqlalchemy import select, tuple_, update
+from sqlalchemy import select, tuple_
 
 from app.state import Services
 from domains_store.db.engine import aware
-from domains_store.db.lifecycle import end_event, finish
+from domains_store.db.lifecycle import (
+    attempt_rq_id,
+    declare_lost,
+    end_event,
+    fail,
+    finish,
+    renew_rq_id,
+    retries_left,
+)
 from domains_store.db.models import Job, JobStatus, utcnow
 from domains_store.db.queue import BACKGROUND_KINDS, JobSpec, enqueue_job, enqueue_jobs
 from domains_store.outcomes import JobOutcome
@@ -81,23 +89,18 @@ def reconcile_once(services: Services) -> dict[str, int]:
             silent = (now - beat).total_seconds()
             if silent <= s.lost_after_s:
                 continue
-            if job.attempts < s.max_attempts and not job.cancel_requested:
-                rq_id = f"{job.id}-a{job.attempts + 1}"
-                res = session.execute(
-                    update(Job)
-                    .where(Job.id == job.id, Job.status == JobStatus.RUNNING.value)
-                    .where(Job.heartbeat_at == job.heartbeat_at)
-                    .values(status=JobStatus.QUEUED.value, rq_id=rq_id, worker=None)
-                )
+            if retries_left(job, s.max_attempts):
+                rq_id = attempt_rq_id(job.id, job.attempts)
+                moved = declare_lost(session, job.id, rq_id, heartbeat_at=job.heartbeat_at)
                 session.commit()
-                if getattr(res, "rowcount", 0):
+                if moved:
                     enqueue_job(services.queue_of(job.kind), job.id, rq_id, job.timeout_s)
                     services.publish(job.id, {"type": "status", "status": "requeued"})
                     log.warning("job %s: worker lost, re-queued as %s", job.id, rq_id)
                     counts["lost_requeued"] += 1
                 continue
             error = f"worker lost: no heartbeat for {silent:.0f} s (attempt {job.attempts})"
-            if finish(session, job.id, JobStatus.FAILED, error=error):
+            if fail(session, job.id, error):
                 session.commit()
                 services.publish(job.id, end_event(JobStatus.FAILED, None, error))
                 log.warning("job %s: %s", job.id, error)
@@ -188,25 +191,21 @@ def _new_ids(services: Services, rows: list[Any]) -> list[JobSpec]:
     with services.sessions() as session:
         for r in rows:
             rq_id = requeue_id(r.id)
-            res = session.execute(
-                update(Job)
-                .where(Job.id == r.id, Job.status == JobStatus.QUEUED.value)
-                .where(Job.rq_id.is_(None) if r.rq_id is None else Job.rq_id == r.rq_id)
-                .values(rq_id=rq_id)
-            )
-            if getattr(res, "rowcount", 0):
+            if renew_rq_id(session, r.id, r.rq_id, rq_id):
                 specs.append(JobSpec(r.id, rq_id, r.timeout_s))
         session.commit()
     return specs
 
 
-class Reconciler:
-    """Runs `reconcile_once` every `reconcile_interval_s` on a daemon thread."""
+class _Ticker:
+    """Calls `tick` every `interval_s` on a daemon thread named `name` until stopped; a fault
+    of one tick (a database or Redis hiccup) is logged and the next tick tries again."""
 
-    def __init__(self, services: Services) -> None:
+    def __init__(self, services: Services, name: str, interval_s: float) -> None:
         self.services = services
+        self.interval_s = interval_s
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="reconciler", daemon=True)
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     def start(self) -> None:
         self._thread.start()
@@ -215,36 +214,35 @@ class Reconciler:
         self._stop.set()
         self._thread.join(timeout=10)
 
+    def tick(self) -> None:
+        raise NotImplementedError
+
     def _run(self) -> None:
-        while not self._stop.wait(self.services.settings.reconcile_interval_s):
+        while not self._stop.wait(self.interval_s):
             try:
-                reconcile_once(self.services)
+                self.tick()
             except Exception as exc:  # a database or Redis hiccup: try again next round
-                log.warning("reconciler: %s", exc)
+                log.warning("%s: %s", self._thread.name, exc)
 
 
-class WebhookSender:
+class Reconciler(_Ticker):
+    """Runs `reconcile_once` every `reconcile_interval_s` on a daemon thread."""
+
+    def __init__(self, services: Services) -> None:
+        super().__init__(services, "reconciler", services.settings.reconcile_interval_s)
+
+    def tick(self) -> None:
+        reconcile_once(self.services)
+
+
+class WebhookSender(_Ticker):
     """POSTs the webhooks' due deliveries (`domains_store.db.webhooks.deliver_due`) every
     `interval_s` on a daemon thread of its own, so a slow receiver never delays reconciling."""
 
     def __init__(self, services: Services, interval_s: float = 0.5) -> None:
-        self.services = services
-        self.interval_s = interval_s
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="webhooks", daemon=True)
+        super().__init__(services, "webhooks", interval_s)
 
-    def start(self) -> None:
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=10)
-
-    def _run(self) -> None:
+    def tick(self) -> None:
         from domains_store.db.webhooks import deliver_due
 
-        while not self._stop.wait(self.interval_s):
-            try:
-                deliver_due(self.services.sessions)
-            except Exception as exc:  # the database is away: next round
-                log.warning("webhooks: %s", exc)
+        deliver_due(self.services.sessions)

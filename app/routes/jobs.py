@@ -12,7 +12,6 @@ from typing import Annotated
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
-from sqlalchemy import update
 from sqlalchemy.orm import Session
 
 from app.auth import actor
@@ -22,8 +21,8 @@ from app.events import markdown as event_table
 from app.schemas import JobOut, JobOutcomeName, JobPage, JobStatusName
 from app.state import Services
 from app.streams import StreamRefused, Subscriber
-from domains_store.db.lifecycle import end_event, finish
-from domains_store.db.models import TERMINAL, Job, JobStatus, utcnow
+from domains_store.db.lifecycle import cancel, end_event
+from domains_store.db.models import TERMINAL, Job, JobStatus
 from domains_store.db.store import find_jobs
 from domains_store.names import NAME_PATTERN
 from domains_store.outcomes import JobKind, JobOutcome
@@ -130,15 +129,8 @@ def cancel_job(
     job = _get(session, job_id)
     if job.status in TERMINAL:
         raise HTTPException(409, f"job {job_id} already {job.status}")
-    session.execute(
-        update(Job)
-        .where(Job.id == job_id)
-        .values(cancel_requested=True, cancel_requested_at=utcnow(), cancelled_by=actor(request))
-    )
     dropped = {"outcome": JobOutcome.CANCELLED, "message": "cancelled before it started"}
-    moved = finish(
-        session, job_id, JobStatus.CANCELLED, from_statuses=(JobStatus.QUEUED,), result=dropped
-    )
+    moved = bool(cancel(session, [job_id], by=actor(request), result=dropped))
     session.commit()
     if moved:
         try:

@@ -5,7 +5,6 @@ here, below the API and the workers, since a worker makes them after a commit.""
 from __future__ import annotations
 
 import logging
-import uuid
 from typing import Any
 
 from redis.exceptions import RedisError
@@ -13,7 +12,8 @@ from rq import Queue
 from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session, sessionmaker
 
-from domains_store.db.models import Job, JobStatus, utcnow
+from domains_store.db.lifecycle import create, queued_job
+from domains_store.db.models import Job
 from domains_store.db.queue import enqueue_job
 from domains_store.outcomes import JobKind
 from domains_store.settings import Settings
@@ -33,25 +33,23 @@ def certify_request(domain: str, scene: str, number: int, settings: Settings) ->
     }
 
 
-def certify_job(domain: str, scene: str, number: int, settings: Settings) -> Job | None:
-    """The row of a queued `certify` job of version `number` (not added to a session), or None
-    if certification is off (METASKILL_CERTIFY_SAMPLES=0). A commit adds it in its own
-    transaction, so a version never lacks its certification job."""
+def certify_job(
+    domain: str, scene: str, number: int, settings: Settings, submitted_by: str | None = None
+) -> Job | None:
+    """The row of a queued `certify` job of version `number` (not added to a session; asked by
+    `submitted_by`, None: the service), or None if certification is off
+    (METASKILL_CERTIFY_SAMPLES=0). A commit adds it in its own transaction, so a version never
+    lacks its certification job."""
     if settings.certify_samples <= 0:
         return None
-    job_id = str(uuid.uuid4())
-    return Job(
-        id=job_id,
-        kind=JobKind.CERTIFY.value,
+    return queued_job(
+        kind=JobKind.CERTIFY,
         domain=domain,
         scene=scene,
-        status=JobStatus.QUEUED.value,
         request=certify_request(domain, scene, number, settings),
-        progress={},
         base_version=number,
         timeout_s=settings.certify_budget_s + settings.job_margin_s,
-        rq_id=job_id,
-        created_at=utcnow(),
+        submitted_by=submitted_by,
     )
 
 
@@ -62,34 +60,32 @@ def practice_job(
     actions: list[str],
     settings: Settings,
     budget_s: float | None = None,
+    submitted_by: str | None = None,
 ) -> Job | None:
     """The row of a queued `practice` job for the meta-actions `actions` version `number`
-    added or changed (not added to a session), `budget_s` seconds for each (default
-    METASKILL_PRACTICE_BUDGET_S); None if that is 0 (practice off) or nothing is named."""
+    added or changed (not added to a session; asked by `submitted_by`, None: the service),
+    `budget_s` seconds for each (default METASKILL_PRACTICE_BUDGET_S); None if that is 0
+    (practice off) or nothing is named."""
     budget = settings.practice_budget_s if budget_s is None else budget_s
     if budget <= 0 or not actions:
         return None
-    job_id = str(uuid.uuid4())
-    return Job(
-        id=job_id,
-        kind=JobKind.PRACTICE.value,
+    request = {
+        "domain": domain,
+        "scene": scene,
+        "version": number,
+        "actions": list(actions),
+        "budget_s": budget,
+        "seed": 0,
+        "goal": "",
+    }
+    return queued_job(
+        kind=JobKind.PRACTICE,
         domain=domain,
         scene=scene,
-        status=JobStatus.QUEUED.value,
-        request={
-            "domain": domain,
-            "scene": scene,
-            "version": number,
-            "actions": list(actions),
-            "budget_s": budget,
-            "seed": 0,
-            "goal": "",
-        },
-        progress={},
+        request=request,
         base_version=number,
         timeout_s=budget * len(actions) + settings.job_margin_s,
-        rq_id=job_id,
-        created_at=utcnow(),
+        submitted_by=submitted_by,
     )
 
 
@@ -115,14 +111,13 @@ def enqueue_certify(
     user; None: the service after a commit); its id, or None if
     certification is off (METASKILL_CERTIFY_SAMPLES=0) or it could not be stored. A job left
     queued in SQL but not on the queue is enqueued by the reconciler, as any other."""
-    job = certify_job(domain, scene, number, settings)
+    job = certify_job(domain, scene, number, settings, submitted_by)
     if job is None:
         return None
-    job.submitted_by = submitted_by
     job_id, timeout = job.id, job.timeout_s
     try:
         with sessions() as s:
-            s.add(job)
+            create(s, job)
             s.commit()
     except DBAPIError as exc:
         log.warning("could not record the certify job of %s v%d: %s", domain, number, exc)

@@ -114,7 +114,7 @@ def test_the_jobs_end_checks_the_limit_itself() -> None:
     import threading
     from types import SimpleNamespace
 
-    from workers.jobs import MemoryWatch
+    from workers.job_runtime import MemoryWatch
 
     def watch(limit_mb: int) -> MemoryWatch:
         ctx = SimpleNamespace(settings=SimpleNamespace(job_memory_mb=limit_mb))

@@ -22,7 +22,7 @@ from domains_store.db.models import Job, JobStatus, utcnow
 from domains_store.db.queue import JobSpec, enqueue_jobs
 from domains_store.settings import Settings
 from tests.app.conftest import Workers, free_port, fresh_database, new_domain, wait_job
-from workers import jobs as worker_jobs
+from workers import job_runtime
 
 
 @pytest.fixture(scope="module")
@@ -150,18 +150,18 @@ def test_jobs_lost_with_redis_run_once_after_reconcile(
 def test_claim_with_the_database_down_hands_the_job_back(
     quiet: Services, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(worker_jobs, "CLAIM_RETRY_S", (0.0,))
+    monkeypatch.setattr(job_runtime, "CLAIM_RETRY_S", (0.0,))
     dead = quiet.settings.model_copy(
         update={"database_url": f"postgresql+psycopg://postgres@127.0.0.1:{free_port()}/none"}
     )
     from domains_store.db import make_engine, make_sessionmaker
 
-    ctx = worker_jobs.Context(
+    ctx = job_runtime.Context(
         dead, make_sessionmaker(make_engine(dead.database_url or "")), quiet.redis, 0
     )
     job_id = str(uuid.uuid4())
     enqueue_jobs(quiet.queue, [JobSpec(str(uuid.uuid4()), "other", 60)])
-    assert worker_jobs._claim_or_hand_back(ctx, job_id) is None
+    assert job_runtime.claim_or_hand_back(ctx, job_id) is None
     first, *_rest = _queue_ids(quiet)
     assert first.startswith(job_id + "-h")  # at the front: it was the oldest
     copy: Any = RQJob.fetch(first, quiet.redis, serializer=quiet.queue.serializer)
