@@ -38,44 +38,38 @@ def _seed_jobs(database_url: str, domain: str, jobs: int, versions: int) -> str:
     """`jobs` finished jobs on `domain` (the newest one learned version `versions`); returns
     the newest job's id."""
     from domains_store.db import make_engine, make_sessionmaker
-    from domains_store.db.models import Job
+    from domains_store.db.lifecycle import add_finished
+    from domains_store.db.models import JobStatus
 
     engine = make_engine(database_url)
     sessions = make_sessionmaker(engine)
     t0 = datetime.now(UTC) - timedelta(seconds=jobs)
     newest = ""
     with sessions() as s:
-        rows = []
         for i in range(jobs):
             outcome = OUTCOMES[i % len(OUTCOMES)] if i < jobs - 1 else JobOutcome.LEARNED
-            job_id = str(uuid.uuid4())
-            newest = job_id
-            rows.append(
-                Job(
-                    id=job_id,
-                    kind=JobKind.GOAL.value,
-                    domain=domain,
-                    scene="pantry",
-                    status="failed" if outcome in (JobOutcome.NOT_LEARNED, None) else "succeeded",
-                    outcome=outcome.value if outcome else None,
-                    request={"goal": "(inside container1 cube1)", "method": "OFL", "budget_s": 60},
-                    progress={},
-                    result={
-                        "outcome": outcome.value if outcome else None,
-                        "message": "benchmark job",
-                        "plan": [["grasp", "cube1"], ["put-in", "cube1", "container1"]],
-                        "version": versions,
-                        "checks": [],
-                        "metrics": {"time_s": 1.0},
-                    },
-                    base_version=max(1, versions - 1),
-                    result_version=versions if outcome == JobOutcome.LEARNED else None,
-                    created_at=t0 + timedelta(seconds=i),
-                    started_at=t0 + timedelta(seconds=i),
-                    finished_at=t0 + timedelta(seconds=i + 1),
-                )
+            failed = outcome in (JobOutcome.NOT_LEARNED, None)
+            newest = add_finished(
+                s,
+                kind=JobKind.GOAL,
+                domain=domain,
+                scene="pantry",
+                status=JobStatus.FAILED if failed else JobStatus.SUCCEEDED,
+                outcome=outcome,
+                request={"goal": "(inside container1 cube1)", "method": "OFL", "budget_s": 60},
+                result={
+                    "outcome": outcome.value if outcome else None,
+                    "message": "benchmark job",
+                    "plan": [["grasp", "cube1"], ["put-in", "cube1", "container1"]],
+                    "version": versions,
+                    "checks": [],
+                    "metrics": {"time_s": 1.0},
+                },
+                base_version=max(1, versions - 1),
+                result_version=versions if outcome == JobOutcome.LEARNED else None,
+                started_at=t0 + timedelta(seconds=i),
+                finished_at=t0 + timedelta(seconds=i + 1),
             )
-        s.add_all(rows)
         s.commit()
     engine.dispose()
     return newest
