@@ -20,13 +20,12 @@ import logging
 import threading
 import uuid
 from datetime import datetime, timedelta
-from typing import Any
 
 from rq.command import send_stop_job_command
 from rq.job import Job as RQJob
 from rq.serializers import JSONSerializer
 from rq.utils import utcparse
-from sqlalchemy import select, tuple_
+from sqlalchemy import Row, select, tuple_
 
 from app.state import Services
 from domains_store.db.engine import aware
@@ -51,6 +50,9 @@ QUEUED_CHECK_AFTER_S = 15.0
 QUEUED_PAGE = 500
 #: an RQ job "started" this long ago whose SQL row is still queued never got claimed
 STARTED_GRACE_S = 30.0
+
+#: a queued job as `requeue_stray` reads it: id, RQ id, timeout, created, kind
+QueuedRow = Row[str, str | None, float, datetime, str]
 
 
 def requeue_id(job_id: str) -> str:
@@ -185,7 +187,7 @@ def requeue_stray(services: Services, now: datetime) -> int:
     return len(specs)
 
 
-def _new_ids(services: Services, rows: list[Any]) -> list[JobSpec]:
+def _new_ids(services: Services, rows: list[QueuedRow]) -> list[JobSpec]:
     """Give each job of `rows` that is still queued under the same RQ id a new one."""
     specs: list[JobSpec] = []
     with services.sessions() as session:
