@@ -29,6 +29,7 @@ from pydantic import (
 )
 
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
+from scenarios.yaml_load import load_yaml
 
 log = logging.getLogger(__name__)
 
@@ -191,7 +192,7 @@ def load_bundle(folder: Path) -> SceneInfo:
     name is its folder's, and every file it names exists inside the bundle."""
     spec = folder / "scene.yaml"
     try:
-        data = yaml.safe_load(spec.read_text(encoding="utf-8")) or {}
+        data = load_yaml(spec.read_text(encoding="utf-8")) or {}
     except OSError as exc:
         raise SceneBundleError(f"{spec}: {exc.strerror or exc}") from None
     except yaml.YAMLError as exc:

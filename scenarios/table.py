@@ -23,6 +23,7 @@ from domains_store.model import Position
 from domains_store.names import check_name
 from domains_store.pddl_parse import parse_literals
 from scenarios.catalog import SCENES_DIR, SceneBundleError, list_scenes, validation_text
+from scenarios.yaml_load import load_yaml
 
 #: the default table: the paper's scene's
 TABLE_FILE = SCENES_DIR / "rearrangement" / "scenarios.yaml"
@@ -138,7 +139,7 @@ def read_table(path: Path, scene: str | None = None) -> ScenarioTable:
     """The validated table in `path`, of scene `scene` (its `scene:` may be left out, and
     must be it if given); SceneBundleError naming the file and field otherwise."""
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        data = load_yaml(path.read_text(encoding="utf-8")) or {}
     except OSError as exc:
         raise SceneBundleError(f"{path}: {exc.strerror or exc}") from None
     except yaml.YAMLError as exc:

@@ -14,6 +14,7 @@ from pydantic import ValidationError
 
 from scenarios.catalog import SceneBundleError, SceneInfo, load_bundle, validation_text
 from scenarios.table import ScenarioTable, read_table
+from scenarios.yaml_load import load_yaml
 
 log = logging.getLogger(__name__)
 
@@ -131,10 +132,9 @@ def _knowledge(report: BundleReport, info: SceneInfo) -> bool:
 
 
 def _spec_error(info: SceneInfo, exc: ValidationError) -> str:
-    import yaml
 
     spec = info.folder / "scene.yaml"
-    return f"{spec}: {validation_text(exc, yaml.safe_load(spec.read_text(encoding='utf-8')))}"
+    return f"{spec}: {validation_text(exc, load_yaml(spec.read_text(encoding='utf-8')))}"
 
 
 def _physics(
