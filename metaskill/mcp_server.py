@@ -11,6 +11,7 @@ token lets the API do.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import httpx
@@ -32,13 +33,28 @@ class ServiceError(RuntimeError):
     """The service answered with an error (its status and words)."""
 
 
+#: a call of the service: (method, path, httpx request arguments) -> JSON or text
+Call = Callable[..., Any]
+
+
 def build_server(
     url: str, token: str | None = None, *, host: str = "127.0.0.1", port: int = 8765
 ) -> FastMCP:
     """An MCP server whose tools call the metaskill service at `url`."""
+    server = FastMCP("metaskill", instructions=INSTRUCTIONS, host=host, port=port)
+    call = service_caller(url, token)
+    _add_goal_tools(server, call)
+    _add_job_tools(server, call)
+    _add_domain_tools(server, call)
+    return server
+
+
+def service_caller(url: str, token: str | None) -> Call:
+    """`call(method, path, **kwargs)`: one request to the service at `url` (with `token` as
+    its bearer token), answering the JSON or the text of the response; ServiceError with the
+    status and the service's words if it answers with an error."""
     base = url.rstrip("/")
     headers = {"Authorization": f"Bearer {token}"} if token else {}
-    server = FastMCP("metaskill", instructions=INSTRUCTIONS, host=host, port=port)
 
     def call(method: str, path: str, **kwargs: Any) -> Any:
         with httpx.Client(base_url=base, headers=headers, timeout=30) as client:
@@ -52,6 +68,13 @@ def build_server(
         if r.headers.get("content-type", "").startswith("application/json"):
             return r.json()
         return r.text
+
+    return call
+
+
+def _add_goal_tools(server: FastMCP, call: Call) -> None:
+    """The tools that say what goals may name and submit them: list_scenes, submit_goal,
+    submit_demonstration."""
 
     @server.tool()
     def list_scenes() -> dict[str, Any]:
@@ -125,6 +148,10 @@ def build_server(
         out: dict[str, Any] = call("POST", "/demonstrations", json=body)
         return out
 
+
+def _add_job_tools(server: FastMCP, call: Call) -> None:
+    """The tools that follow and cancel a job: get_job, cancel_job."""
+
     @server.tool()
     def get_job(job_id: str, wait_s: float = 0.0) -> dict[str, Any]:
         """A job's status, outcome and result (message, plan, the version it stored); with
@@ -153,6 +180,11 @@ def build_server(
         """Cancel a queued or running job."""
         job = call("POST", f"/jobs/{job_id}/cancel")
         return {"id": job["id"], "status": job["status"]}
+
+
+def _add_domain_tools(server: FastMCP, call: Call) -> None:
+    """The tools that read what was learned: list_domains, list_versions, get_pddl,
+    diff_versions."""
 
     @server.tool()
     def list_domains() -> list[dict[str, Any]]:
@@ -185,5 +217,3 @@ def build_server(
         unified diff of the PDDL."""
         d = call("GET", f"/domains/{domain}/diff", params={"from": from_version, "to": to_version})
         return {"summary": d["changes"].get("summary", []), "unified": d["unified"]}
-
-    return server
