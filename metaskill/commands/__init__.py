@@ -1,21 +1,7 @@
-"""Command groups of the `metaskill` CLI, one module per area, each with `register(app, bench)`.
+"""Command groups of the `metaskill` CLI, one module per area, each with a module-level Typer
+app of its commands (`app`) and of its benchmarks (`bench_app`, under `metaskill bench`);
+`metaskill.cli` composes them. Options several commands share are defined once, in
+`metaskill.commands.options`.
 
 Modules import their heavy dependencies inside the commands, so `metaskill --help` stays fast.
 """
-
-#: Modules under `metaskill.commands` whose `register` the CLI calls, in order.
-COMMAND_MODULES: tuple[str, ...] = (
-    "explore",
-    "sim",
-    "scene_tools",
-    "export",
-    "scenes",
-    "service",
-    "lifelong",
-    "soundness",
-    "practice",
-    "mcp",
-    "users",
-    "bench_portfolio",
-    "bench_ui",
-)

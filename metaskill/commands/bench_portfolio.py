@@ -15,6 +15,8 @@ from typing import Annotated, Any
 import typer
 
 from metaskill.cli_common import emit, fail, say
+from metaskill.commands import resolve
+from metaskill.commands.options import JsonOpt, ScenarioIdsOpt, ShortClockOpt
 
 
 def _run(args: list[str], timeout_s: float) -> tuple[float, bool]:
@@ -84,50 +86,46 @@ def portfolio_bench(
     return report
 
 
-def register(app: typer.Typer, bench_app: typer.Typer) -> None:
-    @bench_app.command("portfolio")
-    def bench_portfolio(
-        scenarios: Annotated[str, typer.Option(help="Comma-separated scenario ids.")] = "b,c1",
-        k: Annotated[str, typer.Option("--k", help="Portfolio sizes, e.g. 1,2.")] = "1,2",
-        runs: Annotated[int, typer.Option(help="Portfolios per size.", min=1)] = 5,
-        budget: Annotated[float, typer.Option(help="Seconds per run.", min=1.0)] = 120.0,
-        method: Annotated[str, typer.Option(help="Exploration method.")] = "OFL",
-        clock: Annotated[str, typer.Option(help="What --budget counts.")] = "wall",
-        out: Annotated[Path | None, typer.Option(help="Write the report (JSON).")] = None,
-        as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
-    ) -> None:
-        """Median wall time to learn with one process and with portfolios of K (seeds in
-        a row), the speed-up, and the speed-up predicted from the single runs' times."""
-        try:
-            ks = sorted({int(x) for x in k.split(",") if x.strip()})
-        except ValueError:
-            fail(f"--k: comma-separated sizes, got {k!r}")
-        if not ks or min(ks) < 1 or max(ks) > 8:
-            fail("--k: sizes from 1 to 8")
-        names = [s.strip() for s in scenarios.split(",") if s.strip()]
-        from scenarios.table import UnknownScenario, get_scenario
+bench_app = typer.Typer()
 
-        for name in names:
-            try:
-                get_scenario(name)
-            except UnknownScenario as exc:
-                fail(str(exc.args[0]))
-        report = portfolio_bench(names, ks, runs, budget, method.upper(), clock)
-        if out is not None:
-            out.write_text(json.dumps(report, indent=2))
-        if as_json:
-            emit(report)
-            return
-        for sc, row in report["scenarios"].items():
-            single = row["single"]
+
+@bench_app.command("portfolio")
+def bench_portfolio(
+    scenarios: ScenarioIdsOpt = "b,c1",
+    k: Annotated[str, typer.Option("--k", help="Portfolio sizes, e.g. 1,2.")] = "1,2",
+    runs: Annotated[int, typer.Option(help="Portfolios per size.", min=1)] = 5,
+    budget: Annotated[float, typer.Option(help="Seconds per run.", min=1.0)] = 120.0,
+    method: Annotated[str, typer.Option(help="Exploration method.")] = "OFL",
+    clock: ShortClockOpt = "wall",
+    out: Annotated[Path | None, typer.Option(help="Write the report (JSON).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Median wall time to learn with one process and with portfolios of K (seeds in
+    a row), the speed-up, and the speed-up predicted from the single runs' times."""
+    try:
+        ks = sorted({int(x) for x in k.split(",") if x.strip()})
+    except ValueError:
+        fail(f"--k: comma-separated sizes, got {k!r}")
+    if not ks or min(ks) < 1 or max(ks) > 8:
+        fail("--k: sizes from 1 to 8")
+    names = resolve.comma_list(scenarios)
+    resolve.scenarios(names)
+    report = portfolio_bench(names, ks, runs, budget, method.upper(), clock)
+    if out is not None:
+        out.write_text(json.dumps(report, indent=2))
+    if as_json:
+        emit(report)
+        return
+    for sc, row in report["scenarios"].items():
+        single = row["single"]
+        say(
+            f"({sc}) one process: median {single['median_wall_s']} s ({single['learned']}"
+            f"/{single['runs']} learned)"
+        )
+        for key, r in row.items():
+            if key == "single":
+                continue
             say(
-                f"({sc}) one process: median {single['median_wall_s']} s ({single['learned']}"
-                f"/{single['runs']} learned)"
+                f"  {key}: median {r['median_wall_s']} s, speed-up {r['speedup']}x "
+                f"(predicted {r['predicted_speedup']}x), {r['learned']}/{r['runs']} learned"
             )
-            for key, r in row.items():
-                if key == "single":
-                    continue
-                say(
-                    f"  {key}: median {r['median_wall_s']} s, speed-up {r['speedup']}x "
-                    f"(predicted {r['predicted_speedup']}x), {r['learned']}/{r['runs']} learned"
-                )

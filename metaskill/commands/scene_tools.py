@@ -10,6 +10,8 @@ from typing import Annotated, Any
 import typer
 
 from metaskill.cli_common import emit, fail, say
+from metaskill.commands import resolve
+from metaskill.commands.options import JsonOpt, ScenarioOpt
 
 scene_app = typer.Typer(
     help="A scene's picture (--scenario or --scene), and scene bundles: validate, new.",
@@ -23,9 +25,7 @@ BUNDLE_SUFFIXES = (".yaml", ".pddl", ".urdf", ".obj", ".stl", ".dae", ".png", ".
 @scene_app.callback()
 def picture_cmd(
     ctx: typer.Context,
-    scenario: Annotated[
-        str | None, typer.Option(help="Scenario id (its scene, variant and positions).")
-    ] = None,
+    scenario: ScenarioOpt = None,
     scene: Annotated[str | None, typer.Option(help="A scene (see `metaskill scenes`).")] = None,
     variant: Annotated[str | None, typer.Option(help="The scene's variant (with --scene).")] = None,
     out: Annotated[Path, typer.Option(help="PNG file to write.")] = Path("scene.png"),
@@ -58,31 +58,16 @@ def picture_cmd(
 
 def _open(scenario: str | None, scene: str | None, variant: str | None) -> tuple[Any, Any, Any]:
     """(world, scenario or None, knowledge) for the picture."""
-    from scenarios.catalog import UnknownScene, get_scene
-    from scenarios.table import UnknownScenario, get_scenario
-
     if scenario is not None:
-        try:
-            sc = get_scenario(scenario)
-        except UnknownScenario as exc:
-            fail(str(exc.args[0]))
         from workers.sim.oracle import open_for
 
+        sc = resolve.scenario(scenario)
         world, kb = open_for(sc)
         return world, sc, kb
     assert scene is not None
-    try:
-        info = get_scene(scene)
-    except UnknownScene as exc:
-        fail(str(exc.args[0]))
-    if not info.simulated:
-        fail(f"scene {scene} is physics-free: it has no camera, so no picture")
-    from workers.sim.scene import open_pybullet_scene
-
-    try:
-        world, kb = open_pybullet_scene(info, variant, 0)
-    except KeyError as exc:
-        fail(str(exc.args[0]))
+    world, kb = resolve.simulated_scene(
+        scene, variant, "scene {scene} is physics-free: it has no camera, so no picture"
+    )
     return world, None, kb
 
 
@@ -92,7 +77,7 @@ def validate_cmd(
     picture: Annotated[
         Path | None, typer.Option(help="Where to write the labelled picture (PNG).")
     ] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    as_json: JsonOpt = False,
 ) -> None:
     """Check a scene bundle: it loads and validates, settles with every object where it is
     declared, every declared grasp is reachable from some base pose, every scenario's oracle
@@ -137,10 +122,7 @@ def new_cmd(
 
     if not re.fullmatch(r"[a-z][a-z0-9_\-]{0,62}", name):
         fail(f"scene name {name!r}: lower-case letters, digits, - and _, starting with a letter")
-    try:
-        info = get_scene(source)
-    except UnknownScene as exc:
-        fail(str(exc.args[0]))
+    info = resolve.scene(source)
     try:
         get_scene(name)
         fail(f"a scene {name!r} exists already")
@@ -185,7 +167,3 @@ def _copy_table(source: Path, target: Path, scene: str) -> None:
             row["prior"] = prefix + str(row["prior"])
     header = f"# scenario table of scene {scene} (made by `metaskill scene new` from {source})\n"
     target.write_text(header + yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
-
-
-def register(app: typer.Typer, bench_app: typer.Typer) -> None:
-    app.add_typer(scene_app, name="scene")

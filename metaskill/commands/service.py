@@ -22,6 +22,7 @@ from typing import Annotated, Any
 
 import typer
 
+from metaskill.commands.options import ApiWorkersOpt, ScenesOpt
 from metaskill.embedded_redis import EmbeddedRedis
 
 log = logging.getLogger("metaskill.service")
@@ -111,7 +112,9 @@ def _watch_parent(on_gone: Any) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
+#: addresses `serve` may bind that only this machine reaches, and the names they answer to
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
 
 
 def anonymous_refusal(settings: Any, host: str) -> str | None:
@@ -140,293 +143,188 @@ def _service_env(settings: Any) -> dict[str, str]:
     return env
 
 
-#: addresses `serve` may bind that only this machine reaches, and the names they answer to
-LOOPBACK = ("127.0.0.1", "localhost", "::1")
-LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
+app = typer.Typer()
 
 
-def register(app: typer.Typer, bench_app: typer.Typer) -> None:
-    @app.command()
-    def serve(
-        host: Annotated[str, typer.Option(help="Address to listen on.")] = "127.0.0.1",
-        port: Annotated[int, typer.Option(help="Port to listen on.", min=0, max=65535)] = 8000,
-        data_dir: Annotated[
-            Path | None, typer.Option(help="Data folder (SQLite, embedded Redis).")
-        ] = None,
-        workers: Annotated[int, typer.Option(help="Worker processes to run (0: none).")] = 2,
-        api_workers: Annotated[int, typer.Option(help="API processes.", min=1)] = 1,
-        scenes: Annotated[
-            list[Path] | None,
-            typer.Option("--scenes", help="A folder of scene bundles to load too (repeatable)."),
-        ] = None,
-    ) -> None:
-        """Run the API (and, by default, its own workers) on http://HOST:PORT."""
-        import uvicorn
+@app.command()
+def serve(
+    host: Annotated[str, typer.Option(help="Address to listen on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="Port to listen on.", min=0, max=65535)] = 8000,
+    data_dir: Annotated[
+        Path | None, typer.Option(help="Data folder (SQLite, embedded Redis).")
+    ] = None,
+    workers: Annotated[int, typer.Option(help="Worker processes to run (0: none).")] = 2,
+    api_workers: ApiWorkersOpt = 1,
+    scenes: ScenesOpt = None,
+) -> None:
+    """Run the API (and, by default, its own workers) on http://HOST:PORT."""
+    from metaskill.cli_common import use_scenes
 
+    if scenes:
+        use_scenes(scenes)  # and METASKILL_SCENES for the workers it starts
+    settings = _checked_settings(host, data_dir)
+    embedded: EmbeddedRedis | None = None
+    if not settings.redis_url:
+        embedded = EmbeddedRedis(settings.data_dir / "redis")
+        settings = settings.model_copy(update={"redis_url": embedded.start()})
+        log.info("embedded Redis at %s", settings.redis_url)
+    try:
+        _serve(settings, host, port, workers, api_workers, embedded is not None)
+    finally:
+        if embedded is not None:
+            embedded.stop()
+
+
+def _checked_settings(host: str, data_dir: Path | None) -> Any:
+    """The service's settings (with `data_dir`, if given, as the data folder, which exists
+    after this call); exits if they do not allow serving on `host` or name a users file that
+    does not load."""
+    from domains_store.settings import Settings
+    from metaskill.cli_common import fail
+
+    settings = Settings()
+    refusal = anonymous_refusal(settings, host)
+    if refusal is not None:
+        fail(refusal)
+    if settings.users_file is not None:
+        from domains_store.users import UsersFileError, load_users_file
+
+        try:
+            load_users_file(settings.users_file)
+        except UsersFileError as exc:
+            fail(f"METASKILL_USERS_FILE: {exc}")
+    if data_dir is not None:
+        settings = settings.model_copy(update={"data_dir": data_dir})
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    return settings
+
+
+def _serve(
+    settings: Any, host: str, port: int, workers: int, api_workers: int, embedded: bool
+) -> None:
+    """Before: `settings` name a Redis that answers (`embedded`: one of `serve`'s own).
+    After: the database was migrated, the API listened on HOST:PORT with `workers` worker
+    processes beside it until SIGINT or SIGTERM, and the workers are stopped."""
+    from domains_store.db import upgrade
+
+    url = settings.resolved_database_url()
+    upgrade(url)
+    env = _service_env(settings)
+    os.environ.update({k: env[k] for k in ("DATABASE_URL", "REDIS_URL", "METASKILL_DATA_DIR")})
+    if host in LOOPBACK and not settings.allowed_hosts:
+        # on loopback only loopback names: a page that rebinds its name to 127.0.0.1
+        # reaches nothing (set METASKILL_ALLOWED_HOSTS to serve other names)
+        os.environ["METASKILL_ALLOWED_HOSTS"] = ",".join(LOOPBACK_NAMES)
+    pool = WorkerPool(workers, env) if workers > 0 else None
+    if pool is not None:
+        pool.start()
+    logging.getLogger().setLevel(logging.INFO)
+    if port == 0:  # choose it here, so that the banner can say where
+        with socket.socket() as s:
+            s.bind((host, 0))
+            port = int(s.getsockname()[1])
+    _announce(settings, host, port, workers, api_workers, embedded)
+
+    def _exit(signum: int, _frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    # uvicorn re-raises the signal it caught after shutting down; exit through `finally`.
+    signal.signal(signal.SIGTERM, _exit)
+    try:
+        _run_api(host, port, api_workers)
+    finally:
+        if pool is not None:
+            pool.stop(settings.shutdown_grace_s)
+
+
+def _announce(
+    settings: Any, host: str, port: int, workers: int, api_workers: int, embedded: bool
+) -> None:
+    """The banner (where the service listens, its database, Redis and processes) on stderr,
+    and the ready line."""
+    from metaskill import banner
+
+    base = banner.local_url(host, port)
+    banner.print_banner(
+        banner.banner(
+            f"http://{host}:{port}" if host not in ("0.0.0.0", "::") else base,
+            banner.describe_database(settings.resolved_database_url()),
+            banner.describe_redis(settings.resolved_redis_url(), embedded),
+            workers,
+            api_workers,
+        )
+    )
+    banner.announce_ready(base)
+
+
+def _run_api(host: str, port: int, api_workers: int) -> None:
+    """The API (`app.main:create_app`, started by name) served by uvicorn until it stops."""
+    import uvicorn
+
+    uvicorn.run(
+        "app.main:create_app",
+        factory=True,
+        host=host,
+        port=port,
+        workers=api_workers,
+        log_level="warning",
+        access_log=False,
+        timeout_graceful_shutdown=3,  # open event streams do not hold the shutdown
+    )
+
+
+@app.command()
+def worker(
+    burst: Annotated[bool, typer.Option(help="Exit when the queue is empty.")] = False,
+    name: Annotated[str | None, typer.Option(help="Worker name.")] = None,
+    scenes: ScenesOpt = None,
+) -> None:
+    """Run one RQ worker on the queue named by DATABASE_URL/REDIS_URL/METASKILL_*.
+
+    SIGTERM: warm shutdown (the running job gets METASKILL_SHUTDOWN_GRACE_S to finish,
+    then it is re-queued or failed); a second SIGTERM stops it at once."""
+    if scenes:
         from metaskill.cli_common import use_scenes
 
-        if scenes:
-            use_scenes(scenes)  # and METASKILL_SCENES for the workers it starts
+        use_scenes(scenes)
+    from redis import Redis
+    from rq.serializers import JSONSerializer
 
-        from domains_store.db import upgrade
-        from domains_store.settings import Settings
+    # what every job imports, loaded once here: each work horse is a fork of this process
+    import workers.explore.api
+    import workers.explore.verification
+    import workers.jobs
+    import workers.planning
+    import workers.worlds  # noqa: F401
+    from domains_store.db.lifecycle import workers_alive_key
+    from domains_store.db.queue import make_background_queue, make_queue
+    from domains_store.settings import Settings
+    from workers.rqworker import GracefulWorker
 
-        settings = Settings()
-        refusal = anonymous_refusal(settings, host)
-        if refusal is not None:
-            from metaskill.cli_common import fail
+    settings = Settings()
+    redis = Redis.from_url(settings.resolved_redis_url())
+    queue = make_queue(settings, redis)
+    # scenes uploaded through the API: copied from the database into this worker's data
+    # folder when a job first names one
+    from domains_store.db.scene_store import scene_source
+    from scenarios.catalog import register_scene_source
 
-            fail(refusal)
-        if settings.users_file is not None:
-            from domains_store.users import UsersFileError, load_users_file
-            from metaskill.cli_common import fail
-
-            try:
-                load_users_file(settings.users_file)
-            except UsersFileError as exc:
-                fail(f"METASKILL_USERS_FILE: {exc}")
-        if data_dir is not None:
-            settings = settings.model_copy(update={"data_dir": data_dir})
-        settings.data_dir.mkdir(parents=True, exist_ok=True)
-        embedded: EmbeddedRedis | None = None
-        if not settings.redis_url:
-            embedded = EmbeddedRedis(settings.data_dir / "redis")
-            settings = settings.model_copy(update={"redis_url": embedded.start()})
-            log.info("embedded Redis at %s", settings.redis_url)
-        url = settings.resolved_database_url()
-        upgrade(url)
-        env = _service_env(settings)
-        os.environ.update({k: env[k] for k in ("DATABASE_URL", "REDIS_URL", "METASKILL_DATA_DIR")})
-        if host in LOOPBACK and not settings.allowed_hosts:
-            # on loopback only loopback names: a page that rebinds its name to 127.0.0.1
-            # reaches nothing (set METASKILL_ALLOWED_HOSTS to serve other names)
-            os.environ["METASKILL_ALLOWED_HOSTS"] = ",".join(LOOPBACK_NAMES)
-        pool = WorkerPool(workers, env) if workers > 0 else None
-        if pool is not None:
-            pool.start()
-        logging.getLogger().setLevel(logging.INFO)
-        from metaskill import banner
-
-        if port == 0:  # choose it here, so that the banner can say where
-            with socket.socket() as s:
-                s.bind((host, 0))
-                port = int(s.getsockname()[1])
-        base = banner.local_url(host, port)
-        banner.print_banner(
-            banner.banner(
-                f"http://{host}:{port}" if host not in ("0.0.0.0", "::") else base,
-                banner.describe_database(url),
-                banner.describe_redis(settings.resolved_redis_url(), embedded is not None),
-                workers,
-                api_workers,
-            )
-        )
-        banner.announce_ready(base)
-
-        def _exit(signum: int, _frame: Any) -> None:
-            raise SystemExit(128 + signum)
-
-        # uvicorn re-raises the signal it caught after shutting down; exit through `finally`.
-        signal.signal(signal.SIGTERM, _exit)
-        try:
-            uvicorn.run(
-                "app.main:create_app",
-                factory=True,
-                host=host,
-                port=port,
-                workers=api_workers,
-                log_level="warning",
-                access_log=False,
-                timeout_graceful_shutdown=3,  # open event streams do not hold the shutdown
-            )
-        finally:
-            if pool is not None:
-                pool.stop(settings.shutdown_grace_s)
-            if embedded is not None:
-                embedded.stop()
-
-    @app.command()
-    def worker(
-        burst: Annotated[bool, typer.Option(help="Exit when the queue is empty.")] = False,
-        name: Annotated[str | None, typer.Option(help="Worker name.")] = None,
-        scenes: Annotated[
-            list[Path] | None,
-            typer.Option("--scenes", help="A folder of scene bundles to load too (repeatable)."),
-        ] = None,
-    ) -> None:
-        """Run one RQ worker on the queue named by DATABASE_URL/REDIS_URL/METASKILL_*.
-
-        SIGTERM: warm shutdown (the running job gets METASKILL_SHUTDOWN_GRACE_S to finish,
-        then it is re-queued or failed); a second SIGTERM stops it at once."""
-        if scenes:
-            from metaskill.cli_common import use_scenes
-
-            use_scenes(scenes)
-        from redis import Redis
-        from rq.serializers import JSONSerializer
-
-        # what every job imports, loaded once here: each work horse is a fork of this process
-        import workers.explore.api
-        import workers.explore.verification
-        import workers.jobs
-        import workers.planning
-        import workers.worlds  # noqa: F401
-        from domains_store.db.lifecycle import workers_alive_key
-        from domains_store.db.queue import make_background_queue, make_queue
-        from domains_store.settings import Settings
-        from workers.rqworker import GracefulWorker
-
-        settings = Settings()
-        redis = Redis.from_url(settings.resolved_redis_url())
-        queue = make_queue(settings, redis)
-        # scenes uploaded through the API: copied from the database into this worker's data
-        # folder when a job first names one
-        from domains_store.db.scene_store import scene_source
-        from scenarios.catalog import register_scene_source
-
-        register_scene_source(scene_source(settings.resolved_database_url(), settings.data_dir))
-        # the users' jobs first; the service's own (certify, practice) when none waits
-        w = GracefulWorker(
-            [queue, make_background_queue(settings, redis)],
-            connection=redis,
-            serializer=JSONSerializer,
-            name=name,
-            grace_s=settings.shutdown_grace_s,
-            alive_key=workers_alive_key(settings.redis_prefix),
-        )
-        logging.getLogger().setLevel(logging.INFO)
-        # our job lines (one per run that reached its end, warnings) on stderr; RQ logs its own
-        handler = logging.StreamHandler()
-        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-        ours = logging.getLogger("workers")
-        ours.addHandler(handler)
-        ours.propagate = False
-        _watch_parent(w.stop_now)
-        w.work(burst=burst, logging_level="WARNING", with_scheduler=False)
-
-    @bench_app.command("faults")
-    def bench_faults(
-        clients: Annotated[int, typer.Option(help="Concurrent clients.", min=1)] = 50,
-        fault: Annotated[
-            list[str] | None,
-            typer.Option(
-                help="Only this fault (repeatable; `baseline`: none, for comparison); "
-                "default: all six, in order."
-            ),
-        ] = None,
-        outage_s: Annotated[
-            float, typer.Option(help="Seconds PostgreSQL stays stopped.", min=0)
-        ] = 30.0,
-        warmup_s: Annotated[float, typer.Option(help="Load before each fault (s).", min=0)] = 8.0,
-        after_s: Annotated[
-            float, typer.Option(help="Load after each fault is over (s).", min=0)
-        ] = 10.0,
-        drain_s: Annotated[
-            float, typer.Option(help="At most this long for a phase's jobs to end (s).", min=1)
-        ] = 120.0,
-        sqlite: Annotated[
-            bool, typer.Option(help="SQLite even when PostgreSQL binaries exist.")
-        ] = False,
-        as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
-    ) -> None:
-        """Inject one fault at a time into serve (own PostgreSQL or SQLite, own Redis) under
-        load: jobs accepted, lost, duplicated, stuck, recovery seconds, versions written after
-        serve stopped, processes left."""
-        from metaskill.cli_common import emit, fail, say
-        from metaskill.commands.bench_faults import BASELINE, FAULTS, run_fault_benchmark
-
-        chosen = tuple(fault) if fault else FAULTS
-        if not set(chosen) <= {*FAULTS, BASELINE}:
-            fail(f"--fault: choose from {', '.join((*FAULTS, BASELINE))}")
-        report = run_fault_benchmark(
-            clients=clients,
-            faults=chosen,
-            warmup_s=warmup_s,
-            outage_s=outage_s,
-            after_s=after_s,
-            drain_s=drain_s,
-            sqlite=sqlite,
-            on_fault=None if as_json else lambda f: say(f"... {f}"),
-        )
-        if as_json:
-            emit(report)
-            return
-        say(f"database: {report['database']}, {clients} clients, {report['workers']} workers")
-        cols = ("accepted", "lost", "duplicated", "stuck", "recovery_s")
-        extra = ("versions_after_stop", "processes_left")
-        say(
-            f"{'fault':15s}"
-            + "".join(f"{c:>12s}" for c in cols)
-            + "".join(f"{c:>21s}" for c in extra)
-        )
-
-        def cell(v: Any, width: int) -> str:
-            return f"{'-' if v is None else v!s:>{width}s}"
-
-        for row in [*report["faults"], {"fault": "summary", **report["summary"]}]:
-            rec = row.get("recovery_s", row.get("max_recovery_s"))
-            values = [*(row.get(c) for c in cols[:-1]), rec]
-            line = f"{row['fault']:15s}" + "".join(cell(v, 12) for v in values)
-            line += "".join(cell(row.get(c), 21) for c in extra)
-            say(line + (f"  ({row['note']})" if row.get("note") else ""))
-
-    @bench_app.command("api")
-    def bench_api(
-        clients: Annotated[int, typer.Option(help="Concurrent clients.", min=1)] = 50,
-        requests: Annotated[int, typer.Option(help="Requests per endpoint.", min=10)] = 5000,
-        versions: Annotated[int, typer.Option(help="Versions of the benchmark domain.")] = 1000,
-        api_workers: Annotated[int, typer.Option(help="API processes.", min=1)] = 1,
-        only: Annotated[
-            list[str] | None,
-            typer.Option(
-                help="Only this endpoint: post_goals, get_versions or get_domains (repeatable)."
-            ),
-        ] = None,
-        streams: Annotated[
-            int,
-            typer.Option(
-                help="Event streams of a queued job held open while measuring.", min=0, max=20000
-            ),
-        ] = 0,
-        as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
-    ) -> None:
-        """Latency of POST /goals, GET .../versions and GET /domains under concurrent load on
-        loopback (with --streams, while that many event streams stay open)."""
-        from metaskill.cli_common import emit, say
-        from metaskill.commands.bench_api import ENDPOINTS, run_api_benchmark
-        from metaskill.progress import ProgressLine, wanted
-
-        chosen = tuple(only) if only else ENDPOINTS
-        if not set(chosen) <= set(ENDPOINTS):
-            raise typer.BadParameter(f"--only: choose from {', '.join(ENDPOINTS)}")
-        # redrawn only as a stage starts: no drawing thread competes with the load generator
-        line = ProgressLine(
-            wanted(as_json),
-            "bench api",
-            2 + 2 * len(chosen) + int(streams > 0),
-            "stages",
-            auto_refresh=False,
-            min_interval_s=0.0,
-        )
-        done = 0
-
-        def on_stage(what: str) -> None:
-            nonlocal done
-            line.update(description=what, completed=done)
-            done += 1
-
-        with line:
-            report = run_api_benchmark(
-                clients=clients,
-                requests=requests,
-                versions=versions,
-                api_workers=api_workers,
-                only=chosen,
-                on_stage=on_stage,
-                streams=streams,
-            )
-        if as_json:
-            emit(report)
-        else:
-            for k, v in report.items():
-                say(f"{k:28s} {v}")
+    register_scene_source(scene_source(settings.resolved_database_url(), settings.data_dir))
+    # the users' jobs first; the service's own (certify, practice) when none waits
+    w = GracefulWorker(
+        [queue, make_background_queue(settings, redis)],
+        connection=redis,
+        serializer=JSONSerializer,
+        name=name,
+        grace_s=settings.shutdown_grace_s,
+        alive_key=workers_alive_key(settings.redis_prefix),
+    )
+    logging.getLogger().setLevel(logging.INFO)
+    # our job lines (one per run that reached its end, warnings) on stderr; RQ logs its own
+    handler = logging.StreamHandler()
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    ours = logging.getLogger("workers")
+    ours.addHandler(handler)
+    ours.propagate = False
+    _watch_parent(w.stop_now)
+    w.work(burst=burst, logging_level="WARNING", with_scheduler=False)

@@ -68,7 +68,3 @@ def remove_cmd(
     except UsersFileError as exc:
         fail(str(exc))
     say(f"user {name} removed from {file}")
-
-
-def register(app: typer.Typer, bench_app: typer.Typer) -> None:
-    app.add_typer(users_app, name="users")
