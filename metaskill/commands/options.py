@@ -2,7 +2,8 @@
 
 Each alias is `Annotated[type, typer.Option(...)]`: a command declares `seed: SeedOpt = 0`, so
 the flag's name, help text and limits are written here and the default stays beside the
-command (defaults differ between commands; the aliases do not hold one).
+command (defaults differ between commands; the aliases do not hold one). Options whose help
+says something particular to one command stay in that command.
 """
 
 from __future__ import annotations
@@ -17,30 +18,34 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON.")]
 #: `--json` of the commands whose result is a report
 JsonReportOpt = Annotated[bool, typer.Option("--json", help="Print the report as JSON.")]
 
-SeedOpt = Annotated[int, typer.Option(help="Random seed.")]
+SeedOpt = Annotated[int, typer.Option("--seed", help="Random seed.")]
 
 #: what a budget counts, for the commands whose help explains the three clocks
 ClockOpt = Annotated[
     str,
     typer.Option(
+        "--clock",
         help="What --budget counts: 'wall' seconds, 'cpu' seconds of this run and "
         "its planner, or 'work' (counted work in reference CPU seconds: the same "
-        "result on any machine)."
+        "result on any machine).",
     ),
 ]
 #: what a budget counts, in short
-ShortClockOpt = Annotated[str, typer.Option(help="What --budget counts: 'wall', 'cpu' or 'work'.")]
+ShortClockOpt = Annotated[
+    str, typer.Option("--clock", help="What --budget counts: 'wall', 'cpu' or 'work'.")
+]
 
 # A knowledge base: saved to a file (`--kb`), or a version in the service's store.
 KbOpt = Annotated[Path | None, typer.Option("--kb", help="Knowledge base JSON (`explore --out`).")]
 VersionOpt = Annotated[
-    int | None, typer.Option(help="Stored version N of --domain instead.", min=1)
+    int | None, typer.Option("--version", help="Stored version N of --domain instead.", min=1)
 ]
 StoredDomainOpt = Annotated[
-    str | None, typer.Option(help="Stored domain (default: the scene's name).")
+    str | None, typer.Option("--domain", help="Stored domain (default: the scene's name).")
 ]
 StoreOpt = Annotated[
-    Path | None, typer.Option(help="The store of `metaskill serve` (default: ./data).")
+    Path | None,
+    typer.Option("--data-dir", help="The store of `metaskill serve` (default: ./data)."),
 ]
 
 #: scene bundles a service process loads besides the package's
@@ -53,20 +58,22 @@ ScenesOpt = Annotated[
 ScenarioOpt = Annotated[
     str | None,
     typer.Option(
-        help="Scenario id (see `metaskill scenes`): its scene, variant, goal and positions."
+        "--scenario",
+        help="Scenario id (see `metaskill scenes`): its scene, variant, goal and positions.",
     ),
 ]
-VariantOpt = Annotated[str | None, typer.Option(help="The scene's variant.")]
+VariantOpt = Annotated[str | None, typer.Option("--variant", help="The scene's variant.")]
 #: a curriculum for `bench lifelong` and `bench transfer`
 CurriculumOpt = Annotated[
     Path | None,
     typer.Option(
+        "--goals",
         help="Curriculum file: a scenario id or goal literals [variant=NAME] [l_max=N] "
-        "per line (default: the scenario table in table order)."
+        "per line (default: the scenario table in table order).",
     ),
 ]
-ScenarioIdsOpt = Annotated[str, typer.Option(help="Comma-separated scenario ids.")]
+ScenarioIdsOpt = Annotated[str, typer.Option("--scenarios", help="Comma-separated scenario ids.")]
 
 # the service's processes and load
-ApiWorkersOpt = Annotated[int, typer.Option(help="API processes.", min=1)]
-ClientsOpt = Annotated[int, typer.Option(help="Concurrent clients.", min=1)]
+ApiWorkersOpt = Annotated[int, typer.Option("--api-workers", help="API processes.", min=1)]
+ClientsOpt = Annotated[int, typer.Option("--clients", help="Concurrent clients.", min=1)]
