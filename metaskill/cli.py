@@ -93,8 +93,8 @@ def _compose() -> None:
     bench_ui.register(typer.Typer(), ui)
     bench_app.add_typer(ui)
     app.add_typer(bench_app, name="bench")
-    app.add_typer(scene_tools.scene_app, name="scene")
-    app.add_typer(users.users_app, name="users")
+    app.add_typer(scene_tools.app, name="scene")
+    app.add_typer(users.app, name="users")
 
 
 _compose()

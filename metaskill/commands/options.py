@@ -63,12 +63,13 @@ ScenarioOpt = Annotated[
     ),
 ]
 VariantOpt = Annotated[str | None, typer.Option("--variant", help="The scene's variant.")]
-#: a curriculum for `bench lifelong` and `bench transfer`
+#: a curriculum for `bench lifelong` and `bench transfer` (the backslashes keep rich from
+#: reading the brackets as markup)
 CurriculumOpt = Annotated[
     Path | None,
     typer.Option(
         "--goals",
-        help="Curriculum file: a scenario id or goal literals [variant=NAME] [l_max=N] "
+        help="Curriculum file: a scenario id or goal literals \\[variant=NAME] \\[l_max=N] "
         "per line (default: the scenario table in table order).",
     ),
 ]

@@ -13,7 +13,7 @@ from metaskill.cli_common import emit, fail, say
 from metaskill.commands import resolve
 from metaskill.commands.options import JsonOpt, ScenarioOpt
 
-scene_app = typer.Typer(
+app = typer.Typer(
     help="A scene's picture (--scenario or --scene), and scene bundles: validate, new.",
     invoke_without_command=True,
 )
@@ -22,7 +22,7 @@ scene_app = typer.Typer(
 BUNDLE_SUFFIXES = (".yaml", ".pddl", ".urdf", ".obj", ".stl", ".dae", ".png", ".jpg", ".mtl")
 
 
-@scene_app.callback()
+@app.callback()
 def picture_cmd(
     ctx: typer.Context,
     scenario: ScenarioOpt = None,
@@ -71,7 +71,7 @@ def _open(scenario: str | None, scene: str | None, variant: str | None) -> tuple
     return world, None, kb
 
 
-@scene_app.command("validate")
+@app.command("validate")
 def validate_cmd(
     folder: Annotated[Path, typer.Argument(help="The bundle: a folder with a scene.yaml.")],
     picture: Annotated[
@@ -103,7 +103,7 @@ def validate_cmd(
         raise typer.Exit(1)
 
 
-@scene_app.command("new")
+@app.command("new")
 def new_cmd(
     name: Annotated[str, typer.Argument(help="The new scene's name (lower case, - and _).")],
     folder: Annotated[Path, typer.Argument(help="Where to write it (a new folder NAME in it).")],

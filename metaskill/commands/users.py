@@ -9,7 +9,7 @@ import typer
 
 from metaskill.cli_common import fail, say
 
-users_app = typer.Typer(
+app = typer.Typer(
     help="Named users with roles (read, write, admin) for the service and its web UI.",
     no_args_is_help=True,
 )
@@ -24,7 +24,7 @@ FileOption = Annotated[
 ]
 
 
-@users_app.command("add")
+@app.command("add")
 def add_cmd(
     name: Annotated[str, typer.Argument(help="The user's name (letters, digits, - and _).")],
     role: Annotated[str, typer.Option(help="read, write or admin.")] = "write",
@@ -42,7 +42,7 @@ def add_cmd(
     say(f"the service reads the file with METASKILL_USERS_FILE={file}")
 
 
-@users_app.command("list")
+@app.command("list")
 def list_cmd(file: FileOption = Path("data/users.toml")) -> None:
     """The users of the file and their roles (never their tokens)."""
     from domains_store.users import UsersFileError, load_users_file
@@ -55,7 +55,7 @@ def list_cmd(file: FileOption = Path("data/users.toml")) -> None:
         say(f"{u.name:24s} {u.role}")
 
 
-@users_app.command("remove")
+@app.command("remove")
 def remove_cmd(
     name: Annotated[str, typer.Argument(help="The user to remove.")],
     file: FileOption = Path("data/users.toml"),
