@@ -23,9 +23,7 @@ NOT_YET = {
     ("app/submissions.py", "Job.__table__"),  # the batched INSERT of new jobs
     ("app/routes/domains.py", "add(practice_job)"),  # POST .../practice
     ("app/routes/domains.py", "practice_job.submitted_by ="),
-    ("domains_store/db/registry.py", "update(Job)"),  # a renamed domain's jobs follow it
     ("metaskill/commands/bench_api.py", "delete(Job)"),  # the benchmark's clean-up
-    ("metaskill/commands/bench_ui.py", "delete(Job)"),
 }
 
 

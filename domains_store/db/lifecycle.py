@@ -25,7 +25,7 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import Any, Protocol
 
-from sqlalchemy import ColumnElement, func, select, update
+from sqlalchemy import ColumnElement, delete, func, select, update
 from sqlalchemy.orm import Session, aliased
 
 from domains_store.db.models import TERMINAL, Domain, Job, JobStatus, utcnow
@@ -374,6 +374,18 @@ def finish(
             },
         )
     return moved
+
+
+def follow_renamed_domain(session: Session, old: str, new: str) -> None:
+    """Every job of domain `old`, whatever its state, names domain `new` (a renamed domain's
+    history follows it). Does not commit."""
+    session.execute(update(Job).where(Job.domain == old).values(domain=new))
+
+
+def delete_domain_jobs(session: Session, domain: str) -> None:
+    """Remove every job row of `domain` (a benchmark's own domain, cleaned up after it; the
+    service never deletes jobs). Does not commit."""
+    session.execute(delete(Job).where(Job.domain == domain))
 
 
 def end_event(

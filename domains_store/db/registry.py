@@ -10,6 +10,7 @@ from datetime import datetime
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
+from domains_store.db import lifecycle
 from domains_store.db.models import (
     TERMINAL,
     ActionEvidence,
@@ -181,7 +182,8 @@ def rename_domain(session: Session, domain: Domain, new_name: str, by: str | Non
     if busy:
         raise DomainBusy(f"domain {domain.name!r} has {busy} jobs queued or running")
     old = domain.name
-    for model in (Job, Demonstration, ActionEvidence, PracticeAttempt):
+    lifecycle.follow_renamed_domain(session, old, new_name)
+    for model in (Demonstration, ActionEvidence, PracticeAttempt):
         session.execute(update(model).where(model.domain == old).values(domain=new_name))
     session.execute(update(Domain).where(Domain.forked_from == old).values(forked_from=new_name))
     domain.name = new_name

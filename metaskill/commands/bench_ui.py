@@ -78,12 +78,12 @@ def _seed_jobs(database_url: str, domain: str, jobs: int, versions: int) -> str:
 def _cleanup(database_url: str, domain: str) -> None:
     from sqlalchemy import delete
 
-    from domains_store.db import make_engine, make_sessionmaker
-    from domains_store.db.models import Domain, Job
+    from domains_store.db import lifecycle, make_engine, make_sessionmaker
+    from domains_store.db.models import Domain
 
     engine = make_engine(database_url)
     with make_sessionmaker(engine)() as s:
-        s.execute(delete(Job).where(Job.domain == domain))
+        lifecycle.delete_domain_jobs(s, domain)
         s.execute(delete(Domain).where(Domain.name == domain))  # versions cascade
         s.commit()
     engine.dispose()
