@@ -14,14 +14,17 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 
 from domains_store.model import GoalRecord, KnowledgeBase
 from domains_store.outcomes import JobOutcome
-from workers.explore.context import Cancelled
+from workers.explore.acceptance import keep_both, learned_after_failure, verified_uses
+from workers.explore.context import Cancelled, EventSink
 from workers.explore.goal import SUCCESS, Demonstration, GoalOutcome, GoalRequest
-from workers.explore.goal_run import GoalRun, keep_both
-from workers.explore.guards import Use, guard_actions, uses
+from workers.explore.goal_setup import GoalRunLog, GoalRunSetup, emit_since
+from workers.explore.guards import guard_actions
 from workers.explore.methods import method_runner
 from workers.explore.scene_info import scene_opener, scene_vocabulary, volatile_predicates
 from workers.explore.verification import PlanRun, Verifier, WorldPool, plan_and_execute
@@ -73,99 +76,140 @@ def run_goal(
         kb = knowledge.on_scene_objects(scene_kb)
     t0 = time.perf_counter()
     sim0 = world.sim_time_s
+    volatile = volatile_predicates(kb)
+    with _tools(kb, request.seed, volatile, planner, verifier) as (planner, verifier):
+        if initial_state is not None:
+            world.restore(initial_state)
+        initial = world.save() if initial_state is None else initial_state
+        verifier.pool.register(request.variant, world, initial, scene_kb)
+        end = _Finisher(world, initial, t0, sim0, verifier, on_event)
+        first: PlanRun | None = None
+        runlog: GoalRunLog | None = None
+        try:
+            if request.demonstration is not None:
+                request.demonstration.check(kb)
+            end.emit("planning")
+            first = plan_and_execute(kb, world, request.goal, planner, initial, volatile)
+            if first.plan:
+                verifier.log_run(kb, GoalRecord(request.goal, request.variant), first)
+            if first.reached:
+                return end.finish(_solved_by_planning(knowledge, request, first), first, None)
+            setup = GoalRunSetup(
+                knowledge=knowledge,
+                kb=kb,
+                world=world,
+                initial=initial,
+                request=request,
+                planner=planner,
+                verifier=verifier,
+                volatile=tuple(volatile),
+                protected=_protected(kb, protect, request),
+                first=first,
+                t0=t0,
+                on_event=on_event,
+                should_stop=should_stop,
+            )
+            runlog = GoalRunLog(setup.case)
+            end.emit("exploring", case=setup.case, reason=first.message)
+            return end.finish(method_runner(request.method)(setup, runlog), first, runlog)
+        except Cancelled:
+            cancelled = GoalOutcome(JobOutcome.CANCELLED, knowledge, message="cancelled")
+            return end.finish(cancelled, first, runlog)
+
+
+@contextmanager
+def _tools(
+    kb: KnowledgeBase,
+    seed: int,
+    volatile: Sequence[str],
+    planner: Planner | None,
+    verifier: Verifier | None,
+) -> Iterator[tuple[Planner, Verifier]]:
+    """The planner and the verifier a goal's run uses: those given, or made now (the
+    default planner; a verifier over the worlds of `kb`'s scene opened with `seed`, with the
+    `volatile` predicates, the planner and the soundness checkers). After: what was made here
+    is closed (the verifier's worlds and checkers with it); what was given is left open."""
     own_planner = planner is None
     planner = planner or make_planner()
-    if initial_state is not None:
-        world.restore(initial_state)
-    initial = world.save() if initial_state is None else initial_state
-    volatile = volatile_predicates(kb)
     own_verifier = verifier is None
     if verifier is None:
         checkers = make_checkers()
-        verifier = Verifier(
-            WorldPool(scene_opener(kb, request.seed)), planner, volatile, checkers=checkers
-        )
-    verifier.pool.register(request.variant, world, initial, scene_kb)
-    record = GoalRecord(request.goal, request.variant)
-    protected = list(kb.goals)
-    for r in protect:
-        if r.key not in {p.key for p in protected}:
-            protected.append(r)
-    protected = [r for r in protected if r.key != record.key]
-    metrics: dict[str, float | int] = {}
-    phase_log: list[dict[str, object]] = []
-
-    def emit(kind: str, **data: object) -> None:
-        if on_event is not None:
-            on_event({"type": kind, "t": round(time.perf_counter() - t0, 3), **data})
-
-    first: PlanRun | None = None
-
-    def finish(outcome: GoalOutcome) -> GoalOutcome:
-        outcome.phases = phase_log
-        outcome.first = first
-        world.restore(initial)
-        outcome.metrics.update(metrics)
-        outcome.metrics["time_s"] = round(time.perf_counter() - t0, 4)
-        outcome.metrics["sim_time_s"] = round(world.sim_time_s - sim0, 4)
-        outcome.metrics["rechecks_executed"] = verifier.executions
-        outcome.metrics["rechecks_cached"] = verifier.cached
-        emit(
-            "finished",
-            status=outcome.status,
-            new_actions=outcome.new_actions,
-            reached=outcome.reached or outcome.status in SUCCESS,
-        )
+        verifier = Verifier(WorldPool(scene_opener(kb, seed)), planner, volatile, checkers=checkers)
+    try:
+        yield planner, verifier
+    finally:
         if own_planner:
             planner.close()
         if own_verifier:
             verifier.pool.close()
             for checker in verifier.checkers:
                 checker.close()
-        return outcome
 
-    try:
-        if request.demonstration is not None:
-            request.demonstration.check(kb)
-        emit("planning")
-        first = plan_and_execute(kb, world, request.goal, planner, initial, volatile)
-        if first.plan:
-            verifier.log_run(kb, record, first)
-        if first.reached:
-            metrics["plan_length"] = len(first.steps)
-            return finish(
-                GoalOutcome(
-                    JobOutcome.SOLVED_BY_PLANNING,
-                    knowledge.with_goal(GoalRecord(request.goal, request.variant, "planned")),
-                    list(first.steps),
-                    message="reached by planning",
-                    reached=True,
-                )
-            )
-        case = "C1" if first.outcome == "no_plan" else "C2"
-        metrics["case"] = 1 if case == "C1" else 2
-        emit("exploring", case=case, reason=first.message)
-        run = GoalRun(
-            knowledge,
-            kb,
-            world,
-            request,
-            planner,
-            initial,
-            verifier,
-            tuple(volatile),
-            protected,
-            first,
-            case,
-            t0,
-            on_event,
-            should_stop,
-            metrics,
-            phase_log,
+
+def _protected(
+    kb: KnowledgeBase, protect: Sequence[GoalRecord], request: GoalRequest
+) -> tuple[GoalRecord, ...]:
+    """The goals every kept extension must still reach: those `kb` records, then those of
+    `protect` it does not, each once, without the request's own goal."""
+    record = GoalRecord(request.goal, request.variant)
+    protected = list(kb.goals)
+    for r in protect:
+        if r.key not in {p.key for p in protected}:
+            protected.append(r)
+    return tuple(r for r in protected if r.key != record.key)
+
+
+def _solved_by_planning(
+    knowledge: KnowledgeBase, request: GoalRequest, first: PlanRun
+) -> GoalOutcome:
+    """The outcome of a goal planning reached: `knowledge` recording it as planned."""
+    return GoalOutcome(
+        JobOutcome.SOLVED_BY_PLANNING,
+        knowledge.with_goal(GoalRecord(request.goal, request.variant, "planned")),
+        list(first.steps),
+        metrics={"plan_length": len(first.steps)},
+        message="reached by planning",
+        reached=True,
+    )
+
+
+@dataclass(frozen=True)
+class _Finisher:
+    """What `run_goal` finishes every outcome with: the world and its initial state, when the
+    run began (`perf_counter`, the world's simulated seconds), the verifier, the event sink."""
+
+    world: World
+    initial: int
+    t0: float
+    sim0: float
+    verifier: Verifier
+    on_event: EventSink | None
+
+    def emit(self, kind: str, **data: object) -> None:
+        """Send event `kind` with `data` and the seconds since the run began."""
+        emit_since(self.on_event, self.t0, kind, **data)
+
+    def finish(
+        self, outcome: GoalOutcome, first: PlanRun | None, runlog: GoalRunLog | None
+    ) -> GoalOutcome:
+        """`outcome` with the first attempt, the runner's phases and counters (from `runlog`,
+        if a runner ran), the run's times and the verifier's re-check counts; a `finished`
+        event announces it. After: the world is in its initial state."""
+        outcome.phases = runlog.phases if runlog is not None else []
+        outcome.first = first
+        self.world.restore(self.initial)
+        outcome.metrics.update(runlog.metrics if runlog is not None else {})
+        outcome.metrics["time_s"] = round(time.perf_counter() - self.t0, 4)
+        outcome.metrics["sim_time_s"] = round(self.world.sim_time_s - self.sim0, 4)
+        outcome.metrics["rechecks_executed"] = self.verifier.executions
+        outcome.metrics["rechecks_cached"] = self.verifier.cached
+        self.emit(
+            "finished",
+            status=outcome.status,
+            new_actions=outcome.new_actions,
+            reached=outcome.reached or outcome.status in SUCCESS,
         )
-        return finish(method_runner(request.method)(run))
-    except Cancelled:
-        return finish(GoalOutcome(JobOutcome.CANCELLED, knowledge, message="cancelled"))
+        return outcome
 
 
 def refine_from_failure(
@@ -183,17 +227,10 @@ def refine_from_failure(
     in execution. Returns the knowledge and the actions guarded, or None."""
     if first.failed_at is None or not first.plan:
         return None
-    names = {s[0] for s in first.steps[first.failed_at :] if knowledge.domain.meta_action(s[0])}
+    names = learned_after_failure(knowledge, first)
     if not names or not protected:
         return None
-    verified: dict[str, list[Use]] = {}
-    for record in protected:
-        got = verifier.plan(knowledge, record)
-        if got is None:
-            continue
-        plan, init = got
-        for n in names:
-            verified.setdefault(n, []).extend(uses(knowledge, plan, init, n))
+    verified = verified_uses(verifier, knowledge, protected, names)
     out = guard_actions(
         knowledge,
         knowledge,

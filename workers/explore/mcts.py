@@ -63,7 +63,7 @@ from workers.explore.verification import goal_entities
 from workers.world import GeometricWorld, World
 
 if TYPE_CHECKING:
-    from workers.explore.goal_run import GoalRun
+    from workers.explore.goal_setup import GoalRunLog, GoalRunSetup
 
 log = logging.getLogger(__name__)
 
@@ -766,36 +766,36 @@ def run_mcts(
 __all__ = ["MCTSResult", "Node", "Option", "Visit", "run_mcts", "widening_expands"]
 
 
-def search_mcts(run: GoalRun) -> GoalOutcome:
+def search_mcts(setup: GoalRunSetup, runlog: GoalRunLog) -> GoalOutcome:
     """The MCTS baseline's runner: search for a goal planning did not reach, from the
     initial state, with depth 4 * l_max (16 or 24 as in the paper). It never extends the
     knowledge: `reached_by_search` or `not_learned`, with the knowledge as it was."""
-    request, case, metrics = run.request, run.case, run.metrics
-    run.world.restore(run.initial)
+    request, case = setup.request, setup.case
+    setup.world.restore(setup.initial)
     res = run_mcts(
-        run.kb,
-        run.world,
+        setup.kb,
+        setup.world,
         request.goal,
         budget_s=request.budget_s,
         seed=request.seed,
         max_depth=4 * request.l_max,
-        on_event=run.on_event,
-        should_stop=run.should_stop,
-        vocabulary=scene_vocabulary(run.kb),
+        on_event=setup.on_event,
+        should_stop=setup.should_stop,
+        vocabulary=scene_vocabulary(setup.kb),
         clock=request.clock,
     )
-    metrics.update({k: v for k, v in res.metrics.items() if k != "time_s"})
-    metrics.update(case=1 if case == "C1" else 2, search_time_s=round(res.time_s, 4))
+    runlog.set_metrics({k: v for k, v in res.metrics.items() if k != "time_s"})
+    runlog.set_metrics({"search_time_s": round(res.time_s, 4)})
     sequence = [str(s) for s in res.sequence]
     if res.success:
-        metrics["time_to_success_s"] = round(res.time_s, 4)
+        runlog.set_metrics({"time_to_success_s": round(res.time_s, 4)})
         msg = f"case {case}: MCTS reached the goal in {len(sequence)} steps"
         return GoalOutcome(
             JobOutcome.REACHED_BY_SEARCH,
-            run.knowledge,
+            setup.knowledge,
             message=msg,
             sequence=sequence,
             reached=True,
         )
     msg = f"case {case}: MCTS did not reach the goal ({res.stop_reason}, {res.time_s:.0f} s)"
-    return GoalOutcome(JobOutcome.NOT_LEARNED, run.knowledge, message=msg)
+    return GoalOutcome(JobOutcome.NOT_LEARNED, setup.knowledge, message=msg)

@@ -13,15 +13,16 @@ from domains_store.methods import get_method
 
 if TYPE_CHECKING:
     from workers.explore.goal import GoalOutcome
-    from workers.explore.goal_run import GoalRun
+    from workers.explore.goal_setup import GoalRunLog, GoalRunSetup
 
 
 class Runner(Protocol):
-    """Reaches `run.request.goal`, which planning did not reach (`run.case` C1 or C2), from
-    the world's saved initial state `run.initial`; adds its counters to `run.metrics`. Only an
-    exploration variant may extend the knowledge, and only with a verified extension."""
+    """Reaches `setup.request.goal`, which planning did not reach (`setup.case` C1 or C2),
+    from the world's saved initial state `setup.initial`; writes its counters (and phases,
+    checks) to `runlog`, which nothing else writes. Only an exploration variant may extend
+    the knowledge, and only with a verified extension."""
 
-    def __call__(self, run: GoalRun) -> GoalOutcome: ...
+    def __call__(self, setup: GoalRunSetup, runlog: GoalRunLog) -> GoalOutcome: ...
 
 
 @functools.cache
