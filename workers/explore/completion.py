@@ -56,6 +56,16 @@ class Completion:
     def key_steps(self) -> tuple[Step, ...]:
         return tuple(self.main[i] for i in self.keys)
 
+    def then(self, fill: Sequence[Step], key: Step) -> Completion:
+        """This completion followed by `fill` and the key action `key` (Algorithm 2's splice):
+        the fill of the first key action is `pre`, a later one goes into `main` before its
+        key action."""
+        if not self.keys:
+            return Completion(tuple(fill), (key,), (0,))
+        return Completion(
+            self.pre, (*self.main, *fill, key), (*self.keys, len(self.main) + len(fill))
+        )
+
     def positions(self, kb: KnowledgeBase, vocabulary: SceneVocabulary) -> tuple[str, ...]:
         """Position arguments used anywhere in the sequence."""
         out = []
@@ -226,35 +236,27 @@ def complete_and_run(
             return None
         used = comp.positions(kb, ctx.config.vocabulary)
         return comp, ctx.run_sequence(ctx.positions.add_to(kb, used), comp.steps)
-    pre: list[Step] = []
-    main: list[Step] = []
-    key_idx: list[int] = []
+    comp = Completion((), (), ())
     state = init
     for n, key in enumerate(keys):
         if n:
-            run = ctx.run_sequence(kb, pre + main)
+            run = ctx.run_sequence(kb, comp.steps)
             if run.failed_at is not None or run.reached:
-                return Completion(tuple(pre), tuple(main), tuple(key_idx)), run
+                return comp, run
             if redraw:
                 key, kb = _redraw(ctx, kb, key)
             state = _observe(ctx, kb, init, scope.observed)
             if reached is not None:
-                reached.append((tuple(main[i] for i in key_idx), state))
+                reached.append((comp.key_steps, state))
         got = _fill(ctx, kb, key, state, scope.relevant)
         if got is None:
             return None
         fill, kb = got
-        if n == 0:
-            pre = fill
-        else:
-            main.extend(fill)
-        key_idx.append(len(main))
-        main.append(key)
-    comp = Completion(tuple(pre), tuple(main), tuple(key_idx))
+        comp = comp.then(fill, key)
     run = ctx.run_sequence(kb, comp.steps)
     if run.failed_at is None and not run.reached and reached is not None:
         # where the whole sequence got to, for a later sample to continue from
-        reached.append((tuple(main[i] for i in key_idx), _observe(ctx, kb, init, scope.observed)))
+        reached.append((comp.key_steps, _observe(ctx, kb, init, scope.observed)))
     return comp, run
 
 
@@ -279,10 +281,8 @@ def complete_sequence(
     Returns None if some key action's preconditions cannot be planned for (or an equality
     precondition is false). `kb` must already contain the positions the keys use."""
     state = _with_new_positions(ctx, kb, scope)
-    pre: list[Step] = []
-    main: list[Step] = []
-    key_idx: list[int] = []
-    for n, key in enumerate(keys):
+    comp = Completion((), (), ())
+    for key in keys:
         got = _fill(ctx, kb, key, state, scope.relevant)
         if got is None:
             return None
@@ -290,13 +290,8 @@ def complete_sequence(
         for s in fill:
             state = apply_step(kb, state, s)
         state = apply_step(kb, state, key)
-        if n == 0:
-            pre = fill
-        else:
-            main.extend(fill)
-        key_idx.append(len(main))
-        main.append(key)
-    return Completion(tuple(pre), tuple(main), tuple(key_idx))
+        comp = comp.then(fill, key)
+    return comp
 
 
 def _positions_in(steps: Sequence[Step]) -> list[str]:

@@ -11,6 +11,7 @@ over those parameters. Names with `--` cannot clash with ours, which never conta
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import replace
 
 from domains_store.model import (
@@ -35,88 +36,20 @@ def compile_task(task: PlanningTask, untyped: bool = False) -> tuple[Domain, Pro
     """An equivalent (domain, problem) pair with single-typed objects and no parameterizations
     (with `untyped`, no types at all: every type becomes a predicate)."""
     domain = task.domain
-    unions = {u for u, _ in domain.unions}
-    # Fast Downward takes `either` only in predicate declarations: union-typed parameters are
-    # compiled away like multi-typing.
-    multi = (
-        untyped
-        or any(len(types) > 1 for _, types in task.objects)
-        or any(p.type in unions for a in domain.all_actions() for p in a.parameters)
-    )
+    multi = untyped or _needs_type_predicates(task)
     init = set(task.init)
     extra_preds: list[Predicate] = []
     actions: list[Action] = []
     for action in domain.all_actions():
-        pre = list(action.preconditions)
-        params = list(action.parameters)
-        if multi:
-            pre = [
-                Literal(Atom(_type_pred(p.type), (p.name,))) for p in params if p.type != ROOT_TYPE
-            ] + pre
-            params = [Param(p.name) for p in params]
-            universal = tuple(
-                replace(u, variables=tuple(Param(v.name) for v in u.variables))
-                for u in action.universal_deletes
-            )
-        else:
-            universal = action.universal_deletes
-        meta = domain.meta_action(action.name)
-        if meta is not None and meta.parameterizations:
-            keys = sorted({k for p in meta.parameterizations for k, _ in p})
-            pname = f"allowed--{action.name}"
-            extra_preds.append(Predicate(pname, tuple(Param(k) for k in keys)))
-            pre.append(Literal(Atom(pname, tuple(keys))))
-            for p in meta.parameterizations:
-                d = dict(p)
-                if all(k in d for k in keys):
-                    init.add(Atom(pname, tuple(d[k] for k in keys)))
-        actions.append(
-            replace(
-                action,
-                parameters=tuple(params),
-                preconditions=tuple(pre),
-                unchecked_effects=(),
-                universal_deletes=universal,
-            )
-        )
+        compiled, allowed, atoms = _compile_action(action, domain, multi)
+        actions.append(compiled)
+        if allowed is not None:
+            extra_preds.append(allowed)
+        init.update(atoms)
     if multi:
-        h = domain.hierarchy
-        types = {t.name for t in domain.types}
-        for _, ts in task.objects:
-            types.update(ts)
-        preds = [
-            Predicate(p.name, tuple(Param(x.name) for x in p.params)) for p in domain.predicates
-        ]
-        preds += [Predicate(_type_pred(t), (Param("?x"),)) for t in sorted(types) if t != ROOT_TYPE]
-        objects: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
-            (o, (ROOT_TYPE,)) for o, _ in task.objects
-        )
-        preds += [Predicate(_type_pred(u), (Param("?x"),)) for u, _ in domain.unions]
-        for o, ts in task.objects:
-            for t in ts:
-                for anc in h.ancestors(t) if h.known(t) else (t,):
-                    if anc != ROOT_TYPE:
-                        init.add(Atom(_type_pred(anc), (o,)))
-            for u, _ in domain.unions:
-                if any(h.known(t) and h.is_subtype(t, u) for t in ts):
-                    init.add(Atom(_type_pred(u), (o,)))
-        # Constants stay the domain's (actions may name them), untyped like everything else.
-        consts = {c for c, _ in domain.constants}
-        new_domain = Domain(
-            domain.name,
-            (),
-            tuple(preds) + tuple(extra_preds),
-            tuple(actions),
-            (),
-            tuple((c, ROOT_TYPE) for c, _ in domain.constants),
-            (),
-            functions=tuple(
-                Predicate(f.name, tuple(Param(x.name) for x in f.params)) for f in domain.functions
-            ),
-        )
-        objects = tuple((o, ts) for o, ts in objects if o not in consts)
+        new_domain, objects, type_atoms = _untyped_domain(task, actions, extra_preds)
+        init.update(type_atoms)
     else:
-        objects = tuple((o, ts) for o, ts in task.objects)
         new_domain = Domain(
             domain.name,
             domain.types,
@@ -130,7 +63,7 @@ def compile_task(task: PlanningTask, untyped: bool = False) -> tuple[Domain, Pro
         )
         # Constants are declared by the domain; don't declare them again as objects.
         consts = {c for c, _ in domain.constants}
-        objects = tuple((o, ts) for o, ts in objects if o not in consts)
+        objects = tuple((o, ts) for o, ts in task.objects if o not in consts)
     problem = Problem(
         "task",
         domain.name,
@@ -141,6 +74,103 @@ def compile_task(task: PlanningTask, untyped: bool = False) -> tuple[Domain, Pro
         task.minimize_cost,
     )
     return new_domain, problem
+
+
+def _needs_type_predicates(task: PlanningTask) -> bool:
+    """True if some object of `task` has several types or some action parameter a union
+    type: Fast Downward takes `either` only in predicate declarations, so union-typed
+    parameters are compiled away like multi-typing."""
+    domain = task.domain
+    unions = {u for u, _ in domain.unions}
+    return any(len(types) > 1 for _, types in task.objects) or any(
+        p.type in unions for a in domain.all_actions() for p in a.parameters
+    )
+
+
+def _compile_action(
+    action: Action, domain: Domain, multi: bool
+) -> tuple[Action, Predicate | None, list[Atom]]:
+    """`action` as the planner gets it: with `multi`, its parameters untyped and their types
+    checked by `is--T` preconditions (universal deletes' variables untyped too); restricted
+    to the recorded parameterizations of its meta-action, if it has any, by an
+    `allowed--NAME` precondition. Returns the action, the `allowed--NAME` predicate (None if
+    there is none) and its atoms for the initial state (the parameterizations that bind all
+    of its parameters)."""
+    pre = list(action.preconditions)
+    params = list(action.parameters)
+    if multi:
+        pre = [
+            Literal(Atom(_type_pred(p.type), (p.name,))) for p in params if p.type != ROOT_TYPE
+        ] + pre
+        params = [Param(p.name) for p in params]
+        universal = tuple(
+            replace(u, variables=tuple(Param(v.name) for v in u.variables))
+            for u in action.universal_deletes
+        )
+    else:
+        universal = action.universal_deletes
+    allowed: Predicate | None = None
+    atoms: list[Atom] = []
+    meta = domain.meta_action(action.name)
+    if meta is not None and meta.parameterizations:
+        keys = sorted({k for p in meta.parameterizations for k, _ in p})
+        pname = f"allowed--{action.name}"
+        allowed = Predicate(pname, tuple(Param(k) for k in keys))
+        pre.append(Literal(Atom(pname, tuple(keys))))
+        for p in meta.parameterizations:
+            d = dict(p)
+            if all(k in d for k in keys):
+                atoms.append(Atom(pname, tuple(d[k] for k in keys)))
+    compiled = replace(
+        action,
+        parameters=tuple(params),
+        preconditions=tuple(pre),
+        unchecked_effects=(),
+        universal_deletes=universal,
+    )
+    return compiled, allowed, atoms
+
+
+def _untyped_domain(
+    task: PlanningTask, actions: Sequence[Action], extra_preds: Sequence[Predicate]
+) -> tuple[Domain, tuple[tuple[str, tuple[str, ...]], ...], set[Atom]]:
+    """The untyped domain of `task` (every type and union an `is--T` predicate, the
+    constants untyped, `actions` and `extra_preds` as compiled), its objects (all of the root
+    type, the domain's constants left out) and the `is--T` atoms of every object for each of
+    its types, their ancestors and the unions that contain one of them."""
+    domain = task.domain
+    h = domain.hierarchy
+    types = {t.name for t in domain.types}
+    for _, ts in task.objects:
+        types.update(ts)
+    preds = [Predicate(p.name, tuple(Param(x.name) for x in p.params)) for p in domain.predicates]
+    preds += [Predicate(_type_pred(t), (Param("?x"),)) for t in sorted(types) if t != ROOT_TYPE]
+    preds += [Predicate(_type_pred(u), (Param("?x"),)) for u, _ in domain.unions]
+    atoms: set[Atom] = set()
+    for o, ts in task.objects:
+        for t in ts:
+            for anc in h.ancestors(t) if h.known(t) else (t,):
+                if anc != ROOT_TYPE:
+                    atoms.add(Atom(_type_pred(anc), (o,)))
+        for u, _ in domain.unions:
+            if any(h.known(t) and h.is_subtype(t, u) for t in ts):
+                atoms.add(Atom(_type_pred(u), (o,)))
+    # Constants stay the domain's (actions may name them), untyped like everything else.
+    consts = {c for c, _ in domain.constants}
+    new_domain = Domain(
+        domain.name,
+        (),
+        tuple(preds) + tuple(extra_preds),
+        tuple(actions),
+        (),
+        tuple((c, ROOT_TYPE) for c, _ in domain.constants),
+        (),
+        functions=tuple(
+            Predicate(f.name, tuple(Param(x.name) for x in f.params)) for f in domain.functions
+        ),
+    )
+    objects = tuple((o, (ROOT_TYPE,)) for o, _ in task.objects if o not in consts)
+    return new_domain, objects, atoms
 
 
 def compile_strips(task: PlanningTask) -> tuple[Domain, Problem]:
