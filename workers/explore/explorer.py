@@ -27,7 +27,7 @@ from workers.explore.context import CACHED_FAILURE, ExplorationContext, Sequence
 from workers.explore.discovery import Candidate, discover_preconditions
 from workers.explore.extension import Extension, ExtensionRejected, extend_c1
 from workers.explore.observation import observe_state
-from workers.explore.phase import ExplorationResult, KeyAction, Phase, PhaseEnd
+from workers.explore.phase import ExplorationResult, GoalReached, KeyAction, Phase, PhaseEnd
 from workers.explore.refinement import cut_at_goal, refine_sequence
 from workers.explore.sampling import (
     dedup_key,
@@ -551,7 +551,7 @@ class Explorer:
         ctx.progress.emit(
             "goal_reached", phase=name, n=loop.n, sequence=[str(s) for s in completion.steps]
         )
-        result = self.succeed(loop.phase, kb, completion, run, loop.reached)
+        result = self.succeed(GoalReached(loop.phase, kb, completion, run), loop.reached)
         if result is None:
             counters["extension_failed"] += 1
         return result
@@ -573,20 +573,14 @@ class Explorer:
         )
 
     # --- after success -----------------------------------------------------------------
-    def succeed(
-        self,
-        phase: Phase,
-        kb: KnowledgeBase,
-        completion: Completion,
-        run: SequenceRun,
-        reached: list[Reached],
-    ) -> ExplorationResult | None:
-        """From a sequence that reached the goal in `phase` (run with `kb`): refine it
-        (refinement's trials report the key boundaries they reach to `reached`), discover its
-        side effects over the phase's relevant objects and extend `ctx.kb` as the phase's mode
-        says. The result if `accept` keeps it (or there is no `accept`); None if discovery
-        failed, the extension was rejected or `accept` rejected it."""
+    def succeed(self, hit: GoalReached, reached: list[Reached]) -> ExplorationResult | None:
+        """From `hit`, a sequence that reached the goal in `hit.phase` (run with `hit.kb`):
+        refine it (refinement's trials report the key boundaries they reach to `reached`),
+        discover its side effects over the phase's relevant objects and extend `ctx.kb` as the
+        phase's mode says. The result if `accept` keeps it (or there is no `accept`); None if
+        discovery failed, the extension was rejected or `accept` rejected it."""
         ctx, cfg = self.ctx, self.config
+        phase, kb, completion, run = hit.phase, hit.kb, hit.completion, hit.run
         scope = self.scope(phase)
         if cfg.refine:
             with ctx.clock.timed("refinement"):

@@ -18,7 +18,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from domains_store.model import ROOT_TYPE, Atom, KnowledgeBase, Literal
 from scenarios.vocabulary import SceneVocabulary
@@ -32,7 +32,14 @@ from workers.explore.extension import (
     make_positions_permanent,
     next_extension_number,
 )
-from workers.explore.phase import ExplorationResult, KeyAction, Phase, PhaseHost
+from workers.explore.phase import (
+    ExplorationResult,
+    GoalReached,
+    KeyAction,
+    Phase,
+    PhaseEnd,
+    PhaseHost,
+)
 from workers.explore.roles import (
     Role,
     roles_for_effect,
@@ -150,21 +157,71 @@ def repair_key(
     return KeyAction(step.action, given)
 
 
+@dataclass(frozen=True)
+class _Candidate:
+    """A key action being generalized (private to `explore`): the relaxed knowledge it was
+    planned with and its phases sample with, the relevant objects, the key action, and per
+    position parameter the positions to try first (`reused_positions`)."""
+
+    relaxed: KnowledgeBase
+    relevant: tuple[str, ...]
+    key: KeyAction
+    reuse: Mapping[str, Sequence[str]]
+
+    def phase(
+        self,
+        name: str,
+        budget: float,
+        given: tuple[KeyAction, ...] = (),
+        lengths: tuple[int, int] = (1, 1),
+        strategy: LengthStrategy = LengthStrategy.FULL,
+        reuse: Mapping[str, Sequence[str]] | None = None,
+        learned_keys: bool = False,
+    ) -> Phase:
+        """A generalization phase for this candidate: its key actions `given` (default: the
+        candidate alone), its reused positions unless `reuse` is given."""
+        return Phase(
+            name,
+            budget,
+            self.relaxed,
+            self.relevant,
+            "generalize",
+            given or (self.key,),
+            lengths,
+            strategy,
+            self.reuse if reuse is None else reuse,
+            obstacle_bias=0.5,
+            learned_keys=learned_keys,
+        )
+
+
+def _candidate(
+    host: PhaseHost, relaxed: KnowledgeBase, relevant: tuple[str, ...], key: KeyAction
+) -> _Candidate:
+    """`key` as the candidate to generalize with `relaxed`, announced (a
+    `generalization_candidate` event), its learned positions moved with the objects that take
+    their parts (new positions of `ctx.positions`)."""
+    ctx = host.ctx
+    ctx.progress.emit("generalization_candidate", action=key.action, given=dict(key.given))
+    return _Candidate(relaxed, relevant, key, reused_positions(ctx, key))
+
+
 def explore(host: PhaseHost, budget: float) -> ExplorationResult | None:
     """The generalization phases (see the module docstring) within `budget` seconds, in
     order until one finds what is kept. None at once if the knowledge has learned nothing, or
     (a `generalize` summary logged) if the relaxed knowledge plans no candidate."""
     ctx = host.ctx
     kb = ctx.kb
-    vocabulary = host.config.vocabulary
     if not kb.domain.meta_actions:
         return None
     t0 = time.perf_counter()
     # The closest objects are the likeliest to play the parts the learned action needs.
     relevant = host.relevant(kb, min(host.config.radii))
-    relaxed = relax_types(kb, host.entities, relevant, vocabulary, may_play(ctx, host.config))
-    candidate = plan_candidate(ctx, relaxed, host.init)
-    if candidate is None:
+    relaxed = relax_types(
+        kb, host.entities, relevant, host.config.vocabulary, may_play(ctx, host.config)
+    )
+    key = plan_candidate(ctx, relaxed, host.init)
+    if key is None:
         host.log_phase(
             {
                 "phase": "generalize",
@@ -173,104 +230,75 @@ def explore(host: PhaseHost, budget: float) -> ExplorationResult | None:
             }
         )
         return None
-    ctx.progress.emit(
-        "generalization_candidate", action=candidate.action, given=dict(candidate.given)
-    )
-    reuse = reused_positions(ctx, candidate)
+    candidate = _candidate(host, relaxed, relevant, key)
     t_phase = ctx.clock.elapsed()
 
     def left() -> float:
+        """Seconds of `budget` left."""
         return budget - (ctx.clock.elapsed() - t_phase)
 
-    def phase(
-        name: str,
-        phase_budget: float,
-        given: tuple[KeyAction, ...],
-        lengths: tuple[int, int],
-        strategy: LengthStrategy,
-        reuse_positions: Mapping[str, Sequence[str]],
-        learned_keys: bool = False,
-    ) -> Phase:
-        return Phase(
-            name,
-            phase_budget,
-            relaxed,
-            relevant,
-            "generalize",
-            given,
-            lengths,
-            strategy,
-            reuse_positions,
-            obstacle_bias=0.5,
-            learned_keys=learned_keys,
-        )
-
-    end = host.run_phase(
-        phase("generalize", budget, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
-    )
+    end = host.run_phase(candidate.phase("generalize", budget))
     if end.result is not None or end.stuck_at is None:
         return end.result
-    # Every completion of the candidate fails at one step: the relaxed knowledge may have
-    # given an object a part it cannot play (container2 as the table). Other plans of it
-    # are executed as they are, each failure taking back the roles it relied on; if that
-    # leaves another candidate, it is explored as the first one was.
-    narrowed, found = by_plans(host, relaxed, relevant, left() / 3)
+    return _when_stuck(host, candidate, end, left)
+
+
+def _when_stuck(
+    host: PhaseHost, candidate: _Candidate, end: PhaseEnd, left: Callable[[], float]
+) -> ExplorationResult | None:
+    """After every completion of `candidate` failed at one step (`end.stuck_at`): the phases
+    `generalize-plan`, `generalize-other`, `generalize-repair` and `generalize-prepend`, in
+    order until one finds what is kept, within the `left()` seconds."""
+    # The relaxed knowledge may have given an object a part it cannot play (container2 as
+    # the table). Other plans of it are executed as they are, each failure taking back the
+    # roles it relied on; if that leaves another candidate, it is explored as the first was.
+    relaxed = candidate.relaxed
+    narrowed, found = by_plans(host, relaxed, candidate.relevant, left() / 3)
     if found is not None:
         return found
-    other = plan_candidate(ctx, narrowed, host.init) if narrowed is not relaxed else None
-    if other is not None and other != candidate and left() > 0:
-        relaxed, candidate = narrowed, other
-        ctx.progress.emit(
-            "generalization_candidate", action=candidate.action, given=dict(candidate.given)
-        )
-        reuse = reused_positions(ctx, candidate)
-        end = host.run_phase(
-            phase("generalize-other", left() / 2, (candidate,), (1, 1), LengthStrategy.FULL, reuse)
-        )
+    other = plan_candidate(host.ctx, narrowed, host.init) if narrowed is not relaxed else None
+    if other is not None and other != candidate.key and left() > 0:
+        candidate = _candidate(host, narrowed, candidate.relevant, other)
+        end = host.run_phase(candidate.phase("generalize-other", left() / 2))
         if end.result is not None or end.stuck_at is None:
             return end.result
-    repair = repair_key(relaxed, end.stuck_at, vocabulary)
+    repair = repair_key(candidate.relaxed, end.stuck_at, host.config.vocabulary)
     if repair is not None and left() > 0:
         # The step every completion fails at is a learned action at its learned position
         # (lid2 set down where lid1 was): the same step, at a position drawn anew, goes
         # first as a key action; closed-loop completion plans the rest from what it does.
-        end = host.run_phase(
-            phase(
-                "generalize-repair",
-                left() / 2,
-                (repair, candidate),
-                (2, 2),
-                LengthStrategy.FULL,
-                reuse,
-            )
-        )
+        given = (repair, candidate.key)
+        end = host.run_phase(candidate.phase("generalize-repair", left() / 2, given, (2, 2)))
         if end.result is not None:
             return end.result
-    # Every completion of the candidate alone fails at one step (e.g. grasping what the
-    # prior did not know to uncover first): sample key actions before it, as C2's prepend
-    # phase does, for what is left of this phase's budget. The key actions drawn may be
-    # learned ones too (lid1 off container1, as the prior learned it, before the duck under
-    # it is grasped), at their learned positions half of the time.
-    rest = left()
+    return _prepend(host, candidate, left())
+
+
+def _prepend(host: PhaseHost, candidate: _Candidate, rest: float) -> ExplorationResult | None:
+    """The `generalize-prepend` phase for `rest` seconds (None at once if none are left):
+    every completion of the candidate alone fails at one step (e.g. grasping what the prior
+    did not know to uncover first), so key actions are sampled before it, as C2's prepend
+    phase does. The key actions drawn may be learned ones too (lid1 off container1, as the
+    prior learned it, before the duck under it is grasped), at their learned positions half
+    of the time."""
     if rest <= 0:
         return None
-    reuse_all = {k: list(v) for k, v in reuse.items()}
-    for m in relaxed.domain.meta_actions:
+    kb = host.ctx.kb
+    reuse_all = {k: list(v) for k, v in candidate.reuse.items()}
+    for m in candidate.relaxed.domain.meta_actions:
         for record in m.parameterizations:
             for k, v in record:
-                if v in kb.position_index and m.name != candidate.action:
+                if v in kb.position_index and m.name != candidate.key.action:
                     reuse_all.setdefault(k, []).append(v)
-    return host.run_phase(
-        phase(
-            "generalize-prepend",
-            rest,
-            (candidate,),
-            (2, max(2, host.config.l_max)),
-            LengthStrategy.ALTERNATING,
-            reuse_all,
-            learned_keys=True,
-        )
-    ).result
+    phase = candidate.phase(
+        "generalize-prepend",
+        rest,
+        lengths=(2, max(2, host.config.l_max)),
+        strategy=LengthStrategy.ALTERNATING,
+        reuse=reuse_all,
+        learned_keys=True,
+    )
+    return host.run_phase(phase).result
 
 
 def has_achievers(kb: KnowledgeBase, goal: Sequence[Literal], init: frozenset[Atom]) -> bool:
@@ -369,7 +397,6 @@ def by_plans(
     plan was learned). After: the phase's summary is logged, each plan executed counted as an
     iteration; the world is in some state (callers restore)."""
     ctx = host.ctx
-    vocabulary = host.config.vocabulary
     record = Phase("generalize-plan", budget, relaxed, relevant, "generalize")
     name = record.name
     t0 = ctx.clock.elapsed()
@@ -383,51 +410,15 @@ def by_plans(
     while tried < host.config.generalize_plans and ctx.clock.elapsed() - t0 < budget:
         ctx.progress.check_stop()
         ctx.progress.tick(n=tried, length=0)
-        work = without_roles(ctx.kb, relaxed, taken)
-        planned = ctx.plan(work, host.init, ctx.goal)
-        if not planned.solved or not planned.plan:
+        planned = _next_plan(host, relaxed, taken)
+        if planned is None:
             break
-        steps = [Step(s[0], tuple(s[1:])) for s in planned.plan]
-        roles = roles_used(ctx.kb, work, steps, vocabulary)
-        if not roles:
-            break  # nothing to generalize: the sampling phases explore
+        work, steps, roles = planned
         tried += 1
         host.count_iteration()
-        ctx.progress.emit(
-            "generalization_candidate",
-            action=roles[-1].action,
-            given={str(r.param): r.obj for r in roles if r.action == roles[-1].action},
-        )
-        positions = [
-            a
-            for s in steps
-            for p, a in zip(work.domain.action(s.action).parameters, s.args, strict=True)
-            if vocabulary.is_position_type(work.domain, p.type)
-        ]
-        work = ctx.positions.add_to(work, positions)
-        run = ctx.run_sequence(work, steps)
-        if run.reached and run.goal_at is not None and run.goal_at >= 0:
-            main = tuple(steps[: run.goal_at + 1])
-            ctx.progress.emit("goal_reached", phase=name, n=tried, sequence=[str(s) for s in main])
-            completion = Completion((), main, (len(main) - 1,))
-            # what refinement's trials reach is of no use to a later phase: dropped
-            reached: list[Reached] = []
-            result = host.succeed(record, work, completion, run, reached)
-            if result is not None:
-                break
-            back, why = roles, "what it taught did not verify"
-        else:
-            at = run.failed_at if run.failed_at is not None else len(steps) - 1
-            mine = roles_used(ctx.kb, work, steps[at : at + 1], vocabulary)
-            missing = missing_effect(ctx, work, steps, at) if mine else None
-            # Of the step's roles, the ones the effect that did not happen rests on (container2
-            # as the table the lid was to land on, not the duck as the cube it uncovers); all
-            # of them if the skill itself failed.
-            named = roles_for_effect(work, steps[at], mine, missing) if missing else []
-            back = named or mine or roles
-            why = f"step {at} {steps[at]} " + (
-                f"failed: {run.reason}" if run.failed_at is not None else "left the goal false"
-            )
+        result, back, why = _execute_plan(host, record, work, steps, roles, tried)
+        if result is not None:
+            break
         ctx.progress.emit(
             "generalization_failed",
             phase=name,
@@ -447,6 +438,75 @@ def by_plans(
     )
     ctx.progress.emit("phase_finished", phase=name, success=result is not None, iterations=tried)
     return without_roles(ctx.kb, relaxed, taken), result
+
+
+def _next_plan(
+    host: PhaseHost, relaxed: KnowledgeBase, taken: Sequence[Role]
+) -> tuple[KnowledgeBase, list[Step], list[Role]] | None:
+    """The next plan to try in `by_plans`: the knowledge it was made with (`relaxed` without
+    the roles `taken` back), its steps and the learned roles they give objects. None if no
+    plan is left, or it gives no object a learned role (nothing to generalize: the sampling
+    phases explore)."""
+    ctx = host.ctx
+    work = without_roles(ctx.kb, relaxed, taken)
+    planned = ctx.plan(work, host.init, ctx.goal)
+    if not planned.solved or not planned.plan:
+        return None
+    steps = [Step(s[0], tuple(s[1:])) for s in planned.plan]
+    roles = roles_used(ctx.kb, work, steps, host.config.vocabulary)
+    if not roles:
+        return None
+    return work, steps, roles
+
+
+def _execute_plan(
+    host: PhaseHost,
+    record: Phase,
+    work: KnowledgeBase,
+    steps: list[Step],
+    roles: list[Role],
+    n: int,
+) -> tuple[ExplorationResult | None, list[Role], str]:
+    """Execute plan number `n` of `by_plans` (`steps`, made with `work`, giving `roles`) as
+    it is, announced as a `generalization_candidate`. If it reaches the goal, the success is
+    handed to the host (`succeed`, for the phase `record`): (the result, [], "") if it is
+    kept. Otherwise (None, the roles to take back, why)."""
+    ctx = host.ctx
+    vocabulary = host.config.vocabulary
+    ctx.progress.emit(
+        "generalization_candidate",
+        action=roles[-1].action,
+        given={str(r.param): r.obj for r in roles if r.action == roles[-1].action},
+    )
+    positions = [
+        a
+        for s in steps
+        for p, a in zip(work.domain.action(s.action).parameters, s.args, strict=True)
+        if vocabulary.is_position_type(work.domain, p.type)
+    ]
+    work = ctx.positions.add_to(work, positions)
+    run = ctx.run_sequence(work, steps)
+    if run.reached and run.goal_at is not None and run.goal_at >= 0:
+        main = tuple(steps[: run.goal_at + 1])
+        ctx.progress.emit("goal_reached", phase=record.name, n=n, sequence=[str(s) for s in main])
+        completion = Completion((), main, (len(main) - 1,))
+        # what refinement's trials reach is of no use to a later phase: dropped
+        reached: list[Reached] = []
+        result = host.succeed(GoalReached(record, work, completion, run), reached)
+        if result is not None:
+            return result, [], ""
+        return None, roles, "what it taught did not verify"
+    at = run.failed_at if run.failed_at is not None else len(steps) - 1
+    mine = roles_used(ctx.kb, work, steps[at : at + 1], vocabulary)
+    missing = missing_effect(ctx, work, steps, at) if mine else None
+    # Of the step's roles, the ones the effect that did not happen rests on (container2 as
+    # the table the lid was to land on, not the duck as the cube it uncovers); all of them if
+    # the skill itself failed.
+    named = roles_for_effect(work, steps[at], mine, missing) if missing else []
+    why = f"step {at} {steps[at]} " + (
+        f"failed: {run.reason}" if run.failed_at is not None else "left the goal false"
+    )
+    return None, named or mine or roles, why
 
 
 def missing_effect(

@@ -82,6 +82,17 @@ class ExplorationResult:
 
 
 @dataclass(frozen=True)
+class GoalReached:
+    """A sequence that reached the goal in `phase`: the knowledge it was run with (with the
+    positions it uses), its completion and its run (which says where the goal held)."""
+
+    phase: Phase
+    kb: KnowledgeBase
+    completion: Completion
+    run: SequenceRun
+
+
+@dataclass(frozen=True)
 class PhaseEnd:
     """How a phase ended: what it found (None: nothing kept) and, if every sample came to fail
     at one step that failed before (the phase was stuck), that step."""
@@ -117,16 +128,9 @@ class PhaseHost(Protocol):
         """Run `phase`'s sampling loop to its end."""
         ...
 
-    def succeed(
-        self,
-        phase: Phase,
-        kb: KnowledgeBase,
-        completion: Completion,
-        run: SequenceRun,
-        reached: list[Reached],
-    ) -> ExplorationResult | None:
-        """Refine, discover and extend from a sequence that reached the goal in `phase`; the
-        result if it is accepted."""
+    def succeed(self, hit: GoalReached, reached: list[Reached]) -> ExplorationResult | None:
+        """Refine, discover and extend from `hit`, a sequence that reached the goal (key
+        boundaries refinement reaches go to `reached`); the result if it is accepted."""
         ...
 
     def count_iteration(self) -> None:
