@@ -7,7 +7,7 @@ import gc
 import logging
 import re
 from collections.abc import AsyncIterator, Awaitable, Callable, MutableMapping
-from contextlib import asynccontextmanager
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
 from typing import Any
 from urllib.parse import quote
 
@@ -24,6 +24,7 @@ from app import docs_pages, openapi_security
 from app.auth import PageForbidden, SignInRequired
 from app.deps import PageAuthorized, ReadAuthorized
 from app.errors import READ_TOKEN, errors
+from app.fast_submit import HOT_PATHS, FastSubmit
 from app.hotroute import HotPaths
 from app.reconcile import Reconciler, WebhookSender
 from app.routes import (
@@ -38,7 +39,6 @@ from app.routes import (
 )
 from app.security import BrowserGuard
 from app.state import Services
-from app.submissions import job_batcher
 from app.ui import pages as ui_pages
 from domains_store.db.scene_store import sync_bundles
 from domains_store.settings import Settings
@@ -156,10 +156,36 @@ GC_THRESHOLDS = (20_000, 50, 100)
 
 
 def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> FastAPI:
-    """The API over the database and Redis named by `settings` (default: the environment)."""
+    """The API over the database and Redis named by `settings` (default: the environment);
+    with `reconciler`, its reconciler and webhook threads run while the app is served."""
     settings = settings or Settings()
     services = Services.create(settings)
-    services.jobs = job_batcher(services)  # POST /goals and /demonstrations create jobs here
+    if settings.fast_submit:  # POST /goals and /demonstrations in group commits
+        services.fast = FastSubmit.start(services)
+    # Swagger UI and ReDoc from the fastapi-offline package's files: the docs pages load
+    # nothing from outside (a lab network may have no internet)
+    app = FastAPIOffline(
+        redoc_url=None,  # `app.docs_pages`: ReDoc without its logo from the internet
+        title="metaskill",
+        version="0.1.0",
+        description=API_DESCRIPTION,
+        swagger_ui_parameters={"validatorUrl": None},  # no badge from validator.swagger.io
+        lifespan=_lifespan(services, reconciler),
+    )
+    app.state.services = services
+    # uploaded scenes: their bundles from the database, copied under the data folder
+    register_scene_source(lambda: sync_bundles(services.sessions, settings.data_dir))
+    _install_routes(app, services)
+    _install_error_handlers(app)
+    _install_middleware(app, settings)
+    return app
+
+
+def _lifespan(
+    services: Services, reconciler: bool
+) -> Callable[[FastAPI], AbstractAsyncContextManager[None]]:
+    """The app's lifespan: the reconciler and the webhook sender (with `reconciler`) and the
+    collector's settings while it is served; `services` closed after."""
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
@@ -187,19 +213,11 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
                 sender.stop()
             services.close()
 
-    # Swagger UI and ReDoc from the fastapi-offline package's files: the docs pages load
-    # nothing from outside (a lab network may have no internet)
-    app = FastAPIOffline(
-        redoc_url=None,  # `app.docs_pages`: ReDoc without its logo from the internet
-        title="metaskill",
-        version="0.1.0",
-        description=API_DESCRIPTION,
-        swagger_ui_parameters={"validatorUrl": None},  # no badge from validator.swagger.io
-        lifespan=lifespan,
-    )
-    app.state.services = services
-    # uploaded scenes: their bundles from the database, copied under the data folder
-    register_scene_source(lambda: sync_bundles(services.sessions, settings.data_dir))
+    return lifespan
+
+
+def _install_routes(app: FastAPI, services: Services) -> None:
+    """The API's routers, the docs pages, the web UI and the schema's security."""
     docs_pages.install(app)
     for module in (goals, scenarios, scene_bundles, health, webhooks):
         app.include_router(module.router)
@@ -215,6 +233,16 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
     ui_pages.install(app, [PageAuthorized])  # the web UI under /ui/ (`/` sends a browser there)
     openapi_security.install(app, services.directory)
 
+    @app.get("/ui", include_in_schema=False)
+    def _ui_slash() -> RedirectResponse:
+        # relative: a redirect never names the host the request claimed
+        return RedirectResponse("/ui/", status_code=307)
+
+
+def _install_error_handlers(app: FastAPI) -> None:
+    """How the app answers its exceptions: 405s with the schema's Allow, sign-in redirects and
+    403 pages, 409 for integrity errors, 503 when the database or Redis is down, 400 or 422
+    for invalid requests."""
     allowed: list[tuple[re.Pattern[str], str]] = []
 
     @app.exception_handler(StarletteHTTPException)
@@ -267,19 +295,18 @@ def create_app(settings: Settings | None = None, *, reconciler: bool = True) -> 
         ]
         return JSONResponse({"detail": safe}, status_code=422)
 
-    @app.get("/ui", include_in_schema=False)
-    def _ui_slash() -> RedirectResponse:
-        # relative: a redirect never names the host the request claimed
-        return RedirectResponse("/ui/", status_code=307)
 
-    app.add_middleware(HotPaths, paths=goals.HOT_PATHS)  # inside the body limit
+def _install_middleware(app: FastAPI, settings: Settings) -> None:
+    """From the outside in: the host check, the body limit and, with METASKILL_FAST_SUBMIT,
+    the hot paths (inside the body limit)."""
+    if settings.fast_submit:
+        app.add_middleware(HotPaths, paths=HOT_PATHS)
     app.add_middleware(
         BodyLimit,
         limit=settings.max_body_bytes,
         paths={"/scenes": settings.max_bundle_mb * 2**20},
     )
     app.add_middleware(BrowserGuard, allowed_hosts=settings.allowed_host_names())
-    return app
 
 
 def __getattr__(name: str) -> Any:

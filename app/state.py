@@ -11,7 +11,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from redis import Redis
 from redis.connection import Encoder, PythonRespSerializer
@@ -25,16 +25,14 @@ from app.streams import StreamHub
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.lifecycle import events_key, publish_event
 from domains_store.db.models import TERMINAL, Domain, DomainVersion, Job
-from domains_store.db.queue import (
-    BACKGROUND_KINDS,
-    JobTemplate,
-    make_background_queue,
-    make_queue,
-)
+from domains_store.db.queue import BACKGROUND_KINDS, make_background_queue, make_queue
 from domains_store.db.store import VersionNotFound, domains_stamp
 from domains_store.model import KnowledgeBase
 from domains_store.serialize import kb_from_dict
 from domains_store.settings import Settings
+
+if TYPE_CHECKING:
+    from app.fast_submit import FastSubmit
 
 try:
     import hiredis
@@ -65,8 +63,11 @@ class HiredisPacker:
             return packed
 
 
-def make_redis(url: str) -> Redis:
-    extra: dict[str, Any] = {"command_packer": HiredisPacker()} if HIREDIS else {}
+def make_redis(url: str, *, hiredis_packer: bool = False) -> Redis:
+    """A client of the Redis at `url`; with `hiredis_packer` (METASKILL_FAST_SUBMIT, when
+    hiredis is installed) its commands are packed by `HiredisPacker`."""
+    use = hiredis_packer and HIREDIS
+    extra: dict[str, Any] = {"command_packer": HiredisPacker()} if use else {}
     return Redis.from_url(url, socket_timeout=5, socket_connect_timeout=5, **extra)
 
 
@@ -149,7 +150,7 @@ def deep_size(obj: Any) -> int:
 class ThreadConnections:
     """One long-lived database connection per thread (the job batcher's threads): a batch
     neither checks a connection out of the pool nor pings it. A connection that failed is
-    replaced on the next `get` (see `app.submissions.create_jobs` for the retry), and so is one
+    replaced on the next `get` (see `app.fast_submit.create_batch` for the retry), and so is one
     older than `max_age_s` (as the pool recycles its own, for servers and proxies that drop
     idle connections)."""
 
@@ -246,8 +247,8 @@ def _read_failed(exc: BaseException) -> BaseException:
 @dataclass
 class Services:
     """What the API's requests share: the database, Redis and the queue, caches of immutable
-    versions, the job batches' connections, and the batchers (`jobs` is started by
-    `app.main.create_app` from `app.submissions.job_batcher`)."""
+    versions, and the batchers of reads (`fast`, the group commit of job creation, is started
+    by `app.main.create_app` with METASKILL_FAST_SUBMIT)."""
 
     settings: Settings
     engine: Engine
@@ -268,12 +269,8 @@ class Services:
     #: sleep-and-retry busy handler (long tails). PostgreSQL writes run concurrently.
     write_lock: AbstractContextManager[Any] = field(default_factory=contextlib.nullcontext)
     sqlite: bool = False
-    #: job creation in group commits (`app.submissions.job_batcher`); None: no job creation
-    jobs: Batcher[Any, str] | None = None
-    #: the job batches' own connections, one per batch thread
-    batch_db: ThreadConnections = field(init=False)
-    #: RQ's job hash for the batches' enqueues
-    job_template: JobTemplate = field(init=False)
+    #: job creation in group commits (`app.fast_submit`); None: in each request
+    fast: FastSubmit | None = None
     #: domain heads, one query for all concurrent readers
     heads: Batcher[str, Head | None] = field(init=False)
     #: the users and how a request names one (`app.auth`)
@@ -288,8 +285,6 @@ class Services:
         if self.engine.dialect.name == "sqlite":
             self.write_lock = threading.Lock()
             self.sqlite = True
-        self.batch_db = ThreadConnections(self.engine)
-        self.job_template = JobTemplate(self.queue)
         self.background_queue = make_background_queue(self.settings, self.redis)
         prefix = self.settings.redis_prefix
         self.streams = StreamHub(
@@ -313,7 +308,7 @@ class Services:
     @staticmethod
     def create(settings: Settings) -> Services:
         engine = make_engine(settings.resolved_database_url())
-        redis = make_redis(settings.resolved_redis_url())
+        redis = make_redis(settings.resolved_redis_url(), hiredis_packer=settings.fast_submit)
         return Services(
             settings, engine, make_sessionmaker(engine), redis, make_queue(settings, redis)
         )
@@ -346,18 +341,17 @@ class Services:
 
     async def aclose(self) -> None:
         """Answer what is pending in the batchers, then refuse new work; stop the streams."""
-        if self.jobs is not None:
-            await self.jobs.aclose()
+        if self.fast is not None:
+            await self.fast.aclose()
         await self.heads.aclose()
         await self.domain_stamps.aclose()
         await self.streams.aclose()
 
     def close(self) -> None:
         """Stop the batchers' threads, then close the connections."""
-        if self.jobs is not None:
-            self.jobs.shutdown()
+        if self.fast is not None:
+            self.fast.close()
         self.heads.shutdown()
         self.domain_stamps.shutdown()
-        self.batch_db.close()
         self.engine.dispose()
         self.redis.close()

@@ -1,14 +1,14 @@
 """Job creation: what POST /goals and POST /demonstrations do between the route and the 202.
 
-`submit` hands a checked request (`Submission`, made by `app.routes.goals`) to the group
-commit: concurrent requests share one call of `create_jobs` (`app.batcher.Batcher`, on its own
-thread). A batch reads the heads of its domains in one query (making a scene's default domain
-on first use), checks each goal (and demonstration) against its domain's head knowledge,
-admits what the queue has room for, inserts the accepted jobs in one transaction and puts them
-on the queue in one Redis pipeline (`domains_store.db.queue.enqueue_jobs`). Only then are the
-requests answered, so every 202 is a job that is in the database and on the queue. Each request
-gets its own outcome: a 4xx naming what is wrong with it, or a 503 naming what was unavailable
-when its batch could not be stored.
+`create_jobs` takes the checked requests of one call (`Submission`s, made by
+`app.routes.goals`: a job, or a portfolio's members): it reads the heads of their domains in
+one query (making a scene's default domain on first use), checks each goal (and
+demonstration) against its domain's head knowledge, admits what the queue has room for,
+inserts the accepted jobs in one transaction and puts them on the queue in one Redis pipeline
+(`domains_store.db.queue.enqueue_jobs`). Only then are the requests answered, so every 202 is
+a job that is in the database and on the queue. Each request gets its own outcome: a 4xx
+naming what is wrong with it, or a 503 naming what was unavailable. `create_on` is the same on
+a connection of the caller's (`app.fast_submit`'s batches of many requests).
 """
 
 from __future__ import annotations
@@ -23,14 +23,14 @@ from redis.exceptions import RedisError
 from sqlalchemy import Connection, Table, bindparam, func, insert, select, update
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
-from app.batcher import Batcher
 from app.schemas import DemonstrationIn, GoalIn
 from app.state import Services
+from domains_store.db.lifecycle import finish
 from domains_store.db.models import Demonstration, Domain, Job, JobStatus, utcnow
-from domains_store.db.queue import JobSpec, enqueue_jobs
+from domains_store.db.queue import JobSpec, JobTemplate, enqueue_jobs
 from domains_store.db.store import DomainsFull, SceneMismatch, commit_version, ensure_domain
 from domains_store.model import KnowledgeBase
-from domains_store.outcomes import JobKind
+from domains_store.outcomes import JobKind, JobOutcome
 from domains_store.validation import Invalid, check_demonstration, parse_goal
 from scenarios.catalog import SceneInfo
 from scenarios.knowledge import initial_kb
@@ -66,70 +66,32 @@ class Submission:
         return isinstance(self.body, DemonstrationIn)
 
 
-async def submit(services: Services, sub: Submission) -> str:
-    """Record and enqueue the job of `sub` in the next batch (`create_jobs`); its id, once the
-    job is in the database and on the queue. Raises the HTTPException of this request if not.
-    Needs `services.jobs` (`job_batcher`, started by `app.main.create_app`)."""
-    if services.jobs is None:
-        raise RuntimeError("no job batcher: set services.jobs = job_batcher(services)")
-    return await services.jobs.submit(sub)
-
-
-def job_batcher(services: Services) -> Batcher[Submission, str]:
-    """The group commit of job creation: each batch is one `create_jobs` call. PostgreSQL takes
-    concurrent writers: with two batches in flight, one's commit (a WAL flush) overlaps the
-    other's work. SQLite has one writer; a second batch would only wait."""
-    return Batcher(
-        "jobs",
-        lambda subs: create_jobs(services, subs),
-        batch_failed,
-        concurrency=1 if services.sqlite else 2,
-    )
-
-
 def create_jobs(services: Services, subs: list[Submission]) -> list[str | BaseException]:
-    """Record and enqueue the jobs of `subs` (one batch); per item its job id or its error.
-
-    Runs on a batch thread's own connection (`Services.batch_db`). If that connection turns out
-    to be lost (the database restarted or dropped it) at the batch's first query, it is replaced
-    and the query retried once, as a pool's ping at checkout would have."""
-    names = {s.domain for s in subs}
-    conn = services.batch_db.get()
+    """Record and enqueue the jobs of `subs` (one request's: its job, or its portfolio's) on a
+    connection of the pool, in the calling thread; per item its job id (the job is in the
+    database and on the queue) or its HTTPException. If the database or Redis fails as a
+    whole, raises the HTTPException (503) that every item would get, and nothing is stored."""
     try:
-        domains = _read_domains(conn, names)
-    except DBAPIError as exc:
-        if not exc.connection_invalidated:
-            raise
-        log.warning("the batch connection was lost (%s); reconnecting", exc.orig)
-        services.batch_db.discard()
-        conn = services.batch_db.get()
-        domains = _read_domains(conn, names)
-    try:
-        return _create(services, conn, subs, domains)
-    except DBAPIError as exc:
-        if exc.connection_invalidated:
-            services.batch_db.discard()
+        with services.engine.connect() as conn:
+            return create_on(services, conn, subs, read_domains(conn, {s.domain for s in subs}))
+    except HTTPException:
         raise
-    finally:
-        _end_transaction(services, conn)
+    except Exception as exc:
+        log.exception("creating %d jobs failed", len(subs))
+        raise batch_failed(exc) from exc
 
 
-def _end_transaction(services: Services, conn: Connection) -> None:
-    """Roll back what a batch left open (it stored nothing, or failed); a connection that
-    cannot even do that is replaced."""
-    if conn.closed or not conn.in_transaction():
-        return
-    try:
-        conn.rollback()
-    except DBAPIError as exc:
-        log.warning("could not end a batch's transaction (%s); reconnecting", exc.orig)
-        services.batch_db.discard()
-
-
-def _create(
-    services: Services, conn: Connection, subs: list[Submission], domains: dict[str, DomainRow]
+def create_on(
+    services: Services,
+    conn: Connection,
+    subs: list[Submission],
+    domains: dict[str, DomainRow],
+    template: JobTemplate | None = None,
 ) -> list[str | BaseException]:
-    """`create_jobs` once the batch's domains are read."""
+    """`create_jobs` on `conn` once the domains `subs` name are read (`read_domains`): makes
+    the missing default domains, checks each request against its domain's head, admits what
+    the queue has room for, inserts the rows in one transaction and enqueues them in one Redis
+    round trip (the RQ job hashes from `template`, else by RQ's `enqueue_many`)."""
     results: Results = [None] * len(subs)
     accepted: list[Accepted] = []
     _add_missing_domains(services, conn, subs, domains, results)
@@ -148,8 +110,27 @@ def _create(
         conn.commit()  # end the read transaction: SQLite cannot upgrade it safely
     if accepted:
         stored = _store(services, conn, accepted, results)
-        _enqueue(services, conn, [accepted[k] for k in stored], results)
+        _enqueue(services, conn, [accepted[k] for k in stored], results, template)
     return [r if r is not None else RuntimeError("no result") for r in results]
+
+
+def cancel_jobs(services: Services, job_ids: list[str]) -> None:
+    """Cancel the queued jobs `job_ids` (a portfolio that could not be made whole)."""
+    if not job_ids:
+        return
+    with services.sessions() as session:
+        for job_id in job_ids:
+            finish(
+                session,
+                job_id,
+                JobStatus.CANCELLED,
+                from_statuses=(JobStatus.QUEUED,),
+                result={
+                    "outcome": JobOutcome.CANCELLED,
+                    "message": "its portfolio could not be made",
+                },
+            )
+        session.commit()
 
 
 def _add_missing_domains(
@@ -180,7 +161,7 @@ def _add_missing_domains(
                 if s.domain == name:
                     results[i] = HTTPException(exc.status_code, exc.detail)
     if missing:
-        domains.update(_read_domains(conn, missing))
+        domains.update(read_domains(conn, missing))
 
 
 @dataclass(frozen=True)
@@ -206,7 +187,7 @@ _READ_DOMAINS = select(
 ).where(_DOMAINS.c.name.in_(bindparam("names", expanding=True)))
 
 
-def _read_domains(conn: Connection, names: set[str]) -> dict[str, DomainRow]:
+def read_domains(conn: Connection, names: set[str]) -> dict[str, DomainRow]:
     """The domains of `names` that exist, by name (one query)."""
     rows = conn.execute(_READ_DOMAINS, {"names": sorted(names)}).all()
     return {r[1]: DomainRow(r[0], r[1], r[2], r[3], r[4] is not None) for r in rows}
@@ -366,6 +347,7 @@ def _enqueue(
     conn: Connection,
     stored: list[Accepted],
     results: Results,
+    template: JobTemplate | None,
 ) -> None:
     """Queue the stored jobs in one Redis round trip; if Redis fails, they fail (in SQL too)."""
     if not stored:
@@ -376,7 +358,7 @@ def _enqueue(
             services.queue,
             specs,
             (services.settings.redis_prefix, {"type": "status", "status": "queued"}),
-            services.job_template,
+            template,
         )
     except RedisError as exc:
         log.error("could not enqueue %d jobs: %s", len(specs), exc)

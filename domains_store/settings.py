@@ -121,6 +121,14 @@ class Settings(BaseSettings):
     max_streams_per_client: int = Field(
         default=256, ge=1, validation_alias="METASKILL_MAX_STREAMS_PER_CLIENT"
     )
+    fast_submit: bool = Field(
+        default=False,
+        validation_alias="METASKILL_FAST_SUBMIT",
+        description="POST /goals and /demonstrations through the throughput pieces "
+        "(`app.fast_submit`): served before FastAPI's routing, concurrent requests sharing one "
+        "commit and one Redis round trip on a batch thread. Off (the default): ordinary routes "
+        "that store and enqueue each request's job in the request. The answers are the same.",
+    )
 
     def allowed_host_names(self) -> tuple[str, ...]:
         """`allowed_hosts` as names (lower case, blanks dropped); () allows any."""

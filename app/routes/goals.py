@@ -1,39 +1,38 @@
 """POST /goals and POST /demonstrations: check the request, create its job, answer 202.
 
-The whole flow of such a request is in this module and `app.submissions`:
+The path of such a request reads in this module, `app.schemas` (the bodies),
+`app.submissions` (the job rows) and `domains_store.db.queue` (the enqueue):
 
-1. `post_goal` / `post_demonstration` (the token check is the route's dependency) call
-   `_submit`, which turns the body into a `Submission` (`_submission`: what can be checked
-   without the database: budget, scenario defaults, scene, variant; a 422 if not);
-2. `app.submissions.submit` hands it to the next group commit, `create_jobs`: the domain's
-   head is read, the goal (and demonstration) checked against it, the job row inserted and
-   committed, the RQ job enqueued (`domains_store.db.queue.enqueue_jobs`);
-3. `_submit` answers 202 with the job's URLs: the job is in the database and on the queue.
+1. `post_goal` / `post_demonstration` (the token check is the route's dependency; FastAPI
+   runs them in its thread pool) call `_submit`, which turns the body into `Submission`s
+   (`submissions_of` → `_submission`: what can be checked without the database: budget,
+   scenario defaults, scene, variant; a 422 if not; a portfolio's members);
+2. `app.submissions.create_jobs` reads the domain's head, checks the goal (and
+   demonstration) against it, inserts and commits the job rows and enqueues the RQ jobs
+   with RQ's `enqueue_many` (`domains_store.db.queue.enqueue_jobs`);
+3. `_submit` answers 202 with the job's URLs (`accepted`): the job is in the database and on
+   the queue.
 
-`app.hotroute.HotPaths` calls these same endpoints for a valid JSON body before FastAPI's
-routing (`HOT_PATHS`); what it passes on reaches the routes below as usual."""
+With METASKILL_FAST_SUBMIT, `app.fast_submit` serves these requests before FastAPI's routing
+and in group commits, with the same answers; what it passes on reaches these routes."""
 
 from __future__ import annotations
 
-import asyncio
 import dataclasses
-import functools
 import json
 import logging
 import uuid
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request
-from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
 from app.auth import actor
-from app.deps import Authorized, require_write
+from app.deps import Authorized
 from app.errors import BODY, TOKEN, errors
-from app.hotroute import HotPath
 from app.schemas import DemonstrationIn, GoalIn, JobAccepted
 from app.state import Services
-from app.submissions import Submission, submit
+from app.submissions import Submission, cancel_jobs, create_jobs
 from scenarios.catalog import UnknownScene, get_scene
 from scenarios.knowledge import variant_ok
 from scenarios.table import UnknownScenario, get_scenario
@@ -64,59 +63,53 @@ TASK_ERRORS = errors(
 )
 
 
-@router.post(
-    "/goals",
-    status_code=202,
-    response_model=JobAccepted,
-    responses=TASK_ERRORS,
-    dependencies=[Authorized],
-    summary="Submit a goal; the robot plans, and explores if planning is not enough.",
-)
-async def post_goal(body: GoalIn, request: Request) -> Response:
-    return await _submit(request.app.state.services, body, actor(request))
+def _task_route(path: str, summary: str) -> Any:
+    """The decorator of a POST route that answers 202 with a job (or a portfolio)."""
+    return router.post(
+        path,
+        status_code=202,
+        response_model=JobAccepted,
+        responses=TASK_ERRORS,
+        dependencies=[Authorized],
+        summary=summary,
+    )
 
 
-@router.post(
-    "/demonstrations",
-    status_code=202,
-    response_model=JobAccepted,
-    responses=TASK_ERRORS,
-    dependencies=[Authorized],
-    summary="Submit a goal with a demonstration of key skills.",
-)
-async def post_demonstration(body: DemonstrationIn, request: Request) -> Response:
-    return await _submit(request.app.state.services, body, actor(request))
+@_task_route("/goals", "Submit a goal; the robot plans, and explores if planning is not enough.")
+def post_goal(body: GoalIn, request: Request) -> Response:
+    return _submit(request.app.state.services, body, actor(request))
 
 
-async def _submit(
+@_task_route("/demonstrations", "Submit a goal with a demonstration of key skills.")
+def post_demonstration(body: DemonstrationIn, request: Request) -> Response:
+    return _submit(request.app.state.services, body, actor(request))
+
+
+def _submit(
     services: Services, body: GoalIn | DemonstrationIn, submitted_by: str | None
 ) -> Response:
-    """The 202 of a job created for `body` (asked for by user `submitted_by`): sent once the
-    job is in the database and on the queue. Raises the HTTPException that says why there is
-    no job."""
-    sub = _submission(services, body)
-    sub.submitted_by = submitted_by
-    members: list[str] | None = None
+    """The 202 of the job created for `body` (asked for by user `submitted_by`), or of its
+    portfolio: sent once the jobs are in the database and on the queue. Raises the
+    HTTPException that says why there is no job (a portfolio is all or none: the members made
+    are cancelled)."""
+    subs = submissions_of(services, body, submitted_by)
+    results = create_jobs(services, subs)
+    failed = [r for r in results if isinstance(r, BaseException)]
+    if failed:
+        cancel_jobs(services, [r for r in results if isinstance(r, str)])
+        raise failed[0]
+    return accepted(subs)
+
+
+def submissions_of(
+    services: Services, body: GoalIn | DemonstrationIn, submitted_by: str | None
+) -> list[Submission]:
+    """The job `body` asks for (`_submission`), or the jobs of its portfolio of
+    `body.portfolio` members (seeds `seed`, `seed`+1, ..., each knowing the others; the first
+    is the group's)."""
+    sub = dataclasses.replace(_submission(services, body), submitted_by=submitted_by)
     if body.portfolio == 1:
-        job_id = await submit(services, sub)
-    else:
-        members, job_id = await _submit_portfolio(services, sub, body)
-    out: dict[str, Any] = {
-        "job_id": job_id,
-        "status": "queued",
-        "status_url": f"/jobs/{job_id}",
-        "events_url": f"/jobs/{job_id}/events",
-    }
-    if members is not None:
-        out["portfolio"] = members
-    return Response(json.dumps(out).encode(), status_code=202, media_type="application/json")
-
-
-async def _submit_portfolio(
-    services: Services, sub: Submission, body: GoalIn | DemonstrationIn
-) -> tuple[list[str], str]:
-    """The jobs of a portfolio of `body.portfolio` members (seeds `seed`, `seed`+1, ...), each
-    knowing the others; all or none: if one cannot be made, those made are cancelled."""
+        return [sub]
     subs = [sub] + [
         dataclasses.replace(
             sub, body=body.model_copy(update={"seed": body.seed + i}), job_id=str(uuid.uuid4())
@@ -126,34 +119,21 @@ async def _submit_portfolio(
     members = [s.job_id for s in subs]
     for i, s in enumerate(subs):
         s.portfolio = {"group": members[0], "member": i, "members": members}
-    made = await asyncio.gather(*(submit(services, s) for s in subs), return_exceptions=True)
-    failed = [r for r in made if isinstance(r, BaseException)]
-    if failed:
-        done = [r for r in made if isinstance(r, str)]
-        await run_in_threadpool(_drop, services, done)
-        raise failed[0]
-    return members, members[0]
+    return subs
 
 
-def _drop(services: Services, job_ids: list[str]) -> None:
-    """Cancel the queued jobs `job_ids` (a portfolio that could not be made whole)."""
-    from domains_store.db.lifecycle import finish
-    from domains_store.db.models import JobStatus
-    from domains_store.outcomes import JobOutcome
-
-    with services.sessions() as session:
-        for job_id in job_ids:
-            finish(
-                session,
-                job_id,
-                JobStatus.CANCELLED,
-                from_statuses=(JobStatus.QUEUED,),
-                result={
-                    "outcome": JobOutcome.CANCELLED,
-                    "message": "its portfolio could not be made",
-                },
-            )
-        session.commit()
+def accepted(subs: list[Submission]) -> Response:
+    """The 202 of the jobs `subs` (one, or a portfolio's members), all made."""
+    job_id = subs[0].job_id
+    out: dict[str, Any] = {
+        "job_id": job_id,
+        "status": "queued",
+        "status_url": f"/jobs/{job_id}",
+        "events_url": f"/jobs/{job_id}/events",
+    }
+    if len(subs) > 1:
+        out["portfolio"] = [s.job_id for s in subs]
+    return Response(json.dumps(out).encode(), status_code=202, media_type="application/json")
 
 
 def _submission(services: Services, body: GoalIn | DemonstrationIn) -> Submission:
@@ -187,7 +167,7 @@ def _submission(services: Services, body: GoalIn | DemonstrationIn) -> Submissio
         scene = get_scene(scene_name)
     except UnknownScene as exc:
         raise HTTPException(422, f"scene: {exc.args[0]}") from None
-    if not _variant_ok(scene.name, variant):
+    if not variant_ok(scene, variant):
         raise HTTPException(422, f"variant: scene {scene.name!r} has no variant {variant!r}")
     return Submission(
         body=body,
@@ -198,17 +178,3 @@ def _submission(services: Services, body: GoalIn | DemonstrationIn) -> Submissio
         sequence=sequence,
         parameters=parameters,
     )
-
-
-@functools.lru_cache(maxsize=1024)
-def _variant_ok(scene: str, variant: str | None) -> bool:
-    """Scene files are package data: whether a variant exists does not change."""
-    return variant_ok(get_scene(scene), variant)
-
-
-#: what `app.hotroute.HotPaths` serves before the routing (the routes' dependencies are the
-#: check: a test keeps the two in step)
-HOT_PATHS = {
-    "/goals": HotPath(GoalIn, require_write, post_goal),
-    "/demonstrations": HotPath(DemonstrationIn, require_write, post_demonstration),
-}

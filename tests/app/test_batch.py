@@ -1,6 +1,6 @@
-"""Group commit of job creation and coalesced head reads: many concurrent requests share a
-batch, every 202 is a row and a queue entry, and a failing batch fails its own requests with a
-clear error."""
+"""Job creation on both paths (the plain one, and with METASKILL_FAST_SUBMIT the group commit
+and the hot paths) and coalesced head reads: many concurrent requests all get their job, every
+202 is a row and a queue entry, and a failure fails its own requests with a clear error."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from rq.job import Job as RQJob
 from sqlalchemy import delete, select
 from sqlalchemy.exc import OperationalError
 
-from app import submissions
+from app import fast_submit, submissions
 from app.batcher import Batcher
 from app.main import create_app
 from app.routes.goals import _submission
@@ -51,12 +51,42 @@ def own_queue(settings: Settings) -> Iterator[Settings]:
     services.close()
 
 
+@pytest.fixture(params=[False, True], ids=["plain", "fast"])
+def both(request: pytest.FixtureRequest, own_queue: Settings) -> Settings:
+    """The settings with the plain path, then with METASKILL_FAST_SUBMIT."""
+    return own_queue.model_copy(update={"fast_submit": request.param})
+
+
 @pytest.fixture()
-def app_services(own_queue: Settings) -> Iterator[tuple[Any, Services]]:
-    app = create_app(own_queue, reconciler=False)
+def fast(own_queue: Settings) -> Settings:
+    return own_queue.model_copy(update={"fast_submit": True})
+
+
+def _app_services(settings: Settings) -> Iterator[tuple[Any, Services]]:
+    app = create_app(settings, reconciler=False)
     services: Services = app.state.services
     yield app, services
     services.close()
+
+
+@pytest.fixture()
+def app_services(both: Settings) -> Iterator[tuple[Any, Services]]:
+    """The app and its services, on each path."""
+    yield from _app_services(both)
+
+
+@pytest.fixture()
+def fast_app_services(fast: Settings) -> Iterator[tuple[Any, Services]]:
+    """The app and its services with METASKILL_FAST_SUBMIT."""
+    yield from _app_services(fast)
+
+
+def _create(services: Services, subs: list[Any]) -> list[str | BaseException]:
+    """The jobs of `subs` as the app's path makes them: in the request, or as one batch."""
+    if services.fast is None:
+        return submissions.create_jobs(services, subs)
+    fast = services.fast
+    return fast_submit.create_batch(services, fast.connections, fast.template, subs)
 
 
 async def _post_many(app: Any, bodies: list[dict[str, Any]], path: str = "/goals") -> list[Any]:
@@ -87,7 +117,8 @@ def test_concurrent_goals_all_land_in_sql_and_on_the_queue(
     ids = [r.json()["job_id"] for r in ok]
     demo_ids = [r.json()["job_id"] for r in demos]
     assert len(set(ids)) == n
-    assert services.jobs.batches < services.jobs.items  # requests did share batches
+    if services.fast is not None:
+        assert services.fast.jobs.batches < services.fast.jobs.items  # they shared batches
     with services.sessions() as s:
         rows = s.scalars(select(Job).where(Job.domain == name)).all()
         by_id = {j.id: j for j in rows}
@@ -129,9 +160,9 @@ def test_database_failure_fails_the_batch_with_503_and_queues_nothing(
 
 
 def test_redis_failure_fails_the_batch_with_503_and_marks_the_jobs_failed(
-    own_queue: Settings,
+    both: Settings,
 ) -> None:
-    dead = own_queue.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0"})
+    dead = both.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0"})
     app = create_app(dead, reconciler=False)
     services: Services = app.state.services
     name = new_domain(services, "redisfail")
@@ -157,7 +188,7 @@ def test_a_conflicting_job_fails_alone(app_services: tuple[Any, Services]) -> No
     body = GoalIn.model_validate({**GOAL, "domain": name})
     subs = [_submission(services, body) for _ in range(5)]
     subs[2] = replace(subs[2], job_id=first)  # the primary key of an existing job
-    results = submissions.create_jobs(services, subs)
+    results = _create(services, subs)
     assert isinstance(results[2], Exception) and getattr(results[2], "status_code", 0) == 409
     good = [r for i, r in enumerate(results) if i != 2]
     assert all(isinstance(r, str) for r in good), results
@@ -276,7 +307,7 @@ def test_hiredis_packer_matches_redis_py(redis_url: str) -> None:
     assert packer.pack("CLIENT SETNAME", "x") == [
         b"*3\r\n$6\r\nCLIENT\r\n$7\r\nSETNAME\r\n$1\r\nx\r\n"
     ]
-    r = make_redis(redis_url)
+    r = make_redis(redis_url, hiredis_packer=True)
     key = unique("packer")
     try:
         r.hset(key, mapping={"s": "é", "i": 7, "f": 0.1 + 0.2, "b": b"\x00\xff"})
@@ -293,13 +324,13 @@ def test_hiredis_packer_matches_redis_py(redis_url: str) -> None:
         r.close()
 
 
-def test_hot_route_fast_path_and_fallbacks(own_queue: Settings) -> None:
+def test_hot_route_fast_path_and_fallbacks(fast: Settings) -> None:
     """POST /goals is served before the routing only for a valid JSON body; anything else is
     FastAPI's own handling, with its usual answers; the token is checked first."""
     from fastapi.testclient import TestClient
     from pydantic import SecretStr
 
-    app = create_app(own_queue.model_copy(update={"api_token": SecretStr("tok")}), reconciler=False)
+    app = create_app(fast.model_copy(update={"api_token": SecretStr("tok")}), reconciler=False)
     with TestClient(app) as c:
         ok = {"Authorization": "Bearer tok"}
         r = c.post(
@@ -329,27 +360,29 @@ def test_hot_route_fast_path_and_fallbacks(own_queue: Settings) -> None:
         assert (hot.served, hot.passed) == (2, 4)  # valid body, invalid goal: the endpoint's 422
 
 
-def test_batches_keep_their_connection(app_services: tuple[Any, Services]) -> None:
+def test_batches_keep_their_connection(fast_app_services: tuple[Any, Services]) -> None:
     """Batch after batch runs on the batch threads' own connections: none is opened per
     batch."""
-    app, services = app_services
+    app, services = fast_app_services
+    assert services.fast is not None
     name = new_domain(services, "keep")
     for _ in range(6):
         assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 3))[0].status_code == 202
-    assert services.jobs.batches >= 6
-    assert 1 <= services.batch_db.opened <= services.jobs.concurrency
+    assert services.fast.jobs.batches >= 6
+    assert 1 <= services.fast.connections.opened <= services.fast.jobs.concurrency
 
 
 def test_a_lost_batch_connection_is_replaced_and_the_batch_retried(
-    app_services: tuple[Any, Services], monkeypatch: pytest.MonkeyPatch
+    fast_app_services: tuple[Any, Services], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The first query of a batch finds its connection lost (the database restarted): the
     connection is replaced and the batch goes on, as a pool's ping would have made it."""
-    app, services = app_services
+    app, services = fast_app_services
+    assert services.fast is not None
     name = new_domain(services, "lost")
     assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].status_code == 202
-    opened = services.batch_db.opened
-    real = submissions._read_domains
+    opened = services.fast.connections.opened
+    real = submissions.read_domains
     calls = 0
 
     def lost_once(conn: Any, names: set[str]) -> Any:
@@ -362,23 +395,24 @@ def test_a_lost_batch_connection_is_replaced_and_the_batch_retried(
             )
         return real(conn, names)
 
-    monkeypatch.setattr(submissions, "_read_domains", lost_once)
+    monkeypatch.setattr(submissions, "read_domains", lost_once)
     responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 5))
     assert {r.status_code for r in responses} == {202}, [r.text for r in responses]
-    assert services.batch_db.opened == opened + 1
+    assert services.fast.connections.opened == opened + 1
     monkeypatch.undo()
     with services.sessions() as s:
         assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 6
 
 
 def test_batch_connections_survive_the_database_dropping_them(
-    app_services: tuple[Any, Services],
+    fast_app_services: tuple[Any, Services],
 ) -> None:
     """PostgreSQL terminates the batch connections' backends (as a restart would): the next
     requests are answered 202 on new connections, not 503."""
     from sqlalchemy import text
 
-    app, services = app_services
+    app, services = fast_app_services
+    assert services.fast is not None
     if services.sqlite:
         pytest.skip("PostgreSQL only: SQLite has no server to drop a connection")
     name = new_domain(services, "dropped")
@@ -386,17 +420,17 @@ def test_batch_connections_survive_the_database_dropping_them(
         assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 4))[0].status_code == 202
     pids = [
         c.connection.dbapi_connection.info.backend_pid  # type: ignore[union-attr]
-        for c in list(services.batch_db._all)
+        for c in list(services.fast.connections._all)
     ]
     assert pids
     with services.engine.connect() as admin:
         for pid in pids:
             assert admin.scalar(text("SELECT pg_terminate_backend(:p)"), {"p": pid})
-    opened = services.batch_db.opened
+    opened = services.fast.connections.opened
     for _ in range(4):
         responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 4))
         assert {r.status_code for r in responses} == {202}, [r.text for r in responses]
-    assert services.batch_db.opened > opened
+    assert services.fast.connections.opened > opened
     with services.sessions() as s:
         assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 32
 
@@ -472,6 +506,34 @@ def _as_rq_reads_it(job: Any, job_id: str) -> dict[str, Any]:
     return read
 
 
+def test_the_plain_path_has_none_of_the_throughput_pieces(own_queue: Settings) -> None:
+    """Without METASKILL_FAST_SUBMIT, POST /goals is FastAPI's own route: no hot paths in the
+    middleware, no group commit, redis-py's own command packer; the RQ job is RQ's own."""
+    from fastapi.testclient import TestClient
+
+    from app.hotroute import HotPaths
+    from app.state import HiredisPacker
+
+    app = create_app(own_queue, reconciler=False)
+    services: Services = app.state.services
+    assert not own_queue.fast_submit and services.fast is None
+    assert all(m.cls is not HotPaths for m in app.user_middleware)
+    with TestClient(app) as c:
+        r = c.post("/goals", json={**GOAL, "domain": new_domain(services, "plain")})
+        assert r.status_code == 202
+        job_id = r.json()["job_id"]
+        packers = {type(conn._command_packer) for conn in _connections(services)}
+        assert packers and HiredisPacker not in packers
+    job = RQJob.fetch(job_id, services.redis, serializer=services.queue.serializer)
+    assert list(job.args) == [job_id] and job.get_status() == "queued"
+
+
+def _connections(services: Services) -> list[Any]:
+    """The Redis connections the services' client has made so far."""
+    pool = services.redis.connection_pool
+    return [*pool._available_connections, *pool._in_use_connections]
+
+
 def _hot_paths(app: Any) -> Any:
     """The app's `HotPaths` middleware (its stack is built by the first request)."""
     from app.hotroute import HotPaths
@@ -484,7 +546,7 @@ def _hot_paths(app: Any) -> Any:
 
 
 def test_hot_paths_serve_the_common_case_and_answer_the_rest_as_the_app(
-    own_queue: Settings, monkeypatch: pytest.MonkeyPatch
+    fast: Settings, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """`HotPaths` serves a valid POST /goals before the routing; everything else is the app's
     answer, and an error of the endpoint gets the response the app's handler gives it."""
@@ -492,9 +554,7 @@ def test_hot_paths_serve_the_common_case_and_answer_the_rest_as_the_app(
     from pydantic import SecretStr
     from redis.exceptions import ConnectionError as RedisConnectionError
 
-    from app.routes import goals
-
-    settings = own_queue.model_copy(update={"api_token": SecretStr("tok"), "max_body_bytes": 2000})
+    settings = fast.model_copy(update={"api_token": SecretStr("tok"), "max_body_bytes": 2000})
     app = create_app(settings, reconciler=False)
     ok = {"Authorization": "Bearer tok"}
     via_app = {**ok, "content-type": "application/json; charset=utf-8"}  # never served hot
@@ -529,32 +589,33 @@ def test_hot_paths_serve_the_common_case_and_answer_the_rest_as_the_app(
         assert hot.served == 4
 
         # other exceptions: the app's handler by class (RedisError: 503), else a 500
-        async def down(*_args: Any) -> Any:
+        def down(*_args: Any) -> Any:
             raise RedisConnectionError("gone")
 
-        monkeypatch.setattr(goals, "_submit", down)
+        monkeypatch.setattr(fast_submit, "submissions_of", down)
         r = c.post("/goals", json=GOAL, headers=ok)
         assert r.status_code == 503 and r.json() == {"detail": "Redis is unavailable"}
 
-        async def broken(*_args: Any) -> Any:
+        def broken(*_args: Any) -> Any:
             raise RuntimeError("bug")
 
-        monkeypatch.setattr(goals, "_submit", broken)
+        monkeypatch.setattr(fast_submit, "submissions_of", broken)
         assert c.post("/goals", json=GOAL, headers=ok).status_code == 500
 
 
 def test_hot_paths_match_their_routes() -> None:
-    """Each hot path is a declared POST route with the same endpoint, body model and
-    dependencies (its check): a dependency added to the route must be added to the check."""
+    """Each hot path is a declared POST route with the same body model and dependencies (its
+    check): a dependency added to the route must be added to the check."""
     from fastapi.params import Depends
 
     from app.routes import goals
 
     routes = {r.path: r for r in goals.router.routes if hasattr(r, "endpoint")}
     assert not goals.router.dependencies
-    for path, hot in goals.HOT_PATHS.items():
+    assert set(fast_submit.HOT_PATHS) == set(routes)
+    for path, hot in fast_submit.HOT_PATHS.items():
         route = routes[path]
-        assert route.methods == {"POST"} and route.endpoint is hot.endpoint  # type: ignore[attr-defined]
+        assert route.methods == {"POST"}  # type: ignore[attr-defined]
         deps = route.dependencies  # type: ignore[attr-defined]
         assert [d.dependency for d in deps if isinstance(d, Depends)] == [hot.check]
         assert len(deps) == 1
