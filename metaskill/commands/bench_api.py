@@ -27,7 +27,7 @@ import tempfile
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -88,21 +88,35 @@ def _cleanup(database_url: str, redis_url: str, prefix: str, name: str) -> None:
     """Delete the run's domain, jobs and Redis keys. On PostgreSQL the written tables are then
     vacuumed: with autovacuum off (as on the benchmark machine) each run would otherwise leave
     its ~5,000 deleted job rows, and their index entries, to slow the next runs down."""
-    from redis import Redis
-    from rq import Queue
     from sqlalchemy import delete, text
 
-    from domains_store.db import Demonstration, Domain, Job, make_engine, make_sessionmaker
+    from domains_store.db import Domain, make_engine, make_sessionmaker
 
+    _clear_jobs(database_url, redis_url, prefix, name)
     engine = make_engine(database_url)
     with make_sessionmaker(engine)() as s:
-        s.execute(delete(Demonstration).where(Demonstration.domain == name))
-        s.execute(delete(Job).where(Job.domain == name))
         s.execute(delete(Domain).where(Domain.name == name))
         s.commit()
     if engine.dialect.name == "postgresql":
         with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
             conn.execute(text(f"VACUUM (ANALYZE) {', '.join(_WRITTEN)}"))
+    engine.dispose()
+
+
+def _clear_jobs(database_url: str, redis_url: str, prefix: str, name: str) -> None:
+    """Delete the jobs of domain `name` (and their demonstrations) and the run's Redis keys:
+    its queue is empty again."""
+    from redis import Redis
+    from rq import Queue
+    from sqlalchemy import delete
+
+    from domains_store.db import Demonstration, Job, make_engine, make_sessionmaker
+
+    engine = make_engine(database_url)
+    with make_sessionmaker(engine)() as s:
+        s.execute(delete(Demonstration).where(Demonstration.domain == name))
+        s.execute(delete(Job).where(Job.domain == name))
+        s.commit()
     engine.dispose()
     r = Redis.from_url(redis_url)
     Queue(prefix, connection=r).empty()
@@ -291,129 +305,191 @@ def run_api_benchmark(
     only: tuple[str, ...] = ENDPOINTS,
     on_stage: Callable[[str], None] | None = None,
     streams: int = 0,
+    fast_submit: tuple[bool, ...] | None = None,
 ) -> dict[str, Any]:
     """Start a server, seed its domain, and measure each endpoint of `only` (see ENDPOINTS).
     With `streams`, that many event streams of a queued job are opened first (from another
     process) and held open while the endpoints are measured. `on_stage(what)` is called as
-    each stage starts (seeding, start-up, the streams, each warm-up and measurement)."""
-    import httpx
+    each stage starts (seeding, start-up, the streams, each warm-up and measurement).
 
-    stage = on_stage or (lambda _what: None)
+    `fast_submit` says with which METASKILL_FAST_SUBMIT the server runs: (False, True)
+    measures each endpoint on a server without, then on one with it (the jobs of the first
+    deleted in between), its figures under `<endpoint>` and `<endpoint>_fast`, and both side by
+    side under `fast_vs_plain`. None: the environment's METASKILL_FAST_SUBMIT, where `both`
+    means (False, True)."""
     unknown = set(only) - set(ENDPOINTS)
     if unknown:
         raise ValueError(f"unknown endpoints {sorted(unknown)}; choose from {ENDPOINTS}")
+    modes = fast_submit if fast_submit is not None else _fast_submit_from_env()
+    run = _Run.prepare(on_stage or (lambda _what: None))
+    try:
+        run.stage(f"storing {versions} versions")
+        t0 = time.perf_counter()
+        seed_domain(run.database_url, run.name, versions)
+        report: dict[str, Any] = {
+            "clients": clients,
+            "api_workers": api_workers,
+            "database": run.database_url.split(":", 1)[0],
+            "domain_versions": versions,
+            "seed_s": round(time.perf_counter() - t0, 2),
+            "load_average": [round(x, 2) for x in os.getloadavg()],
+        }
+        for k, fast in enumerate(modes):
+            if k:
+                _clear_jobs(run.database_url, run.redis_url, run.prefix, run.name)
+            suffix = "_fast" if fast and len(modes) > 1 else ""
+            load = _Load(clients, requests, only, streams)
+            measured = _serve_and_measure(run, fast, api_workers, load)
+            report.update({f"{key}{suffix}": value for key, value in measured.items()})
+        report["fast_submit"] = list(modes) if len(modes) > 1 else modes[0]
+        if len(modes) > 1:
+            report["fast_vs_plain"] = _side_by_side(report, only)
+        return report
+    finally:
+        run.close()
 
-    from domains_store.db import upgrade
+
+def _fast_submit_from_env() -> tuple[bool, ...]:
+    """The servers' METASKILL_FAST_SUBMIT as this process's environment says: `both` is
+    (False, True), anything else what the settings make of it."""
+    value = os.environ.get("METASKILL_FAST_SUBMIT", "")
+    if value.strip().lower() == "both":
+        return (False, True)
     from domains_store.settings import Settings
-    from metaskill.embedded_redis import EmbeddedRedis
 
-    settings = Settings()
-    tmp = Path(tempfile.mkdtemp(prefix="metaskill-bench-"))
-    embedded: EmbeddedRedis | None = None
-    database_url = settings.database_url or f"sqlite:///{tmp / 'bench.sqlite'}"
-    redis_url = settings.redis_url
-    if not redis_url:
-        embedded = EmbeddedRedis(tmp / "redis")
-        redis_url = embedded.start()
-    prefix = f"bench-{uuid.uuid4().hex[:8]}"
-    name = prefix
-    upgrade(database_url)
-    t0 = time.perf_counter()
-    stage(f"storing {versions} versions")
-    seed_domain(database_url, name, versions)
-    seed_s = time.perf_counter() - t0
-    port = _free_port()
+    return (Settings().fast_submit,)
+
+
+@dataclass(frozen=True)
+class _Load:
+    """What each server of a run is measured with."""
+
+    clients: int
+    requests: int
+    only: tuple[str, ...]
+    streams: int
+
+
+@dataclass
+class _Run:
+    """One benchmark run's database, Redis, key prefix and domain name; `close` deletes what
+    the run wrote and stops the embedded Redis."""
+
+    stage: Callable[[str], None]
+    tmp: Path
+    database_url: str
+    redis_url: str
+    prefix: str
+    embedded: Any = None
+
+    @property
+    def name(self) -> str:
+        return self.prefix
+
+    @staticmethod
+    def prepare(stage: Callable[[str], None]) -> _Run:
+        """The configured database and Redis (else SQLite and an embedded Redis), migrated."""
+        from domains_store.db import upgrade
+        from metaskill.embedded_redis import EmbeddedRedis
+
+        # DATABASE_URL and REDIS_URL as `Settings` reads them (it is not built here: the
+        # environment's METASKILL_FAST_SUBMIT may be `both`, which only the bench knows)
+        tmp = Path(tempfile.mkdtemp(prefix="metaskill-bench-"))
+        database_url = os.environ.get("DATABASE_URL") or f"sqlite:///{tmp / 'bench.sqlite'}"
+        embedded = None
+        redis_url = os.environ.get("REDIS_URL")
+        if not redis_url:
+            embedded = EmbeddedRedis(tmp / "redis")
+            redis_url = embedded.start()
+        upgrade(database_url)
+        prefix = f"bench-{uuid.uuid4().hex[:8]}"
+        return _Run(stage, tmp, database_url, redis_url, prefix, embedded)
+
+    def close(self) -> None:
+        try:
+            _cleanup(self.database_url, self.redis_url, self.prefix, self.name)
+        except Exception as exc:  # best effort: the figures are already measured
+            log.warning("benchmark cleanup: %s", exc)
+        if self.embedded is not None:
+            self.embedded.stop()
+
+
+def _server_env(run: _Run, fast: bool, streams: int) -> dict[str, str]:
+    """The environment of a benchmark server."""
     env = dict(os.environ)
     env.update(
         {
-            "DATABASE_URL": database_url,
-            "REDIS_URL": redis_url,
-            "METASKILL_REDIS_PREFIX": prefix,
-            "METASKILL_DATA_DIR": str(tmp),
+            "DATABASE_URL": run.database_url,
+            "REDIS_URL": run.redis_url,
+            "METASKILL_REDIS_PREFIX": run.prefix,
+            "METASKILL_DATA_DIR": str(run.tmp),
+            "METASKILL_FAST_SUBMIT": "1" if fast else "0",
             # the streams all come from this machine's one address
             "METASKILL_MAX_STREAMS_PER_CLIENT": str(max(streams + 64, 256)),
             "METASKILL_MAX_STREAMS": str(max(streams + 64, 4096)),
         }
     )
     env.pop("METASKILL_API_TOKEN", None)
-    stage("starting the server")
+    return env
+
+
+def _start_server(run: _Run, fast: bool, api_workers: int, streams: int) -> tuple[Any, int]:
+    """A `metaskill serve --workers 0` process and its port, once /health answers."""
+    import httpx
+
+    port = _free_port()
+    command = ["serve", "--port", str(port), "--workers", "0", "--api-workers", str(api_workers)]
     server = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "metaskill",
-            "serve",
-            "--port",
-            str(port),
-            "--workers",
-            "0",
-            "--api-workers",
-            str(api_workers),
-        ],
-        env=env,
+        [sys.executable, "-m", "metaskill", *command],
+        env=_server_env(run, fast, streams),
         stdout=subprocess.DEVNULL,  # its start-up banner; our stdout is the report
         start_new_session=True,
     )
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline or server.poll() is not None:
-                raise RuntimeError("the benchmark server did not start")
-            time.sleep(0.2)
-        goal = _http(
-            "POST",
-            "/goals",
-            {"domain": name, "scene": "pantry", "goal": "(inside container1 cube1)"},
-        )
-        versions_req = _http("GET", f"/domains/{name}/versions")
-        domains_req = _http("GET", "/domains")
-        holder = None
-        done = None
-        report: dict[str, Any] = {
-            "clients": clients,
-            "api_workers": api_workers,
-            "database": database_url.split(":", 1)[0],
-            "domain_versions": versions,
-            "seed_s": round(seed_s, 2),
-            "load_average": [round(x, 2) for x in os.getloadavg()],
-        }
-        if streams:
-            import multiprocessing as mp
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
+                return server, port
+        except httpx.HTTPError:
+            pass
+        if time.monotonic() > deadline or server.poll() is not None:
+            _stop_server(server)
+            raise RuntimeError("the benchmark server did not start")
+        time.sleep(0.2)
 
-            stage(f"opening {streams} event streams")
-            job = httpx.post(
-                f"http://127.0.0.1:{port}/goals",
-                json={"domain": name, "scene": "pantry", "goal": "(inside container1 cube1)"},
-                timeout=30,
-            ).json()
-            ctx = mp.get_context("spawn")
-            receive, send = ctx.Pipe(duplex=False)
-            done = ctx.Event()
-            holder = ctx.Process(
-                target=_stream_holder,
-                args=(port, f"/jobs/{job['job_id']}/events", streams, send, done),
-                daemon=True,
-            )
-            holder.start()
-            if not receive.poll(300):
-                raise RuntimeError("the event streams did not open within 300 s")
-            report["streams"] = {"asked": streams, **receive.recv()}
+
+def _stop_server(server: Any) -> None:
+    server.send_signal(signal.SIGTERM)
+    try:
+        server.wait(20)
+    except subprocess.TimeoutExpired:
+        os.killpg(server.pid, signal.SIGKILL)
+
+
+def _serve_and_measure(run: _Run, fast: bool, api_workers: int, load: _Load) -> dict[str, Any]:
+    """Start a server (METASKILL_FAST_SUBMIT `fast`), hold `load.streams` event streams open
+    if asked, measure each endpoint of `load.only`, stop the server; the figures by endpoint
+    (and `streams`)."""
+    run.stage("starting the server" + (" (fast submit)" if fast else ""))
+    server, port = _start_server(run, fast, api_workers, load.streams)
+    holder = None
+    done = None
+    report: dict[str, Any] = {}
+    body = {"domain": run.name, "scene": "pantry", "goal": "(inside container1 cube1)"}
+    try:
+        if load.streams:
+            holder, done, report["streams"] = _open_streams(run, port, body, load.streams)
         for label, raw in (
-            ("post_goals", goal),
-            ("get_versions", versions_req),
-            ("get_domains", domains_req),
+            ("post_goals", _http("POST", "/goals", body)),
+            ("get_versions", _http("GET", f"/domains/{run.name}/versions")),
+            ("get_domains", _http("GET", "/domains")),
         ):
-            if label not in only:
+            if label not in load.only:
                 continue
-            stage(f"warm-up {label}")
-            asyncio.run(_load(port, raw, min(clients, 10), 200))
-            stage(f"measuring {label}: {requests} requests")
-            report[label] = _measure_cpu(server.pid, port, raw, clients, requests)
+            run.stage(f"warm-up {label}")
+            asyncio.run(_load(port, raw, min(load.clients, 10), 200))
+            run.stage(f"measuring {label}: {load.requests} requests")
+            report[label] = _measure_cpu(server.pid, port, raw, load.clients, load.requests)
         if holder is not None and not holder.is_alive():
             report["streams"]["holder_died"] = True
         return report
@@ -422,14 +498,46 @@ def run_api_benchmark(
             done.set()
         if holder is not None:
             holder.join(10)
-        server.send_signal(signal.SIGTERM)
-        try:
-            server.wait(20)
-        except subprocess.TimeoutExpired:
-            os.killpg(server.pid, signal.SIGKILL)
-        try:
-            _cleanup(database_url, redis_url, prefix, name)
-        except Exception as exc:  # best effort: the figures are already measured
-            log.warning("benchmark cleanup: %s", exc)
-        if embedded is not None:
-            embedded.stop()
+        _stop_server(server)
+
+
+def _open_streams(
+    run: _Run, port: int, body: dict[str, Any], streams: int
+) -> tuple[Any, Any, dict[str, Any]]:
+    """Open `streams` event streams of a new queued job from another process; that process,
+    the event that ends it, and what it opened."""
+    import multiprocessing as mp
+
+    import httpx
+
+    run.stage(f"opening {streams} event streams")
+    job = httpx.post(f"http://127.0.0.1:{port}/goals", json=body, timeout=30).json()
+    ctx = mp.get_context("spawn")
+    receive, send = ctx.Pipe(duplex=False)
+    done = ctx.Event()
+    holder = ctx.Process(
+        target=_stream_holder,
+        args=(port, f"/jobs/{job['job_id']}/events", streams, send, done),
+        daemon=True,
+    )
+    holder.start()
+    if not receive.poll(300):
+        raise RuntimeError("the event streams did not open within 300 s")
+    return holder, done, {"asked": streams, **receive.recv()}
+
+
+def _side_by_side(report: dict[str, Any], only: tuple[str, ...]) -> dict[str, str]:
+    """Per endpoint, its figures without and with METASKILL_FAST_SUBMIT."""
+    out = {}
+    for label in only:
+        plain, fast = report.get(label), report.get(f"{label}_fast")
+        if plain is None or fast is None:
+            continue
+        out[label] = (
+            f"p50 {plain['p50_ms']} / {fast['p50_ms']} ms, "
+            f"p99 {plain['p99_ms']} / {fast['p99_ms']} ms, "
+            f"{plain['req_per_s']} / {fast['req_per_s']} req/s, "
+            f"server CPU {plain['cpu_per_request']['server_us']} / "
+            f"{fast['cpu_per_request']['server_us']} us a request (plain / fast)"
+        )
+    return out
