@@ -91,6 +91,12 @@ def _version(session: Session, domain: Domain, number: int) -> DomainVersion:
         raise HTTPException(404, str(exc.args[0])) from None
 
 
+def _domain_version(session: Session, name: str, number: int) -> tuple[Domain, DomainVersion]:
+    """Domain `name` and its version `number`; a 404 naming the one that does not exist."""
+    d = _domain(session, name)
+    return d, _version(session, d, number)
+
+
 @router.get(
     "",
     response_model=DomainPage,
@@ -328,8 +334,7 @@ def _versions_page(
 def get_version_route(name: DomainName, number: Number, session: SessionDep) -> VersionOut:
     """One version: its knowledge, what changed from its parent, and its newest soundness
     certification (null until the certify job after its commit has run)."""
-    d = _domain(session, name)
-    v = _version(session, d, number)
+    d, v = _domain_version(session, name, number)
     cert = soundness_of(session, d.id, [v.number]).get(v.number)
     return VersionOut(
         soundness=soundness_out(cert),
@@ -375,8 +380,7 @@ def get_version_evidence(name: DomainName, number: Number, session: SessionDep) 
     """The evidence of the version's learned actions: per meta-action, the executions of its
     definition in jobs (any version's with the same definition) that reached its effects and
     that failed, the newest with their jobs."""
-    d = _domain(session, name)
-    v = _version(session, d, number)
+    d, v = _domain_version(session, name, number)
     return EvidenceOut(
         domain=d.name, number=v.number, actions=evidence_of(session, d.name, load_kb(v).domain)
     )
@@ -404,8 +408,7 @@ def certify_version(
     """Certify the version again: a `certify` job samples goals from its own language, plans
     each with the robot's planner and the soundness planners and executes every plan; the
     report is stored with the version (after each commit this runs by itself)."""
-    d = _domain(session, name)
-    _version(session, d, number)
+    d, _ = _domain_version(session, name, number)
     if services.settings.certify_samples <= 0:
         raise HTTPException(409, "certification is off (METASKILL_CERTIFY_SAMPLES=0)")
     job_id = enqueue_certify(
@@ -456,8 +459,8 @@ def practice_version(
     goals (its effects with other objects of the kinds it was learned with) with the head
     knowledge and commits what verifies as one new version (after a user's job learns, this
     runs by itself for what it added or changed)."""
-    d = _domain(session, name)
-    kb = load_kb(_version(session, d, number))
+    d, v = _domain_version(session, name, number)
+    kb = load_kb(v)
     have = [m.name for m in kb.domain.meta_actions]
     actions = list(body.actions) if body is not None and body.actions else have
     unknown = [a for a in actions if a not in have]
@@ -493,8 +496,7 @@ def practice_version(
 )
 def get_version_pddl(name: DomainName, number: Number, session: SessionDep) -> PlainTextResponse:
     """The version's domain as PDDL, its objects and positions as comments."""
-    d = _domain(session, name)
-    v = _version(session, d, number)
+    d, v = _domain_version(session, name, number)
     return PlainTextResponse(
         v.pddl,
         headers={"Content-Disposition": f'inline; filename="{d.name}-v{v.number}.pddl"'},
@@ -551,8 +553,7 @@ def restore(
     name: DomainName, body: RestoreIn, request: Request, services: ServicesDep, session: SessionDep
 ) -> RestoreOut:
     """Make a new head version equal to version `version` (nothing new if it already is)."""
-    d = _domain(session, name)
-    _version(session, d, body.version)
+    d, _ = _domain_version(session, name, body.version)
     result = restore_version(services.sessions, d.name, body.version, made_by=actor(request))
     return RestoreOut(
         domain=d.name, head=result.number, created=result.created, restored_from=body.version
