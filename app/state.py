@@ -6,7 +6,6 @@ import contextlib
 import logging
 import sys
 import threading
-import time
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
@@ -145,66 +144,6 @@ def deep_size(obj: Any) -> int:
                 if hasattr(o, slot):
                     stack.append(getattr(o, slot))
     return total
-
-
-class ThreadConnections:
-    """One long-lived database connection per thread (the job batcher's threads): a batch
-    neither checks a connection out of the pool nor pings it. A connection that failed is
-    replaced on the next `get` (see `app.fast_submit.create_batch` for the retry), and so is one
-    older than `max_age_s` (as the pool recycles its own, for servers and proxies that drop
-    idle connections)."""
-
-    def __init__(self, engine: Engine, max_age_s: float = 1800.0) -> None:
-        self.engine = engine
-        self.max_age_s = max_age_s
-        self._local = threading.local()
-        self._all: set[Connection] = set()
-        self._lock = threading.Lock()
-        #: connections opened so far (for tests and diagnostics)
-        self.opened = 0
-
-    def get(self) -> Connection:
-        """This thread's connection, opened (from the engine) if it has none, lost it, or it
-        is too old."""
-        conn: Connection | None = getattr(self._local, "conn", None)
-        if conn is not None and time.monotonic() - self._local.since > self.max_age_s:
-            self.discard(failed=False)
-            conn = None
-        if conn is None or conn.closed or conn.invalidated:
-            if conn is not None:
-                self.discard()
-            conn = self.engine.connect()
-            self._local.conn, self._local.since = conn, time.monotonic()
-            with self._lock:
-                self._all.add(conn)
-                self.opened += 1
-        return conn
-
-    def discard(self, *, failed: bool = True) -> None:
-        """Close this thread's connection; the next `get` opens another. A failed one is
-        invalidated (not given back to the pool), a healthy one goes back to the pool."""
-        conn: Connection | None = getattr(self._local, "conn", None)
-        self._local.conn = None
-        if conn is None:
-            return
-        with self._lock:
-            self._all.discard(conn)
-        try:
-            if failed and not conn.invalidated:
-                conn.invalidate()  # the DBAPI connection is not returned to the pool
-            conn.close()
-        except Exception as exc:  # already broken: nothing more to release
-            log.debug("closing a failed batch connection: %s", exc)
-
-    def close(self) -> None:
-        """Close every thread's connection (at shutdown, once the threads have stopped)."""
-        with self._lock:
-            conns, self._all = list(self._all), set()
-        for conn in conns:
-            try:
-                conn.close()
-            except Exception as exc:  # the database is gone: nothing to release
-                log.debug("closing a batch connection: %s", exc)
 
 
 class Head(NamedTuple):

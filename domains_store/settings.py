@@ -125,9 +125,12 @@ class Settings(BaseSettings):
         default=False,
         validation_alias="METASKILL_FAST_SUBMIT",
         description="POST /goals and /demonstrations through the throughput pieces "
-        "(`app.fast_submit`): served before FastAPI's routing, concurrent requests sharing one "
-        "commit and one Redis round trip on a batch thread. Off (the default): ordinary routes "
-        "that store and enqueue each request's job in the request. The answers are the same.",
+        "(`app.fast_submit`): served before FastAPI's routing (`HotPaths`), concurrent "
+        "requests sharing one commit and one Redis round trip on a batch thread (the group "
+        "commit), RQ job hashes from a template (`JobTemplate`), Redis commands packed by "
+        "hiredis (`HiredisPacker`). Off (the default): ordinary FastAPI routes that store and "
+        "enqueue each request's job in the request (RQ's `enqueue_many`). The answers are "
+        "the same; BENCHMARKS.md says what the pieces buy.",
     )
 
     def allowed_host_names(self) -> tuple[str, ...]:

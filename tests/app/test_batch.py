@@ -86,7 +86,7 @@ def _create(services: Services, subs: list[Any]) -> list[str | BaseException]:
     if services.fast is None:
         return submissions.create_jobs(services, subs)
     fast = services.fast
-    return fast_submit.create_batch(services, fast.connections, fast.template, subs)
+    return fast_submit.create_batch(services, fast.template, subs)
 
 
 async def _post_many(app: Any, bodies: list[dict[str, Any]], path: str = "/goals") -> list[Any]:
@@ -360,77 +360,32 @@ def test_hot_route_fast_path_and_fallbacks(fast: Settings) -> None:
         assert (hot.served, hot.passed) == (2, 4)  # valid body, invalid goal: the endpoint's 422
 
 
-def test_batches_keep_their_connection(fast_app_services: tuple[Any, Services]) -> None:
-    """Batch after batch runs on the batch threads' own connections: none is opened per
-    batch."""
-    app, services = fast_app_services
-    assert services.fast is not None
-    name = new_domain(services, "keep")
-    for _ in range(6):
-        assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 3))[0].status_code == 202
-    assert services.fast.jobs.batches >= 6
-    assert 1 <= services.fast.connections.opened <= services.fast.jobs.concurrency
-
-
-def test_a_lost_batch_connection_is_replaced_and_the_batch_retried(
-    fast_app_services: tuple[Any, Services], monkeypatch: pytest.MonkeyPatch
+def test_connections_survive_the_database_dropping_them(
+    app_services: tuple[Any, Services],
 ) -> None:
-    """The first query of a batch finds its connection lost (the database restarted): the
-    connection is replaced and the batch goes on, as a pool's ping would have made it."""
-    app, services = fast_app_services
-    assert services.fast is not None
-    name = new_domain(services, "lost")
-    assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}]))[0].status_code == 202
-    opened = services.fast.connections.opened
-    real = submissions.read_domains
-    calls = 0
-
-    def lost_once(conn: Any, names: set[str]) -> Any:
-        nonlocal calls
-        calls += 1
-        if calls == 1:
-            conn.invalidate()
-            raise OperationalError(
-                "SELECT", {}, Exception("server closed the connection"), connection_invalidated=True
-            )
-        return real(conn, names)
-
-    monkeypatch.setattr(submissions, "read_domains", lost_once)
-    responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 5))
-    assert {r.status_code for r in responses} == {202}, [r.text for r in responses]
-    assert services.fast.connections.opened == opened + 1
-    monkeypatch.undo()
-    with services.sessions() as s:
-        assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 6
-
-
-def test_batch_connections_survive_the_database_dropping_them(
-    fast_app_services: tuple[Any, Services],
-) -> None:
-    """PostgreSQL terminates the batch connections' backends (as a restart would): the next
-    requests are answered 202 on new connections, not 503."""
+    """PostgreSQL terminates the backends of the pool's connections (as a restart would): the
+    next requests are answered 202 on new connections (the pool's ping), not 503."""
     from sqlalchemy import text
 
-    app, services = fast_app_services
-    assert services.fast is not None
+    from domains_store.db import make_engine
+
+    app, services = app_services
     if services.sqlite:
         pytest.skip("PostgreSQL only: SQLite has no server to drop a connection")
     name = new_domain(services, "dropped")
     for _ in range(4):
         assert asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 4))[0].status_code == 202
-    pids = [
-        c.connection.dbapi_connection.info.backend_pid  # type: ignore[union-attr]
-        for c in list(services.fast.connections._all)
-    ]
+    pool: Any = services.engine.pool
+    pids = [rec.dbapi_connection.info.backend_pid for rec in list(pool._pool.queue)]
     assert pids
-    with services.engine.connect() as admin:
+    other = make_engine(services.settings.resolved_database_url())
+    with other.connect() as admin:  # not one of the pool's
         for pid in pids:
             assert admin.scalar(text("SELECT pg_terminate_backend(:p)"), {"p": pid})
-    opened = services.fast.connections.opened
+    other.dispose()
     for _ in range(4):
         responses = asyncio.run(_post_many(app, [{**GOAL, "domain": name}] * 4))
         assert {r.status_code for r in responses} == {202}, [r.text for r in responses]
-    assert services.fast.connections.opened > opened
     with services.sessions() as s:
         assert len(s.scalars(select(Job.id).where(Job.domain == name)).all()) == 32
 
@@ -621,24 +576,3 @@ def test_hot_paths_match_their_routes() -> None:
         assert len(deps) == 1
         body = route.dependant.body_params  # type: ignore[attr-defined]
         assert [f.field_info.annotation for f in body] == [hot.model]
-
-
-def test_thread_connection_is_kept_then_replaced_when_old_or_closed(settings: Settings) -> None:
-    from app.state import ThreadConnections
-    from domains_store.db import make_engine
-
-    engine = make_engine(settings.resolved_database_url())
-    conns = ThreadConnections(engine, max_age_s=3600)
-    try:
-        first = conns.get()
-        assert conns.get() is first and conns.opened == 1
-        first.invalidate()  # e.g. a disconnect seen by SQLAlchemy
-        second = conns.get()
-        assert second is not first and conns.opened == 2
-        conns.max_age_s = 0.0
-        third = conns.get()  # too old: back to the pool, a fresh checkout
-        assert third is not second and second.closed and conns.opened == 3
-        assert third.scalar(select(1)) == 1
-    finally:
-        conns.close()
-        engine.dispose()
