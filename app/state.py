@@ -6,12 +6,11 @@ import contextlib
 import logging
 import sys
 import threading
-import time
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from redis import Redis
 from redis.connection import Encoder, PythonRespSerializer
@@ -25,16 +24,14 @@ from app.streams import StreamHub
 from domains_store.db import make_engine, make_sessionmaker
 from domains_store.db.lifecycle import events_key, publish_event
 from domains_store.db.models import TERMINAL, Domain, DomainVersion, Job
-from domains_store.db.queue import (
-    BACKGROUND_KINDS,
-    JobTemplate,
-    make_background_queue,
-    make_queue,
-)
+from domains_store.db.queue import BACKGROUND_KINDS, make_background_queue, make_queue
 from domains_store.db.store import VersionNotFound, domains_stamp
 from domains_store.model import KnowledgeBase
 from domains_store.serialize import kb_from_dict
 from domains_store.settings import Settings
+
+if TYPE_CHECKING:
+    from app.fast_submit import FastSubmit
 
 try:
     import hiredis
@@ -65,8 +62,11 @@ class HiredisPacker:
             return packed
 
 
-def make_redis(url: str) -> Redis:
-    extra: dict[str, Any] = {"command_packer": HiredisPacker()} if HIREDIS else {}
+def make_redis(url: str, *, hiredis_packer: bool = False) -> Redis:
+    """A client of the Redis at `url`; with `hiredis_packer` (METASKILL_FAST_SUBMIT, when
+    hiredis is installed) its commands are packed by `HiredisPacker`."""
+    use = hiredis_packer and HIREDIS
+    extra: dict[str, Any] = {"command_packer": HiredisPacker()} if use else {}
     return Redis.from_url(url, socket_timeout=5, socket_connect_timeout=5, **extra)
 
 
@@ -146,66 +146,6 @@ def deep_size(obj: Any) -> int:
     return total
 
 
-class ThreadConnections:
-    """One long-lived database connection per thread (the job batcher's threads): a batch
-    neither checks a connection out of the pool nor pings it. A connection that failed is
-    replaced on the next `get` (see `app.submissions.create_jobs` for the retry), and so is one
-    older than `max_age_s` (as the pool recycles its own, for servers and proxies that drop
-    idle connections)."""
-
-    def __init__(self, engine: Engine, max_age_s: float = 1800.0) -> None:
-        self.engine = engine
-        self.max_age_s = max_age_s
-        self._local = threading.local()
-        self._all: set[Connection] = set()
-        self._lock = threading.Lock()
-        #: connections opened so far (for tests and diagnostics)
-        self.opened = 0
-
-    def get(self) -> Connection:
-        """This thread's connection, opened (from the engine) if it has none, lost it, or it
-        is too old."""
-        conn: Connection | None = getattr(self._local, "conn", None)
-        if conn is not None and time.monotonic() - self._local.since > self.max_age_s:
-            self.discard(failed=False)
-            conn = None
-        if conn is None or conn.closed or conn.invalidated:
-            if conn is not None:
-                self.discard()
-            conn = self.engine.connect()
-            self._local.conn, self._local.since = conn, time.monotonic()
-            with self._lock:
-                self._all.add(conn)
-                self.opened += 1
-        return conn
-
-    def discard(self, *, failed: bool = True) -> None:
-        """Close this thread's connection; the next `get` opens another. A failed one is
-        invalidated (not given back to the pool), a healthy one goes back to the pool."""
-        conn: Connection | None = getattr(self._local, "conn", None)
-        self._local.conn = None
-        if conn is None:
-            return
-        with self._lock:
-            self._all.discard(conn)
-        try:
-            if failed and not conn.invalidated:
-                conn.invalidate()  # the DBAPI connection is not returned to the pool
-            conn.close()
-        except Exception as exc:  # already broken: nothing more to release
-            log.debug("closing a failed batch connection: %s", exc)
-
-    def close(self) -> None:
-        """Close every thread's connection (at shutdown, once the threads have stopped)."""
-        with self._lock:
-            conns, self._all = list(self._all), set()
-        for conn in conns:
-            try:
-                conn.close()
-            except Exception as exc:  # the database is gone: nothing to release
-                log.debug("closing a batch connection: %s", exc)
-
-
 class Head(NamedTuple):
     """What a domain's version pages depend on: its id, head number and creation time."""
 
@@ -246,8 +186,8 @@ def _read_failed(exc: BaseException) -> BaseException:
 @dataclass
 class Services:
     """What the API's requests share: the database, Redis and the queue, caches of immutable
-    versions, the job batches' connections, and the batchers (`jobs` is started by
-    `app.main.create_app` from `app.submissions.job_batcher`)."""
+    versions, and the batchers of reads (`fast`, the group commit of job creation, is started
+    by `app.main.create_app` with METASKILL_FAST_SUBMIT)."""
 
     settings: Settings
     engine: Engine
@@ -268,12 +208,8 @@ class Services:
     #: sleep-and-retry busy handler (long tails). PostgreSQL writes run concurrently.
     write_lock: AbstractContextManager[Any] = field(default_factory=contextlib.nullcontext)
     sqlite: bool = False
-    #: job creation in group commits (`app.submissions.job_batcher`); None: no job creation
-    jobs: Batcher[Any, str] | None = None
-    #: the job batches' own connections, one per batch thread
-    batch_db: ThreadConnections = field(init=False)
-    #: RQ's job hash for the batches' enqueues
-    job_template: JobTemplate = field(init=False)
+    #: job creation in group commits (`app.fast_submit`); None: in each request
+    fast: FastSubmit | None = None
     #: domain heads, one query for all concurrent readers
     heads: Batcher[str, Head | None] = field(init=False)
     #: the users and how a request names one (`app.auth`)
@@ -288,8 +224,6 @@ class Services:
         if self.engine.dialect.name == "sqlite":
             self.write_lock = threading.Lock()
             self.sqlite = True
-        self.batch_db = ThreadConnections(self.engine)
-        self.job_template = JobTemplate(self.queue)
         self.background_queue = make_background_queue(self.settings, self.redis)
         prefix = self.settings.redis_prefix
         self.streams = StreamHub(
@@ -313,7 +247,7 @@ class Services:
     @staticmethod
     def create(settings: Settings) -> Services:
         engine = make_engine(settings.resolved_database_url())
-        redis = make_redis(settings.resolved_redis_url())
+        redis = make_redis(settings.resolved_redis_url(), hiredis_packer=settings.fast_submit)
         return Services(
             settings, engine, make_sessionmaker(engine), redis, make_queue(settings, redis)
         )
@@ -346,18 +280,17 @@ class Services:
 
     async def aclose(self) -> None:
         """Answer what is pending in the batchers, then refuse new work; stop the streams."""
-        if self.jobs is not None:
-            await self.jobs.aclose()
+        if self.fast is not None:
+            await self.fast.aclose()
         await self.heads.aclose()
         await self.domain_stamps.aclose()
         await self.streams.aclose()
 
     def close(self) -> None:
         """Stop the batchers' threads, then close the connections."""
-        if self.jobs is not None:
-            self.jobs.shutdown()
+        if self.fast is not None:
+            self.fast.close()
         self.heads.shutdown()
         self.domain_stamps.shutdown()
-        self.batch_db.close()
         self.engine.dispose()
         self.redis.close()
