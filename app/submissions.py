@@ -20,11 +20,12 @@ from typing import Any, cast
 
 from fastapi import HTTPException
 from redis.exceptions import RedisError
-from sqlalchemy import Connection, Table, bindparam, func, insert, select, update
+from sqlalchemy import Connection, Table, bindparam, func, insert, select
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
 from app.schemas import DemonstrationIn, GoalIn
 from app.state import Services
+from domains_store.db import lifecycle
 from domains_store.db.lifecycle import finish
 from domains_store.db.models import Demonstration, Domain, Job, JobStatus, utcnow
 from domains_store.db.queue import JobSpec, JobTemplate, enqueue_jobs
@@ -176,7 +177,6 @@ class DomainRow:
 
 
 _DOMAINS = cast(Table, Domain.__table__)
-_JOBS = cast(Table, Job.__table__)
 _DEMONSTRATIONS = cast(Table, Demonstration.__table__)
 _READ_DOMAINS = select(
     _DOMAINS.c.id,
@@ -274,9 +274,7 @@ def _rows(
     return job, demo
 
 
-_COUNT_QUEUED = (
-    select(func.count()).select_from(_JOBS).where(_JOBS.c.status == JobStatus.QUEUED.value)
-)
+_COUNT_QUEUED = select(func.count()).select_from(Job).where(Job.status == JobStatus.QUEUED.value)
 
 
 def _admit(
@@ -335,7 +333,7 @@ def _store(
 
 def _insert(conn: Connection, rows: list[tuple[dict[str, Any], dict[str, Any] | None]]) -> None:
     """One executemany per table (Core, not the ORM's bulk path), then the commit."""
-    conn.execute(insert(_JOBS), [job for job, _ in rows])
+    lifecycle.insert_queued(conn, [job for job, _ in rows])
     demos = [demo for _, demo in rows if demo is not None]
     if demos:
         conn.execute(insert(_DEMONSTRATIONS), demos)
@@ -365,15 +363,7 @@ def _enqueue(
         ids = [s.job_id for s in specs]
         try:
             with services.write_lock:
-                conn.execute(
-                    update(_JOBS)
-                    .where(_JOBS.c.id.in_(ids), _JOBS.c.status == JobStatus.QUEUED.value)
-                    .values(
-                        status=JobStatus.FAILED.value,
-                        finished_at=utcnow(),
-                        error=f"could not enqueue: {exc}"[:4000],
-                    )
-                )
+                lifecycle.fail_unqueued(conn, ids, f"could not enqueue: {exc}")
                 conn.commit()
         except DBAPIError as db_exc:  # the reconciler re-enqueues jobs left queued
             conn.rollback()

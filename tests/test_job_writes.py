@@ -20,9 +20,6 @@ BUILDERS = {"queued_job", "certify_job", "practice_job"}
 #: (the request path, the domain routes and registry, the API benchmark); remove an entry
 #: once its file calls `lifecycle`
 NOT_YET = {
-    ("app/submissions.py", "Job.__table__"),  # the batched INSERT of new jobs
-    ("app/routes/domains.py", "add(practice_job)"),  # POST .../practice
-    ("app/routes/domains.py", "practice_job.submitted_by ="),
     ("metaskill/commands/bench_api.py", "delete(Job)"),  # the benchmark's clean-up
 }
 

@@ -36,6 +36,7 @@ from app.schemas import (
 )
 from app.state import Services
 from app.submissions import create_domain, domains_full, reserved_scene
+from domains_store.db import lifecycle
 from domains_store.db.background import enqueue_certify, enqueue_stored, practice_job
 from domains_store.db.diff import changes, pddl_diff
 from domains_store.db.evidence import evidence_of, soundness_of
@@ -467,13 +468,14 @@ def practice_version(
     if unknown:
         raise HTTPException(422, f"version {number} has no meta-action {unknown[0]!r}")
     budget = body.budget_s if body is not None else None
-    job = practice_job(d.name, d.scene, number, actions, services.settings, budget)
+    job = practice_job(
+        d.name, d.scene, number, actions, services.settings, budget, submitted_by=actor(request)
+    )
     if job is None:
         raise HTTPException(409, "practice is off (METASKILL_PRACTICE_BUDGET_S=0)")
-    job.submitted_by = actor(request)
     try:
         with services.sessions() as s:
-            s.add(job)
+            lifecycle.create(s, job)
             s.commit()
     except DBAPIError:
         raise HTTPException(503, "the practice job could not be stored") from None

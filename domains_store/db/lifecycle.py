@@ -23,9 +23,9 @@ import time
 import uuid
 from collections.abc import Sequence
 from datetime import datetime
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
-from sqlalchemy import ColumnElement, delete, func, select, update
+from sqlalchemy import ColumnElement, Connection, Table, delete, func, insert, select, update
 from sqlalchemy.orm import Session, aliased
 
 from domains_store.db.models import TERMINAL, Domain, Job, JobStatus, utcnow
@@ -110,6 +110,27 @@ def create(session: Session, job: Job) -> None:
     if job.status != JobStatus.QUEUED.value:
         raise ValueError(f"a new job is queued, not {job.status}")
     session.add(job)
+
+
+def insert_queued(connection: Connection, rows: Sequence[dict[str, Any]]) -> None:
+    """nothing -> queued, for many at once: one INSERT of the new job rows `rows` (column
+    values, status `queued`) on a Core `connection` (the request path's batched write; no
+    ORM objects). Does not commit. ValueError if a row is not queued."""
+    for row in rows:
+        if row.get("status") != JobStatus.QUEUED.value:
+            raise ValueError(f"a new job is queued, not {row.get('status')}")
+    connection.execute(insert(cast(Table, Job.__table__)), list(rows))
+
+
+def fail_unqueued(connection: Connection, job_ids: Sequence[str], error: str) -> None:
+    """queued -> failed, on a Core `connection`: the jobs `job_ids` whose rows were stored but
+    that could not be put on the queue (those no longer queued are left). Does not commit."""
+    jobs = cast(Table, Job.__table__)
+    connection.execute(
+        update(jobs)
+        .where(jobs.c.id.in_(list(job_ids)), jobs.c.status == JobStatus.QUEUED.value)
+        .values(status=JobStatus.FAILED.value, finished_at=utcnow(), error=error[:4000])
+    )
 
 
 def add_finished(
