@@ -100,6 +100,14 @@ def bench_api(
             help="Event streams of a queued job held open while measuring.", min=0, max=20000
         ),
     ] = 0,
+    fast_submit: Annotated[
+        str | None,
+        typer.Option(
+            help="The server's METASKILL_FAST_SUBMIT: on, off, or both (a server without, then "
+            "one with the throughput pieces; the figures side by side). Default: the "
+            "environment's."
+        ),
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Latency of POST /goals, GET .../versions and GET /domains under concurrent load on
@@ -109,6 +117,9 @@ def bench_api(
     chosen = tuple(only) if only else ENDPOINTS
     if not set(chosen) <= set(ENDPOINTS):
         raise typer.BadParameter(f"--only: choose from {', '.join(ENDPOINTS)}")
+    modes = {"on": (True,), "off": (False,), "both": (False, True), None: None}
+    if fast_submit not in modes:
+        raise typer.BadParameter("--fast-submit: on, off or both")
     # redrawn only as a stage starts: no drawing thread competes with the load generator
     line = ProgressLine(
         wanted(as_json),
@@ -134,6 +145,7 @@ def bench_api(
             only=chosen,
             on_stage=on_stage,
             streams=streams,
+            fast_submit=modes[fast_submit],
         )
     if as_json:
         emit(report)

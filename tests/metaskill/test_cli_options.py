@@ -22,6 +22,7 @@ OPTIONS: dict[str, tuple[str, ...]] = {
         "--api-workers",
         "--only",
         "--streams",
+        "--fast-submit",
         "--json",
     ),
     "bench explore": (
