@@ -297,3 +297,59 @@ def test_only_a_job_that_moved_is_announced(sessions: sessionmaker[Session], dom
             s.execute(delete(WebhookDelivery).where(WebhookDelivery.webhook_id == hook_id))
             s.execute(delete(Webhook).where(Webhook.id == hook_id))
             s.commit()
+
+
+def test_an_unqueued_job_is_failed_only_while_it_is_queued(
+    sessions: sessionmaker[Session], domain: str
+) -> None:
+    waiting, started = queued(sessions, domain), running(sessions, domain)
+    with sessions() as s:
+        lifecycle.fail_unqueued(s.connection(), [waiting, started], "could not enqueue: down")
+        s.commit()
+    with sessions() as s:
+        a, b = s.get(Job, waiting), s.get(Job, started)
+        assert a is not None and b is not None
+        assert (a.status, a.error) == (JobStatus.FAILED.value, "could not enqueue: down")
+        assert b.status == JobStatus.RUNNING.value and b.error is None
+
+
+def test_rows_inserted_at_once_must_be_queued(sessions: sessionmaker[Session], domain: str) -> None:
+    job = lifecycle.queued_job(
+        kind=JobKind.GOAL,
+        domain=domain,
+        scene="pantry",
+        request={"goal": "(holding cube1)"},
+        base_version=None,
+        timeout_s=60.0,
+        submitted_by=None,
+    )
+    row = {
+        c.name: getattr(job, c.key)
+        for c in Job.__table__.columns
+        if getattr(job, c.key) is not None
+    }
+    with sessions() as s, pytest.raises(ValueError, match="queued"):
+        lifecycle.insert_queued(s.connection(), [{**row, "status": JobStatus.RUNNING.value}])
+    with sessions() as s:
+        lifecycle.insert_queued(s.connection(), [row])
+        s.commit()
+    with sessions() as s:
+        stored = s.get(Job, job.id)
+        assert stored is not None and stored.status == JobStatus.QUEUED.value
+
+
+def test_a_renamed_domains_jobs_follow_it_and_a_domains_jobs_can_be_removed(
+    sessions: sessionmaker[Session], domain: str
+) -> None:
+    job_id = queued(sessions, domain)
+    with sessions() as s:
+        lifecycle.follow_renamed_domain(s, domain, domain + "-new")
+        s.commit()
+    with sessions() as s:
+        job = s.get(Job, job_id)
+        assert job is not None and job.domain == domain + "-new"
+    with sessions() as s:
+        lifecycle.delete_domain_jobs(s, domain + "-new")
+        s.commit()
+    with sessions() as s:
+        assert s.get(Job, job_id) is None
