@@ -23,8 +23,12 @@ to the scene's navigation actions (its vocabulary says which: by default those w
 `?current_pos` and `?goal_pos` parameters): none after a navigation, none to where the robot
 is, one per goal. MCTS never extends the domain.
 
-Saved world states are freed as soon as their node becomes terminal, and all of them when the
-search ends; the world is left in the state it was in when the search started.
+Memory is bounded: a terminal node leaves the tree (its parent only counts it), so every node
+in the tree holds a saved world state, and the tree holds at most `max_nodes` of them (default
+`MAX_NODES`); a new node past that prunes the least recently visited leaf, as a terminal node.
+Saved world states are freed as soon as their node becomes terminal or is pruned, and all of
+them when the search ends; the world is left in the state it was in when the search started.
+Nodes keep their observed atoms as shared sets, and the memos are bounded in bytes.
 """
 
 from __future__ import annotations
@@ -46,6 +50,7 @@ from scenarios.vocabulary import SceneVocabulary
 from workers.execution import execute_step, goal_holds
 from workers.explore.context import Cancelled, Clock, EventSink, Progress, clock_named
 from workers.explore.goal import GoalOutcome
+from workers.explore.mcts_memory import ByteBoundedCache, SharedSets
 from workers.explore.observation import observe_state
 from workers.explore.positions import PositionPool
 from workers.explore.sampling import (
@@ -80,6 +85,11 @@ BBOX_INFLATION = 0.1
 MAX_BINDINGS = 20000
 #: Emit a progress event every this many iterations.
 PROGRESS_EVERY = 25
+#: Nodes the tree holds at most by default (each keeps a saved world state: about 0.3 MiB in
+#: the rearrangement scene). Beyond it the least recently visited leaf is pruned.
+MAX_NODES = 256
+#: Bytes the memo of ground preconditions and the memo of bindings may each hold.
+CACHE_BYTES = 8 << 20
 
 
 def widening_expands(n_visits: int, alpha: float) -> bool:
@@ -132,12 +142,15 @@ class Option:
         return self.kind != "finite"
 
 
-@dataclass(eq=False)
+@dataclass(eq=False, slots=True)
 class Node:
     """A tree node: the world state after `step` from `parent`.
 
-    Invariant: `state_id` is a live saved world state iff the node is not terminal (or is the
-    root, whose state lives until the search ends)."""
+    Invariant: a node is in its parent's `children` iff it is not terminal, and then
+    `state_id` is a live saved world state (the root's lives until the search ends).
+    Children that became terminal (failed, goal, depth, exhausted, pruned) leave the tree and
+    are only counted, in `closed`: a terminal child is never selected again, so the search
+    needs no more of it than that it existed."""
 
     depth: int
     index: int = 0  # creation order, 0 for the root
@@ -149,10 +162,14 @@ class Node:
     failed: bool = False
     untried: list[Option] = field(default_factory=list)
     children: list[Node] = field(default_factory=list)
+    #: children that left the tree (terminal ones)
+    closed: int = 0
     visits: int = 0
     wins: float = 0.0
-    #: names whose atoms `observed` holds (true ones; the others false), and the true atoms
-    names: frozenset[str] = frozenset()
+    #: the iteration that last visited the node (what pruning goes by)
+    last: int = 0
+    #: the true atoms over the names observed in every node and the node's samples (the
+    #: atoms over those names that are not in it are false); shared between equal nodes
     observed: frozenset[Atom] = frozenset()
     #: atoms of static predicates that hold (over observed names)
     static: frozenset[Atom] = frozenset()
@@ -240,9 +257,14 @@ class _Search:
         nav_pruning: bool,
         vocabulary: SceneVocabulary,
         clock: str = DEFAULT_CLOCK,
+        max_nodes: int = MAX_NODES,
     ) -> None:
         self.kb, self.world, self.goal = kb, world, goal
         self.budget_s, self.max_depth, self.alpha, self.c = budget_s, max_depth, alpha, c
+        self.max_nodes = max_nodes
+        self.root = Node(0)
+        #: nodes in the tree (each with a saved state), the root included
+        self.tree_size = 0
         self.trace = trace
         self.rng = random.Random(seed)
         self.clock = Clock(clock_named(clock))
@@ -252,7 +274,17 @@ class _Search:
         self.positions = PositionPool(vocabulary.position_type)
         self.sampler = Sampler(world, self.rng, self.positions, vocabulary)
         self.counters: dict[str, int] = dict.fromkeys(
-            ("iterations", "expansions", "failed_actions", "nodes", "saves", "frees", "options"), 0
+            (
+                "iterations",
+                "expansions",
+                "failed_actions",
+                "nodes",
+                "saves",
+                "frees",
+                "options",
+                "pruned",
+            ),
+            0,
         )
         self.max_tree_depth = 0
         #: the world, if it has geometry (positions are sampled only there)
@@ -263,9 +295,16 @@ class _Search:
         self.relevant: tuple[str, ...] = ()
         self.observed_names: frozenset[str] = frozenset()
         self.static_preds = static_predicates(kb.domain)
-        self._bindings_cache: dict[tuple[str, frozenset[Atom]], tuple[dict[str, str], ...]] = {}
-        self._interned: dict[frozenset[Atom], frozenset[Atom]] = {}
-        self._pre: dict[tuple[str, tuple[str, ...]], tuple[tuple[Atom, bool], ...]] = {}
+        #: bindings per action and static state, for nodes without samples
+        self._bindings_cache: ByteBoundedCache[
+            tuple[str, frozenset[Atom]], tuple[dict[str, str], ...]
+        ] = ByteBoundedCache(CACHE_BYTES)
+        #: the observed and static atoms of the nodes in the tree
+        self._atoms: SharedSets[Atom] = SharedSets()
+        #: ground preconditions per action and arguments without samples
+        self._pre: ByteBoundedCache[tuple[str, tuple[str, ...]], tuple[tuple[Atom, bool], ...]] = (
+            ByteBoundedCache(CACHE_BYTES)
+        )
         self.reach = self._reach_predicate()
         self.nav_pruning = nav_pruning
         self.nav_actions = self._navigation_actions()
@@ -314,7 +353,8 @@ class _Search:
         state."""
         if atom.predicate == "=":
             return (atom.args[0] == atom.args[1]) == positive
-        if self.complete or all(a in node.names for a in atom.args):
+        names, samples = self.observed_names, node.sample_kind
+        if self.complete or all(a in names or a in samples for a in atom.args):
             return (atom in node.observed) == positive
         value = node.live.get(atom)
         if value is None:
@@ -329,12 +369,18 @@ class _Search:
         self, action: Action, args: tuple[str, ...]
     ) -> tuple[tuple[Atom, bool], ...]:
         """`action(args)`'s model preconditions as (atom, sign), memoised by name and args
-        (grounding through the schema hashes the whole action on every call)."""
+        unless an argument is a sampled position (no other node asks for those again).
+
+        Grounded here, not by `Action.ground`: its memo would keep every grounding of every
+        node's samples, and hashes the whole action on every call."""
         key = (action.name, args)
         got = self._pre.get(key)
         if got is None:
-            got = tuple((lit.atom, lit.positive) for lit in action.ground(args).preconditions)
-            self._pre[key] = got
+            binding = action.binding(args)
+            pre = action.preconditions
+            got = tuple((lit.atom.substitute(binding), lit.positive) for lit in pre)
+            if not any(a in self.positions for a in args):
+                self._pre.put(key, got)
         return got
 
     def _feasible(self, node: Node, action: Action, args: tuple[str, ...]) -> bool:
@@ -416,14 +462,15 @@ class _Search:
         preconditions in the node (cached per action and static state while there are no
         samples, as in a world without geometry)."""
         key = (action.name, node.static)
-        if not node.sample_kind and not fixed and key in self._bindings_cache:
-            return self._bindings_cache[key]
+        cached = None if node.sample_kind or fixed else self._bindings_cache.get(key)
+        if cached is not None:
+            return cached
         kb = self.positions.add_to(self.kb, node.sample_kind)
         relevant = tuple(sorted(set(self.relevant) | set(node.sample_kind)))
         it = candidate_bindings(kb, action, fixed, relevant, node.static)
         got = tuple(itertools.islice(it, MAX_BINDINGS))
         if not node.sample_kind and not fixed:
-            self._bindings_cache[key] = got
+            self._bindings_cache.put(key, got)
         return got
 
     def _options(self, node: Node) -> list[Option]:
@@ -495,20 +542,61 @@ class _Search:
         return self.world.save()
 
     def _make_terminal(self, node: Node) -> None:
-        """Mark `node` terminal and free its saved state, except the root's: that is the
-        state the world is returned to at the end, freed last (see `_release`)."""
+        """Mark the tree node `node` terminal: it leaves the tree (its parent counts it in
+        `closed`), its saved state is freed, except the root's (the state the world is returned
+        to at the end, freed last: see `_release`), and so are its atoms and its samples."""
         node.terminal = True
+        for option in node.untried:
+            self._forget(option.positions)
+        for _, _, names in node.samples:
+            self._forget(names)
         node.untried.clear()
         node.live.clear()
+        node.samples.clear()
+        node.sample_kind.clear()
+        self._atoms.release(node.observed)
+        self._atoms.release(node.static)
         node.observed = node.static = frozenset()
-        if node.state_id is not None and node.parent is not None:
+        parent = node.parent
+        if parent is None:
+            return
+        parent.children.remove(node)
+        parent.closed += 1
+        self.tree_size -= 1
+        if node.state_id is not None:
             self.world.free(node.state_id)
             self.counters["frees"] += 1
             node.state_id = None
 
-    def _intern(self, atoms: frozenset[Atom]) -> frozenset[Atom]:
-        """One shared copy per distinct set of atoms (many nodes observe equal states)."""
-        return self._interned.setdefault(atoms, atoms)
+    def _forget(self, names: Sequence[str]) -> None:
+        """Drop sampled positions no option of the tree can use any more from the pool."""
+        for name in names:
+            self.positions.forget(name)
+
+    def _make_room(self) -> None:
+        """Prune least recently visited leaves (Powley et al.'s memory-bounded MCTS: recycle
+        the stalest) until a new node fits under `max_nodes`. Before: the nodes the current
+        iteration visited have `last` = the iteration; `max_nodes` > `max_depth`, so a leaf
+        off the current path exists whenever the tree is full. After: `tree_size` <
+        `max_nodes`."""
+        while self.tree_size >= self.max_nodes:
+            leaf = self._stalest_leaf()
+            if leaf is None:  # every node is on the current path (not with max_nodes > depth)
+                return
+            self._make_terminal(leaf)
+            self.counters["pruned"] += 1
+
+    def _stalest_leaf(self) -> Node | None:
+        """The leaf (no children in the tree, not the root) visited longest ago and not in
+        the current iteration, the first created of equals; None if there is none."""
+        now = self.counters["iterations"]
+        best: Node | None = None
+        for n in self._nodes(self.root):
+            if n.children or n.parent is None or n.last >= now:
+                continue
+            if best is None or (n.last, n.index) < (best.last, best.index):
+                best = n
+        return best
 
     def _open(self, node: Node) -> None:
         """Draw a new non-terminal node's samples, observe it, list its options.
@@ -517,14 +605,9 @@ class _Search:
             self._draw_samples(node)
         with self.clock.timed("observe"):
             kb = self.positions.add_to(self.kb, node.sample_kind)
-            node.observed = self._intern(observe_state(self.world, kb, self.relevant))
-            node.names = (
-                self.observed_names | frozenset(node.sample_kind)
-                if node.sample_kind
-                else self.observed_names
-            )
+            node.observed = self._atoms.intern(observe_state(self.world, kb, self.relevant))
             static = frozenset(a for a in node.observed if a.predicate in self.static_preds)
-            node.static = self._intern(static)
+            node.static = self._atoms.intern(static)
         with self.clock.timed("sample_feasible"):
             node.untried = self._options(node)
 
@@ -549,17 +632,22 @@ class _Search:
             )
         self.counters["expansions"] += 1
         child = Node(node.depth + 1, self.counters["nodes"], option.step, node)
+        child.last = self.counters["iterations"]
         self.counters["nodes"] += 1
         self.max_tree_depth = max(self.max_tree_depth, child.depth)
-        node.children.append(child)
         if not report.success:
             self.counters["failed_actions"] += 1
             child.failed = child.terminal = True
+            node.closed += 1
             return child
         child.goal = goal_holds(self.world, self.goal)
         if child.goal or child.depth >= self.max_depth:
             child.terminal = True
+            node.closed += 1
             return child
+        self._make_room()
+        node.children.append(child)
+        self.tree_size += 1
         child.state_id = self._save()
         self._open(child)
         return child
@@ -582,17 +670,19 @@ class _Search:
 
     def _decide(self, node: Node) -> tuple[str, Visit]:
         """ "expand", "select" or "exhausted" for the visit of `node` just counted, and the
-        record of what the widening law saw."""
-        all_terminal = all(ch.terminal for ch in node.children)
+        record of what the widening law saw. Every child in the tree is non-terminal, the
+        others are counted in `closed`."""
+        all_terminal = not node.children
+        n_children = len(node.children) + node.closed
         law = widening_expands(node.visits, self.alpha)
-        expand = bool(node.untried) and (not node.children or all_terminal or law)
+        expand = bool(node.untried) and (not n_children or all_terminal or law)
         visit = Visit(
             node.depth,
             node.index,
             node.visits,
             len(node.untried),
-            len(node.children),
-            bool(node.children) and all_terminal,
+            n_children,
+            bool(n_children) and all_terminal,
             expand,
             node.step,
         )
@@ -610,6 +700,7 @@ class _Search:
             if self.clock.elapsed() >= self.budget_s:
                 return None
             node.visits += 1
+            node.last = self.counters["iterations"]
             if node.terminal:
                 break
             with self.clock.timed("check_expanding"):
@@ -641,7 +732,8 @@ class _Search:
             stack.extend(n.children)
 
     def _release(self, root: Node) -> None:
-        """Restore the root state, then free every saved state of the tree."""
+        """Restore the root state, then free every saved state of the tree (only nodes in the
+        tree have one)."""
         if root.state_id is not None:
             self.world.restore(root.state_id)
         for n in self._nodes(root):
@@ -654,8 +746,9 @@ class _Search:
         """The search. After: the world is in its initial state and no saved state is left."""
         sim0 = self.world.sim_time_s
         root_state = self._save()
-        root = Node(0, state_id=root_state)
+        root = self.root = Node(0, state_id=root_state)
         self.counters["nodes"] = 1
+        self.tree_size = 1
         success: Node | None = None
         reason = "budget"
         try:
@@ -727,6 +820,7 @@ def run_mcts(
     nav_pruning: bool = True,
     vocabulary: SceneVocabulary,
     clock: str = DEFAULT_CLOCK,
+    max_nodes: int | None = None,
 ) -> MCTSResult:
     """Search for a sequence of basic actions that reaches `goal` from the world's current state.
 
@@ -735,10 +829,16 @@ def run_mcts(
     Same inputs and seed, same result (up to where the time budget cuts the search). `trace`,
     if given, sees every expand-or-select decision. `nav_pruning` applies the authors'
     navigation rules (see `_prune_navigation`; no effect on domains without `vocabulary`'s
-    navigation parameters). `clock` names what `budget_s` counts (`context.CLOCKS`). Raises
-    Cancelled if `should_stop` says so."""
+    navigation parameters). `clock` names what `budget_s` counts (`context.CLOCKS`).
+    `max_nodes` (default `MAX_NODES`, read at the call) bounds the nodes the tree holds, each
+    with a saved state; it must exceed `max_depth`, so a whole descent fits. Until the tree is
+    full the search is the same whatever the bound; beyond, leaves are pruned (the counter
+    `pruned` says how many). Raises Cancelled if `should_stop` says so."""
     if max_depth < 1:
         raise ValueError(f"max_depth must be at least 1, got {max_depth}")
+    cap = MAX_NODES if max_nodes is None else max_nodes
+    if cap <= max_depth:
+        raise ValueError(f"max_nodes must exceed max_depth ({max_depth}), got {cap}")
     t0 = time.perf_counter()
     search = _Search(
         kb,
@@ -755,6 +855,7 @@ def run_mcts(
         nav_pruning=nav_pruning,
         vocabulary=vocabulary,
         clock=clock,
+        max_nodes=cap,
     )
     try:
         return search.run()

@@ -49,11 +49,13 @@ class CountingWorld:
         self.live: set[int] = set()
         self.saves = 0
         self.frees = 0
+        self.peak = 0  # the most states alive at once
 
     def save(self) -> int:
         sid = self.inner.save()
         self.saves += 1
         self.live.add(sid)
+        self.peak = max(self.peak, len(self.live))
         return sid
 
     def restore(self, state_id: int) -> None:
@@ -208,6 +210,64 @@ def test_terminal_nodes_free_their_states_during_the_search() -> None:
     assert last.depth == 0 and last.all_children_terminal and not last.expanded
     assert live == 1
     assert world.saves == world.frees and not world.live and inner.state() == before
+
+
+def test_the_tree_never_exceeds_its_node_cap_and_pruned_nodes_free_their_states() -> None:
+    # The goal is unreachable, so the search fills the tree and goes on pruning.
+    inner, kb, goal = _rover("(communicated_soil_data waypoint1)")
+    world = CountingWorld(inner)
+    before = inner.state()
+    at_visit: list[tuple[int, int]] = []
+    res = run_mcts(
+        kb,
+        world,
+        goal,
+        budget_s=3,
+        seed=0,
+        max_nodes=20,
+        trace=lambda v: at_visit.append((len(world.live), world.frees)),
+        vocabulary=DEFAULT_VOCABULARY,
+    )
+    pruned = res.metrics["pruned"]
+    assert not res.success and pruned > 0 and res.metrics["nodes"] > 20 + pruned
+    # Every node in the tree holds one saved state: at most 20 at any time, though the search
+    # saved many more; each pruned node's state was freed during the search.
+    assert world.peak == 20 and max(live for live, _ in at_visit) <= 20
+    assert world.saves > 20 and at_visit[-1][1] >= pruned
+    assert world.saves == world.frees and not world.live and inner.state() == before
+
+
+def test_a_cap_the_tree_does_not_reach_changes_nothing() -> None:
+    runs = []
+    for cap in (10**6, 400):
+        world, kb, goal = _rover()
+        visits: list[Visit] = []
+        res = run_mcts(
+            kb,
+            world,
+            goal,
+            budget_s=30,
+            seed=0,
+            max_nodes=cap,
+            trace=visits.append,
+            vocabulary=DEFAULT_VOCABULARY,
+        )
+        assert res.success and res.metrics["pruned"] == 0
+        runs.append((visits, res.sequence, res.iterations, res.expansions, res.metrics["nodes"]))
+    assert runs[0] == runs[1]
+
+
+def test_a_small_cap_prunes_and_still_searches() -> None:
+    world, kb, goal = _rover()
+    res = run_mcts(
+        kb, world, goal, budget_s=30, seed=0, max_nodes=17, vocabulary=DEFAULT_VOCABULARY
+    )
+    assert res.metrics["nodes"] > 17
+    assert res.success == bool(res.sequence)
+    if res.success:
+        assert _replay_reaches(world, [s.pddl for s in res.sequence], goal)
+    with pytest.raises(ValueError, match="max_nodes"):
+        run_mcts(kb, world, goal, budget_s=1, seed=0, max_nodes=16, vocabulary=DEFAULT_VOCABULARY)
 
 
 def test_budget_is_respected_and_the_world_restored() -> None:
