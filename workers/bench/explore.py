@@ -162,6 +162,7 @@ def run_cell(
     from workers.worlds import open_scene
 
     sc = _scenario(cell.scenario)
+    _reset_peak_rss()
     t0 = time.perf_counter()
     world, kb = open_scene(sc.scene, sc.variant, cell.seed, pictures=False)
     try:
@@ -208,8 +209,10 @@ def run_cell(
         "planner_calls": m.get("planner_calls", 0),
         "new_actions": outcome.new_actions,
         "solved_by_planning_after": outcome.solved_by_planning_after,
-        # peak resident memory of this process (a run's own with --jobs > 1: a fresh process
-        # each) and of its finished children (the planner's processes), as /usr/bin/time's %M
+        # peak resident memory of this process during this run (its peak is reset as the run
+        # starts; where it cannot be, the process's peak so far, a run's own with --jobs > 1:
+        # a fresh process each), as /usr/bin/time's %M, and of its finished children (the
+        # planner's processes)
         "peak_rss_mib": _peak_rss_mib(resource.RUSAGE_SELF),
         "planner_peak_rss_mib": _peak_rss_mib(resource.RUSAGE_CHILDREN),
     }
@@ -217,6 +220,18 @@ def run_cell(
 
 def _peak_rss_mib(who: int) -> float:
     return round(resource.getrusage(who).ru_maxrss / 1024, 1)  # Linux: kB
+
+
+def _reset_peak_rss() -> bool:
+    """Reset this process's peak resident memory to what it holds now (Linux: `5` written to
+    /proc/self/clear_refs), so `ru_maxrss` then tells the peak of what follows, not of the
+    runs before it in the same process. False where that is not possible."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+    except OSError:
+        return False
+    return True
 
 
 def _run_cell_args(
