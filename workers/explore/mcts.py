@@ -85,9 +85,12 @@ BBOX_INFLATION = 0.1
 MAX_BINDINGS = 20000
 #: Emit a progress event every this many iterations.
 PROGRESS_EVERY = 25
-#: Nodes the tree holds at most by default (each keeps a saved world state: about 0.3 MiB in
-#: the rearrangement scene). Beyond it the least recently visited leaf is pruned.
+#: Nodes the tree holds at most by default, in a world with geometry and in one without, so
+#: that it holds about 80 MiB either way: each node keeps a saved world state, about 0.3 MiB
+#: in PyBullet's rearrangement scene, about 6 KiB with its sets of atoms in the physics-free
+#: rovers. Beyond it the least recently visited leaf is pruned.
 MAX_NODES = 256
+MAX_NODES_WITHOUT_GEOMETRY = 16384
 #: Bytes the memo of ground preconditions and the memo of bindings may each hold.
 CACHE_BYTES = 8 << 20
 
@@ -830,13 +833,16 @@ def run_mcts(
     if given, sees every expand-or-select decision. `nav_pruning` applies the authors'
     navigation rules (see `_prune_navigation`; no effect on domains without `vocabulary`'s
     navigation parameters). `clock` names what `budget_s` counts (`context.CLOCKS`).
-    `max_nodes` (default `MAX_NODES`, read at the call) bounds the nodes the tree holds, each
-    with a saved state; it must exceed `max_depth`, so a whole descent fits. Until the tree is
+    `max_nodes` (default `MAX_NODES`, or `MAX_NODES_WITHOUT_GEOMETRY` for a world without
+    geometry, read at the call) bounds the nodes the tree holds, each with a saved state; it
+    must exceed `max_depth`, so a whole descent fits. Until the tree is
     full the search is the same whatever the bound; beyond, leaves are pruned (the counter
     `pruned` says how many). Raises Cancelled if `should_stop` says so."""
     if max_depth < 1:
         raise ValueError(f"max_depth must be at least 1, got {max_depth}")
-    cap = MAX_NODES if max_nodes is None else max_nodes
+    cap = max_nodes
+    if cap is None:
+        cap = MAX_NODES if isinstance(world, GeometricWorld) else MAX_NODES_WITHOUT_GEOMETRY
     if cap <= max_depth:
         raise ValueError(f"max_nodes must exceed max_depth ({max_depth}), got {cap}")
     t0 = time.perf_counter()
@@ -864,7 +870,16 @@ def run_mcts(
         raise
 
 
-__all__ = ["MCTSResult", "Node", "Option", "Visit", "run_mcts", "widening_expands"]
+__all__ = [
+    "MAX_NODES",
+    "MAX_NODES_WITHOUT_GEOMETRY",
+    "MCTSResult",
+    "Node",
+    "Option",
+    "Visit",
+    "run_mcts",
+    "widening_expands",
+]
 
 
 def search_mcts(run: GoalRun) -> GoalOutcome:
