@@ -459,27 +459,33 @@ class _Search:
         return Option(step, "continuous" if step.continuous else "finite")
 
     def _bindings(
-        self, node: Node, action: Action, fixed: dict[str, str]
+        self,
+        node: Node,
+        kb: KnowledgeBase,
+        relevant: tuple[str, ...],
+        action: Action,
+        fixed: dict[str, str],
     ) -> tuple[dict[str, str], ...]:
-        """Bindings over the candidate arguments and the node's samples that pass the static
-        preconditions in the node (cached per action and static state while there are no
-        samples, as in a world without geometry)."""
+        """Bindings over `relevant` (the candidate arguments and the node's samples) that pass
+        the static preconditions in the node, `kb` being the knowledge with its samples
+        (cached per action and static state while there are no samples, as in a world without
+        geometry)."""
         key = (action.name, node.static)
         cached = None if node.sample_kind or fixed else self._bindings_cache.get(key)
         if cached is not None:
             return cached
-        kb = self.positions.add_to(self.kb, node.sample_kind)
-        relevant = tuple(sorted(set(self.relevant) | set(node.sample_kind)))
         it = candidate_bindings(kb, action, fixed, relevant, node.static)
         got = tuple(itertools.islice(it, MAX_BINDINGS))
         if not node.sample_kind and not fixed:
             self._bindings_cache.put(key, got)
         return got
 
-    def _options(self, node: Node) -> list[Option]:
-        """Every feasible option of `node`. Before: the world is in `node`'s state, its samples
-        are drawn and its atoms observed."""
+    def _options(self, node: Node, kb: KnowledgeBase) -> list[Option]:
+        """Every feasible option of `node`, `kb` being the knowledge with its samples (one copy
+        per node, not per action). Before: the world is in `node`'s state, its samples are
+        drawn and its atoms observed."""
         out: list[Option] = []
+        relevant = tuple(sorted(set(self.relevant) | set(node.sample_kind)))
         for action in self.kb.domain.actions:
             pos_params = self._position_params(action)
             if pos_params:
@@ -491,7 +497,7 @@ class _Search:
             else:
                 fixings = [{}]
             for fixed in fixings:
-                for b in self._bindings(node, action, fixed):
+                for b in self._bindings(node, kb, relevant, action, fixed):
                     args = tuple(b[p.name] for p in action.parameters)
                     if self._feasible(node, action, args):
                         out.append(self._option(node, action, b))
@@ -612,7 +618,7 @@ class _Search:
             static = frozenset(a for a in node.observed if a.predicate in self.static_preds)
             node.static = self._atoms.intern(static)
         with self.clock.timed("sample_feasible"):
-            node.untried = self._options(node)
+            node.untried = self._options(node, kb)
 
     def _expand(self, node: Node) -> Node:
         """Execute a random untried option of `node` and return the new child.
