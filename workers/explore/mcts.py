@@ -876,16 +876,7 @@ def run_mcts(
         raise
 
 
-__all__ = [
-    "MAX_NODES",
-    "MAX_NODES_WITHOUT_GEOMETRY",
-    "MCTSResult",
-    "Node",
-    "Option",
-    "Visit",
-    "run_mcts",
-    "widening_expands",
-]
+__all__ = ["MCTSResult", "Node", "Option", "Visit", "run_mcts", "widening_expands"]
 
 
 def search_mcts(run: GoalRun) -> GoalOutcome:
