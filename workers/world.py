@@ -83,6 +83,10 @@ class GeometricWorld(World):
         """Make a named position known (its coordinates), so actions and atoms can name it."""
 
     @abc.abstractmethod
+    def remove_position(self, name: str) -> None:
+        """Forget a named position made known by `add_position`; unknown names are ignored."""
+
+    @abc.abstractmethod
     def bounding_box(self, entity: str) -> Box:
         """The entity's box now; KeyError for an unknown entity."""
 

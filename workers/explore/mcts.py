@@ -417,6 +417,8 @@ class _Search:
             if kind == "plain" or self._reachable(pos):
                 return pos
             self.positions.forget(pos.name)
+            if self.geo is not None:  # never used: the world need not know it either
+                self.geo.remove_position(pos.name)
         return None
 
     def _reachable(self, pos: Position) -> bool:
