@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import difflib
 import json
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 from domains_store.model import (
@@ -152,11 +152,60 @@ def rebase(base: KnowledgeBase, theirs: KnowledgeBase, ours: KnowledgeBase) -> K
     action `x` becomes `x-r2`, a type `t` becomes `t-r2`, with every reference in ours updated
     first), so neither extension is lost. Identical additions merge into one."""
     ours = _rename_clashes(base, theirs, ours)
-    bi, ti, oi = _items(base), _items(theirs), _items(ours)
+    three = _Three(_items(base), _items(theirs), _items(ours))
     d_t, d_o = theirs.domain, ours.domain
+    actions: list[Action] = three.pick(
+        "actions", list(d_t.actions), list(d_o.actions), lambda a: a.name
+    )
+    metas: list[MetaAction] = three.pick(
+        "meta_actions", list(d_t.meta_actions), list(d_o.meta_actions), lambda m: m.name
+    )
+    types: list[TypeDef] = three.pick("types", list(d_t.types), list(d_o.types), lambda t: t.name)
+    preds: list[Predicate] = three.pick(
+        "predicates", list(d_t.predicates), list(d_o.predicates), lambda p: p.name
+    )
+    objects = _merged_objects(base, theirs, ours)
+    positions: list[Position] = three.pick(
+        "positions", list(theirs.positions), list(ours.positions), lambda p: p.name
+    )
+    # Goal records are a set: both sides' records are kept (each side was verified on its own;
+    # the caller re-checks the merge).
+    goals = theirs
+    for g in ours.goals:
+        goals = goals.with_goal(g)
+    domain = replace(
+        d_t,
+        actions=tuple(actions),
+        meta_actions=tuple(metas),
+        types=tuple(types),
+        predicates=tuple(preds),
+    )
+    return replace(
+        theirs,
+        domain=domain,
+        objects=tuple(objects),
+        positions=tuple(positions),
+        goals=goals.goals,
+    )
 
-    def pick(kind: str, theirs_list: list[Any], ours_list: list[Any], name_of: Any) -> list[Any]:
-        b, t, o = bi[kind], ti[kind], oi[kind]
+
+@dataclass(frozen=True)
+class _Three:
+    """The named items (`_items`) of the base and of both sides of a rebase, ours renamed
+    where it clashed (`_rename_clashes`)."""
+
+    base: dict[str, Items]
+    theirs: dict[str, Items]
+    ours: dict[str, Items]
+
+    def pick(
+        self, kind: str, theirs_list: list[Any], ours_list: list[Any], name_of: Any
+    ) -> list[Any]:
+        """The items of `kind` after the rebase: theirs in their order, each replaced by ours
+        where ours added or changed it and left out where ours removed it, then those only
+        ours added. Raises RebaseConflict where one side changed what the other removed or
+        changed."""
+        b, t, o = self.base[kind], self.theirs[kind], self.ours[kind]
         by_name_ours = {name_of(x): x for x in ours_list}
         result = []
         for item in theirs_list:
@@ -180,14 +229,13 @@ def rebase(base: KnowledgeBase, theirs: KnowledgeBase, ours: KnowledgeBase) -> K
                 result.append(item)
         return result
 
-    actions: list[Action] = pick("actions", list(d_t.actions), list(d_o.actions), lambda a: a.name)
-    metas: list[MetaAction] = pick(
-        "meta_actions", list(d_t.meta_actions), list(d_o.meta_actions), lambda m: m.name
-    )
-    types: list[TypeDef] = pick("types", list(d_t.types), list(d_o.types), lambda t: t.name)
-    preds: list[Predicate] = pick(
-        "predicates", list(d_t.predicates), list(d_o.predicates), lambda p: p.name
-    )
+
+def _merged_objects(
+    base: KnowledgeBase, theirs: KnowledgeBase, ours: KnowledgeBase
+) -> list[tuple[str, tuple[str, ...]]]:
+    """The objects after the rebase: theirs in their order but those ours removed, each with
+    its types merged as a set (theirs, less what ours dropped, plus what ours added), then the
+    objects only ours added."""
     objects: list[tuple[str, tuple[str, ...]]] = []
     b_obj, t_obj, o_obj = dict(base.objects), dict(theirs.objects), dict(ours.objects)
     for name, ts in theirs.objects:
@@ -204,28 +252,7 @@ def rebase(base: KnowledgeBase, theirs: KnowledgeBase, ours: KnowledgeBase) -> K
     for name, ts in ours.objects:
         if name not in t_obj and name not in b_obj:
             objects.append((name, ts))
-    positions: list[Position] = pick(
-        "positions", list(theirs.positions), list(ours.positions), lambda p: p.name
-    )
-    # Goal records are a set: both sides' records are kept (each side was verified on its own;
-    # the caller re-checks the merge).
-    goals = theirs
-    for g in ours.goals:
-        goals = goals.with_goal(g)
-    domain = replace(
-        d_t,
-        actions=tuple(actions),
-        meta_actions=tuple(metas),
-        types=tuple(types),
-        predicates=tuple(preds),
-    )
-    return replace(
-        theirs,
-        domain=domain,
-        objects=tuple(objects),
-        positions=tuple(positions),
-        goals=goals.goals,
-    )
+    return objects
 
 
 def _rename_clashes(
