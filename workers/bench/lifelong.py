@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from domains_store.defaults import DEFAULT_CLOCK, DEFAULT_L_MAX, MAX_L_MAX
 from domains_store.methods import DEFAULT_METHOD
@@ -29,6 +29,11 @@ from domains_store.model import GoalRecord, KnowledgeBase, Literal
 from domains_store.outcomes import JobOutcome
 from domains_store.pddl_parse import parse_literals
 from domains_store.validation import Invalid, parse_goal
+
+if TYPE_CHECKING:
+    from workers.explore.api import GoalOutcome
+    from workers.explore.verification import Verifier, WorldPool
+    from workers.planning import Planner
 
 log = logging.getLogger(__name__)
 
@@ -152,6 +157,53 @@ def schedule(
     return out
 
 
+@dataclass(frozen=True)
+class _Bench:
+    """What every goal of a lifelong run shares: the scene's worlds by variant, one planner,
+    the checkers, the verifier over them, and the budget of a goal on `clock` (`now`)."""
+
+    pool: WorldPool
+    planner: Planner
+    checkers: Sequence[Planner]
+    verifier: Verifier
+    now: Callable[[], float]
+    method: str
+    budget_s: float
+    clock: str
+
+    def close(self) -> None:
+        """After: the worlds, the planner and the checkers are closed."""
+        self.pool.close()
+        self.planner.close()
+        for checker in self.checkers:
+            checker.close()
+
+
+def _open_bench(
+    scene: str, seed: int, method: str, budget_s: float, clock: str
+) -> tuple[_Bench, KnowledgeBase]:
+    """(the bench, the scene's initial knowledge): the base world opened first, then the
+    checkers and a verifier of that knowledge's volatile predicates. The caller closes it."""
+    from workers.explore.api import volatile_predicates
+    from workers.explore.context import clock_named
+    from workers.explore.verification import Verifier, WorldPool
+    from workers.planning import make_checkers, make_planner
+    from workers.worlds import open_scene
+
+    def opener(variant: str) -> tuple[Any, KnowledgeBase]:
+        return open_scene(scene, variant or None, seed, pictures=False)
+
+    now = clock_named(clock)
+    pool = WorldPool(opener)
+    planner = make_planner()
+    base = pool.get("")
+    assert base is not None and base.scene_kb is not None
+    kb = base.scene_kb
+    checkers = make_checkers()
+    verifier = Verifier(pool, planner, volatile_predicates(kb), checkers=checkers)
+    return _Bench(pool, planner, checkers, verifier, now, method, budget_s, clock), kb
+
+
 def run_lifelong(
     scene: str,
     goals: Sequence[CurriculumGoal],
@@ -171,112 +223,140 @@ def run_lifelong(
     initial knowledge for comparison; `on_knowledge(index, kb)` sees the knowledge each goal
     starts from (to replay one). Budgets and the goals' times count on `clock` (see
     `GoalRequest.clock`). Returns the report (see `metaskill bench lifelong`)."""
-    from workers.explore.api import GoalRequest, run_goal, volatile_predicates
-    from workers.explore.context import clock_named
-    from workers.explore.verification import Verifier, WorldPool
-    from workers.planning import make_checkers, make_planner
-    from workers.worlds import open_scene
+    bench, kb = _open_bench(scene, seed, method, budget_s, clock)
+    t_all = time.perf_counter()
+    separate_rows: list[dict[str, Any]] = []
+    try:
+        kb, rows, versions = _carry(
+            bench, kb, schedule(goals, passes, seed), on_row, on_event, on_knowledge
+        )
+        retention = _retention(bench.verifier, kb, goals)
+        if separate:
+            separate_rows = _separately(bench, goals, seed)
+    finally:
+        bench.close()
+    report = _summary(rows, retention, versions, clock, t_all, kb)
+    if separate:
+        _add_separate(report, separate_rows)
+    report["final_kb"] = kb
+    return report
 
-    def opener(variant: str) -> tuple[Any, KnowledgeBase]:
-        return open_scene(scene, variant or None, seed, pictures=False)
 
-    now = clock_named(clock)
-    pool = WorldPool(opener)
-    planner = make_planner()
-    base = pool.get("")
-    assert base is not None and base.scene_kb is not None
-    kb = base.scene_kb
-    checkers = make_checkers()
-    verifier = Verifier(pool, planner, volatile_predicates(kb), checkers=checkers)
+def _carry(
+    bench: _Bench,
+    kb: KnowledgeBase,
+    plan: Sequence[tuple[int, CurriculumGoal, int]],
+    on_row: Callable[[dict[str, Any]], None] | None,
+    on_event: Callable[[dict[str, object]], None] | None,
+    on_knowledge: Callable[[int, KnowledgeBase], None] | None,
+) -> tuple[KnowledgeBase, list[dict[str, Any]], int]:
+    """(the knowledge after, a row per goal, the versions: 1 + the goals learned): each goal of
+    `plan` (pass, goal, seed) explored in order from its variant's initial state with the
+    knowledge so far, kept where the goal succeeded; `on_row` sees each row as it is made."""
+    from workers.explore.api import GoalRequest, run_goal
+
     rows: list[dict[str, Any]] = []
     versions = 1
-    t_all = time.perf_counter()
-    try:
-        for index, (p, g, run_seed) in enumerate(schedule(goals, passes, seed)):
-            entry = pool.get(g.variant)
-            assert entry is not None
-            if on_knowledge is not None:
-                on_knowledge(index, kb)
-            request = GoalRequest(
-                g.goal, method=method, budget_s=budget_s, seed=run_seed, l_max=g.l_max,
-                variant=g.variant, clock=clock,
-            )  # fmt: skip
-            t0 = now()
-            outcome = run_goal(
-                kb,
-                entry.world,
-                request,
-                planner=planner,
-                on_event=on_event,
-                verifier=verifier,
-                initial_state=entry.initial_state,
-                scene_kb=entry.scene_kb,
-            )
-            if outcome.success:
-                kb = outcome.kb
-            if outcome.status == JobOutcome.LEARNED:
-                versions += 1
-            row = {
-                "index": index,
-                "pass": p,
-                "label": g.label,
-                "goal": g.text,
-                "variant": g.variant,
-                "seed": run_seed,
-                "status": outcome.status,
-                "reached": bool(outcome.to_json()["reached"]),
-                "learned": outcome.status == JobOutcome.LEARNED,
-                "solved_by_planning": outcome.status == JobOutcome.SOLVED_BY_PLANNING,
-                "time_s": round(now() - t0, 3),
-                "explore_s": outcome.metrics.get("explore_time_s", 0.0),
-                "rechecks": len(outcome.checks),
-                "phases": [
-                    f"{ph['phase']} {float(ph.get('time_s', 0)):.1f}s"  # type: ignore[arg-type]
-                    for ph in outcome.phases
-                ],
-                "new_actions": outcome.new_actions,
-                "message": outcome.message,
-            }
-            rows.append(row)
-            if on_row is not None:
-                on_row(row)
-        retention = []
-        for g in _distinct(goals):
-            check = _fresh_check(verifier, kb, GoalRecord(g.goal, g.variant))
-            retention.append({"label": g.label, "goal": g.text, "variant": g.variant, **check})
-        separate_rows: list[dict[str, Any]] = []
-        if separate:
-            for i, g in enumerate(goals):
-                entry = pool.get(g.variant)
-                assert entry is not None and entry.scene_kb is not None
-                request = GoalRequest(
-                    g.goal, method=method, budget_s=budget_s, seed=seed + i, l_max=g.l_max,
-                    variant=g.variant, clock=clock,
-                )  # fmt: skip
-                t0 = now()
-                alone = run_goal(
-                    entry.scene_kb,
-                    entry.world,
-                    request,
-                    planner=planner,
-                    verifier=Verifier(pool, planner, verifier.volatile, checkers=checkers),
-                    initial_state=entry.initial_state,
-                )
-                separate_rows.append(
-                    {
-                        "label": g.label,
-                        "status": alone.status,
-                        "time_s": round(now() - t0, 3),
-                    }
-                )
-    finally:
-        pool.close()
-        planner.close()
-        for checker in checkers:
-            checker.close()
+    for index, (p, g, run_seed) in enumerate(plan):
+        entry = bench.pool.get(g.variant)
+        assert entry is not None
+        if on_knowledge is not None:
+            on_knowledge(index, kb)
+        request = GoalRequest(
+            g.goal, method=bench.method, budget_s=bench.budget_s, seed=run_seed, l_max=g.l_max,
+            variant=g.variant, clock=bench.clock,
+        )  # fmt: skip
+        t0 = bench.now()
+        outcome = run_goal(
+            kb,
+            entry.world,
+            request,
+            planner=bench.planner,
+            on_event=on_event,
+            verifier=bench.verifier,
+            initial_state=entry.initial_state,
+            scene_kb=entry.scene_kb,
+        )
+        if outcome.success:
+            kb = outcome.kb
+        if outcome.status == JobOutcome.LEARNED:
+            versions += 1
+        row = _row(index, p, g, run_seed, outcome, round(bench.now() - t0, 3))
+        rows.append(row)
+        if on_row is not None:
+            on_row(row)
+    return kb, rows, versions
+
+
+def _row(
+    index: int, p: int, g: CurriculumGoal, run_seed: int, outcome: GoalOutcome, time_s: float
+) -> dict[str, Any]:
+    """The report's row of goal `g` explored at `index` of pass `p` with `run_seed`."""
+    return {
+        "index": index,
+        "pass": p,
+        "label": g.label,
+        "goal": g.text,
+        "variant": g.variant,
+        "seed": run_seed,
+        "status": outcome.status,
+        "reached": bool(outcome.to_json()["reached"]),
+        "learned": outcome.status == JobOutcome.LEARNED,
+        "solved_by_planning": outcome.status == JobOutcome.SOLVED_BY_PLANNING,
+        "time_s": time_s,
+        "explore_s": outcome.metrics.get("explore_time_s", 0.0),
+        "rechecks": len(outcome.checks),
+        "phases": [
+            f"{ph['phase']} {float(ph.get('time_s', 0)):.1f}s"  # type: ignore[arg-type]
+            for ph in outcome.phases
+        ],
+        "new_actions": outcome.new_actions,
+        "message": outcome.message,
+    }
+
+
+def _separately(bench: _Bench, goals: Sequence[CurriculumGoal], seed: int) -> list[dict[str, Any]]:
+    """(label, status, time) of each goal explored alone from its variant's initial knowledge,
+    with seed `seed + i` and a verifier of its own (the bench's is left as it was)."""
+    from workers.explore.api import GoalRequest, run_goal
+    from workers.explore.verification import Verifier
+
+    out: list[dict[str, Any]] = []
+    for i, g in enumerate(goals):
+        entry = bench.pool.get(g.variant)
+        assert entry is not None and entry.scene_kb is not None
+        request = GoalRequest(
+            g.goal, method=bench.method, budget_s=bench.budget_s, seed=seed + i, l_max=g.l_max,
+            variant=g.variant, clock=bench.clock,
+        )  # fmt: skip
+        t0 = bench.now()
+        alone = run_goal(
+            entry.scene_kb,
+            entry.world,
+            request,
+            planner=bench.planner,
+            verifier=Verifier(
+                bench.pool, bench.planner, bench.verifier.volatile, checkers=bench.checkers
+            ),
+            initial_state=entry.initial_state,
+        )
+        out.append({"label": g.label, "status": alone.status, "time_s": round(bench.now() - t0, 3)})
+    return out
+
+
+def _summary(
+    rows: list[dict[str, Any]],
+    retention: list[dict[str, Any]],
+    versions: int,
+    clock: str,
+    t_all: float,
+    kb: KnowledgeBase,
+) -> dict[str, Any]:
+    """The report's totals over the first pass and the later ones, with the rows, the
+    retention checks and the size of the final knowledge `kb` (`wall_s` since `t_all`)."""
     first = [r for r in rows if r["pass"] == 0]
     later = [r for r in rows if r["pass"] > 0]
-    report: dict[str, Any] = {
+    return {
         "goals": len(first),
         "learned": sum(r["learned"] for r in first),
         "reached": sum(r["reached"] for r in first),
@@ -296,18 +376,18 @@ def run_lifelong(
             "goals": len(kb.goals),
         },
     }
-    if separate:
-        report["separate"] = separate_rows
-        report["separate_explore_s"] = round(sum(r["time_s"] for r in separate_rows), 3)
-        report["separate_solved"] = sum(
-            r["status"] != JobOutcome.NOT_LEARNED for r in separate_rows
+
+
+def _add_separate(report: dict[str, Any], separate_rows: list[dict[str, Any]]) -> None:
+    """After: `report` has the separate rows, their total time, how many were solved and the
+    first pass's time over theirs (where theirs is not zero)."""
+    report["separate"] = separate_rows
+    report["separate_explore_s"] = round(sum(r["time_s"] for r in separate_rows), 3)
+    report["separate_solved"] = sum(r["status"] != JobOutcome.NOT_LEARNED for r in separate_rows)
+    if report["separate_explore_s"]:
+        report["first_pass_over_separate"] = round(
+            report["first_pass_explore_s"] / report["separate_explore_s"], 3
         )
-        if report["separate_explore_s"]:
-            report["first_pass_over_separate"] = round(
-                report["first_pass_explore_s"] / report["separate_explore_s"], 3
-            )
-    report["final_kb"] = kb
-    return report
 
 
 def _distinct(goals: Sequence[CurriculumGoal]) -> list[CurriculumGoal]:
@@ -318,6 +398,18 @@ def _distinct(goals: Sequence[CurriculumGoal]) -> list[CurriculumGoal]:
             seen.add(g.key)
             out.append(g)
     return out
+
+
+def _retention(
+    verifier: Verifier, kb: KnowledgeBase, goals: Sequence[CurriculumGoal]
+) -> list[dict[str, Any]]:
+    """Each distinct goal of `goals`, in order, planned and executed afresh with `kb`
+    (`_fresh_check`): its label, goal, variant and the check's result."""
+    retention = []
+    for g in _distinct(goals):
+        check = _fresh_check(verifier, kb, GoalRecord(g.goal, g.variant))
+        retention.append({"label": g.label, "goal": g.text, "variant": g.variant, **check})
+    return retention
 
 
 def _fresh_check(verifier: Any, kb: KnowledgeBase, record: GoalRecord) -> dict[str, Any]:
