@@ -21,17 +21,170 @@ import itertools
 import logging
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
-from domains_store.model import GoalRecord, KnowledgeBase, Literal
+from domains_store.model import Atom, GoalRecord, KnowledgeBase, Literal
 from domains_store.outcomes import JobOutcome
 from workers.bench.lifelong import CurriculumGoal, run_lifelong
+
+if TYPE_CHECKING:
+    from scenarios.vocabulary import SceneVocabulary
+    from workers.explore.api import GoalOutcome
+    from workers.explore.verification import Verifier, WorldPool
+    from workers.planning import Planner
+    from workers.practice import PracticeReport
 
 log = logging.getLogger(__name__)
 
 
 def _text(goal: Sequence[Literal]) -> str:
     return " ".join(str(g) for g in goal)
+
+
+@dataclass(frozen=True)
+class _Bench:
+    """The base scene a transfer run tries goals in: its world in its initial state (a saved
+    state), the scene's knowledge, one planner, the checkers and the verifier over them, and
+    how a goal is explored (`method`, `seed`, `clock` read by `now`)."""
+
+    pool: WorldPool
+    world: Any
+    initial: int
+    scene_kb: KnowledgeBase
+    planner: Planner
+    checkers: Sequence[Planner]
+    verifier: Verifier
+    volatile: Sequence[str]
+    now: Callable[[], float]
+    method: str
+    seed: int
+    clock: str
+
+    def close(self) -> None:
+        """After: the worlds, the planner and the checkers are closed."""
+        self.pool.close()
+        self.planner.close()
+        for c in self.checkers:
+            c.close()
+
+    def by_planning(
+        self,
+        knowledge: KnowledgeBase,
+        goal: tuple[Literal, ...],
+        stage: str,
+        missed: dict[tuple[str, str], str],
+    ) -> bool:
+        """Whether planning with `knowledge` from the initial state, then executing, reaches
+        `goal`; where not, why is put in `missed` under (stage, goal). The world is left in
+        the initial state."""
+        from workers.explore.verification import plan_and_execute
+
+        run = plan_and_execute(
+            knowledge.on_scene_objects(self.scene_kb),
+            self.world,
+            goal,
+            self.planner,
+            self.initial,
+            self.volatile,
+        )
+        self.world.restore(self.initial)
+        if not run.reached:
+            missed[(stage, _text(goal))] = run.message or run.outcome
+        return run.reached
+
+    def explore(
+        self, kb: KnowledgeBase, goal: tuple[Literal, ...], budget_s: float, shared: bool
+    ) -> tuple[GoalOutcome, float]:
+        """(the outcome, the time it took on the clock): `goal` explored from the initial state
+        with `kb` for `budget_s`, checked by the bench's verifier if `shared`, else by one of
+        its own (made on the clock)."""
+        from workers.explore.api import GoalRequest, run_goal
+        from workers.explore.verification import Verifier
+
+        t0 = self.now()
+        verifier = self.verifier
+        if not shared:
+            verifier = Verifier(self.pool, self.planner, self.volatile, checkers=self.checkers)
+        out = run_goal(
+            kb,
+            self.world,
+            GoalRequest(goal, method=self.method, budget_s=budget_s, seed=self.seed,
+                        clock=self.clock),
+            planner=self.planner,
+            verifier=verifier,
+            initial_state=self.initial,
+            scene_kb=self.scene_kb,
+        )  # fmt: skip
+        return out, round(self.now() - t0, 3)
+
+
+def _open_bench(scene: str, kb: KnowledgeBase, method: str, seed: int, clock: str) -> _Bench:
+    """The bench of `scene`'s base world (opened first), then the planner, the checkers and a
+    verifier of `kb`'s volatile predicates. The caller closes it."""
+    from workers.explore.context import clock_named
+    from workers.explore.scene_info import volatile_predicates
+    from workers.explore.verification import Verifier, WorldPool
+    from workers.planning import make_checkers, make_planner
+    from workers.worlds import open_scene
+
+    def opener(variant: str) -> tuple[Any, KnowledgeBase]:
+        return open_scene(scene, variant or None, seed, pictures=False)
+
+    pool = WorldPool(opener)
+    entry = pool.get("")
+    assert entry is not None and entry.scene_kb is not None
+    planner = make_planner()
+    checkers = make_checkers()
+    volatile = volatile_predicates(kb)
+    verifier = Verifier(pool, planner, volatile, checkers=checkers)
+    return _Bench(
+        pool, entry.world, entry.initial_state, entry.scene_kb, planner, checkers, verifier,
+        volatile, clock_named(clock), method, seed, clock,
+    )  # fmt: skip
+
+
+def _held_out(
+    kb: KnowledgeBase,
+    work: KnowledgeBase,
+    world: Any,
+    init: frozenset[Atom],
+    curriculum: Sequence[CurriculumGoal],
+    vocabulary: SceneVocabulary,
+    scene_types: frozenset[str],
+    max_conjunctions: int,
+) -> tuple[list[tuple[Literal, ...]], list[tuple[Literal, ...]]]:
+    """(siblings, conjunctions): the sibling goals of each of `kb`'s meta-actions in order,
+    once each and none the curriculum asked; the compatible pairs of the curriculum's
+    base-scene goals joined, the first `max_conjunctions`."""
+    from workers.practice import sibling_goals
+    from workers.soundness import compatible
+
+    asked = {c.text for c in curriculum}
+    siblings: list[tuple[Literal, ...]] = []
+    for meta in kb.domain.meta_actions:
+        for goal in sibling_goals(work, world, meta.name, vocabulary, scene_types, init):
+            if _text(goal) not in asked and goal not in siblings:
+                siblings.append(goal)
+    base = [c for c in curriculum if not c.variant]
+    conjunctions = [
+        a.goal + tuple(x for x in b.goal if x not in a.goal)
+        for a, b in itertools.combinations(base, 2)
+        if compatible(a.goal, b.goal)
+    ][:max_conjunctions]
+    return siblings, conjunctions
+
+
+def _tried(
+    bench: _Bench,
+    knowledge: KnowledgeBase,
+    goals: Sequence[tuple[Literal, ...]],
+    stage: str,
+    missed: dict[tuple[str, str], str],
+) -> dict[str, bool]:
+    """Each of `goals` by its text: reached by planning alone with `knowledge`
+    (`_Bench.by_planning`, in order)."""
+    return {_text(g): bench.by_planning(knowledge, g, stage, missed) for g in goals}
 
 
 def run_transfer(
@@ -50,17 +203,9 @@ def run_transfer(
 ) -> dict[str, Any]:
     """The transfer report (see the module docstring); `on_row` sees each measured goal."""
     from scenarios.knowledge import scene_kb
-    from workers.explore.api import GoalRequest, run_goal
-    from workers.explore.context import clock_named
     from workers.explore.observation import observe_state
-    from workers.explore.scene_info import scene_vocabulary, volatile_predicates
-    from workers.explore.verification import Verifier, WorldPool, plan_and_execute
-    from workers.planning import make_checkers, make_planner
-    from workers.practice import practise, sibling_goals
-    from workers.soundness import compatible
-    from workers.worlds import open_scene
+    from workers.explore.scene_info import scene_vocabulary
 
-    now = clock_named(clock)
     t_all = time.perf_counter()
 
     def row(**data: Any) -> None:
@@ -72,126 +217,43 @@ def run_transfer(
     )
     kb: KnowledgeBase = lifelong["final_kb"]
     row(stage="curriculum", learned=lifelong["learned"], goals=lifelong["goals"])
-
-    def opener(variant: str) -> tuple[Any, KnowledgeBase]:
-        return open_scene(scene, variant or None, seed, pictures=False)
-
-    pool = WorldPool(opener)
-    entry = pool.get("")
-    assert entry is not None and entry.scene_kb is not None
-    world, initial, skb = entry.world, entry.initial_state, entry.scene_kb
-    planner = make_planner()
-    checkers = make_checkers()
-    volatile = volatile_predicates(kb)
+    bench = _open_bench(scene, kb, method, seed, clock)
+    world = bench.world
     vocabulary = scene_vocabulary(kb)
     scene_types = frozenset(t.name for t in scene_kb(scene).domain.types)
-    verifier = Verifier(pool, planner, volatile, checkers=checkers)
     try:
-        work = kb.on_scene_objects(skb)
-        init = observe_state(world, work, sorted(o for o, _ in work.all_objects()), volatile)
-        asked = {c.text for c in curriculum}
-        siblings: list[tuple[Literal, ...]] = []
-        for meta in kb.domain.meta_actions:
-            for goal in sibling_goals(work, world, meta.name, vocabulary, scene_types, init):
-                if _text(goal) not in asked and goal not in siblings:
-                    siblings.append(goal)
-        base = [c for c in curriculum if not c.variant]
-        conjunctions = [
-            a.goal + tuple(x for x in b.goal if x not in a.goal)
-            for a, b in itertools.combinations(base, 2)
-            if compatible(a.goal, b.goal)
-        ][:max_conjunctions]
-
+        work = kb.on_scene_objects(bench.scene_kb)
+        init = observe_state(world, work, sorted(o for o, _ in work.all_objects()), bench.volatile)
+        siblings, conjunctions = _held_out(
+            kb, work, world, init, curriculum, vocabulary, scene_types, max_conjunctions
+        )
         #: why planning missed a goal, by stage and goal (no plan, or the step that failed)
         missed: dict[tuple[str, str], str] = {}
-
-        def by_planning(knowledge: KnowledgeBase, goal: tuple[Literal, ...], stage: str) -> bool:
-            run = plan_and_execute(
-                knowledge.on_scene_objects(skb), world, goal, planner, initial, volatile
-            )
-            world.restore(initial)
-            if not run.reached:
-                missed[(stage, _text(goal))] = run.message or run.outcome
-            return run.reached
-
-        before = {_text(g): by_planning(kb, g, "before") for g in siblings}
-        conj_before = {_text(g): by_planning(kb, g, "before") for g in conjunctions}
-        for g, ok in before.items():
-            row(stage="sibling-before", goal=g, by_planning=ok)
-        for g, ok in conj_before.items():
-            row(stage="conjunction-before", goal=g, by_planning=ok)
+        before = _tried(bench, kb, siblings, "before", missed)
+        conj_before = _tried(bench, kb, conjunctions, "before", missed)
+        _rows(row, "sibling-before", before)
+        _rows(row, "conjunction-before", conj_before)
         conj_learned: dict[str, dict[str, Any]] = {}
         for goal in conjunctions:
             text = _text(goal)
             if conj_before[text]:
                 continue
-            t0 = now()
-            out = run_goal(
-                kb,
-                world,
-                GoalRequest(goal, method=method, budget_s=conjunction_budget_s, seed=seed,
-                            clock=clock),
-                planner=planner,
-                verifier=verifier,
-                initial_state=initial,
-                scene_kb=skb,
-            )  # fmt: skip
-            conj_learned[text] = {
-                "status": out.status,
-                "time_s": round(now() - t0, 3),
-                "message": out.message,
-            }
+            out, time_s = bench.explore(kb, goal, conjunction_budget_s, shared=True)
+            conj_learned[text] = {"status": out.status, "time_s": time_s, "message": out.message}
             row(stage="conjunction-explored", goal=text, **conj_learned[text])
         alone: dict[str, dict[str, Any]] = {}
         if separate:
-            for goal in siblings:
-                text = _text(goal)
-                if before[text]:
-                    continue
-                t0 = now()
-                out = run_goal(
-                    kb,
-                    world,
-                    GoalRequest(goal, method=method, budget_s=practice_s, seed=seed, clock=clock),
-                    planner=planner,
-                    verifier=Verifier(pool, planner, volatile, checkers=checkers),
-                    initial_state=initial,
-                    scene_kb=skb,
-                )
-                alone[text] = {"status": out.status, "time_s": round(now() - t0, 3)}
-                row(stage="sibling-alone", goal=text, **alone[text])
-        t0 = now()
-        report_p = practise(
-            kb,
-            world,
-            initial,
-            [m.name for m in kb.domain.meta_actions],
-            vocabulary=vocabulary,
-            scene_types=scene_types,
-            budget_s=practice_s,
-            planner=planner,
-            verifier=verifier,
-            method=method,
-            seed=seed,
-            clock=clock,
-            scene_kb=skb,
-            init=init,
-            on_goal=lambda a, g, o: row(stage="practice", action=a, goal=g, outcome=o),
-        )
-        practice_total = now() - t0
+            alone = _alone(bench, kb, siblings, before, practice_s, row)
+        t0 = bench.now()
+        report_p = _practise_all(bench, kb, vocabulary, scene_types, practice_s, init, row)
+        practice_total = bench.now() - t0
         practised = report_p.kb
-        after = {_text(g): by_planning(practised, g, "after") for g in siblings}
-        conj_after = {_text(g): by_planning(practised, g, "after") for g in conjunctions}
-        for g, ok in after.items():
-            row(stage="sibling-after", goal=g, by_planning=ok)
-        for g, ok in conj_after.items():
-            row(stage="conjunction-after", goal=g, by_planning=ok)
+        after = _tried(bench, practised, siblings, "after", missed)
+        conj_after = _tried(bench, practised, conjunctions, "after", missed)
+        _rows(row, "sibling-after", after)
+        _rows(row, "conjunction-after", conj_after)
     finally:
-        pool.close()
-        planner.close()
-        for c in checkers:
-            c.close()
-    by_conj = sum(conj_before.values())
+        bench.close()
     within = sum(
         1
         for v in conj_learned.values()
@@ -206,46 +268,115 @@ def run_transfer(
         "siblings_by_planning_before": sum(before.values()),
         "siblings_by_planning_after": sum(after.values()),
         "conjunctions": len(conjunctions),
-        "conjunctions_by_planning": by_conj,
+        "conjunctions_by_planning": sum(conj_before.values()),
         "conjunctions_by_planning_after": sum(conj_after.values()),
         "conjunctions_learned_within_budget": within,
         "conjunction_budget_s": conjunction_budget_s,
         "practice_s": round(practice_total, 3),
         "practice_by_action": {p.action: round(p.time_s, 3) for p in report_p.actions},
         "practice": report_p.to_json(),
-        "separate_s": round(sum(v["time_s"] for v in alone.values()), 3) if separate else None,
-        "separate_learned": sum(v["status"] == JobOutcome.LEARNED for v in alone.values())
-        if separate
-        else None,
+        **_separate_totals(alone, separate),
         "versions": versions,
         "clock": clock,
         "wall_s": round(time.perf_counter() - t_all, 3),
         "goals": {
-            "siblings": [
-                {
-                    "goal": g,
-                    "before": before[g],
-                    "after": after[g],
-                    **_why(missed, g),
-                    **alone.get(g, {}),
-                }
-                for g in before
-            ],
-            "conjunctions": [
-                {
-                    "goal": g,
-                    "before": conj_before[g],
-                    "after": conj_after[g],
-                    **_why(missed, g),
-                    **conj_learned.get(g, {}),
-                }
-                for g in conj_before
-            ],
+            "siblings": _goal_rows(before, after, missed, alone),
+            "conjunctions": _goal_rows(conj_before, conj_after, missed, conj_learned),
         },
         "final_kb": practised,
         "records": [str(r) for r in practised.goals],
         "recorded_before": [str(GoalRecord(r.goal, r.variant)) for r in kb.goals],
     }
+
+
+def _rows(row: Callable[..., None], stage: str, results: dict[str, bool]) -> None:
+    """After: `row` has seen each of `results` (goal: reached by planning) at `stage`."""
+    for g, ok in results.items():
+        row(stage=stage, goal=g, by_planning=ok)
+
+
+def _alone(
+    bench: _Bench,
+    kb: KnowledgeBase,
+    siblings: Sequence[tuple[Literal, ...]],
+    before: dict[str, bool],
+    practice_s: float,
+    row: Callable[..., None],
+) -> dict[str, dict[str, Any]]:
+    """(status, time) by goal of each sibling planning did not reach before, explored alone
+    from `kb` for `practice_s`, each with a verifier of its own; `row` sees each."""
+    alone: dict[str, dict[str, Any]] = {}
+    for goal in siblings:
+        text = _text(goal)
+        if before[text]:
+            continue
+        out, time_s = bench.explore(kb, goal, practice_s, shared=False)
+        alone[text] = {"status": out.status, "time_s": time_s}
+        row(stage="sibling-alone", goal=text, **alone[text])
+    return alone
+
+
+def _practise_all(
+    bench: _Bench,
+    kb: KnowledgeBase,
+    vocabulary: SceneVocabulary,
+    scene_types: frozenset[str],
+    practice_s: float,
+    init: frozenset[Atom],
+    row: Callable[..., None],
+) -> PracticeReport:
+    """Every meta-action of `kb` practised (`workers.practice.practise`) for `practice_s`
+    each, with the bench's verifier; `row` sees each goal practised."""
+    from workers.practice import practise
+
+    return practise(
+        kb,
+        bench.world,
+        bench.initial,
+        [m.name for m in kb.domain.meta_actions],
+        vocabulary=vocabulary,
+        scene_types=scene_types,
+        budget_s=practice_s,
+        planner=bench.planner,
+        verifier=bench.verifier,
+        method=bench.method,
+        seed=bench.seed,
+        clock=bench.clock,
+        scene_kb=bench.scene_kb,
+        init=init,
+        on_goal=lambda a, g, o: row(stage="practice", action=a, goal=g, outcome=o),
+    )
+
+
+def _separate_totals(alone: dict[str, dict[str, Any]], separate: bool) -> dict[str, Any]:
+    """`separate_s` and `separate_learned` over the siblings explored alone (None without
+    `separate`)."""
+    return {
+        "separate_s": round(sum(v["time_s"] for v in alone.values()), 3) if separate else None,
+        "separate_learned": sum(v["status"] == JobOutcome.LEARNED for v in alone.values())
+        if separate
+        else None,
+    }
+
+
+def _goal_rows(
+    before: dict[str, bool],
+    after: dict[str, bool],
+    missed: dict[tuple[str, str], str],
+    explored: dict[str, dict[str, Any]],
+) -> list[dict[str, Any]]:
+    """Per goal of `before` in order: reached by planning before and after, why not
+    (`_why`) and what exploring it gave, if it was explored."""
+    return [
+        {
+            "goal": g,
+            "before": before[g],
+            "after": after[g],
+            **_why(missed, g),
+            **explored.get(g, {}),
+        }
+        for g in before
+    ]
 
 
 def _why(missed: dict[tuple[str, str], str], goal: str) -> dict[str, str]:
