@@ -187,6 +187,26 @@ def _tried(
     return {_text(g): bench.by_planning(knowledge, g, stage, missed) for g in goals}
 
 
+@dataclass(frozen=True)
+class _Measured:
+    """What a transfer run measured after the curriculum: the held-out goals, which planning
+    reached before and after practice (by goal text), why it missed where it did, what
+    exploring the conjunctions and (with `separate`) the siblings alone gave, and the
+    practice's report and time."""
+
+    siblings: list[tuple[Literal, ...]]
+    conjunctions: list[tuple[Literal, ...]]
+    before: dict[str, bool]
+    conj_before: dict[str, bool]
+    conj_learned: dict[str, dict[str, Any]]
+    alone: dict[str, dict[str, Any]]
+    practice: PracticeReport
+    practice_s: float
+    after: dict[str, bool]
+    conj_after: dict[str, bool]
+    missed: dict[tuple[str, str], str]
+
+
 def run_transfer(
     scene: str,
     curriculum: Sequence[CurriculumGoal],
@@ -202,10 +222,6 @@ def run_transfer(
     on_row: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
     """The transfer report (see the module docstring); `on_row` sees each measured goal."""
-    from scenarios.knowledge import scene_kb
-    from workers.explore.observation import observe_state
-    from workers.explore.scene_info import scene_vocabulary
-
     t_all = time.perf_counter()
 
     def row(**data: Any) -> None:
@@ -218,75 +234,109 @@ def run_transfer(
     kb: KnowledgeBase = lifelong["final_kb"]
     row(stage="curriculum", learned=lifelong["learned"], goals=lifelong["goals"])
     bench = _open_bench(scene, kb, method, seed, clock)
-    world = bench.world
-    vocabulary = scene_vocabulary(kb)
-    scene_types = frozenset(t.name for t in scene_kb(scene).domain.types)
     try:
-        work = kb.on_scene_objects(bench.scene_kb)
-        init = observe_state(world, work, sorted(o for o, _ in work.all_objects()), bench.volatile)
-        siblings, conjunctions = _held_out(
-            kb, work, world, init, curriculum, vocabulary, scene_types, max_conjunctions
-        )
-        #: why planning missed a goal, by stage and goal (no plan, or the step that failed)
-        missed: dict[tuple[str, str], str] = {}
-        before = _tried(bench, kb, siblings, "before", missed)
-        conj_before = _tried(bench, kb, conjunctions, "before", missed)
-        _rows(row, "sibling-before", before)
-        _rows(row, "conjunction-before", conj_before)
-        conj_learned: dict[str, dict[str, Any]] = {}
-        for goal in conjunctions:
-            text = _text(goal)
-            if conj_before[text]:
-                continue
-            out, time_s = bench.explore(kb, goal, conjunction_budget_s, shared=True)
-            conj_learned[text] = {"status": out.status, "time_s": time_s, "message": out.message}
-            row(stage="conjunction-explored", goal=text, **conj_learned[text])
-        alone: dict[str, dict[str, Any]] = {}
-        if separate:
-            alone = _alone(bench, kb, siblings, before, practice_s, row)
-        t0 = bench.now()
-        report_p = _practise_all(bench, kb, vocabulary, scene_types, practice_s, init, row)
-        practice_total = bench.now() - t0
-        practised = report_p.kb
-        after = _tried(bench, practised, siblings, "after", missed)
-        conj_after = _tried(bench, practised, conjunctions, "after", missed)
-        _rows(row, "sibling-after", after)
-        _rows(row, "conjunction-after", conj_after)
+        m = _measure(
+            bench, scene, kb, curriculum, row,
+            practice_s=practice_s, conjunction_budget_s=conjunction_budget_s,
+            max_conjunctions=max_conjunctions, separate=separate,
+        )  # fmt: skip
     finally:
         bench.close()
-    within = sum(
-        1
-        for v in conj_learned.values()
-        if v["status"] == JobOutcome.LEARNED and v["time_s"] <= conjunction_budget_s
-    )
-    versions = 1 + int(lifelong["learned"]) + int(report_p.changed)
+    practised = m.practice.kb
     return {
         "scene": scene,
         "curriculum": len(curriculum),
         "learned": lifelong["learned"],
-        "siblings": len(siblings),
-        "siblings_by_planning_before": sum(before.values()),
-        "siblings_by_planning_after": sum(after.values()),
-        "conjunctions": len(conjunctions),
-        "conjunctions_by_planning": sum(conj_before.values()),
-        "conjunctions_by_planning_after": sum(conj_after.values()),
-        "conjunctions_learned_within_budget": within,
+        "siblings": len(m.siblings),
+        "siblings_by_planning_before": sum(m.before.values()),
+        "siblings_by_planning_after": sum(m.after.values()),
+        "conjunctions": len(m.conjunctions),
+        "conjunctions_by_planning": sum(m.conj_before.values()),
+        "conjunctions_by_planning_after": sum(m.conj_after.values()),
+        "conjunctions_learned_within_budget": _within(m.conj_learned, conjunction_budget_s),
         "conjunction_budget_s": conjunction_budget_s,
-        "practice_s": round(practice_total, 3),
-        "practice_by_action": {p.action: round(p.time_s, 3) for p in report_p.actions},
-        "practice": report_p.to_json(),
-        **_separate_totals(alone, separate),
-        "versions": versions,
+        "practice_s": round(m.practice_s, 3),
+        "practice_by_action": {p.action: round(p.time_s, 3) for p in m.practice.actions},
+        "practice": m.practice.to_json(),
+        **_separate_totals(m.alone, separate),
+        "versions": 1 + int(lifelong["learned"]) + int(m.practice.changed),
         "clock": clock,
         "wall_s": round(time.perf_counter() - t_all, 3),
         "goals": {
-            "siblings": _goal_rows(before, after, missed, alone),
-            "conjunctions": _goal_rows(conj_before, conj_after, missed, conj_learned),
+            "siblings": _goal_rows(m.before, m.after, m.missed, m.alone),
+            "conjunctions": _goal_rows(m.conj_before, m.conj_after, m.missed, m.conj_learned),
         },
         "final_kb": practised,
         "records": [str(r) for r in practised.goals],
         "recorded_before": [str(GoalRecord(r.goal, r.variant)) for r in kb.goals],
     }
+
+
+def _measure(
+    bench: _Bench,
+    scene: str,
+    kb: KnowledgeBase,
+    curriculum: Sequence[CurriculumGoal],
+    row: Callable[..., None],
+    *,
+    practice_s: float,
+    conjunction_budget_s: float,
+    max_conjunctions: int,
+    separate: bool,
+) -> _Measured:
+    """Steps 2 to 5 of the module docstring with the curriculum's knowledge `kb`, in order:
+    the held-out goals, each tried by planning, the conjunctions planning missed explored (and
+    with `separate`, the siblings alone), practice, each tried by planning again. `row` sees
+    each measurement as it is made; the world is left in the initial state."""
+    from scenarios.knowledge import scene_kb
+    from workers.explore.observation import observe_state
+    from workers.explore.scene_info import scene_vocabulary
+
+    world = bench.world
+    vocabulary = scene_vocabulary(kb)
+    scene_types = frozenset(t.name for t in scene_kb(scene).domain.types)
+    work = kb.on_scene_objects(bench.scene_kb)
+    init = observe_state(world, work, sorted(o for o, _ in work.all_objects()), bench.volatile)
+    siblings, conjunctions = _held_out(
+        kb, work, world, init, curriculum, vocabulary, scene_types, max_conjunctions
+    )
+    #: why planning missed a goal, by stage and goal (no plan, or the step that failed)
+    missed: dict[tuple[str, str], str] = {}
+    before = _tried(bench, kb, siblings, "before", missed)
+    conj_before = _tried(bench, kb, conjunctions, "before", missed)
+    _rows(row, "sibling-before", before)
+    _rows(row, "conjunction-before", conj_before)
+    conj_learned: dict[str, dict[str, Any]] = {}
+    for goal in conjunctions:
+        text = _text(goal)
+        if conj_before[text]:
+            continue
+        out, time_s = bench.explore(kb, goal, conjunction_budget_s, shared=True)
+        conj_learned[text] = {"status": out.status, "time_s": time_s, "message": out.message}
+        row(stage="conjunction-explored", goal=text, **conj_learned[text])
+    alone: dict[str, dict[str, Any]] = {}
+    if separate:
+        alone = _alone(bench, kb, siblings, before, practice_s, row)
+    t0 = bench.now()
+    report_p = _practise_all(bench, kb, vocabulary, scene_types, practice_s, init, row)
+    practice_total = bench.now() - t0
+    after = _tried(bench, report_p.kb, siblings, "after", missed)
+    conj_after = _tried(bench, report_p.kb, conjunctions, "after", missed)
+    _rows(row, "sibling-after", after)
+    _rows(row, "conjunction-after", conj_after)
+    return _Measured(
+        siblings, conjunctions, before, conj_before, conj_learned, alone, report_p,
+        practice_total, after, conj_after, missed,
+    )  # fmt: skip
+
+
+def _within(conj_learned: dict[str, dict[str, Any]], budget_s: float) -> int:
+    """How many of the explored conjunctions were learned within `budget_s`."""
+    return sum(
+        1
+        for v in conj_learned.values()
+        if v["status"] == JobOutcome.LEARNED and v["time_s"] <= budget_s
+    )
 
 
 def _rows(row: Callable[..., None], stage: str, results: dict[str, bool]) -> None:
