@@ -219,6 +219,27 @@ def _label(goal: tuple[Literal, ...], learned: set[str]) -> str:
     return " ".join(names) or " ".join(str(g) for g in goal)
 
 
+@dataclass(frozen=True)
+class _Practice:
+    """How every sibling goal of a practice is explored: in `world` from saved state
+    `initial`, with one planner and verifier, `method`, the seed the goals' seeds start from,
+    `budget_s` per action on `clock` (read by `now`), and the callers' hooks."""
+
+    world: World
+    initial: int
+    planner: Planner
+    verifier: Verifier
+    method: str
+    seed: int
+    clock: str
+    now: Callable[[], float]
+    budget_s: float
+    scene_kb: KnowledgeBase | None
+    protect: Sequence[GoalRecord]
+    on_goal: Callable[[str, str, str], None] | None
+    should_stop: Callable[[], bool] | None
+
+
 def practise(
     kb: KnowledgeBase,
     world: World,
@@ -249,7 +270,10 @@ def practise(
     kept in the knowledge (verified as any extension, with no recorded goal forgotten).
     `protect` are goals to keep reaching besides those `kb` records. `on_goal(action, goal,
     outcome)` sees each. The world ends in `initial`."""
-    now = clock_named(clock)
+    how = _Practice(
+        world, initial, planner, verifier, method, seed, clock, clock_named(clock), budget_s,
+        scene_kb, protect, on_goal, should_stop,
+    )  # fmt: skip
     report = PracticeReport(kb)
     for name in names:
         meta = report.kb.domain.meta_action(name)
@@ -272,54 +296,64 @@ def practise(
                 done.skipped.append(text)
             else:
                 todo.append(goal)
-        todo = todo[:max_goals]
-        t0 = now()
-        # Two passes: what failed first is tried again with what the others taught (a
-        # position learned for the duck in container2 serves the can), in the time left.
-        last: dict[str, str] = {}
-        for round_ in range(2):
-            again: list[tuple[Literal, ...]] = []
-            for k, goal in enumerate(todo):
-                text = " ".join(str(g) for g in goal)
-                left = budget_s - (now() - t0)
-                if left <= 0 or (should_stop is not None and should_stop()):
-                    again.append(goal)
-                    continue
-                request = GoalRequest(
-                    goal,
-                    method=method,
-                    budget_s=left / (len(todo) - k),
-                    seed=seed + k + round_ * len(todo),
-                    clock=clock,
-                )
-                outcome = run_goal(
-                    report.kb,
-                    world,
-                    request,
-                    planner=planner,
-                    verifier=verifier,
-                    initial_state=initial,
-                    scene_kb=scene_kb,
-                    should_stop=should_stop,
-                    protect=protect,
-                )
-                log.info("practice %s: %s %s", name, text, outcome.status)
-                last[text] = outcome.status
-                if outcome.status in (JobOutcome.LEARNED, JobOutcome.SOLVED_BY_PLANNING):
-                    report.kb = outcome.kb
-                    done.ok.append(text)
-                    if on_goal is not None:
-                        on_goal(name, text, outcome.status)
-                else:
-                    again.append(goal)
-            todo = again
-            if not todo:
-                break
-        for goal in todo:
-            text = " ".join(str(g) for g in goal)
-            (done.failed if text in last else done.untried).append(text)
-            if on_goal is not None and text in last:
-                on_goal(name, text, last[text])
-        done.time_s = now() - t0
+        _practise_one(how, report, done, todo[:max_goals])
     world.restore(initial)
     return report
+
+
+def _practise_one(
+    how: _Practice, report: PracticeReport, done: Practised, todo: list[tuple[Literal, ...]]
+) -> None:
+    """Explore the goals `todo` of action `done.action` in two rounds within the budget.
+
+    After: `report.kb` keeps every goal reached; `done` lists each goal reached, failed
+    (tried, not reached) or untried (no time left), and the time it took."""
+    name = done.action
+    t0 = how.now()
+    # Two passes: what failed first is tried again with what the others taught (a
+    # position learned for the duck in container2 serves the can), in the time left.
+    last: dict[str, str] = {}
+    for round_ in range(2):
+        again: list[tuple[Literal, ...]] = []
+        for k, goal in enumerate(todo):
+            text = " ".join(str(g) for g in goal)
+            left = how.budget_s - (how.now() - t0)
+            if left <= 0 or (how.should_stop is not None and how.should_stop()):
+                again.append(goal)
+                continue
+            request = GoalRequest(
+                goal,
+                method=how.method,
+                budget_s=left / (len(todo) - k),
+                seed=how.seed + k + round_ * len(todo),
+                clock=how.clock,
+            )
+            outcome = run_goal(
+                report.kb,
+                how.world,
+                request,
+                planner=how.planner,
+                verifier=how.verifier,
+                initial_state=how.initial,
+                scene_kb=how.scene_kb,
+                should_stop=how.should_stop,
+                protect=how.protect,
+            )
+            log.info("practice %s: %s %s", name, text, outcome.status)
+            last[text] = outcome.status
+            if outcome.status in (JobOutcome.LEARNED, JobOutcome.SOLVED_BY_PLANNING):
+                report.kb = outcome.kb
+                done.ok.append(text)
+                if how.on_goal is not None:
+                    how.on_goal(name, text, outcome.status)
+            else:
+                again.append(goal)
+        todo = again
+        if not todo:
+            break
+    for goal in todo:
+        text = " ".join(str(g) for g in goal)
+        (done.failed if text in last else done.untried).append(text)
+        if how.on_goal is not None and text in last:
+            how.on_goal(name, text, last[text])
+    done.time_s = how.now() - t0
