@@ -23,6 +23,7 @@ from dataclasses import dataclass, replace
 from domains_store.model import (
     Action,
     Atom,
+    Domain,
     HiddenValue,
     KnowledgeBase,
     Literal,
@@ -124,6 +125,17 @@ def _unique(lits: Iterable[Literal]) -> list[Literal]:
     return out
 
 
+@dataclass(frozen=True)
+class _Model:
+    """What a new meta-action claims over ground objects: its preconditions, its effects, those
+    effects not checked on execution, and the steps' universal deletes."""
+
+    pre: list[Literal]
+    effects: list[Literal]
+    unchecked: list[Literal]
+    universal: list[UniversalDelete]
+
+
 def create_meta_action(
     kb: KnowledgeBase,
     steps: Sequence[Step],
@@ -147,79 +159,29 @@ def create_meta_action(
     applicable. Raises ExtensionRejected if the steps contradict themselves or the action could
     never apply."""
     domain = kb.domain
-    try:
-        regressed = regress(kb, steps, observed, volatile)
-    except Contradiction as exc:
-        raise ExtensionRejected(str(exc)) from None
-    pre = _unique([*regressed, *meta_pre])
-    pre = [p for p in pre if p not in goals]
-    universal = universal_effects(kb, steps)
-    net, unchecked_net = net_effects(touches(kb, steps, observed), pre, universal)
-    effects = _unique([*goals, *(e for e in net if e.negate() not in goals)])
-    unchecked = [u for u in unchecked_net if u in effects]
-    constants = {c for c, _ in domain.constants}
-    objects: list[str] = []
-    fixed_terms = [
-        Atom(u.atom.predicate, tuple(a for a in u.atom.args if a not in u.variable_names))
-        for u in universal
-    ]
-    for atom in (*(lit.atom for lit in (*pre, *effects)), *fixed_terms):
-        for a in atom.args:
-            if a in objects:
-                continue
-            if a in constants and not vocabulary.is_position_type(domain, _first_type(kb, a)):
-                continue  # the robot, a grasp id: the same in every use of the action
-            objects.append(a)
-    params: list[Param] = []
-    new_types: list[TypeDef] = []
-    binding: dict[str, str] = {}
-    for obj in objects:
-        var = f"?{obj}"
-        binding[obj] = var
-        first = _first_type(kb, obj)
-        if vocabulary.is_position_type(domain, first) or obj in kb.position_index:
-            params.append(Param(var, vocabulary.position_type))
-            continue
-        tname = f"{first}-{obj}-{number}"
-        new_types.append(TypeDef(tname, first))
-        params.append(Param(var, tname))
+    model = _ground_model(kb, steps, goals, meta_pre, observed, volatile)
+    objects = _parameter_objects(kb, model, vocabulary)
+    params, new_types, binding = _parameters(kb, objects, number, vocabulary)
 
     def lift(lit: Literal) -> Literal:
         return lit.substitute(binding)
 
-    first_pred = next((e.atom.predicate for e in effects), "effect")
-    base = f"{steps[0].action}-{first_pred}-{number}"
-    name, k = base, 1
-    while domain.has_action(name):
-        k += 1
-        name = f"{base}-{k}"
+    name = _fresh_name(domain, steps, model.effects, number)
     action = Action(
         name,
         tuple(params),
-        tuple(lift(p) for p in pre),
-        tuple(lift(e) for e in effects),
-        tuple(lift(u) for u in unchecked),
+        tuple(lift(p) for p in model.pre),
+        tuple(lift(e) for e in model.effects),
+        tuple(lift(u) for u in model.unchecked),
         universal_deletes=tuple(
-            lift_universal(u, binding, {p.name for p in params}) for u in universal
+            lift_universal(u, binding, {p.name for p in params}) for u in model.universal
         ),
     )
-    meta_steps = []
-    for s in steps:
-        sub = domain.action(s.action)
-        bindings: list[tuple[str, str]] = []
-        hidden: list[tuple[str, HiddenValue]] = []
-        for p, v in zip(sub.parameters, s.args, strict=True):
-            if v in binding:
-                bindings.append((p.name, binding[v]))
-            else:
-                hidden.append((p.name, v))
-        hidden.extend(s.continuous)
-        meta_steps.append(MetaStep(s.action, tuple(bindings), tuple(hidden)))
     has_position = any(p.type == vocabulary.position_type for p in params)
     parameterizations = (tuple(sorted((v, o) for o, v in binding.items())),) if has_position else ()
     meta = MetaAction(
         action,
-        tuple(meta_steps),
+        _meta_steps(kb, steps, binding),
         parameterizations=parameterizations,
         description=f"extension {number}: learned for {' '.join(str(g) for g in goals)}",
     )
@@ -233,6 +195,107 @@ def create_meta_action(
     if why is not None:
         raise ExtensionRejected(why)
     return kb, name
+
+
+def _ground_model(
+    kb: KnowledgeBase,
+    steps: Sequence[Step],
+    goals: Sequence[Literal],
+    meta_pre: Sequence[Literal],
+    observed: Mapping[int, Sequence[Literal]] | None,
+    volatile: Sequence[str],
+) -> _Model:
+    """The ground model of `steps` (see `create_meta_action`): preconditions regressed through
+    them plus `meta_pre`, none a goal; effects `goals` plus the net change not contradicting
+    them. Raises ExtensionRejected if the steps contradict themselves."""
+    try:
+        regressed = regress(kb, steps, observed, volatile)
+    except Contradiction as exc:
+        raise ExtensionRejected(str(exc)) from None
+    pre = _unique([*regressed, *meta_pre])
+    pre = [p for p in pre if p not in goals]
+    universal = universal_effects(kb, steps)
+    net, unchecked_net = net_effects(touches(kb, steps, observed), pre, universal)
+    effects = _unique([*goals, *(e for e in net if e.negate() not in goals)])
+    unchecked = [u for u in unchecked_net if u in effects]
+    return _Model(pre, effects, unchecked, universal)
+
+
+def _parameter_objects(kb: KnowledgeBase, model: _Model, vocabulary: SceneVocabulary) -> list[str]:
+    """The objects `model`'s literals and universal deletes' fixed terms mention, in order of
+    first mention: the new action's parameters (a domain constant stays a constant unless it
+    is a position)."""
+    domain = kb.domain
+    constants = {c for c, _ in domain.constants}
+    objects: list[str] = []
+    fixed_terms = [
+        Atom(u.atom.predicate, tuple(a for a in u.atom.args if a not in u.variable_names))
+        for u in model.universal
+    ]
+    for atom in (*(lit.atom for lit in (*model.pre, *model.effects)), *fixed_terms):
+        for a in atom.args:
+            if a in objects:
+                continue
+            if a in constants and not vocabulary.is_position_type(domain, _first_type(kb, a)):
+                continue  # the robot, a grasp id: the same in every use of the action
+            objects.append(a)
+    return objects
+
+
+def _parameters(
+    kb: KnowledgeBase, objects: Sequence[str], number: int, vocabulary: SceneVocabulary
+) -> tuple[list[Param], list[TypeDef], dict[str, str]]:
+    """(parameters, new types, object -> variable): a parameter `?obj` per object, of the
+    position type for a position, else of a new sub-type `<first type>-<obj>-<number>` of the
+    object's first type."""
+    params: list[Param] = []
+    new_types: list[TypeDef] = []
+    binding: dict[str, str] = {}
+    for obj in objects:
+        var = f"?{obj}"
+        binding[obj] = var
+        first = _first_type(kb, obj)
+        if vocabulary.is_position_type(kb.domain, first) or obj in kb.position_index:
+            params.append(Param(var, vocabulary.position_type))
+            continue
+        tname = f"{first}-{obj}-{number}"
+        new_types.append(TypeDef(tname, first))
+        params.append(Param(var, tname))
+    return params, new_types, binding
+
+
+def _fresh_name(
+    domain: Domain, steps: Sequence[Step], effects: Sequence[Literal], number: int
+) -> str:
+    """`<first step>-<first effect predicate>-<number>`, with `-k` added if `domain` has an
+    action of that name."""
+    first_pred = next((e.atom.predicate for e in effects), "effect")
+    base = f"{steps[0].action}-{first_pred}-{number}"
+    name, k = base, 1
+    while domain.has_action(name):
+        k += 1
+        name = f"{base}-{k}"
+    return name
+
+
+def _meta_steps(
+    kb: KnowledgeBase, steps: Sequence[Step], binding: Mapping[str, str]
+) -> tuple[MetaStep, ...]:
+    """`steps` as a meta-action's steps: each argument bound to the new action's variable
+    where `binding` has it, else kept as a hidden value, with the step's continuous values."""
+    meta_steps = []
+    for s in steps:
+        sub = kb.domain.action(s.action)
+        bindings: list[tuple[str, str]] = []
+        hidden: list[tuple[str, HiddenValue]] = []
+        for p, v in zip(sub.parameters, s.args, strict=True):
+            if v in binding:
+                bindings.append((p.name, binding[v]))
+            else:
+                hidden.append((p.name, v))
+        hidden.extend(s.continuous)
+        meta_steps.append(MetaStep(s.action, tuple(bindings), tuple(hidden)))
+    return tuple(meta_steps)
 
 
 def lift_universal(
@@ -321,6 +384,32 @@ def fill_candidates(candidates: Sequence[Candidate], keys: Sequence[int]) -> lis
     return out
 
 
+@dataclass(frozen=True)
+class _Parts:
+    """A consistent sequence cut at its key actions: the main steps (after the `n_pre` steps
+    that set the scene), their side effects seen after each main step, the model states
+    along the whole sequence, and per key action the side effects it claims from the fill
+    before it."""
+
+    main: list[Step]
+    main_observed: dict[int, list[Literal]]
+    states: Sequence[frozenset[Atom]]
+    n_pre: int
+    keys: Sequence[int]
+    early: list[list[Literal]]
+
+    def part(
+        self, j0: int, j1: int
+    ) -> tuple[list[Step], dict[int, list[Literal]], frozenset[Atom]]:
+        """Key actions j0..j1 with the fill between them, their side effects (at -1: those the
+        part claims from the fill before it) and the model state before them."""
+        a, b = self.keys[j0], self.keys[j1]
+        sub_observed = {i - a: v for i, v in self.main_observed.items() if a <= i <= b}
+        if self.early[j0]:
+            sub_observed[-1] = self.early[j0]
+        return list(self.main[a : b + 1]), sub_observed, self.states[self.n_pre + a]
+
+
 def extend_knowledge(
     ctx: ExplorationContext,
     kb: KnowledgeBase,
@@ -342,7 +431,6 @@ def extend_knowledge(
     `ctx.config`) before it is lifted. Raises ExtensionRejected if a new action would be
     unusable."""
     volatile = ctx.config.vocabulary.volatile_predicates
-    goal = ctx.goal
     number = next_extension_number(kb)
     kb, steps = make_positions_permanent(ctx.positions, kb, completion.steps, number)
     start_state = initial_view(ctx, kb, steps, observed_objects, volatile)
@@ -370,65 +458,71 @@ def extend_knowledge(
     # there (the robot was observed near container2, but the model has it at the lid).
     steps, states = consistent_steps(kb, steps, start, observed)
     main = steps[n_pre:]
-    main_observed = {i - n_pre: v for i, v in observed.items() if i >= n_pre}
-    side = assign_candidates(candidates, completion.keys)
+    # A side effect seen in the fill before key action j (grasping the lid frees the cube
+    # under it) belongs to the meta-action that begins with key action j: it claims it, so
+    # its later steps do not need it as a precondition that no action could ever achieve.
+    parts = _Parts(
+        main,
+        {i - n_pre: v for i, v in observed.items() if i >= n_pre},
+        states,
+        n_pre,
+        completion.keys,
+        [renamed(lits) for lits in fill_candidates(candidates, completion.keys)],
+    )
+    side = [renamed(lits) for lits in assign_candidates(candidates, completion.keys)]
+    return _lift_parts(ctx, kb, parts, side, number, create_final, whole)
 
+
+def _lift_parts(
+    ctx: ExplorationContext,
+    kb: KnowledgeBase,
+    parts: _Parts,
+    side: Sequence[list[Literal]],
+    number: int,
+    create_final: bool,
+    whole: bool,
+) -> Extension:
+    """`kb` extended along `parts`: unless `whole`, a meta-action ending at each key action
+    with side effects `side[j]` (its effects, the next one's preconditions); then for the last
+    key action, a meta-action with the goal as effect if `create_final`, else its existing
+    action generalized. Raises ExtensionRejected if a new action would be unusable."""
+    volatile = ctx.config.vocabulary.volatile_predicates
     new_actions: list[str] = []
     changed: list[str] = []
     prev_side: list[Literal] = []
     first = 0
-    last = len(completion.keys) - 1
+    last = len(parts.keys) - 1
 
-    # A side effect seen in the fill before key action j (grasping the lid frees the cube
-    # under it) belongs to the meta-action that begins with key action j: it claims it, so
-    # its later steps do not need it as a precondition that no action could ever achieve.
-    early = [renamed(lits) for lits in fill_candidates(candidates, completion.keys)]
+    def new_meta(j: int, effects: list[Literal]) -> str:
+        """After: `kb` has a new meta-action for key actions `first`..`j` with `effects`."""
+        nonlocal kb
+        sub, sub_obs, learned_in = parts.part(first, j)
+        kb, name = create_meta_action(
+            kb,
+            sub,
+            effects,
+            prev_side,
+            number,
+            learned_in,
+            sub_obs,
+            volatile,
+            vocabulary=ctx.config.vocabulary,
+        )
+        new_actions.append(name)
+        return name
 
-    def part(j0: int, j1: int) -> tuple[list[Step], dict[int, list[Literal]], frozenset[Atom]]:
-        """Key actions j0..j1 with the fill between them, their side effects (at -1: those the
-        part claims from the fill before it) and the model state before them."""
-        a, b = completion.keys[j0], completion.keys[j1]
-        sub_observed = {i - a: v for i, v in main_observed.items() if a <= i <= b}
-        if early[j0]:
-            sub_observed[-1] = early[j0]
-        return list(main[a : b + 1]), sub_observed, states[n_pre + a]
-
-    for j, k in enumerate(completion.keys):
+    for j, k in enumerate(parts.keys):
         if j < last:
             if side[j] and not whole:
-                sub, sub_obs, learned_in = part(first, j)
-                kb, name = create_meta_action(
-                    kb,
-                    sub,
-                    renamed(side[j]),
-                    prev_side,
-                    number,
-                    learned_in,
-                    sub_obs,
-                    volatile,
-                    vocabulary=ctx.config.vocabulary,
-                )
-                new_actions.append(name)
-                prev_side = renamed(side[j])
+                new_meta(j, side[j])
+                prev_side = side[j]
                 first = j + 1
             continue
         if create_final:
-            sub, sub_obs, learned_in = part(first, j)
-            kb, name = create_meta_action(
-                kb,
-                sub,
-                list(goal),
-                prev_side,
-                number,
-                learned_in,
-                sub_obs,
-                volatile,
-                vocabulary=ctx.config.vocabulary,
-            )
-            new_actions.append(name)
+            new_meta(j, list(ctx.goal))
         else:
-            kb = generalize_action(kb, main[k], ctx.config.vocabulary, prev_side)
-            changed.append(main[k].action)
+            kb = generalize_action(kb, parts.main[k], ctx.config.vocabulary, prev_side)
+            changed.append(parts.main[k].action)
     return Extension(kb, tuple(new_actions), tuple(changed))
 
 
