@@ -399,7 +399,6 @@ class Verifier:
         if entry is None:
             return Check(goal_text, variant, False, "error", f"no world for variant {variant!r}")
         work = kb.on_scene_objects(entry.scene_kb) if entry.scene_kb is not None else kb
-        executed = 0
         branches = Branches(frozenset())
         try:
             init_objects = objects_for_goal(entry.world, work, record.goal, 1.0)
@@ -414,48 +413,12 @@ class Verifier:
             plans = [(self.planner.name, own)]
             if not own_only:
                 plans += [(n, p) for n, p in self._plans(task) if p != own]
-            known = self._ran.get(record.key, set()) | set(record.verified_digests)
             branches = branch_points([p for _, p in plans])
-            for name, plan in plans:
-                digest = plan_digest(plan, plan_fingerprint(work, plan))
-                if not fresh and digest in known:
-                    self.cached += 1
-                    self._note(record.key, digest)
-                    continue
-                self.executions += 1
-                executed += 1
-                run = execute_from(
-                    work, entry.world, record.goal, plan, entry.initial_state, init, branches
-                )
-                self.log_run(work, record, run)
-                if run.reached:
-                    self._note(record.key, digest)
-                    self._ran.setdefault(record.key, set()).add(digest)
-                    known.add(digest)
-                    continue
-                failed_step: tuple[str, ...] | None = None
-                later: tuple[tuple[str, ...], ...] = ()
-                if run.unobserved is not None and run.failed_at is not None:
-                    failed_step, later = plan[run.failed_at], plan[run.failed_at + 1 :]
-                other = name != self.planner.name
-                message = f"{name}'s plan: {run.message}" if other else run.message
-                return Check(
-                    goal_text,
-                    variant,
-                    False,
-                    "executed",
-                    message,
-                    len(plan),
-                    _dt(t0),
-                    failed_step,
-                    run.unobserved,
-                    later,
-                    name,
-                    plan,
-                    init,
-                    run.failed_at,
-                    len(plans),
-                )
+            failed, executed = self._run_plans(
+                work, entry, record, plans, init, branches, fresh, t0
+            )
+            if failed is not None:
+                return failed
         except Exception as exc:
             log.exception("re-check of %s crashed", record)
             return Check(goal_text, variant, False, "error", f"{type(exc).__name__}: {exc}")
@@ -468,6 +431,81 @@ class Verifier:
                 log.debug("could not restore after a re-check", exc_info=True)
         how = "executed" if executed else "cached"
         return Check(goal_text, variant, True, how, "", len(own), _dt(t0), plans_checked=len(plans))
+
+    def _run_plans(
+        self,
+        work: KnowledgeBase,
+        entry: WorldEntry,
+        record: GoalRecord,
+        plans: Sequence[tuple[str, Plan]],
+        init: frozenset[Atom],
+        branches: Branches,
+        fresh: bool,
+        t0: float,
+    ) -> tuple[Check | None, int]:
+        """(the failed check, or None if every plan reached the goal; the plans executed):
+        each of `plans` (planner, plan) executed from the variant's initial state in order,
+        unless seen to succeed before (and not `fresh`), up to the first that fails. After:
+        the digests of the plans that succeeded are noted, and every run is in `runs`."""
+        known = self._ran.get(record.key, set()) | set(record.verified_digests)
+        executed = 0
+        for name, plan in plans:
+            digest = plan_digest(plan, plan_fingerprint(work, plan))
+            if not fresh and digest in known:
+                self.cached += 1
+                self._note(record.key, digest)
+                continue
+            self.executions += 1
+            executed += 1
+            run = execute_from(
+                work, entry.world, record.goal, plan, entry.initial_state, init, branches
+            )
+            self.log_run(work, record, run)
+            if run.reached:
+                self._note(record.key, digest)
+                self._ran.setdefault(record.key, set()).add(digest)
+                known.add(digest)
+                continue
+            return self._failed(record, name, plan, run, init, len(plans), t0), executed
+        return None, executed
+
+    def _failed(
+        self,
+        record: GoalRecord,
+        name: str,
+        plan: Plan,
+        run: PlanRun,
+        init: frozenset[Atom],
+        plans: int,
+        t0: float,
+    ) -> Check:
+        """The failed check of `record` whose plan `plan` of planner `name` (one of `plans`)
+        did not reach the goal in `run`, the check begun at `t0`: where and why it failed,
+        named by the planner if it is not the robot's own."""
+        goal_text, variant = record.key
+        failed_step: tuple[str, ...] | None = None
+        later: tuple[tuple[str, ...], ...] = ()
+        if run.unobserved is not None and run.failed_at is not None:
+            failed_step, later = plan[run.failed_at], plan[run.failed_at + 1 :]
+        other = name != self.planner.name
+        message = f"{name}'s plan: {run.message}" if other else run.message
+        return Check(
+            goal_text,
+            variant,
+            False,
+            "executed",
+            message,
+            len(plan),
+            _dt(t0),
+            failed_step,
+            run.unobserved,
+            later,
+            name,
+            plan,
+            init,
+            run.failed_at,
+            plans,
+        )
 
     def log_run(self, kb: KnowledgeBase, record: GoalRecord, run: PlanRun) -> None:
         """Keep `run` (a plan of `kb` for `record`, executed) among `runs`."""
@@ -672,54 +710,14 @@ def verify_extension(
     dropped: dict[tuple[str, str], GoalRecord] = {}
     last: list[Check] = []
     first_failure: Check | None = None
-    own = verifier.planner.name
     attempts = [(n, c, 0, 0) for n, c in enumerate(candidates)]
     while attempts:
         n, candidate, repairs, refutations = attempts.pop(0)
-        broken: GoalRecord | None = None
-        unobserved: Check | None = None
-        counter: Check | None = None
-        checks: list[Check] = []
-        first = verifier.check(candidate, goal)
-        checks.append(first)
-        if on_check is not None:
-            on_check(first, "goal")
-        ok = first.ok
-        if not ok and first.unobserved is not None and first.unobserved not in goal.goal:
-            unobserved = first
-        if not ok and first.planner and first.planner != own:
-            counter = first
-        for record in protected if ok else ():
-            if record.key in dropped:
-                continue
-            check = verifier.check(candidate, record)
-            checks.append(check)
-            if on_check is not None:
-                on_check(check, "recheck")
-            if check.ok:
-                continue
-            if check.how == "error":  # a check that could not run verifies nothing
-                ok = False
-                break
-            if check.unobserved is not None and check.unobserved not in record.goal:
-                ok, unobserved = False, check
-                break
-            if check.planner and check.planner != own:
-                ok, counter = False, check
-                break
-            before = verifier.check(base, record, own_only=True)
-            if on_check is not None:
-                on_check(before, "base")
-            if before.ok or before.how == "error":
-                ok = False
-                broken = record if before.ok else None
-                break
-            log.warning("goal %s fails with the old knowledge too; its record is dropped", record)
-            dropped[record.key] = record
-        last = checks
+        tried = _try_candidate(verifier, base, candidate, goal, protected, dropped, on_check)
+        last = tried.checks
         if first_failure is None:
-            first_failure = next((c for c in checks if not c.ok), None)
-        if ok:
+            first_failure = next((c for c in tried.checks if not c.ok), None)
+        if tried.ok:
             kept = candidate
             if dropped:
                 kept = replace(
@@ -727,25 +725,88 @@ def verify_extension(
                 )
             return Decision(
                 kept,
-                checks,
+                tried.checks,
                 list(dropped.values()),
                 repaired=n > 0 or repairs > 0 or refutations > 0,
                 index=n,
                 repairs=repairs,
                 refutations=refutations,
             )
-        if unobserved is not None and repairs < max_repairs:
-            weaker = without_unobserved_effect(candidate, base, unobserved)
+        if tried.unobserved is not None and repairs < max_repairs:
+            weaker = without_unobserved_effect(candidate, base, tried.unobserved)
             if weaker is not None:
                 attempts.insert(0, (n, weaker, repairs + 1, refutations))
                 continue
-        if counter is not None and refute is not None and refutations < max_refutations:
-            narrower = refute(candidate, counter)
+        if tried.counter is not None and refute is not None and refutations < max_refutations:
+            narrower = refute(candidate, tried.counter)
             if narrower is not None:
                 attempts.insert(0, (n, narrower, repairs, refutations + 1))
                 continue
-        if broken is not None and repair is not None and repairs < max_repairs:
-            fixed = repair(candidate, broken)
+        if tried.broken is not None and repair is not None and repairs < max_repairs:
+            fixed = repair(candidate, tried.broken)
             if fixed is not None:
                 attempts.insert(0, (n, fixed, repairs + 1, refutations))
     return Decision(None, last, list(dropped.values()), first_failure=first_failure)
+
+
+@dataclass(frozen=True)
+class _Tried:
+    """One candidate checked (`_try_candidate`): whether it is kept, its checks in order, and
+    why not where it is not: the protected goal it broke (`base` reaches it), the check whose
+    new meta-action's effect was unobserved, the check of another planner's failed plan."""
+
+    ok: bool
+    checks: list[Check]
+    broken: GoalRecord | None = None
+    unobserved: Check | None = None
+    counter: Check | None = None
+
+
+def _try_candidate(
+    verifier: Verifier,
+    base: KnowledgeBase,
+    candidate: KnowledgeBase,
+    goal: GoalRecord,
+    protected: Sequence[GoalRecord],
+    dropped: dict[tuple[str, str], GoalRecord],
+    on_check: Callable[[Check, str], None] | None,
+) -> _Tried:
+    """`candidate` checked on `goal`, then (if it reaches it) on each `protected` goal not in
+    `dropped`, up to the first failure. A protected goal `base` fails too is put in `dropped`
+    (after: `dropped` has it) and the checks go on; `on_check` sees every check."""
+    own = verifier.planner.name
+    unobserved: Check | None = None
+    counter: Check | None = None
+    checks: list[Check] = []
+    first = verifier.check(candidate, goal)
+    checks.append(first)
+    if on_check is not None:
+        on_check(first, "goal")
+    ok = first.ok
+    if not ok and first.unobserved is not None and first.unobserved not in goal.goal:
+        unobserved = first
+    if not ok and first.planner and first.planner != own:
+        counter = first
+    for record in protected if ok else ():
+        if record.key in dropped:
+            continue
+        check = verifier.check(candidate, record)
+        checks.append(check)
+        if on_check is not None:
+            on_check(check, "recheck")
+        if check.ok:
+            continue
+        if check.how == "error":  # a check that could not run verifies nothing
+            return _Tried(False, checks, None, unobserved, counter)
+        if check.unobserved is not None and check.unobserved not in record.goal:
+            return _Tried(False, checks, None, check, counter)
+        if check.planner and check.planner != own:
+            return _Tried(False, checks, None, unobserved, check)
+        before = verifier.check(base, record, own_only=True)
+        if on_check is not None:
+            on_check(before, "base")
+        if before.ok or before.how == "error":
+            return _Tried(False, checks, record if before.ok else None, unobserved, counter)
+        log.warning("goal %s fails with the old knowledge too; its record is dropped", record)
+        dropped[record.key] = record
+    return _Tried(ok, checks, None, unobserved, counter)
