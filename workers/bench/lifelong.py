@@ -158,18 +158,13 @@ def schedule(
 
 
 @dataclass(frozen=True)
-class _Bench:
-    """What every goal of a lifelong run shares: the scene's worlds by variant, one planner,
-    the checkers, the verifier over them, and the budget of a goal on `clock` (`now`)."""
+class BenchTools:
+    """What a bench run opens and must close: the scene's worlds by variant, one planner and
+    the checkers."""
 
     pool: WorldPool
     planner: Planner
     checkers: Sequence[Planner]
-    verifier: Verifier
-    now: Callable[[], float]
-    method: str
-    budget_s: float
-    clock: str
 
     def close(self) -> None:
         """After: the worlds, the planner and the checkers are closed."""
@@ -177,6 +172,18 @@ class _Bench:
         self.planner.close()
         for checker in self.checkers:
             checker.close()
+
+
+@dataclass(frozen=True)
+class _Bench(BenchTools):
+    """What every goal of a lifelong run shares: the tools, the verifier over them, and the
+    budget of a goal on `clock` (`now`)."""
+
+    verifier: Verifier
+    now: Callable[[], float]
+    method: str
+    budget_s: float
+    clock: str
 
 
 def _open_bench(
@@ -201,7 +208,11 @@ def _open_bench(
     kb = base.scene_kb
     checkers = make_checkers()
     verifier = Verifier(pool, planner, volatile_predicates(kb), checkers=checkers)
-    return _Bench(pool, planner, checkers, verifier, now, method, budget_s, clock), kb
+    bench = _Bench(
+        pool=pool, planner=planner, checkers=checkers, verifier=verifier, now=now,
+        method=method, budget_s=budget_s, clock=clock,
+    )  # fmt: skip
+    return bench, kb
 
 
 def run_lifelong(

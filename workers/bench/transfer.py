@@ -26,13 +26,12 @@ from typing import TYPE_CHECKING, Any
 
 from domains_store.model import Atom, GoalRecord, KnowledgeBase, Literal
 from domains_store.outcomes import JobOutcome
-from workers.bench.lifelong import CurriculumGoal, run_lifelong
+from workers.bench.lifelong import BenchTools, CurriculumGoal, run_lifelong
 
 if TYPE_CHECKING:
     from scenarios.vocabulary import SceneVocabulary
     from workers.explore.api import GoalOutcome
-    from workers.explore.verification import Verifier, WorldPool
-    from workers.planning import Planner
+    from workers.explore.verification import Verifier
     from workers.practice import PracticeReport
 
 log = logging.getLogger(__name__)
@@ -43,30 +42,20 @@ def _text(goal: Sequence[Literal]) -> str:
 
 
 @dataclass(frozen=True)
-class _Bench:
+class _Bench(BenchTools):
     """The base scene a transfer run tries goals in: its world in its initial state (a saved
     state), the scene's knowledge, one planner, the checkers and the verifier over them, and
     how a goal is explored (`method`, `seed`, `clock` read by `now`)."""
 
-    pool: WorldPool
     world: Any
     initial: int
     scene_kb: KnowledgeBase
-    planner: Planner
-    checkers: Sequence[Planner]
     verifier: Verifier
     volatile: Sequence[str]
     now: Callable[[], float]
     method: str
     seed: int
     clock: str
-
-    def close(self) -> None:
-        """After: the worlds, the planner and the checkers are closed."""
-        self.pool.close()
-        self.planner.close()
-        for c in self.checkers:
-            c.close()
 
     def by_planning(
         self,
@@ -139,8 +128,9 @@ def _open_bench(scene: str, kb: KnowledgeBase, method: str, seed: int, clock: st
     volatile = volatile_predicates(kb)
     verifier = Verifier(pool, planner, volatile, checkers=checkers)
     return _Bench(
-        pool, entry.world, entry.initial_state, entry.scene_kb, planner, checkers, verifier,
-        volatile, clock_named(clock), method, seed, clock,
+        pool=pool, planner=planner, checkers=checkers, world=entry.world,
+        initial=entry.initial_state, scene_kb=entry.scene_kb, verifier=verifier,
+        volatile=volatile, now=clock_named(clock), method=method, seed=seed, clock=clock,
     )  # fmt: skip
 
 
@@ -306,17 +296,12 @@ def _measure(
     conj_before = _tried(bench, kb, conjunctions, "before", missed)
     _rows(row, "sibling-before", before)
     _rows(row, "conjunction-before", conj_before)
-    conj_learned: dict[str, dict[str, Any]] = {}
-    for goal in conjunctions:
-        text = _text(goal)
-        if conj_before[text]:
-            continue
-        out, time_s = bench.explore(kb, goal, conjunction_budget_s, shared=True)
-        conj_learned[text] = {"status": out.status, "time_s": time_s, "message": out.message}
-        row(stage="conjunction-explored", goal=text, **conj_learned[text])
+    conj_learned = _explore_missed(
+        bench, kb, conjunctions, conj_before, conjunction_budget_s, "conjunction-explored", row
+    )
     alone: dict[str, dict[str, Any]] = {}
     if separate:
-        alone = _alone(bench, kb, siblings, before, practice_s, row)
+        alone = _explore_missed(bench, kb, siblings, before, practice_s, "sibling-alone", row)
     t0 = bench.now()
     report_p = _practise_all(bench, kb, vocabulary, scene_types, practice_s, init, row)
     practice_total = bench.now() - t0
@@ -345,25 +330,30 @@ def _rows(row: Callable[..., None], stage: str, results: dict[str, bool]) -> Non
         row(stage=stage, goal=g, by_planning=ok)
 
 
-def _alone(
+def _explore_missed(
     bench: _Bench,
     kb: KnowledgeBase,
-    siblings: Sequence[tuple[Literal, ...]],
-    before: dict[str, bool],
-    practice_s: float,
+    goals: Sequence[tuple[Literal, ...]],
+    reached: dict[str, bool],
+    budget_s: float,
+    stage: str,
     row: Callable[..., None],
 ) -> dict[str, dict[str, Any]]:
-    """(status, time) by goal of each sibling planning did not reach before, explored alone
-    from `kb` for `practice_s`, each with a verifier of its own; `row` sees each."""
-    alone: dict[str, dict[str, Any]] = {}
-    for goal in siblings:
+    """(status, time; for a conjunction, the message) by goal of each of `goals` planning did
+    not reach (`reached`), explored from `kb` for `budget_s`: a conjunction with the bench's
+    verifier, a sibling alone with one of its own. `row` sees each at `stage`."""
+    conjunction = stage == "conjunction-explored"
+    out: dict[str, dict[str, Any]] = {}
+    for goal in goals:
         text = _text(goal)
-        if before[text]:
+        if reached[text]:
             continue
-        out, time_s = bench.explore(kb, goal, practice_s, shared=False)
-        alone[text] = {"status": out.status, "time_s": time_s}
-        row(stage="sibling-alone", goal=text, **alone[text])
-    return alone
+        got, time_s = bench.explore(kb, goal, budget_s, shared=conjunction)
+        out[text] = {"status": got.status, "time_s": time_s}
+        if conjunction:
+            out[text]["message"] = got.message
+        row(stage=stage, goal=text, **out[text])
+    return out
 
 
 def _practise_all(
