@@ -616,26 +616,14 @@ def _validate_domain(domain: Domain, line: int, lines: dict[str, int]) -> None:
                         where,
                     )
                 raise PDDLError(f"action {a.name}: unknown predicate {lit.atom.predicate}", where)
-            if decl.arity != len(lit.atom.args):
-                raise PDDLError(
-                    f"action {a.name}: {lit} has {len(lit.atom.args)} arguments, "
-                    f"{decl.name} takes {decl.arity}",
-                    where,
-                )
-            _check_constants(a.name, lit.atom.args, consts, where)
+            _check_args(a.name, str(lit), lit.atom.args, decl, consts, where)
         for u in a.universal_deletes:
             _check_universal(a.name, u, preds, consts, h, where)
         if a.cost is not None and a.cost.function:
             decl = funcs.get(a.cost.function)
             if decl is None:
                 raise PDDLError(f"action {a.name}: undeclared function {a.cost.function}", where)
-            if decl.arity != len(a.cost.args):
-                raise PDDLError(
-                    f"action {a.name}: cost {a.cost} has {len(a.cost.args)} arguments, "
-                    f"{decl.name} takes {decl.arity}",
-                    where,
-                )
-            _check_constants(a.name, a.cost.args, consts, where)
+            _check_args(a.name, f"cost {a.cost}", a.cost.args, decl, consts, where)
 
 
 def _check_universal(
@@ -673,6 +661,24 @@ def _check_universal(
                 line,
             )
     _check_constants(action, tuple(t for t in u.atom.args if t not in own), consts, line)
+
+
+def _check_args(
+    action: str,
+    what: str,
+    args: tuple[str, ...],
+    decl: Predicate,
+    consts: set[str],
+    line: int,
+) -> None:
+    """Nothing if `what` (a literal or the cost of `action`) has the arguments `args` that
+    `decl` takes, each a parameter or a constant of `consts`; PDDLError at `line` otherwise."""
+    if decl.arity != len(args):
+        raise PDDLError(
+            f"action {action}: {what} has {len(args)} arguments, {decl.name} takes {decl.arity}",
+            line,
+        )
+    _check_constants(action, args, consts, line)
 
 
 def _check_constants(action: str, args: tuple[str, ...], consts: set[str], line: int) -> None:

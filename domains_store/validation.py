@@ -54,7 +54,6 @@ def parse_goal(text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
         return tuple(lits)
     dom = kb.domain
     objects = dict(kb.all_objects())
-    h = dom.hierarchy
     for lit in lits:
         atom = lit.atom
         if not dom.has_predicate(atom.predicate):
@@ -64,15 +63,31 @@ def parse_goal(text: str, kb: KnowledgeBase | None) -> tuple[Literal, ...]:
         if len(atom.args) != pred.arity:
             raise Invalid(f"goal: {pred.name} takes {pred.arity} arguments, got {len(atom.args)}")
         for p, arg in zip(pred.params, atom.args, strict=True):
-            types = objects.get(arg)
-            if types is None:
-                raise Invalid(f"goal: unknown object {arg!r} in {lit}")
-            if not kb.fits(arg, p.type):
-                raise Invalid(
-                    f"goal: object {arg!r} is {a(shown_types(types, h))}, but {pred.name} "
-                    f"needs {a(p.type)} there"
-                )
+            _check_object(kb, objects, arg, p.type, "goal", f" in {lit}", pred.name, "there")
     return tuple(lits)
+
+
+def _check_object(
+    kb: KnowledgeBase,
+    objects: Mapping[str, Sequence[str]],
+    obj: str,
+    type_: str,
+    where: str,
+    in_what: str,
+    user: str,
+    place: str,
+) -> None:
+    """Nothing if `obj` is an object of `kb` (its types in `objects`) that fits `type_`;
+    otherwise Invalid at `where`: the object unknown (`in_what` after its name), or of types
+    that do not fit what `user` needs at `place`."""
+    types = objects.get(obj)
+    if types is None:
+        raise Invalid(f"{where}: unknown object {obj!r}{in_what}")
+    if not kb.fits(obj, type_):
+        raise Invalid(
+            f"{where}: object {obj!r} is {a(shown_types(types, kb.domain.hierarchy))}, but "
+            f"{user} needs {a(type_)} {place}"
+        )
 
 
 def check_demonstration(
@@ -102,7 +117,6 @@ def check_demonstration(
         action = dom.action(skill)
         by_name = {p.name[1:]: p for p in action.parameters}
         objects = dict(kb.all_objects())
-        h = dom.hierarchy
         for key, value in params.items():
             p = by_name.get(key)
             if p is None:
@@ -112,11 +126,4 @@ def check_demonstration(
                 )
             if value in kb.position_index:
                 continue
-            types = objects.get(value)
-            if types is None:
-                raise Invalid(f"parameters[{i}]: unknown object {value!r}")
-            if not kb.fits(value, p.type):
-                raise Invalid(
-                    f"parameters[{i}]: object {value!r} is {a(shown_types(types, h))}, but "
-                    f"{skill} needs {a(p.type)} for {key!r}"
-                )
+            _check_object(kb, objects, value, p.type, f"parameters[{i}]", "", skill, f"for {key!r}")

@@ -18,7 +18,6 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -29,7 +28,7 @@ from pydantic import (
 )
 
 from scenarios.vocabulary import DEFAULT_VOCABULARY, SceneVocabulary
-from scenarios.yaml_load import load_yaml
+from scenarios.yaml_load import read_yaml_file
 
 log = logging.getLogger(__name__)
 
@@ -191,12 +190,7 @@ def load_bundle(folder: Path) -> SceneInfo:
     """The scene of the bundle in `folder`, checked: its scene.yaml parses and validates, its
     name is its folder's, and every file it names exists inside the bundle."""
     spec = folder / "scene.yaml"
-    try:
-        data = load_yaml(spec.read_text(encoding="utf-8")) or {}
-    except OSError as exc:
-        raise SceneBundleError(f"{spec}: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise SceneBundleError(f"{spec}: not YAML: {exc}") from None
+    data = read_yaml_file(spec, SceneBundleError)
     if not isinstance(data, dict):
         raise SceneBundleError(f"{spec}: a mapping of fields is needed")
     try:

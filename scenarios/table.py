@@ -8,7 +8,6 @@ import functools
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -23,7 +22,7 @@ from domains_store.model import Position
 from domains_store.names import check_name
 from domains_store.pddl_parse import parse_literals
 from scenarios.catalog import SCENES_DIR, SceneBundleError, list_scenes, validation_text
-from scenarios.yaml_load import load_yaml
+from scenarios.yaml_load import read_yaml_file
 
 #: the default table: the paper's scene's
 TABLE_FILE = SCENES_DIR / "rearrangement" / "scenarios.yaml"
@@ -138,12 +137,7 @@ class UnknownScenario(KeyError):
 def read_table(path: Path, scene: str | None = None) -> ScenarioTable:
     """The validated table in `path`, of scene `scene` (its `scene:` may be left out, and
     must be it if given); SceneBundleError naming the file and field otherwise."""
-    try:
-        data = load_yaml(path.read_text(encoding="utf-8")) or {}
-    except OSError as exc:
-        raise SceneBundleError(f"{path}: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise SceneBundleError(f"{path}: not YAML: {exc}") from None
+    data = read_yaml_file(path, SceneBundleError)
     if not isinstance(data, dict):
         raise SceneBundleError(f"{path}: a mapping with `scenarios:` is needed")
     if scene is not None:

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from domains_store import (
+    Action,
     Domain,
     KnowledgeBase,
     Literal,
@@ -24,23 +26,22 @@ from workers.symbolic.world import SymbolicWorld
 
 def remove_effect(domain: Domain, action: str, predicate: str) -> Domain:
     """`domain` with `action` no longer producing atoms of `predicate`."""
-    actions = tuple(
-        replace(a, effects=tuple(e for e in a.effects if e.atom.predicate != predicate))
-        if a.name == action
-        else a
-        for a in domain.actions
-    )
-    return replace(domain, actions=actions)
+    return _without(domain, action, "effects", predicate)
 
 
 def remove_precondition(domain: Domain, action: str, predicate: str) -> Domain:
     """`domain` with `action` no longer requiring atoms of `predicate`."""
-    actions = tuple(
-        replace(a, preconditions=tuple(p for p in a.preconditions if p.atom.predicate != predicate))
-        if a.name == action
-        else a
-        for a in domain.actions
-    )
+    return _without(domain, action, "preconditions", predicate)
+
+
+def _without(domain: Domain, action: str, part: str, predicate: str) -> Domain:
+    """`domain` whose action `action` has none of its literals of `predicate` in `part`
+    (`effects` or `preconditions`); the other actions and the order are unchanged."""
+
+    def kept(a: Action) -> dict[str, Any]:
+        return {part: tuple(x for x in getattr(a, part) if x.atom.predicate != predicate)}
+
+    actions = tuple(replace(a, **kept(a)) if a.name == action else a for a in domain.actions)
     return replace(domain, actions=actions)
 
 

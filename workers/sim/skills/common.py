@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 from domains_store.model import HiddenValue
 from workers.sim.core import SimCore
-from workers.sim.geometry import Vec3
-from workers.sim.motion import Guard
+from workers.sim.geometry import Vec3, add
+from workers.sim.motion import Guard, move_joints, open_gripper
 from workers.sim.predicates import Groundings
-from workers.sim.reach import GRASP_IDS
+from workers.sim.reach import GRASP_IDS, approach_axis
 
 
 @dataclass(frozen=True)
@@ -59,3 +59,22 @@ def collision_guard(limit: float) -> Guard:
         return f"contact force {f:.0f} N above {limit:.0f} N" if f > limit else None
 
     return guard
+
+
+def release_and_back_off(core: SimCore) -> None:
+    """Let go of the held object where the hand is and back off along the approach.
+
+    Before: the arm holds an object by a constraint. After: the arm is stopped where it
+    was, the gripper opened (while the constraint still held the object, so no finger drags
+    it), the object detached, and the hand moved back by the scene's `retreat` along its
+    approach axis (up for a top-down hand) if the arm can reach there."""
+    sk = core.scene.skills
+    core.robot.command_arm(core.robot.arm_joints())
+    open_gripper(core)  # while the constraint still holds the object: no finger drags it
+    core.detach()
+    here, orn = core.robot.tcp_pose()
+    back = core.robot.solve(
+        add(here, approach_axis(orn), -sk.retreat), orn, near=core.robot.arm_joints()
+    )
+    if back is not None:  # back off along the approach (up for a top-down hand)
+        move_joints(core, back, sk.joint_speed, None, sk.retreat / sk.cartesian_speed)

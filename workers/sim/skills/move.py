@@ -7,9 +7,8 @@ from collections.abc import Sequence
 
 from workers.sim.core import SimCore
 from workers.sim.geometry import Vec3, add
-from workers.sim.motion import move_joints, open_gripper, wait
-from workers.sim.reach import approach_axis
-from workers.sim.skills.common import SkillCall, check_grasp_id
+from workers.sim.motion import move_joints, wait
+from workers.sim.skills.common import SkillCall, check_grasp_id, release_and_back_off
 from workers.world import ContinuousParam, ExecResult
 
 WAYPOINT = 0.03  # m between IK waypoints
@@ -96,15 +95,7 @@ def move(core: SimCore, obj: str, direction: Sequence[float], distance: float) -
             stopped = m.stopped
             break
     moved = math.dist(start, core.robot.tcp_pose()[0])
-    core.robot.command_arm(core.robot.arm_joints())
-    open_gripper(core)  # while the constraint still holds the object: no finger drags it
-    core.detach()
-    here, orn = core.robot.tcp_pose()
-    back = core.robot.solve(
-        add(here, approach_axis(orn), -sk.retreat), orn, near=core.robot.arm_joints()
-    )
-    if back is not None:
-        move_joints(core, back, sk.joint_speed, None, sk.retreat / sk.cartesian_speed)
+    release_and_back_off(core)
     wait(core, 0.05)
     note = f"moved {moved:.3f} m" + (f", stopped: {stopped}" if stopped else "")
     return ExecResult(True, note, sim_time_s=core.sim_time_s - t0)

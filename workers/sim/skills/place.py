@@ -7,9 +7,15 @@ import math
 
 from workers.sim.core import SimCore
 from workers.sim.geometry import Vec3, add
-from workers.sim.motion import Guard, move_joints, open_gripper, wait
-from workers.sim.reach import approach_axis, plan_place
-from workers.sim.skills.common import SkillCall, check_grasp_id, collision_guard, held_bodies
+from workers.sim.motion import Guard, move_joints, wait
+from workers.sim.reach import plan_place
+from workers.sim.skills.common import (
+    SkillCall,
+    check_grasp_id,
+    collision_guard,
+    held_bodies,
+    release_and_back_off,
+)
 from workers.world import ExecResult
 
 #: a transfer stopped by contact this close (m) to the hover pose counts as placed there
@@ -82,15 +88,7 @@ def place(core: SimCore, obj: str, pos: Vec3) -> ExecResult:
         depth = sk.hover + (sk.max_descent if low is not None else 0.0)
         lower = _contact_guard(sk.contact_force, held_bodies(core))
         move_joints(core, target, sk.joint_speed, lower, depth / (sk.cartesian_speed * 0.5))
-    core.robot.command_arm(core.robot.arm_joints())
-    open_gripper(core)  # while the constraint still holds the object: no finger drags it
-    core.detach()
-    here, orn = core.robot.tcp_pose()
-    back = core.robot.solve(
-        add(here, approach_axis(orn), -sk.retreat), orn, near=core.robot.arm_joints()
-    )
-    if back is not None:  # back off along the approach (up for a top-down hand)
-        move_joints(core, back, sk.joint_speed, None, sk.retreat / sk.cartesian_speed)
+    release_and_back_off(core)
     if plan.entry is not None:
         move_joints(core, plan.entry, sk.joint_speed, None, sk.entry_distance / sk.cartesian_speed)
     wait(core, sk.settle)
