@@ -12,6 +12,7 @@ both types, which is how multi-typed objects are written.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from domains_store.model import (
@@ -151,6 +152,16 @@ def _lst(node: _Node, what: str) -> _List:
     if not isinstance(node, _List):
         raise PDDLError(f"expected {what} in parentheses, found {node.text!r}", node.line)
     return node
+
+
+def _sections(root: _List, what: str) -> Iterator[tuple[str, _List]]:
+    """(keyword, section) of each section of a `(define ...)` after its name, in order;
+    PDDLError at the first that is not `what` in parentheses, is empty, or has no keyword."""
+    for section in root.items[2:]:
+        sec = _lst(section, what)
+        if not sec.items:
+            raise PDDLError("empty section", sec.line)
+        yield _word(sec.items[0], "a section keyword"), sec
 
 
 def _union_type(node: _List, unions: dict[str, tuple[str, ...]] | None, where: str) -> str:
@@ -471,11 +482,7 @@ def parse_domain(text: str) -> Domain:
     actions: list[Action] = []
     unions: dict[str, tuple[str, ...]] = {}
     lines: dict[str, int] = {}
-    for section in root.items[2:]:
-        sec = _lst(section, "a domain section")
-        if not sec.items:
-            raise PDDLError("empty section", sec.line)
-        key = _word(sec.items[0], "a section keyword")
+    for key, sec in _sections(root, "a domain section"):
         if key == ":requirements":
             requirements = _requirements(sec)
         elif key == ":types":
@@ -697,11 +704,7 @@ def parse_problem(text: str, domain: Domain | None = None) -> Problem:
     values: dict[Atom, int] = {}
     minimize_cost = False
     goal: list[Literal] = []
-    for section in root.items[2:]:
-        sec = _lst(section, "a problem section")
-        if not sec.items:
-            raise PDDLError("empty section", sec.line)
-        key = _word(sec.items[0], "a section keyword")
+    for key, sec in _sections(root, "a problem section"):
         if key == ":domain":
             if len(sec.items) != 2:
                 raise PDDLError("expected (:domain name)", sec.line)
