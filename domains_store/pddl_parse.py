@@ -12,7 +12,7 @@ both types, which is how multi-typed objects are written.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from domains_store.model import (
@@ -813,26 +813,33 @@ def check_problem(problem: Problem, domain: Domain) -> None:
         for atom in atoms:
             if atom.predicate == "=":
                 continue
-            decl = preds.get(atom.predicate)
-            if decl is None:
-                raise PDDLError(f"{what} {atom}: unknown predicate {atom.predicate}")
-            if decl.arity != len(atom.args):
-                raise PDDLError(f"{what} {atom}: {decl.name} takes {decl.arity} arguments")
-            for a in atom.args:
-                if a.startswith("?"):
-                    raise PDDLError(f"{what} {atom}: variables are not allowed")
-                if a not in known:
-                    raise PDDLError(f"{what} {atom}: unknown object {a}")
+            _check_ground(f"{what} {atom}", atom, preds, "predicate", known, name_variables=True)
     funcs = {f.name: f for f in domain.functions}
     for fn, _ in problem.function_values:
-        fdecl = funcs.get(fn.predicate)
-        if fdecl is None:
-            raise PDDLError(f"initial value of {fn}: unknown function {fn.predicate}")
-        if fdecl.arity != len(fn.args):
-            raise PDDLError(f"initial value of {fn}: {fdecl.name} takes {fdecl.arity} arguments")
-        for a in fn.args:
-            if a not in known:
-                raise PDDLError(f"initial value of {fn}: unknown object {a}")
+        _check_ground(f"initial value of {fn}", fn, funcs, "function", known, name_variables=False)
+
+
+def _check_ground(
+    where: str,
+    atom: Atom,
+    decls: Mapping[str, Predicate],
+    kind: str,
+    known: Mapping[str, object],
+    name_variables: bool,
+) -> None:
+    """Nothing if `atom` is of a `kind` declared in `decls`, with its arity, over `known`
+    objects; else PDDLError naming `where`. With `name_variables`, a `?x` is named as a
+    variable rather than as an unknown object."""
+    decl = decls.get(atom.predicate)
+    if decl is None:
+        raise PDDLError(f"{where}: unknown {kind} {atom.predicate}")
+    if decl.arity != len(atom.args):
+        raise PDDLError(f"{where}: {decl.name} takes {decl.arity} arguments")
+    for a in atom.args:
+        if name_variables and a.startswith("?"):
+            raise PDDLError(f"{where}: variables are not allowed")
+        if a not in known:
+            raise PDDLError(f"{where}: unknown object {a}")
 
 
 def parse_literals(text: str) -> list[Literal]:
