@@ -641,11 +641,7 @@ def _run_practice(ctx: Context, job_id: str, progress: Progress, stop: threading
     domain's head knowledge (`workers.practice.practise`); what verifies is committed as one
     new version, whose message says what was practised. Every goal tried is recorded, and one
     that failed is not tried again for the same action definition."""
-    from scenarios.knowledge import scene_kb as initial_kb
-    from workers.explore.observation import observe_state
-    from workers.explore.scene_info import scene_vocabulary, volatile_predicates
-    from workers.explore.verification import Verifier
-    from workers.practice import practise
+    from workers.practice import practice_world, practise
     from workers.worlds import open_scene
 
     job, tried = _head_to_practise(ctx, job_id)
@@ -658,26 +654,24 @@ def _run_practice(ctx: Context, job_id: str, progress: Progress, stop: threading
     attempts: list[tuple[str, str, bool]] = []
     try:
         with _opened(ctx, job.scene, job.seed) as tools:
-            initial = world.save()
-            tools.pool.register("", world, initial, scene_kb)
-            volatile = volatile_predicates(kb)
-            verifier = Verifier(tools.pool, tools.planner, volatile, checkers=tools.checkers)
-            work = kb.on_scene_objects(scene_kb)
-            init = observe_state(world, work, sorted(o for o, _ in work.all_objects()), volatile)
+            ready = practice_world(
+                kb, job.scene, world, scene_kb, tools.pool, tools.planner, tools.checkers
+            )
+            verifier = ready.verifier
             report = practise(
                 kb,
-                world,
-                initial,
+                ready.world,
+                ready.initial,
                 names,
-                vocabulary=scene_vocabulary(kb),
-                scene_types=frozenset(t.name for t in initial_kb(job.scene).domain.types),
+                vocabulary=ready.vocabulary,
+                scene_types=ready.scene_types,
                 budget_s=budget,
                 planner=tools.planner,
                 verifier=verifier,
                 seed=job.seed,
                 skip=lambda a, g: (a, definitions.get(a, ""), g) in tried,
-                scene_kb=scene_kb,
-                init=init,
+                scene_kb=ready.scene_kb,
+                init=ready.init,
                 protect=_planned_goals(ctx, job.domain, job.version),
                 on_goal=_practice_progress(progress, attempts),
                 should_stop=stop.is_set,

@@ -26,8 +26,9 @@ from domains_store.outcomes import JobOutcome
 from scenarios.vocabulary import SceneVocabulary
 from workers.explore.api import GoalRequest, run_goal
 from workers.explore.context import clock_named
+from workers.explore.observation import observe_state
 from workers.explore.roles import similar_size
-from workers.explore.verification import Verifier
+from workers.explore.verification import Verifier, WorldPool
 from workers.planning.base import Planner
 from workers.world import GeometricWorld, World
 
@@ -217,6 +218,50 @@ class PracticeReport:
 def _label(goal: tuple[Literal, ...], learned: set[str]) -> str:
     names = [a for lit in goal for a in lit.atom.args if a not in learned]
     return " ".join(names) or " ".join(str(g) for g in goal)
+
+
+@dataclass(frozen=True)
+class PracticeWorld:
+    """A scene's world made ready for practising `kb`'s actions (`practice_world`): its
+    initial state saved, a verifier over the pool it is the base world of, the robot's view
+    of every object there, and the scene's vocabulary and types."""
+
+    world: World
+    initial: int
+    scene_kb: KnowledgeBase
+    verifier: Verifier
+    init: frozenset[Atom]
+    vocabulary: SceneVocabulary
+    scene_types: frozenset[str]
+
+
+def practice_world(
+    kb: KnowledgeBase,
+    scene: str,
+    world: World,
+    scene_kb: KnowledgeBase,
+    pool: WorldPool,
+    planner: Planner,
+    checkers: Sequence[Planner],
+) -> PracticeWorld:
+    """`world` of `scene` (with its objects `scene_kb`) ready for practice with `kb`.
+
+    After: the world's present state is saved as its initial state and registered in `pool`
+    as the base world; the verifier checks with `planner` and `checkers` over `pool`, leaving
+    out `kb`'s volatile predicates, as the robot's view of the objects does."""
+    from scenarios.knowledge import scene_kb as initial_kb
+    from workers.explore.scene_info import scene_vocabulary, volatile_predicates
+
+    initial = world.save()
+    pool.register("", world, initial, scene_kb)
+    volatile = volatile_predicates(kb)
+    verifier = Verifier(pool, planner, volatile, checkers=checkers)
+    work = kb.on_scene_objects(scene_kb)
+    init = observe_state(world, work, sorted(o for o, _ in work.all_objects()), volatile)
+    scene_types = frozenset(t.name for t in initial_kb(scene).domain.types)
+    return PracticeWorld(
+        world, initial, scene_kb, verifier, init, scene_vocabulary(kb), scene_types
+    )
 
 
 @dataclass(frozen=True)

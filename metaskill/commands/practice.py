@@ -157,12 +157,10 @@ def _practise(
     """The report of practising meta-actions `names` of `kb` in its scene (`workers.practice`),
     `line` advanced per sibling goal; every world, planner and checker opened here is closed
     again. Exits if `kb` names no scene this installation has."""
-    from scenarios.knowledge import scene_kb
-    from workers.explore.observation import observe_state
-    from workers.explore.scene_info import scene_opener, scene_vocabulary, volatile_predicates
-    from workers.explore.verification import Verifier, WorldPool
+    from workers.explore.scene_info import scene_opener
+    from workers.explore.verification import WorldPool
     from workers.planning import make_checkers, make_planner
-    from workers.practice import practise
+    from workers.practice import practice_world, practise
     from workers.worlds import open_scene
 
     opener = scene_opener(kb)
@@ -173,27 +171,23 @@ def _practise(
     planner = make_planner()
     checkers = make_checkers()
     try:
-        initial = world.save()
-        pool.register("", world, initial, skb)
-        volatile = volatile_predicates(kb)
-        work = kb.on_scene_objects(skb)
-        init = observe_state(world, work, sorted(o for o, _ in work.all_objects()), volatile)
+        ready = practice_world(kb, kb.scene, world, skb, pool, planner, checkers)
         with line:
             return practise(
                 kb,
-                world,
-                initial,
+                ready.world,
+                ready.initial,
                 names,
-                vocabulary=scene_vocabulary(kb),
-                scene_types=frozenset(t.name for t in scene_kb(kb.scene).domain.types),
+                vocabulary=ready.vocabulary,
+                scene_types=ready.scene_types,
                 budget_s=budget,
                 planner=planner,
-                verifier=Verifier(pool, planner, volatile, checkers=checkers),
+                verifier=ready.verifier,
                 method=method,
                 seed=seed,
                 clock=clock,
-                scene_kb=skb,
-                init=init,
+                scene_kb=ready.scene_kb,
+                init=ready.init,
                 on_goal=lambda a, g, o: line.update(advance=1, last=f"{a} {g} {o}"),
             )
     finally:
