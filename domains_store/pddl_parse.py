@@ -12,6 +12,7 @@ both types, which is how multi-typed objects are written.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from domains_store.model import (
@@ -151,6 +152,16 @@ def _lst(node: _Node, what: str) -> _List:
     if not isinstance(node, _List):
         raise PDDLError(f"expected {what} in parentheses, found {node.text!r}", node.line)
     return node
+
+
+def _sections(root: _List, what: str) -> Iterator[tuple[str, _List]]:
+    """(keyword, section) of each section of a `(define ...)` after its name, in order;
+    PDDLError at the first that is not `what` in parentheses, is empty, or has no keyword."""
+    for section in root.items[2:]:
+        sec = _lst(section, what)
+        if not sec.items:
+            raise PDDLError("empty section", sec.line)
+        yield _word(sec.items[0], "a section keyword"), sec
 
 
 def _union_type(node: _List, unions: dict[str, tuple[str, ...]] | None, where: str) -> str:
@@ -471,11 +482,7 @@ def parse_domain(text: str) -> Domain:
     actions: list[Action] = []
     unions: dict[str, tuple[str, ...]] = {}
     lines: dict[str, int] = {}
-    for section in root.items[2:]:
-        sec = _lst(section, "a domain section")
-        if not sec.items:
-            raise PDDLError("empty section", sec.line)
-        key = _word(sec.items[0], "a section keyword")
+    for key, sec in _sections(root, "a domain section"):
         if key == ":requirements":
             requirements = _requirements(sec)
         elif key == ":types":
@@ -616,26 +623,14 @@ def _validate_domain(domain: Domain, line: int, lines: dict[str, int]) -> None:
                         where,
                     )
                 raise PDDLError(f"action {a.name}: unknown predicate {lit.atom.predicate}", where)
-            if decl.arity != len(lit.atom.args):
-                raise PDDLError(
-                    f"action {a.name}: {lit} has {len(lit.atom.args)} arguments, "
-                    f"{decl.name} takes {decl.arity}",
-                    where,
-                )
-            _check_constants(a.name, lit.atom.args, consts, where)
+            _check_args(a.name, str(lit), lit.atom.args, decl, consts, where)
         for u in a.universal_deletes:
             _check_universal(a.name, u, preds, consts, h, where)
         if a.cost is not None and a.cost.function:
             decl = funcs.get(a.cost.function)
             if decl is None:
                 raise PDDLError(f"action {a.name}: undeclared function {a.cost.function}", where)
-            if decl.arity != len(a.cost.args):
-                raise PDDLError(
-                    f"action {a.name}: cost {a.cost} has {len(a.cost.args)} arguments, "
-                    f"{decl.name} takes {decl.arity}",
-                    where,
-                )
-            _check_constants(a.name, a.cost.args, consts, where)
+            _check_args(a.name, f"cost {a.cost}", a.cost.args, decl, consts, where)
 
 
 def _check_universal(
@@ -675,6 +670,24 @@ def _check_universal(
     _check_constants(action, tuple(t for t in u.atom.args if t not in own), consts, line)
 
 
+def _check_args(
+    action: str,
+    what: str,
+    args: tuple[str, ...],
+    decl: Predicate,
+    consts: set[str],
+    line: int,
+) -> None:
+    """Nothing if `what` (a literal or the cost of `action`) has the arguments `args` that
+    `decl` takes, each a parameter or a constant of `consts`; PDDLError at `line` otherwise."""
+    if decl.arity != len(args):
+        raise PDDLError(
+            f"action {action}: {what} has {len(args)} arguments, {decl.name} takes {decl.arity}",
+            line,
+        )
+    _check_constants(action, args, consts, line)
+
+
 def _check_constants(action: str, args: tuple[str, ...], consts: set[str], line: int) -> None:
     for arg in args:
         if not arg.startswith("?") and arg not in consts:
@@ -691,11 +704,7 @@ def parse_problem(text: str, domain: Domain | None = None) -> Problem:
     values: dict[Atom, int] = {}
     minimize_cost = False
     goal: list[Literal] = []
-    for section in root.items[2:]:
-        sec = _lst(section, "a problem section")
-        if not sec.items:
-            raise PDDLError("empty section", sec.line)
-        key = _word(sec.items[0], "a section keyword")
+    for key, sec in _sections(root, "a problem section"):
         if key == ":domain":
             if len(sec.items) != 2:
                 raise PDDLError("expected (:domain name)", sec.line)
@@ -804,26 +813,33 @@ def check_problem(problem: Problem, domain: Domain) -> None:
         for atom in atoms:
             if atom.predicate == "=":
                 continue
-            decl = preds.get(atom.predicate)
-            if decl is None:
-                raise PDDLError(f"{what} {atom}: unknown predicate {atom.predicate}")
-            if decl.arity != len(atom.args):
-                raise PDDLError(f"{what} {atom}: {decl.name} takes {decl.arity} arguments")
-            for a in atom.args:
-                if a.startswith("?"):
-                    raise PDDLError(f"{what} {atom}: variables are not allowed")
-                if a not in known:
-                    raise PDDLError(f"{what} {atom}: unknown object {a}")
+            _check_ground(f"{what} {atom}", atom, preds, "predicate", known, name_variables=True)
     funcs = {f.name: f for f in domain.functions}
     for fn, _ in problem.function_values:
-        fdecl = funcs.get(fn.predicate)
-        if fdecl is None:
-            raise PDDLError(f"initial value of {fn}: unknown function {fn.predicate}")
-        if fdecl.arity != len(fn.args):
-            raise PDDLError(f"initial value of {fn}: {fdecl.name} takes {fdecl.arity} arguments")
-        for a in fn.args:
-            if a not in known:
-                raise PDDLError(f"initial value of {fn}: unknown object {a}")
+        _check_ground(f"initial value of {fn}", fn, funcs, "function", known, name_variables=False)
+
+
+def _check_ground(
+    where: str,
+    atom: Atom,
+    decls: Mapping[str, Predicate],
+    kind: str,
+    known: Mapping[str, object],
+    name_variables: bool,
+) -> None:
+    """Nothing if `atom` is of a `kind` declared in `decls`, with its arity, over `known`
+    objects; else PDDLError naming `where`. With `name_variables`, a `?x` is named as a
+    variable rather than as an unknown object."""
+    decl = decls.get(atom.predicate)
+    if decl is None:
+        raise PDDLError(f"{where}: unknown {kind} {atom.predicate}")
+    if decl.arity != len(atom.args):
+        raise PDDLError(f"{where}: {decl.name} takes {decl.arity} arguments")
+    for a in atom.args:
+        if name_variables and a.startswith("?"):
+            raise PDDLError(f"{where}: variables are not allowed")
+        if a not in known:
+            raise PDDLError(f"{where}: unknown object {a}")
 
 
 def parse_literals(text: str) -> list[Literal]:
