@@ -16,13 +16,6 @@ MODELS = {"domains_store.db.models", "domains_store.db"}
 #: functions that make a new Job row for the caller to add (`lifecycle.create` adds it)
 BUILDERS = {"queued_job", "certify_job", "practice_job"}
 
-#: writes not moved into the lifecycle module yet: each is in a file another change owns
-#: (the request path, the domain routes and registry, the API benchmark); remove an entry
-#: once its file calls `lifecycle`
-NOT_YET = {
-    ("metaskill/commands/bench_api.py", "delete(Job)"),  # the benchmark's clean-up
-}
-
 
 def _job_names(tree: ast.AST) -> set[str]:
     """The names under which the module imports the `Job` model."""
@@ -133,7 +126,7 @@ def all_job_writes() -> set[tuple[str, str]]:
 
 
 def test_job_rows_are_written_by_the_lifecycle_only() -> None:
-    extra = all_job_writes() - NOT_YET
+    extra = all_job_writes()
     assert not extra, f"job rows written outside {LIFECYCLE}: {sorted(extra)}"
 
 
@@ -174,9 +167,3 @@ def reads(session, job_id):
         ]
     )
     assert list(job_writes("from rq.job import Job\njob = Job.fetch('x')\njob.cancel()\n")) == []
-
-
-def test_the_known_exceptions_are_still_there() -> None:
-    """Each entry of `NOT_YET` names a write the scan still finds (drop it once moved)."""
-    missing = NOT_YET - all_job_writes()
-    assert not missing, f"moved to the lifecycle already, drop from NOT_YET: {sorted(missing)}"

@@ -110,12 +110,12 @@ def _clear_jobs(database_url: str, redis_url: str, prefix: str, name: str) -> No
     from rq import Queue
     from sqlalchemy import delete
 
-    from domains_store.db import Demonstration, Job, make_engine, make_sessionmaker
+    from domains_store.db import Demonstration, lifecycle, make_engine, make_sessionmaker
 
     engine = make_engine(database_url)
     with make_sessionmaker(engine)() as s:
         s.execute(delete(Demonstration).where(Demonstration.domain == name))
-        s.execute(delete(Job).where(Job.domain == name))
+        lifecycle.delete_domain_jobs(s, name)
         s.commit()
     engine.dispose()
     r = Redis.from_url(redis_url)
