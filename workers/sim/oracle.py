@@ -10,6 +10,7 @@ from typing import Any
 from domains_store.model import HiddenValue, KnowledgeBase
 from scenarios.catalog import get_scene
 from scenarios.table import Scenario, get_scenario
+from workers import work
 from workers.execution import ExecutionReport, execute_plan
 from workers.sim.scene import open_pybullet_scene
 from workers.sim.world import SimWorld
@@ -31,8 +32,11 @@ def run_plan(
     goal: Sequence[Any],
     continuous: Sequence[Mapping[str, HiddenValue] | None] | None = None,
 ) -> tuple[ExecutionReport, dict[str, object]]:
-    """Execute `plan` with verification; the report and a summary with timings."""
+    """Execute `plan` with verification; the report and a summary with timings (`work_s`: the
+    work clock's seconds, the same on any machine however loaded, as exploration's budgets
+    count them)."""
     sim0 = world.sim_time_s
+    w0 = work.work_seconds()
     t0 = time.perf_counter()
     report = execute_plan(world, kb, plan, goal, continuous=continuous)
     wall = time.perf_counter() - t0
@@ -41,13 +45,14 @@ def run_plan(
         "steps": len(report.steps),
         "sim_time_s": round(world.sim_time_s - sim0, 4),
         "wall_s": round(wall, 4),
+        "work_s": round(work.work_seconds() - w0, 4),
     }
     return report, summary
 
 
 def run_oracle(scenario_id: str, snapshot: Path | None = None, seed: int = 0) -> dict[str, object]:
     """Execute scenario `scenario_id`'s oracle in a fresh world; returns
-    {"success", "steps", "sim_time_s", "wall_s"} plus the execution details."""
+    {"success", "steps", "sim_time_s", "wall_s", "work_s"} plus the execution details."""
     scenario = get_scenario(scenario_id)
     world, kb = open_for(scenario, seed)
     try:

@@ -25,6 +25,8 @@ def test_oracle_json() -> None:
     data = json.loads(res.output)
     assert data["success"] is True and data["steps"] == 4
     assert data["sim_time_s"] > 0 and data["wall_s"] > 0
+    # the work clock's seconds: what exploration's budgets count, the same on any machine
+    assert data["work_s"] > 0
 
 
 def test_run_oracle_with_snapshot(tmp_path: Path) -> None:
