@@ -118,7 +118,7 @@ def oracle_cmd(
     results = []
     for sid in ids:
         result = run_oracle(sid, snapshot)
-        summary = {k: result[k] for k in ("success", "steps", "sim_time_s", "wall_s")}
+        summary = {k: result[k] for k in ("success", "steps", "sim_time_s", "wall_s", "work_s")}
         failed = result["execution"]["failed_step"]  # type: ignore[index]
         results.append(summary | {"scenario": sid, "failed_step": failed})
         if as_json:
@@ -130,7 +130,10 @@ def oracle_cmd(
                 f"failed at step {failed['index'] + 1} ({' '.join(failed['step'])}): "
                 f"{failed['reason']}"
             )
-        say(f"simulated {summary['sim_time_s']} s in {summary['wall_s']} s")
+        say(
+            f"simulated {summary['sim_time_s']} s in {summary['wall_s']} s"
+            f" ({summary['work_s']} work-s)"
+        )
         if snapshot is not None:
             say(f"wrote {snapshot}")
     if as_json:
