@@ -32,6 +32,9 @@ from domains_store.db.models import TERMINAL, Domain, Job, JobStatus, utcnow
 from domains_store.db.webhooks import emit
 from domains_store.outcomes import JobKind, JobOutcome
 
+#: the job table, for the Core statements on a connection (the request path's batches)
+_JOBS = cast(Table, Job.__table__)
+
 log = logging.getLogger(__name__)
 
 EVENTS_TTL_S = 7 * 24 * 3600
@@ -119,16 +122,15 @@ def insert_queued(connection: Connection, rows: Sequence[dict[str, Any]]) -> Non
     for row in rows:
         if row.get("status") != JobStatus.QUEUED.value:
             raise ValueError(f"a new job is queued, not {row.get('status')}")
-    connection.execute(insert(cast(Table, Job.__table__)), list(rows))
+    connection.execute(insert(_JOBS), list(rows))
 
 
 def fail_unqueued(connection: Connection, job_ids: Sequence[str], error: str) -> None:
     """queued -> failed, on a Core `connection`: the jobs `job_ids` whose rows were stored but
     that could not be put on the queue (those no longer queued are left). Does not commit."""
-    jobs = cast(Table, Job.__table__)
     connection.execute(
-        update(jobs)
-        .where(jobs.c.id.in_(list(job_ids)), jobs.c.status == JobStatus.QUEUED.value)
+        update(_JOBS)
+        .where(_JOBS.c.id.in_(list(job_ids)), _JOBS.c.status == JobStatus.QUEUED.value)
         .values(status=JobStatus.FAILED.value, finished_at=utcnow(), error=error[:4000])
     )
 

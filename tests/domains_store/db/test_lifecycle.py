@@ -33,17 +33,22 @@ def domain(sessions: sessionmaker[Session]) -> str:
     return name
 
 
-def queued(sessions: sessionmaker[Session], domain: str) -> str:
-    """A new queued goal job on `domain`; its id."""
-    job = lifecycle.queued_job(
+def new_job(domain: str, submitted_by: str | None = "ann") -> Job:
+    """A queued goal job's row on `domain`, not stored."""
+    return lifecycle.queued_job(
         kind=JobKind.GOAL,
         domain=domain,
         scene="pantry",
         request={"goal": "(holding cube1)"},
         base_version=None,
         timeout_s=60.0,
-        submitted_by="ann",
+        submitted_by=submitted_by,
     )
+
+
+def queued(sessions: sessionmaker[Session], domain: str) -> str:
+    """A new queued goal job on `domain`; its id."""
+    job = new_job(domain)
     with sessions() as s:
         lifecycle.create(s, job)
         s.commit()
@@ -314,15 +319,7 @@ def test_an_unqueued_job_is_failed_only_while_it_is_queued(
 
 
 def test_rows_inserted_at_once_must_be_queued(sessions: sessionmaker[Session], domain: str) -> None:
-    job = lifecycle.queued_job(
-        kind=JobKind.GOAL,
-        domain=domain,
-        scene="pantry",
-        request={"goal": "(holding cube1)"},
-        base_version=None,
-        timeout_s=60.0,
-        submitted_by=None,
-    )
+    job = new_job(domain, submitted_by=None)
     row = {
         c.name: getattr(job, c.key)
         for c in Job.__table__.columns

@@ -155,6 +155,29 @@ def test_a_position_in_a_drawer_is_drawn_again_in_its_open_bin(scene) -> None:  
     world.restore(start)
 
 
+def _places_inside(world: SimWorld, drawn: list[Position | None], receptacle: str) -> int:
+    """How many of `drawn` a navigation and place of the cube in hand put inside `receptacle`,
+    each tried from the state now. After: the world is back in that state with none of them."""
+    ready = world.save()
+    inside = 0
+    for p in drawn:
+        assert p is not None
+        world.restore(ready)
+        world.add_position(p)
+        ok = all(
+            world.execute(skill, args).success
+            for skill, args in [
+                ("nav-in-reach", ["cube1", p.name, "grasp0", "robot1"]),
+                ("place", ["cube1", p.name, "grasp0", "robot1"]),
+            ]
+        )
+        inside += ok and world.holds(Atom("inside", (receptacle, "cube1")))
+        world.remove_position(p.name)
+    world.restore(ready)
+    world.free(ready)
+    return inside
+
+
 def test_a_position_drawn_in_an_open_drawer_lets_a_place_put_the_cube_inside(scene) -> None:  # type: ignore[no-untyped-def]
     world, kb, _ = scene
     start = world.save()
@@ -169,21 +192,7 @@ def test_a_position_drawn_in_an_open_drawer_lets_a_place_put_the_cube_inside(sce
     # the open bin only, not the front plate nor the handle before it, nor the part of the
     # bin still in the cupboard (the drawer's box inflated by 0.1 m: 9 of 40 places inside)
     assert all(p is not None and _in_open_bin(world, p.xyz) for p in drawn)
-    ready = world.save()
-    inside = 0
-    for p in drawn[:4]:
-        assert p is not None
-        world.restore(ready)
-        world.add_position(p)
-        ok = all(
-            world.execute(skill, args).success
-            for skill, args in [
-                ("nav-in-reach", ["cube1", p.name, "grasp0", "robot1"]),
-                ("place", ["cube1", p.name, "grasp0", "robot1"]),
-            ]
-        )
-        inside += ok and world.holds(Atom("inside", ("drawer1", "cube1")))
-        world.remove_position(p.name)
+    inside = _places_inside(world, drawn[:4], "drawer1")
     assert inside >= 2, f"{inside} of 4 places put the cube into the drawer"
     world.restore(start)
 
@@ -214,21 +223,7 @@ def test_a_position_drawn_around_a_container_lets_a_place_put_the_cube_inside(sc
         ("grasp", ["cube1", "grasp0", "robot1"]),
     ]:
         assert world.execute(skill, args).success, skill
-    ready = world.save()
-    inside = 0
-    for p in drawn[:4]:
-        assert p is not None
-        world.restore(ready)
-        world.add_position(p)
-        ok = all(
-            world.execute(skill, args).success
-            for skill, args in [
-                ("nav-in-reach", ["cube1", p.name, "grasp0", "robot1"]),
-                ("place", ["cube1", p.name, "grasp0", "robot1"]),
-            ]
-        )
-        inside += ok and world.holds(Atom("inside", ("container1", "cube1")))
-        world.remove_position(p.name)
+    inside = _places_inside(world, drawn[:4], "container1")
     assert inside == 4, f"{inside} of 4 places put the cube into the container"
     world.remove_position("p-beside")
     world.restore(start)
